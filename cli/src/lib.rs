@@ -1,0 +1,13 @@
+//! palanquin-cli: the `palanquin` command's library.
+//!
+//! - [`scenario`]: the TOML scenario format, validated with errors that name file and key.
+//! - [`sim`]: `palanquin sim`, the whole team in one process, lock-step and deterministic,
+//!   running the same cores as the daemons with real datagrams over a seeded bus model.
+//! - [`bus`]: that bus model.
+//!
+//! Guarantee: the same scenario and seed give the same run record, bit for bit (wall-clock time
+//! is excluded from the record).
+
+pub mod bus;
+pub mod scenario;
+pub mod sim;

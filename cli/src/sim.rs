@@ -1,0 +1,662 @@
+//! `palanquin sim`: the whole team in one process, lock-step, seeded and deterministic.
+//!
+//! The same cores that the daemons run ([`RobotCore`] per robot, [`ArmController`] per active
+//! arm) are stepped against the plant's [`World`] at its physics rate. The team bus carries real
+//! datagrams: every message is sealed by proto's [`Sealer`] with the robot's own clock, crosses
+//! the seeded [`Bus`] model, and is verified by the receiver's [`Inbox`]. Each robot has its own
+//! clock (offset and drift from the scenario), so plans are converted between clocks exactly as
+//! on real machines.
+//!
+//! Schedules (from `[sim]`): physics every step; arm-fw at `arm_rate_hz`; robotd control at
+//! `control_rate_hz`; bus at `bus_rate_hz`; recording at `record_rate_hz`. A run ends when the
+//! team has stopped and every platform is at rest, at the first physical failure (plus half a
+//! second, so the record shows it), or at `duration_s`.
+
+use crate::bus::{Bus, LinkModel};
+use crate::scenario::{self, ArmModeName, Scenario};
+use palanquin_arm_fw::{ArmController, ArmControlConfig, ArmFlags, ArmGeometry, ArmMode, ArmReport, ArmSensors, ArmSetpoint};
+use palanquin_follower::{FollowerConfig, PlatformKind};
+use palanquin_formation::drive::LookAhead;
+use palanquin_formation::member::Offset;
+use palanquin_formation::obstacle::{Obstacle, clearance};
+use palanquin_formation::pose::{Pose2, arm_to_body};
+use palanquin_leader::path::TurnSpec;
+use palanquin_leader::planner::PlannerConfig;
+use palanquin_leader::profile::{Limits, MemberLimits};
+use palanquin_leader::route::FootCircle;
+use palanquin_plant::config::EffectorConfig;
+use palanquin_plant::platform::DriveCommand;
+use palanquin_plant::world::{RobotInput, StepOutput, World};
+use palanquin_proto::message::{self as m};
+use palanquin_proto::receive::{Inbox, Verifier, VerifierConfig};
+use palanquin_proto::{Sealer, TeamKey};
+use palanquin_report::record::{
+    Event, LinkStats, ObjectSample, ObstacleShape, RobotInfo, RobotMetrics, RobotSample, RunRecord, Stat, Summary,
+};
+use palanquin_robot::detect::{DetectConfig, Scan};
+use palanquin_robot::{Actions, MemberTask, Mission, Note, RobotConfig, RobotCore, Sensors};
+use thiserror::Error;
+
+const TEAM: u16 = 1;
+/// Every robot clock starts at this many ns plus its offset, so offsets may be negative.
+const CLOCK_BASE_NS: i64 = 1_000_000_000_000;
+
+/// Why a simulation could not run.
+#[derive(Debug, Error)]
+pub enum SimError {
+    /// The plant rejected the world.
+    #[error("world: {0}")]
+    World(String),
+    /// A robot could not be configured.
+    #[error("robot {0}: {1}")]
+    Robot(String, String),
+}
+
+/// Accumulates max and RMS.
+#[derive(Clone, Copy, Debug, Default)]
+struct Acc {
+    max: f64,
+    sum2: f64,
+    n: u64,
+}
+
+impl Acc {
+    fn add(&mut self, x: f64) {
+        self.max = self.max.max(x.abs());
+        self.sum2 += x * x;
+        self.n += 1;
+    }
+    fn stat(&self) -> Stat {
+        Stat { max: self.max, rms: if self.n > 0 { (self.sum2 / self.n as f64).sqrt() } else { 0.0 } }
+    }
+}
+
+struct Robot {
+    id: u16,
+    name: String,
+    core: RobotCore,
+    sealer: Sealer,
+    inbox: Inbox,
+    clock_offset_ns: i64,
+    clock_drift: f64,
+    arm: Option<(ArmController, ArmSetpoint)>,
+    arm_report: Option<ArmReport>,
+    arm_home: [f64; 2],
+    detects: bool,
+    last_scan: f64,
+    range_max: f64,
+    actions: Actions,
+    offset: Offset,
+    // Metrics.
+    arm_dev: [Acc; 3],
+    force_err: [Acc; 3],
+    tracking: Acc,
+    series: Vec<RobotSample>,
+}
+
+impl Robot {
+    fn local(&self, t_ns: u64) -> u64 {
+        (CLOCK_BASE_NS + self.clock_offset_ns + (t_ns as f64 * (1.0 + self.clock_drift)) as i64) as u64
+    }
+}
+
+/// The proto-side arm set point to the arm-fw core's.
+fn arm_setpoint(sp: &m::ArmSetpoint) -> ArmSetpoint {
+    let w = |w: &m::Wrench| [w.fx as f64, w.fy as f64, w.mz as f64];
+    ArmSetpoint {
+        mode: match sp.mode {
+            m::ArmMode::Stiffness => ArmMode::Stiffness,
+            m::ArmMode::Force => ArmMode::Force,
+            m::ArmMode::Passive => ArmMode::Passive,
+        },
+        x0: [sp.x0.x_a as f64, sp.x0.y_a as f64, sp.x0.theta_a as f64],
+        stiffness: sp.stiffness.k.map(|r| r.map(|v| v as f64)),
+        preload: w(&sp.preload),
+        f_des: w(&sp.force),
+    }
+}
+
+/// The arm-fw core's report as the wire's `ArmState`.
+fn arm_state(r: &ArmReport) -> m::ArmState {
+    let mut faults = m::ArmFaults::empty();
+    if r.flags.contains(ArmFlags::AT_STROKE_END) {
+        faults.insert(m::ArmFaults::STROKE_LIMIT);
+    }
+    if r.flags.intersects(ArmFlags::SENSORS_IMPLAUSIBLE | ArmFlags::FK_FAILED | ArmFlags::SINGULAR) {
+        faults.insert(m::ArmFaults::SENSOR);
+    }
+    m::ArmState {
+        pose: m::ArmPose { x_a: r.pose[0] as f32, y_a: r.pose[1] as f32, theta_a: r.pose[2] as f32 },
+        wrench: m::Wrench { fx: r.wrench[0] as f32, fy: r.wrench[1] as f32, mz: r.wrench[2] as f32 },
+        mode: match r.mode {
+            ArmMode::Stiffness => m::ArmMode::Stiffness,
+            ArmMode::Force => m::ArmMode::Force,
+            ArmMode::Passive => m::ArmMode::Passive,
+        },
+        faults,
+    }
+}
+
+fn stop_name(r: m::StopReason) -> String {
+    format!("{r:?}")
+}
+
+/// Runs `scn` with `seed`; `progress` is called with the fraction of `duration_s` done.
+pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<RunRecord, SimError> {
+    let wall = std::time::Instant::now();
+    let wcfg = scn.world(seed);
+    let mut world = World::new(wcfg.clone()).map_err(|e| SimError::World(e.to_string()))?;
+    let names: Vec<String> = wcfg.robots.iter().map(|r| r.name.clone()).collect();
+    let li = names.iter().position(|n| *n == scn.task.leader).ok_or_else(|| SimError::Robot(scn.task.leader.clone(), "not in the world".into()))?;
+    let frame_name = scn.task.frame.as_deref().unwrap_or(&scn.task.leader);
+    let fi = names.iter().position(|n| n == frame_name).ok_or_else(|| SimError::Robot(frame_name.into(), "not in the world".into()))?;
+    // The formation frame: the frame robot's start pose.
+    let lpose = wcfg.robots[fi].initial_pose;
+    let obstacles = scn.obstacles(&wcfg);
+    let margin = scn.task.limit_margin;
+
+    // Members: nominal offsets from the initial poses, plus the scenario's estimate errors.
+    let mut members = Vec::new();
+    let mut limits = Vec::new();
+    let mut footprint = Vec::new();
+    let mut homes = Vec::new();
+    for (i, rc) in wcfg.robots.iter().enumerate() {
+        let ms = scn.member(&rc.name);
+        let mut offset = scenario::offset_of(lpose, rc.initial_pose);
+        footprint.push(FootCircle { center: [offset.x, offset.y], radius: rc.platform.footprint_radius });
+        if let Some(ms) = ms {
+            offset.x += ms.offset_error[0];
+            offset.y += ms.offset_error[1];
+            offset.psi += ms.offset_error[2];
+        }
+        let omni = rc.platform.drive.is_omni();
+        let (arm, home, setpoint) = match &rc.effector {
+            EffectorConfig::ActiveArm(a) => {
+                let g: ArmGeometry = (&a.geometry).into();
+                let mode = ms.and_then(|m| m.arm_mode).unwrap_or(ArmModeName::Stiffness);
+                let k = ms.and_then(|m| m.stiffness).unwrap_or([[350.0, 0.0, 0.0], [0.0, 525.0, 0.0], [0.0, 0.0, 90.0]]);
+                let pre = ms.and_then(|m| m.preload).unwrap_or([0.0, 44.0, 0.0]);
+                let f = ms.and_then(|m| m.force).unwrap_or(pre);
+                let wr = |w: [f64; 3]| m::Wrench { fx: w[0] as f32, fy: w[1] as f32, mz: w[2] as f32 };
+                let sp = m::ArmSetpoint {
+                    mode: match mode {
+                        ArmModeName::Stiffness => m::ArmMode::Stiffness,
+                        ArmModeName::Force => m::ArmMode::Force,
+                        ArmModeName::Passive => m::ArmMode::Passive,
+                    },
+                    x0: m::ArmPose { x_a: g.home[0] as f32, y_a: g.home[1] as f32, theta_a: g.home[2] as f32 },
+                    stiffness: m::Stiffness { k: k.map(|r| r.map(|v| v as f32)) },
+                    preload: wr(pre),
+                    force: wr(f),
+                };
+                (m::ArmKind::Active, [g.home[0], g.home[1]], sp)
+            }
+            EffectorConfig::PassiveRevolute(_) | EffectorConfig::ForkLift { .. } => {
+                let kind = if matches!(rc.effector, EffectorConfig::ForkLift { .. }) { m::ArmKind::Fork } else { m::ArmKind::PassiveRevolute };
+                // Without a compliant arm a differential drive tracks a point 0.5 m ahead.
+                (kind, [0.0, 0.5], m::ArmSetpoint {
+                    mode: m::ArmMode::Passive,
+                    x0: m::ArmPose::default(),
+                    stiffness: m::Stiffness::default(),
+                    preload: m::Wrench::default(),
+                    force: m::Wrench::default(),
+                })
+            }
+        };
+        homes.push(home);
+        let tracked = if omni {
+            [offset.x, offset.y]
+        } else {
+            let h = palanquin_formation::pose::rotate(arm_to_body(home[0], home[1]), offset.psi);
+            [offset.x + h[0], offset.y + h[1]]
+        };
+        let p = &rc.platform;
+        limits.push(MemberLimits {
+            point: tracked,
+            v_max: p.max_speed * margin,
+            a_max: p.max_accel * margin,
+            a_lat_max: p.max_accel * margin,
+            omega_max: p.max_yaw_rate * margin,
+        });
+        members.push(MemberTask {
+            id: (i + 1) as u16,
+            platform: if omni { m::PlatformKind::Omni } else { m::PlatformKind::Diff },
+            arm,
+            offset,
+            arm_setpoint: setpoint,
+        });
+    }
+    for (c, r) in scenario::object_footprint(&wcfg, lpose) {
+        footprint.push(FootCircle { center: c, radius: r });
+    }
+    let mission = Mission {
+        task_id: 1,
+        initial_leader: (li + 1) as u16,
+        members: members.clone(),
+        start: Pose2::new(lpose[0], lpose[1], lpose[2]),
+        waypoints: scn.task.waypoints.clone(),
+        known_obstacles: obstacles.iter().filter(|(_, k)| *k).map(|(o, _)| *o).collect(),
+    };
+    let s_to_ns = |s: f64| (s * 1e9).round() as u64;
+    let planner = PlannerConfig {
+        turn: TurnSpec { radius: scn.task.turn_radius_m, clothoid_length: scn.task.clothoid_length_m },
+        limits: Limits { v_max: scn.task.v_max, a_max: scn.task.a_max, d_max: scn.task.a_max, alpha_max: scn.task.alpha_max, members: limits },
+        footprint: footprint.clone(),
+        clearance: scn.task.clearance_m,
+        splice_lead_ns: s_to_ns(0.3),
+        spacing_ns: s_to_ns(scn.task.plan_spacing_s),
+        samples: scn.task.plan_samples,
+    };
+    let key = TeamKey::from_bytes(blake3_key(seed));
+    let roster: Vec<u16> = (1..=wcfg.robots.len() as u16).collect();
+    let bus_period = s_to_ns(1.0 / scn.sim.bus_rate_hz);
+    let mut robots = Vec::new();
+    for (i, rc) in wcfg.robots.iter().enumerate() {
+        let ms = scn.member(&rc.name);
+        let omni = rc.platform.drive.is_omni();
+        let active = matches!(rc.effector, EffectorConfig::ActiveArm(_));
+        let la_on = ms.and_then(|m| m.look_ahead).unwrap_or(false) && active && !omni;
+        let cfg = RobotConfig {
+            id: (i + 1) as u16,
+            follower: FollowerConfig {
+                platform: if omni { PlatformKind::Omni } else { PlatformKind::Diff },
+                offset: members[i].offset,
+                look_ahead: LookAhead { gain: ms.and_then(|m| m.look_ahead_gain).unwrap_or(1.0), home: homes[i], enabled: la_on },
+                omni_kp: 1.0,
+                omni_ktheta: 1.0,
+                odom_kp: 0.0,
+                v_max: rc.platform.max_speed,
+                omega_max: rc.platform.max_yaw_rate,
+                stop_decel: 0.8 * rc.platform.max_accel,
+                stop_alpha: 0.8 * rc.platform.max_yaw_accel,
+                stale_after_ns: 3 * bus_period,
+            },
+            leader_odom_kp: 1.0,
+            planner: planner.clone(),
+            detect: DetectConfig::default(),
+            peer_timeout_ns: s_to_ns(scn.task.peer_timeout_s),
+            start_delay_ns: s_to_ns(1.0),
+            event_repeats: 5,
+            grant_retry_ns: s_to_ns(0.5),
+        };
+        let core = RobotCore::new(cfg, mission.clone()).ok_or_else(|| SimError::Robot(rc.name.clone(), "not a member".into()))?;
+        let vcfg = VerifierConfig::new(TEAM, (i + 1) as u16, &roster);
+        let inbox = Inbox::new(Verifier::new(key.clone(), &vcfg).map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?);
+        let arm = match &rc.effector {
+            EffectorConfig::ActiveArm(a) => {
+                let g: ArmGeometry = (&a.geometry).into();
+                let c = ArmController::try_new(g, ArmControlConfig::default()).map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?;
+                Some((c, arm_setpoint(&members[i].arm_setpoint)))
+            }
+            _ => None,
+        };
+        robots.push(Robot {
+            id: (i + 1) as u16,
+            name: rc.name.clone(),
+            core,
+            sealer: Sealer::new(key.clone(), TEAM, (i + 1) as u16, 1),
+            inbox,
+            clock_offset_ns: ms.map_or(0, |m| (m.clock_offset_s * 1e9) as i64),
+            clock_drift: ms.map_or(0.0, |m| m.clock_drift_ppm * 1e-6),
+            arm,
+            arm_report: None,
+            arm_home: homes[i],
+            detects: ms.and_then(|m| m.detects_obstacles).unwrap_or(i != li) && rc.range_sensor.is_some(),
+            last_scan: -1.0,
+            range_max: rc.range_sensor.as_ref().map_or(0.0, |r| r.max_range),
+            actions: Actions::default(),
+            offset: members[i].offset,
+            arm_dev: [Acc::default(); 3],
+            force_err: [Acc::default(); 3],
+            tracking: Acc::default(),
+            series: Vec::new(),
+        });
+    }
+
+    let dt = 1.0 / wcfg.physics_rate_hz;
+    let dt_ns = s_to_ns(dt);
+    let every = |rate: f64| ((1.0 / rate) / dt).round().max(1.0) as u64;
+    let (arm_every, ctl_every, bus_every, rec_every) =
+        (every(scn.sim.arm_rate_hz), every(scn.sim.control_rate_hz), every(scn.sim.bus_rate_hz), every(scn.sim.record_rate_hz));
+    let mut bus = Bus::new(
+        LinkModel { latency_ns: s_to_ns(scn.bus.latency_ms * 1e-3), jitter_ns: s_to_ns(scn.bus.jitter_ms * 1e-3), loss: scn.bus.loss },
+        seed ^ 0xB05,
+    );
+    let mut inputs = vec![RobotInput::default(); robots.len()];
+    let steps = (scn.sim.duration_s / dt).ceil() as u64;
+    let mut events = Vec::new();
+    let mut failure: Option<(f64, String)> = None;
+    let mut end_at: Option<u64> = None;
+    let mut object = Vec::new();
+    let mut formation = Acc::default();
+    let mut min_clear = f64::INFINITY;
+    let mut distance = 0.0;
+    let mut last_obj: Option<[f64; 3]> = None;
+    let mut accepted = vec![vec![0u64; robots.len()]; robots.len()];
+    let mut rejected = vec![vec![0u64; robots.len()]; robots.len()];
+    let board_strength = match &wcfg.object {
+        palanquin_plant::config::ObjectConfig::Board(b) => b.flexural_strength,
+        _ => f64::INFINITY,
+    };
+    let planner_obstacles: Vec<Obstacle> = obstacles.iter().map(|(o, _)| *o).collect();
+    let mut k = 0u64;
+    while k < steps {
+        let t_ns = k * dt_ns;
+        let t = k as f64 * dt;
+        // Team bus deliveries.
+        for (at, from, to, bytes) in bus.deliver(t_ns) {
+            let r = &mut robots[to];
+            let local = r.local(at);
+            match r.inbox.handle(local, &bytes) {
+                Ok(a) => {
+                    accepted[from][to] += 1;
+                    r.core.on_message(local, &a);
+                }
+                Err(_) => rejected[from][to] += 1,
+            }
+        }
+        // arm-fw loops.
+        if k % arm_every == 0 {
+            let out = world.output();
+            for (i, r) in robots.iter_mut().enumerate() {
+                if let (Some((ctl, sp)), Some(sensors)) = (r.arm.as_mut(), out.robots[i].arm.as_ref()) {
+                    let s = ArmSensors { actuator_pos: sensors.actuator_pos, spring_deflection: sensors.spring_deflection };
+                    let (cmd, rep) = ctl.step(arm_every as f64 * dt, &s, sp);
+                    inputs[i].arm = Some(cmd);
+                    r.arm_report = Some(rep);
+                }
+            }
+        }
+        // robotd control loops.
+        if k % ctl_every == 0 {
+            let out = world.output();
+            for (i, r) in robots.iter_mut().enumerate() {
+                let o = &out.robots[i];
+                let odo = Pose2::new(o.odometry.pose[0], o.odometry.pose[1], o.odometry.pose[2]);
+                let scan = o.range.as_ref().filter(|s| r.detects && s.time > r.last_scan).map(|s| {
+                    r.last_scan = s.time;
+                    Scan {
+                        angle_min: s.angle_min,
+                        angle_step: s.angle_increment,
+                        range_max: r.range_max,
+                        ranges: s.ranges.iter().map(|&x| if x.is_finite() { x } else { 0.0 }).collect(),
+                    }
+                });
+                let arm = r.arm_report.as_ref().map(arm_state);
+                let local = r.local(t_ns);
+                let a = r.core.tick(local, &Sensors { odometry: odo, arm, scan });
+                if let (Some((_, sp)), Some(new)) = (r.arm.as_mut(), a.arm_setpoint) {
+                    *sp = arm_setpoint(&new);
+                }
+                inputs[i].drive = Some(DriveCommand { velocity: [a.drive.vx, a.drive.vy, a.drive.omega], issued_at: t });
+                r.actions = a;
+            }
+        }
+        // Team bus transmissions.
+        if k % bus_every == 0 {
+            let out = world.output();
+            for i in 0..robots.len() {
+                let o = &out.robots[i];
+                let odo = Pose2::new(o.odometry.pose[0], o.odometry.pose[1], o.odometry.pose[2]);
+                let r = &mut robots[i];
+                let local = r.local(t_ns);
+                r.sealer.set_epoch(r.core.epoch());
+                for (dest, msg) in r.core.poll_bus(local, &odo) {
+                    let mut buf = [0u8; palanquin_proto::MAX_DATAGRAM];
+                    let Ok(n) = r.sealer.seal(local, dest, &msg, &mut buf) else { continue };
+                    for j in 0..wcfg.robots.len() {
+                        if j != i && (dest == 0 || dest == (j + 1) as u16) {
+                            bus.send(t_ns, i, j, &buf[..n]);
+                        }
+                    }
+                }
+            }
+        }
+        // Physics.
+        if let Err(e) = world.step(dt, &inputs) {
+            failure.get_or_insert((t, format!("physics: {e}")));
+            break;
+        }
+        for r in &mut inputs {
+            r.drive = None;
+            r.arm = None;
+        }
+        let out = world.output();
+        for e in &out.events {
+            events.push(Event { t: e.time, robot: 0, kind: "failure".into(), detail: e.failure.to_string() });
+            if failure.is_none() {
+                failure = Some((e.time, e.failure.to_string()));
+                end_at.get_or_insert(k + (0.5 / dt) as u64);
+            }
+        }
+        // Metrics every step would be costly; sample at the record rate.
+        if k % rec_every == 0 {
+            record(&mut robots, out, t, &mut formation, fi);
+            let ob = &out.truth.object;
+            if let Some(p) = last_obj {
+                distance += (ob.pose[0] - p[0]).hypot(ob.pose[1] - p[1]);
+            }
+            last_obj = Some(ob.pose);
+            let mut normal = [0.0; 4];
+            for (n, c) in normal.iter_mut().zip(&out.truth.contacts) {
+                *n = c.normal;
+            }
+            object.push(ObjectSample {
+                t,
+                pose: ob.pose,
+                normal,
+                bending_ratio: out.truth.board.as_ref().map_or(0.0, |b| {
+                    let buckling = if b.critical_load > 0.0 { b.compression / b.critical_load } else { 0.0 };
+                    (b.stress / board_strength).max(buckling)
+                }),
+            });
+            if !planner_obstacles.is_empty() {
+                for (i, p) in out.truth.platforms.iter().enumerate() {
+                    min_clear = min_clear.min(clearance(&planner_obstacles, [p.pose[0], p.pose[1]]) - wcfg.robots[i].platform.footprint_radius);
+                }
+            }
+            progress(t / scn.sim.duration_s);
+        }
+        // The end: everyone stopped and at rest.
+        if end_at.is_none() && k % ctl_every == 0 && robots.iter().all(|r| r.core.stopped().is_some()) {
+            let at_rest = out.truth.platforms.iter().all(|p| p.twist.iter().all(|v| v.abs() < 1e-3));
+            if at_rest {
+                end_at = Some(k + (0.5 / dt) as u64);
+            }
+        }
+        if end_at.is_some_and(|e| k >= e) {
+            break;
+        }
+        k += 1;
+    }
+    let duration = k as f64 * dt;
+
+    // Events from the cores.
+    let mut handovers = Vec::new();
+    let mut stop_reason = None;
+    for r in &robots {
+        for (lt, n) in r.core.notes() {
+            let ts = ((*lt as i64 - CLOCK_BASE_NS - r.clock_offset_ns) as f64 / (1.0 + r.clock_drift)) * 1e-9;
+            let (kind, detail) = match n {
+                Note::Leads { epoch } => {
+                    if *epoch > 1 {
+                        handovers.push(ts);
+                    }
+                    ("handover", format!("{} leads epoch {epoch}", r.name))
+                }
+                Note::Follows { epoch, leader } => ("handover", format!("{} follows robot {leader} in epoch {epoch}", r.name)),
+                Note::Requested { at } => ("request", format!("{} asks for the lead: obstacle at ({:.2}, {:.2})", r.name, at[0], at[1])),
+                Note::Stopped { reason, member } => {
+                    if stop_reason.is_none() {
+                        stop_reason = Some(stop_name(*reason));
+                    }
+                    ("stop", format!("{} stops: {reason:?} (member {member})", r.name))
+                }
+                Note::PlanFailed => ("plan_failed", format!("{} could not plan", r.name)),
+            };
+            events.push(Event { t: ts, robot: r.id, kind: kind.into(), detail });
+        }
+    }
+    events.sort_by(|a, b| a.t.total_cmp(&b.t));
+    handovers.sort_by(f64::total_cmp);
+    let complete = robots.iter().all(|r| matches!(r.core.stopped(), Some((m::StopReason::TaskComplete, _))));
+    let mut failure_reason = failure.as_ref().map(|f| f.1.clone());
+    let mut failure_time = failure.as_ref().map(|f| f.0);
+    if failure_reason.is_none() {
+        if let Some((reason, member)) = robots.iter().find_map(|r| r.core.stopped()).filter(|(r, _)| *r != m::StopReason::TaskComplete) {
+            failure_reason = Some(format!("team stopped: {reason:?} (member {member})"));
+            failure_time = events.iter().find(|e| e.kind == "stop").map(|e| e.t);
+        } else if scn.success.require_complete && !complete {
+            failure_reason = Some("timeout: the task did not complete".into());
+            failure_time = Some(duration);
+        } else if distance < scn.success.min_distance_m {
+            failure_reason = Some(format!("carried {distance:.2} m of the required {:.2} m", scn.success.min_distance_m));
+            failure_time = Some(duration);
+        }
+    }
+    let links = (0..robots.len())
+        .flat_map(|i| (0..robots.len()).filter(move |&j| j != i).map(move |j| (i, j)))
+        .map(|(i, j)| {
+            let (sent, lost) = bus.counts.get(&(i, j)).copied().unwrap_or((0, 0));
+            LinkStats { from: (i + 1) as u16, to: (j + 1) as u16, sent, lost, accepted: accepted[i][j], rejected: rejected[i][j] }
+        })
+        .collect();
+    let robot_metrics = robots
+        .iter()
+        .map(|r| RobotMetrics {
+            id: r.id,
+            name: r.name.clone(),
+            arm_dev: r.arm.as_ref().map(|_| [r.arm_dev[0].stat(), r.arm_dev[1].stat(), r.arm_dev[2].stat()]),
+            force_err: r.arm.as_ref().map(|_| [r.force_err[0].stat(), r.force_err[1].stat(), r.force_err[2].stat()]),
+            tracking_err: r.tracking.stat(),
+            oldest_plan_s: r.core.max_plan_age_ns() as f64 * 1e-9,
+        })
+        .collect();
+    let summary = Summary {
+        scenario: scn.title.clone(),
+        seed,
+        success: failure_reason.is_none(),
+        failure: failure_reason,
+        failure_time,
+        stop_reason,
+        duration_s: duration,
+        distance_carried_m: distance,
+        formation_err: formation.stat(),
+        min_clearance_m: (!planner_obstacles.is_empty()).then_some(min_clear),
+        handovers_s: handovers,
+        robots: robot_metrics,
+        links,
+        wall_s: wall.elapsed().as_secs_f64(),
+    };
+    let infos = wcfg
+        .robots
+        .iter()
+        .zip(&robots)
+        .map(|(rc, r)| RobotInfo {
+            id: r.id,
+            name: rc.name.clone(),
+            platform: if rc.platform.drive.is_omni() { "omni" } else { "diff" }.into(),
+            arm: match rc.effector {
+                EffectorConfig::ActiveArm(_) => "active",
+                EffectorConfig::PassiveRevolute(_) => "passive_revolute",
+                EffectorConfig::ForkLift { .. } => "fork",
+            }
+            .into(),
+            arm_home: r.arm_home,
+        })
+        .collect();
+    let planned = robots.iter().map(|r| r.series.iter().map(|s| s.q_ref).collect()).collect();
+    Ok(RunRecord {
+        title: scn.title.clone(),
+        description: scn.description.clone(),
+        robots: infos,
+        series: robots.into_iter().map(|r| r.series).collect(),
+        object,
+        planned,
+        obstacles: obstacles
+            .iter()
+            .map(|(o, known)| match *o {
+                Obstacle::Circle { center, radius } => ObstacleShape::Circle { center, radius, known: *known },
+                Obstacle::Box { center, half_extents, angle } => ObstacleShape::Box { center, half_extents, angle, known: *known },
+            })
+            .collect(),
+        events,
+        summary,
+    })
+}
+
+/// Records one sample per robot and updates the metrics.
+fn record(robots: &mut [Robot], out: &StepOutput, t: f64, formation: &mut Acc, li: usize) {
+    let lp = out.truth.platforms[li].pose;
+    let frame = Pose2::new(lp[0], lp[1], lp[2]);
+    for (i, r) in robots.iter_mut().enumerate() {
+        let truth = &out.truth.platforms[i];
+        let pose = Pose2::new(truth.pose[0], truth.pose[1], truth.pose[2]);
+        let eff = &out.truth.effectors[i];
+        let active = r.arm.is_some();
+        let diff = r.core.platform() == PlatformKind::Diff;
+        // The tracked point: the palm (P) for the compliant arm's robot, else the platform's
+        // tracked point.
+        let p_actual = if active {
+            [eff.palm_world[0], eff.palm_world[1]]
+        } else if diff {
+            pose.transform_point(arm_to_body(r.arm_home[0], r.arm_home[1]))
+        } else {
+            [pose.x, pose.y]
+        };
+        let q = r.actions.q_ref;
+        if r.core.follower().mode() == palanquin_follower::Mode::Tracking {
+            r.tracking.add((p_actual[0] - q[0]).hypot(p_actual[1] - q[1]));
+        }
+        let mut desired = [0.0; 3];
+        if let Some((_, sp)) = &r.arm {
+            desired = if sp.mode == ArmMode::Force { sp.f_des } else { sp.preload };
+            let home = [r.arm_home[0], r.arm_home[1], 0.0];
+            for c in 0..3 {
+                r.arm_dev[c].add(eff.palm_pose[c] - home[c]);
+                r.force_err[c].add(eff.wrench[c] - desired[c]);
+            }
+        }
+        if i != li {
+            // Formation error: the member's true tracked point relative to the initial leader's
+            // true frame, against its nominal place.
+            let point = if diff {
+                pose.transform_point(arm_to_body(r.arm_home[0], r.arm_home[1]))
+            } else {
+                [pose.x, pose.y]
+            };
+            let rel = frame.inverse().transform_point(point);
+            let nominal = if diff {
+                r.offset.pose().transform_point(arm_to_body(r.arm_home[0], r.arm_home[1]))
+            } else {
+                [r.offset.x, r.offset.y]
+            };
+            formation.add((rel[0] - nominal[0]).hypot(rel[1] - nominal[1]));
+        }
+        let est = out.robots[i].odometry.pose;
+        let e = r.core.pose_estimate(&Pose2::new(est[0], est[1], est[2])).unwrap_or(Pose2::new(est[0], est[1], est[2]));
+        let a = r.actions;
+        r.series.push(RobotSample {
+            t,
+            pose: truth.pose,
+            estimate: [e.x, e.y, e.theta],
+            q_ref: q,
+            p_actual,
+            arm: if active { eff.palm_pose } else { [0.0; 3] },
+            wrench: eff.wrench,
+            wrench_desired: desired,
+            cmd: [a.drive.vx, a.drive.vy, a.drive.omega],
+            ideal: [a.feed_forward.vx, a.feed_forward.vy, a.feed_forward.omega],
+            leader: u8::from(r.core.is_leader()),
+        });
+    }
+}
+
+/// The team key of a simulated run (derived from the seed; a simulation has no secrets).
+fn blake3_key(seed: u64) -> [u8; 32] {
+    let mut k = [0u8; 32];
+    for (i, b) in k.iter_mut().enumerate() {
+        *b = (seed.rotate_left(i as u32 * 5) as u8) ^ (i as u8).wrapping_mul(37);
+    }
+    k
+}

@@ -1,0 +1,12 @@
+//! palanquin-leader: the leader role's core.
+//!
+//! - [`path`]: G2-continuous paths through waypoints (lines, clothoids, arcs).
+//! - [`profile`]: the fastest speed profile along a path within every member's limits.
+//! - [`route`]: waypoints around known obstacles (grid A*), and swept-footprint clearance.
+//! - [`planner`]: the task trajectory: start, replan with continuity, adopt at handover, horizons.
+//!
+//! Logic without IO: nothing here reads a clock, opens a socket or sleeps; time is passed in.
+pub mod path;
+pub mod profile;
+pub mod planner;
+pub mod route;

@@ -1,0 +1,55 @@
+//! Physics steps per second of the three-robot board world (Exp. 6) on one core, and the
+//! resulting real-time factor at 1 kHz. The formation drives straight at 0.2 m/s with the board
+//! held (robot B's actuators set 1 mm out on the forward limbs, a squeeze of a few newtons), so
+//! every contact is active. Run:
+//! `cargo bench -p palanquin-plant --bench world_step -- --warm-up-time 1 --measurement-time 3`
+//! Real-time factor = 1000 steps per simulated second / measured steps per second... i.e.
+//! `(1 ms) / (time per step)`.
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use palanquin_arm_fw::ArmCommand;
+use palanquin_plant::{DriveCommand, RobotInput, World, setups};
+
+fn bench(c: &mut Criterion) {
+    let mut world = World::new(setups::exp6(7)).expect("exp6 config");
+    let dt = world.dt();
+    let a = world.output().truth.effectors[1].actuators;
+    let squeeze = ArmCommand { actuator_pos: [a[0] + 0.001, a[1] + 0.001, a[2]] };
+    let mut inp: Vec<RobotInput> = (0..3)
+        .map(|i| RobotInput {
+            drive: Some(DriveCommand { velocity: [0.2, 0.0, 0.0], issued_at: 0.0 }),
+            arm: (i == 1).then_some(squeeze),
+            lift: None,
+        })
+        .collect();
+    let mut step = |world: &mut World, inp: &mut Vec<RobotInput>| {
+        let t = world.time();
+        for i in inp.iter_mut() {
+            if let Some(d) = &mut i.drive {
+                d.issued_at = t;
+            }
+        }
+        world.step(dt, inp).expect("step");
+    };
+    // Settle the grasp and lift, and check the board really is carried.
+    for _ in 0..2000 {
+        step(&mut world, &mut inp);
+    }
+    assert!(world.failures().is_empty(), "bench world failed: {:?}", world.failures());
+    assert_eq!(world.stability().substeps, 1);
+    let mut g = c.benchmark_group("plant");
+    const STEPS: u64 = 1000;
+    g.throughput(Throughput::Elements(STEPS));
+    g.bench_function("exp6_board_world_1000_steps", |b| {
+        b.iter(|| {
+            for _ in 0..STEPS {
+                step(&mut world, &mut inp);
+            }
+        });
+    });
+    g.finish();
+    assert!(!world.output().truth.object.gone, "the board fell during the benchmark: {:?}", world.failures());
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

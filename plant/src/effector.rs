@@ -1,0 +1,346 @@
+//! The robots' effectors as light rigid palms with planar dynamics in the world frame:
+//!
+//! - [`ActiveArm`]: robot B's in-parallel arm. Three ball-screw actuators (first-order position
+//!   loop of bandwidth `actuator_bandwidth_hz`, rate limited to `max_speed`, stopped hard at the
+//!   stroke ends) in series with linear springs join base points on the platform to points on
+//!   the palm; exact planar kinematics (limb length `l_i = |P_i - B_i|` = actuator + free length
+//!   + deflection, geometry.rs), viscous damping parallel to each spring.
+//! - [`StiffPalm`]: robot C's passive revolute arm and robot A's fork-lift: a palm held at its
+//!   rest pose on the platform by a 3x3 positive-definite Cartesian spring (the paper's passive
+//!   stiffness made positive definite) with damping; the fork adds a vertical lift joint.
+//!
+//! A palm's frame: origin at the centre of its contact line, x along the line, y the direction
+//! it pushes. Its world orientation `psi` is the angle of its x axis. Contact wrenches are
+//! accumulated into `force`/`torque` by the contact module before [`PalmBody::integrate`].
+
+use palanquin_arm_fw::geometry::{ArmGeometry, LIMBS};
+
+use crate::config::{ActiveArmConfig, LiftConfig, StiffEffectorConfig};
+use crate::failure::StrokeEnd;
+use crate::math::{V2, add, arm_to_world, cross, dot, norm, omega_cross, rot, rot_sc, scale, sub, wrap_angle};
+use crate::platform::Platform;
+
+/// Planar rigid body of a palm.
+#[derive(Clone, Debug)]
+pub(crate) struct PalmBody {
+    pub(crate) pos: V2,
+    pub(crate) psi: f64,
+    pub(crate) vel: V2,
+    pub(crate) omega: f64,
+    pub(crate) mass: f64,
+    pub(crate) inertia: f64,
+    /// Half length of the contact line (m).
+    pub(crate) half_width: f64,
+    pub(crate) force: V2,
+    pub(crate) torque: f64,
+    /// sin and cos of `psi`, kept current.
+    pub(crate) sc: [f64; 2],
+}
+
+impl PalmBody {
+    pub(crate) fn tangent(&self) -> V2 {
+        [self.sc[1], self.sc[0]]
+    }
+    /// Velocity of the material point at world position `p`.
+    pub(crate) fn point_velocity(&self, p: V2) -> V2 {
+        add(self.vel, omega_cross(self.omega, sub(p, self.pos)))
+    }
+    /// Apply a world force at world point `p`.
+    pub(crate) fn apply(&mut self, f: V2, p: V2) {
+        self.force = add(self.force, f);
+        self.torque += cross(sub(p, self.pos), f);
+    }
+    /// Semi-implicit (symplectic) Euler.
+    pub(crate) fn integrate(&mut self, h: f64) {
+        self.vel = add(self.vel, scale(self.force, h / self.mass));
+        self.omega += self.torque * h / self.inertia;
+        self.pos = add(self.pos, scale(self.vel, h));
+        self.psi = wrap_angle(self.psi + self.omega * h);
+        let (s, c) = self.psi.sin_cos();
+        self.sc = [s, c];
+        self.force = [0.0; 2];
+        self.torque = 0.0;
+    }
+    pub(crate) fn kinetic_energy(&self) -> f64 {
+        0.5 * self.mass * dot(self.vel, self.vel) + 0.5 * self.inertia * self.omega * self.omega
+    }
+    /// Palm pose `(x, y, theta)` relative to a frame.
+    pub(crate) fn relative_pose(&self, f: &Frame) -> [f64; 3] {
+        let d = rot_sc(-f.s, f.c, sub(self.pos, f.origin));
+        [d[0], d[1], wrap_angle(self.psi - f.angle)]
+    }
+    pub(crate) fn hash_into(&self, h: &mut blake3::Hasher) {
+        for v in [self.pos[0], self.pos[1], self.psi, self.vel[0], self.vel[1], self.omega] {
+            h.update(&v.to_bits().to_le_bytes());
+        }
+    }
+}
+
+/// World origin and x-axis angle of a frame given by `mount = (x, y, theta)` in the platform's
+/// arm frame (x right, y forward).
+pub(crate) fn mount_frame(platform_pose: [f64; 3], mount: [f64; 3]) -> (V2, f64) {
+    (
+        arm_to_world(platform_pose, [mount[0], mount[1]]),
+        platform_pose[2] - core::f64::consts::FRAC_PI_2 + mount[2],
+    )
+}
+
+/// A platform-mounted frame in the world, with the sine and cosine of its x-axis angle.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Frame {
+    pub(crate) origin: V2,
+    pub(crate) angle: f64,
+    pub(crate) s: f64,
+    pub(crate) c: f64,
+}
+
+/// A mount on a platform, with the trig of its fixed angle offset precomputed.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Mount {
+    pub(crate) pose: [f64; 3],
+    /// sin and cos of `pose[2] - pi/2` (arm-frame x axis to platform x axis).
+    sc: [f64; 2],
+}
+
+impl Mount {
+    pub(crate) fn new(pose: [f64; 3]) -> Self {
+        let a = pose[2] - core::f64::consts::FRAC_PI_2;
+        Mount { pose, sc: [a.sin(), a.cos()] }
+    }
+    /// The mount's frame on `p` now, without trig calls (angle addition on cached values).
+    pub(crate) fn frame(&self, p: &Platform) -> Frame {
+        let [ps, pc] = p.sc;
+        let [ms, mc] = self.sc;
+        let o = rot_sc(ps, pc, [self.pose[1], -self.pose[0]]);
+        Frame {
+            origin: [p.pose[0] + o[0], p.pose[1] + o[1]],
+            angle: p.pose[2] - core::f64::consts::FRAC_PI_2 + self.pose[2],
+            s: ps * mc + pc * ms,
+            c: pc * mc - ps * ms,
+        }
+    }
+}
+
+/// Velocity of a platform-fixed point at world position `p`.
+pub(crate) fn platform_point_velocity(p: &Platform, at: V2) -> V2 {
+    add(p.world_velocity(), omega_cross(p.twist[2], sub(at, [p.pose[0], p.pose[1]])))
+}
+
+/// Robot B's active compliant arm.
+#[derive(Clone, Debug)]
+pub(crate) struct ActiveArm {
+    pub(crate) geo: ArmGeometry,
+    mount: Mount,
+    bandwidth: f64,
+    damping: f64,
+    pub(crate) actuator: [f64; LIMBS],
+    actuator_rate: [f64; LIMBS],
+    pub(crate) command: [f64; LIMBS],
+    pub(crate) deflection: [f64; LIMBS],
+    pub(crate) palm: PalmBody,
+    pub(crate) at_end: [Option<StrokeEnd>; LIMBS],
+    pub(crate) actuator_noise: f64,
+    pub(crate) deflection_noise: f64,
+}
+
+impl ActiveArm {
+    pub(crate) fn new(cfg: &ActiveArmConfig, platform: &Platform) -> Self {
+        let geo: ArmGeometry = (&cfg.geometry).into();
+        let mount = Mount::new([0.0; 3]);
+        // Start at home with relaxed springs: actuators where the home limb lengths need them.
+        let lengths = geo.limb_lengths(&geo.home);
+        let actuator = core::array::from_fn(|i| lengths[i] - geo.spring_free_length);
+        let (o, f) = mount_frame(platform.pose, mount.pose);
+        let psi = f + geo.home[2];
+        let palm = PalmBody {
+            pos: add(o, rot(f, [geo.home[0], geo.home[1]])),
+            psi,
+            sc: [psi.sin(), psi.cos()],
+            vel: platform_point_velocity(platform, o),
+            omega: platform.twist[2],
+            mass: cfg.palm_mass,
+            inertia: cfg.palm_inertia,
+            half_width: 0.5 * cfg.contact_length,
+            force: [0.0; 2],
+            torque: 0.0,
+        };
+        ActiveArm {
+            geo,
+            mount,
+            bandwidth: core::f64::consts::TAU * cfg.actuator_bandwidth_hz,
+            damping: cfg.limb_damping,
+            actuator,
+            actuator_rate: [0.0; LIMBS],
+            command: actuator,
+            deflection: [0.0; LIMBS],
+            palm,
+            at_end: [None; LIMBS],
+            actuator_noise: cfg.actuator_noise_std,
+            deflection_noise: cfg.deflection_noise_std,
+        }
+    }
+
+    /// Actuators: first-order position loop, rate limit, hard stroke ends.
+    pub(crate) fn step_actuators(&mut self, h: f64) {
+        let [lo, hi] = self.geo.stroke;
+        for i in 0..LIMBS {
+            let rate = (self.bandwidth * (self.command[i] - self.actuator[i])).clamp(-self.geo.max_speed, self.geo.max_speed);
+            let a = (self.actuator[i] + rate * h).clamp(lo, hi);
+            self.actuator_rate[i] = (a - self.actuator[i]) / h;
+            self.actuator[i] = a;
+            self.at_end[i] = if a <= lo {
+                Some(StrokeEnd::Min)
+            } else if a >= hi {
+                Some(StrokeEnd::Max)
+            } else {
+                None
+            };
+        }
+    }
+
+    /// Limb spring-damper forces on the palm.
+    pub(crate) fn apply_limb_forces(&mut self, platform: &Platform) {
+        let fr = self.mount.frame(platform);
+        let [ps, pc] = self.palm.sc;
+        for i in 0..LIMBS {
+            let b = add(fr.origin, rot_sc(fr.s, fr.c, self.geo.base[i]));
+            // The palm attachment points are given in the palm frame of geometry.rs, whose
+            // axes are the arm frame's at theta_a = 0: the same as our palm frame.
+            let p = add(self.palm.pos, rot_sc(ps, pc, self.geo.palm[i]));
+            let d = sub(p, b);
+            let l = norm(d);
+            let u = scale(d, 1.0 / l);
+            let defl = l - self.actuator[i] - self.geo.spring_free_length;
+            self.deflection[i] = defl;
+            let l_rate = dot(u, sub(self.palm.point_velocity(p), platform_point_velocity(platform, b)));
+            let tension = self.geo.spring_k * defl + self.damping * (l_rate - self.actuator_rate[i]);
+            self.palm.apply(scale(u, -tension), p);
+        }
+    }
+
+    /// True palm pose in the arm frame `(x_a, y_a, theta_a)`.
+    pub(crate) fn arm_pose(&self, platform: &Platform) -> [f64; 3] {
+        self.palm.relative_pose(&self.mount.frame(platform))
+    }
+
+    /// The arm frame's x-axis angle in the world.
+    pub(crate) fn frame_angle(&self, platform: &Platform) -> f64 {
+        self.mount.frame(platform).angle
+    }
+
+    pub(crate) fn limb_damping(&self) -> f64 {
+        self.damping
+    }
+
+    pub(crate) fn spring_energy(&self) -> f64 {
+        self.deflection.iter().map(|d| 0.5 * self.geo.spring_k * d * d).sum()
+    }
+
+    pub(crate) fn hash_into(&self, h: &mut blake3::Hasher) {
+        for v in self.actuator.iter().chain(self.command.iter()) {
+            h.update(&v.to_bits().to_le_bytes());
+        }
+        self.palm.hash_into(h);
+    }
+}
+
+/// A stiff effector (passive revolute arm, or fork-lift with its lift joint).
+#[derive(Clone, Debug)]
+pub(crate) struct StiffPalm {
+    pub(crate) mount: Mount,
+    k: [[f64; 3]; 3],
+    c: [f64; 3],
+    pub(crate) palm: PalmBody,
+    /// Deflection from rest in the rest frame `(x, y, theta)`.
+    pub(crate) deflection: [f64; 3],
+    pub(crate) joint_noise: f64,
+    pub(crate) lift: Option<Lift>,
+}
+
+/// The fork-lift's vertical joint.
+#[derive(Clone, Debug)]
+pub(crate) struct Lift {
+    pub(crate) cfg: LiftConfig,
+    pub(crate) height: f64,
+    pub(crate) command: f64,
+}
+
+impl StiffPalm {
+    pub(crate) fn new(cfg: &StiffEffectorConfig, lift: Option<&LiftConfig>, platform: &Platform) -> Self {
+        let (o, f) = mount_frame(platform.pose, cfg.mount);
+        StiffPalm {
+            mount: Mount::new(cfg.mount),
+            k: cfg.stiffness,
+            c: cfg.damping,
+            palm: PalmBody {
+                pos: o,
+                psi: f,
+                sc: [f.sin(), f.cos()],
+                vel: platform_point_velocity(platform, o),
+                omega: platform.twist[2],
+                mass: cfg.palm_mass,
+                inertia: cfg.palm_inertia,
+                half_width: 0.5 * cfg.contact_length,
+                force: [0.0; 2],
+                torque: 0.0,
+            },
+            deflection: [0.0; 3],
+            joint_noise: cfg.joint_noise_std,
+            lift: lift.map(|l| Lift { cfg: l.clone(), height: l.rest_height, command: l.rest_height }),
+        }
+    }
+
+    /// Spring-damper wrench from the rest frame on the palm.
+    pub(crate) fn apply_spring(&mut self, platform: &Platform) {
+        let fr = self.mount.frame(platform);
+        let e = self.palm.relative_pose(&fr);
+        self.deflection = e;
+        let v_rest = platform_point_velocity(platform, fr.origin);
+        let v_rel = rot_sc(-fr.s, fr.c, sub(self.palm.vel, v_rest));
+        let w_rel = self.palm.omega - platform.twist[2];
+        let rate = [v_rel[0], v_rel[1], w_rel];
+        let mut w = [0.0; 3];
+        for (r, wr) in w.iter_mut().enumerate() {
+            *wr = -(self.k[r][0] * e[0] + self.k[r][1] * e[1] + self.k[r][2] * e[2]) - self.c[r] * rate[r];
+        }
+        let fw = rot_sc(fr.s, fr.c, [w[0], w[1]]);
+        self.palm.force = add(self.palm.force, fw);
+        self.palm.torque += w[2];
+    }
+
+    pub(crate) fn step_lift(&mut self, h: f64) {
+        if let Some(l) = &mut self.lift {
+            let bw = core::f64::consts::TAU * l.cfg.bandwidth_hz;
+            let target = l.command.clamp(l.cfg.range[0], l.cfg.range[1]);
+            let rate = (bw * (target - l.height)).clamp(-l.cfg.max_speed, l.cfg.max_speed);
+            l.height = (l.height + rate * h).clamp(l.cfg.range[0], l.cfg.range[1]);
+        }
+    }
+
+    pub(crate) fn spring_energy(&self) -> f64 {
+        let e = self.deflection;
+        let mut s = 0.0;
+        for r in 0..3 {
+            for c in 0..3 {
+                s += e[r] * self.k[r][c] * e[c];
+            }
+        }
+        0.5 * s
+    }
+
+    /// Per-DOF bounds of `M^-1 K` and `M^-1 C` from the rest spring (see world.rs).
+    pub(crate) fn stiffness_trace(&self) -> (f64, f64) {
+        // Gershgorin on M^-1/2 K M^-1/2 (mass m for x, y; inertia I for theta).
+        let mass = [self.palm.mass, self.palm.mass, self.palm.inertia];
+        let row = |r: usize| (0..3).map(|j| self.k[r][j].abs() / (mass[r] * mass[j]).sqrt()).sum::<f64>();
+        let (m, i) = (self.palm.mass, self.palm.inertia);
+        (row(0).max(row(1)).max(row(2)), (self.c[0] / m).max(self.c[1] / m).max(self.c[2] / i))
+    }
+
+    pub(crate) fn hash_into(&self, h: &mut blake3::Hasher) {
+        self.palm.hash_into(h);
+        if let Some(l) = &self.lift {
+            h.update(&l.height.to_bits().to_le_bytes());
+        }
+    }
+}

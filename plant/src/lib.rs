@@ -1,0 +1,52 @@
+//! palanquin-plant: the physical world of palanquin (Sugar & Kumar, IEEE T-RA 2002) as logic
+//! without IO. A [`World`] is built from a serde-deserialisable [`WorldConfig`] and stepped with
+//! `step(dt, &inputs)` (1 kHz by default); it never reads a clock, opens a socket or sleeps.
+//!
+//! What it simulates: velocity-controlled platforms (differential drive and omnidirectional,
+//! with limits, lag and a motor watchdog), wheel-encoder odometry with seeded errors, robot B's
+//! active compliant arm (ball-screw actuators in series with springs, exact planar kinematics,
+//! a light palm with its own dynamics), stiff effectors (robot C's passive revolute arm, robot
+//! A's fork-lift) with positive-definite in-plane compliance, the rigid box and the flexible
+//! board held by palm-like line contacts with friction that carries their weight, obstacles,
+//! range sensors and the failures of a carrying task.
+//!
+//! What it guarantees:
+//! - the same config (seed included) and inputs give bit-identical trajectories
+//!   ([`World::state_hash`]);
+//! - a config is validated before use; errors name the field and the problem; a bad step
+//!   request returns an error and leaves the world unchanged;
+//! - each physics substep stays inside the stability limit of its integrator (see
+//!   [`world`]'s docs and [`World::stability`]);
+//! - sensors (odometry, arm, joints, range) are kept apart from ground truth.
+//!
+//! Frames (PAPER.md): world `(x, y, theta)`, theta the heading; body twists `(vx, vy, omega)`
+//! with x forward, y left; the arm frame of a platform has **y along the heading and x to the
+//! right**, so an arm-frame point `(xa, ya)` is at world `p + R(theta) (ya, -xa)`.
+//! Units are SI throughout.
+
+pub mod board;
+pub mod config;
+mod contact;
+mod effector;
+pub mod error;
+pub mod failure;
+pub mod math;
+mod object;
+pub mod obstacle;
+pub mod odometry;
+pub mod platform;
+pub mod range;
+pub mod setups;
+pub mod world;
+
+pub use board::BoardState;
+pub use config::WorldConfig;
+pub use error::{ConfigError, StepError};
+pub use failure::{BoardBreak, Body, DropCause, Failure, FailureEvent, StrokeEnd};
+pub use odometry::Odometry;
+pub use platform::DriveCommand;
+pub use range::RangeScan;
+pub use world::{
+    ContactTruth, EffectorTruth, GroundTruth, JointSensors, ObjectTruth, PlatformTruth, RobotInput, RobotOutput, Stability,
+    StepOutput, World,
+};

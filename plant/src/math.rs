@@ -1,0 +1,170 @@
+//! Small planar (SE(2)) helpers on plain arrays, so the hot physics loop stays allocation free
+//! and independent of a linear-algebra crate.
+//!
+//! Conventions: world frame x, y in metres, heading theta in radians measured from world x
+//! counter-clockwise. A body twist is `(vx, vy, omega)` in the body frame with x forward, y left.
+
+/// A 2-D vector in metres (or newtons, metres per second, ...).
+pub type V2 = [f64; 2];
+
+#[inline]
+pub(crate) fn add(a: V2, b: V2) -> V2 {
+    [a[0] + b[0], a[1] + b[1]]
+}
+
+#[inline]
+pub(crate) fn sub(a: V2, b: V2) -> V2 {
+    [a[0] - b[0], a[1] - b[1]]
+}
+
+#[inline]
+pub(crate) fn scale(a: V2, s: f64) -> V2 {
+    [a[0] * s, a[1] * s]
+}
+
+#[inline]
+pub(crate) fn dot(a: V2, b: V2) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+/// z component of the cross product `a x b`.
+#[inline]
+pub(crate) fn cross(a: V2, b: V2) -> f64 {
+    a[0] * b[1] - a[1] * b[0]
+}
+
+#[inline]
+pub(crate) fn norm(a: V2) -> f64 {
+    // Plain sqrt: libm's hypot guards against overflow we cannot have here and is slow.
+    (a[0] * a[0] + a[1] * a[1]).sqrt()
+}
+
+/// Rotate `v` by the angle whose sine and cosine are `(s, c)`.
+#[inline]
+pub(crate) fn rot_sc(s: f64, c: f64, v: V2) -> V2 {
+    [c * v[0] - s * v[1], s * v[0] + c * v[1]]
+}
+
+/// Rotate `v` by `theta`.
+#[inline]
+pub(crate) fn rot(theta: f64, v: V2) -> V2 {
+    let (s, c) = theta.sin_cos();
+    rot_sc(s, c, v)
+}
+
+/// Velocity of the material point at offset `r` (world) of a body spinning at `omega`.
+#[inline]
+pub(crate) fn omega_cross(omega: f64, r: V2) -> V2 {
+    [-omega * r[1], omega * r[0]]
+}
+
+/// Wrap an angle to `(-pi, pi]`.
+pub fn wrap_angle(a: f64) -> f64 {
+    use core::f64::consts::{PI, TAU};
+    // Fast paths for the common cases (in range, or one turn out); fmod is slow.
+    if a > -PI && a <= PI {
+        return a;
+    }
+    if a > PI && a <= 3.0 * PI {
+        return a - TAU;
+    }
+    if a <= -PI && a > -3.0 * PI {
+        return a + TAU;
+    }
+    let two_pi = TAU;
+    let mut w = a % two_pi;
+    if w > core::f64::consts::PI {
+        w -= two_pi;
+    } else if w <= -core::f64::consts::PI {
+        w += two_pi;
+    }
+    w
+}
+
+/// Exact integration of a constant body twist `(vx, vy, omega)` over `dt` (the SE(2)
+/// exponential), applied to `pose`. Both the platforms' ground truth and the odometry use it,
+/// so that error-free odometry reproduces the truth to rounding.
+pub fn integrate_twist(pose: [f64; 3], twist: [f64; 3], dt: f64) -> [f64; 3] {
+    let (s, c) = pose[2].sin_cos();
+    integrate_twist_sc(pose, s, c, twist, dt)
+}
+
+/// [`integrate_twist`] with the sine and cosine of `pose[2]` already known.
+pub(crate) fn integrate_twist_sc(pose: [f64; 3], s: f64, c: f64, twist: [f64; 3], dt: f64) -> [f64; 3] {
+    let [vx, vy, w] = twist;
+    let x = w * dt;
+    // Body-frame displacement of the exponential map: sin(x)/x and (1 - cos x)/x. Below
+    // |x| = 1e-2 their series to x^4 / x^5 are exact to double precision (next terms
+    // x^6/5040 < 2e-16) and avoid both trig calls and 0/0.
+    let (a, b) = if x.abs() < 1e-2 {
+        let x2 = x * x;
+        (1.0 - x2 / 6.0 + x2 * x2 / 120.0, x * (0.5 - x2 / 24.0 + x2 * x2 / 720.0))
+    } else {
+        (x.sin() / x, (1.0 - x.cos()) / x)
+    };
+    let dx = (a * vx - b * vy) * dt;
+    let dy = (b * vx + a * vy) * dt;
+    let d = rot_sc(s, c, [dx, dy]);
+    [pose[0] + d[0], pose[1] + d[1], wrap_angle(pose[2] + x)]
+}
+
+/// The arm-frame point `(xa, ya)` (x to the platform's right, y along its heading) of a platform
+/// at world `pose`, in world coordinates: `p + R(theta) (ya, -xa)` (PAPER.md eqs. 4-5).
+#[inline]
+pub fn arm_to_world(pose: [f64; 3], arm: V2) -> V2 {
+    add([pose[0], pose[1]], rot(pose[2], [arm[1], -arm[0]]))
+}
+
+/// World direction angle of an arm-frame angle `theta_a` on a platform with heading `theta`
+/// when the palm pushes along its own +y: the palm normal points along `theta + theta_a`.
+#[inline]
+pub fn arm_angle_to_world(theta: f64, theta_a: f64) -> f64 {
+    theta + theta_a
+}
+
+/// Inverse of [`arm_to_world`]: world point to the platform's arm frame.
+#[inline]
+pub fn world_to_arm(pose: [f64; 3], p: V2) -> V2 {
+    let d = rot(-pose[2], sub(p, [pose[0], pose[1]]));
+    [-d[1], d[0]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn twist_integration_matches_a_circle() {
+        // Quarter circle of radius 2 m at v = 1 m/s.
+        let w = 0.5;
+        let t = core::f64::consts::FRAC_PI_2 / w;
+        let mut p = [0.0, 0.0, 0.0];
+        let n = 1000;
+        for _ in 0..n {
+            p = integrate_twist(p, [1.0, 0.0, w], t / n as f64);
+        }
+        assert!((p[0] - 2.0).abs() < 1e-9 && (p[1] - 2.0).abs() < 1e-9, "{p:?}");
+        assert!((p[2] - core::f64::consts::FRAC_PI_2).abs() < 1e-9);
+    }
+
+    #[test]
+    fn arm_frame_round_trips_and_matches_the_paper() {
+        let pose = [1.0, 2.0, 0.3];
+        let (xa, ya) = (0.254, 0.568);
+        let w = arm_to_world(pose, [xa, ya]);
+        // PAPER.md eqs. (4)-(5).
+        let p1 = pose[0] + xa * pose[2].sin() + ya * pose[2].cos();
+        let p2 = pose[1] - xa * pose[2].cos() + ya * pose[2].sin();
+        assert!((w[0] - p1).abs() < 1e-12 && (w[1] - p2).abs() < 1e-12);
+        let back = world_to_arm(pose, w);
+        assert!((back[0] - xa).abs() < 1e-12 && (back[1] - ya).abs() < 1e-12);
+    }
+
+    #[test]
+    fn wrap_angle_stays_in_range() {
+        for k in -20..20 {
+            let a = wrap_angle(0.1 + k as f64 * 1.7);
+            assert!(a > -core::f64::consts::PI && a <= core::f64::consts::PI);
+        }
+    }
+}

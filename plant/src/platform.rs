@@ -1,0 +1,191 @@
+//! Velocity-controlled mobile platforms: differential drive (TRC Labmate) and omnidirectional
+//! (Nomad XR4000), with speed and acceleration limits, a first-order lag of the velocity loop,
+//! and a motor watchdog that brakes to a stop at the deceleration limit when the newest command
+//! is older than the timeout.
+//!
+//! A platform is kinematic: its drive's velocity loop is assumed to reject the arm's reaction
+//! forces (a 100+ kg base against tens of newtons), so the arm does not push it around.
+//! Body twist `(vx, vy, omega)`: x forward, y left; a differential drive has `vy = 0` and
+//! ignores a commanded `vy`. Pose integration is the exact SE(2) exponential of the twist
+//! (unicycle `x' = v cos theta`, PAPER.md eq. 9, for the differential drive).
+
+use crate::config::PlatformConfig;
+use crate::math::integrate_twist_sc;
+
+/// A drive command: body-frame velocities and the plant time it was issued (for the watchdog).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DriveCommand {
+    /// `(vx, vy, omega)` (m/s, m/s, rad/s), body frame (x forward, y left).
+    pub velocity: [f64; 3],
+    /// Time the command was issued, on the plant's clock (s).
+    pub issued_at: f64,
+}
+
+/// Runtime state of one platform.
+#[derive(Clone, Debug)]
+pub(crate) struct Platform {
+    speed_limit: [f64; 3],
+    accel_limit: [f64; 3],
+    lag: f64,
+    timeout: f64,
+    pub(crate) pose: [f64; 3],
+    /// Body twist actually executed.
+    pub(crate) twist: [f64; 3],
+    last: Option<DriveCommand>,
+    pub(crate) braking: bool,
+    /// sin and cos of `pose[2]`, kept current.
+    pub(crate) sc: [f64; 2],
+    /// `(dt, 1 - exp(-dt / lag))` of the last step, to skip the exp for a fixed dt.
+    alpha: (f64, f64),
+}
+
+impl Platform {
+    pub(crate) fn new(cfg: &PlatformConfig, pose: [f64; 3]) -> Self {
+        let omni = cfg.drive.is_omni();
+        Platform {
+            speed_limit: [cfg.max_speed, if omni { cfg.max_speed } else { 0.0 }, cfg.max_yaw_rate],
+            accel_limit: [cfg.max_accel, if omni { cfg.max_accel } else { 0.0 }, cfg.max_yaw_accel],
+            lag: cfg.lag_time_constant,
+            timeout: cfg.watchdog_timeout,
+            pose,
+            twist: [0.0; 3],
+            last: None,
+            braking: true,
+            sc: [pose[2].sin(), pose[2].cos()],
+            alpha: (f64::NAN, 1.0),
+        }
+    }
+
+    /// Latest-value semantics: keep the newest command by issue time.
+    pub(crate) fn command(&mut self, cmd: DriveCommand) {
+        match self.last {
+            Some(l) if l.issued_at > cmd.issued_at => {}
+            _ => self.last = Some(cmd),
+        }
+    }
+
+    /// Advance by `dt` at plant time `now` (the end of the step). Returns the executed twist.
+    pub(crate) fn step(&mut self, now: f64, dt: f64) -> [f64; 3] {
+        let fresh = self.last.filter(|c| now - c.issued_at <= self.timeout);
+        self.braking = fresh.is_none();
+        // Fraction of the remaining error a first-order lag removes in dt (exact for a step).
+        if self.alpha.0 != dt {
+            self.alpha = (dt, if self.lag > 0.0 { 1.0 - (-dt / self.lag).exp() } else { 1.0 });
+        }
+        let alpha = self.alpha.1;
+        for k in 0..3 {
+            let lim = self.speed_limit[k];
+            let dv_max = self.accel_limit[k] * dt;
+            let v = self.twist[k];
+            let change = match fresh {
+                Some(c) => {
+                    let target = c.velocity[k].clamp(-lim, lim);
+                    ((target - v) * alpha).clamp(-dv_max, dv_max)
+                }
+                // Watchdog: brake at the deceleration limit, never overshooting zero.
+                None => (-v).clamp(-dv_max, dv_max),
+            };
+            self.twist[k] = (v + change).clamp(-lim, lim);
+        }
+        self.pose = integrate_twist_sc(self.pose, self.sc[0], self.sc[1], self.twist, dt);
+        let (s, c) = self.pose[2].sin_cos();
+        self.sc = [s, c];
+        self.twist
+    }
+
+    /// World-frame linear velocity of the platform reference point.
+    pub(crate) fn world_velocity(&self) -> [f64; 2] {
+        crate::math::rot_sc(self.sc[0], self.sc[1], [self.twist[0], self.twist[1]])
+    }
+
+    pub(crate) fn hash_into(&self, h: &mut blake3::Hasher) {
+        for v in self.pose.iter().chain(self.twist.iter()) {
+            h.update(&v.to_bits().to_le_bytes());
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::PlatformConfig;
+    use proptest::prelude::*;
+
+    fn cmd(v: [f64; 3], t: f64) -> DriveCommand {
+        DriveCommand { velocity: v, issued_at: t }
+    }
+
+    #[test]
+    fn reaches_the_commanded_speed_and_the_watchdog_brakes_at_the_limit() {
+        let cfg = PlatformConfig::labmate();
+        let mut p = Platform::new(&cfg, [0.0; 3]);
+        let dt = 1e-3;
+        let mut t = 0.0;
+        for _ in 0..3000 {
+            t += dt;
+            p.command(cmd([0.4, 0.0, 0.2], t));
+            p.step(t, dt);
+        }
+        assert!((p.twist[0] - 0.4).abs() < 1e-6 && (p.twist[2] - 0.2).abs() < 1e-6, "{:?}", p.twist);
+        // Stop sending: after the timeout the watchdog brakes at max_accel.
+        let stale_from = t;
+        let mut stopped_at = None;
+        let mut prev = p.twist[0];
+        for _ in 0..3000 {
+            t += dt;
+            p.step(t, dt);
+            if t - stale_from > cfg.watchdog_timeout + dt {
+                assert!(p.braking);
+                let decel = (prev - p.twist[0]) / dt;
+                assert!(decel <= cfg.max_accel * (1.0 + 1e-9), "decel {decel}");
+            }
+            prev = p.twist[0];
+            if stopped_at.is_none() && p.twist == [0.0; 3] {
+                stopped_at = Some(t - stale_from);
+            }
+        }
+        // 0.4 m/s at 0.5 m/s^2 takes 0.8 s after the 0.25 s timeout (and the lag phase).
+        let s = stopped_at.expect("watchdog never stopped the platform");
+        assert!(s > 0.25 + 0.7 && s < 0.25 + 0.9, "stopped after {s} s");
+    }
+
+    #[test]
+    fn a_diff_drive_never_moves_sideways() {
+        let mut p = Platform::new(&PlatformConfig::labmate(), [0.0; 3]);
+        for i in 0..500 {
+            let t = i as f64 * 1e-3;
+            p.command(cmd([0.3, 0.5, 0.0], t));
+            p.step(t, 1e-3);
+        }
+        assert_eq!(p.twist[1], 0.0);
+        assert!(p.pose[1].abs() < 1e-12);
+    }
+
+    proptest! {
+        #[test]
+        fn limits_are_never_exceeded(
+            cmds in proptest::collection::vec((-5.0f64..5.0, -5.0f64..5.0, -5.0f64..5.0, 0u8..4), 1..200),
+            omni in any::<bool>(),
+        ) {
+            let cfg = if omni { PlatformConfig::xr4000() } else { PlatformConfig::labmate() };
+            let mut p = Platform::new(&cfg, [0.0; 3]);
+            let dt = 1e-3;
+            let mut t = 0.0;
+            let lim = [cfg.max_speed, if omni { cfg.max_speed } else { 0.0 }, cfg.max_yaw_rate];
+            let acc = [cfg.max_accel, if omni { cfg.max_accel } else { 0.0 }, cfg.max_yaw_accel];
+            for (vx, vy, w, skip) in cmds {
+                for _ in 0..20 {
+                    t += dt;
+                    // Some commands are withheld so the watchdog also gets exercised.
+                    if skip != 0 { p.command(cmd([vx, vy, w], t)); }
+                    let before = p.twist;
+                    p.step(t, dt);
+                    for k in 0..3 {
+                        prop_assert!(p.twist[k].abs() <= lim[k] + 1e-12);
+                        prop_assert!((p.twist[k] - before[k]).abs() <= acc[k] * dt * (1.0 + 1e-9) + 1e-15);
+                    }
+                }
+            }
+        }
+    }
+}

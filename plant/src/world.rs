@@ -1,0 +1,805 @@
+//! The world: robots (platform + encoders + effector + range sensor), the object, its contacts
+//! and the obstacles, stepped with `dt` and per-robot inputs passed in.
+//!
+//! Each [`World::step`] runs `n` equal substeps of `h = dt / n`: platforms, encoders and
+//! actuators advance; effector springs and contacts accumulate forces; palms and the object
+//! integrate with semi-implicit (symplectic) Euler; failures are checked. Sensors (arm, joints,
+//! range) and collisions are evaluated once per step.
+//!
+//! Stability: `n` is the smallest count with `(omega h)^2 + 2 c h <= 3`, three quarters of the
+//! limit `(omega h)^2 + 2 c h < 4` of semi-implicit Euler on a damped oscillator
+//! `x'' = -omega^2 x - c x'`.
+//! `omega^2` and `c` are upper estimates per body (every spring's stiffness / damping over the
+//! body's mass, and its stiffness times squared lever over its inertia, whichever is larger),
+//! summed over each pair of bodies joined by a contact. [`World::stability`] reports them.
+//! With the defaults and the paper's setups `n = 1` at 1 kHz.
+
+use palanquin_arm_fw::{ArmCommand, ArmSensors, LIMBS, Pose};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::board::BoardState;
+use crate::config::{EffectorConfig, Face, Grasp, ObjectConfig, WorldConfig};
+use crate::contact::Contact;
+use crate::effector::{ActiveArm, StiffPalm};
+use crate::error::{ConfigError, StepError};
+use crate::failure::{Body, DropCause, Failure, FailureEvent, StrokeEnd};
+use crate::math::{V2, dot, rot};
+use crate::object::{Object, Shape};
+use crate::obstacle::Obstacle;
+use crate::odometry::{Encoders, Odometry};
+use crate::platform::{DriveCommand, Platform};
+use crate::range::{RangeScan, RangeSensor};
+
+/// Share of the semi-implicit Euler stability limit (4) the substep may use.
+const STABILITY_BUDGET: f64 = 3.0;
+
+/// What one robot gets from its computers this step. `None` fields keep the previous value
+/// (latest-value semantics; a drive command goes stale and trips the watchdog).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RobotInput {
+    /// New drive command, if any.
+    pub drive: Option<DriveCommand>,
+    /// New actuator position setpoints for an active arm (from `palanquin_arm_fw`).
+    pub arm: Option<ArmCommand>,
+    /// New fork-lift height setpoint (m).
+    pub lift: Option<f64>,
+}
+
+/// A stiff effector's joint sensor.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct JointSensors {
+    /// Revolute arm: joint angle (rad) = the palm's rotation from rest. Fork-lift: height (m).
+    pub position: f64,
+    /// The in-plane deflection of the palm from rest `(x, y, theta)` in its rest frame
+    /// (strain-gauge style reading of the stiff arm's elastic deformation) (m, m, rad).
+    pub deflection: [f64; 3],
+}
+
+/// What one robot's sensors report.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RobotOutput {
+    /// Platform odometry (dead reckoning from the wheel encoders).
+    pub odometry: Odometry,
+    /// Active arm sensors for the arm-fw core (with noise).
+    pub arm: Option<ArmSensors>,
+    /// Stiff effector joint sensors (with noise).
+    pub joint: Option<JointSensors>,
+    /// Range scan (see `fresh`).
+    pub range: Option<RangeScan>,
+}
+
+/// A platform's true state.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PlatformTruth {
+    /// World pose `(x, y, theta)`.
+    pub pose: [f64; 3],
+    /// Executed body twist `(vx, vy, omega)`.
+    pub twist: [f64; 3],
+    /// The watchdog is braking (no fresh command).
+    pub braking: bool,
+}
+
+/// An effector's true state.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EffectorTruth {
+    /// Palm centre and push-direction angle in the world `(x, y, angle)`.
+    pub palm_world: [f64; 3],
+    /// Palm pose in its base frame: for the active arm `(x_a, y_a, theta_a)` in the arm frame;
+    /// for a stiff effector its deflection from rest.
+    pub palm_pose: Pose,
+    /// Wrench applied by the palm on the object `(Fx, Fy, Mz)` in the same base frame, moment
+    /// about the palm centre (N, N, N m).
+    pub wrench: [f64; 3],
+    /// Active arm: true actuator positions (m); zero otherwise.
+    pub actuators: [f64; LIMBS],
+    /// Active arm: true spring deflections (m); zero otherwise.
+    pub deflections: [f64; LIMBS],
+}
+
+/// A contact's true state.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactTruth {
+    /// Normal force (N); for the fork support, the board's centre reaction.
+    pub normal: f64,
+    /// Normal force at each end of the contact line (N).
+    pub end_forces: [f64; 2],
+    /// In-plane tangential friction force on the object (N).
+    pub tangential: f64,
+    /// Vertical friction force carrying the weight share (N).
+    pub vertical: f64,
+    /// Weight share this contact must carry now (N).
+    pub weight_share: f64,
+    /// Moment on the object about the palm centre (N m).
+    pub moment: f64,
+    /// Palm-to-face angle (rad).
+    pub tilt: f64,
+    /// Accumulated slip, in plane plus vertical (m).
+    pub slip: f64,
+    /// Friction is at the cone (slipping) this step.
+    pub sliding: bool,
+    /// The palm rolls on one edge (one end carries no load while the other does).
+    pub edge: bool,
+}
+
+/// The object's true state.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ObjectTruth {
+    /// Pose of its centre `(x, y, phi)`.
+    pub pose: [f64; 3],
+    /// Velocity `(vx, vy, omega)` (world).
+    pub velocity: [f64; 3],
+    /// Dropped or broken: no longer carried.
+    pub gone: bool,
+}
+
+/// Ground truth, kept apart from the sensors.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct GroundTruth {
+    /// Platforms, by robot.
+    pub platforms: Vec<PlatformTruth>,
+    /// Effectors, by robot.
+    pub effectors: Vec<EffectorTruth>,
+    /// Contacts, by robot.
+    pub contacts: Vec<ContactTruth>,
+    /// The object.
+    pub object: ObjectTruth,
+    /// The board's bending state, if the object is a board.
+    pub board: Option<BoardState>,
+}
+
+/// Everything one step produces.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepOutput {
+    /// World time at the end of the step (s).
+    pub time: f64,
+    /// Sensor outputs, by robot.
+    pub robots: Vec<RobotOutput>,
+    /// Ground truth.
+    pub truth: GroundTruth,
+    /// Failures that started during this step.
+    pub events: Vec<FailureEvent>,
+}
+
+/// The substep stability estimate (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stability {
+    /// Estimated highest angular frequency (rad/s).
+    pub omega_max: f64,
+    /// Estimated highest damping rate c / m (1/s).
+    pub damping_max: f64,
+    /// Substeps per configured step.
+    pub substeps: usize,
+    /// `omega_max * h` at the configured step.
+    pub omega_h: f64,
+}
+
+#[derive(Clone, Debug)]
+enum Effector {
+    Active(ActiveArm),
+    Stiff(StiffPalm),
+}
+
+impl Effector {
+    fn palm(&self) -> &crate::effector::PalmBody {
+        match self {
+            Effector::Active(a) => &a.palm,
+            Effector::Stiff(s) => &s.palm,
+        }
+    }
+}
+
+/// The simulated world. See the crate docs.
+#[derive(Clone, Debug)]
+pub struct World {
+    cfg: WorldConfig,
+    time: f64,
+    dt: f64,
+    omega2: f64,
+    damp: f64,
+    cos_max_tilt: f64,
+    platforms: Vec<Platform>,
+    encoders: Vec<Encoders>,
+    effectors: Vec<Effector>,
+    contacts: Vec<Contact>,
+    ranges: Vec<Option<RangeSensor>>,
+    rngs: Vec<ChaCha8Rng>,
+    object: Object,
+    obstacles: Vec<Obstacle>,
+    board: Option<BoardState>,
+    crushed: Vec<bool>,
+    stroke: Vec<[Option<StrokeEnd>; LIMBS]>,
+    colliding: Vec<bool>,
+    history: Vec<FailureEvent>,
+    out: StepOutput,
+}
+
+impl World {
+    /// Build a world; the config is validated first.
+    pub fn new(cfg: WorldConfig) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        let n = cfg.robots.len();
+        let platforms: Vec<Platform> = cfg.robots.iter().map(|r| Platform::new(&r.platform, r.initial_pose)).collect();
+        let encoders = cfg.robots.iter().map(|r| Encoders::new(&r.platform, r.initial_pose)).collect();
+        let effectors = cfg
+            .robots
+            .iter()
+            .zip(&platforms)
+            .map(|(r, p)| match &r.effector {
+                EffectorConfig::ActiveArm(a) => Effector::Active(ActiveArm::new(a, p)),
+                EffectorConfig::PassiveRevolute(s) => Effector::Stiff(StiffPalm::new(s, None, p)),
+                EffectorConfig::ForkLift { arm, lift } => Effector::Stiff(StiffPalm::new(arm, Some(lift), p)),
+            })
+            .collect();
+        let contacts = cfg
+            .robots
+            .iter()
+            .map(|r| Contact::new(match r.grasp {
+                Grasp::Face(f) => Some(f),
+                Grasp::Support => None,
+            }))
+            .collect();
+        let ranges = cfg.robots.iter().map(|r| r.range_sensor.as_ref().map(RangeSensor::new)).collect();
+        // One independent ChaCha stream per robot, so adding a sensor to one robot does not
+        // change another robot's noise.
+        let rngs = (0..n)
+            .map(|i| {
+                let mut r = ChaCha8Rng::seed_from_u64(cfg.seed);
+                r.set_stream(i as u64 + 1);
+                r
+            })
+            .collect();
+        let object = Object::new(&cfg.object, cfg.gravity);
+        let obstacles: Vec<Obstacle> = cfg.obstacles.iter().map(Obstacle::from).collect();
+        let n_obst = obstacles.len();
+        let dt = 1.0 / cfg.physics_rate_hz;
+        let mut w = World {
+            time: 0.0,
+            dt,
+            omega2: 0.0,
+            damp: 0.0,
+            cos_max_tilt: cfg.contact.max_tilt.cos(),
+            platforms,
+            encoders,
+            effectors,
+            contacts,
+            ranges,
+            rngs,
+            object,
+            obstacles,
+            board: None,
+            crushed: vec![false; n],
+            stroke: vec![[None; LIMBS]; n],
+            colliding: vec![false; (n + 1) * n_obst],
+            history: Vec::new(),
+            out: StepOutput::default(),
+            cfg,
+        };
+        w.estimate_stability();
+        w.board = w.evaluate_board(0.0).map(|(s, _)| s);
+        w.fill_output();
+        Ok(w)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &WorldConfig {
+        &self.cfg
+    }
+
+    /// World time (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// The configured fixed step `1 / physics_rate_hz` (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Number of robots.
+    pub fn robot_count(&self) -> usize {
+        self.platforms.len()
+    }
+
+    /// The latest output (also returned by [`step`](Self::step)).
+    pub fn output(&self) -> &StepOutput {
+        &self.out
+    }
+
+    /// Every failure so far, in order.
+    pub fn failures(&self) -> &[FailureEvent] {
+        &self.history
+    }
+
+    /// The substep stability estimate at the configured step.
+    pub fn stability(&self) -> Stability {
+        let n = self.substeps_for(self.dt);
+        let h = self.dt / n as f64;
+        Stability { omega_max: self.omega2.sqrt(), damping_max: self.damp, substeps: n, omega_h: self.omega2.sqrt() * h }
+    }
+
+    fn estimate_stability(&mut self) {
+        let c = &self.cfg.contact;
+        let obj = &self.object;
+        // The object's bound: all its contacts, linear and rotational (levers from the actual
+        // face geometry) separately, then the larger.
+        let (mut ok_lin, mut ok_rot, mut oc_lin, mut oc_rot) = (0.0, 0.0, 0.0, 0.0);
+        if !obj.is_wall() {
+            for (e, ct) in self.effectors.iter().zip(&self.contacts) {
+                let Some(face) = ct.face else { continue };
+                let hw = e.palm().half_width;
+                let (fc, n, _) = obj.face(face);
+                let r = crate::math::sub(fc, obj.pos);
+                let t = [-n[1], n[0]];
+                let ln = crate::math::cross(r, n).abs() + hw;
+                let lt = crate::math::cross(r, t).abs();
+                ok_lin += (2.0 * c.normal_stiffness + c.tangential_stiffness) / obj.mass;
+                oc_lin += (2.0 * c.normal_damping + c.tangential_damping) / obj.mass;
+                ok_rot += (2.0 * c.normal_stiffness * ln * ln + c.tangential_stiffness * lt * lt) / obj.inertia;
+                oc_rot += (2.0 * c.normal_damping * ln * ln + c.tangential_damping * lt * lt) / obj.inertia;
+            }
+        }
+        let (ko, co) = (f64::max(ok_lin, ok_rot), f64::max(oc_lin, oc_rot));
+        let (mut w2, mut dm) = (ko, co);
+        for (e, ct) in self.effectors.iter().zip(&self.contacts) {
+            let (ke, ce) = match e {
+                Effector::Active(a) => palm_bounds(&a.palm, a.geo.spring_k, a.geo.palm.iter().map(|p| dot(*p, *p)), 3.0, a_damping(a)),
+                Effector::Stiff(s) => s.stiffness_trace(),
+            };
+            let p = e.palm();
+            let (kc, cc, pair) = if ct.face.is_some() {
+                let hw2 = p.half_width * p.half_width;
+                (
+                    ((2.0 * c.normal_stiffness + c.tangential_stiffness) / p.mass).max(2.0 * c.normal_stiffness * hw2 / p.inertia),
+                    ((2.0 * c.normal_damping + c.tangential_damping) / p.mass).max(2.0 * c.normal_damping * hw2 / p.inertia),
+                    1.0,
+                )
+            } else {
+                (0.0, 0.0, 0.0)
+            };
+            w2 = w2.max(ke + kc + pair * ko);
+            dm = dm.max(ce + cc + pair * co);
+        }
+        self.omega2 = w2;
+        self.damp = dm;
+    }
+
+    fn substeps_for(&self, dt: f64) -> usize {
+        let mut n = 1usize;
+        loop {
+            let h = dt / n as f64;
+            if self.omega2 * h * h + 2.0 * self.damp * h <= STABILITY_BUDGET || n >= 1000 {
+                return n;
+            }
+            n += 1;
+        }
+    }
+
+    /// Advance the world by `dt` seconds with one input per robot; returns this step's output.
+    /// On an error nothing changes.
+    pub fn step(&mut self, dt: f64, inputs: &[RobotInput]) -> Result<&StepOutput, StepError> {
+        if !(dt.is_finite() && dt > 0.0 && dt <= 0.1) {
+            return Err(StepError::BadDt(dt));
+        }
+        if inputs.len() != self.platforms.len() {
+            return Err(StepError::InputCount { expected: self.platforms.len(), got: inputs.len() });
+        }
+        for (i, inp) in inputs.iter().enumerate() {
+            if let Some(d) = inp.drive
+                && !(d.velocity.iter().all(|v| v.is_finite()) && d.issued_at.is_finite())
+            {
+                return Err(StepError::NotFinite { robot: i, field: "drive" });
+            }
+            if let Some(a) = inp.arm
+                && !a.actuator_pos.iter().all(|v| v.is_finite())
+            {
+                return Err(StepError::NotFinite { robot: i, field: "arm" });
+            }
+            if let Some(l) = inp.lift
+                && !l.is_finite()
+            {
+                return Err(StepError::NotFinite { robot: i, field: "lift" });
+            }
+        }
+        for (i, inp) in inputs.iter().enumerate() {
+            if let Some(d) = inp.drive {
+                self.platforms[i].command(d);
+            }
+            match &mut self.effectors[i] {
+                Effector::Active(a) => {
+                    if let Some(c) = inp.arm {
+                        a.command = c.actuator_pos;
+                    }
+                }
+                Effector::Stiff(s) => {
+                    if let (Some(l), Some(lift)) = (inp.lift, s.lift.as_mut()) {
+                        lift.command = l;
+                    }
+                }
+            }
+        }
+        self.out.events.clear();
+        let n = self.substeps_for(dt);
+        let h = dt / n as f64;
+        let t0 = self.time;
+        for k in 1..=n {
+            let t = t0 + dt * k as f64 / n as f64;
+            self.substep(t, h);
+        }
+        self.time = t0 + dt;
+        self.check_collisions();
+        self.sense();
+        self.fill_output();
+        Ok(&self.out)
+    }
+
+    fn lift_ramp(&self, t: f64) -> f64 {
+        let d = self.cfg.contact.lift_duration;
+        if d <= 0.0 { 1.0 } else { (t / d).min(1.0) }
+    }
+
+    fn substep(&mut self, t: f64, h: f64) {
+        for i in 0..self.platforms.len() {
+            let twist = self.platforms[i].step(t, h);
+            self.encoders[i].update(twist, h, &mut self.rngs[i]);
+            let p = &self.platforms[i];
+            match &mut self.effectors[i] {
+                Effector::Active(a) => {
+                    a.step_actuators(h);
+                    a.apply_limb_forces(p);
+                }
+                Effector::Stiff(s) => {
+                    s.step_lift(h);
+                    s.apply_spring(p);
+                }
+            }
+        }
+        let ramp = self.lift_ramp(t);
+        let g = self.cfg.gravity;
+        if !self.object.gone {
+            // Weight shares: box, equal among its friction grasps (opposite faces, symmetric
+            // by assumption); board, the beam's end reactions; wall, none.
+            let faces = self.contacts.iter().filter(|c| c.face.is_some()).count().max(1) as f64;
+            let board_ends = self.board.map(|b| b.end_reactions);
+            let w_full = self.object.weight;
+            for i in 0..self.contacts.len() {
+                let Some(face) = self.contacts[i].face else { continue };
+                let full = match (&self.object.shape, board_ends) {
+                    (Shape::Box, _) => w_full / faces,
+                    (Shape::Board(_), Some(r)) => {
+                        // Reactions are for the lifted weight; rescale to the full weight.
+                        let k = if ramp > 0.0 { 1.0 / ramp } else { 0.0 };
+                        if face == Face::MinusX { r[0] * k } else { r[1] * k }
+                    }
+                    _ => 0.0,
+                };
+                let palm = match &mut self.effectors[i] {
+                    Effector::Active(a) => &mut a.palm,
+                    Effector::Stiff(s) => &mut s.palm,
+                };
+                self.contacts[i].compute(palm, &mut self.object, &self.cfg.contact, full * ramp, full, g, h);
+            }
+        }
+        for e in &mut self.effectors {
+            match e {
+                Effector::Active(a) => a.palm.integrate(h),
+                Effector::Stiff(s) => s.palm.integrate(h),
+            }
+        }
+        self.object.integrate(h);
+        self.check_failures(t, h, ramp);
+    }
+
+    /// The board's bending state with the weight lifted by fraction `ramp`; the compression is
+    /// the mean normal force of the end contacts.
+    fn evaluate_board(&self, ramp: f64) -> Option<(BoardState, Option<crate::failure::BoardBreak>)> {
+        let Shape::Board(model) = &self.object.shape else { return None };
+        let (mut sum, mut count) = (0.0, 0usize);
+        for c in self.contacts.iter().filter(|c| c.face.is_some()) {
+            sum += c.normal();
+            count += 1;
+        }
+        let p = if count == 0 { 0.0 } else { sum / count as f64 };
+        let mut support = None;
+        for (c, e) in self.contacts.iter().zip(&self.effectors) {
+            if c.face.is_none()
+                && let Effector::Stiff(s) = e
+            {
+                let local = self.object.to_local(s.palm.pos);
+                let a = local[0] + 0.5 * model.length;
+                if local[1].abs() <= 0.5 * model.width && a > 0.0 && a < model.length {
+                    let delta = s.lift.as_ref().map(|l| l.height - l.cfg.rest_height).unwrap_or(0.0);
+                    support = Some((a, delta));
+                }
+            }
+        }
+        Some(model.evaluate(self.object.weight * ramp, p, support))
+    }
+
+    fn report(&mut self, time: f64, failure: Failure) {
+        let ev = FailureEvent { time, failure };
+        self.out.events.push(ev.clone());
+        self.history.push(ev);
+    }
+
+    fn name(&self, i: usize) -> String {
+        self.cfg.robots[i].name.clone()
+    }
+
+    fn check_failures(&mut self, t: f64, h: f64, ramp: f64) {
+        // Arm stroke ends (edge triggered, re-armed when the actuator leaves the end).
+        for i in 0..self.effectors.len() {
+            if let Effector::Active(a) = &self.effectors[i] {
+                let ends = a.at_end;
+                let pos = a.actuator;
+                for j in 0..LIMBS {
+                    if let Some(end) = ends[j]
+                        && self.stroke[i][j] != Some(end)
+                    {
+                        let f = Failure::ArmStrokeEnd { robot: i, name: self.name(i), actuator: j, end, position: pos[j] };
+                        self.report(t, f);
+                    }
+                    self.stroke[i][j] = ends[j];
+                }
+            }
+        }
+        if self.object.gone || self.object.is_wall() {
+            return;
+        }
+        let c = self.cfg.contact.clone();
+        let cos_max_tilt = self.cos_max_tilt;
+        let mut drop: Option<(usize, DropCause)> = None;
+        for i in 0..self.contacts.len() {
+            let ct = &mut self.contacts[i];
+            if ct.face.is_none() {
+                continue;
+            }
+            let n = ct.normal();
+            if n > 0.0 {
+                ct.established = true;
+                ct.lost_for = 0.0;
+            } else if ct.established || ramp >= 1.0 {
+                ct.lost_for += h;
+            }
+            let cause = if ct.lost_for > c.lost_time {
+                Some(DropCause::ContactLost { duration: ct.lost_for })
+            } else if n > 0.0 && ct.tilt_sc[1] < cos_max_tilt {
+                Some(DropCause::Tilted { angle: ct.tilt(), limit: c.max_tilt })
+            } else if ct.slip() > c.slip_limit {
+                Some(DropCause::Slipped { slip: ct.slip(), needed: ct.needed, capacity: ct.capacity })
+            } else {
+                None
+            };
+            let crushed = n > self.object.crush_limit && !self.crushed[i];
+            if crushed {
+                self.crushed[i] = true;
+                let f = Failure::Crushed { robot: i, name: self.name(i), normal_force: n, limit: self.object.crush_limit };
+                self.report(t, f);
+            }
+            if drop.is_none()
+                && let Some(cause) = cause
+            {
+                drop = Some((i, cause));
+            }
+        }
+        if let Some((robot, cause)) = drop {
+            let f = Failure::Dropped { robot, name: self.name(robot), cause };
+            self.report(t, f);
+            self.release_object();
+            return;
+        }
+        if let Some((state, brk)) = self.evaluate_board(ramp) {
+            self.board = Some(state);
+            if let Some(b) = brk {
+                self.report(t, Failure::BoardBroken(b));
+                self.release_object();
+            }
+        }
+    }
+
+    fn release_object(&mut self) {
+        self.object.gone = true;
+        self.object.vel = [0.0; 2];
+        self.object.omega = 0.0;
+        for c in &mut self.contacts {
+            c.release();
+        }
+    }
+
+    fn check_collisions(&mut self) {
+        let n = self.platforms.len();
+        let no = self.obstacles.len();
+        if no == 0 {
+            return;
+        }
+        let [os, oc] = self.object.sc;
+        for j in 0..no {
+            for b in 0..=n {
+                let hit = if b < n {
+                    let p = &self.platforms[b];
+                    self.obstacles[j].overlaps_circle([p.pose[0], p.pose[1]], self.cfg.robots[b].platform.footprint_radius)
+                } else {
+                    !self.object.is_wall() && !self.object.gone && self.obstacles[j].overlaps_rect(self.object.pos, self.object.half, os, oc)
+                };
+                let k = j * (n + 1) + b;
+                if hit && !self.colliding[k] {
+                    let (body, name) = if b < n { (Body::Platform(b), self.name(b)) } else { (Body::Object, "object".to_string()) };
+                    self.report(self.time, Failure::Collision { body, name, obstacle: j });
+                }
+                self.colliding[k] = hit;
+            }
+        }
+    }
+
+    fn sense(&mut self) {
+        let now = self.time;
+        for i in 0..self.platforms.len() {
+            let rng = &mut self.rngs[i];
+            if let Some(r) = &mut self.ranges[i] {
+                r.maybe_scan(now, self.platforms[i].pose, &self.obstacles, rng);
+            }
+        }
+    }
+
+    fn fill_output(&mut self) {
+        let n = self.platforms.len();
+        self.out.time = self.time;
+        self.out.robots.resize_with(n, RobotOutput::default);
+        self.out.truth.platforms.resize_with(n, PlatformTruth::default);
+        self.out.truth.effectors.resize_with(n, EffectorTruth::default);
+        self.out.truth.contacts.resize_with(n, ContactTruth::default);
+        for i in 0..n {
+            let p = &self.platforms[i];
+            let rng = &mut self.rngs[i];
+            let ro = &mut self.out.robots[i];
+            ro.odometry = self.encoders[i].out;
+            let et = &mut self.out.truth.effectors[i];
+            match &self.effectors[i] {
+                Effector::Active(a) => {
+                    let an = a.actuator_noise;
+                    let dn = a.deflection_noise;
+                    let mut s = ArmSensors::default();
+                    for j in 0..LIMBS {
+                        s.actuator_pos[j] = a.actuator[j] + noise(rng, an);
+                        s.spring_deflection[j] = a.deflection[j] + noise(rng, dn);
+                    }
+                    ro.arm = Some(s);
+                    et.palm_pose = a.arm_pose(p);
+                    et.actuators = a.actuator;
+                    et.deflections = a.deflection;
+                    let f = a.frame_angle(p);
+                    et.wrench = wrench_in(self.contacts[i].force_on_object, self.contacts[i].moment, f);
+                }
+                Effector::Stiff(s) => {
+                    let sd = s.joint_noise;
+                    let position = match &s.lift {
+                        Some(l) => l.height,
+                        None => s.deflection[2],
+                    } + noise(rng, sd);
+                    ro.joint = Some(JointSensors { position, deflection: s.deflection });
+                    et.palm_pose = s.deflection;
+                    let f = s.mount.frame(p).angle;
+                    et.wrench = wrench_in(self.contacts[i].force_on_object, self.contacts[i].moment, f);
+                }
+            }
+            let palm = self.effectors[i].palm();
+            et.palm_world = [palm.pos[0], palm.pos[1], palm.psi + core::f64::consts::FRAC_PI_2];
+            if let Some(r) = &self.ranges[i] {
+                match &mut ro.range {
+                    Some(scan) => scan.clone_from(&r.scan),
+                    None => ro.range = Some(r.scan.clone()),
+                }
+            }
+            self.out.truth.platforms[i] = PlatformTruth { pose: p.pose, twist: p.twist, braking: p.braking };
+            let c = &self.contacts[i];
+            self.out.truth.contacts[i] = if c.face.is_some() {
+                ContactTruth {
+                    normal: c.normal(),
+                    end_forces: c.ends,
+                    tangential: c.ft,
+                    vertical: c.fz,
+                    weight_share: c.share,
+                    moment: c.moment,
+                    tilt: c.tilt(),
+                    slip: c.slip(),
+                    sliding: c.sliding,
+                    edge: (c.ends[0] > 0.0) != (c.ends[1] > 0.0),
+                }
+            } else {
+                let r = self.board.map(|b| b.centre_reaction).unwrap_or(0.0);
+                ContactTruth { normal: r, weight_share: r, vertical: r, ..ContactTruth::default() }
+            };
+        }
+        let o = &self.object;
+        self.out.truth.object = ObjectTruth { pose: [o.pos[0], o.pos[1], o.phi], velocity: [o.vel[0], o.vel[1], o.omega], gone: o.gone };
+        self.out.truth.board = self.board;
+    }
+
+    /// Mechanical energy: kinetic energy of palms and object plus the potential energy of limb
+    /// springs, stiff-effector springs and contact springs (J). Platforms are velocity
+    /// sources and not counted.
+    pub fn energy(&self) -> f64 {
+        let mut e = self.object.kinetic_energy();
+        for ef in &self.effectors {
+            e += match ef {
+                Effector::Active(a) => a.palm.kinetic_energy() + a.spring_energy(),
+                Effector::Stiff(s) => s.palm.kinetic_energy() + s.spring_energy(),
+            };
+        }
+        for c in &self.contacts {
+            e += c.spring_energy(&self.cfg.contact);
+        }
+        e
+    }
+
+    /// A BLAKE3 hash of the complete dynamic state (every float's bits, the RNG positions),
+    /// for bit-identical determinism checks.
+    pub fn state_hash(&self) -> [u8; 32] {
+        let mut h = blake3::Hasher::new();
+        h.update(&self.time.to_bits().to_le_bytes());
+        for i in 0..self.platforms.len() {
+            self.platforms[i].hash_into(&mut h);
+            self.encoders[i].hash_into(&mut h);
+            match &self.effectors[i] {
+                Effector::Active(a) => a.hash_into(&mut h),
+                Effector::Stiff(s) => s.hash_into(&mut h),
+            }
+            self.contacts[i].hash_into(&mut h);
+            h.update(&self.rngs[i].get_word_pos().to_le_bytes());
+            if let Some(r) = &self.ranges[i] {
+                for v in &r.scan.ranges {
+                    h.update(&v.to_bits().to_le_bytes());
+                }
+            }
+        }
+        self.object.hash_into(&mut h);
+        h.update(&(self.history.len() as u64).to_le_bytes());
+        *h.finalize().as_bytes()
+    }
+
+    /// Place the object at `pose` at rest (for tests and scenario set-up before the first step).
+    pub fn set_object_pose(&mut self, pose: [f64; 3]) {
+        self.object.pos = [pose[0], pose[1]];
+        self.object.phi = pose[2];
+        self.object.vel = [0.0; 2];
+        self.object.omega = 0.0;
+        self.fill_output();
+    }
+
+    /// Give the object a velocity `(vx, vy, omega)` (for stability tests).
+    pub fn set_object_velocity(&mut self, v: [f64; 3]) {
+        self.object.vel = [v[0], v[1]];
+        self.object.omega = v[2];
+    }
+
+    /// Is the object config a board?
+    pub fn has_board(&self) -> bool {
+        matches!(self.cfg.object, ObjectConfig::Board(_))
+    }
+}
+
+fn a_damping(a: &ActiveArm) -> f64 {
+    a.limb_damping()
+}
+
+/// Per-DOF bounds of a palm on its limbs: linear `sum k / m`, rotational `sum k r^2 / I`.
+fn palm_bounds(p: &crate::effector::PalmBody, k: f64, r2: impl Iterator<Item = f64> + Clone, limbs: f64, c: f64) -> (f64, f64) {
+    let sum_r2: f64 = r2.sum();
+    ((limbs * k / p.mass).max(k * sum_r2 / p.inertia), (limbs * c / p.mass).max(c * sum_r2 / p.inertia))
+}
+
+fn noise(rng: &mut ChaCha8Rng, std: f64) -> f64 {
+    if std > 0.0 {
+        let n: f64 = StandardNormal.sample(rng);
+        std * n
+    } else {
+        0.0
+    }
+}
+
+/// Express a world force and moment in a frame with x-axis angle `frame`.
+fn wrench_in(f: V2, m: f64, frame: f64) -> [f64; 3] {
+    let l = rot(-frame, f);
+    [l[0], l[1], m]
+}

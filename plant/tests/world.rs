@@ -1,0 +1,182 @@
+//! World-level behaviour: determinism, energy in an unforced damped world, config and step
+//! validation, obstacles / range / collisions, the watchdog, stroke ends and crushing.
+
+mod common;
+
+use common::{Rig, stiffness_setpoint};
+use palanquin_arm_fw::ArmCommand;
+use palanquin_plant::config::{ObstacleConfig, WorldConfig};
+use palanquin_plant::setups::{EXP1_ARM_STIFFNESS, EXP6_ARM_STIFFNESS, exp1, exp6};
+use palanquin_plant::{Body, DriveCommand, Failure, RobotInput, StepError, World};
+
+fn noisy_exp6(seed: u64) -> WorldConfig {
+    let mut c = exp6(seed);
+    for r in &mut c.robots {
+        r.platform.encoders.slip_std = 0.02;
+        r.platform.encoders.ticks_per_rev = 2048;
+    }
+    c.obstacles.push(ObstacleConfig::Circle { centre: [5.0, 1.0], radius: 0.4 });
+    c
+}
+
+fn run_hash(seed: u64) -> ([u8; 32], [f64; 3]) {
+    let mut rig = Rig::new(noisy_exp6(seed), stiffness_setpoint(EXP6_ARM_STIFFNESS, [0.0, 4.45, 0.0]));
+    for i in 0..3 {
+        rig.drive[i] = Some([0.1, 0.0, 0.0]);
+    }
+    rig.run(3.0);
+    (rig.world.state_hash(), rig.world.output().robots[1].odometry.pose)
+}
+
+#[test]
+fn same_seed_is_bit_identical_and_another_seed_is_not() {
+    let (a, pa) = run_hash(42);
+    let (b, pb) = run_hash(42);
+    assert_eq!(a, b);
+    assert_eq!(pa.map(f64::to_bits), pb.map(f64::to_bits));
+    let (c, _) = run_hash(43);
+    assert_ne!(a, c);
+}
+
+#[test]
+fn energy_does_not_grow_in_an_unforced_damped_world() {
+    // Close the grasp with the controller, then freeze the actuators (no more input), kick the
+    // box and watch the mechanical energy.
+    let mut rig = Rig::new(exp1(2), stiffness_setpoint(EXP1_ARM_STIFFNESS, [0.0, 44.0, 0.0]));
+    rig.run(1.5);
+    let hold = rig.world.output().truth.effectors[1].actuators;
+    let inputs = [RobotInput::default(), RobotInput { arm: Some(ArmCommand { actuator_pos: hold }), ..Default::default() }];
+    let dt = rig.world.dt();
+    for _ in 0..500 {
+        rig.world.step(dt, &inputs).unwrap();
+    }
+    let settled = rig.world.energy();
+    rig.world.set_object_velocity([0.02, 0.01, 0.05]);
+    let e0 = rig.world.energy();
+    assert!(e0 > settled + 1e-4, "the kick adds energy: {settled} -> {e0}");
+    let mut max = e0;
+    for _ in 0..3000 {
+        rig.world.step(dt, &inputs).unwrap();
+        max = max.max(rig.world.energy());
+    }
+    let end = rig.world.energy();
+    assert!(max <= e0 * 1.02, "energy grew: {e0} -> max {max}");
+    assert!(end - settled < 0.1 * (e0 - settled), "not damped: {settled} {e0} {end}");
+    assert!(rig.world.failures().is_empty(), "{:?}", rig.world.failures());
+}
+
+#[test]
+fn the_default_setups_need_a_single_substep_at_1_khz() {
+    for c in [exp1(0), exp6(0)] {
+        let s = World::new(c).unwrap().stability();
+        assert_eq!(s.substeps, 1, "{s:?}");
+        assert!(s.omega_h < 1.0, "{s:?}");
+    }
+}
+
+#[test]
+fn configs_round_trip_through_toml_and_bad_ones_are_named() {
+    let c = exp6(7);
+    let text = toml::to_string(&c).unwrap();
+    let back: WorldConfig = toml::from_str(&text).unwrap();
+    assert_eq!(back, c);
+    let unknown = text.replacen("seed = 7", "seed = 7\nsede = 1", 1);
+    assert!(toml::from_str::<WorldConfig>(&unknown).unwrap_err().to_string().contains("sede"));
+    // The paper's printed passive stiffness is rejected, naming the field.
+    let mut bad = exp1(0);
+    if let palanquin_plant::config::EffectorConfig::ForkLift { arm, .. } = &mut bad.robots[0].effector {
+        arm.stiffness = palanquin_plant::setups::EXP1_PASSIVE_PRINTED;
+    }
+    let e = World::new(bad).unwrap_err().to_string();
+    assert!(e.contains("robots[0].effector.fork_lift.arm.stiffness") && e.contains("not positive definite"), "{e}");
+    let mut bad = exp1(0);
+    bad.robots[1].platform.max_speed = -1.0;
+    assert!(World::new(bad).unwrap_err().to_string().contains("robots[1].platform.max_speed"));
+    let mut bad = exp1(0);
+    bad.robots.clear();
+    assert!(World::new(bad).unwrap_err().to_string().contains("1..=4 robots"));
+}
+
+#[test]
+fn bad_step_requests_are_refused_and_change_nothing() {
+    let mut w = World::new(exp1(1)).unwrap();
+    let h = w.state_hash();
+    let ok = [RobotInput::default(); 2];
+    assert_eq!(w.step(0.0, &ok).unwrap_err(), StepError::BadDt(0.0));
+    assert!(matches!(w.step(f64::NAN, &ok), Err(StepError::BadDt(_))));
+    assert_eq!(w.step(1e-3, &ok[..1]).unwrap_err(), StepError::InputCount { expected: 2, got: 1 });
+    let nan = [RobotInput::default(), RobotInput { arm: Some(ArmCommand { actuator_pos: [f64::NAN; 3] }), ..Default::default() }];
+    assert_eq!(w.step(1e-3, &nan).unwrap_err(), StepError::NotFinite { robot: 1, field: "arm" });
+    assert_eq!(w.state_hash(), h);
+    // A coarse dt is sub-stepped and stays finite.
+    w.step(0.02, &ok).unwrap();
+    assert!(w.output().truth.object.pose.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn range_sensor_sees_the_obstacle_and_driving_into_it_is_a_collision() {
+    let mut c = exp1(4);
+    // A circle 2 m ahead of robot A (at x = 1.3, heading +x).
+    c.obstacles.push(ObstacleConfig::Circle { centre: [3.3, 0.0], radius: 0.3 });
+    c.obstacles.push(ObstacleConfig::Rect { centre: [0.0, 5.0], size: [1.0, 1.0], angle: 0.4 });
+    let mut w = World::new(c).unwrap();
+    let dt = w.dt();
+    let mut t = 0.0;
+    let mut checked = false;
+    for _ in 0..8000 {
+        let d = Some(DriveCommand { velocity: [0.5, 0.0, 0.0], issued_at: t });
+        let inp = [RobotInput { drive: d, ..Default::default() }, RobotInput { drive: d, ..Default::default() }];
+        let o = w.step(dt, &inp).unwrap();
+        t = o.time;
+        let scan = o.robots[0].range.as_ref().unwrap();
+        if scan.fresh && !checked {
+            // The middle of 16 beams over 180 degrees straddles the heading; take the nearest.
+            let x = o.truth.platforms[0].pose[0];
+            let expect = 3.3 - 0.3 - x;
+            let best = scan.ranges.iter().cloned().fold(f64::INFINITY, f64::min);
+            assert!((best - expect).abs() < 0.08, "range {best} vs {expect}");
+            checked = true;
+        }
+    }
+    assert!(checked);
+    let hit = w.failures().iter().find(|e| matches!(e.failure, Failure::Collision { body: Body::Platform(0), obstacle: 0, .. }));
+    let hit = hit.unwrap_or_else(|| panic!("no collision: {:?}", w.failures()));
+    assert!(hit.failure.to_string().contains("platform of robot 0 (A) hit obstacle 0"), "{}", hit.failure);
+}
+
+#[test]
+fn the_watchdog_stops_a_platform_whose_commands_stop() {
+    let mut w = World::new(exp1(1)).unwrap();
+    let dt = w.dt();
+    let d = Some(DriveCommand { velocity: [0.3, 0.0, 0.0], issued_at: 0.0 });
+    w.step(dt, &[RobotInput { drive: d, ..Default::default() }, RobotInput::default()]).unwrap();
+    for _ in 0..3000 {
+        w.step(dt, &[RobotInput::default(); 2]).unwrap();
+    }
+    let p = w.output().truth.platforms[0];
+    assert!(p.braking && p.twist == [0.0; 3], "{p:?}");
+    // It moved a little (until the 0.25 s timeout) and then stopped.
+    assert!(p.pose[0] > 1.3 + 0.005 && p.pose[0] < 1.3 + 0.1, "{p:?}");
+}
+
+#[test]
+fn stroke_ends_and_crushing_are_reported() {
+    let mut w = World::new(exp1(1)).unwrap();
+    let dt = w.dt();
+    let home = w.output().truth.effectors[1].actuators;
+    // Push limbs 1 and 2 (the forward ones) 40 mm out: the palm crushes the box against A's fork.
+    let push = [RobotInput::default(), RobotInput { arm: Some(ArmCommand { actuator_pos: [home[0] + 0.04, home[1] + 0.04, home[2]] }), ..Default::default() }];
+    for _ in 0..1000 {
+        w.step(dt, &push).unwrap();
+    }
+    assert!(w.failures().iter().any(|e| matches!(e.failure, Failure::Crushed { robot: 1, .. })), "{:?}", w.failures());
+    // Beyond the stroke: the actuator stops at its end, reported once.
+    let far = [RobotInput::default(), RobotInput { arm: Some(ArmCommand { actuator_pos: [home[0], home[1], 1.0] }), ..Default::default() }];
+    for _ in 0..2000 {
+        w.step(dt, &far).unwrap();
+    }
+    let ends: Vec<_> = w.failures().iter().filter(|e| matches!(e.failure, Failure::ArmStrokeEnd { actuator: 2, .. })).collect();
+    assert_eq!(ends.len(), 1, "{:?}", w.failures());
+    assert!(ends[0].failure.to_string().contains("actuator 2 at its upper stroke end"), "{}", ends[0].failure);
+    assert_eq!(w.output().truth.effectors[1].actuators[2], 0.225);
+}

@@ -1,0 +1,806 @@
+//! Message kinds and their payload structs.
+//!
+//! Frames and units (SI throughout): the **world frame** is a robot's odometry frame, x and y
+//! in metres and theta in radians counter-clockwise from x. The **platform (body) frame** has x
+//! along the heading and y to the left for velocities (`vx` forward, `vy` left, `omega`
+//! counter-clockwise). The **arm frame** follows the paper (PAPER.md, eq. 4-5): `y_a` along the
+//! platform's heading, `x_a` to its right, `theta_a` counter-clockwise, origin at the arm's base
+//! reference point. Wrenches are (Fx, Fy) in N along the arm frame's axes and Mz in N m.
+//! Times on the wire are `u64` nanoseconds of the *sender's* clock. Floats are `f32`: 7 digits
+//! are micrometres at 10 m, far below odometry error, and halve the bytes.
+//!
+//! Every float must be finite: encode refuses and decode rejects NaN or infinity, so a
+//! controller never receives a NaN set point from the wire.
+
+use crate::bounded::BoundedList;
+use bincode::de::Decoder;
+use bincode::enc::Encoder;
+use bincode::error::{AllowedEnumVariants, DecodeError, EncodeError};
+use bincode::{Decode, Encode};
+
+/// Samples in one [`Plan`]: 21 samples at 0.1 s spacing span 2.0 s of the formation
+/// trajectory, i.e. 100 bus periods at 50 Hz, so a follower rides through far more than
+/// 0.5 s of lost plans.
+pub const MAX_PLAN_SAMPLES: usize = 21;
+/// Members described by one [`Task`] (the paper uses 2 or 3 robots).
+pub const MAX_MEMBERS: usize = 6;
+/// Ranges in one [`RangeScan`] (120 = one every 3 degrees over a full turn).
+pub const MAX_RANGES: usize = 120;
+/// Values in one [`Telemetry`] record.
+pub const MAX_TELEMETRY_VALUES: usize = 64;
+
+/// Defines a fieldless enum encoded as one `u8` on the wire; an unknown value is a decode
+/// error naming the type.
+macro_rules! wire_enum {
+    ($(#[$m:meta])* pub enum $name:ident { $($(#[$vm:meta])* $var:ident = $val:expr),+ $(,)? }) => {
+        $(#[$m])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        #[repr(u8)]
+        pub enum $name { $($(#[$vm])* $var = $val),+ }
+
+        impl $name {
+            /// Every value, in wire order.
+            pub const ALL: &'static [$name] = &[$($name::$var),+];
+            const ALLOWED: AllowedEnumVariants = AllowedEnumVariants::Allowed(&[$($val),+]);
+
+            /// The value whose wire byte is `v`, if any.
+            pub fn from_u8(v: u8) -> Option<Self> {
+                match v {
+                    $(x if x == $val => Some($name::$var),)+
+                    _ => None,
+                }
+            }
+        }
+
+        impl Encode for $name {
+            fn encode<E: Encoder>(&self, encoder: &mut E) -> Result<(), EncodeError> {
+                (*self as u8).encode(encoder)
+            }
+        }
+
+        impl<C> Decode<C> for $name {
+            fn decode<D: Decoder<Context = C>>(decoder: &mut D) -> Result<Self, DecodeError> {
+                let v = u8::decode(decoder)?;
+                Self::from_u8(v).ok_or(DecodeError::UnexpectedVariant {
+                    type_name: stringify!($name),
+                    allowed: &Self::ALLOWED,
+                    found: v as u32,
+                })
+            }
+        }
+        bincode::impl_borrow_decode!($name);
+    };
+}
+
+/// Defines a bit-set newtype; decode rejects bits that this protocol version does not define.
+macro_rules! wire_flags {
+    ($(#[$m:meta])* pub struct $name:ident($t:ty) { $($(#[$fm:meta])* $flag:ident = $bit:expr),+ $(,)? }) => {
+        $(#[$m])*
+        #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+        pub struct $name($t);
+
+        impl $name {
+            $($(#[$fm])* pub const $flag: $name = $name(1 << $bit);)+
+            /// Every defined flag.
+            pub const ALL: $name = $name(0 $(| (1 << $bit))+);
+
+            /// No flag set.
+            pub const fn empty() -> Self { $name(0) }
+            /// The raw bits.
+            pub const fn bits(self) -> $t { self.0 }
+            /// The set with these bits, or `None` if an undefined bit is set.
+            pub const fn from_bits(bits: $t) -> Option<Self> {
+                if bits & !Self::ALL.0 == 0 { Some($name(bits)) } else { None }
+            }
+            /// Whether every flag of `other` is set.
+            pub const fn contains(self, other: Self) -> bool { self.0 & other.0 == other.0 }
+            /// Sets the flags of `other`.
+            pub fn insert(&mut self, other: Self) { self.0 |= other.0; }
+            /// Clears the flags of `other`.
+            pub fn remove(&mut self, other: Self) { self.0 &= !other.0; }
+            /// Union of both sets.
+            #[must_use]
+            pub const fn union(self, other: Self) -> Self { $name(self.0 | other.0) }
+        }
+
+        impl Encode for $name {
+            fn encode<E: Encoder>(&self, encoder: &mut E) -> Result<(), EncodeError> {
+                self.0.encode(encoder)
+            }
+        }
+
+        impl<C> Decode<C> for $name {
+            fn decode<D: Decoder<Context = C>>(decoder: &mut D) -> Result<Self, DecodeError> {
+                let bits = <$t>::decode(decoder)?;
+                Self::from_bits(bits).ok_or(DecodeError::Other(concat!(
+                    "undefined bits set in ",
+                    stringify!($name)
+                )))
+            }
+        }
+        bincode::impl_borrow_decode!($name);
+    };
+}
+
+/// A pose in the plane: `x`, `y` in m, `theta` in rad.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct Pose2 {
+    /// x, m.
+    pub x: f32,
+    /// y, m.
+    pub y: f32,
+    /// Orientation, rad, counter-clockwise.
+    pub theta: f32,
+}
+
+/// A planar velocity: `vx`, `vy` in m/s, `omega` in rad/s (frame given by the field using it).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct Twist2 {
+    /// Velocity along x, m/s.
+    pub vx: f32,
+    /// Velocity along y, m/s.
+    pub vy: f32,
+    /// Angular velocity, rad/s, counter-clockwise.
+    pub omega: f32,
+}
+
+/// A point in the plane, m.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct Point2 {
+    /// x, m.
+    pub x: f32,
+    /// y, m.
+    pub y: f32,
+}
+
+/// A planar wrench in the arm frame: forces in N, moment in N m.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct Wrench {
+    /// Force along the arm frame's x (the platform's right), N.
+    pub fx: f32,
+    /// Force along the arm frame's y (the platform's heading), N.
+    pub fy: f32,
+    /// Moment about z, N m.
+    pub mz: f32,
+}
+
+/// The arm effector's pose in the arm frame (PAPER.md eq. 4-5).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct ArmPose {
+    /// To the platform's right, m.
+    pub x_a: f32,
+    /// Along the platform's heading, m.
+    pub y_a: f32,
+    /// Orientation, rad.
+    pub theta_a: f32,
+}
+
+/// A 3x3 Cartesian stiffness `K` of eq. (1), row-major over (x, y, theta): units N/m in the
+/// translational block, N/rad (= N m/m) in the coupling terms, N m/rad for theta-theta.
+/// Not required to be symmetric or definite on the wire: the paper's passive matrices are
+/// indefinite, and judging them is the receiver's job.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct Stiffness {
+    /// Rows of `K`.
+    pub k: [[f32; 3]; 3],
+}
+
+impl Stiffness {
+    /// A diagonal stiffness.
+    pub fn diagonal(kx: f32, ky: f32, ktheta: f32) -> Self {
+        Self {
+            k: [[kx, 0.0, 0.0], [0.0, ky, 0.0], [0.0, 0.0, ktheta]],
+        }
+    }
+}
+
+wire_enum! {
+    /// Locomotion of a member's platform.
+    pub enum PlatformKind {
+        /// Differential drive (nonholonomic), like the Labmate.
+        Diff = 1,
+        /// Omnidirectional (holonomic), like the XR4000.
+        Omni = 2,
+    }
+}
+
+wire_enum! {
+    /// A member's manipulator.
+    pub enum ArmKind {
+        /// Actively controlled compliant 3-DOF in-parallel arm.
+        Active = 1,
+        /// Passive stiff arm with one revolute joint.
+        PassiveRevolute = 2,
+        /// Stiff fork-lift arm (one vertical prismatic joint).
+        Fork = 3,
+    }
+}
+
+wire_enum! {
+    /// Arm control mode (PAPER.md, "Arm control").
+    pub enum ArmMode {
+        /// Stiffness law f = f_preload + K (x0 - x).
+        Stiffness = 1,
+        /// Hold a prescribed wrench.
+        Force = 2,
+        /// No force control; monitor only.
+        Passive = 3,
+    }
+}
+
+wire_enum! {
+    /// A robot's role in the current epoch.
+    pub enum Role {
+        /// Plans and broadcasts the formation trajectory.
+        Leader = 1,
+        /// Tracks its reference derived from the leader's plan.
+        Follower = 2,
+    }
+}
+
+wire_enum! {
+    /// Coarse health of a member.
+    pub enum Health {
+        /// Everything nominal.
+        Ok = 1,
+        /// Working with reduced margins (e.g. stale plan, arm near limit).
+        Degraded = 2,
+        /// Cannot continue the task.
+        Fault = 3,
+    }
+}
+
+wire_enum! {
+    /// Why a member asks for the lead.
+    pub enum HandoverReason {
+        /// It sees an obstacle the leader may not see (paper, experiment 3).
+        Obstacle = 1,
+        /// The operator asked.
+        Operator = 2,
+        /// The current leader reports a fault.
+        LeaderFault = 3,
+        /// A planned change of leader at a stage boundary.
+        Planned = 4,
+    }
+}
+
+wire_enum! {
+    /// Why the team must stop.
+    pub enum StopReason {
+        /// Operator stop.
+        Operator = 1,
+        /// A peer's messages stopped arriving.
+        PeerLost = 2,
+        /// The plan horizon ran out before a new plan arrived.
+        PlanHorizonExhausted = 3,
+        /// An arm reported a fault.
+        ArmFault = 4,
+        /// The object was dropped or lost contact.
+        ObjectDropped = 5,
+        /// An obstacle blocks the path.
+        Obstacle = 6,
+        /// A hardware link (drive, arm) went silent.
+        LinkDown = 7,
+        /// An arm left its workspace.
+        ArmWorkspace = 8,
+        /// Internal force far outside its set point (crushing or slipping).
+        ForceLimit = 9,
+        /// The task is complete.
+        TaskComplete = 10,
+    }
+}
+
+wire_flags! {
+    /// Status flags of a member.
+    pub struct StatusFlags(u16) {
+        /// The arm is close to a workspace limit.
+        ARM_NEAR_LIMIT = 0,
+        /// An obstacle is in view.
+        OBSTACLE_SEEN = 1,
+        /// The plan in use is older than the staleness threshold.
+        PLAN_STALE = 2,
+        /// The member is executing a stop.
+        STOPPING = 3,
+        /// The member holds the object (contact detected).
+        HOLDING = 4,
+        /// The arm reports a fault.
+        ARM_FAULT = 5,
+        /// Odometry is suspect (slip, encoder fault).
+        ODOMETRY_SUSPECT = 6,
+        /// A link to a peer or to hardware is degraded.
+        LINK_DEGRADED = 7,
+    }
+}
+
+wire_flags! {
+    /// Arm fault flags.
+    pub struct ArmFaults(u16) {
+        /// An actuator reached its stroke limit.
+        STROKE_LIMIT = 0,
+        /// A spring deflection exceeded its rated range.
+        SPRING_OVERLOAD = 1,
+        /// The arm controller missed deadlines.
+        OVERRUN = 2,
+        /// No set point arrived within the watchdog time.
+        SETPOINT_TIMEOUT = 3,
+        /// A sensor reading was implausible.
+        SENSOR = 4,
+    }
+}
+
+/// One sample of the formation reference frame, world frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct PlanSample {
+    /// Pose of the formation reference frame.
+    pub pose: Pose2,
+    /// Its velocity in the world frame (for cubic Hermite interpolation).
+    pub twist: Twist2,
+}
+
+/// The leader's horizon of the formation trajectory. Sample `i` is at sender time
+/// `t0_ns + i * spacing_ns`; the epoch is in the header.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct Plan {
+    /// Plan id; a new id means a replanned trajectory.
+    pub plan_id: u32,
+    /// Sender clock of the first sample, ns.
+    pub t0_ns: u64,
+    /// Spacing between samples, ns (> 0 when there are two or more samples).
+    pub spacing_ns: u32,
+    /// Samples, oldest first.
+    pub samples: BoundedList<PlanSample, MAX_PLAN_SAMPLES>,
+}
+
+/// What the leader tells one member about its part in the task.
+#[derive(Clone, Copy, Debug, PartialEq, Encode, Decode)]
+pub struct MemberSpec {
+    /// Member id.
+    pub member: u16,
+    /// Its platform.
+    pub platform: PlatformKind,
+    /// Its arm.
+    pub arm: ArmKind,
+    /// Desired pose relative to the leader frame: (x, y, psi) = (r_1i, psi_1i).
+    pub formation: Pose2,
+    /// Internal force / preload wrench f_1i, arm frame.
+    pub preload: Wrench,
+    /// Arm mode.
+    pub arm_mode: ArmMode,
+    /// Desired Cartesian stiffness.
+    pub stiffness: Stiffness,
+    /// Wrench to hold in force mode.
+    pub force_setpoint: Wrench,
+}
+
+impl Default for MemberSpec {
+    /// An all-zero entry for member 0 (a placeholder slot of a [`BoundedList`]).
+    fn default() -> Self {
+        Self {
+            member: 0,
+            platform: PlatformKind::Diff,
+            arm: ArmKind::Active,
+            formation: Pose2::default(),
+            preload: Wrench::default(),
+            arm_mode: ArmMode::Stiffness,
+            stiffness: Stiffness::default(),
+            force_setpoint: Wrench::default(),
+        }
+    }
+}
+
+/// The task description: formation geometry and grasp for every member.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct Task {
+    /// Task id.
+    pub task_id: u32,
+    /// The member that leads at the start of the task.
+    pub leader: u16,
+    /// Members, leader included.
+    pub members: BoundedList<MemberSpec, MAX_MEMBERS>,
+}
+
+/// A member's periodic status.
+#[derive(Clone, Copy, Debug, PartialEq, Encode, Decode)]
+pub struct Status {
+    /// Pose estimate, world frame.
+    pub pose: Pose2,
+    /// Velocity estimate, world frame.
+    pub twist: Twist2,
+    /// Arm effector pose.
+    pub arm: ArmPose,
+    /// Arm wrench.
+    pub wrench: Wrench,
+    /// Current role.
+    pub role: Role,
+    /// Plan id in use.
+    pub plan_id: u32,
+    /// Age of that plan at send time, ns.
+    pub plan_age_ns: u64,
+    /// Flags.
+    pub flags: StatusFlags,
+    /// Health.
+    pub health: Health,
+}
+
+/// Leadership handover (paper, experiment 3).
+#[derive(Clone, Copy, Debug, PartialEq, Encode, Decode)]
+pub enum Handover {
+    /// A member asks for the lead.
+    Request {
+        /// Why.
+        reason: HandoverReason,
+        /// Obstacle position in the requester's world frame (zero if not applicable).
+        obstacle: Point2,
+    },
+    /// The current leader hands the lead to `to` from `new_epoch` on.
+    Grant {
+        /// New leader.
+        to: u16,
+        /// Epoch under which the new leader will publish.
+        new_epoch: u32,
+    },
+    /// The new leader confirms it leads in `epoch`.
+    Confirm {
+        /// The epoch now in force.
+        epoch: u32,
+    },
+}
+
+/// Stop the team.
+#[derive(Clone, Copy, Debug, PartialEq, Encode, Decode)]
+pub struct Stop {
+    /// Why.
+    pub reason: StopReason,
+    /// Reason-specific detail code (e.g. a fault bit set).
+    pub detail: u32,
+    /// The member the reason concerns (0 = the team as a whole).
+    pub member: u16,
+}
+
+/// A member announces itself.
+#[derive(Clone, Copy, Debug, PartialEq, Encode, Decode)]
+pub struct Join {
+    /// Member id.
+    pub member: u16,
+    /// Its platform.
+    pub platform: PlatformKind,
+    /// Its arm.
+    pub arm: ArmKind,
+}
+
+/// A member leaves.
+#[derive(Clone, Copy, Debug, PartialEq, Encode, Decode)]
+pub struct Leave {
+    /// Member id.
+    pub member: u16,
+}
+
+/// Velocity command to a platform, body frame. The platform must stop if no newer command
+/// arrives within `timeout_ns` of this one (its watchdog).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct DriveCmd {
+    /// Commanded body velocity (vy = 0 for a differential drive).
+    pub twist: Twist2,
+    /// Watchdog timeout, ns.
+    pub timeout_ns: u32,
+}
+
+/// Platform odometry.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct Odometry {
+    /// Dead-reckoned pose, world (odometry) frame.
+    pub pose: Pose2,
+    /// Measured velocity, body frame.
+    pub twist: Twist2,
+    /// Wrapping encoder tick counters, one per wheel (unused wheels 0).
+    pub ticks: [i32; 4],
+}
+
+/// A planar range scan in the platform frame. Beam `i` points at
+/// `angle_min + i * angle_step` rad from the heading, counter-clockwise; a range of 0 means
+/// no return within `range_max`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct RangeScan {
+    /// Angle of the first beam, rad.
+    pub angle_min: f32,
+    /// Angle between beams, rad.
+    pub angle_step: f32,
+    /// Sensor's maximum range, m.
+    pub range_max: f32,
+    /// Ranges, m.
+    pub ranges: BoundedList<f32, MAX_RANGES>,
+}
+
+/// Position set points of the arm's three linear actuators, m.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct ArmCmd {
+    /// Actuator positions, m.
+    pub positions: [f32; 3],
+}
+
+/// Raw arm sensors.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct ArmSensors {
+    /// Actuator positions, m.
+    pub positions: [f32; 3],
+    /// Spring deflections, m.
+    pub deflections: [f32; 3],
+}
+
+/// The arm's state as its firmware estimates it.
+#[derive(Clone, Copy, Debug, PartialEq, Encode, Decode)]
+pub struct ArmState {
+    /// Effector pose.
+    pub pose: ArmPose,
+    /// Wrench applied by the effector.
+    pub wrench: Wrench,
+    /// Mode in force.
+    pub mode: ArmMode,
+    /// Faults.
+    pub faults: ArmFaults,
+}
+
+/// Set point from robotd to its arm firmware.
+#[derive(Clone, Copy, Debug, PartialEq, Encode, Decode)]
+pub struct ArmSetpoint {
+    /// Mode.
+    pub mode: ArmMode,
+    /// Desired relative pose x0 of eq. (1).
+    pub x0: ArmPose,
+    /// Desired stiffness K.
+    pub stiffness: Stiffness,
+    /// Preload wrench.
+    pub preload: Wrench,
+    /// Wrench for force mode.
+    pub force: Wrench,
+}
+
+/// Generic observability record: a channel id (meaning defined by the producer's crate),
+/// the sender time the values refer to, and up to [`MAX_TELEMETRY_VALUES`] `f64` values
+/// (`f64` so nanosecond counts up to 2^53 and ground truth stay exact).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct Telemetry {
+    /// Channel id.
+    pub channel: u16,
+    /// Sender time of the values, ns.
+    pub stamp_ns: u64,
+    /// Values.
+    pub values: BoundedList<f64, MAX_TELEMETRY_VALUES>,
+}
+
+/// Finiteness check of every float in a payload; returns the first offending field.
+pub(crate) trait Finite {
+    fn non_finite(&self) -> Option<&'static str>;
+}
+
+fn check(name: &'static str, values: &[f32]) -> Option<&'static str> {
+    values.iter().any(|v| !v.is_finite()).then_some(name)
+}
+
+impl Finite for Pose2 {
+    fn non_finite(&self) -> Option<&'static str> {
+        check("pose", &[self.x, self.y, self.theta])
+    }
+}
+impl Finite for Twist2 {
+    fn non_finite(&self) -> Option<&'static str> {
+        check("twist", &[self.vx, self.vy, self.omega])
+    }
+}
+impl Finite for Wrench {
+    fn non_finite(&self) -> Option<&'static str> {
+        check("wrench", &[self.fx, self.fy, self.mz])
+    }
+}
+impl Finite for ArmPose {
+    fn non_finite(&self) -> Option<&'static str> {
+        check("arm pose", &[self.x_a, self.y_a, self.theta_a])
+    }
+}
+impl Finite for Stiffness {
+    fn non_finite(&self) -> Option<&'static str> {
+        check("stiffness", self.k.as_flattened())
+    }
+}
+
+impl Finite for Plan {
+    fn non_finite(&self) -> Option<&'static str> {
+        self.samples
+            .as_slice()
+            .iter()
+            .find_map(|s| s.pose.non_finite().or(s.twist.non_finite()))
+            .map(|_| "Plan.samples")
+    }
+}
+impl Finite for Task {
+    fn non_finite(&self) -> Option<&'static str> {
+        self.members.as_slice().iter().find_map(|m| {
+            m.formation
+                .non_finite()
+                .map(|_| "Task.members.formation")
+                .or(m.preload.non_finite().map(|_| "Task.members.preload"))
+                .or(m.stiffness.non_finite().map(|_| "Task.members.stiffness"))
+                .or(m
+                    .force_setpoint
+                    .non_finite()
+                    .map(|_| "Task.members.force_setpoint"))
+        })
+    }
+}
+impl Finite for Status {
+    fn non_finite(&self) -> Option<&'static str> {
+        (self.pose.non_finite().map(|_| "Status.pose"))
+            .or(self.twist.non_finite().map(|_| "Status.twist"))
+            .or(self.arm.non_finite().map(|_| "Status.arm"))
+            .or(self.wrench.non_finite().map(|_| "Status.wrench"))
+    }
+}
+impl Finite for Handover {
+    fn non_finite(&self) -> Option<&'static str> {
+        match self {
+            Handover::Request { obstacle, .. } => {
+                check("Handover.obstacle", &[obstacle.x, obstacle.y])
+            }
+            Handover::Grant { .. } | Handover::Confirm { .. } => None,
+        }
+    }
+}
+impl Finite for Stop {
+    fn non_finite(&self) -> Option<&'static str> {
+        None
+    }
+}
+impl Finite for Join {
+    fn non_finite(&self) -> Option<&'static str> {
+        None
+    }
+}
+impl Finite for Leave {
+    fn non_finite(&self) -> Option<&'static str> {
+        None
+    }
+}
+impl Finite for DriveCmd {
+    fn non_finite(&self) -> Option<&'static str> {
+        self.twist.non_finite().map(|_| "DriveCmd.twist")
+    }
+}
+impl Finite for Odometry {
+    fn non_finite(&self) -> Option<&'static str> {
+        (self.pose.non_finite().map(|_| "Odometry.pose"))
+            .or(self.twist.non_finite().map(|_| "Odometry.twist"))
+    }
+}
+impl Finite for RangeScan {
+    fn non_finite(&self) -> Option<&'static str> {
+        check(
+            "RangeScan.angles",
+            &[self.angle_min, self.angle_step, self.range_max],
+        )
+        .or(check("RangeScan.ranges", self.ranges.as_slice()))
+    }
+}
+impl Finite for ArmCmd {
+    fn non_finite(&self) -> Option<&'static str> {
+        check("ArmCmd.positions", &self.positions)
+    }
+}
+impl Finite for ArmSensors {
+    fn non_finite(&self) -> Option<&'static str> {
+        check("ArmSensors.positions", &self.positions)
+            .or(check("ArmSensors.deflections", &self.deflections))
+    }
+}
+impl Finite for ArmState {
+    fn non_finite(&self) -> Option<&'static str> {
+        (self.pose.non_finite().map(|_| "ArmState.pose"))
+            .or(self.wrench.non_finite().map(|_| "ArmState.wrench"))
+    }
+}
+impl Finite for ArmSetpoint {
+    fn non_finite(&self) -> Option<&'static str> {
+        (self.x0.non_finite().map(|_| "ArmSetpoint.x0"))
+            .or(self.stiffness.non_finite().map(|_| "ArmSetpoint.stiffness"))
+            .or(self.preload.non_finite().map(|_| "ArmSetpoint.preload"))
+            .or(self.force.non_finite().map(|_| "ArmSetpoint.force"))
+    }
+}
+impl Finite for Telemetry {
+    fn non_finite(&self) -> Option<&'static str> {
+        self.values
+            .as_slice()
+            .iter()
+            .any(|v| !v.is_finite())
+            .then_some("Telemetry.values")
+    }
+}
+
+/// Defines [`Kind`], [`Message`] and the per-kind dispatch in one place so they cannot
+/// drift apart.
+macro_rules! messages {
+    ($($(#[$doc:meta])* $kind:ident = $val:expr),+ $(,)?) => {
+        wire_enum! {
+            /// The message kind carried in the header (its wire byte is the discriminant:
+            /// 1-15 team bus, 16-31 hardware links, 32+ observability).
+            pub enum Kind { $($(#[$doc])* $kind = $val),+ }
+        }
+
+        /// Every message, one variant per [`Kind`].
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        #[allow(clippy::large_enum_variant)] // inline by design: nothing on the wire allocates
+        pub enum Message { $($(#[$doc])* $kind($kind)),+ }
+
+        impl Message {
+            /// This message's kind.
+            pub fn kind(&self) -> Kind {
+                match self { $(Message::$kind(_) => Kind::$kind),+ }
+            }
+
+            pub(crate) fn encode_payload(&self, out: &mut [u8]) -> Result<usize, EncodeError> {
+                match self {
+                    $(Message::$kind(m) => bincode::encode_into_slice(m, out, crate::codec::CONFIG)),+
+                }
+            }
+
+            pub(crate) fn decode_payload(kind: Kind, bytes: &[u8]) -> Result<(Message, usize), DecodeError> {
+                match kind {
+                    $(Kind::$kind => {
+                        let (m, n) = bincode::decode_from_slice::<$kind, _>(bytes, crate::codec::CONFIG)?;
+                        Ok((Message::$kind(m), n))
+                    }),+
+                }
+            }
+
+            pub(crate) fn non_finite(&self) -> Option<&'static str> {
+                match self { $(Message::$kind(m) => m.non_finite()),+ }
+            }
+        }
+
+        $(impl From<$kind> for Message {
+            fn from(m: $kind) -> Self { Message::$kind(m) }
+        })+
+    };
+}
+
+messages! {
+    /// Leader's formation trajectory horizon (team bus).
+    Plan = 1,
+    /// Formation geometry and grasp per member (team bus).
+    Task = 2,
+    /// A member's periodic status (team bus).
+    Status = 3,
+    /// Leadership handover step (team bus).
+    Handover = 4,
+    /// Team stop (team bus).
+    Stop = 5,
+    /// A member joins (team bus).
+    Join = 6,
+    /// A member leaves (team bus).
+    Leave = 7,
+    /// Platform velocity command (robotd -> platform).
+    DriveCmd = 16,
+    /// Platform odometry (platform -> robotd).
+    Odometry = 17,
+    /// Range sensor scan (platform -> robotd).
+    RangeScan = 18,
+    /// Arm actuator set points (arm-fw -> arm).
+    ArmCmd = 19,
+    /// Raw arm sensors (arm -> arm-fw).
+    ArmSensors = 20,
+    /// Arm state estimate (arm-fw -> robotd).
+    ArmState = 21,
+    /// Arm set point (robotd -> arm-fw).
+    ArmSetpoint = 22,
+    /// Observability record (any -> launcher).
+    Telemetry = 32,
+}
+
+impl Kind {
+    /// Kinds whose authority comes from the leadership epoch: receivers reject them when
+    /// their epoch is older than the newest epoch seen (a deposed leader's plan must not be
+    /// followed). Other kinds (status, stop, membership, hardware, telemetry) are accepted in
+    /// any epoch: a stop from a member that has not yet heard of a handover is still a stop.
+    pub fn epoch_bound(self) -> bool {
+        matches!(self, Kind::Plan | Kind::Task | Kind::Handover)
+    }
+}

@@ -1,0 +1,511 @@
+//! The receiving side without IO: [`Verifier`] (team, MAC, roster, destination, incarnation,
+//! epoch, sequence window, age; per-sender counters), [`LatestStore`] (newest message per
+//! (sender, kind)) and [`Inbox`], which combines them.
+//!
+//! Order of checks, and why: framing first (cheap, no key); team before MAC so another
+//! team's traffic is an addressing error rather than "bad MAC"; MAC before anything that
+//! trusts a field; own echo and roster next, so that every later rejection can be charged to
+//! an authentic member; then destination, payload, incarnation, epoch, window, age. A rejected
+//! datagram changes no state except a counter, with one exception: a datagram refused as
+//! too old still feeds its sender's clock-offset estimate (see `TooOld` below).
+//!
+//! # Maximum age
+//! A datagram whose excess delay (see [`clock`](crate::clock)) exceeds `max_age_ns` is
+//! refused as `TooOld`. Its timing sample is still recorded, so when a path's delay grows for
+//! good (a route change, or a sender clock that jumped) the old minimum ages out of the
+//! ~10 s offset window and the stream is accepted again: a lasting shift is indistinguishable
+//! from a clock offset, and the verifier re-baselines rather than refusing forever.
+//!
+//! # Restarts and replay
+//! Each sender stamps a per-boot **incarnation** (a persisted boot counter, see
+//! [`incarnation`](crate::incarnation)) and restarts its sequence at 1 in each incarnation.
+//! The verifier keeps the newest incarnation per sender: a datagram from an older one is
+//! refused (`OldIncarnation`), so recorded traffic of a previous boot cannot be replayed after
+//! the restart; a newer one starts a fresh window and offset estimate (counted as a restart).
+//! Limit: a *receiver* that restarts has no memory; the first datagram it sees of a sender's
+//! current incarnation is accepted whatever its sequence number. Replays within the current
+//! incarnation then show up as `TooOld` once live traffic has set the offset baseline, and
+//! as `Replayed` for everything after it.
+//!
+//! # Epochs
+//! The verifier tracks the newest leadership epoch seen on epoch-bound kinds
+//! ([`Kind::epoch_bound`]) and refuses those kinds from older epochs (`StaleEpoch`). All
+//! authenticated members are trusted to raise it; the window is per sender incarnation, not per
+//! epoch, because a sender's sequence counter keeps running across handovers. A
+//! `Handover::Grant`'s `new_epoch` is not applied here: the robot daemon decides when it acts
+//! on a grant and then calls [`Verifier::set_epoch`] and `Sealer::set_epoch`.
+
+use crate::clock::OffsetEstimator;
+use crate::codec;
+use crate::header::{BROADCAST, Header};
+use crate::key::TeamKey;
+use crate::message::{Kind, Message};
+use crate::reject::{Reject, RejectCounts, RejectReason};
+use crate::window::{SeqCheck, SeqWindow};
+
+/// Configuration of a [`Verifier`].
+#[derive(Clone, Debug)]
+pub struct VerifierConfig {
+    /// Our team id.
+    pub team: u16,
+    /// Our own member id (datagrams addressed to it or broadcast are ours).
+    pub own_id: u16,
+    /// Member ids allowed to send to us (never 0; our own id is ignored).
+    pub roster: Vec<u16>,
+    /// Maximum excess delay accepted, ns; `None` disables the age check.
+    pub max_age_ns: Option<u64>,
+    /// Bucket length of the per-sender offset estimator, ns.
+    pub offset_bucket_ns: u64,
+    /// Epoch to start from.
+    pub initial_epoch: u32,
+}
+
+impl VerifierConfig {
+    /// Default maximum age: 100 ms, five periods of the 50 Hz team bus.
+    pub const DEFAULT_MAX_AGE_NS: u64 = 100_000_000;
+
+    /// A configuration with the default age limit and offset window.
+    pub fn new(team: u16, own_id: u16, roster: &[u16]) -> Self {
+        Self {
+            team,
+            own_id,
+            roster: roster.to_vec(),
+            max_age_ns: Some(Self::DEFAULT_MAX_AGE_NS),
+            offset_bucket_ns: OffsetEstimator::DEFAULT_BUCKET_NS,
+            initial_epoch: 0,
+        }
+    }
+}
+
+/// A bad configuration.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ConfigError {
+    /// Member id 0 is reserved for broadcast.
+    #[error("roster contains member id 0, which is reserved for broadcast")]
+    ZeroMember,
+    /// Our own id must not be 0 either.
+    #[error("own member id 0 is reserved for broadcast")]
+    ZeroOwnId,
+}
+
+/// Counters of one sender.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SenderStats {
+    /// Datagrams accepted.
+    pub received: u64,
+    /// Sequence numbers skipped and not (yet) received: gaps (IEC "loss").
+    pub lost: u64,
+    /// Accepted datagrams that arrived after a newer one (IEC "incorrect sequence").
+    pub reordered: u64,
+    /// New incarnations seen (sender restarts).
+    pub restarts: u64,
+    /// Rejections charged to this sender, by reason.
+    pub rejected: RejectCounts,
+}
+
+impl SenderStats {
+    /// Duplicates refused (IEC "unintended repetition").
+    pub fn duplicated(&self) -> u64 {
+        self.rejected.get(RejectReason::Replayed)
+    }
+}
+
+/// How an accepted datagram relates to the sender's sequence.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Order {
+    /// First datagram seen from this sender.
+    First,
+    /// First datagram of a new incarnation (the sender restarted).
+    Restarted,
+    /// Newest so far; `lost` numbers were skipped before it.
+    InOrder {
+        /// Gap size.
+        lost: u64,
+    },
+    /// Older than the newest already accepted: must not replace a newer value.
+    Reordered,
+}
+
+/// An authenticated, accepted datagram.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Accepted {
+    /// Its header.
+    pub header: Header,
+    /// Its message.
+    pub message: Message,
+    /// Local receive time, ns.
+    pub received_ns: u64,
+    /// Delay above the fastest recent datagram of this sender, ns.
+    pub excess_delay_ns: u64,
+    /// Send time converted to local time (offset estimate applied), ns.
+    pub sent_local_ns: u64,
+    /// Sequence relation.
+    pub order: Order,
+}
+
+#[derive(Clone, Debug)]
+struct SenderState {
+    id: u16,
+    member: bool,
+    incarnation: Option<u32>,
+    first_seq: u64,
+    window: SeqWindow,
+    offset: OffsetEstimator,
+    stats: SenderStats,
+}
+
+/// Stateful verification of incoming datagrams (see the module docs).
+#[derive(Clone, Debug)]
+pub struct Verifier {
+    key: TeamKey,
+    team: u16,
+    own_id: u16,
+    max_age_ns: Option<u64>,
+    offset_bucket_ns: u64,
+    epoch: u32,
+    senders: Vec<SenderState>,
+    unattributed: RejectCounts,
+}
+
+impl Verifier {
+    /// A verifier for `config`, authenticating with `key`.
+    pub fn new(key: TeamKey, config: &VerifierConfig) -> Result<Self, ConfigError> {
+        if config.own_id == 0 {
+            return Err(ConfigError::ZeroOwnId);
+        }
+        let mut v = Self {
+            key,
+            team: config.team,
+            own_id: config.own_id,
+            max_age_ns: config.max_age_ns,
+            offset_bucket_ns: config.offset_bucket_ns,
+            epoch: config.initial_epoch,
+            senders: Vec::new(),
+            unattributed: RejectCounts::default(),
+        };
+        for &id in &config.roster {
+            v.add_member(id)?;
+        }
+        Ok(v)
+    }
+
+    /// Allows `id` to send (its counters are kept if it was a member before).
+    pub fn add_member(&mut self, id: u16) -> Result<(), ConfigError> {
+        if id == 0 {
+            return Err(ConfigError::ZeroMember);
+        }
+        if id == self.own_id {
+            return Ok(());
+        }
+        match self.senders.iter_mut().find(|s| s.id == id) {
+            Some(s) => s.member = true,
+            None => self.senders.push(SenderState {
+                id,
+                member: true,
+                incarnation: None,
+                first_seq: 0,
+                window: SeqWindow::new(),
+                offset: OffsetEstimator::new(self.offset_bucket_ns),
+                stats: SenderStats::default(),
+            }),
+        }
+        Ok(())
+    }
+
+    /// Stops accepting `id` (its counters stay readable).
+    pub fn remove_member(&mut self, id: u16) {
+        if let Some(s) = self.senders.iter_mut().find(|s| s.id == id) {
+            s.member = false;
+        }
+    }
+
+    /// Newest epoch seen (or set).
+    pub fn epoch(&self) -> u32 {
+        self.epoch
+    }
+
+    /// Sets the epoch (e.g. after a handover this member granted).
+    pub fn set_epoch(&mut self, epoch: u32) {
+        self.epoch = epoch;
+    }
+
+    /// Counters of `sender`, if it is or was a member.
+    pub fn stats(&self, sender: u16) -> Option<&SenderStats> {
+        self.senders
+            .iter()
+            .find(|s| s.id == sender)
+            .map(|s| &s.stats)
+    }
+
+    /// Every sender with its counters, in roster order.
+    pub fn senders(&self) -> impl Iterator<Item = (u16, &SenderStats)> + '_ {
+        self.senders.iter().map(|s| (s.id, &s.stats))
+    }
+
+    /// Rejections that cannot be charged to an authentic member (framing, team, MAC, own
+    /// echo, unknown sender).
+    pub fn unattributed(&self) -> &RejectCounts {
+        &self.unattributed
+    }
+
+    /// Current offset estimate of `sender` (local minus sender time, incl. minimum delay).
+    pub fn offset_ns(&self, sender: u16) -> Option<i64> {
+        self.senders
+            .iter()
+            .find(|s| s.id == sender)
+            .and_then(|s| s.offset.offset_ns())
+    }
+
+    fn unattributed_reject(&mut self, r: Reject) -> Reject {
+        self.unattributed.record(r.reason());
+        r
+    }
+
+    /// Verifies one datagram received at local time `now_ns`.
+    pub fn verify(&mut self, now_ns: u64, datagram: &[u8]) -> Result<Accepted, Reject> {
+        let header = Header::parse(datagram).map_err(|r| self.unattributed_reject(r))?;
+        let env = header.envelope;
+        if env.team != self.team {
+            return Err(self.unattributed_reject(Reject::WrongTeam {
+                found: env.team,
+                expected: self.team,
+            }));
+        }
+        if let Err(r) = codec::check_mac(&header, datagram, &self.key) {
+            return Err(self.unattributed_reject(r));
+        }
+        if env.sender == self.own_id {
+            return Err(self.unattributed_reject(Reject::OwnEcho));
+        }
+        let Some(idx) = self
+            .senders
+            .iter()
+            .position(|s| s.id == env.sender && s.member)
+        else {
+            return Err(self.unattributed_reject(Reject::UnknownSender { sender: env.sender }));
+        };
+        let result = self.verify_member(idx, now_ns, &header, datagram);
+        if let Err(r) = &result {
+            self.senders[idx].stats.rejected.record(r.reason());
+        }
+        result
+    }
+
+    fn verify_member(
+        &mut self,
+        idx: usize,
+        now_ns: u64,
+        header: &Header,
+        datagram: &[u8],
+    ) -> Result<Accepted, Reject> {
+        let env = header.envelope;
+        if env.destination != BROADCAST && env.destination != self.own_id {
+            return Err(Reject::WrongDestination {
+                found: env.destination,
+            });
+        }
+        let message = codec::decode_body(header, datagram)?;
+        let epoch = self.epoch;
+        let max_age = self.max_age_ns;
+        let state = &mut self.senders[idx];
+        let restart = match state.incarnation {
+            None => false,
+            Some(current) if env.incarnation < current => {
+                return Err(Reject::OldIncarnation {
+                    incarnation: env.incarnation,
+                    current,
+                });
+            }
+            Some(current) => env.incarnation > current,
+        };
+        if header.kind.epoch_bound() && env.epoch < epoch {
+            return Err(Reject::StaleEpoch {
+                epoch: env.epoch,
+                current: epoch,
+            });
+        }
+        let mut window = if restart {
+            SeqWindow::new()
+        } else {
+            state.window
+        };
+        let check = window.check(env.seq);
+        match check {
+            SeqCheck::Duplicate => return Err(Reject::Replayed { seq: env.seq }),
+            SeqCheck::BelowWindow { floor } => {
+                return Err(Reject::OutsideWindow {
+                    seq: env.seq,
+                    floor,
+                });
+            }
+            SeqCheck::First | SeqCheck::InOrder { .. } | SeqCheck::Reordered => {}
+        }
+        let mut offset = state.offset;
+        if restart {
+            offset.reset();
+        }
+        let excess_delay_ns = offset.observe(now_ns, env.sent_ns);
+        if let Some(max_age_ns) = max_age
+            && excess_delay_ns > max_age_ns
+        {
+            // The timing sample is authentic and unique, so keep it: if the path's delay
+            // has grown for good, the old minimum ages out of the window and traffic is
+            // accepted again instead of being refused forever. (No restart can reach here:
+            // a fresh estimator reports zero excess.)
+            state.offset = offset;
+            return Err(Reject::TooOld {
+                excess_delay_ns,
+                max_age_ns,
+            });
+        }
+        // Accepted: commit.
+        window.commit(env.seq);
+        state.window = window;
+        state.offset = offset;
+        let first_of_incarnation = restart || state.incarnation.is_none();
+        let order = if first_of_incarnation {
+            state.first_seq = env.seq;
+            if restart {
+                state.stats.restarts += 1;
+                Order::Restarted
+            } else {
+                Order::First
+            }
+        } else {
+            match check {
+                SeqCheck::InOrder { lost } => {
+                    state.stats.lost += lost;
+                    Order::InOrder { lost }
+                }
+                _ => {
+                    // Numbers between the first seen and the highest were counted lost.
+                    if env.seq > state.first_seq {
+                        state.stats.lost = state.stats.lost.saturating_sub(1);
+                    }
+                    state.stats.reordered += 1;
+                    Order::Reordered
+                }
+            }
+        };
+        state.incarnation = Some(env.incarnation);
+        state.stats.received += 1;
+        if header.kind.epoch_bound() && env.epoch > self.epoch {
+            self.epoch = env.epoch;
+        }
+        let sent_local_ns = offset.to_local(env.sent_ns).unwrap_or(now_ns);
+        Ok(Accepted {
+            header: *header,
+            message,
+            received_ns: now_ns,
+            excess_delay_ns,
+            sent_local_ns,
+            order,
+        })
+    }
+}
+
+/// The newest message of one (sender, kind).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Latest {
+    /// Its header.
+    pub header: Header,
+    /// The message.
+    pub message: Message,
+    /// Local receive time, ns.
+    pub received_ns: u64,
+    /// Send time in local time (offset estimate applied), ns.
+    pub sent_local_ns: u64,
+}
+
+impl Latest {
+    /// Age at local time `now_ns`: time since it was sent, above the minimum one-way delay
+    /// (see [`clock`](crate::clock) for why the minimum delay cannot be known).
+    pub fn age_ns(&self, now_ns: u64) -> u64 {
+        now_ns.saturating_sub(self.sent_local_ns)
+    }
+}
+
+/// Newest message per (sender, kind). An older datagram (lower incarnation, or same
+/// incarnation and lower sequence number) never replaces a newer one.
+#[derive(Clone, Debug, Default)]
+pub struct LatestStore {
+    entries: Vec<Latest>,
+}
+
+impl LatestStore {
+    /// An empty store.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Stores `a` if it is newer than what is held for its (sender, kind); returns whether it
+    /// was stored.
+    pub fn offer(&mut self, a: &Accepted) -> bool {
+        let env = a.header.envelope;
+        let latest = Latest {
+            header: a.header,
+            message: a.message,
+            received_ns: a.received_ns,
+            sent_local_ns: a.sent_local_ns,
+        };
+        let key = (env.sender, a.header.kind);
+        match self
+            .entries
+            .iter_mut()
+            .find(|e| (e.header.envelope.sender, e.header.kind) == key)
+        {
+            Some(e) => {
+                let held = e.header.envelope;
+                if (env.incarnation, env.seq) > (held.incarnation, held.seq) {
+                    *e = latest;
+                    true
+                } else {
+                    false
+                }
+            }
+            None => {
+                self.entries.push(latest);
+                true
+            }
+        }
+    }
+
+    /// The newest `kind` from `sender`.
+    pub fn get(&self, sender: u16, kind: Kind) -> Option<&Latest> {
+        self.entries
+            .iter()
+            .find(|e| e.header.envelope.sender == sender && e.header.kind == kind)
+    }
+
+    /// Every stored entry.
+    pub fn iter(&self) -> impl Iterator<Item = &Latest> + '_ {
+        self.entries.iter()
+    }
+}
+
+/// [`Verifier`] + [`LatestStore`]: what a subscriber does with each datagram, without IO.
+#[derive(Clone, Debug)]
+pub struct Inbox {
+    /// The verifier (counters live here).
+    pub verifier: Verifier,
+    /// Newest values.
+    pub latest: LatestStore,
+}
+
+impl Inbox {
+    /// An inbox around `verifier`.
+    pub fn new(verifier: Verifier) -> Self {
+        Self {
+            verifier,
+            latest: LatestStore::new(),
+        }
+    }
+
+    /// Verifies `datagram` received at `now_ns` and stores it if it is the newest of its
+    /// (sender, kind).
+    pub fn handle(&mut self, now_ns: u64, datagram: &[u8]) -> Result<Accepted, Reject> {
+        let a = self.verifier.verify(now_ns, datagram)?;
+        self.latest.offer(&a);
+        Ok(a)
+    }
+}

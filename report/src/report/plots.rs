@@ -1,0 +1,21 @@
+//! The report's figures as SVG strings drawn with plotters' in-memory SVG backend.
+//!
+//! Text is emitted as SVG `<text>` elements that the browser lays out with its own fonts, so
+//! no font files or font libraries are needed (plotters is built without its `ttf` feature;
+//! its layout estimate for labels is then approximate, which the margins absorb).
+//!
+//! - [`chart`]: palette, line and panel types, stacked time-series panels, value ranges;
+//! - [`paths`]: the map of planned and actual paths with poses and obstacles (Fig. 6, 10, 13);
+//! - [`sections`]: which lines go into the arm, force, velocity, P-vs-Q and object figures.
+
+mod chart;
+mod paths;
+mod sections;
+
+pub(crate) use chart::robot_color;
+pub(crate) use paths::{POSE_EVERY_S, paths};
+pub(crate) use sections::{arm_pose, forces, object, p_vs_q, velocities};
+
+/// Largest number of points one plot line gets; more would only add bytes, not detail, at
+/// the figures' widths (about 1000 px).
+pub(crate) const MAX_LINE_POINTS: usize = 2000;

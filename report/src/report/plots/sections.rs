@@ -1,0 +1,346 @@
+//! What each time-series figure shows, mapped from the record to panels of lines.
+//!
+//! Units on the plots follow the paper's figures: arm positions in mm and angles in degrees,
+//! forces in N and moments in N m, velocities in m/s and rad/s. Angles are unwrapped so a
+//! heading passing +-180 degrees stays one continuous line.
+
+use plotters::style::RGBColor;
+
+use super::chart::{Line, NEUTRAL, Panel, robot_color, time_figure};
+use crate::record::{RobotInfo, RobotSample, RunRecord};
+use crate::report::ReportError;
+
+const MM: f64 = 1000.0;
+const DEG: f64 = 180.0 / std::f64::consts::PI;
+
+/// `(t, f(sample))` for every sample.
+fn ts(samples: &[RobotSample], f: impl Fn(&RobotSample) -> f64) -> Vec<(f64, f64)> {
+    samples.iter().map(|s| (s.t, f(s))).collect()
+}
+
+/// A horizontal reference line over the time span.
+fn level(t: (f64, f64), v: f64) -> Vec<(f64, f64)> {
+    vec![(t.0, v), (t.1, v)]
+}
+
+/// Removes 2 pi jumps between consecutive angles, rad (a non-finite value restarts it).
+pub(crate) fn unwrap_angles(points: &mut [(f64, f64)]) {
+    let mut offset = 0.0;
+    let mut prev: Option<f64> = None;
+    for p in points.iter_mut() {
+        if !p.1.is_finite() {
+            prev = None;
+            continue;
+        }
+        let raw = p.1;
+        if let Some(q) = prev {
+            let d = raw + offset - q;
+            offset -= std::f64::consts::TAU * (d / std::f64::consts::TAU).round();
+        }
+        p.1 = raw + offset;
+        prev = Some(p.1);
+    }
+}
+
+fn scaled(mut pts: Vec<(f64, f64)>, k: f64) -> Vec<(f64, f64)> {
+    pts.iter_mut().for_each(|p| p.1 *= k);
+    pts
+}
+
+/// Robots (plant index, info) with the active compliant arm.
+fn active_arms(rec: &RunRecord) -> Vec<(usize, &RobotInfo)> {
+    rec.robots
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.has_active_arm())
+        .collect()
+}
+
+/// Panels per robot, interleaved so that each robot gets a column and each quantity a row.
+fn by_column(per_robot: Vec<Vec<Panel>>) -> (Vec<Panel>, usize) {
+    let cols = per_robot.len();
+    let rows = per_robot.iter().map(Vec::len).max().unwrap_or(0);
+    let mut columns: Vec<std::vec::IntoIter<Panel>> =
+        per_robot.into_iter().map(Vec::into_iter).collect();
+    let mut out = Vec::with_capacity(rows * cols);
+    for _ in 0..rows {
+        for c in columns.iter_mut() {
+            out.extend(c.next());
+        }
+    }
+    (out, cols)
+}
+
+/// Arm pose against home (Fig. 7, 9, 12): x_a, y_a in mm and theta_a in degrees, for each
+/// robot with an active arm; home dashed (theta_a home is 0, as in the paper).
+/// `None` when no robot has an active arm.
+pub(crate) fn arm_pose(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, ReportError> {
+    let arms = active_arms(rec);
+    if arms.is_empty() {
+        return Ok(None);
+    }
+    let per_robot = arms
+        .iter()
+        .map(|&(i, info)| {
+            let s = &rec.series[i];
+            let c = robot_color(i);
+            let n = &info.name;
+            let mut theta = ts(s, |s| s.arm[2]);
+            unwrap_angles(&mut theta);
+            vec![
+                Panel {
+                    title: format!("{n}: arm x_a against home"),
+                    y_desc: "x_a [mm]".into(),
+                    lines: vec![
+                        Line::actual(format!("{n} x_a"), c, &ts(s, |s| s.arm[0] * MM)),
+                        Line::desired("home".into(), NEUTRAL, &level(t, info.arm_home[0] * MM)),
+                    ],
+                },
+                Panel {
+                    title: format!("{n}: arm y_a against home"),
+                    y_desc: "y_a [mm]".into(),
+                    lines: vec![
+                        Line::actual(format!("{n} y_a"), c, &ts(s, |s| s.arm[1] * MM)),
+                        Line::desired("home".into(), NEUTRAL, &level(t, info.arm_home[1] * MM)),
+                    ],
+                },
+                Panel {
+                    title: format!("{n}: arm orientation theta_a against home"),
+                    y_desc: "theta_a [deg]".into(),
+                    lines: vec![
+                        Line::actual(format!("{n} theta_a"), c, &scaled(theta, DEG)),
+                        Line::desired("home".into(), NEUTRAL, &level(t, 0.0)),
+                    ],
+                },
+            ]
+        })
+        .collect();
+    let (panels, cols) = by_column(per_robot);
+    time_figure("arm pose", &panels, cols, t).map(Some)
+}
+
+/// Forces against desired (Fig. 8): Fx, Fy in N and Mz in N m, desired dashed, for each robot
+/// with an active arm or with any nonzero recorded wrench. `None` when there is none.
+pub(crate) fn forces(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, ReportError> {
+    let robots: Vec<(usize, &RobotInfo)> = rec
+        .robots
+        .iter()
+        .enumerate()
+        .filter(|(i, r)| {
+            r.has_active_arm()
+                || rec.series[*i]
+                    .iter()
+                    .any(|s| s.wrench.iter().chain(&s.wrench_desired).any(|v| *v != 0.0))
+        })
+        .collect();
+    if robots.is_empty() {
+        return Ok(None);
+    }
+    let names = [("Fx", "Fx [N]"), ("Fy", "Fy [N]"), ("Mz", "Mz [N m]")];
+    let per_robot = robots
+        .iter()
+        .map(|&(i, info)| {
+            let s = &rec.series[i];
+            let c = robot_color(i);
+            let n = &info.name;
+            names
+                .iter()
+                .enumerate()
+                .map(|(k, (q, unit))| Panel {
+                    title: format!("{n}: {q} applied to the object, against desired"),
+                    y_desc: (*unit).into(),
+                    lines: vec![
+                        Line::actual(format!("{n} {q}"), c, &ts(s, |s| s.wrench[k])),
+                        Line::desired(
+                            format!("{n} {q} desired"),
+                            c,
+                            &ts(s, |s| s.wrench_desired[k]),
+                        ),
+                    ],
+                })
+                .collect()
+        })
+        .collect();
+    let (panels, cols) = by_column(per_robot);
+    time_figure("forces", &panels, cols, t).map(Some)
+}
+
+/// Velocities (Fig. 11, 12, 14): commanded (solid) against ideal feed-forward (dashed) forward
+/// velocity and angular velocity of every robot, plus the lateral velocity of omnidirectional
+/// platforms. `None` without robots.
+pub(crate) fn velocities(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, ReportError> {
+    if rec.robots.is_empty() {
+        return Ok(None);
+    }
+    let mut forward = Vec::new();
+    let mut lateral = Vec::new();
+    let mut angular = Vec::new();
+    for (i, info) in rec.robots.iter().enumerate() {
+        let s = &rec.series[i];
+        let c = robot_color(i);
+        let n = &info.name;
+        let pair = |k: usize, sym: &str| {
+            [
+                Line::actual(format!("{n} {sym} cmd"), c, &ts(s, |s| s.cmd[k])),
+                Line::desired(format!("{n} {sym} ideal"), c, &ts(s, |s| s.ideal[k])),
+            ]
+        };
+        forward.extend(pair(0, "v_x"));
+        if info.platform == "omni" {
+            lateral.extend(pair(1, "v_y"));
+        }
+        angular.extend(pair(2, "omega"));
+    }
+    let mut panels = vec![Panel {
+        title: "Forward velocity: commanded against ideal (feed-forward)".into(),
+        y_desc: "v_x [m/s]".into(),
+        lines: forward,
+    }];
+    if !lateral.is_empty() {
+        panels.push(Panel {
+            title: "Lateral velocity of omnidirectional platforms".into(),
+            y_desc: "v_y [m/s]".into(),
+            lines: lateral,
+        });
+    }
+    panels.push(Panel {
+        title: "Angular velocity: commanded against ideal".into(),
+        y_desc: "omega [rad/s]".into(),
+        lines: angular,
+    });
+    time_figure("velocities", &panels, 1, t).map(Some)
+}
+
+/// P against Q (Fig. 11, 12): the arm tip P = (p1, p2) against the look-ahead reference
+/// Q = (z1, z2) over time, and their difference in mm, for each robot with an active arm.
+/// `None` when no robot has an active arm.
+pub(crate) fn p_vs_q(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, ReportError> {
+    let arms = active_arms(rec);
+    if arms.is_empty() {
+        return Ok(None);
+    }
+    let per_robot = arms
+        .iter()
+        .map(|&(i, info)| {
+            let s = &rec.series[i];
+            let c = robot_color(i);
+            let n = &info.name;
+            vec![
+                Panel {
+                    title: format!("{n}: p1 (P, solid) against z1 (Q, dashed)"),
+                    y_desc: "x [m]".into(),
+                    lines: vec![
+                        Line::actual(format!("{n} p1"), c, &ts(s, |s| s.p_actual[0])),
+                        Line::desired(format!("{n} z1"), NEUTRAL, &ts(s, |s| s.q_ref[0])),
+                    ],
+                },
+                Panel {
+                    title: format!("{n}: p2 (P, solid) against z2 (Q, dashed)"),
+                    y_desc: "y [m]".into(),
+                    lines: vec![
+                        Line::actual(format!("{n} p2"), c, &ts(s, |s| s.p_actual[1])),
+                        Line::desired(format!("{n} z2"), NEUTRAL, &ts(s, |s| s.q_ref[1])),
+                    ],
+                },
+                Panel {
+                    title: format!("{n}: P - Q"),
+                    y_desc: "P - Q [mm]".into(),
+                    lines: vec![
+                        Line::actual(
+                            "p1 - z1".into(),
+                            c,
+                            &ts(s, |s| (s.p_actual[0] - s.q_ref[0]) * MM),
+                        ),
+                        Line::actual(
+                            "p2 - z2".into(),
+                            robot_color(i + 4),
+                            &ts(s, |s| (s.p_actual[1] - s.q_ref[1]) * MM),
+                        ),
+                        Line::actual(
+                            "|P - Q|".into(),
+                            NEUTRAL,
+                            &ts(s, |s| {
+                                (s.p_actual[0] - s.q_ref[0]).hypot(s.p_actual[1] - s.q_ref[1]) * MM
+                            }),
+                        ),
+                    ],
+                },
+            ]
+        })
+        .collect();
+    let (panels, cols) = by_column(per_robot);
+    time_figure("P against Q", &panels, cols, t).map(Some)
+}
+
+/// The object: normal force at each robot's contact, its heading, and (for a board with any
+/// nonzero value) the bending ratio against the break limit 1. `None` without object samples.
+pub(crate) fn object(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, ReportError> {
+    if rec.object.is_empty() {
+        return Ok(None);
+    }
+    let contacts = rec.robots.len().min(4);
+    let normal = (0..contacts)
+        .map(|k| {
+            let pts: Vec<(f64, f64)> = rec.object.iter().map(|o| (o.t, o.normal[k])).collect();
+            Line::actual(
+                format!("{} normal force", rec.robots[k].name),
+                robot_color(k),
+                &pts,
+            )
+        })
+        .collect();
+    let mut phi: Vec<(f64, f64)> = rec.object.iter().map(|o| (o.t, o.pose[2])).collect();
+    unwrap_angles(&mut phi);
+    let mut panels = vec![
+        Panel {
+            title: "Contact normal force per robot".into(),
+            y_desc: "normal force [N]".into(),
+            lines: normal,
+        },
+        Panel {
+            title: "Object heading".into(),
+            y_desc: "phi [deg]".into(),
+            lines: vec![Line::actual("object phi".into(), NEUTRAL, &scaled(phi, DEG))],
+        },
+    ];
+    if rec.object.iter().any(|o| o.bending_ratio != 0.0) {
+        let pts: Vec<(f64, f64)> = rec.object.iter().map(|o| (o.t, o.bending_ratio)).collect();
+        panels.push(Panel {
+            title: "Board bending: largest stress over the break limit".into(),
+            y_desc: "bending ratio [-]".into(),
+            lines: vec![
+                Line::actual("bending ratio".into(), NEUTRAL, &pts),
+                Line::desired("break limit".into(), RGBColor(200, 30, 30), &level(t, 1.0)),
+            ],
+        });
+    }
+    time_figure("object", &panels, 1, t).map(Some)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unwrap_removes_full_turn_jumps() {
+        let mut p = vec![(0.0, 3.0), (1.0, -3.1), (2.0, -2.9), (3.0, 3.1)];
+        unwrap_angles(&mut p);
+        let tau = std::f64::consts::TAU;
+        assert!((p[1].1 - (-3.1 + tau)).abs() < 1e-12);
+        assert!((p[2].1 - (-2.9 + tau)).abs() < 1e-12);
+        assert!((p[3].1 - 3.1).abs() < 1e-12, "{}", p[3].1);
+    }
+
+    #[test]
+    fn by_column_interleaves_rows() {
+        let p = |s: &str| Panel {
+            title: s.into(),
+            y_desc: String::new(),
+            lines: vec![],
+        };
+        let (v, cols) = by_column(vec![vec![p("a1"), p("a2")], vec![p("b1"), p("b2")]]);
+        assert_eq!(cols, 2);
+        let titles: Vec<&str> = v.iter().map(|p| p.title.as_str()).collect();
+        assert_eq!(titles, ["a1", "b1", "a2", "b2"]);
+    }
+}

@@ -1,0 +1,338 @@
+//! Plain-text tables for the terminal: one run ([`terminal_table`]) and many seeds
+//! ([`seeds_table`]). Columns are aligned with spaces (numbers right-aligned), no colour
+//! codes, so the output is also fine in logs and CI.
+//!
+//! Display units: small lengths in mm, angles in degrees, forces in N, times in s.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use super::format::num;
+use crate::record::{Stat, Summary};
+
+const DEG: f64 = 180.0 / std::f64::consts::PI;
+
+/// Lays out rows as columns separated by two spaces; column 0 is left-aligned, the others
+/// right-aligned (they hold numbers). Trailing spaces are trimmed.
+fn grid(rows: &[Vec<String>]) -> String {
+    let cols = rows.iter().map(Vec::len).max().unwrap_or(0);
+    let width: Vec<usize> = (0..cols)
+        .map(|c| {
+            rows.iter()
+                .filter_map(|r| r.get(c))
+                .map(|s| s.chars().count())
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let mut out = String::new();
+    for r in rows {
+        let mut line = String::new();
+        for (c, cell) in r.iter().enumerate() {
+            if c == 0 {
+                let _ = write!(line, "{cell:<w$}", w = width[0]);
+            } else {
+                let _ = write!(line, "  {cell:>w$}", w = width[c]);
+            }
+        }
+        out.push_str(line.trim_end());
+        out.push('\n');
+    }
+    out
+}
+
+fn triple(st: &Option<[Stat; 3]>, pick: fn(&Stat) -> f64, scale: [f64; 3], d: usize) -> String {
+    match st {
+        Some(s) => (0..3)
+            .map(|k| num(pick(&s[k]) * scale[k], d))
+            .collect::<Vec<_>>()
+            .join(" / "),
+        None => "-".into(),
+    }
+}
+
+/// A short aligned summary of one run: the outcome, the team metrics, and per robot the arm
+/// deviation, internal-force error, tracking error and oldest plan.
+pub fn terminal_table(s: &Summary) -> String {
+    let mut out = String::new();
+    let outcome = if s.success {
+        "SUCCESS".to_string()
+    } else {
+        match (&s.failure, s.failure_time) {
+            (Some(r), Some(t)) => format!("FAILED: {r} at {} s", num(t, 3)),
+            (Some(r), None) => format!("FAILED: {r}"),
+            (None, _) => "FAILED".to_string(),
+        }
+    };
+    let _ = writeln!(out, "{}  seed {}  {outcome}", s.scenario, s.seed);
+    let mut kv: Vec<Vec<String>> = Vec::new();
+    let mut add = |k: &str, v: String| kv.push(vec![format!("  {k}"), v]);
+    add("simulated", format!("{} s", num(s.duration_s, 2)));
+    add("distance carried", format!("{} m", num(s.distance_carried_m, 3)));
+    add(
+        "formation error",
+        format!(
+            "max {} mm, RMS {} mm",
+            num(s.formation_err.max * 1000.0, 1),
+            num(s.formation_err.rms * 1000.0, 1)
+        ),
+    );
+    if let Some(c) = s.min_clearance_m {
+        add("min clearance", format!("{} m", num(c, 3)));
+    }
+    if !s.handovers_s.is_empty() {
+        let times: Vec<String> = s.handovers_s.iter().map(|t| num(*t, 2)).collect();
+        add(
+            "handovers",
+            format!("{} at {} s", s.handovers_s.len(), times.join(", ")),
+        );
+    }
+    if let Some(r) = &s.stop_reason {
+        add("stop", r.clone());
+    }
+    let sent: u64 = s.links.iter().map(|l| l.sent).sum();
+    let lost: u64 = s.links.iter().map(|l| l.lost).sum();
+    if sent > 0 {
+        add(
+            "datagrams",
+            format!(
+                "{sent} sent, {lost} lost ({} %)",
+                num(100.0 * lost as f64 / sent as f64, 2)
+            ),
+        );
+    }
+    // Left-align the values too: this block reads as "key  value".
+    let kw = kv.iter().map(|r| r[0].chars().count()).max().unwrap_or(0);
+    for r in &kv {
+        let _ = writeln!(out, "{:<kw$}  {}", r[0], r[1]);
+    }
+    if !s.robots.is_empty() {
+        out.push('\n');
+        let mut rows = vec![
+            vec![
+                "  robot".to_string(),
+                "arm dev max".into(),
+                "arm dev RMS".into(),
+                "force err max".into(),
+                "force err RMS".into(),
+                "tracking max/RMS".into(),
+                "oldest plan".into(),
+            ],
+            vec![
+                String::new(),
+                "[mm / mm / deg]".into(),
+                "[mm / mm / deg]".into(),
+                "[N / N / N m]".into(),
+                "[N / N / N m]".into(),
+                "[mm]".into(),
+                "[s]".into(),
+            ],
+        ];
+        let arm_scale = [1000.0, 1000.0, DEG];
+        for r in &s.robots {
+            rows.push(vec![
+                format!("  {}", r.name),
+                triple(&r.arm_dev, |s| s.max, arm_scale, 1),
+                triple(&r.arm_dev, |s| s.rms, arm_scale, 1),
+                triple(&r.force_err, |s| s.max, [1.0; 3], 2),
+                triple(&r.force_err, |s| s.rms, [1.0; 3], 2),
+                format!(
+                    "{} / {}",
+                    num(r.tracking_err.max * 1000.0, 1),
+                    num(r.tracking_err.rms * 1000.0, 1)
+                ),
+                num(r.oldest_plan_s, 3),
+            ]);
+        }
+        out.push_str(&grid(&rows));
+    }
+    out
+}
+
+/// Order statistics of one metric over seeds (non-finite values excluded).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Spread {
+    /// Number of values.
+    pub n: usize,
+    /// Smallest value.
+    pub min: f64,
+    /// Median (mean of the two middle values for an even count).
+    pub median: f64,
+    /// Largest value.
+    pub max: f64,
+    /// Arithmetic mean.
+    pub mean: f64,
+}
+
+impl Spread {
+    /// The spread of the finite values in `values`; `None` when there are none.
+    pub fn of(values: &[f64]) -> Option<Spread> {
+        let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let median = if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            (v[n / 2 - 1] + v[n / 2]) / 2.0
+        };
+        Some(Spread {
+            n,
+            min: v[0],
+            median,
+            max: v[n - 1],
+            mean: v.iter().sum::<f64>() / n as f64,
+        })
+    }
+}
+
+/// Values of the named metrics over the runs, in first-appearance order.
+#[derive(Default)]
+struct Columns {
+    order: Vec<(String, &'static str, usize)>,
+    values: Vec<Vec<f64>>,
+}
+
+impl Columns {
+    fn push(&mut self, name: String, unit: &'static str, decimals: usize, v: f64) {
+        let idx = match self.order.iter().position(|(n, _, _)| *n == name) {
+            Some(i) => i,
+            None => {
+                self.order.push((name, unit, decimals));
+                self.values.push(Vec::new());
+                self.order.len() - 1
+            }
+        };
+        self.values[idx].push(v);
+    }
+}
+
+fn collect(runs: &[Summary]) -> Columns {
+    let mut c = Columns::default();
+    let comps = ["x_a", "y_a", "theta_a"];
+    let forces = ["Fx", "Fy", "Mz"];
+    let force_units = ["N", "N", "N m"];
+    for s in runs {
+        c.push("simulated time".into(), "s", 2, s.duration_s);
+        c.push("distance carried".into(), "m", 3, s.distance_carried_m);
+        c.push("formation error max".into(), "mm", 1, s.formation_err.max * 1000.0);
+        c.push("formation error RMS".into(), "mm", 1, s.formation_err.rms * 1000.0);
+        if let Some(v) = s.min_clearance_m {
+            c.push("min clearance".into(), "m", 3, v);
+        }
+        c.push("handovers".into(), "count", 1, s.handovers_s.len() as f64);
+        let sent: u64 = s.links.iter().map(|l| l.sent).sum();
+        let lost: u64 = s.links.iter().map(|l| l.lost).sum();
+        if sent > 0 {
+            c.push("datagrams lost".into(), "%", 2, 100.0 * lost as f64 / sent as f64);
+        }
+        for r in &s.robots {
+            let n = &r.name;
+            if let Some(a) = &r.arm_dev {
+                for (k, comp) in comps.iter().enumerate() {
+                    let (scale, unit) = if k < 2 { (1000.0, "mm") } else { (DEG, "deg") };
+                    c.push(format!("{n} arm dev {comp} max"), unit, 1, a[k].max * scale);
+                    c.push(format!("{n} arm dev {comp} RMS"), unit, 1, a[k].rms * scale);
+                }
+            }
+            if let Some(f) = &r.force_err {
+                for (k, comp) in forces.iter().enumerate() {
+                    c.push(format!("{n} force err {comp} max"), force_units[k], 2, f[k].max);
+                    c.push(format!("{n} force err {comp} RMS"), force_units[k], 2, f[k].rms);
+                }
+            }
+            c.push(format!("{n} tracking err max"), "mm", 1, r.tracking_err.max * 1000.0);
+            c.push(format!("{n} tracking err RMS"), "mm", 1, r.tracking_err.rms * 1000.0);
+            c.push(format!("{n} oldest plan"), "s", 3, r.oldest_plan_s);
+        }
+    }
+    c
+}
+
+/// A multi-seed summary: the success rate (k of n, %), the failure reasons counted, and for
+/// each metric its min / median / max / mean over the seeds. A metric missing from some runs
+/// (no obstacles, a robot without an active arm) shows how many runs it covers in column n.
+pub fn seeds_table(runs: &[Summary]) -> String {
+    let mut out = String::new();
+    if runs.is_empty() {
+        out.push_str("no runs\n");
+        return out;
+    }
+    let n = runs.len();
+    let ok = runs.iter().filter(|s| s.success).count();
+    let scenario = &runs[0].scenario;
+    let _ = writeln!(
+        out,
+        "{scenario}  {n} seeds  success {ok} of {n} ({} %)",
+        num(100.0 * ok as f64 / n as f64, 1)
+    );
+    let mut reasons: BTreeMap<&str, usize> = BTreeMap::new();
+    for s in runs.iter().filter(|s| !s.success) {
+        *reasons
+            .entry(s.failure.as_deref().unwrap_or("(no reason recorded)"))
+            .or_default() += 1;
+    }
+    if !reasons.is_empty() {
+        let mut counted: Vec<(&str, usize)> = reasons.into_iter().collect();
+        counted.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
+        out.push_str("failures:\n");
+        for (reason, k) in counted {
+            let _ = writeln!(out, "  {k:>4} x {reason}");
+        }
+    }
+    let cols = collect(runs);
+    let mut rows = vec![vec![
+        "  metric".to_string(),
+        "unit".into(),
+        "n".into(),
+        "min".into(),
+        "median".into(),
+        "max".into(),
+        "mean".into(),
+    ]];
+    for ((name, unit, d), values) in cols.order.iter().zip(&cols.values) {
+        let mut r = vec![format!("  {name}"), (*unit).to_string()];
+        match Spread::of(values) {
+            Some(sp) => r.extend([
+                sp.n.to_string(),
+                num(sp.min, *d),
+                num(sp.median, *d),
+                num(sp.max, *d),
+                num(sp.mean, *d),
+            ]),
+            None => r.extend(["0".into(), "-".into(), "-".into(), "-".into(), "-".into()]),
+        }
+        rows.push(r);
+    }
+    out.push('\n');
+    out.push_str(&grid(&rows));
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spread_of_odd_even_and_non_finite() {
+        let s = Spread::of(&[3.0, 1.0, 2.0]).unwrap();
+        assert_eq!((s.n, s.min, s.median, s.max, s.mean), (3, 1.0, 2.0, 3.0, 2.0));
+        let s = Spread::of(&[4.0, 1.0, 2.0, 10.0, f64::NAN]).unwrap();
+        assert_eq!((s.n, s.median, s.mean), (4, 3.0, 4.25));
+        assert!(Spread::of(&[f64::NAN]).is_none());
+        assert!(Spread::of(&[]).is_none());
+    }
+
+    #[test]
+    fn grid_aligns_columns() {
+        let g = grid(&[
+            vec!["a".into(), "1".into()],
+            vec!["long name".into(), "12345".into()],
+        ]);
+        let lines: Vec<&str> = g.lines().collect();
+        assert_eq!(lines[0], "a              1");
+        assert_eq!(lines[1], "long name  12345");
+    }
+}

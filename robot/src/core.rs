@@ -1,0 +1,680 @@
+//! The robot's role state machine: one per robot, the same in `palanquin sim` and in `robotd`.
+//!
+//! A robot is a leader or a follower of the current **leadership epoch**:
+//! - The leader plans the formation frame's trajectory ([`FormationPlanner`]) and publishes its
+//!   horizon as `Plan`, and the task as `Task`. It drives its own platform along the plan like
+//!   any member (the formation frame is the task's frame, fixed through handovers, so a change
+//!   of leader changes who plans, not what the plan describes).
+//! - A follower takes the newest plan of the newest epoch and tracks its place in it
+//!   ([`Follower`]).
+//!
+//! **Handover** (paper, experiment 3). A follower whose range sensor sees an obstacle that the
+//! plan's swept footprint does not clear sends `Handover::Request` (repeated until answered).
+//! The leader answers with one `Grant { to, new_epoch = epoch + 1 }` (re-sent, never to anyone
+//! else for that epoch) and keeps publishing its plan until the grantee's first message of the
+//! new epoch. The grantee adopts the plan it holds, replans around the obstacle from a splice
+//! point ahead (continuous pose and velocity), publishes under the new epoch and sends
+//! `Confirm`. When the obstacle is behind the whole footprint it hands the lead back the same
+//! way. Safety under loss: a robot publishes plans only in an epoch it was granted (or epoch 1
+//! as the task's leader); everyone follows the highest epoch; a leader that sees a higher epoch
+//! steps down; so no two leaders are ever followed in the same epoch.
+//!
+//! **Stops.** Any robot that sees a reason (peer silent, plan horizon exhausted, arm fault,
+//! task complete) broadcasts `Stop`, repeatedly; everyone who hears it brakes to rest.
+//!
+//! Logic without IO: time and inputs are passed in; outputs are returned.
+
+use crate::detect::{self, DetectConfig, Scan};
+use crate::wire;
+use palanquin_follower::{Event, Follower, FollowerConfig, FollowerInput, Mode, PlatformKind};
+use palanquin_formation::drive::BodyTwist;
+use palanquin_formation::member::Offset;
+use palanquin_formation::obstacle::Obstacle;
+use palanquin_formation::pose::Pose2;
+use palanquin_leader::planner::{FormationPlanner, PlannerConfig};
+use palanquin_proto::bounded::BoundedList;
+use palanquin_proto::header::BROADCAST;
+use palanquin_proto::message::{self as m, Message};
+use palanquin_proto::receive::Accepted;
+use std::collections::BTreeMap;
+
+/// One member's part in the task (what the leader's `Task` carries, plus the footprint).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MemberTask {
+    /// Member id.
+    pub id: u16,
+    /// Platform kind.
+    pub platform: m::PlatformKind,
+    /// Arm kind.
+    pub arm: m::ArmKind,
+    /// Nominal pose in the formation frame.
+    pub offset: Offset,
+    /// The arm's set point (mode, x0, stiffness, preload, force).
+    pub arm_setpoint: m::ArmSetpoint,
+}
+
+/// The mission every member is given.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mission {
+    /// Task id.
+    pub task_id: u32,
+    /// The member that leads at the start (epoch 1).
+    pub initial_leader: u16,
+    /// Every member, leader included.
+    pub members: Vec<MemberTask>,
+    /// Start pose of the formation frame (plan frame).
+    pub start: Pose2,
+    /// Waypoints of the formation frame, the goal last.
+    pub waypoints: Vec<[f64; 2]>,
+    /// Obstacles the initial leader knows of.
+    pub known_obstacles: Vec<Obstacle>,
+}
+
+/// Parameters of one robot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotConfig {
+    /// This robot's member id.
+    pub id: u16,
+    /// Its platform tracker (the offset is taken from the mission).
+    pub follower: FollowerConfig,
+    /// Odometry feedback gain while leading, 1/s (a follower uses its arm instead).
+    pub leader_odom_kp: f64,
+    /// The planner (used while leading).
+    pub planner: PlannerConfig,
+    /// Obstacle detection.
+    pub detect: DetectConfig,
+    /// A peer silent for longer than this stops the team, ns.
+    pub peer_timeout_ns: u64,
+    /// Delay from "every member heard" to the start of motion, ns.
+    pub start_delay_ns: u64,
+    /// Bus ticks over which an event message (handover, stop) is repeated.
+    pub event_repeats: u32,
+    /// A grant not confirmed within this is re-sent, ns.
+    pub grant_retry_ns: u64,
+}
+
+/// Measurements for one control tick.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Sensors {
+    /// Odometry pose (own odometry frame).
+    pub odometry: Pose2,
+    /// The arm firmware's latest state, if this robot has one and it is fresh.
+    pub arm: Option<m::ArmState>,
+    /// A new range scan, if one arrived since the last tick.
+    pub scan: Option<Scan>,
+}
+
+/// What one control tick decides.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Actions {
+    /// Platform velocity command.
+    pub drive: BodyTwist,
+    /// The arm's set point (sent every tick; latest-value).
+    pub arm_setpoint: Option<m::ArmSetpoint>,
+    /// The reference point Q (plan frame), for telemetry.
+    pub q_ref: [f64; 2],
+    /// The feed-forward part of the drive command.
+    pub feed_forward: BodyTwist,
+}
+
+/// Something the robot did, for the report.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Note {
+    /// This robot became leader of `epoch`.
+    Leads {
+        /// Epoch.
+        epoch: u32,
+    },
+    /// This robot stepped down (someone else leads `epoch`).
+    Follows {
+        /// Epoch.
+        epoch: u32,
+        /// The new leader.
+        leader: u16,
+    },
+    /// This robot asked for the lead because of an obstacle at `at`.
+    Requested {
+        /// Obstacle centre (plan frame).
+        at: [f64; 2],
+    },
+    /// The team stops.
+    Stopped {
+        /// Why.
+        reason: m::StopReason,
+        /// Concerning which member (0 = team).
+        member: u16,
+    },
+    /// A plan could not be made.
+    PlanFailed,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Handover {
+    Idle,
+    /// Follower asking for the lead.
+    Requesting { obstacle: Obstacle },
+    /// Leader that granted `epoch` to `to`, still publishing until it hears the new epoch.
+    Granted { to: u16, epoch: u32, sent_ns: u64 },
+    /// Temporary leader that will hand the lead back to `to` past `obstacle`.
+    Detouring { to: u16, obstacle: Obstacle },
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Pending {
+    dest: u16,
+    msg: Message,
+    left: u32,
+}
+
+/// The role state machine of one robot.
+#[derive(Clone, Debug)]
+pub struct RobotCore {
+    cfg: RobotConfig,
+    mission: Mission,
+    me: MemberTask,
+    leading: bool,
+    epoch: u32,
+    leader: u16,
+    /// Who was seen leading each epoch (for the "never two leaders" invariant).
+    leaders_seen: BTreeMap<u32, u16>,
+    conflicts: u64,
+    planner: FormationPlanner,
+    follower: Follower,
+    started: bool,
+    last_heard: BTreeMap<u16, u64>,
+    handover: Handover,
+    stop: Option<(m::StopReason, u16)>,
+    known: Vec<Obstacle>,
+    next_wp: usize,
+    pending: Vec<Pending>,
+    notes: Vec<(u64, Note)>,
+    bus_ticks: u64,
+    last_arm: Option<m::ArmState>,
+    max_plan_age_ns: u64,
+}
+
+impl RobotCore {
+    /// A robot of `mission` with parameters `cfg`. Returns `None` if `cfg.id` is not a member.
+    pub fn new(cfg: RobotConfig, mission: Mission) -> Option<Self> {
+        let me = *mission.members.iter().find(|m| m.id == cfg.id)?;
+        let mut fcfg = cfg.follower.clone();
+        fcfg.offset = me.offset;
+        let leading = mission.initial_leader == cfg.id;
+        let mut follower = Follower::new(fcfg);
+        if leading {
+            follower.set_odom_kp(cfg.leader_odom_kp);
+        }
+        let known = if leading { mission.known_obstacles.clone() } else { Vec::new() };
+        Some(RobotCore {
+            planner: FormationPlanner::new(cfg.planner.clone()),
+            follower,
+            me,
+            leading,
+            epoch: 1,
+            leader: mission.initial_leader,
+            leaders_seen: BTreeMap::from([(1, mission.initial_leader)]),
+            conflicts: 0,
+            started: false,
+            last_heard: BTreeMap::new(),
+            handover: Handover::Idle,
+            stop: None,
+            known,
+            next_wp: 0,
+            pending: Vec::new(),
+            notes: Vec::new(),
+            bus_ticks: 0,
+            last_arm: None,
+            max_plan_age_ns: 0,
+            cfg,
+            mission,
+        })
+    }
+
+    /// This robot's id.
+    pub fn id(&self) -> u16 {
+        self.cfg.id
+    }
+
+    /// The epoch this robot believes in (stamp outgoing datagrams with it).
+    pub fn epoch(&self) -> u32 {
+        self.epoch
+    }
+
+    /// True while this robot leads.
+    pub fn is_leader(&self) -> bool {
+        self.leading
+    }
+
+    /// The leader of the current epoch as this robot knows it.
+    pub fn leader(&self) -> u16 {
+        self.leader
+    }
+
+    /// Why the team stopped, if it did.
+    pub fn stopped(&self) -> Option<(m::StopReason, u16)> {
+        self.stop
+    }
+
+    /// The follower core (mode, plan in use).
+    pub fn follower(&self) -> &Follower {
+        &self.follower
+    }
+
+    /// Everything notable that happened, with its local time.
+    pub fn notes(&self) -> &[(u64, Note)] {
+        &self.notes
+    }
+
+    /// Epoch -> leader, as seen by this robot.
+    pub fn leaders_seen(&self) -> &BTreeMap<u32, u16> {
+        &self.leaders_seen
+    }
+
+    /// Plans from a second sender in an epoch that already had a leader (must stay 0).
+    pub fn leader_conflicts(&self) -> u64 {
+        self.conflicts
+    }
+
+    /// The oldest plan this robot had to use, ns.
+    pub fn max_plan_age_ns(&self) -> u64 {
+        self.max_plan_age_ns
+    }
+
+    /// Obstacles this robot knows (plan frame).
+    pub fn known_obstacles(&self) -> &[Obstacle] {
+        &self.known
+    }
+
+    /// This robot's pose in the plan frame, once aligned.
+    pub fn pose_estimate(&self, odometry: &Pose2) -> Option<Pose2> {
+        self.follower.odom_to_plan().map(|t| t.compose(odometry))
+    }
+
+    fn note(&mut self, now: u64, n: Note) {
+        self.notes.push((now, n));
+    }
+
+    fn send(&mut self, dest: u16, msg: Message) {
+        // A newer event of the same kind for the same destination replaces the older one.
+        self.pending.retain(|p| !(p.dest == dest && p.msg.kind() == msg.kind()));
+        self.pending.push(Pending { dest, msg, left: self.cfg.event_repeats.max(1) });
+    }
+
+    fn raise_stop(&mut self, now: u64, reason: m::StopReason, member: u16) {
+        if self.stop.is_some() {
+            return;
+        }
+        self.stop = Some((reason, member));
+        self.follower.stop();
+        self.note(now, Note::Stopped { reason, member });
+        self.send(BROADCAST, Message::Stop(m::Stop { reason, detail: 0, member }));
+    }
+
+    fn step_down(&mut self, now: u64, epoch: u32, leader: u16) {
+        self.epoch = epoch;
+        self.leader = leader;
+        self.leaders_seen.entry(epoch).or_insert(leader);
+        if self.leading {
+            self.leading = false;
+            self.follower.set_odom_kp(self.cfg.follower.odom_kp);
+            self.note(now, Note::Follows { epoch, leader });
+        }
+        if matches!(self.handover, Handover::Granted { .. }) {
+            self.handover = Handover::Idle;
+        }
+    }
+
+    fn take_lead(&mut self, now: u64, epoch: u32, reason_obstacle: Option<Obstacle>, hand_back_to: Option<u16>) {
+        let Some(plan) = self.follower.plan().cloned() else {
+            return;
+        };
+        self.planner.adopt(plan, self.follower.plan_id().unwrap_or(0));
+        self.leading = true;
+        self.epoch = epoch;
+        self.leader = self.cfg.id;
+        self.leaders_seen.entry(epoch).or_insert(self.cfg.id);
+        self.follower.set_odom_kp(self.cfg.leader_odom_kp);
+        if let Some(o) = reason_obstacle {
+            self.known.push(o);
+        }
+        self.handover = match (hand_back_to, reason_obstacle) {
+            (Some(to), Some(obstacle)) => Handover::Detouring { to, obstacle },
+            _ => Handover::Idle,
+        };
+        self.note(now, Note::Leads { epoch });
+        self.send(BROADCAST, Message::Handover(m::Handover::Confirm { epoch }));
+        self.replan(now);
+    }
+
+    fn replan(&mut self, now: u64) {
+        let wps: Vec<[f64; 2]> = self.mission.waypoints[self.next_wp.min(self.mission.waypoints.len())..].to_vec();
+        if wps.is_empty() {
+            return;
+        }
+        if self.planner.replan(now, &wps, &self.known).is_err() {
+            self.note(now, Note::PlanFailed);
+            self.raise_stop(now, m::StopReason::Obstacle, self.cfg.id);
+        }
+    }
+
+    /// An accepted datagram from the team bus, received at local time `now`.
+    pub fn on_message(&mut self, now: u64, a: &Accepted) {
+        let env = a.header.envelope;
+        let from = env.sender;
+        if from == self.cfg.id {
+            return;
+        }
+        self.last_heard.insert(from, now);
+        if env.destination != BROADCAST && env.destination != self.cfg.id {
+            return;
+        }
+        let offset = a.sent_local_ns.wrapping_sub(env.sent_ns) as i64;
+        match a.message {
+            Message::Plan(p) => {
+                if env.epoch < self.epoch {
+                    return;
+                }
+                match self.leaders_seen.get(&env.epoch) {
+                    Some(&l) if l != from => {
+                        self.conflicts += 1;
+                        return;
+                    }
+                    _ => {}
+                }
+                if env.epoch > self.epoch || (self.leading && env.epoch == self.epoch && from != self.cfg.id) {
+                    self.step_down(now, env.epoch, from);
+                }
+                if let Some(tr) = wire::plan_from_wire(&p, offset)
+                    && !self.leading
+                {
+                    self.follower.on_plan(now, tr, p.plan_id);
+                }
+            }
+            Message::Task(t) => {
+                if let Some(spec) = t.members.as_slice().iter().find(|s| s.member == self.cfg.id) {
+                    self.me.offset = wire::offset_from_wire(&spec.formation);
+                    self.me.arm_setpoint = m::ArmSetpoint {
+                        mode: spec.arm_mode,
+                        x0: self.me.arm_setpoint.x0,
+                        stiffness: spec.stiffness,
+                        preload: spec.preload,
+                        force: spec.force_setpoint,
+                    };
+                    self.follower.set_offset(self.me.offset);
+                }
+            }
+            Message::Handover(h) => self.on_handover(now, from, env.epoch, h),
+            Message::Stop(s) => {
+                if self.stop.is_none() {
+                    self.stop = Some((s.reason, s.member));
+                    self.follower.stop();
+                    self.note(now, Note::Stopped { reason: s.reason, member: s.member });
+                }
+            }
+            Message::Status(_) | Message::Join(_) | Message::Leave(_) => {}
+            _ => {}
+        }
+    }
+
+    fn on_handover(&mut self, now: u64, from: u16, epoch: u32, h: m::Handover) {
+        match h {
+            m::Handover::Request { obstacle, .. } => {
+                if self.leading && matches!(self.handover, Handover::Idle) && self.stop.is_none() {
+                    let new_epoch = self.epoch + 1;
+                    self.handover = Handover::Granted { to: from, epoch: new_epoch, sent_ns: now };
+                    self.known.push(Obstacle::Circle {
+                        center: [obstacle.x as f64, obstacle.y as f64],
+                        radius: 0.3,
+                    });
+                    self.send(from, Message::Handover(m::Handover::Grant { to: from, new_epoch }));
+                }
+            }
+            m::Handover::Grant { to, new_epoch } => {
+                if epoch < self.epoch || new_epoch <= self.epoch {
+                    return;
+                }
+                if to == self.cfg.id && !self.leading {
+                    let (obstacle, back) = match self.handover {
+                        Handover::Requesting { obstacle } => (Some(obstacle), Some(from)),
+                        _ => (None, None),
+                    };
+                    self.take_lead(now, new_epoch, obstacle, back);
+                } else {
+                    self.leaders_seen.entry(new_epoch).or_insert(to);
+                }
+            }
+            m::Handover::Confirm { epoch: e } => {
+                if e > self.epoch || (e == self.epoch && self.leading && from != self.cfg.id) {
+                    self.step_down(now, e, from);
+                }
+            }
+        }
+    }
+
+    /// One control tick at local time `now`.
+    pub fn tick(&mut self, now: u64, s: &Sensors) -> Actions {
+        self.last_arm = s.arm;
+        // Start: the leader waits until it has heard every member, then plans from rest.
+        if self.leading && !self.started {
+            let all = self.mission.members.iter().all(|m| m.id == self.cfg.id || self.last_heard.contains_key(&m.id));
+            if all {
+                let t0 = now + self.cfg.start_delay_ns;
+                match self.planner.start(t0, self.mission.start, &self.mission.waypoints, &self.known) {
+                    Ok(()) => self.started = true,
+                    Err(_) => {
+                        self.note(now, Note::PlanFailed);
+                        self.raise_stop(now, m::StopReason::Obstacle, self.cfg.id);
+                        self.started = true;
+                    }
+                }
+            }
+        }
+        if self.follower.plan().is_some() {
+            self.started = true;
+        }
+        if self.leading && self.started && self.stop.is_none() {
+            let h = self.planner.horizon(now);
+            self.follower.on_plan(now, h, self.planner.plan_id());
+        }
+        self.supervise(now, s);
+        let out = self.follower.step(now, &FollowerInput {
+            odometry: s.odometry,
+            arm_tip: s.arm.filter(|_| self.me.arm == m::ArmKind::Active).map(|a| [a.pose.x_a as f64, a.pose.y_a as f64]),
+        });
+        if !self.leading && self.follower.mode() == Mode::Tracking {
+            self.max_plan_age_ns = self.max_plan_age_ns.max(out.plan_age_ns);
+        }
+        if out.event == Some(Event::HorizonExhausted) {
+            self.raise_stop(now, m::StopReason::PlanHorizonExhausted, self.cfg.id);
+        }
+        if let Some(scan) = &s.scan {
+            self.look(now, scan, &s.odometry);
+        }
+        Actions {
+            drive: out.drive,
+            arm_setpoint: (self.me.arm == m::ArmKind::Active).then_some(self.me.arm_setpoint),
+            q_ref: out.q_ref,
+            feed_forward: out.feed_forward,
+        }
+    }
+
+    fn supervise(&mut self, now: u64, s: &Sensors) {
+        if self.stop.is_some() || !self.started {
+            return;
+        }
+        let silent = self
+            .mission
+            .members
+            .iter()
+            .filter(|m| m.id != self.cfg.id)
+            .find(|m| self.last_heard.get(&m.id).is_some_and(|&t| now.saturating_sub(t) > self.cfg.peer_timeout_ns))
+            .map(|m| m.id);
+        if let Some(peer) = silent {
+            self.raise_stop(now, m::StopReason::PeerLost, peer);
+            return;
+        }
+        if self.me.arm == m::ArmKind::Active {
+            match s.arm {
+                None => self.raise_stop(now, m::StopReason::LinkDown, self.cfg.id),
+                Some(a) if a.faults.bits() != 0 => {
+                    self.raise_stop(now, m::StopReason::ArmFault, self.cfg.id);
+                }
+                _ => {}
+            }
+        }
+        // Progress along the mission's waypoints (used by replans).
+        if let Some((nominal, frame)) = self.follower.nominal(now) {
+            let _ = nominal;
+            while let Some(w) = self.mission.waypoints.get(self.next_wp) {
+                let d = (w[0] - frame.pose.x).hypot(w[1] - frame.pose.y);
+                let is_last = self.next_wp + 1 == self.mission.waypoints.len();
+                if d < 0.5 && !is_last {
+                    self.next_wp += 1;
+                } else {
+                    break;
+                }
+            }
+        }
+        if self.leading {
+            if let Handover::Granted { to, epoch, sent_ns } = self.handover
+                && now.saturating_sub(sent_ns) > self.cfg.grant_retry_ns
+            {
+                self.handover = Handover::Granted { to, epoch, sent_ns: now };
+                self.send(to, Message::Handover(m::Handover::Grant { to, new_epoch: epoch }));
+            }
+            if let Handover::Detouring { to, obstacle } = self.handover
+                && self.obstacle_behind(now, &obstacle)
+            {
+                let epoch = self.epoch + 1;
+                self.handover = Handover::Granted { to, epoch, sent_ns: now };
+                self.send(to, Message::Handover(m::Handover::Grant { to, new_epoch: epoch }));
+            }
+            if self.planner.finished(now) && matches!(self.handover, Handover::Idle) {
+                self.raise_stop(now, m::StopReason::TaskComplete, 0);
+            }
+        }
+    }
+
+    /// True when every footprint circle is past the obstacle (behind it along the heading).
+    fn obstacle_behind(&self, now: u64, o: &Obstacle) -> bool {
+        let frame = self.planner.state_at(now).pose;
+        let c = match *o {
+            Obstacle::Circle { center, .. } | Obstacle::Box { center, .. } => center,
+        };
+        let rel = frame.inverse().transform_point(c);
+        let tail = self.cfg.planner.footprint.iter().map(|f| f.center[0] - f.radius).fold(f64::INFINITY, f64::min);
+        rel[0] < tail - self.cfg.planner.clearance - 0.3
+    }
+
+    fn look(&mut self, now: u64, scan: &Scan, odometry: &Pose2) {
+        if self.stop.is_some() {
+            return;
+        }
+        let (Some(est), Some(plan), Some((_, frame))) =
+            (self.pose_estimate(odometry), self.follower.plan(), self.follower.nominal(now))
+        else {
+            return;
+        };
+        let fp = &self.cfg.planner.footprint;
+        let pts = detect::off_formation(detect::returns(scan, &est), &frame.pose, fp);
+        let seen = detect::clusters(&pts, &self.cfg.detect);
+        let Some(threat) = detect::threat(&seen, &self.known, plan, now, fp, &self.cfg.detect) else {
+            return;
+        };
+        if self.leading {
+            self.known.push(threat);
+            self.replan(now);
+        } else if matches!(self.handover, Handover::Idle) {
+            self.handover = Handover::Requesting { obstacle: threat };
+            let c = match threat {
+                Obstacle::Circle { center, .. } | Obstacle::Box { center, .. } => center,
+            };
+            self.note(now, Note::Requested { at: c });
+            let leader = self.leader;
+            self.send(leader, Message::Handover(m::Handover::Request {
+                reason: m::HandoverReason::Obstacle,
+                obstacle: m::Point2 { x: c[0] as f32, y: c[1] as f32 },
+            }));
+        }
+    }
+
+    /// The datagrams to send at this bus tick: `(destination, message)`.
+    pub fn poll_bus(&mut self, now: u64, odometry: &Pose2) -> Vec<(u16, Message)> {
+        self.bus_ticks += 1;
+        let mut out = Vec::new();
+        if self.leading && self.started && self.stop.is_none() {
+            let h = self.planner.horizon(now);
+            out.push((BROADCAST, Message::Plan(wire::plan_to_wire(self.planner.plan_id(), &h))));
+            if self.bus_ticks % 50 == 1 {
+                out.push((BROADCAST, Message::Task(self.task_message())));
+            }
+        }
+        if let Handover::Requesting { obstacle } = self.handover
+            && !self.leading
+            && self.pending.iter().all(|p| p.msg.kind() != m::Kind::Handover)
+        {
+            // Keep asking until granted.
+            let c = match obstacle {
+                Obstacle::Circle { center, .. } | Obstacle::Box { center, .. } => center,
+            };
+            let leader = self.leader;
+            self.send(leader, Message::Handover(m::Handover::Request {
+                reason: m::HandoverReason::Obstacle,
+                obstacle: m::Point2 { x: c[0] as f32, y: c[1] as f32 },
+            }));
+        }
+        out.push((BROADCAST, Message::Status(self.status(now, odometry))));
+        for p in &mut self.pending {
+            out.push((p.dest, p.msg));
+            p.left -= 1;
+        }
+        self.pending.retain(|p| p.left > 0);
+        out
+    }
+
+    fn task_message(&self) -> m::Task {
+        let mut members = BoundedList::new();
+        for mt in self.mission.members.iter().take(m::MAX_MEMBERS) {
+            let _ = members.push(m::MemberSpec {
+                member: mt.id,
+                platform: mt.platform,
+                arm: mt.arm,
+                formation: m::Pose2 { x: mt.offset.x as f32, y: mt.offset.y as f32, theta: mt.offset.psi as f32 },
+                preload: mt.arm_setpoint.preload,
+                arm_mode: mt.arm_setpoint.mode,
+                stiffness: mt.arm_setpoint.stiffness,
+                force_setpoint: mt.arm_setpoint.force,
+            });
+        }
+        m::Task { task_id: self.mission.task_id, leader: self.leader, members }
+    }
+
+    fn status(&self, now: u64, odometry: &Pose2) -> m::Status {
+        let pose = self.pose_estimate(odometry).unwrap_or(*odometry);
+        let mut flags = m::StatusFlags::empty();
+        if self.stop.is_some() {
+            flags.insert(m::StatusFlags::STOPPING);
+        }
+        let arm = self.last_arm;
+        if arm.is_some_and(|a| a.faults.bits() != 0) {
+            flags.insert(m::StatusFlags::ARM_FAULT);
+        }
+        let age = self.follower.plan().map_or(0, |p| now.saturating_sub(p.t0_ns));
+        m::Status {
+            pose: wire::pose_to_wire(&pose),
+            twist: m::Twist2::default(),
+            arm: arm.map(|a| a.pose).unwrap_or_default(),
+            wrench: arm.map(|a| a.wrench).unwrap_or_default(),
+            role: if self.leading { m::Role::Leader } else { m::Role::Follower },
+            plan_id: self.follower.plan_id().unwrap_or(0),
+            plan_age_ns: age,
+            flags,
+            health: if self.stop.is_some() { m::Health::Degraded } else { m::Health::Ok },
+        }
+    }
+
+    /// The platform kind of this robot's tracker.
+    pub fn platform(&self) -> PlatformKind {
+        self.follower.config().platform
+    }
+}

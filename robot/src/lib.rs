@@ -1,0 +1,20 @@
+//! palanquin-robot: one robot's brain, without IO.
+//!
+//! [`core::RobotCore`] is the role state machine that `palanquin sim` steps lock-step and the
+//! `robotd` daemon drives from its sockets and its real-time loop: leader or follower of the
+//! current leadership epoch, handover on obstacles, team stops, peer supervision. It consumes
+//! authenticated datagrams ([`palanquin_proto::Accepted`]) and produces messages to send, drive
+//! commands and arm set points.
+//!
+//! - [`core`]: the state machine and its inputs and outputs.
+//! - [`detect`]: obstacles in a range scan that the plan does not clear.
+//! - [`wire`]: conversions between the cores' f64 types and the wire's messages.
+//!
+//! Guarantees: time is passed in; the same inputs give the same outputs; no clock, socket or
+//! sleep anywhere in this crate.
+
+pub mod core;
+pub mod detect;
+pub mod wire;
+
+pub use core::{Actions, MemberTask, Mission, Note, RobotConfig, RobotCore, Sensors};
