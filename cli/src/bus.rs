@@ -32,25 +32,38 @@ pub struct Bus {
 impl Bus {
     /// A bus with `model` on every link, seeded.
     pub fn new(model: LinkModel, seed: u64) -> Self {
-        Bus { model, links: BTreeMap::new(), seed, in_flight: Vec::new(), next_order: 0, counts: BTreeMap::new() }
+        Bus {
+            model,
+            links: BTreeMap::new(),
+            seed,
+            in_flight: Vec::new(),
+            next_order: 0,
+            counts: BTreeMap::new(),
+        }
     }
 
     /// Sends `datagram` from robot `from` to robot `to` at simulation time `now`.
     pub fn send(&mut self, now: u64, from: usize, to: usize, datagram: &[u8]) {
         let seed = self.seed;
-        let rng = self
-            .links
-            .entry((from, to))
-            .or_insert_with(|| ChaCha8Rng::seed_from_u64(seed ^ ((from as u64) << 32 | to as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)));
+        let rng = self.links.entry((from, to)).or_insert_with(|| {
+            ChaCha8Rng::seed_from_u64(
+                seed ^ ((from as u64) << 32 | to as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            )
+        });
         let c = self.counts.entry((from, to)).or_default();
         c.0 += 1;
         if self.model.loss > 0.0 && rng.random::<f64>() < self.model.loss {
             c.1 += 1;
             return;
         }
-        let jitter = if self.model.jitter_ns > 0 { rng.random_range(0..=self.model.jitter_ns) } else { 0 };
+        let jitter = if self.model.jitter_ns > 0 {
+            rng.random_range(0..=self.model.jitter_ns)
+        } else {
+            0
+        };
         let at = now + self.model.latency_ns + jitter;
-        self.in_flight.push((at, self.next_order, from, to, datagram.to_vec()));
+        self.in_flight
+            .push((at, self.next_order, from, to, datagram.to_vec()));
         self.next_order += 1;
     }
 
@@ -63,7 +76,9 @@ impl Bus {
         let (mut due, rest): (Vec<_>, Vec<_>) = self.in_flight.drain(..).partition(|d| d.0 <= now);
         self.in_flight = rest;
         due.sort_by_key(|d| (d.0, d.1));
-        due.into_iter().map(|(at, _, f, t, b)| (at, f, t, b)).collect()
+        due.into_iter()
+            .map(|(at, _, f, t, b)| (at, f, t, b))
+            .collect()
     }
 }
 
@@ -73,7 +88,14 @@ mod tests {
 
     #[test]
     fn delivers_after_the_latency_and_loses_at_the_configured_rate() {
-        let mut bus = Bus::new(LinkModel { latency_ns: 2_000_000, jitter_ns: 0, loss: 0.2 }, 5);
+        let mut bus = Bus::new(
+            LinkModel {
+                latency_ns: 2_000_000,
+                jitter_ns: 0,
+                loss: 0.2,
+            },
+            5,
+        );
         for k in 0..10_000u64 {
             bus.send(k * 1000, 0, 1, &[1, 2, 3]);
         }
@@ -89,7 +111,14 @@ mod tests {
     #[test]
     fn the_same_seed_loses_the_same_datagrams() {
         let run = |seed| {
-            let mut bus = Bus::new(LinkModel { latency_ns: 0, jitter_ns: 500, loss: 0.3 }, seed);
+            let mut bus = Bus::new(
+                LinkModel {
+                    latency_ns: 0,
+                    jitter_ns: 500,
+                    loss: 0.3,
+                },
+                seed,
+            );
             for k in 0..500u64 {
                 bus.send(k, 0, 1, &k.to_le_bytes());
             }

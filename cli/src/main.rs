@@ -11,7 +11,11 @@ use palanquin_report::report;
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(name = "palanquin", version, about = "Cooperating mobile manipulators after Sugar & Kumar (2002)")]
+#[command(
+    name = "palanquin",
+    version,
+    about = "Cooperating mobile manipulators after Sugar & Kumar (2002)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -42,12 +46,20 @@ enum Command {
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Sim { scenario: path, seed, seeds, out, quiet } => {
+        Command::Sim {
+            scenario: path,
+            seed,
+            seeds,
+            out,
+            quiet,
+        } => {
             let scn = scenario::load(&path)?;
             if seeds == 0 {
                 bail!("--seeds must be at least 1");
             }
-            let stem = path.file_stem().map_or("run".into(), |s| s.to_string_lossy().into_owned());
+            let stem = path
+                .file_stem()
+                .map_or("run".into(), |s| s.to_string_lossy().into_owned());
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&stem));
             let first = seed.unwrap_or(scn.sim.seed);
             let mut summaries = Vec::new();
@@ -57,17 +69,24 @@ fn main() -> Result<()> {
                 } else {
                     let b = ProgressBar::new(1000);
                     b.set_style(
-                        ProgressStyle::with_template("{prefix} [{bar:40}] {percent:>3}% sim time, {elapsed} wall")
-                            .context("progress template")?
-                            .progress_chars("=> "),
+                        ProgressStyle::with_template(
+                            "{prefix} [{bar:40}] {percent:>3}% sim time, {elapsed} wall",
+                        )
+                        .context("progress template")?
+                        .progress_chars("=> "),
                     );
                     b.set_prefix(format!("{stem} seed {s}"));
                     b
                 };
                 let rec = sim::run(&scn, s, &mut |f| bar.set_position((f * 1000.0) as u64))?;
                 bar.finish_and_clear();
-                let dir = if seeds == 1 { out.clone() } else { out.join(format!("seed-{s}")) };
-                report::write_run(&dir, &rec).with_context(|| format!("writing the report to {}", dir.display()))?;
+                let dir = if seeds == 1 {
+                    out.clone()
+                } else {
+                    out.join(format!("seed-{s}"))
+                };
+                report::write_run(&dir, &rec)
+                    .with_context(|| format!("writing the report to {}", dir.display()))?;
                 if seeds == 1 {
                     println!("{}", report::terminal_table(&rec.summary));
                     println!(

@@ -12,7 +12,9 @@
 use palanquin_formation::member::Offset;
 use palanquin_formation::obstacle::Obstacle;
 use palanquin_formation::pose::Pose2;
-use palanquin_plant::config::{EncoderConfig, ObjectConfig, ObstacleConfig, WorldConfig};
+use palanquin_plant::config::{
+    EncoderConfig, ObjectConfig, ObstacleConfig, RangeSensorConfig, WorldConfig,
+};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -80,6 +82,9 @@ pub struct WorldSection {
     /// Encoder / odometry errors by robot name.
     #[serde(default)]
     pub encoders: BTreeMap<String, EncoderConfig>,
+    /// Range sensors by robot name, replacing the preset's.
+    #[serde(default)]
+    pub range_sensors: BTreeMap<String, RangeSensorConfig>,
 }
 
 /// A physical set-up of the paper.
@@ -113,6 +118,10 @@ pub struct TaskSection {
     pub hidden_obstacles: Vec<usize>,
     /// Arc radius of turns, m.
     pub turn_radius_m: f64,
+    /// Tightest turn a replan may use when waypoints are close (a late detour), m
+    /// (default: half of `turn_radius_m`).
+    #[serde(default)]
+    pub min_turn_radius_m: Option<f64>,
     /// Clothoid length of the curvature ramps, m.
     pub clothoid_length_m: f64,
     /// Cruise speed of the formation frame, m/s.
@@ -156,7 +165,11 @@ pub struct BusSection {
 
 impl Default for BusSection {
     fn default() -> Self {
-        BusSection { latency_ms: latency(), jitter_ms: 0.0, loss: 0.0 }
+        BusSection {
+            latency_ms: latency(),
+            jitter_ms: 0.0,
+            loss: 0.0,
+        }
     }
 }
 
@@ -226,7 +239,10 @@ pub struct SuccessSection {
 
 impl Default for SuccessSection {
     fn default() -> Self {
-        SuccessSection { min_distance_m: 0.0, require_complete: true }
+        SuccessSection {
+            min_distance_m: 0.0,
+            require_complete: true,
+        }
     }
 }
 
@@ -300,16 +316,30 @@ pub enum ScenarioError {
 
 /// Reads and validates a scenario file.
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: path.to_path_buf(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
     parse(&text, path)
 }
 
 /// Parses and validates scenario text (`path` names it in errors).
 pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
-    let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse { path: path.to_path_buf(), message: e.to_string() })?;
-    let bad = |key: &str, message: String| ScenarioError::Invalid { path: path.to_path_buf(), key: key.into(), message };
+    let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let bad = |key: &str, message: String| ScenarioError::Invalid {
+        path: path.to_path_buf(),
+        key: key.into(),
+        message,
+    };
     let positive = |key: &str, x: f64| {
-        if x.is_finite() && x > 0.0 { Ok(()) } else { Err(bad(key, format!("must be a positive number, got {x}"))) }
+        if x.is_finite() && x > 0.0 {
+            Ok(())
+        } else {
+            Err(bad(key, format!("must be a positive number, got {x}")))
+        }
     };
     positive("sim.duration_s", s.sim.duration_s)?;
     positive("sim.control_rate_hz", s.sim.control_rate_hz)?;
@@ -326,42 +356,79 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         return Err(bad("task.clothoid_length_m", "must be >= 0".into()));
     }
     if !(s.task.limit_margin > 0.0 && s.task.limit_margin <= 1.0) {
-        return Err(bad("task.limit_margin", format!("must be in (0, 1], got {}", s.task.limit_margin)));
+        return Err(bad(
+            "task.limit_margin",
+            format!("must be in (0, 1], got {}", s.task.limit_margin),
+        ));
     }
     if s.task.plan_samples < 2 || s.task.plan_samples > palanquin_proto::MAX_PLAN_SAMPLES {
-        return Err(bad("task.plan_samples", format!("must be 2..={}", palanquin_proto::MAX_PLAN_SAMPLES)));
+        return Err(bad(
+            "task.plan_samples",
+            format!("must be 2..={}", palanquin_proto::MAX_PLAN_SAMPLES),
+        ));
     }
     if s.task.waypoints.is_empty() {
         return Err(bad("task.waypoints", "needs at least the goal".into()));
     }
     if !(0.0..1.0).contains(&s.bus.loss) {
-        return Err(bad("bus.loss", format!("must be in [0, 1), got {}", s.bus.loss)));
+        return Err(bad(
+            "bus.loss",
+            format!("must be in [0, 1), got {}", s.bus.loss),
+        ));
     }
     if s.bus.latency_ms < 0.0 || s.bus.jitter_ms < 0.0 {
-        return Err(bad("bus.latency_ms", "latency and jitter must be >= 0".into()));
+        return Err(bad(
+            "bus.latency_ms",
+            "latency and jitter must be >= 0".into(),
+        ));
     }
     let names = robot_names(s.world.preset);
     if !names.contains(&s.task.leader.as_str()) {
-        return Err(bad("task.leader", format!("no robot `{}` in preset {:?} (robots: {})", s.task.leader, s.world.preset, names.join(", "))));
+        return Err(bad(
+            "task.leader",
+            format!(
+                "no robot `{}` in preset {:?} (robots: {})",
+                s.task.leader,
+                s.world.preset,
+                names.join(", ")
+            ),
+        ));
     }
     if let Some(f) = &s.task.frame
         && !names.contains(&f.as_str())
     {
-        return Err(bad("task.frame", format!("no robot `{f}` (robots: {})", names.join(", "))));
+        return Err(bad(
+            "task.frame",
+            format!("no robot `{f}` (robots: {})", names.join(", ")),
+        ));
     }
     for (i, m) in s.members.iter().enumerate() {
         if !names.contains(&m.name.as_str()) {
-            return Err(bad(&format!("members[{i}].name"), format!("no robot `{}` (robots: {})", m.name, names.join(", "))));
+            return Err(bad(
+                &format!("members[{i}].name"),
+                format!("no robot `{}` (robots: {})", m.name, names.join(", ")),
+            ));
         }
     }
-    for name in s.world.encoders.keys() {
-        if !names.contains(&name.as_str()) {
-            return Err(bad(&format!("world.encoders.{name}"), format!("no robot `{name}`")));
+    for (table, keys) in [
+        ("encoders", s.world.encoders.keys().collect::<Vec<_>>()),
+        ("range_sensors", s.world.range_sensors.keys().collect()),
+    ] {
+        for name in keys {
+            if !names.contains(&name.as_str()) {
+                return Err(bad(
+                    &format!("world.{table}.{name}"),
+                    format!("no robot `{name}` (robots: {})", names.join(", ")),
+                ));
+            }
         }
     }
     for &h in &s.task.hidden_obstacles {
         if h >= s.world.obstacles.len() {
-            return Err(bad("task.hidden_obstacles", format!("index {h} but only {} obstacles", s.world.obstacles.len())));
+            return Err(bad(
+                "task.hidden_obstacles",
+                format!("index {h} but only {} obstacles", s.world.obstacles.len()),
+            ));
         }
     }
     Ok(s)
@@ -387,6 +454,9 @@ impl Scenario {
             if let Some(e) = self.world.encoders.get(&r.name) {
                 r.platform.encoders = e.clone();
             }
+            if let Some(rs) = self.world.range_sensors.get(&r.name) {
+                r.range_sensor = Some(rs.clone());
+            }
         }
         w
     }
@@ -404,7 +474,8 @@ impl Scenario {
             .iter()
             .enumerate()
             .map(|(i, o)| {
-                let known = i < preset_count || !self.task.hidden_obstacles.contains(&(i - preset_count));
+                let known =
+                    i < preset_count || !self.task.hidden_obstacles.contains(&(i - preset_count));
                 (to_planner_obstacle(o), known)
             })
             .collect()
@@ -414,17 +485,30 @@ impl Scenario {
 /// A plant obstacle as the planners model it.
 pub fn to_planner_obstacle(o: &ObstacleConfig) -> Obstacle {
     match *o {
-        ObstacleConfig::Circle { centre, radius } => Obstacle::Circle { center: centre, radius },
-        ObstacleConfig::Rect { centre, size, angle } => {
-            Obstacle::Box { center: centre, half_extents: [0.5 * size[0], 0.5 * size[1]], angle }
-        }
+        ObstacleConfig::Circle { centre, radius } => Obstacle::Circle {
+            center: centre,
+            radius,
+        },
+        ObstacleConfig::Rect {
+            centre,
+            size,
+            angle,
+        } => Obstacle::Box {
+            center: centre,
+            half_extents: [0.5 * size[0], 0.5 * size[1]],
+            angle,
+        },
     }
 }
 
 /// The formation offset of robot pose `p` relative to the leader pose `l`.
 pub fn offset_of(l: [f64; 3], p: [f64; 3]) -> Offset {
     let rel = Pose2::new(l[0], l[1], l[2]).relative(&Pose2::new(p[0], p[1], p[2]));
-    Offset { x: rel.x, y: rel.y, psi: rel.theta }
+    Offset {
+        x: rel.x,
+        y: rel.y,
+        psi: rel.theta,
+    }
 }
 
 /// Circles covering the object in the formation frame (leader pose `l`).
@@ -479,13 +563,36 @@ alpha_max = 0.5
 
     #[test]
     fn errors_name_the_file_and_the_key() {
-        let e = parse(&MIN.replace("v_max = 0.3", "v_max = -1"), Path::new("x.toml")).unwrap_err().to_string();
+        let e = parse(
+            &MIN.replace("v_max = 0.3", "v_max = -1"),
+            Path::new("x.toml"),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("x.toml") && e.contains("task.v_max"), "{e}");
-        let e = parse(&MIN.replace("leader = \"A\"", "leader = \"Z\""), Path::new("x.toml")).unwrap_err().to_string();
+        let e = parse(
+            &MIN.replace("leader = \"A\"", "leader = \"Z\""),
+            Path::new("x.toml"),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("task.leader") && e.contains("`Z`"), "{e}");
-        let e = parse(&MIN.replace("[task]", "[task]\nspeeed = 3"), Path::new("y.toml")).unwrap_err().to_string();
-        assert!(e.contains("y.toml") && e.contains("speeed") && e.contains("line"), "{e}");
-        let e = parse(&format!("{MIN}\n[[members]]\nname = \"Q\"\n"), Path::new("x.toml")).unwrap_err().to_string();
+        let e = parse(
+            &MIN.replace("[task]", "[task]\nspeeed = 3"),
+            Path::new("y.toml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("y.toml") && e.contains("speeed") && e.contains("line"),
+            "{e}"
+        );
+        let e = parse(
+            &format!("{MIN}\n[[members]]\nname = \"Q\"\n"),
+            Path::new("x.toml"),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("members[0].name"), "{e}");
     }
 

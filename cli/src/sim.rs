@@ -14,7 +14,10 @@
 
 use crate::bus::{Bus, LinkModel};
 use crate::scenario::{self, ArmModeName, Scenario};
-use palanquin_arm_fw::{ArmController, ArmControlConfig, ArmFlags, ArmGeometry, ArmMode, ArmReport, ArmSensors, ArmSetpoint};
+use palanquin_arm_fw::{
+    ArmControlConfig, ArmController, ArmFlags, ArmGeometry, ArmMode, ArmReport, ArmSensors,
+    ArmSetpoint,
+};
 use palanquin_follower::{FollowerConfig, PlatformKind};
 use palanquin_formation::drive::LookAhead;
 use palanquin_formation::member::Offset;
@@ -31,7 +34,8 @@ use palanquin_proto::message::{self as m};
 use palanquin_proto::receive::{Inbox, Verifier, VerifierConfig};
 use palanquin_proto::{Sealer, TeamKey};
 use palanquin_report::record::{
-    Event, LinkStats, ObjectSample, ObstacleShape, RobotInfo, RobotMetrics, RobotSample, RunRecord, Stat, Summary,
+    Event, LinkStats, ObjectSample, ObstacleShape, RobotInfo, RobotMetrics, RobotSample, RunRecord,
+    Stat, Summary,
 };
 use palanquin_robot::detect::{DetectConfig, Scan};
 use palanquin_robot::{Actions, MemberTask, Mission, Note, RobotConfig, RobotCore, Sensors};
@@ -40,6 +44,9 @@ use thiserror::Error;
 const TEAM: u16 = 1;
 /// Every robot clock starts at this many ns plus its offset, so offsets may be negative.
 const CLOCK_BASE_NS: i64 = 1_000_000_000_000;
+/// The team starts moving this long after every member has been heard; the grasp closes in
+/// the meantime (in under 0.5 s), and the arm and force metrics count from then on.
+const START_DELAY_S: f64 = 1.0;
 
 /// Why a simulation could not run.
 #[derive(Debug, Error)]
@@ -67,7 +74,14 @@ impl Acc {
         self.n += 1;
     }
     fn stat(&self) -> Stat {
-        Stat { max: self.max, rms: if self.n > 0 { (self.sum2 / self.n as f64).sqrt() } else { 0.0 } }
+        Stat {
+            max: self.max,
+            rms: if self.n > 0 {
+                (self.sum2 / self.n as f64).sqrt()
+            } else {
+                0.0
+            },
+        }
     }
 }
 
@@ -96,7 +110,8 @@ struct Robot {
 
 impl Robot {
     fn local(&self, t_ns: u64) -> u64 {
-        (CLOCK_BASE_NS + self.clock_offset_ns + (t_ns as f64 * (1.0 + self.clock_drift)) as i64) as u64
+        (CLOCK_BASE_NS + self.clock_offset_ns + (t_ns as f64 * (1.0 + self.clock_drift)) as i64)
+            as u64
     }
 }
 
@@ -122,12 +137,22 @@ fn arm_state(r: &ArmReport) -> m::ArmState {
     if r.flags.contains(ArmFlags::AT_STROKE_END) {
         faults.insert(m::ArmFaults::STROKE_LIMIT);
     }
-    if r.flags.intersects(ArmFlags::SENSORS_IMPLAUSIBLE | ArmFlags::FK_FAILED | ArmFlags::SINGULAR) {
+    if r.flags
+        .intersects(ArmFlags::SENSORS_IMPLAUSIBLE | ArmFlags::FK_FAILED | ArmFlags::SINGULAR)
+    {
         faults.insert(m::ArmFaults::SENSOR);
     }
     m::ArmState {
-        pose: m::ArmPose { x_a: r.pose[0] as f32, y_a: r.pose[1] as f32, theta_a: r.pose[2] as f32 },
-        wrench: m::Wrench { fx: r.wrench[0] as f32, fy: r.wrench[1] as f32, mz: r.wrench[2] as f32 },
+        pose: m::ArmPose {
+            x_a: r.pose[0] as f32,
+            y_a: r.pose[1] as f32,
+            theta_a: r.pose[2] as f32,
+        },
+        wrench: m::Wrench {
+            fx: r.wrench[0] as f32,
+            fy: r.wrench[1] as f32,
+            mz: r.wrench[2] as f32,
+        },
         mode: match r.mode {
             ArmMode::Stiffness => m::ArmMode::Stiffness,
             ArmMode::Force => m::ArmMode::Force,
@@ -142,14 +167,24 @@ fn stop_name(r: m::StopReason) -> String {
 }
 
 /// Runs `scn` with `seed`; `progress` is called with the fraction of `duration_s` done.
-pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<RunRecord, SimError> {
+pub fn run(
+    scn: &Scenario,
+    seed: u64,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunRecord, SimError> {
     let wall = std::time::Instant::now();
     let wcfg = scn.world(seed);
     let mut world = World::new(wcfg.clone()).map_err(|e| SimError::World(e.to_string()))?;
     let names: Vec<String> = wcfg.robots.iter().map(|r| r.name.clone()).collect();
-    let li = names.iter().position(|n| *n == scn.task.leader).ok_or_else(|| SimError::Robot(scn.task.leader.clone(), "not in the world".into()))?;
+    let li = names
+        .iter()
+        .position(|n| *n == scn.task.leader)
+        .ok_or_else(|| SimError::Robot(scn.task.leader.clone(), "not in the world".into()))?;
     let frame_name = scn.task.frame.as_deref().unwrap_or(&scn.task.leader);
-    let fi = names.iter().position(|n| n == frame_name).ok_or_else(|| SimError::Robot(frame_name.into(), "not in the world".into()))?;
+    let fi = names
+        .iter()
+        .position(|n| n == frame_name)
+        .ok_or_else(|| SimError::Robot(frame_name.into(), "not in the world".into()))?;
     // The formation frame: the frame robot's start pose.
     let lpose = wcfg.robots[fi].initial_pose;
     let obstacles = scn.obstacles(&wcfg);
@@ -163,7 +198,10 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
     for (i, rc) in wcfg.robots.iter().enumerate() {
         let ms = scn.member(&rc.name);
         let mut offset = scenario::offset_of(lpose, rc.initial_pose);
-        footprint.push(FootCircle { center: [offset.x, offset.y], radius: rc.platform.footprint_radius });
+        footprint.push(FootCircle {
+            center: [offset.x, offset.y],
+            radius: rc.platform.footprint_radius,
+        });
         if let Some(ms) = ms {
             offset.x += ms.offset_error[0];
             offset.y += ms.offset_error[1];
@@ -173,34 +211,58 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
         let (arm, home, setpoint) = match &rc.effector {
             EffectorConfig::ActiveArm(a) => {
                 let g: ArmGeometry = (&a.geometry).into();
-                let mode = ms.and_then(|m| m.arm_mode).unwrap_or(ArmModeName::Stiffness);
-                let k = ms.and_then(|m| m.stiffness).unwrap_or([[350.0, 0.0, 0.0], [0.0, 525.0, 0.0], [0.0, 0.0, 90.0]]);
+                let mode = ms
+                    .and_then(|m| m.arm_mode)
+                    .unwrap_or(ArmModeName::Stiffness);
+                let k = ms.and_then(|m| m.stiffness).unwrap_or([
+                    [350.0, 0.0, 0.0],
+                    [0.0, 525.0, 0.0],
+                    [0.0, 0.0, 90.0],
+                ]);
                 let pre = ms.and_then(|m| m.preload).unwrap_or([0.0, 44.0, 0.0]);
                 let f = ms.and_then(|m| m.force).unwrap_or(pre);
-                let wr = |w: [f64; 3]| m::Wrench { fx: w[0] as f32, fy: w[1] as f32, mz: w[2] as f32 };
+                let wr = |w: [f64; 3]| m::Wrench {
+                    fx: w[0] as f32,
+                    fy: w[1] as f32,
+                    mz: w[2] as f32,
+                };
                 let sp = m::ArmSetpoint {
                     mode: match mode {
                         ArmModeName::Stiffness => m::ArmMode::Stiffness,
                         ArmModeName::Force => m::ArmMode::Force,
                         ArmModeName::Passive => m::ArmMode::Passive,
                     },
-                    x0: m::ArmPose { x_a: g.home[0] as f32, y_a: g.home[1] as f32, theta_a: g.home[2] as f32 },
-                    stiffness: m::Stiffness { k: k.map(|r| r.map(|v| v as f32)) },
+                    x0: m::ArmPose {
+                        x_a: g.home[0] as f32,
+                        y_a: g.home[1] as f32,
+                        theta_a: g.home[2] as f32,
+                    },
+                    stiffness: m::Stiffness {
+                        k: k.map(|r| r.map(|v| v as f32)),
+                    },
                     preload: wr(pre),
                     force: wr(f),
                 };
                 (m::ArmKind::Active, [g.home[0], g.home[1]], sp)
             }
             EffectorConfig::PassiveRevolute(_) | EffectorConfig::ForkLift { .. } => {
-                let kind = if matches!(rc.effector, EffectorConfig::ForkLift { .. }) { m::ArmKind::Fork } else { m::ArmKind::PassiveRevolute };
+                let kind = if matches!(rc.effector, EffectorConfig::ForkLift { .. }) {
+                    m::ArmKind::Fork
+                } else {
+                    m::ArmKind::PassiveRevolute
+                };
                 // Without a compliant arm a differential drive tracks a point 0.5 m ahead.
-                (kind, [0.0, 0.5], m::ArmSetpoint {
-                    mode: m::ArmMode::Passive,
-                    x0: m::ArmPose::default(),
-                    stiffness: m::Stiffness::default(),
-                    preload: m::Wrench::default(),
-                    force: m::Wrench::default(),
-                })
+                (
+                    kind,
+                    [0.0, 0.5],
+                    m::ArmSetpoint {
+                        mode: m::ArmMode::Passive,
+                        x0: m::ArmPose::default(),
+                        stiffness: m::Stiffness::default(),
+                        preload: m::Wrench::default(),
+                        force: m::Wrench::default(),
+                    },
+                )
             }
         };
         homes.push(home);
@@ -220,14 +282,21 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
         });
         members.push(MemberTask {
             id: (i + 1) as u16,
-            platform: if omni { m::PlatformKind::Omni } else { m::PlatformKind::Diff },
+            platform: if omni {
+                m::PlatformKind::Omni
+            } else {
+                m::PlatformKind::Diff
+            },
             arm,
             offset,
             arm_setpoint: setpoint,
         });
     }
     for (c, r) in scenario::object_footprint(&wcfg, lpose) {
-        footprint.push(FootCircle { center: c, radius: r });
+        footprint.push(FootCircle {
+            center: c,
+            radius: r,
+        });
     }
     let mission = Mission {
         task_id: 1,
@@ -235,12 +304,29 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
         members: members.clone(),
         start: Pose2::new(lpose[0], lpose[1], lpose[2]),
         waypoints: scn.task.waypoints.clone(),
-        known_obstacles: obstacles.iter().filter(|(_, k)| *k).map(|(o, _)| *o).collect(),
+        known_obstacles: obstacles
+            .iter()
+            .filter(|(_, k)| *k)
+            .map(|(o, _)| *o)
+            .collect(),
     };
     let s_to_ns = |s: f64| (s * 1e9).round() as u64;
     let planner = PlannerConfig {
-        turn: TurnSpec { radius: scn.task.turn_radius_m, clothoid_length: scn.task.clothoid_length_m },
-        limits: Limits { v_max: scn.task.v_max, a_max: scn.task.a_max, d_max: scn.task.a_max, alpha_max: scn.task.alpha_max, members: limits },
+        turn: TurnSpec {
+            radius: scn.task.turn_radius_m,
+            clothoid_length: scn.task.clothoid_length_m,
+        },
+        min_radius: scn
+            .task
+            .min_turn_radius_m
+            .unwrap_or(0.5 * scn.task.turn_radius_m),
+        limits: Limits {
+            v_max: scn.task.v_max,
+            a_max: scn.task.a_max,
+            d_max: scn.task.a_max,
+            alpha_max: scn.task.alpha_max,
+            members: limits,
+        },
         footprint: footprint.clone(),
         clearance: scn.task.clearance_m,
         splice_lead_ns: s_to_ns(0.3),
@@ -259,9 +345,17 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
         let cfg = RobotConfig {
             id: (i + 1) as u16,
             follower: FollowerConfig {
-                platform: if omni { PlatformKind::Omni } else { PlatformKind::Diff },
+                platform: if omni {
+                    PlatformKind::Omni
+                } else {
+                    PlatformKind::Diff
+                },
                 offset: members[i].offset,
-                look_ahead: LookAhead { gain: ms.and_then(|m| m.look_ahead_gain).unwrap_or(1.0), home: homes[i], enabled: la_on },
+                look_ahead: LookAhead {
+                    gain: ms.and_then(|m| m.look_ahead_gain).unwrap_or(1.0),
+                    home: homes[i],
+                    enabled: la_on,
+                },
                 omni_kp: 1.0,
                 omni_ktheta: 1.0,
                 odom_kp: 0.0,
@@ -270,22 +364,30 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
                 stop_decel: 0.8 * rc.platform.max_accel,
                 stop_alpha: 0.8 * rc.platform.max_yaw_accel,
                 stale_after_ns: 3 * bus_period,
+                velocity_lag_s: rc.platform.lag_time_constant,
             },
-            leader_odom_kp: 1.0,
+            // A robot with the compliant arm and its look-ahead steers by its arm in either role
+            // (the arm measures what matters: where the object is); others by odometry.
+            leader_odom_kp: if la_on { 0.0 } else { 1.0 },
             planner: planner.clone(),
             detect: DetectConfig::default(),
             peer_timeout_ns: s_to_ns(scn.task.peer_timeout_s),
-            start_delay_ns: s_to_ns(1.0),
+            start_delay_ns: s_to_ns(START_DELAY_S),
             event_repeats: 5,
             grant_retry_ns: s_to_ns(0.5),
         };
-        let core = RobotCore::new(cfg, mission.clone()).ok_or_else(|| SimError::Robot(rc.name.clone(), "not a member".into()))?;
+        let core = RobotCore::new(cfg, mission.clone())
+            .ok_or_else(|| SimError::Robot(rc.name.clone(), "not a member".into()))?;
         let vcfg = VerifierConfig::new(TEAM, (i + 1) as u16, &roster);
-        let inbox = Inbox::new(Verifier::new(key.clone(), &vcfg).map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?);
+        let inbox = Inbox::new(
+            Verifier::new(key.clone(), &vcfg)
+                .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?,
+        );
         let arm = match &rc.effector {
             EffectorConfig::ActiveArm(a) => {
                 let g: ArmGeometry = (&a.geometry).into();
-                let c = ArmController::try_new(g, ArmControlConfig::default()).map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?;
+                let c = ArmController::try_new(g, ArmControlConfig::default())
+                    .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?;
                 Some((c, arm_setpoint(&members[i].arm_setpoint)))
             }
             _ => None,
@@ -301,7 +403,8 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
             arm,
             arm_report: None,
             arm_home: homes[i],
-            detects: ms.and_then(|m| m.detects_obstacles).unwrap_or(i != li) && rc.range_sensor.is_some(),
+            detects: ms.and_then(|m| m.detects_obstacles).unwrap_or(i != li)
+                && rc.range_sensor.is_some(),
             last_scan: -1.0,
             range_max: rc.range_sensor.as_ref().map_or(0.0, |r| r.max_range),
             actions: Actions::default(),
@@ -316,10 +419,18 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
     let dt = 1.0 / wcfg.physics_rate_hz;
     let dt_ns = s_to_ns(dt);
     let every = |rate: f64| ((1.0 / rate) / dt).round().max(1.0) as u64;
-    let (arm_every, ctl_every, bus_every, rec_every) =
-        (every(scn.sim.arm_rate_hz), every(scn.sim.control_rate_hz), every(scn.sim.bus_rate_hz), every(scn.sim.record_rate_hz));
+    let (arm_every, ctl_every, bus_every, rec_every) = (
+        every(scn.sim.arm_rate_hz),
+        every(scn.sim.control_rate_hz),
+        every(scn.sim.bus_rate_hz),
+        every(scn.sim.record_rate_hz),
+    );
     let mut bus = Bus::new(
-        LinkModel { latency_ns: s_to_ns(scn.bus.latency_ms * 1e-3), jitter_ns: s_to_ns(scn.bus.jitter_ms * 1e-3), loss: scn.bus.loss },
+        LinkModel {
+            latency_ns: s_to_ns(scn.bus.latency_ms * 1e-3),
+            jitter_ns: s_to_ns(scn.bus.jitter_ms * 1e-3),
+            loss: scn.bus.loss,
+        },
         seed ^ 0xB05,
     );
     let mut inputs = vec![RobotInput::default(); robots.len()];
@@ -356,11 +467,16 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
             }
         }
         // arm-fw loops.
-        if k % arm_every == 0 {
+        if k.is_multiple_of(arm_every) {
             let out = world.output();
             for (i, r) in robots.iter_mut().enumerate() {
-                if let (Some((ctl, sp)), Some(sensors)) = (r.arm.as_mut(), out.robots[i].arm.as_ref()) {
-                    let s = ArmSensors { actuator_pos: sensors.actuator_pos, spring_deflection: sensors.spring_deflection };
+                if let (Some((ctl, sp)), Some(sensors)) =
+                    (r.arm.as_mut(), out.robots[i].arm.as_ref())
+                {
+                    let s = ArmSensors {
+                        actuator_pos: sensors.actuator_pos,
+                        spring_deflection: sensors.spring_deflection,
+                    };
                     let (cmd, rep) = ctl.step(arm_every as f64 * dt, &s, sp);
                     inputs[i].arm = Some(cmd);
                     r.arm_report = Some(rep);
@@ -368,42 +484,65 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
             }
         }
         // robotd control loops.
-        if k % ctl_every == 0 {
+        if k.is_multiple_of(ctl_every) {
             let out = world.output();
             for (i, r) in robots.iter_mut().enumerate() {
                 let o = &out.robots[i];
                 let odo = Pose2::new(o.odometry.pose[0], o.odometry.pose[1], o.odometry.pose[2]);
-                let scan = o.range.as_ref().filter(|s| r.detects && s.time > r.last_scan).map(|s| {
-                    r.last_scan = s.time;
-                    Scan {
-                        angle_min: s.angle_min,
-                        angle_step: s.angle_increment,
-                        range_max: r.range_max,
-                        ranges: s.ranges.iter().map(|&x| if x.is_finite() { x } else { 0.0 }).collect(),
-                    }
-                });
+                let scan = o
+                    .range
+                    .as_ref()
+                    .filter(|s| r.detects && s.time > r.last_scan)
+                    .map(|s| {
+                        r.last_scan = s.time;
+                        Scan {
+                            angle_min: s.angle_min,
+                            angle_step: s.angle_increment,
+                            range_max: r.range_max,
+                            ranges: s
+                                .ranges
+                                .iter()
+                                .map(|&x| if x.is_finite() { x } else { 0.0 })
+                                .collect(),
+                        }
+                    });
                 let arm = r.arm_report.as_ref().map(arm_state);
                 let local = r.local(t_ns);
-                let a = r.core.tick(local, &Sensors { odometry: odo, arm, scan });
+                let mut a = r.core.tick(
+                    local,
+                    &Sensors {
+                        odometry: odo,
+                        arm,
+                        scan,
+                    },
+                );
+                if r.core.follower().mode() != palanquin_follower::Mode::Tracking {
+                    // Hold the last reference while waiting or braking, for the record.
+                    a.q_ref = r.actions.q_ref;
+                }
                 if let (Some((_, sp)), Some(new)) = (r.arm.as_mut(), a.arm_setpoint) {
                     *sp = arm_setpoint(&new);
                 }
-                inputs[i].drive = Some(DriveCommand { velocity: [a.drive.vx, a.drive.vy, a.drive.omega], issued_at: t });
+                inputs[i].drive = Some(DriveCommand {
+                    velocity: [a.drive.vx, a.drive.vy, a.drive.omega],
+                    issued_at: t,
+                });
                 r.actions = a;
             }
         }
         // Team bus transmissions.
-        if k % bus_every == 0 {
+        if k.is_multiple_of(bus_every) {
             let out = world.output();
-            for i in 0..robots.len() {
+            for (i, r) in robots.iter_mut().enumerate() {
                 let o = &out.robots[i];
                 let odo = Pose2::new(o.odometry.pose[0], o.odometry.pose[1], o.odometry.pose[2]);
-                let r = &mut robots[i];
                 let local = r.local(t_ns);
                 r.sealer.set_epoch(r.core.epoch());
                 for (dest, msg) in r.core.poll_bus(local, &odo) {
                     let mut buf = [0u8; palanquin_proto::MAX_DATAGRAM];
-                    let Ok(n) = r.sealer.seal(local, dest, &msg, &mut buf) else { continue };
+                    let Ok(n) = r.sealer.seal(local, dest, &msg, &mut buf) else {
+                        continue;
+                    };
                     for j in 0..wcfg.robots.len() {
                         if j != i && (dest == 0 || dest == (j + 1) as u16) {
                             bus.send(t_ns, i, j, &buf[..n]);
@@ -423,14 +562,19 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
         }
         let out = world.output();
         for e in &out.events {
-            events.push(Event { t: e.time, robot: 0, kind: "failure".into(), detail: e.failure.to_string() });
+            events.push(Event {
+                t: e.time,
+                robot: 0,
+                kind: "failure".into(),
+                detail: e.failure.to_string(),
+            });
             if failure.is_none() {
                 failure = Some((e.time, e.failure.to_string()));
                 end_at.get_or_insert(k + (0.5 / dt) as u64);
             }
         }
         // Metrics every step would be costly; sample at the record rate.
-        if k % rec_every == 0 {
+        if k.is_multiple_of(rec_every) {
             record(&mut robots, out, t, &mut formation, fi);
             let ob = &out.truth.object;
             if let Some(p) = last_obj {
@@ -446,20 +590,34 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
                 pose: ob.pose,
                 normal,
                 bending_ratio: out.truth.board.as_ref().map_or(0.0, |b| {
-                    let buckling = if b.critical_load > 0.0 { b.compression / b.critical_load } else { 0.0 };
+                    let buckling = if b.critical_load > 0.0 {
+                        b.compression / b.critical_load
+                    } else {
+                        0.0
+                    };
                     (b.stress / board_strength).max(buckling)
                 }),
             });
             if !planner_obstacles.is_empty() {
                 for (i, p) in out.truth.platforms.iter().enumerate() {
-                    min_clear = min_clear.min(clearance(&planner_obstacles, [p.pose[0], p.pose[1]]) - wcfg.robots[i].platform.footprint_radius);
+                    min_clear = min_clear.min(
+                        clearance(&planner_obstacles, [p.pose[0], p.pose[1]])
+                            - wcfg.robots[i].platform.footprint_radius,
+                    );
                 }
             }
             progress(t / scn.sim.duration_s);
         }
         // The end: everyone stopped and at rest.
-        if end_at.is_none() && k % ctl_every == 0 && robots.iter().all(|r| r.core.stopped().is_some()) {
-            let at_rest = out.truth.platforms.iter().all(|p| p.twist.iter().all(|v| v.abs() < 1e-3));
+        if end_at.is_none()
+            && k.is_multiple_of(ctl_every)
+            && robots.iter().all(|r| r.core.stopped().is_some())
+        {
+            let at_rest = out
+                .truth
+                .platforms
+                .iter()
+                .all(|p| p.twist.iter().all(|v| v.abs() < 1e-3));
             if at_rest {
                 end_at = Some(k + (0.5 / dt) as u64);
             }
@@ -476,7 +634,9 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
     let mut stop_reason = None;
     for r in &robots {
         for (lt, n) in r.core.notes() {
-            let ts = ((*lt as i64 - CLOCK_BASE_NS - r.clock_offset_ns) as f64 / (1.0 + r.clock_drift)) * 1e-9;
+            let ts = ((*lt as i64 - CLOCK_BASE_NS - r.clock_offset_ns) as f64
+                / (1.0 + r.clock_drift))
+                * 1e-9;
             let (kind, detail) = match n {
                 Note::Leads { epoch } => {
                     if *epoch > 1 {
@@ -484,41 +644,78 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
                     }
                     ("handover", format!("{} leads epoch {epoch}", r.name))
                 }
-                Note::Follows { epoch, leader } => ("handover", format!("{} follows robot {leader} in epoch {epoch}", r.name)),
-                Note::Requested { at } => ("request", format!("{} asks for the lead: obstacle at ({:.2}, {:.2})", r.name, at[0], at[1])),
+                Note::Follows { epoch, leader } => (
+                    "handover",
+                    format!("{} follows robot {leader} in epoch {epoch}", r.name),
+                ),
+                Note::Requested { at } => (
+                    "request",
+                    format!(
+                        "{} asks for the lead: obstacle at ({:.2}, {:.2})",
+                        r.name, at[0], at[1]
+                    ),
+                ),
                 Note::Stopped { reason, member } => {
                     if stop_reason.is_none() {
                         stop_reason = Some(stop_name(*reason));
                     }
-                    ("stop", format!("{} stops: {reason:?} (member {member})", r.name))
+                    (
+                        "stop",
+                        format!("{} stops: {reason:?} (member {member})", r.name),
+                    )
                 }
                 Note::PlanFailed => ("plan_failed", format!("{} could not plan", r.name)),
             };
-            events.push(Event { t: ts, robot: r.id, kind: kind.into(), detail });
+            events.push(Event {
+                t: ts,
+                robot: r.id,
+                kind: kind.into(),
+                detail,
+            });
         }
     }
     events.sort_by(|a, b| a.t.total_cmp(&b.t));
     handovers.sort_by(f64::total_cmp);
-    let complete = robots.iter().all(|r| matches!(r.core.stopped(), Some((m::StopReason::TaskComplete, _))));
+    let complete = robots
+        .iter()
+        .all(|r| matches!(r.core.stopped(), Some((m::StopReason::TaskComplete, _))));
     let mut failure_reason = failure.as_ref().map(|f| f.1.clone());
     let mut failure_time = failure.as_ref().map(|f| f.0);
     if failure_reason.is_none() {
-        if let Some((reason, member)) = robots.iter().find_map(|r| r.core.stopped()).filter(|(r, _)| *r != m::StopReason::TaskComplete) {
+        if let Some((reason, member)) = robots
+            .iter()
+            .find_map(|r| r.core.stopped())
+            .filter(|(r, _)| *r != m::StopReason::TaskComplete)
+        {
             failure_reason = Some(format!("team stopped: {reason:?} (member {member})"));
             failure_time = events.iter().find(|e| e.kind == "stop").map(|e| e.t);
         } else if scn.success.require_complete && !complete {
             failure_reason = Some("timeout: the task did not complete".into());
             failure_time = Some(duration);
         } else if distance < scn.success.min_distance_m {
-            failure_reason = Some(format!("carried {distance:.2} m of the required {:.2} m", scn.success.min_distance_m));
+            failure_reason = Some(format!(
+                "carried {distance:.2} m of the required {:.2} m",
+                scn.success.min_distance_m
+            ));
             failure_time = Some(duration);
         }
     }
     let links = (0..robots.len())
-        .flat_map(|i| (0..robots.len()).filter(move |&j| j != i).map(move |j| (i, j)))
+        .flat_map(|i| {
+            (0..robots.len())
+                .filter(move |&j| j != i)
+                .map(move |j| (i, j))
+        })
         .map(|(i, j)| {
             let (sent, lost) = bus.counts.get(&(i, j)).copied().unwrap_or((0, 0));
-            LinkStats { from: (i + 1) as u16, to: (j + 1) as u16, sent, lost, accepted: accepted[i][j], rejected: rejected[i][j] }
+            LinkStats {
+                from: (i + 1) as u16,
+                to: (j + 1) as u16,
+                sent,
+                lost,
+                accepted: accepted[i][j],
+                rejected: rejected[i][j],
+            }
         })
         .collect();
     let robot_metrics = robots
@@ -526,8 +723,20 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
         .map(|r| RobotMetrics {
             id: r.id,
             name: r.name.clone(),
-            arm_dev: r.arm.as_ref().map(|_| [r.arm_dev[0].stat(), r.arm_dev[1].stat(), r.arm_dev[2].stat()]),
-            force_err: r.arm.as_ref().map(|_| [r.force_err[0].stat(), r.force_err[1].stat(), r.force_err[2].stat()]),
+            arm_dev: r.arm.as_ref().map(|_| {
+                [
+                    r.arm_dev[0].stat(),
+                    r.arm_dev[1].stat(),
+                    r.arm_dev[2].stat(),
+                ]
+            }),
+            force_err: r.arm.as_ref().map(|_| {
+                [
+                    r.force_err[0].stat(),
+                    r.force_err[1].stat(),
+                    r.force_err[2].stat(),
+                ]
+            }),
             tracking_err: r.tracking.stat(),
             oldest_plan_s: r.core.max_plan_age_ns() as f64 * 1e-9,
         })
@@ -555,7 +764,12 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
         .map(|(rc, r)| RobotInfo {
             id: r.id,
             name: rc.name.clone(),
-            platform: if rc.platform.drive.is_omni() { "omni" } else { "diff" }.into(),
+            platform: if rc.platform.drive.is_omni() {
+                "omni"
+            } else {
+                "diff"
+            }
+            .into(),
             arm: match rc.effector {
                 EffectorConfig::ActiveArm(_) => "active",
                 EffectorConfig::PassiveRevolute(_) => "passive_revolute",
@@ -565,7 +779,10 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
             arm_home: r.arm_home,
         })
         .collect();
-    let planned = robots.iter().map(|r| r.series.iter().map(|s| s.q_ref).collect()).collect();
+    let planned = robots
+        .iter()
+        .map(|r| r.series.iter().map(|s| s.q_ref).collect())
+        .collect();
     Ok(RunRecord {
         title: scn.title.clone(),
         description: scn.description.clone(),
@@ -576,8 +793,21 @@ pub fn run(scn: &Scenario, seed: u64, progress: &mut dyn FnMut(f64)) -> Result<R
         obstacles: obstacles
             .iter()
             .map(|(o, known)| match *o {
-                Obstacle::Circle { center, radius } => ObstacleShape::Circle { center, radius, known: *known },
-                Obstacle::Box { center, half_extents, angle } => ObstacleShape::Box { center, half_extents, angle, known: *known },
+                Obstacle::Circle { center, radius } => ObstacleShape::Circle {
+                    center,
+                    radius,
+                    known: *known,
+                },
+                Obstacle::Box {
+                    center,
+                    half_extents,
+                    angle,
+                } => ObstacleShape::Box {
+                    center,
+                    half_extents,
+                    angle,
+                    known: *known,
+                },
             })
             .collect(),
         events,
@@ -606,15 +836,22 @@ fn record(robots: &mut [Robot], out: &StepOutput, t: f64, formation: &mut Acc, l
         };
         let q = r.actions.q_ref;
         if r.core.follower().mode() == palanquin_follower::Mode::Tracking {
-            r.tracking.add((p_actual[0] - q[0]).hypot(p_actual[1] - q[1]));
+            r.tracking
+                .add((p_actual[0] - q[0]).hypot(p_actual[1] - q[1]));
         }
         let mut desired = [0.0; 3];
         if let Some((_, sp)) = &r.arm {
-            desired = if sp.mode == ArmMode::Force { sp.f_des } else { sp.preload };
-            let home = [r.arm_home[0], r.arm_home[1], 0.0];
-            for c in 0..3 {
-                r.arm_dev[c].add(eff.palm_pose[c] - home[c]);
-                r.force_err[c].add(eff.wrench[c] - desired[c]);
+            desired = if sp.mode == ArmMode::Force {
+                sp.f_des
+            } else {
+                sp.preload
+            };
+            if t >= START_DELAY_S {
+                let home = [r.arm_home[0], r.arm_home[1], 0.0];
+                for c in 0..3 {
+                    r.arm_dev[c].add(eff.palm_pose[c] - home[c]);
+                    r.force_err[c].add(eff.wrench[c] - desired[c]);
+                }
             }
         }
         if i != li {
@@ -627,14 +864,19 @@ fn record(robots: &mut [Robot], out: &StepOutput, t: f64, formation: &mut Acc, l
             };
             let rel = frame.inverse().transform_point(point);
             let nominal = if diff {
-                r.offset.pose().transform_point(arm_to_body(r.arm_home[0], r.arm_home[1]))
+                r.offset
+                    .pose()
+                    .transform_point(arm_to_body(r.arm_home[0], r.arm_home[1]))
             } else {
                 [r.offset.x, r.offset.y]
             };
             formation.add((rel[0] - nominal[0]).hypot(rel[1] - nominal[1]));
         }
         let est = out.robots[i].odometry.pose;
-        let e = r.core.pose_estimate(&Pose2::new(est[0], est[1], est[2])).unwrap_or(Pose2::new(est[0], est[1], est[2]));
+        let e = r
+            .core
+            .pose_estimate(&Pose2::new(est[0], est[1], est[2]))
+            .unwrap_or(Pose2::new(est[0], est[1], est[2]));
         let a = r.actions;
         r.series.push(RobotSample {
             t,

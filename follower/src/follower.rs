@@ -47,6 +47,12 @@ pub struct FollowerConfig {
     pub stop_alpha: f64,
     /// A plan older than this is flagged stale, ns.
     pub stale_after_ns: u64,
+    /// Time constant of the platform's velocity loop, s: the drive reaches a commanded
+    /// velocity with this first-order lag, so the feed-forward commands the reference's
+    /// velocity this far ahead (exact compensation of a first-order lag on a smooth reference).
+    /// Positions are still compared at the present.
+    #[serde(default)]
+    pub velocity_lag_s: f64,
 }
 
 /// Measurements for one step.
@@ -112,7 +118,14 @@ pub struct Follower {
 impl Follower {
     /// A follower waiting for its first plan.
     pub fn new(config: FollowerConfig) -> Self {
-        Follower { config, plan: None, mode: Mode::Waiting, odom_to_plan: None, last: BodyTwist::default(), last_t: None }
+        Follower {
+            config,
+            plan: None,
+            mode: Mode::Waiting,
+            odom_to_plan: None,
+            last: BodyTwist::default(),
+            last_t: None,
+        }
     }
 
     /// The configuration.
@@ -155,6 +168,16 @@ impl Follower {
         self.odom_to_plan
     }
 
+    /// Bumpless transfer: re-aligns the odometry frame so that the pose `odometry` reads now is
+    /// the member's nominal pose at `now_ns`. A member that steered by its arm (look-ahead) has
+    /// odometry that drifted from the plan; before it starts to track the plan with odometry
+    /// feedback (as a new leader) this keeps it from jumping toward the stale estimate.
+    pub fn realign(&mut self, now_ns: u64, odometry: &Pose2) {
+        if let Some((nominal, _)) = self.nominal(now_ns) {
+            self.odom_to_plan = Some(nominal.compose(&odometry.inverse()));
+        }
+    }
+
     /// Sets the alignment explicitly (e.g. after a handover, from the previous role's estimate).
     pub fn set_odom_to_plan(&mut self, t: Pose2) {
         self.odom_to_plan = Some(t);
@@ -190,7 +213,9 @@ impl Follower {
 
     /// One control step at `now_ns`.
     pub fn step(&mut self, now_ns: u64, input: &FollowerInput) -> FollowerOutput {
-        let dt = self.last_t.map_or(0.0, |t| now_ns.saturating_sub(t) as f64 * 1e-9);
+        let dt = self
+            .last_t
+            .map_or(0.0, |t| now_ns.saturating_sub(t) as f64 * 1e-9);
         self.last_t = Some(now_ns);
         let mut out = FollowerOutput::default();
         if let Some((_, _, received)) = &self.plan {
@@ -222,32 +247,53 @@ impl Follower {
             return out;
         }
         let c = &self.config;
+        // The reference a velocity lag ahead, for the feed-forward velocities.
+        let ahead = plan
+            .at(now_ns + (c.velocity_lag_s.max(0.0) * 1e9) as u64)
+            .map_or(frame, |(f, _)| f);
         // Align the odometry frame with the plan frame the first time: the member starts at
         // its nominal place in the formation.
         let (nominal, _, _) = member_state(&frame, &c.offset);
-        let align = *self.odom_to_plan.get_or_insert_with(|| nominal.compose(&input.odometry.inverse()));
+        let align = *self
+            .odom_to_plan
+            .get_or_insert_with(|| nominal.compose(&input.odometry.inverse()));
         let est = align.compose(&input.odometry);
         let (ff, cmd) = match c.platform {
             PlatformKind::Omni => {
-                let (pose, motion, omega) = member_state(&frame, &c.offset);
+                let (pose, motion, _) = member_state(&frame, &c.offset);
+                let (_, ff_motion, omega) = member_state(&ahead, &c.offset);
                 out.q_ref = motion.pos;
-                let ff = omni_track(&est, &est, motion.vel, omega, 0.0, 0.0);
-                (ff, omni_track(&est, &pose, motion.vel, omega, c.omni_kp, c.omni_ktheta))
+                let ff = omni_track(&est, &est, ff_motion.vel, omega, 0.0, 0.0);
+                (
+                    ff,
+                    omni_track(&est, &pose, ff_motion.vel, omega, c.omni_kp, c.omni_ktheta),
+                )
             }
             PlatformKind::Diff => {
                 let h = arm_to_body(c.look_ahead.home[0], c.look_ahead.home[1]);
-                let q = member_point(&frame, &c.offset, h);
+                let mut q = member_point(&frame, &c.offset, h);
+                q.vel = member_point(&ahead, &c.offset, h).vel;
                 out.q_ref = q.pos;
-                let no_la = LookAhead { enabled: false, ..c.look_ahead };
+                let no_la = LookAhead {
+                    enabled: false,
+                    ..c.look_ahead
+                };
                 let tip = input.arm_tip.unwrap_or(c.look_ahead.home);
-                let la = if input.arm_tip.is_some() { c.look_ahead } else { no_la };
+                let la = if input.arm_tip.is_some() {
+                    c.look_ahead
+                } else {
+                    no_la
+                };
                 let ff = diff_drive_follow(q.vel, est.theta, tip, &no_la).unwrap_or_default();
                 let q_est = est.transform_point(h);
                 let q_vel = [
                     q.vel[0] + c.odom_kp * (q.pos[0] - q_est[0]),
                     q.vel[1] + c.odom_kp * (q.pos[1] - q_est[1]),
                 ];
-                (ff, diff_drive_follow(q_vel, est.theta, tip, &la).unwrap_or_default())
+                (
+                    ff,
+                    diff_drive_follow(q_vel, est.theta, tip, &la).unwrap_or_default(),
+                )
             }
         };
         out.feed_forward = ff;
@@ -260,10 +306,18 @@ impl Follower {
     fn brake(&mut self, dt: f64) -> BodyTwist {
         let c = &self.config;
         let v = self.last.vx.hypot(self.last.vy);
-        let k = if v > 0.0 { ((v - c.stop_decel * dt).max(0.0)) / v } else { 0.0 };
+        let k = if v > 0.0 {
+            ((v - c.stop_decel * dt).max(0.0)) / v
+        } else {
+            0.0
+        };
         let w = self.last.omega;
         let w_new = w.signum() * (w.abs() - c.stop_alpha * dt).max(0.0);
-        self.last = BodyTwist { vx: self.last.vx * k, vy: self.last.vy * k, omega: w_new };
+        self.last = BodyTwist {
+            vx: self.last.vx * k,
+            vy: self.last.vy * k,
+            omega: w_new,
+        };
         if self.last.vx == 0.0 && self.last.vy == 0.0 && self.last.omega == 0.0 {
             self.mode = Mode::Stopped;
         }
@@ -299,14 +353,26 @@ mod tests {
                 }
             })
             .collect();
-        Trajectory { t0_ns: t0, dt_ns: S / 10, samples }
+        Trajectory {
+            t0_ns: t0,
+            dt_ns: S / 10,
+            samples,
+        }
     }
 
     fn config(platform: PlatformKind) -> FollowerConfig {
         FollowerConfig {
             platform,
-            offset: Offset { x: -1.3, y: 0.0, psi: 0.0 },
-            look_ahead: LookAhead { gain: 1.0, home: [0.254, 0.568], enabled: true },
+            offset: Offset {
+                x: -1.3,
+                y: 0.0,
+                psi: 0.0,
+            },
+            look_ahead: LookAhead {
+                gain: 1.0,
+                home: [0.254, 0.568],
+                enabled: true,
+            },
             omni_kp: 1.0,
             omni_ktheta: 1.0,
             odom_kp: 0.0,
@@ -315,6 +381,7 @@ mod tests {
             stop_decel: 0.5,
             stop_alpha: 1.0,
             stale_after_ns: S / 5,
+            velocity_lag_s: 0.0,
         }
     }
 
@@ -332,9 +399,19 @@ mod tests {
         let mut worst: f64 = 0.0;
         for k in 0..1500 {
             let t = k * S / 100;
-            let out = f.step(t, &FollowerInput { odometry: pose, arm_tip: None });
+            let out = f.step(
+                t,
+                &FollowerInput {
+                    odometry: pose,
+                    arm_tip: None,
+                },
+            );
             let d = rotate([out.drive.vx, out.drive.vy], pose.theta);
-            pose = Pose2::new(pose.x + d[0] * dt, pose.y + d[1] * dt, pose.theta + out.drive.omega * dt);
+            pose = Pose2::new(
+                pose.x + d[0] * dt,
+                pose.y + d[1] * dt,
+                pose.theta + out.drive.omega * dt,
+            );
             let p = match platform {
                 PlatformKind::Omni => [pose.x, pose.y],
                 PlatformKind::Diff => pose.transform_point(arm_to_body(0.254, 0.568)),
@@ -346,8 +423,16 @@ mod tests {
 
     #[test]
     fn feed_forward_alone_tracks_a_curved_plan_on_a_perfect_plant() {
-        assert!(track(PlatformKind::Diff, false) < 0.01, "diff {}", track(PlatformKind::Diff, false));
-        assert!(track(PlatformKind::Omni, true) < 0.01, "omni {}", track(PlatformKind::Omni, true));
+        assert!(
+            track(PlatformKind::Diff, false) < 0.01,
+            "diff {}",
+            track(PlatformKind::Diff, false)
+        );
+        assert!(
+            track(PlatformKind::Omni, true) < 0.01,
+            "omni {}",
+            track(PlatformKind::Omni, true)
+        );
     }
 
     #[test]
@@ -359,7 +444,13 @@ mod tests {
         let mut events = Vec::new();
         let mut t = 0;
         while t < 3 * S {
-            let out = f.step(t, &FollowerInput { odometry: pose, arm_tip: Some([0.254, 0.568]) });
+            let out = f.step(
+                t,
+                &FollowerInput {
+                    odometry: pose,
+                    arm_tip: Some([0.254, 0.568]),
+                },
+            );
             if let Some(e) = out.event {
                 events.push((t, e));
             }
@@ -380,6 +471,60 @@ mod tests {
     }
 
     #[test]
+    fn lag_compensation_removes_the_lag_of_a_first_order_drive() {
+        // A drive with a 0.1 s first-order velocity lag on an accelerating straight plan.
+        let run = |lag: f64| {
+            let mut cfg = config(PlatformKind::Omni);
+            cfg.velocity_lag_s = lag;
+            cfg.omni_kp = 0.0;
+            cfg.omni_ktheta = 0.0;
+            let mut f = Follower::new(cfg);
+            let samples = (0..60)
+                .map(|k| {
+                    let t = k as f64 * 0.1;
+                    let (x, v) = if t < 2.0 {
+                        (0.05 * t * t, 0.1 * t)
+                    } else {
+                        (0.2 + 0.2 * (t - 2.0), 0.2)
+                    };
+                    Sample {
+                        pose: Pose2::new(x, 0.0, 0.0),
+                        vel: [v, 0.0],
+                        omega: 0.0,
+                    }
+                })
+                .collect();
+            f.on_plan(
+                0,
+                Trajectory {
+                    t0_ns: 0,
+                    dt_ns: S / 10,
+                    samples,
+                },
+                1,
+            );
+            let (mut pose, mut v) = (Pose2::new(-1.3, 0.0, 0.0), 0.0);
+            let mut worst: f64 = 0.0;
+            for k in 0..500 {
+                let out = f.step(
+                    k * S / 100,
+                    &FollowerInput {
+                        odometry: pose,
+                        arm_tip: None,
+                    },
+                );
+                v += (out.drive.vx - v) * (0.01 / 0.1);
+                pose.x += v * 0.01;
+                worst = worst.max((pose.x - out.q_ref[0]).abs());
+            }
+            worst
+        };
+        let (without, with) = (run(0.0), run(0.1));
+        assert!(without > 0.015, "an uncompensated lag lags: {without}");
+        assert!(with < 0.3 * without, "compensated {with} vs {without}");
+    }
+
+    #[test]
     fn odometry_feedback_removes_a_start_offset() {
         let mut f = Follower::new(config(PlatformKind::Diff));
         f.set_odom_kp(1.0);
@@ -392,13 +537,36 @@ mod tests {
         let h = arm_to_body(0.254, 0.568);
         let mut err = 1.0;
         for k in 0..1000 {
-            let out = f.step(k * S / 100, &FollowerInput { odometry: pose, arm_tip: None });
+            let out = f.step(
+                k * S / 100,
+                &FollowerInput {
+                    odometry: pose,
+                    arm_tip: None,
+                },
+            );
             let d = rotate([out.drive.vx, 0.0], pose.theta);
-            pose = Pose2::new(pose.x + d[0] * 0.01, pose.y + d[1] * 0.01, pose.theta + out.drive.omega * 0.01);
+            pose = Pose2::new(
+                pose.x + d[0] * 0.01,
+                pose.y + d[1] * 0.01,
+                pose.theta + out.drive.omega * 0.01,
+            );
             let q = pose.transform_point(h);
             err = (q[0] - out.q_ref[0]).hypot(q[1] - out.q_ref[1]);
         }
         assert!(err < 0.005, "residual {err}");
+    }
+
+    #[test]
+    fn realign_makes_the_estimate_the_nominal_pose() {
+        let mut f = Follower::new(config(PlatformKind::Omni));
+        f.on_plan(0, circle_plan(0, 50, 3.0, 0.3), 1);
+        let odo = Pose2::new(5.0, -2.0, 0.7);
+        f.realign(S, &odo);
+        let (nominal, _) = f.nominal(S).unwrap();
+        let est = f.odom_to_plan().unwrap().compose(&odo);
+        assert!(
+            est.distance(&nominal) < 1e-9 && wrap_angle(est.theta - nominal.theta).abs() < 1e-9
+        );
     }
 
     #[test]
@@ -414,11 +582,27 @@ mod tests {
         let mut f = Follower::new(config(PlatformKind::Diff));
         f.on_plan(0, circle_plan(0, 50, 1e6, 0.0), 1); // standing formation
         // Arm pushed 3 cm back and 2 cm right: the platform must move forward and turn right.
-        let out = f.step(0, &FollowerInput { odometry: Pose2::new(-1.3, 0.0, 0.0), arm_tip: Some([0.274, 0.538]) });
-        assert!(out.drive.vx < 0.0, "arm compressed: back off, got {}", out.drive.vx);
+        let out = f.step(
+            0,
+            &FollowerInput {
+                odometry: Pose2::new(-1.3, 0.0, 0.0),
+                arm_tip: Some([0.274, 0.538]),
+            },
+        );
+        assert!(
+            out.drive.vx < 0.0,
+            "arm compressed: back off, got {}",
+            out.drive.vx
+        );
         assert!(out.drive.omega < 0.0, "tip to the right: turn right");
         f.set_look_ahead(false);
-        let out = f.step(S / 100, &FollowerInput { odometry: Pose2::new(-1.3, 0.0, 0.0), arm_tip: Some([0.274, 0.538]) });
+        let out = f.step(
+            S / 100,
+            &FollowerInput {
+                odometry: Pose2::new(-1.3, 0.0, 0.0),
+                arm_tip: Some([0.274, 0.538]),
+            },
+        );
         assert!(out.drive.vx.abs() < 1e-9 && out.drive.omega.abs() < 1e-9);
     }
 }

@@ -15,4 +15,6 @@
 
 pub mod follower;
 
-pub use follower::{Event, Follower, FollowerConfig, FollowerInput, FollowerOutput, Mode, PlatformKind};
+pub use follower::{
+    Event, Follower, FollowerConfig, FollowerInput, FollowerOutput, Mode, PlatformKind,
+};

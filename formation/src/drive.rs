@@ -135,7 +135,11 @@ mod tests {
     fn reduces_to_the_papers_eq_10_for_a_point_on_the_heading_axis() {
         // Home on the heading axis at distance r: x_a measured from it, y_a along the heading.
         let (r, k) = (0.6, 2.0);
-        let la = LookAhead { gain: k, home: [0.0, r], enabled: true };
+        let la = LookAhead {
+            gain: k,
+            home: [0.0, r],
+            enabled: true,
+        };
         for (xa, ya) in [(0.03, 0.62), (-0.02, 0.55), (0.0, 0.6)] {
             let c = diff_drive_follow([0.0, 0.0], 0.3, [xa, ya], &la).unwrap();
             assert!((c.vx - k * (ya - r)).abs() < 1e-12, "v");
@@ -175,7 +179,12 @@ mod tests {
 
     #[test]
     fn saturation_keeps_direction() {
-        let t = BodyTwist { vx: 2.0, vy: 0.0, omega: 1.0 }.saturate(1.0, 10.0);
+        let t = BodyTwist {
+            vx: 2.0,
+            vy: 0.0,
+            omega: 1.0,
+        }
+        .saturate(1.0, 10.0);
         assert!((t.vx - 1.0).abs() < 1e-12 && (t.omega - 0.5).abs() < 1e-12);
     }
 
@@ -186,7 +195,11 @@ mod tests {
         for _ in 0..500 {
             let c = omni_track(&est, &r, [0.0, 0.0], 0.0, 2.0, 2.0);
             let w = rotate([c.vx, c.vy], est.theta);
-            est = Pose2::new(est.x + w[0] * 0.01, est.y + w[1] * 0.01, est.theta + c.omega * 0.01);
+            est = Pose2::new(
+                est.x + w[0] * 0.01,
+                est.y + w[1] * 0.01,
+                est.theta + c.omega * 0.01,
+            );
         }
         assert!(est.distance(&r) < 1e-3 && est.theta.abs() < 1e-3);
     }

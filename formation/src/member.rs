@@ -84,8 +84,15 @@ mod tests {
 
     #[test]
     fn member_point_composes_offset_and_body_point() {
-        let f = State { pose: Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2), ..State::default() };
-        let off = Offset { x: -1.0, y: 0.0, psi: 0.0 };
+        let f = State {
+            pose: Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2),
+            ..State::default()
+        };
+        let off = Offset {
+            x: -1.0,
+            y: 0.0,
+            psi: 0.0,
+        };
         let m = member_point(&f, &off, [0.5, 0.0]);
         assert!((m.pos[0] - 1.0).abs() < 1e-12 && (m.pos[1] - 1.5).abs() < 1e-12);
         let (pose, _, _) = member_state(&f, &off);

@@ -63,10 +63,17 @@ mod tests {
 
     #[test]
     fn distances_are_signed() {
-        let c = Obstacle::Circle { center: [1.0, 0.0], radius: 0.5 };
+        let c = Obstacle::Circle {
+            center: [1.0, 0.0],
+            radius: 0.5,
+        };
         assert!((c.distance([3.0, 0.0]) - 1.5).abs() < 1e-12);
         assert!((c.distance([1.0, 0.0]) + 0.5).abs() < 1e-12);
-        let b = Obstacle::Box { center: [0.0, 0.0], half_extents: [1.0, 0.5], angle: std::f64::consts::FRAC_PI_2 };
+        let b = Obstacle::Box {
+            center: [0.0, 0.0],
+            half_extents: [1.0, 0.5],
+            angle: std::f64::consts::FRAC_PI_2,
+        };
         // Rotated 90 degrees: the long side now lies along y.
         assert!((b.distance([0.0, 2.0]) - 1.0).abs() < 1e-12);
         assert!((b.distance([1.0, 0.0]) - 0.5).abs() < 1e-12);

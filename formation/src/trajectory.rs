@@ -91,7 +91,10 @@ impl Trajectory {
         }
         let h = self.dt_ns as f64 * 1e-9;
         let u = (rel - i as u64 * self.dt_ns) as f64 / self.dt_ns as f64;
-        Some((hermite(&self.samples[i], &self.samples[i + 1], h, u), Coverage::Inside))
+        Some((
+            hermite(&self.samples[i], &self.samples[i + 1], h, u),
+            Coverage::Inside,
+        ))
     }
 }
 
@@ -111,7 +114,12 @@ fn hermite(a: &Sample, b: &Sample, h: f64, u: f64) -> State {
         -6.0 * u2 + 6.0 * u,
         3.0 * u2 - 2.0 * u,
     );
-    let (s00, s10, s01, s11) = (12.0 * u - 6.0, 6.0 * u - 4.0, -12.0 * u + 6.0, 6.0 * u - 2.0);
+    let (s00, s10, s01, s11) = (
+        12.0 * u - 6.0,
+        6.0 * u - 4.0,
+        -12.0 * u + 6.0,
+        6.0 * u - 2.0,
+    );
     let th_b = a.pose.theta + wrap_angle(b.pose.theta - a.pose.theta);
     let p = |pa: f64, va: f64, pb: f64, vb: f64| {
         (
@@ -180,15 +188,31 @@ mod tests {
         let (s, cov) = tr.at(tr.t_end_ns() + 1).unwrap();
         assert_eq!(cov, Coverage::After);
         assert_eq!(s.pose, tr.samples[4].pose);
-        let empty = Trajectory { t0_ns: 0, dt_ns: 1, samples: vec![] };
+        let empty = Trajectory {
+            t0_ns: 0,
+            dt_ns: 1,
+            samples: vec![],
+        };
         assert!(empty.at(0).is_none());
     }
 
     #[test]
     fn heading_interpolation_crosses_pi_the_short_way() {
-        let s = |th: f64| Sample { pose: Pose2::new(0.0, 0.0, th), vel: [0.0; 2], omega: 0.0 };
-        let tr = Trajectory { t0_ns: 0, dt_ns: 100, samples: vec![s(3.1), s(-3.1)] };
+        let s = |th: f64| Sample {
+            pose: Pose2::new(0.0, 0.0, th),
+            vel: [0.0; 2],
+            omega: 0.0,
+        };
+        let tr = Trajectory {
+            t0_ns: 0,
+            dt_ns: 100,
+            samples: vec![s(3.1), s(-3.1)],
+        };
         let (mid, _) = tr.at(50).unwrap();
-        assert!(mid.pose.theta.abs() > 3.1, "went the long way: {}", mid.pose.theta);
+        assert!(
+            mid.pose.theta.abs() > 3.1,
+            "went the long way: {}",
+            mid.pose.theta
+        );
     }
 }

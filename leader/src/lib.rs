@@ -7,6 +7,6 @@
 //!
 //! Logic without IO: nothing here reads a clock, opens a socket or sleeps; time is passed in.
 pub mod path;
-pub mod profile;
 pub mod planner;
+pub mod profile;
 pub mod route;

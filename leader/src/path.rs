@@ -118,7 +118,11 @@ impl Path {
         let mut pose = start;
         if start_kappa != 0.0 {
             let len = start_kappa.abs() / sigma;
-            let p = Piece { len, k0: start_kappa, k1: 0.0 };
+            let p = Piece {
+                len,
+                k0: start_kappa,
+                k1: 0.0,
+            };
             pose = integrate_piece(pose, &p, len);
             pieces.push(p);
         }
@@ -132,6 +136,16 @@ impl Path {
         }
         if wrap_angle(to_first - pose.theta).abs() > 1e-6 {
             let d = virtual_corner_distance(pose, first, kc, sigma);
+            // The corner must stay well short of the waypoint, or the turn cannot be made.
+            let ahead =
+                (first[0] - pose.x) * pose.theta.cos() + (first[1] - pose.y) * pose.theta.sin();
+            if !d.is_finite() || d >= 0.95 * ahead {
+                return Err(PathError::LegTooShort {
+                    index: 0,
+                    length: dist_first,
+                    needed: d,
+                });
+            }
             pts.push([pose.x + d * pose.theta.cos(), pose.y + d * pose.theta.sin()]);
         }
         pts.extend_from_slice(waypoints);
@@ -150,7 +164,9 @@ impl Path {
         for i in 1..pts.len() - 1 {
             let delta = wrap_angle(headings[i] - headings[i - 1]);
             if delta.abs() > 3.0 {
-                return Err(PathError::Reversal { index: i.saturating_sub(1) });
+                return Err(PathError::Reversal {
+                    index: i.saturating_sub(1),
+                });
             }
             turns.push(corner(delta, kc, sigma));
         }
@@ -160,9 +176,17 @@ impl Path {
             let length = (pts[i][0] - pts[i - 1][0]).hypot(pts[i][1] - pts[i - 1][1]);
             let needed = tangent(&turns[i - 1]) + tangent(&turns[i]);
             if length + 1e-9 < needed {
-                return Err(PathError::LegTooShort { index: i.saturating_sub(1), length, needed });
+                return Err(PathError::LegTooShort {
+                    index: i.saturating_sub(1),
+                    length,
+                    needed,
+                });
             }
-            pieces.push(Piece { len: (length - needed).max(0.0), k0: 0.0, k1: 0.0 });
+            pieces.push(Piece {
+                len: (length - needed).max(0.0),
+                k0: 0.0,
+                k1: 0.0,
+            });
             if let Some((corner_pieces, _)) = &turns[i] {
                 pieces.extend_from_slice(corner_pieces);
             }
@@ -178,7 +202,9 @@ impl Path {
             s: 0.0,
             pose,
             kappa: pieces.first().map_or(0.0, |p| p.k0),
-            dkappa: pieces.first().map_or(0.0, |p| (p.k1 - p.k0) / p.len.max(1e-12)),
+            dkappa: pieces
+                .first()
+                .map_or(0.0, |p| (p.k1 - p.k0) / p.len.max(1e-12)),
         });
         let mut carry = 0.0; // Arc length already walked into the current sample step.
         for p in pieces.iter().filter(|p| p.len > 0.0) {
@@ -187,7 +213,11 @@ impl Path {
             while u < p.len {
                 let step = (ds - carry).min(p.len - u);
                 // The rest of the piece from u: same curvature slope.
-                let sub = Piece { len: p.len - u, k0: p.k0 + dk * u, k1: p.k1 };
+                let sub = Piece {
+                    len: p.len - u,
+                    k0: p.k0 + dk * u,
+                    k1: p.k1,
+                };
                 pose = integrate_piece(pose, &sub, step);
                 u += step;
                 carry += step;
@@ -229,9 +259,16 @@ impl Path {
     pub fn at(&self, s: f64) -> PathPoint {
         let s = s.clamp(0.0, self.length());
         let i = ((s / self.ds) as usize).min(self.points.len().saturating_sub(2));
-        let (a, b) = (self.points[i], self.points[(i + 1).min(self.points.len() - 1)]);
+        let (a, b) = (
+            self.points[i],
+            self.points[(i + 1).min(self.points.len() - 1)],
+        );
         let span = b.s - a.s;
-        let u = if span > 0.0 { ((s - a.s) / span).clamp(0.0, 1.0) } else { 0.0 };
+        let u = if span > 0.0 {
+            ((s - a.s) / span).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         let lerp = |x: f64, y: f64| x + (y - x) * u;
         PathPoint {
             s,
@@ -249,7 +286,11 @@ impl Path {
 /// Walks `len` along a piece starting at `pose` with the piece's `k0` (exact heading, position
 /// by Simpson's rule on sub-steps of at most 5 mm).
 fn integrate_piece(mut pose: Pose2, p: &Piece, len: f64) -> Pose2 {
-    let dk = if p.len > 0.0 { (p.k1 - p.k0) / p.len } else { 0.0 };
+    let dk = if p.len > 0.0 {
+        (p.k1 - p.k0) / p.len
+    } else {
+        0.0
+    };
     let n = (len / 0.005).ceil().max(1.0) as usize;
     let h = len / n as f64;
     let mut k = p.k0;
@@ -276,15 +317,38 @@ fn corner(delta: f64, kc: f64, sigma: f64) -> Option<(Vec<Piece>, f64)> {
     let pieces = if delta.abs() >= kc * lc {
         let arc = (delta.abs() - kc * lc) / kc;
         vec![
-            Piece { len: lc, k0: 0.0, k1: sgn * kc },
-            Piece { len: arc, k0: sgn * kc, k1: sgn * kc },
-            Piece { len: lc, k0: sgn * kc, k1: 0.0 },
+            Piece {
+                len: lc,
+                k0: 0.0,
+                k1: sgn * kc,
+            },
+            Piece {
+                len: arc,
+                k0: sgn * kc,
+                k1: sgn * kc,
+            },
+            Piece {
+                len: lc,
+                k0: sgn * kc,
+                k1: 0.0,
+            },
         ]
     } else {
         // Two clothoids alone: heading change sigma * l^2.
         let l = (delta.abs() / sigma).sqrt();
         let kp = sgn * sigma * l;
-        vec![Piece { len: l, k0: 0.0, k1: kp }, Piece { len: l, k0: kp, k1: 0.0 }]
+        vec![
+            Piece {
+                len: l,
+                k0: 0.0,
+                k1: kp,
+            },
+            Piece {
+                len: l,
+                k0: kp,
+                k1: 0.0,
+            },
+        ]
     };
     let mut pose = Pose2::default();
     for p in &pieces {
@@ -298,7 +362,12 @@ fn corner(delta: f64, kc: f64, sigma: f64) -> Option<(Vec<Piece>, f64)> {
 /// How far ahead of `pose` to place a virtual corner that turns toward `target`.
 fn virtual_corner_distance(pose: Pose2, target: [f64; 2], kc: f64, sigma: f64) -> f64 {
     let mut d = 0.0;
+    let reach = (target[0] - pose.x).hypot(target[1] - pose.y);
     for _ in 0..50 {
+        if d > reach {
+            // Diverging: the waypoint is too close to the side for this turn.
+            return f64::INFINITY;
+        }
         let c = [pose.x + d * pose.theta.cos(), pose.y + d * pose.theta.sin()];
         let dir = (target[1] - c[1]).atan2(target[0] - c[0]);
         let t = corner(wrap_angle(dir - pose.theta), kc, sigma).map_or(0.0, |c| c.1);
@@ -315,7 +384,10 @@ fn virtual_corner_distance(pose: Pose2, target: [f64; 2], kc: f64, sigma: f64) -
 mod tests {
     use super::*;
 
-    const TURN: TurnSpec = TurnSpec { radius: 1.5, clothoid_length: 0.6 };
+    const TURN: TurnSpec = TurnSpec {
+        radius: 1.5,
+        clothoid_length: 0.6,
+    };
 
     fn check_continuity(p: &Path) {
         for w in p.points().windows(2) {
@@ -324,9 +396,16 @@ mod tests {
             let moved = w[0].pose.distance(&w[1].pose);
             assert!((moved - ds).abs() < 1e-4, "position jump {moved} over {ds}");
             let dth = wrap_angle(w[1].pose.theta - w[0].pose.theta);
-            assert!((dth - 0.5 * (w[0].kappa + w[1].kappa) * ds).abs() < 1e-4, "heading jump");
-            assert!((w[1].kappa - w[0].kappa).abs() <= ds / (TURN.radius * TURN.clothoid_length) + 1e-6,
-                "curvature jump {} -> {}", w[0].kappa, w[1].kappa);
+            assert!(
+                (dth - 0.5 * (w[0].kappa + w[1].kappa) * ds).abs() < 1e-4,
+                "heading jump"
+            );
+            assert!(
+                (w[1].kappa - w[0].kappa).abs() <= ds / (TURN.radius * TURN.clothoid_length) + 1e-6,
+                "curvature jump {} -> {}",
+                w[0].kappa,
+                w[1].kappa
+            );
         }
     }
 
@@ -335,7 +414,11 @@ mod tests {
         let p = Path::through(Pose2::default(), 0.0, &[[3.0, 0.0], [3.0, 3.0]], &TURN).unwrap();
         check_continuity(&p);
         let end = p.points().last().unwrap();
-        assert!((end.pose.x - 3.0).abs() < 1e-3 && (end.pose.y - 3.0).abs() < 1e-3, "{:?}", end.pose);
+        assert!(
+            (end.pose.x - 3.0).abs() < 1e-3 && (end.pose.y - 3.0).abs() < 1e-3,
+            "{:?}",
+            end.pose
+        );
         assert!((end.pose.theta - std::f64::consts::FRAC_PI_2).abs() < 1e-4);
         // The first metre is exactly straight.
         assert!(p.at(1.0).pose.y.abs() < 1e-12 && p.at(1.0).kappa == 0.0);
@@ -378,8 +461,17 @@ mod tests {
         assert!(e.to_string().contains("leg"));
         let e = Path::through(Pose2::default(), 0.0, &[[3.0, 0.0], [0.0, 0.0]], &TURN).unwrap_err();
         assert!(matches!(e, PathError::Reversal { .. }));
-        assert_eq!(Path::through(Pose2::default(), 0.0, &[], &TURN).unwrap_err(), PathError::NoWaypoints);
-        let bad = TurnSpec { radius: -1.0, clothoid_length: 0.1 };
-        assert!(matches!(Path::through(Pose2::default(), 0.0, &[[1.0, 0.0]], &bad), Err(PathError::BadSpec(_))));
+        assert_eq!(
+            Path::through(Pose2::default(), 0.0, &[], &TURN).unwrap_err(),
+            PathError::NoWaypoints
+        );
+        let bad = TurnSpec {
+            radius: -1.0,
+            clothoid_length: 0.1,
+        };
+        assert!(matches!(
+            Path::through(Pose2::default(), 0.0, &[[1.0, 0.0]], &bad),
+            Err(PathError::BadSpec(_))
+        ));
     }
 }

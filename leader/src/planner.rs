@@ -21,8 +21,12 @@ use thiserror::Error;
 /// Planner parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlannerConfig {
-    /// Corner rounding.
+    /// Corner rounding (the preferred turn).
     pub turn: TurnSpec,
+    /// Tightest turn radius the team can take, m. When waypoints are too close for the
+    /// preferred turn (a detour around an obstacle found late), the planner tightens turns
+    /// step by step down to this radius; the speed profile slows the team accordingly.
+    pub min_radius: f64,
     /// Speed limits of the frame and of every member.
     pub limits: Limits,
     /// The formation's footprint in its frame (members and object), for clearance checks.
@@ -79,12 +83,18 @@ impl Segment {
 
     fn state_at(&self, t_ns: u64) -> State {
         match self {
-            Segment::Planned { t_begin_ns, profile } => {
-                profile.state_at(t_ns.saturating_sub(*t_begin_ns) as f64 * 1e-9)
-            }
+            Segment::Planned {
+                t_begin_ns,
+                profile,
+            } => profile.state_at(t_ns.saturating_sub(*t_begin_ns) as f64 * 1e-9),
             Segment::Received(tr) => match tr.at(t_ns) {
                 // Past a received horizon the frame has been told nothing more: hold still.
-                Some((s, Coverage::After)) => State { vel: [0.0; 2], omega: 0.0, acc: [0.0; 2], ..s },
+                Some((s, Coverage::After)) => State {
+                    vel: [0.0; 2],
+                    omega: 0.0,
+                    acc: [0.0; 2],
+                    ..s
+                },
                 Some((s, _)) => s,
                 None => State::default(),
             },
@@ -93,7 +103,10 @@ impl Segment {
 
     fn t_end_ns(&self) -> u64 {
         match self {
-            Segment::Planned { t_begin_ns, profile } => t_begin_ns + (profile.duration() * 1e9) as u64,
+            Segment::Planned {
+                t_begin_ns,
+                profile,
+            } => t_begin_ns + (profile.duration() * 1e9) as u64,
             Segment::Received(t) => t.t_end_ns(),
         }
     }
@@ -113,7 +126,12 @@ pub struct FormationPlanner {
 impl FormationPlanner {
     /// A planner with no trajectory yet.
     pub fn new(config: PlannerConfig) -> Self {
-        FormationPlanner { config, segments: Vec::new(), plan_id: 0, cache: None }
+        FormationPlanner {
+            config,
+            segments: Vec::new(),
+            plan_id: 0,
+            cache: None,
+        }
     }
 
     /// The configuration.
@@ -136,7 +154,10 @@ impl FormationPlanner {
         obstacles: &[Obstacle],
     ) -> Result<(), PlanError> {
         let profile = self.plan_profile(start, 0.0, 0.0, waypoints, obstacles)?;
-        self.segments = vec![Segment::Planned { t_begin_ns: now_ns, profile }];
+        self.segments = vec![Segment::Planned {
+            t_begin_ns: now_ns,
+            profile,
+        }];
         self.plan_id = self.plan_id.wrapping_add(1);
         self.cache = None;
         Ok(())
@@ -166,7 +187,10 @@ impl FormationPlanner {
         let kappa = if speed > 1e-3 { s.omega / speed } else { 0.0 };
         let profile = self.plan_profile(s.pose, kappa, speed, waypoints, obstacles)?;
         self.segments.retain(|seg| seg.t_begin_ns() < t_splice);
-        self.segments.push(Segment::Planned { t_begin_ns: t_splice, profile });
+        self.segments.push(Segment::Planned {
+            t_begin_ns: t_splice,
+            profile,
+        });
         self.plan_id = self.plan_id.wrapping_add(1);
         self.cache = None;
         Ok(())
@@ -193,10 +217,16 @@ impl FormationPlanner {
             let mut pts = Vec::new();
             let mut from = [start.x, start.y];
             for w in waypoints {
-                pts.extend(route(from, *w, obstacles, inflation)?);
+                pts.extend(route(
+                    from,
+                    *w,
+                    obstacles,
+                    inflation,
+                    2.0 * (c.turn.radius + c.turn.clothoid_length),
+                )?);
                 from = *w;
             }
-            let path = Path::through(start, kappa, &pts, &c.turn)?;
+            let path = self.path_with_tightening(start, kappa, &pts)?;
             let clear = swept_clearance(&path, &c.footprint, obstacles);
             if clear >= c.clearance {
                 return Ok(Profile::new(path, &c.limits, speed)?);
@@ -204,12 +234,45 @@ impl FormationPlanner {
             best = best.max(clear);
             inflation += (c.clearance - clear).max(0.1);
         }
-        Err(PlanError::Clearance { needed: c.clearance, best })
+        Err(PlanError::Clearance {
+            needed: c.clearance,
+            best,
+        })
+    }
+
+    /// A path through `pts` with the preferred turn, or tighter turns (radius and clothoid
+    /// scaled together by 0.8 per try) down to `min_radius` when legs are too short.
+    fn path_with_tightening(
+        &self,
+        start: Pose2,
+        kappa: f64,
+        pts: &[[f64; 2]],
+    ) -> Result<Path, PlanError> {
+        let mut turn = self.config.turn;
+        loop {
+            match Path::through(start, kappa, pts, &turn) {
+                Err(PathError::LegTooShort { .. })
+                    if turn.radius * 0.8 >= self.config.min_radius =>
+                {
+                    turn = TurnSpec {
+                        radius: turn.radius * 0.8,
+                        clothoid_length: turn.clothoid_length * 0.8,
+                    };
+                }
+                other => return Ok(other?),
+            }
+        }
     }
 
     /// The formation frame's planned state at `t_ns`.
     pub fn state_at(&self, t_ns: u64) -> State {
-        match self.segments.iter().rev().find(|s| s.t_begin_ns() <= t_ns).or(self.segments.first()) {
+        match self
+            .segments
+            .iter()
+            .rev()
+            .find(|s| s.t_begin_ns() <= t_ns)
+            .or(self.segments.first())
+        {
             Some(seg) => seg.state_at(t_ns),
             None => State::default(),
         }
@@ -245,10 +308,18 @@ impl FormationPlanner {
         let samples = (0..self.config.samples.max(1))
             .map(|k| {
                 let s = self.state_at(t0 + k as u64 * dt);
-                Sample { pose: s.pose, vel: s.vel, omega: s.omega }
+                Sample {
+                    pose: s.pose,
+                    vel: s.vel,
+                    omega: s.omega,
+                }
             })
             .collect();
-        Trajectory { t0_ns: t0, dt_ns: dt, samples }
+        Trajectory {
+            t0_ns: t0,
+            dt_ns: dt,
+            samples,
+        }
     }
 }
 
@@ -259,15 +330,34 @@ mod tests {
 
     fn config() -> PlannerConfig {
         PlannerConfig {
-            turn: TurnSpec { radius: 1.5, clothoid_length: 0.5 },
+            turn: TurnSpec {
+                radius: 1.5,
+                clothoid_length: 0.5,
+            },
+            min_radius: 0.6,
             limits: Limits {
                 v_max: 0.3,
                 a_max: 0.3,
                 d_max: 0.3,
                 alpha_max: 0.8,
-                members: vec![MemberLimits { point: [-1.3, 0.0], v_max: 0.5, a_max: 0.5, a_lat_max: 0.5, omega_max: 0.8 }],
+                members: vec![MemberLimits {
+                    point: [-1.3, 0.0],
+                    v_max: 0.5,
+                    a_max: 0.5,
+                    a_lat_max: 0.5,
+                    omega_max: 0.8,
+                }],
             },
-            footprint: vec![FootCircle { center: [0.0, 0.0], radius: 0.35 }, FootCircle { center: [-1.3, 0.0], radius: 0.4 }],
+            footprint: vec![
+                FootCircle {
+                    center: [0.0, 0.0],
+                    radius: 0.35,
+                },
+                FootCircle {
+                    center: [-1.3, 0.0],
+                    radius: 0.4,
+                },
+            ],
             clearance: 0.2,
             splice_lead_ns: 300_000_000,
             spacing_ns: 100_000_000,
@@ -295,13 +385,18 @@ mod tests {
     #[test]
     fn replanning_keeps_pose_and_velocity_continuous() {
         let mut p = FormationPlanner::new(config());
-        p.start(10 * S, Pose2::default(), &[[8.0, 0.0]], &[]).unwrap();
+        p.start(10 * S, Pose2::default(), &[[8.0, 0.0]], &[])
+            .unwrap();
         let id = p.plan_id();
         p.replan(14 * S, &[[6.0, 0.0], [6.0, 5.0]], &[]).unwrap();
         assert_ne!(p.plan_id(), id);
         assert_continuous(&p, 10 * S, 40 * S);
         let end = p.state_at(p.t_end_ns().unwrap() + S);
-        assert!((end.pose.x - 6.0).abs() < 0.01 && (end.pose.y - 5.0).abs() < 0.01, "{:?}", end.pose);
+        assert!(
+            (end.pose.x - 6.0).abs() < 0.01 && (end.pose.y - 5.0).abs() < 0.01,
+            "{:?}",
+            end.pose
+        );
         assert!(p.finished(p.t_end_ns().unwrap()));
     }
 
@@ -312,13 +407,17 @@ mod tests {
         let received = old.horizon(5 * S + 37_000_000);
         let mut new = FormationPlanner::new(config());
         new.adopt(received, old.plan_id());
-        new.replan(5 * S + 40_000_000, &[[5.0, 0.0], [5.0, 4.0]], &[]).unwrap();
+        new.replan(5 * S + 40_000_000, &[[5.0, 0.0], [5.0, 4.0]], &[])
+            .unwrap();
         assert_continuous(&new, 5 * S + 40_000_000, 30 * S);
     }
 
     #[test]
     fn the_route_avoids_a_known_obstacle_with_the_whole_footprint() {
-        let obs = [Obstacle::Circle { center: [4.0, 0.0], radius: 0.3 }];
+        let obs = [Obstacle::Circle {
+            center: [4.0, 0.0],
+            radius: 0.3,
+        }];
         let mut p = FormationPlanner::new(config());
         p.start(0, Pose2::default(), &[[8.0, 0.0]], &obs).unwrap();
         let mut t = 0;
@@ -335,15 +434,48 @@ mod tests {
     }
 
     #[test]
+    fn close_waypoints_get_tighter_turns_down_to_the_minimum() {
+        let mut p = FormationPlanner::new(config());
+        // A 2 m jog: two 90-degree corners 2 m apart cannot take 1.5 m turns, but 0.8 m ones.
+        p.start(
+            0,
+            Pose2::default(),
+            &[[3.0, 0.0], [3.0, 2.0], [6.0, 2.0]],
+            &[],
+        )
+        .unwrap();
+        let end = p.state_at(p.t_end_ns().unwrap());
+        assert!((end.pose.x - 6.0).abs() < 0.01 && (end.pose.y - 2.0).abs() < 0.01);
+        let mut tight = config();
+        tight.min_radius = 1.4;
+        let mut q = FormationPlanner::new(tight);
+        assert!(matches!(
+            q.start(
+                0,
+                Pose2::default(),
+                &[[3.0, 0.0], [3.0, 2.0], [6.0, 2.0]],
+                &[]
+            ),
+            Err(PlanError::Path(PathError::LegTooShort { .. }))
+        ));
+    }
+
+    #[test]
     fn a_horizon_is_on_the_grid_and_long_enough() {
         let mut p = FormationPlanner::new(config());
         p.start(0, Pose2::default(), &[[8.0, 0.0]], &[]).unwrap();
         let h = p.horizon(1_234_567_890);
         assert_eq!(h.t0_ns, 1_200_000_000);
         assert_eq!(h.samples.len(), 21);
-        assert!(h.t_end_ns() - 1_234_567_890 > S / 2, "horizon must cover 0.5 s of loss");
+        assert!(
+            h.t_end_ns() - 1_234_567_890 > S / 2,
+            "horizon must cover 0.5 s of loss"
+        );
         assert!(p.replan(0, &[], &[]).is_err());
         let mut fresh = FormationPlanner::new(config());
-        assert_eq!(fresh.replan(0, &[[1.0, 0.0]], &[]), Err(PlanError::NotStarted));
+        assert_eq!(
+            fresh.replan(0, &[[1.0, 0.0]], &[]),
+            Err(PlanError::NotStarted)
+        );
     }
 }

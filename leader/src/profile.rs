@@ -174,7 +174,11 @@ impl Profile {
         };
         let (v0, v1) = (self.v[i], self.v[i + 1]);
         let ds = pts[i + 1].s - pts[i].s;
-        let a = if ds > 0.0 { (v1 * v1 - v0 * v0) / (2.0 * ds) } else { 0.0 };
+        let a = if ds > 0.0 {
+            (v1 * v1 - v0 * v0) / (2.0 * ds)
+        } else {
+            0.0
+        };
         let tau = (t - self.t[i]).max(0.0);
         let speed = (v0 + a * tau).max(0.0);
         let s = (pts[i].s + v0 * tau + 0.5 * a * tau * tau).min(pts[i + 1].s);
@@ -194,14 +198,22 @@ impl Profile {
         (0..count)
             .map(|k| {
                 let s = self.state_at(t_start + k as f64 * dt);
-                Sample { pose: s.pose, vel: s.vel, omega: s.omega }
+                Sample {
+                    pose: s.pose,
+                    vel: s.vel,
+                    omega: s.omega,
+                }
             })
             .collect()
     }
 
     /// The end pose.
     pub fn end(&self) -> Pose2 {
-        self.path.points().last().map(|p| p.pose).unwrap_or_default()
+        self.path
+            .points()
+            .last()
+            .map(|p| p.pose)
+            .unwrap_or_default()
     }
 }
 
@@ -217,15 +229,35 @@ mod tests {
             d_max: 0.3,
             alpha_max: 1.0,
             members: vec![
-                MemberLimits { point: [0.0, 0.0], v_max: 0.6, a_max: 0.5, a_lat_max: 0.5, omega_max: 1.0 },
-                MemberLimits { point: [-1.3, 0.0], v_max: 0.45, a_max: 0.4, a_lat_max: 0.3, omega_max: 0.6 },
+                MemberLimits {
+                    point: [0.0, 0.0],
+                    v_max: 0.6,
+                    a_max: 0.5,
+                    a_lat_max: 0.5,
+                    omega_max: 1.0,
+                },
+                MemberLimits {
+                    point: [-1.3, 0.0],
+                    v_max: 0.45,
+                    a_max: 0.4,
+                    a_lat_max: 0.3,
+                    omega_max: 0.6,
+                },
             ],
         }
     }
 
     fn profile() -> Profile {
-        let path = Path::through(Pose2::default(), 0.0, &[[3.0, 0.0], [3.0, 3.0]],
-            &TurnSpec { radius: 1.2, clothoid_length: 0.5 }).unwrap();
+        let path = Path::through(
+            Pose2::default(),
+            0.0,
+            &[[3.0, 0.0], [3.0, 3.0]],
+            &TurnSpec {
+                radius: 1.2,
+                clothoid_length: 0.5,
+            },
+        )
+        .unwrap();
         Profile::new(path, &limits(), 0.0).unwrap()
     }
 
@@ -243,7 +275,12 @@ mod tests {
             for m in &lim.members {
                 let pm = palanquin_formation::member::rigid_point(&s, m.point);
                 let vm = pm.vel[0].hypot(pm.vel[1]);
-                assert!(vm <= m.v_max * 1.001, "member at {:?}: {vm} > {}", m.point, m.v_max);
+                assert!(
+                    vm <= m.v_max * 1.001,
+                    "member at {:?}: {vm} > {}",
+                    m.point,
+                    m.v_max
+                );
                 assert!(s.omega.abs() <= m.omega_max * 1.001);
             }
             if let Some(q) = prev {
@@ -265,8 +302,13 @@ mod tests {
         let p = profile();
         let straight = p.state_at(1.5).vel[0];
         assert!((straight - 0.4).abs() < 1e-6, "cruise {straight}");
-        let min_turn = p.speeds().iter().zip(p.path().points()).filter(|(_, q)| q.kappa.abs() > 0.8)
-            .map(|(v, _)| *v).fold(f64::INFINITY, f64::min);
+        let min_turn = p
+            .speeds()
+            .iter()
+            .zip(p.path().points())
+            .filter(|(_, q)| q.kappa.abs() > 0.8)
+            .map(|(v, _)| *v)
+            .fold(f64::INFINITY, f64::min);
         assert!(min_turn < 0.4, "no slow-down in the turn: {min_turn}");
     }
 
@@ -282,14 +324,30 @@ mod tests {
             y += s.vel[1] * dt;
         }
         let e = p.state_at(steps as f64 * dt);
-        assert!((x - e.pose.x).abs() < 5e-3 && (y - e.pose.y).abs() < 5e-3, "{x},{y} vs {:?}", e.pose);
+        assert!(
+            (x - e.pose.x).abs() < 5e-3 && (y - e.pose.y).abs() < 5e-3,
+            "{x},{y} vs {:?}",
+            e.pose
+        );
     }
 
     #[test]
     fn bad_limits_are_named() {
         let mut l = limits();
         l.members[1].omega_max = 0.0;
-        let path = Path::through(Pose2::default(), 0.0, &[[1.0, 0.0]], &TurnSpec { radius: 1.0, clothoid_length: 0.2 }).unwrap();
-        assert_eq!(Profile::new(path, &l, 0.0).unwrap_err(), ProfileError::BadLimit("members.omega_max"));
+        let path = Path::through(
+            Pose2::default(),
+            0.0,
+            &[[1.0, 0.0]],
+            &TurnSpec {
+                radius: 1.0,
+                clothoid_length: 0.2,
+            },
+        )
+        .unwrap();
+        assert_eq!(
+            Profile::new(path, &l, 0.0).unwrap_err(),
+            ProfileError::BadLimit("members.omega_max")
+        );
     }
 }

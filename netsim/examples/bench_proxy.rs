@@ -223,13 +223,25 @@ fn main() {
         args.iter()
             .position(|a| a == flag)
             .and_then(|i| args.get(i + 1))
-            .map(|v| v.split(',').map(|x| x.trim().to_string()).collect::<Vec<_>>())
+            .map(|v| {
+                v.split(',')
+                    .map(|x| x.trim().to_string())
+                    .collect::<Vec<_>>()
+            })
     };
     let spins: Vec<u64> = list("--spins")
-        .map(|v| v.iter().map(|x| x.parse().expect("--spins takes microseconds")).collect())
+        .map(|v| {
+            v.iter()
+                .map(|x| x.parse().expect("--spins takes microseconds"))
+                .collect()
+        })
         .unwrap_or_else(|| vec![0, 100]);
     let delays: Vec<f64> = list("--delays")
-        .map(|v| v.iter().map(|x| x.parse().expect("--delays takes milliseconds")).collect())
+        .map(|v| {
+            v.iter()
+                .map(|x| x.parse().expect("--delays takes milliseconds"))
+                .collect()
+        })
         .unwrap_or_else(|| vec![0.2, 1.0, 5.0]);
     let only_accuracy = args.iter().any(|a| a == "--accuracy-only");
     let stop = Arc::new(AtomicBool::new(false));

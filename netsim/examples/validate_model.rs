@@ -11,13 +11,24 @@ const MS: u64 = 1_000_000;
 
 fn model(rules: &str, seed: u64) -> DirectionModel {
     let imp: Impairment = toml::from_str(rules).expect("valid rules");
-    DirectionModel::new(&DirectionConfig { impairment: imp, timeline: vec![] }, seed, "v", "a_to_b", 0)
-        .expect("valid rules")
+    DirectionModel::new(
+        &DirectionConfig {
+            impairment: imp,
+            timeline: vec![],
+        },
+        seed,
+        "v",
+        "a_to_b",
+        0,
+    )
+    .expect("valid rules")
 }
 
 fn flags(rules: &str, seed: u64, n: usize, f: impl Fn(&Outcome) -> bool) -> Vec<bool> {
     let mut m = model(rules, seed);
-    (0..n).map(|i| f(&m.decide(i as u64 * MS, 100).outcome)).collect()
+    (0..n)
+        .map(|i| f(&m.decide(i as u64 * MS, 100).outcome))
+        .collect()
 }
 
 /// (rate, 5 sigma, mean run length, 5 sigma) with batch means over 100 batches.
@@ -28,19 +39,39 @@ fn runs(l: &[bool]) -> (f64, f64, f64, f64) {
     for b in 0..k {
         let s = &l[b * size..(b + 1) * size];
         lb.push(s.iter().filter(|x| **x).count() as f64);
-        bb.push((0..s.len()).filter(|&i| s[i] && (i == 0 || !s[i - 1])).count() as f64);
+        bb.push(
+            (0..s.len())
+                .filter(|&i| s[i] && (i == 0 || !s[i - 1]))
+                .count() as f64,
+        );
     }
     let kf = k as f64;
     let rate = lb.iter().sum::<f64>() / (size * k) as f64;
-    let se = (lb.iter().map(|x| (x / size as f64 - rate).powi(2)).sum::<f64>() / (kf * (kf - 1.0))).sqrt();
+    let se = (lb
+        .iter()
+        .map(|x| (x / size as f64 - rate).powi(2))
+        .sum::<f64>()
+        / (kf * (kf - 1.0)))
+        .sqrt();
     let burst = lb.iter().sum::<f64>() / bb.iter().sum::<f64>();
     let mb = bb.iter().sum::<f64>() / kf;
-    let bse = (lb.iter().zip(&bb).map(|(l, b)| (l - burst * b).powi(2)).sum::<f64>() / (kf * (kf - 1.0))).sqrt() / mb;
+    let bse = (lb
+        .iter()
+        .zip(&bb)
+        .map(|(l, b)| (l - burst * b).powi(2))
+        .sum::<f64>()
+        / (kf * (kf - 1.0)))
+        .sqrt()
+        / mb;
     (rate, 5.0 * se, burst, 5.0 * bse)
 }
 
 fn row(what: &str, configured: f64, measured: f64, band: f64) {
-    let ok = if (measured - configured).abs() <= band { "yes" } else { "NO" };
+    let ok = if (measured - configured).abs() <= band {
+        "yes"
+    } else {
+        "NO"
+    };
     println!("| {what} | {configured:.5} | {measured:.5} | {band:.5} | {ok} |");
 }
 
@@ -70,7 +101,12 @@ fn main() {
 
     let (r, b, _, _) = runs(&flags("loss = { model = 'random', p = 0.1 }", 1, n, lost));
     row("random p=0.1: loss rate", 0.1, r, b);
-    let (r, rb, m, mb) = runs(&flags("loss = { model = 'random', p = 0.1, correlation = 0.6 }", 2, n, lost));
+    let (r, rb, m, mb) = runs(&flags(
+        "loss = { model = 'random', p = 0.1, correlation = 0.6 }",
+        2,
+        n,
+        lost,
+    ));
     row("random p=0.1 C=0.6: loss rate", 0.1, r, rb);
     row("random p=0.1 C=0.6: mean burst", 1.0 / (0.4 * 0.9), m, mb);
 
@@ -86,12 +122,25 @@ fn main() {
     let loss = [lg, lb];
     let t = [[1.0 - p, p], [rr, 1.0 - rr]];
     let rate = pi[0] * lg + pi[1] * lb;
-    let start: f64 = (0..2).flat_map(|i| (0..2).map(move |j| (i, j))).map(|(i, j)| pi[i] * (1.0 - loss[i]) * t[i][j] * loss[j]).sum();
+    let start: f64 = (0..2)
+        .flat_map(|i| (0..2).map(move |j| (i, j)))
+        .map(|(i, j)| pi[i] * (1.0 - loss[i]) * t[i][j] * loss[j])
+        .sum();
     row("gemodel p=.05 r=.3 1-h=.8 1-k=.02: loss rate", rate, r, rb);
     row("gemodel ...: mean burst", rate / start, m, mb);
 
-    let (r, rb, m, mb) = runs(&flags("loss = { model = 'gemodel', p = 0.02, r = 0.25 }", 4, n, lost));
-    row("simple Gilbert p=.02 r=.25: loss rate p/(p+r)", 0.02 / 0.27, r, rb);
+    let (r, rb, m, mb) = runs(&flags(
+        "loss = { model = 'gemodel', p = 0.02, r = 0.25 }",
+        4,
+        n,
+        lost,
+    ));
+    row(
+        "simple Gilbert p=.02 r=.25: loss rate p/(p+r)",
+        0.02 / 0.27,
+        r,
+        rb,
+    );
     row("simple Gilbert: mean burst 1/r", 4.0, m, mb);
 
     let (p13, p31, p32, p23, p14) = (0.02, 0.3, 0.4, 0.5, 0.01);
@@ -111,24 +160,44 @@ fn main() {
     let pi = stationary(&t);
     let rate = pi[2] + pi[3];
     let start: f64 = (0..2).map(|i| pi[i] * (t[i][2] + t[i][3])).sum();
-    row("4-state p13=.02 p31=.3 p32=.4 p23=.5 p14=.01: loss rate", rate, r, rb);
+    row(
+        "4-state p13=.02 p31=.3 p32=.4 p23=.5 p14=.01: loss rate",
+        rate,
+        r,
+        rb,
+    );
     row("4-state: mean burst", rate / start, m, mb);
 
-    let two = flags("duplicate = { p = 0.2 }\nloss = { model = 'random', p = 0.1 }", 9, n, |o| {
-        matches!(o, Outcome::Deliver(c) if c.len() == 2)
-    });
+    let two = flags(
+        "duplicate = { p = 0.2 }\nloss = { model = 'random', p = 0.1 }",
+        9,
+        n,
+        |o| matches!(o, Outcome::Deliver(c) if c.len() == 2),
+    );
     let (r, rb, _, _) = runs(&two);
     row("duplicate d=.2 with loss L=.1: d(1-L)", 0.18, r, rb);
 
     for (gap, p) in [(1u32, 0.25f64), (5, 0.25)] {
         let rules = format!("delay = {{ time_ms = 10.0 }}\nreorder = {{ p = {p}, gap = {gap} }}");
-        let f = flags(&rules, 10, n, |o| matches!(o, Outcome::Deliver(c) if c[0].reordered));
+        let f = flags(
+            &rules,
+            10,
+            n,
+            |o| matches!(o, Outcome::Deliver(c) if c[0].reordered),
+        );
         let (r, rb, _, _) = runs(&f);
-        row(&format!("reorder p={p} gap={gap}: 1/((gap-1)+1/p)"), 1.0 / ((gap - 1) as f64 + 1.0 / p), r, rb);
+        row(
+            &format!("reorder p={p} gap={gap}: 1/((gap-1)+1/p)"),
+            1.0 / ((gap - 1) as f64 + 1.0 / p),
+            r,
+            rb,
+        );
     }
 
     println!("\n### Delay: 50 ms +- 10 ms, n = 200000; KS distance against the configured CDF\n");
-    println!("| distribution | correlation | configured p50 (ms) | measured p50 | configured p99 | measured p99 | KS D | lag-1 corr |");
+    println!(
+        "| distribution | correlation | configured p50 (ms) | measured p50 | configured p99 | measured p99 | KS D | lag-1 corr |"
+    );
     println!("|---|---|---|---|---|---|---|---|");
     for (name, shape) in [
         ("uniform", Shape::Uniform),
@@ -138,7 +207,9 @@ fn main() {
     ] {
         for corr in [0.0, 0.75] {
             let mut m = model(
-                &format!("delay = {{ time_ms = 50.0, jitter_ms = 10.0, correlation = {corr}, distribution = '{name}' }}"),
+                &format!(
+                    "delay = {{ time_ms = 50.0, jitter_ms = 10.0, correlation = {corr}, distribution = '{name}' }}"
+                ),
                 7,
             );
             let mut d: Vec<f64> = (0..200_000u64)
@@ -149,7 +220,12 @@ fn main() {
                 .collect();
             let mean = d.iter().sum::<f64>() / d.len() as f64;
             let var = d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / d.len() as f64;
-            let lag1 = d.windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum::<f64>() / (d.len() - 1) as f64 / var;
+            let lag1 = d
+                .windows(2)
+                .map(|w| (w[0] - mean) * (w[1] - mean))
+                .sum::<f64>()
+                / (d.len() - 1) as f64
+                / var;
             d.sort_by(f64::total_cmp);
             let nf = d.len() as f64;
             // KS distance with ties (pareto's clipped tail is an atom): compare the
@@ -180,7 +256,10 @@ fn main() {
     }
 
     println!("\n### Rate limiter: 1000 B + 25 B overhead every 1 ms into 1 Mbit/s\n");
-    let mut m = model("rate = { bits_per_s = 1e6, packet_overhead_bytes = 25 }\nlimit = 100000", 12);
+    let mut m = model(
+        "rate = { bits_per_s = 1e6, packet_overhead_bytes = 25 }\nlimit = 100000",
+        12,
+    );
     let rel: Vec<u64> = (0..1000u64)
         .filter_map(|i| match m.decide(i * MS, 1000).outcome {
             Outcome::Deliver(c) => Some(c[0].release_ns),

@@ -2,6 +2,7 @@
 //!
 //! - `netsim run CONFIG.toml [--rt]`: run the proxy until Ctrl-C / SIGTERM.
 //! - `netsim check CONFIG.toml`: validate a configuration and print what it would do.
+//! - `netsim table FILE.dist`: turn a netem distribution table into a `custom` table.
 //! - `netsim ctl [--api ADDR] list|links|get|add|update|remove|stats ...`: drive a running
 //!   proxy's HTTP/JSON control API.
 
@@ -37,6 +38,12 @@ enum Cmd {
     Check {
         /// TOML configuration.
         config: PathBuf,
+    },
+    /// Convert an iproute2 netem distribution table (a `.dist` file) into a `table = [...]`
+    /// line for `distribution = "custom"`.
+    Table {
+        /// The `.dist` file (integers scaled by 8192, `#` comments).
+        file: PathBuf,
     },
     /// Talk to a running proxy's control API.
     Ctl {
@@ -174,6 +181,16 @@ fn main() -> std::process::ExitCode {
                     c.rules.len(),
                     c.seed
                 );
+            }),
+        Cmd::Table { file } => std::fs::read_to_string(&file)
+            .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", file.display()))
+            .and_then(|text| {
+                palanquin_netsim::dist::parse_netem_dist(&text)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))
+            })
+            .map(|values| {
+                let list: Vec<String> = values.iter().map(|v| format!("{v}")).collect();
+                println!("table = [{}]", list.join(", "));
             }),
         Cmd::Ctl { api, op } => ctl(api, op),
     };

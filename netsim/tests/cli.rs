@@ -130,3 +130,19 @@ fn run_and_control_through_ctl() {
     assert!(!ok && err.contains("rule JSON"), "{err}");
     drop(daemon);
 }
+
+#[test]
+fn table_converts_netem_dist_files() {
+    let f = write("t.dist", "# test table\n -8192 0\n4096 16384\n");
+    let out = Command::new(BIN).arg("table").arg(&f).output().unwrap();
+    assert!(out.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).trim(),
+        "table = [-1, 0, 0.5, 2]"
+    );
+    let bad = write("bad.dist", "1 2\nthree\n");
+    let out = Command::new(BIN).arg("table").arg(&bad).output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.dist") && err.contains("line 2"), "{err}");
+}

@@ -36,7 +36,10 @@ fn parses_as_something(text: &str, origin: &str) -> Result<&'static str, String>
         Ok(i) => errors.push(i.validate("impairment").unwrap_err().to_string()),
         Err(e) => errors.push(e.to_string()),
     }
-    Err(format!("{origin} parses as nothing:\n{}", errors.join("\n---\n")))
+    Err(format!(
+        "{origin} parses as nothing:\n{}",
+        errors.join("\n---\n")
+    ))
 }
 
 #[test]
@@ -56,7 +59,8 @@ fn example_configs_are_valid() {
 
 #[test]
 fn readme_toml_blocks_are_valid() {
-    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
     let mut blocks = 0;
     let mut rest = readme.as_str();
     while let Some(start) = rest.find("```toml\n") {

@@ -199,7 +199,10 @@ fn loss_rate_matches_and_accounts_for_every_datagram() {
     // Every copy the proxy sent arrived, up to what a starved receiver thread on a loaded
     // machine can lose in its socket buffer.
     let (got_n, sent) = (got.len() as f64, up.sent as f64);
-    assert!(got_n <= sent && got_n >= 0.95 * sent, "{got_n} of {sent} copies arrived");
+    assert!(
+        got_n <= sent && got_n >= 0.95 * sent,
+        "{got_n} of {sent} copies arrived"
+    );
     assert_eq!(up.model.copies_out, up.sent);
     let loss = up.model.dropped as f64 / f64::from(n);
     // netem order: a lost duplicated packet still delivers one copy: drop rate L (1 - d).
@@ -315,4 +318,93 @@ fn rules_match_on_client_port() {
         10,
         "only the other client's datagrams pass"
     );
+}
+
+#[test]
+fn start_errors_name_the_cause() {
+    let taken = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let text = format!(
+        "seed = 1\n[[links]]\nname = \"bus\"\nlisten = \"{}\"\ntarget = \"127.0.0.1:9\"\n",
+        taken.local_addr().unwrap()
+    );
+    let cfg = ProxyConfig::from_toml_str(&text, "t.toml").unwrap();
+    let e = format!(
+        "{:#}",
+        Proxy::start(cfg, StartOptions::default()).err().unwrap()
+    );
+    assert!(e.contains("link `bus`: bind"), "{e}");
+    let tcp = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let text = format!("seed = 1\ncontrol = \"{}\"\n", tcp.local_addr().unwrap());
+    let cfg = ProxyConfig::from_toml_str(&text, "t.toml").unwrap();
+    let e = format!(
+        "{:#}",
+        Proxy::start(cfg, StartOptions::default()).err().unwrap()
+    );
+    assert!(e.contains("control API: cannot listen"), "{e}");
+}
+
+#[test]
+fn directions_are_impaired_separately_and_idle_sessions_close() {
+    let echo = Echo::start();
+    let text = format!(
+        "seed = 9\nsession_idle_s = 0.2\n[[links]]\nname = \"bus\"\nlisten = \"127.0.0.1:0\"\n\
+         target = \"{}\"\n[[rules]]\nname = \"no-replies\"\nlink = \"bus\"\ndirection = \"downstream\"\n\
+         [rules.impairment]\nloss = {{ model = \"random\", p = 1.0 }}\n",
+        echo.addr
+    );
+    let p = Proxy::start(
+        ProxyConfig::from_toml_str(&text, "t.toml").unwrap(),
+        StartOptions::default(),
+    )
+    .unwrap();
+    let c = client_socket();
+    send_numbered(&c, p.link_addr("bus").unwrap(), 10, 8);
+    assert!(collect(&c, 1).is_empty(), "replies must all be lost");
+    let s = &p.stats()[0];
+    assert!(s.upstream.is_none());
+    let down = s.downstream.as_ref().unwrap();
+    // The echo answered every request: the requests went through untouched.
+    assert_eq!((down.model.packets_in, down.model.dropped_loss), (10, 10));
+    // The session closes after 0.2 s idle; the sweep runs every 0.5 s. Bounded wait.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let body = serde_json::to_string(&p.links()).unwrap();
+        if body.contains("\"sessions\":0") {
+            break;
+        }
+        assert!(Instant::now() < deadline, "session never closed: {body}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+#[test]
+fn works_over_ipv6_loopback() {
+    let Ok(echo) = UdpSocket::bind("[::1]:0") else {
+        eprintln!("skipped: this machine has no IPv6 loopback (::1)");
+        return;
+    };
+    echo.set_read_timeout(Some(Duration::from_millis(500)))
+        .unwrap();
+    let text = format!(
+        "seed = 1\n[[links]]\nname = \"v6\"\nlisten = \"[::1]:0\"\ntarget = \"{}\"\n\
+         [[rules]]\nname = \"d\"\nlink = \"v6\"\nsrc = \"[::1]:*\"\n[rules.impairment]\ndelay = {{ time_ms = 2.0 }}\n",
+        echo.local_addr().unwrap()
+    );
+    let p = Proxy::start(
+        ProxyConfig::from_toml_str(&text, "t.toml").unwrap(),
+        StartOptions::default(),
+    )
+    .unwrap();
+    let c = UdpSocket::bind("[::1]:0").unwrap();
+    c.set_read_timeout(Some(Duration::from_millis(500)))
+        .unwrap();
+    c.send_to(b"hello6", p.link_addr("v6").unwrap()).unwrap();
+    let mut buf = [0u8; 64];
+    let (n, from) = echo.recv_from(&mut buf).unwrap();
+    assert_eq!(&buf[..n], b"hello6");
+    assert!(from.ip().is_loopback() && from.is_ipv6());
+    echo.send_to(b"back", from).unwrap();
+    let (n, _) = c.recv_from(&mut buf).unwrap();
+    assert_eq!(&buf[..n], b"back");
+    assert_eq!(p.stats()[0].upstream.as_ref().unwrap().sent, 1);
 }

@@ -12,7 +12,10 @@ use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
-    let dir = PathBuf::from(args.next().unwrap_or_else(|| "target/synthetic-report".into()));
+    let dir = PathBuf::from(
+        args.next()
+            .unwrap_or_else(|| "target/synthetic-report".into()),
+    );
     let samples: usize = match args.next() {
         Some(s) => s.parse().map_err(|e| format!("SAMPLES {s:?}: {e}"))?,
         None => 400,

@@ -212,7 +212,10 @@ impl Summary {
             .or_else(|| value("distance_carried_m", self.distance_carried_m))
             .or_else(|| self.failure_time.and_then(|v| value("failure_time", v)))
             .or_else(|| stat("formation_err", &self.formation_err))
-            .or_else(|| self.min_clearance_m.and_then(|v| value("min_clearance_m", v)));
+            .or_else(|| {
+                self.min_clearance_m
+                    .and_then(|v| value("min_clearance_m", v))
+            });
         for (i, &t) in self.handovers_s.iter().enumerate() {
             found = found.or_else(|| value(&format!("handovers_s[{i}]"), t));
         }

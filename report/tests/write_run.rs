@@ -56,14 +56,21 @@ fn writes_every_file_with_consistent_contents() {
     );
     for f in &written.files {
         assert!(f.starts_with(&dir.0), "{} outside the run dir", f.display());
-        assert!(fs::metadata(f).unwrap().len() > 0, "{} is empty", f.display());
+        assert!(
+            fs::metadata(f).unwrap().len() > 0,
+            "{} is empty",
+            f.display()
+        );
     }
 
     // summary.json round-trips; wall_s is deliberately not serialised.
     let json = fs::read_to_string(dir.0.join("summary.json")).unwrap();
     let back: Summary = serde_json::from_str(&json).unwrap();
     let mut expected = rec.summary.clone();
-    assert_ne!(expected.wall_s, 0.0, "the fixture sets wall_s to test that it is skipped");
+    assert_ne!(
+        expected.wall_s, 0.0,
+        "the fixture sets wall_s to test that it is skipped"
+    );
     expected.wall_s = 0.0;
     assert_eq!(back, expected);
 
@@ -94,7 +101,11 @@ fn writes_every_file_with_consistent_contents() {
         .collect();
     let s = rec.series[1][10];
     assert_eq!(row[0], s.t);
-    assert_eq!(&row[11..14], &s.arm, "arm columns hold the arm pose exactly");
+    assert_eq!(
+        &row[11..14],
+        &s.arm,
+        "arm columns hold the arm pose exactly"
+    );
     let object = fs::read_to_string(dir.0.join("object.csv")).unwrap();
     assert!(object.starts_with("t_s,x_m,y_m,phi_rad,normal_A_n,normal_B_n,bending_ratio\n"));
 
@@ -106,7 +117,10 @@ fn writes_every_file_with_consistent_contents() {
     );
     let request = events.lines().find(|l| l.contains("request")).unwrap();
     let fields = parse_csv_line(request);
-    assert_eq!(fields[1..], ["2", "B", "request", DETAIL_WITH_COMMA_AND_QUOTE]);
+    assert_eq!(
+        fields[1..],
+        ["2", "B", "request", DETAIL_WITH_COMMA_AND_QUOTE]
+    );
     assert!(events.lines().any(|l| l.starts_with("8,1,A,handover,")));
 }
 
@@ -125,7 +139,9 @@ fn report_html_is_self_contained_and_has_every_plot() {
     assert!(html.contains("synthetic-exp1"));
 
     // Nothing that could load anything.
-    for needle in ["http", "src=", "<script", "<link", "<img", "url(", "@import"] {
+    for needle in [
+        "http", "src=", "<script", "<link", "<img", "url(", "@import",
+    ] {
         assert!(!html.contains(needle), "report.html contains {needle:?}");
     }
 
@@ -158,10 +174,22 @@ fn report_html_is_self_contained_and_has_every_plot() {
     assert!(!open, "unclosed <svg");
 
     // Axis labels with units and the legend texts are real SVG text.
-    for label in ["x [m]", "x_a [mm]", "theta_a [deg]", "Fy [N]", "Mz [N m]", "v_x [m/s]",
-        "omega [rad/s]", "P - Q [mm]", "normal force [N]", "bending ratio [-]", "B planned",
-        "hidden obstacle", "known obstacle", "H1"]
-    {
+    for label in [
+        "x [m]",
+        "x_a [mm]",
+        "θ_a [deg]",
+        "Fy [N]",
+        "Mz [N m]",
+        "v_x [m/s]",
+        "ω [rad/s]",
+        "P - Q [mm]",
+        "normal force [N]",
+        "bending ratio [-]",
+        "B planned",
+        "hidden obstacle",
+        "known obstacle",
+        "H1",
+    ] {
         assert!(html.contains(label), "missing {label:?}");
     }
 
@@ -179,7 +207,12 @@ fn same_record_gives_identical_files() {
     let w1 = write_run(&d1.0, &rec).unwrap();
     let w2 = write_run(&d2.0, &rec).unwrap();
     for (a, b) in w1.files.iter().zip(&w2.files) {
-        assert_eq!(fs::read(a).unwrap(), fs::read(b).unwrap(), "{}", a.display());
+        assert_eq!(
+            fs::read(a).unwrap(),
+            fs::read(b).unwrap(),
+            "{}",
+            a.display()
+        );
     }
 }
 
@@ -198,7 +231,11 @@ fn long_series_are_thinned_for_the_plots_but_not_the_csv() {
         assert!(pts <= 2000, "a polyline with {pts} points");
     }
     // 14 lines over 40 000 samples would be tens of MB unthinned.
-    assert!(html.len() < 6_000_000, "report.html is {} bytes", html.len());
+    assert!(
+        html.len() < 6_000_000,
+        "report.html is {} bytes",
+        html.len()
+    );
 }
 
 #[test]
@@ -214,8 +251,14 @@ fn bad_records_and_paths_fail_with_clear_errors() {
     let mut rec = record(10);
     rec.robots[1].name = "../B".into();
     let err = write_run(&dir.0.join("r1"), &rec).unwrap_err();
-    assert!(err.to_string().contains("robots[1]") && err.to_string().contains("../B"), "{err}");
-    assert!(!dir.0.join("r1").exists(), "nothing is written for an invalid record");
+    assert!(
+        err.to_string().contains("robots[1]") && err.to_string().contains("../B"),
+        "{err}"
+    );
+    assert!(
+        !dir.0.join("r1").exists(),
+        "nothing is written for an invalid record"
+    );
 
     let mut rec = record(10);
     rec.robots[1].name = "A".into();
@@ -225,12 +268,19 @@ fn bad_records_and_paths_fail_with_clear_errors() {
     let mut rec = record(10);
     rec.series.pop();
     let err = write_run(&dir.0.join("r3"), &rec).unwrap_err();
-    assert!(err.to_string().contains("2 robots but 1 robot series"), "{err}");
+    assert!(
+        err.to_string().contains("2 robots but 1 robot series"),
+        "{err}"
+    );
 
     let mut rec = record(10);
     rec.summary.robots[1].force_err.as_mut().unwrap()[2].rms = f64::NAN;
     let err = write_run(&dir.0.join("r4"), &rec).unwrap_err();
-    assert!(err.to_string().contains("summary.robots[1].force_err[2].rms"), "{err}");
+    assert!(
+        err.to_string()
+            .contains("summary.robots[1].force_err[2].rms"),
+        "{err}"
+    );
 
     // Non-finite series values are data, not errors: the CSV spells them, plots leave gaps.
     let mut rec = record(50);
@@ -251,13 +301,28 @@ fn terminal_table_states_the_outcome_and_metrics() {
     assert!(t.contains(&format!("{:.3} m", s.distance_carried_m)), "{t}");
     assert!(t.contains("max 12.3 mm, RMS 4.5 mm"), "{t}");
     assert!(t.contains("0.321 m"), "{t}");
-    let b = t.lines().find(|l| l.trim_start().starts_with("B ")).unwrap();
-    assert!(b.contains("4.0 / 3.0 / 1.1"), "arm dev max in mm / mm / deg: {b}");
-    assert!(b.contains("1.40 / 1.57 / 1.80") || b.contains("1.40 / 1.58 / 1.80"), "{b}");
-    let a = t.lines().find(|l| l.trim_start().starts_with("A ")).unwrap();
+    let b = t
+        .lines()
+        .find(|l| l.trim_start().starts_with("B "))
+        .unwrap();
+    assert!(
+        b.contains("4.0 / 3.0 / 1.1"),
+        "arm dev max in mm / mm / deg: {b}"
+    );
+    assert!(
+        b.contains("1.40 / 1.57 / 1.80") || b.contains("1.40 / 1.58 / 1.80"),
+        "{b}"
+    );
+    let a = t
+        .lines()
+        .find(|l| l.trim_start().starts_with("A "))
+        .unwrap();
     assert!(a.contains(" - "), "no active arm: {a}");
     // Columns line up: the robot rows and the header have the same width.
-    let rows: Vec<&str> = t.lines().skip_while(|l| !l.contains("arm dev max")).collect();
+    let rows: Vec<&str> = t
+        .lines()
+        .skip_while(|l| !l.contains("arm dev max"))
+        .collect();
     assert!(rows.len() >= 4);
     assert_eq!(rows[2].len(), rows[3].len(), "{t}");
 
@@ -298,8 +363,14 @@ fn seeds_table_counts_success_and_computes_the_spread() {
         run(false, Some("box dropped"), 10.0, 0.003),
     ];
     let t = seeds_table(&runs);
-    assert!(t.starts_with("exp1  5 seeds  success 2 of 5 (40.0 %)\n"), "{t}");
-    assert!(t.contains("\nfailures:\n     2 x box dropped\n     1 x arm left its workspace\n"), "{t}");
+    assert!(
+        t.starts_with("exp1  5 seeds  success 2 of 5 (40.0 %)\n"),
+        "{t}"
+    );
+    assert!(
+        t.contains("\nfailures:\n     2 x box dropped\n     1 x arm left its workspace\n"),
+        "{t}"
+    );
     let cols = |name: &str| -> Vec<String> {
         let line = t
             .lines()
@@ -311,12 +382,33 @@ fn seeds_table_counts_success_and_computes_the_spread() {
             .collect()
     };
     // unit, n, min, median, max, mean
-    assert_eq!(cols("distance carried"), ["m", "5", "1.000", "3.000", "10.000", "4.400"]);
-    assert_eq!(cols("B tracking err max"), ["mm", "5", "1.0", "3.0", "10.0", "4.0"]);
+    assert_eq!(
+        cols("distance carried"),
+        ["m", "5", "1.000", "3.000", "10.000", "4.400"]
+    );
+    assert_eq!(
+        cols("B tracking err max"),
+        ["mm", "5", "1.0", "3.0", "10.0", "4.0"]
+    );
     // Four runs: the median is the mean of the middle two.
     let t4 = seeds_table(&runs[..4]);
     assert!(t4.contains("success 2 of 4 (50.0 %)"), "{t4}");
     let line = t4.lines().find(|l| l.contains("distance carried")).unwrap();
     assert!(line.split_whitespace().any(|f| f == "2.500"), "{line}");
     assert_eq!(seeds_table(&[]), "no runs\n");
+}
+
+#[test]
+fn an_empty_record_still_gives_a_complete_report() {
+    let dir = TempDir::new("empty");
+    let rec = palanquin_report::record::RunRecord::default();
+    let written = write_run(&dir.0, &rec).unwrap();
+    assert_eq!(written.files.len(), 5, "no robot CSVs without robots");
+    let html = fs::read_to_string(dir.0.join("report.html")).unwrap();
+    // Only the (empty) map is drawn; the other sections say why they are empty.
+    assert_eq!(html.matches("<svg").count(), 1);
+    assert!(html.contains("No robot has an active arm."));
+    assert!(html.contains("No events."));
+    let events = fs::read_to_string(dir.0.join("events.csv")).unwrap();
+    assert_eq!(events, "t_s,robot_id,robot,kind,detail\n");
 }

@@ -152,11 +152,20 @@ pub enum Note {
 enum Handover {
     Idle,
     /// Follower asking for the lead.
-    Requesting { obstacle: Obstacle },
+    Requesting {
+        obstacle: Obstacle,
+    },
     /// Leader that granted `epoch` to `to`, still publishing until it hears the new epoch.
-    Granted { to: u16, epoch: u32, sent_ns: u64 },
+    Granted {
+        to: u16,
+        epoch: u32,
+        sent_ns: u64,
+    },
     /// Temporary leader that will hand the lead back to `to` past `obstacle`.
-    Detouring { to: u16, obstacle: Obstacle },
+    Detouring {
+        to: u16,
+        obstacle: Obstacle,
+    },
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -190,6 +199,7 @@ pub struct RobotCore {
     notes: Vec<(u64, Note)>,
     bus_ticks: u64,
     last_arm: Option<m::ArmState>,
+    last_odometry: Pose2,
     max_plan_age_ns: u64,
 }
 
@@ -204,7 +214,11 @@ impl RobotCore {
         if leading {
             follower.set_odom_kp(cfg.leader_odom_kp);
         }
-        let known = if leading { mission.known_obstacles.clone() } else { Vec::new() };
+        let known = if leading {
+            mission.known_obstacles.clone()
+        } else {
+            Vec::new()
+        };
         Some(RobotCore {
             planner: FormationPlanner::new(cfg.planner.clone()),
             follower,
@@ -224,6 +238,7 @@ impl RobotCore {
             notes: Vec::new(),
             bus_ticks: 0,
             last_arm: None,
+            last_odometry: Pose2::default(),
             max_plan_age_ns: 0,
             cfg,
             mission,
@@ -296,8 +311,13 @@ impl RobotCore {
 
     fn send(&mut self, dest: u16, msg: Message) {
         // A newer event of the same kind for the same destination replaces the older one.
-        self.pending.retain(|p| !(p.dest == dest && p.msg.kind() == msg.kind()));
-        self.pending.push(Pending { dest, msg, left: self.cfg.event_repeats.max(1) });
+        self.pending
+            .retain(|p| !(p.dest == dest && p.msg.kind() == msg.kind()));
+        self.pending.push(Pending {
+            dest,
+            msg,
+            left: self.cfg.event_repeats.max(1),
+        });
     }
 
     fn raise_stop(&mut self, now: u64, reason: m::StopReason, member: u16) {
@@ -307,7 +327,14 @@ impl RobotCore {
         self.stop = Some((reason, member));
         self.follower.stop();
         self.note(now, Note::Stopped { reason, member });
-        self.send(BROADCAST, Message::Stop(m::Stop { reason, detail: 0, member }));
+        self.send(
+            BROADCAST,
+            Message::Stop(m::Stop {
+                reason,
+                detail: 0,
+                member,
+            }),
+        );
     }
 
     fn step_down(&mut self, now: u64, epoch: u32, leader: u16) {
@@ -324,11 +351,21 @@ impl RobotCore {
         }
     }
 
-    fn take_lead(&mut self, now: u64, epoch: u32, reason_obstacle: Option<Obstacle>, hand_back_to: Option<u16>) {
+    fn take_lead(
+        &mut self,
+        now: u64,
+        epoch: u32,
+        reason_obstacle: Option<Obstacle>,
+        hand_back_to: Option<u16>,
+    ) {
         let Some(plan) = self.follower.plan().cloned() else {
             return;
         };
-        self.planner.adopt(plan, self.follower.plan_id().unwrap_or(0));
+        self.planner
+            .adopt(plan, self.follower.plan_id().unwrap_or(0));
+        // Bumpless transfer: from now on this robot tracks the plan by odometry.
+        let odometry = self.last_odometry;
+        self.follower.realign(now, &odometry);
         self.leading = true;
         self.epoch = epoch;
         self.leader = self.cfg.id;
@@ -347,13 +384,17 @@ impl RobotCore {
     }
 
     fn replan(&mut self, now: u64) {
-        let wps: Vec<[f64; 2]> = self.mission.waypoints[self.next_wp.min(self.mission.waypoints.len())..].to_vec();
+        let wps: Vec<[f64; 2]> =
+            self.mission.waypoints[self.next_wp.min(self.mission.waypoints.len())..].to_vec();
         if wps.is_empty() {
             return;
         }
         if self.planner.replan(now, &wps, &self.known).is_err() {
             self.note(now, Note::PlanFailed);
-            self.raise_stop(now, m::StopReason::Obstacle, self.cfg.id);
+            // Keep the current plan if it still clears everything known; stop if it does not.
+            if !self.current_plan_clear(now) {
+                self.raise_stop(now, m::StopReason::Obstacle, self.cfg.id);
+            }
         }
     }
 
@@ -381,7 +422,9 @@ impl RobotCore {
                     }
                     _ => {}
                 }
-                if env.epoch > self.epoch || (self.leading && env.epoch == self.epoch && from != self.cfg.id) {
+                if env.epoch > self.epoch
+                    || (self.leading && env.epoch == self.epoch && from != self.cfg.id)
+                {
                     self.step_down(now, env.epoch, from);
                 }
                 if let Some(tr) = wire::plan_from_wire(&p, offset)
@@ -391,7 +434,12 @@ impl RobotCore {
                 }
             }
             Message::Task(t) => {
-                if let Some(spec) = t.members.as_slice().iter().find(|s| s.member == self.cfg.id) {
+                if let Some(spec) = t
+                    .members
+                    .as_slice()
+                    .iter()
+                    .find(|s| s.member == self.cfg.id)
+                {
                     self.me.offset = wire::offset_from_wire(&spec.formation);
                     self.me.arm_setpoint = m::ArmSetpoint {
                         mode: spec.arm_mode,
@@ -404,13 +452,8 @@ impl RobotCore {
                 }
             }
             Message::Handover(h) => self.on_handover(now, from, env.epoch, h),
-            Message::Stop(s) => {
-                if self.stop.is_none() {
-                    self.stop = Some((s.reason, s.member));
-                    self.follower.stop();
-                    self.note(now, Note::Stopped { reason: s.reason, member: s.member });
-                }
-            }
+            // Relay the stop as well: a member that missed the original hears it from us.
+            Message::Stop(s) => self.raise_stop(now, s.reason, s.member),
             Message::Status(_) | Message::Join(_) | Message::Leave(_) => {}
             _ => {}
         }
@@ -421,12 +464,22 @@ impl RobotCore {
             m::Handover::Request { obstacle, .. } => {
                 if self.leading && matches!(self.handover, Handover::Idle) && self.stop.is_none() {
                     let new_epoch = self.epoch + 1;
-                    self.handover = Handover::Granted { to: from, epoch: new_epoch, sent_ns: now };
+                    self.handover = Handover::Granted {
+                        to: from,
+                        epoch: new_epoch,
+                        sent_ns: now,
+                    };
                     self.known.push(Obstacle::Circle {
                         center: [obstacle.x as f64, obstacle.y as f64],
                         radius: 0.3,
                     });
-                    self.send(from, Message::Handover(m::Handover::Grant { to: from, new_epoch }));
+                    self.send(
+                        from,
+                        Message::Handover(m::Handover::Grant {
+                            to: from,
+                            new_epoch,
+                        }),
+                    );
                 }
             }
             m::Handover::Grant { to, new_epoch } => {
@@ -454,12 +507,22 @@ impl RobotCore {
     /// One control tick at local time `now`.
     pub fn tick(&mut self, now: u64, s: &Sensors) -> Actions {
         self.last_arm = s.arm;
+        self.last_odometry = s.odometry;
         // Start: the leader waits until it has heard every member, then plans from rest.
         if self.leading && !self.started {
-            let all = self.mission.members.iter().all(|m| m.id == self.cfg.id || self.last_heard.contains_key(&m.id));
+            let all = self
+                .mission
+                .members
+                .iter()
+                .all(|m| m.id == self.cfg.id || self.last_heard.contains_key(&m.id));
             if all {
                 let t0 = now + self.cfg.start_delay_ns;
-                match self.planner.start(t0, self.mission.start, &self.mission.waypoints, &self.known) {
+                match self.planner.start(
+                    t0,
+                    self.mission.start,
+                    &self.mission.waypoints,
+                    &self.known,
+                ) {
                     Ok(()) => self.started = true,
                     Err(_) => {
                         self.note(now, Note::PlanFailed);
@@ -477,10 +540,16 @@ impl RobotCore {
             self.follower.on_plan(now, h, self.planner.plan_id());
         }
         self.supervise(now, s);
-        let out = self.follower.step(now, &FollowerInput {
-            odometry: s.odometry,
-            arm_tip: s.arm.filter(|_| self.me.arm == m::ArmKind::Active).map(|a| [a.pose.x_a as f64, a.pose.y_a as f64]),
-        });
+        let out = self.follower.step(
+            now,
+            &FollowerInput {
+                odometry: s.odometry,
+                arm_tip: s
+                    .arm
+                    .filter(|_| self.me.arm == m::ArmKind::Active)
+                    .map(|a| [a.pose.x_a as f64, a.pose.y_a as f64]),
+            },
+        );
         if !self.leading && self.follower.mode() == Mode::Tracking {
             self.max_plan_age_ns = self.max_plan_age_ns.max(out.plan_age_ns);
         }
@@ -507,7 +576,11 @@ impl RobotCore {
             .members
             .iter()
             .filter(|m| m.id != self.cfg.id)
-            .find(|m| self.last_heard.get(&m.id).is_some_and(|&t| now.saturating_sub(t) > self.cfg.peer_timeout_ns))
+            .find(|m| {
+                self.last_heard
+                    .get(&m.id)
+                    .is_some_and(|&t| now.saturating_sub(t) > self.cfg.peer_timeout_ns)
+            })
             .map(|m| m.id);
         if let Some(peer) = silent {
             self.raise_stop(now, m::StopReason::PeerLost, peer);
@@ -539,20 +612,63 @@ impl RobotCore {
             if let Handover::Granted { to, epoch, sent_ns } = self.handover
                 && now.saturating_sub(sent_ns) > self.cfg.grant_retry_ns
             {
-                self.handover = Handover::Granted { to, epoch, sent_ns: now };
-                self.send(to, Message::Handover(m::Handover::Grant { to, new_epoch: epoch }));
+                self.handover = Handover::Granted {
+                    to,
+                    epoch,
+                    sent_ns: now,
+                };
+                self.send(
+                    to,
+                    Message::Handover(m::Handover::Grant {
+                        to,
+                        new_epoch: epoch,
+                    }),
+                );
             }
             if let Handover::Detouring { to, obstacle } = self.handover
                 && self.obstacle_behind(now, &obstacle)
             {
                 let epoch = self.epoch + 1;
-                self.handover = Handover::Granted { to, epoch, sent_ns: now };
-                self.send(to, Message::Handover(m::Handover::Grant { to, new_epoch: epoch }));
+                self.handover = Handover::Granted {
+                    to,
+                    epoch,
+                    sent_ns: now,
+                };
+                self.send(
+                    to,
+                    Message::Handover(m::Handover::Grant {
+                        to,
+                        new_epoch: epoch,
+                    }),
+                );
             }
             if self.planner.finished(now) && matches!(self.handover, Handover::Idle) {
                 self.raise_stop(now, m::StopReason::TaskComplete, 0);
             }
         }
+    }
+
+    /// True if the footprint, swept along the current plan from `now` to its end, touches no
+    /// known obstacle.
+    fn current_plan_clear(&self, now: u64) -> bool {
+        let Some(end) = self.planner.t_end_ns() else {
+            return false;
+        };
+        let mut t = now;
+        while t <= end {
+            let pose = self.planner.state_at(t).pose;
+            let touches = self.cfg.planner.footprint.iter().any(|f| {
+                palanquin_formation::obstacle::clearance(
+                    &self.known,
+                    pose.transform_point(f.center),
+                ) < f.radius
+            });
+            if touches {
+                return false;
+            }
+            t += 50_000_000;
+        }
+        true
     }
 
     /// True when every footprint circle is past the obstacle (behind it along the heading).
@@ -562,7 +678,13 @@ impl RobotCore {
             Obstacle::Circle { center, .. } | Obstacle::Box { center, .. } => center,
         };
         let rel = frame.inverse().transform_point(c);
-        let tail = self.cfg.planner.footprint.iter().map(|f| f.center[0] - f.radius).fold(f64::INFINITY, f64::min);
+        let tail = self
+            .cfg
+            .planner
+            .footprint
+            .iter()
+            .map(|f| f.center[0] - f.radius)
+            .fold(f64::INFINITY, f64::min);
         rel[0] < tail - self.cfg.planner.clearance - 0.3
     }
 
@@ -570,15 +692,18 @@ impl RobotCore {
         if self.stop.is_some() {
             return;
         }
-        let (Some(est), Some(plan), Some((_, frame))) =
-            (self.pose_estimate(odometry), self.follower.plan(), self.follower.nominal(now))
-        else {
+        let (Some(est), Some(plan), Some((_, frame))) = (
+            self.pose_estimate(odometry),
+            self.follower.plan(),
+            self.follower.nominal(now),
+        ) else {
             return;
         };
         let fp = &self.cfg.planner.footprint;
         let pts = detect::off_formation(detect::returns(scan, &est), &frame.pose, fp);
-        let seen = detect::clusters(&pts, &self.cfg.detect);
-        let Some(threat) = detect::threat(&seen, &self.known, plan, now, fp, &self.cfg.detect) else {
+        let seen = detect::clusters(&pts, [est.x, est.y], &self.cfg.detect);
+        let Some(threat) = detect::threat(&seen, &self.known, plan, now, fp, &self.cfg.detect)
+        else {
             return;
         };
         if self.leading {
@@ -591,10 +716,16 @@ impl RobotCore {
             };
             self.note(now, Note::Requested { at: c });
             let leader = self.leader;
-            self.send(leader, Message::Handover(m::Handover::Request {
-                reason: m::HandoverReason::Obstacle,
-                obstacle: m::Point2 { x: c[0] as f32, y: c[1] as f32 },
-            }));
+            self.send(
+                leader,
+                Message::Handover(m::Handover::Request {
+                    reason: m::HandoverReason::Obstacle,
+                    obstacle: m::Point2 {
+                        x: c[0] as f32,
+                        y: c[1] as f32,
+                    },
+                }),
+            );
         }
     }
 
@@ -604,24 +735,36 @@ impl RobotCore {
         let mut out = Vec::new();
         if self.leading && self.started && self.stop.is_none() {
             let h = self.planner.horizon(now);
-            out.push((BROADCAST, Message::Plan(wire::plan_to_wire(self.planner.plan_id(), &h))));
+            out.push((
+                BROADCAST,
+                Message::Plan(wire::plan_to_wire(self.planner.plan_id(), &h)),
+            ));
             if self.bus_ticks % 50 == 1 {
                 out.push((BROADCAST, Message::Task(self.task_message())));
             }
         }
         if let Handover::Requesting { obstacle } = self.handover
             && !self.leading
-            && self.pending.iter().all(|p| p.msg.kind() != m::Kind::Handover)
+            && self
+                .pending
+                .iter()
+                .all(|p| p.msg.kind() != m::Kind::Handover)
         {
             // Keep asking until granted.
             let c = match obstacle {
                 Obstacle::Circle { center, .. } | Obstacle::Box { center, .. } => center,
             };
             let leader = self.leader;
-            self.send(leader, Message::Handover(m::Handover::Request {
-                reason: m::HandoverReason::Obstacle,
-                obstacle: m::Point2 { x: c[0] as f32, y: c[1] as f32 },
-            }));
+            self.send(
+                leader,
+                Message::Handover(m::Handover::Request {
+                    reason: m::HandoverReason::Obstacle,
+                    obstacle: m::Point2 {
+                        x: c[0] as f32,
+                        y: c[1] as f32,
+                    },
+                }),
+            );
         }
         out.push((BROADCAST, Message::Status(self.status(now, odometry))));
         for p in &mut self.pending {
@@ -639,14 +782,22 @@ impl RobotCore {
                 member: mt.id,
                 platform: mt.platform,
                 arm: mt.arm,
-                formation: m::Pose2 { x: mt.offset.x as f32, y: mt.offset.y as f32, theta: mt.offset.psi as f32 },
+                formation: m::Pose2 {
+                    x: mt.offset.x as f32,
+                    y: mt.offset.y as f32,
+                    theta: mt.offset.psi as f32,
+                },
                 preload: mt.arm_setpoint.preload,
                 arm_mode: mt.arm_setpoint.mode,
                 stiffness: mt.arm_setpoint.stiffness,
                 force_setpoint: mt.arm_setpoint.force,
             });
         }
-        m::Task { task_id: self.mission.task_id, leader: self.leader, members }
+        m::Task {
+            task_id: self.mission.task_id,
+            leader: self.leader,
+            members,
+        }
     }
 
     fn status(&self, now: u64, odometry: &Pose2) -> m::Status {
@@ -659,17 +810,28 @@ impl RobotCore {
         if arm.is_some_and(|a| a.faults.bits() != 0) {
             flags.insert(m::StatusFlags::ARM_FAULT);
         }
-        let age = self.follower.plan().map_or(0, |p| now.saturating_sub(p.t0_ns));
+        let age = self
+            .follower
+            .plan()
+            .map_or(0, |p| now.saturating_sub(p.t0_ns));
         m::Status {
             pose: wire::pose_to_wire(&pose),
             twist: m::Twist2::default(),
             arm: arm.map(|a| a.pose).unwrap_or_default(),
             wrench: arm.map(|a| a.wrench).unwrap_or_default(),
-            role: if self.leading { m::Role::Leader } else { m::Role::Follower },
+            role: if self.leading {
+                m::Role::Leader
+            } else {
+                m::Role::Follower
+            },
             plan_id: self.follower.plan_id().unwrap_or(0),
             plan_age_ns: age,
             flags,
-            health: if self.stop.is_some() { m::Health::Degraded } else { m::Health::Ok },
+            health: if self.stop.is_some() {
+                m::Health::Degraded
+            } else {
+                m::Health::Ok
+            },
         }
     }
 

@@ -21,11 +21,25 @@ pub struct DetectConfig {
     pub min_returns: usize,
     /// Clearance the swept footprint must keep, m.
     pub clearance: f64,
+    /// Beyond the plan's horizon the formation is assumed to go straight on along the last
+    /// sample's heading for this far, m: a follower holds only a short horizon, and an obstacle
+    /// must be reported while there is still room to plan around it.
+    #[serde(default = "default_extrapolate")]
+    pub extrapolate_m: f64,
+}
+
+fn default_extrapolate() -> f64 {
+    3.0
 }
 
 impl Default for DetectConfig {
     fn default() -> Self {
-        DetectConfig { cluster_gap: 0.15, min_returns: 3, clearance: 0.15 }
+        DetectConfig {
+            cluster_gap: 0.15,
+            min_returns: 3,
+            clearance: 0.15,
+            extrapolate_m: default_extrapolate(),
+        }
     }
 }
 
@@ -55,16 +69,34 @@ pub fn returns(scan: &Scan, sensor: &Pose2) -> Vec<[f64; 2]> {
         .collect()
 }
 
-/// Clusters points (in scan order) into bounding circles.
-pub fn clusters(points: &[[f64; 2]], cfg: &DetectConfig) -> Vec<Obstacle> {
+/// Clusters points (in scan order) into circles. A range sensor sees only the near side of an
+/// obstacle, so each cluster is taken as the visible arc of a round obstacle seen from
+/// `sensor`: its radius is half the cluster's chord and its centre lies that far behind the
+/// returns' centroid, away from the sensor (plus a 5 cm margin on the radius).
+pub fn clusters(points: &[[f64; 2]], sensor: [f64; 2], cfg: &DetectConfig) -> Vec<Obstacle> {
     let mut out = Vec::new();
     let mut cur: Vec<[f64; 2]> = Vec::new();
     let flush = |cur: &mut Vec<[f64; 2]>, out: &mut Vec<Obstacle>| {
         if cur.len() >= cfg.min_returns {
             let n = cur.len() as f64;
-            let c = [cur.iter().map(|p| p[0]).sum::<f64>() / n, cur.iter().map(|p| p[1]).sum::<f64>() / n];
-            let r = cur.iter().map(|p| (p[0] - c[0]).hypot(p[1] - c[1])).fold(0.0, f64::max);
-            out.push(Obstacle::Circle { center: c, radius: r + 0.05 });
+            let m = [
+                cur.iter().map(|p| p[0]).sum::<f64>() / n,
+                cur.iter().map(|p| p[1]).sum::<f64>() / n,
+            ];
+            let (a, b) = (cur[0], cur[cur.len() - 1]);
+            let half_chord = 0.5 * (a[0] - b[0]).hypot(a[1] - b[1]);
+            let spread = cur
+                .iter()
+                .map(|p| (p[0] - m[0]).hypot(p[1] - m[1]))
+                .fold(0.0, f64::max);
+            let r = half_chord.max(spread);
+            let away = [m[0] - sensor[0], m[1] - sensor[1]];
+            let d = away[0].hypot(away[1]).max(1e-9);
+            let c = [m[0] + r * away[0] / d, m[1] + r * away[1] / d];
+            out.push(Obstacle::Circle {
+                center: c,
+                radius: r + 0.05,
+            });
         }
         cur.clear();
     };
@@ -90,23 +122,44 @@ pub fn threat(
     footprint: &[FootCircle],
     cfg: &DetectConfig,
 ) -> Option<Obstacle> {
+    // A cluster that overlaps a known obstacle is that obstacle seen again (scans of one post
+    // from different places cluster differently).
+    let radius = |o: &Obstacle| match *o {
+        Obstacle::Circle { radius, .. } => radius,
+        Obstacle::Box { half_extents, .. } => half_extents[0].hypot(half_extents[1]),
+    };
     let center = |o: &Obstacle| match *o {
         Obstacle::Circle { center, .. } | Obstacle::Box { center, .. } => center,
     };
     seen.iter()
-        .filter(|o| clearance(known, center(o)) > 0.0)
+        .filter(|o| clearance(known, center(o)) > radius(o))
         .find(|o| {
+            let hits = |pose: &Pose2| {
+                footprint
+                    .iter()
+                    .any(|f| o.distance(pose.transform_point(f.center)) - f.radius < cfg.clearance)
+            };
             let mut t = now_ns.max(plan.t0_ns);
             while t <= plan.t_end_ns() {
-                if let Some((s, _)) = plan.at(t) {
-                    for f in footprint {
-                        let p = s.pose.transform_point(f.center);
-                        if o.distance(p) - f.radius < cfg.clearance {
-                            return true;
-                        }
-                    }
+                if plan.at(t).is_some_and(|(s, _)| hits(&s.pose)) {
+                    return true;
                 }
                 t += 50_000_000;
+            }
+            let Some(last) = plan.samples.last() else {
+                return false;
+            };
+            let (sn, cs) = last.pose.theta.sin_cos();
+            let mut d = 0.0;
+            while d <= cfg.extrapolate_m {
+                if hits(&Pose2::new(
+                    last.pose.x + d * cs,
+                    last.pose.y + d * sn,
+                    last.pose.theta,
+                )) {
+                    return true;
+                }
+                d += 0.05;
             }
             false
         })
@@ -114,7 +167,11 @@ pub fn threat(
 }
 
 /// Drops returns that lie on the formation itself at its pose `frame` (plan frame).
-pub fn off_formation(points: Vec<[f64; 2]>, frame: &Pose2, footprint: &[FootCircle]) -> Vec<[f64; 2]> {
+pub fn off_formation(
+    points: Vec<[f64; 2]>,
+    frame: &Pose2,
+    footprint: &[FootCircle],
+) -> Vec<[f64; 2]> {
     points
         .into_iter()
         .filter(|p| {
@@ -135,38 +192,97 @@ mod tests {
         Trajectory {
             t0_ns: 0,
             dt_ns: 100_000_000,
-            samples: (0..n).map(|k| Sample { pose: Pose2::new(k as f64 * 0.03, 0.0, 0.0), vel: [0.3, 0.0], omega: 0.0 }).collect(),
+            samples: (0..n)
+                .map(|k| Sample {
+                    pose: Pose2::new(k as f64 * 0.03, 0.0, 0.0),
+                    vel: [0.3, 0.0],
+                    omega: 0.0,
+                })
+                .collect(),
         }
     }
 
     #[test]
     fn a_post_ahead_on_the_path_is_a_threat_and_one_beside_it_is_not() {
-        let fp = [FootCircle { center: [0.0, 0.0], radius: 0.4 }];
+        let fp = [FootCircle {
+            center: [0.0, 0.0],
+            radius: 0.4,
+        }];
         let cfg = DetectConfig::default();
         // A 0.1 m post 1 m ahead, seen by beams around 0 rad.
         let scan = Scan {
             angle_min: -0.2,
             angle_step: 0.02,
             range_max: 5.0,
-            ranges: (0..21).map(|i| { let a = -0.2 + i as f64 * 0.02; if a.abs() < 0.06 { 1.0 } else { 0.0 } }).collect(),
+            ranges: (0..21)
+                .map(|i| {
+                    let a = -0.2 + i as f64 * 0.02;
+                    if a.abs() < 0.06 { 1.0 } else { 0.0 }
+                })
+                .collect(),
         };
         let pts = returns(&scan, &Pose2::new(0.0, 0.0, 0.0));
-        let seen = clusters(&pts, &cfg);
+        let seen = clusters(&pts, [0.0, 0.0], &cfg);
         assert_eq!(seen.len(), 1);
         let plan = straight(21);
         assert!(threat(&seen, &[], &plan, 0, &fp, &cfg).is_some());
-        // Already known: no new threat.
+        // Already known: no new threat, also when seen again slightly elsewhere.
         assert!(threat(&seen, &seen, &plan, 0, &fp, &cfg).is_none());
+        let again = [Obstacle::Circle {
+            center: [1.1, 0.05],
+            radius: 0.1,
+        }];
+        assert!(threat(&again, &seen, &plan, 0, &fp, &cfg).is_none());
         // Seen 2 m to the side: no threat.
-        let side = clusters(&returns(&scan, &Pose2::new(0.0, 2.0, 0.0)), &cfg);
+        let side = clusters(
+            &returns(&scan, &Pose2::new(0.0, 2.0, 0.0)),
+            [0.0, 2.0],
+            &cfg,
+        );
         assert!(threat(&side, &[], &plan, 0, &fp, &cfg).is_none());
+        // 3 m ahead: beyond the 0.6 m horizon, caught by the extrapolation, unless it is off.
+        let far = [Obstacle::Circle {
+            center: [3.0, 0.0],
+            radius: 0.1,
+        }];
+        assert!(threat(&far, &[], &plan, 0, &fp, &cfg).is_some());
+        let short = DetectConfig {
+            extrapolate_m: 0.0,
+            ..cfg
+        };
+        assert!(threat(&far, &[], &plan, 0, &fp, &short).is_none());
+    }
+
+    #[test]
+    fn a_post_seen_from_one_side_is_placed_behind_its_visible_arc() {
+        // Returns on the near half of a 0.25 m post centred 2 m ahead.
+        let c = [2.0, 0.0];
+        let pts: Vec<[f64; 2]> = (0..9)
+            .map(|k| {
+                let a = std::f64::consts::PI * (0.5 + k as f64 / 8.0);
+                [c[0] + 0.25 * a.cos(), c[1] + 0.25 * a.sin()]
+            })
+            .collect();
+        let got = clusters(&pts, [0.0, 0.0], &DetectConfig::default());
+        let Obstacle::Circle { center, radius } = got[0] else {
+            panic!("{got:?}")
+        };
+        assert!(
+            (center[0] - 2.0).abs() < 0.15 && center[1].abs() < 0.05,
+            "{center:?}"
+        );
+        // It covers the whole post.
+        assert!((0.25..0.4).contains(&radius), "{radius}");
     }
 
     #[test]
     fn returns_on_the_formation_and_lone_returns_are_ignored() {
-        let fp = [FootCircle { center: [1.0, 0.0], radius: 0.3 }];
+        let fp = [FootCircle {
+            center: [1.0, 0.0],
+            radius: 0.3,
+        }];
         let pts = off_formation(vec![[1.1, 0.0], [3.0, 0.0]], &Pose2::default(), &fp);
         assert_eq!(pts, vec![[3.0, 0.0]]);
-        assert!(clusters(&pts, &DetectConfig::default()).is_empty());
+        assert!(clusters(&pts, [0.0, 0.0], &DetectConfig::default()).is_empty());
     }
 }

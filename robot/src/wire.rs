@@ -8,7 +8,11 @@ use palanquin_proto::message as m;
 
 /// A pose to the wire.
 pub fn pose_to_wire(p: &Pose2) -> m::Pose2 {
-    m::Pose2 { x: p.x as f32, y: p.y as f32, theta: p.theta as f32 }
+    m::Pose2 {
+        x: p.x as f32,
+        y: p.y as f32,
+        theta: p.theta as f32,
+    }
 }
 
 /// A pose from the wire.
@@ -18,7 +22,11 @@ pub fn pose_from_wire(p: &m::Pose2) -> Pose2 {
 
 /// A formation offset from the wire's `MemberSpec.formation`.
 pub fn offset_from_wire(p: &m::Pose2) -> Offset {
-    Offset { x: p.x as f64, y: p.y as f64, psi: p.theta as f64 }
+    Offset {
+        x: p.x as f64,
+        y: p.y as f64,
+        psi: p.theta as f64,
+    }
 }
 
 /// A trajectory horizon as a `Plan` (at most [`m::MAX_PLAN_SAMPLES`] samples are kept).
@@ -28,7 +36,11 @@ pub fn plan_to_wire(plan_id: u32, t: &Trajectory) -> m::Plan {
         // Cannot fail: at most MAX_PLAN_SAMPLES are pushed.
         let _ = samples.push(m::PlanSample {
             pose: pose_to_wire(&s.pose),
-            twist: m::Twist2 { vx: s.vel[0] as f32, vy: s.vel[1] as f32, omega: s.omega as f32 },
+            twist: m::Twist2 {
+                vx: s.vel[0] as f32,
+                vy: s.vel[1] as f32,
+                omega: s.omega as f32,
+            },
         });
     }
     m::Plan {
@@ -72,7 +84,11 @@ mod tests {
             t0_ns: 5_000_000_000,
             dt_ns: 100_000_000,
             samples: (0..30)
-                .map(|k| Sample { pose: Pose2::new(k as f64 * 0.03, 0.5, 0.1), vel: [0.3, 0.0], omega: 0.01 })
+                .map(|k| Sample {
+                    pose: Pose2::new(k as f64 * 0.03, 0.5, 0.1),
+                    vel: [0.3, 0.0],
+                    omega: 0.01,
+                })
                 .collect(),
         };
         let w = plan_to_wire(9, &t);
@@ -81,7 +97,12 @@ mod tests {
         assert_eq!(back.t0_ns, 3_000_000_000);
         assert_eq!(back.samples.len(), m::MAX_PLAN_SAMPLES);
         assert!((back.samples[20].pose.x - 0.6).abs() < 1e-6);
-        let empty = m::Plan { plan_id: 1, t0_ns: 0, spacing_ns: 0, samples: BoundedList::new() };
+        let empty = m::Plan {
+            plan_id: 1,
+            t0_ns: 0,
+            spacing_ns: 0,
+            samples: BoundedList::new(),
+        };
         assert!(plan_from_wire(&empty, 0).is_none());
     }
 }

@@ -24,9 +24,17 @@ const TEAM: u16 = 7;
 fn setpoint() -> m::ArmSetpoint {
     m::ArmSetpoint {
         mode: m::ArmMode::Stiffness,
-        x0: m::ArmPose { x_a: 0.254, y_a: 0.568, theta_a: 0.0 },
+        x0: m::ArmPose {
+            x_a: 0.254,
+            y_a: 0.568,
+            theta_a: 0.0,
+        },
         stiffness: m::Stiffness::diagonal(350.0, 525.0, 90.0),
-        preload: m::Wrench { fx: 0.0, fy: 44.0, mz: 0.0 },
+        preload: m::Wrench {
+            fx: 0.0,
+            fy: 44.0,
+            mz: 0.0,
+        },
         force: m::Wrench::default(),
     }
 }
@@ -37,7 +45,11 @@ fn robot_config(id: u16, platform: PlatformKind) -> RobotConfig {
         follower: FollowerConfig {
             platform,
             offset: Offset::default(),
-            look_ahead: LookAhead { gain: 1.0, home: [0.254, 0.568], enabled: true },
+            look_ahead: LookAhead {
+                gain: 1.0,
+                home: [0.254, 0.568],
+                enabled: true,
+            },
             omni_kp: 1.0,
             omni_ktheta: 1.0,
             odom_kp: 0.0,
@@ -46,24 +58,50 @@ fn robot_config(id: u16, platform: PlatformKind) -> RobotConfig {
             stop_decel: 0.5,
             stop_alpha: 1.0,
             stale_after_ns: 200 * MS,
+            velocity_lag_s: 0.0,
         },
         leader_odom_kp: 1.0,
         planner: PlannerConfig {
-            turn: TurnSpec { radius: 1.5, clothoid_length: 0.5 },
+            turn: TurnSpec {
+                radius: 1.5,
+                clothoid_length: 0.5,
+            },
+            min_radius: 0.6,
             limits: Limits {
                 v_max: 0.3,
                 a_max: 0.2,
                 d_max: 0.2,
                 alpha_max: 0.5,
                 members: vec![
-                    MemberLimits { point: [0.0, 0.0], v_max: 0.5, a_max: 0.4, a_lat_max: 0.4, omega_max: 0.8 },
-                    MemberLimits { point: [1.3, 0.0], v_max: 0.5, a_max: 0.4, a_lat_max: 0.4, omega_max: 0.8 },
+                    MemberLimits {
+                        point: [0.0, 0.0],
+                        v_max: 0.5,
+                        a_max: 0.4,
+                        a_lat_max: 0.4,
+                        omega_max: 0.8,
+                    },
+                    MemberLimits {
+                        point: [1.3, 0.0],
+                        v_max: 0.5,
+                        a_max: 0.4,
+                        a_lat_max: 0.4,
+                        omega_max: 0.8,
+                    },
                 ],
             },
             footprint: vec![
-                FootCircle { center: [0.0, 0.0], radius: 0.35 },
-                FootCircle { center: [0.65, 0.0], radius: 0.35 },
-                FootCircle { center: [1.3, 0.0], radius: 0.35 },
+                FootCircle {
+                    center: [0.0, 0.0],
+                    radius: 0.35,
+                },
+                FootCircle {
+                    center: [0.65, 0.0],
+                    radius: 0.35,
+                },
+                FootCircle {
+                    center: [1.3, 0.0],
+                    radius: 0.35,
+                },
             ],
             clearance: 0.2,
             splice_lead_ns: 300 * MS,
@@ -85,8 +123,24 @@ fn mission(leader: u16, obstacles: Vec<Obstacle>) -> Mission {
         task_id: 1,
         initial_leader: leader,
         members: vec![
-            MemberTask { id: 1, platform: m::PlatformKind::Omni, arm: m::ArmKind::Fork, offset: Offset { x: 1.3, y: 0.0, psi: 0.0 }, arm_setpoint: setpoint() },
-            MemberTask { id: 2, platform: m::PlatformKind::Diff, arm: m::ArmKind::Active, offset: Offset::default(), arm_setpoint: setpoint() },
+            MemberTask {
+                id: 1,
+                platform: m::PlatformKind::Omni,
+                arm: m::ArmKind::Fork,
+                offset: Offset {
+                    x: 1.3,
+                    y: 0.0,
+                    psi: 0.0,
+                },
+                arm_setpoint: setpoint(),
+            },
+            MemberTask {
+                id: 2,
+                platform: m::PlatformKind::Diff,
+                arm: m::ArmKind::Active,
+                offset: Offset::default(),
+                arm_setpoint: setpoint(),
+            },
         ],
         start: Pose2::default(),
         waypoints: vec![[10.0, 0.0]],
@@ -130,7 +184,12 @@ fn scan(pose: &Pose2, obstacles: &[Obstacle]) -> Scan {
         })
         .map(|r| if r >= rmax { 0.0 } else { r })
         .collect();
-    Scan { angle_min: amin, angle_step: step, range_max: rmax, ranges }
+    Scan {
+        angle_min: amin,
+        angle_step: step,
+        range_max: rmax,
+        ranges,
+    }
 }
 
 struct Run {
@@ -146,22 +205,33 @@ struct Run {
 impl Run {
     fn new(leader: u16, obstacles_known: Vec<Obstacle>, hidden: Vec<Obstacle>, loss: f64) -> Run {
         let ms = mission(leader, obstacles_known);
-        let bots = [(1u16, PlatformKind::Omni, Pose2::new(1.3, 0.0, 0.0)), (2, PlatformKind::Diff, Pose2::default())]
-            .into_iter()
-            .map(|(id, kind, pose)| {
-                let cfg = VerifierConfig::new(TEAM, id, &[1, 2]);
-                Bot {
-                    core: RobotCore::new(robot_config(id, kind), ms.clone()).unwrap(),
-                    pose,
-                    sealer: Sealer::new(key(), TEAM, id, 1),
-                    inbox: Inbox::new(Verifier::new(key(), &cfg).unwrap()),
-                    silent_after: None,
-                    // Only the front robot (1) can see ahead past the box.
-                    sees: if id == 1 { hidden.clone() } else { Vec::new() },
-                }
-            })
-            .collect();
-        Run { bots, loss, rng: 0x9E37_79B9_7F4A_7C15, min_gap: f64::INFINITY, max_gap: 0.0, closest: f64::INFINITY, hidden }
+        let bots = [
+            (1u16, PlatformKind::Omni, Pose2::new(1.3, 0.0, 0.0)),
+            (2, PlatformKind::Diff, Pose2::default()),
+        ]
+        .into_iter()
+        .map(|(id, kind, pose)| {
+            let cfg = VerifierConfig::new(TEAM, id, &[1, 2]);
+            Bot {
+                core: RobotCore::new(robot_config(id, kind), ms.clone()).unwrap(),
+                pose,
+                sealer: Sealer::new(key(), TEAM, id, 1),
+                inbox: Inbox::new(Verifier::new(key(), &cfg).unwrap()),
+                silent_after: None,
+                // Only the front robot (1) can see ahead past the box.
+                sees: if id == 1 { hidden.clone() } else { Vec::new() },
+            }
+        })
+        .collect();
+        Run {
+            bots,
+            loss,
+            rng: 0x9E37_79B9_7F4A_7C15,
+            min_gap: f64::INFINITY,
+            max_gap: 0.0,
+            closest: f64::INFINITY,
+            hidden,
+        }
     }
 
     fn lose(&mut self) -> bool {
@@ -203,22 +273,45 @@ impl Run {
             if t % (10 * MS) == 0 {
                 for b in &mut self.bots {
                     let arm = Some(m::ArmState {
-                        pose: m::ArmPose { x_a: 0.254, y_a: 0.568, theta_a: 0.0 },
-                        wrench: m::Wrench { fx: 0.0, fy: 44.0, mz: 0.0 },
+                        pose: m::ArmPose {
+                            x_a: 0.254,
+                            y_a: 0.568,
+                            theta_a: 0.0,
+                        },
+                        wrench: m::Wrench {
+                            fx: 0.0,
+                            fy: 44.0,
+                            mz: 0.0,
+                        },
                         mode: m::ArmMode::Stiffness,
                         faults: m::ArmFaults::empty(),
                     });
-                    let scan = (t % (100 * MS) == 0 && !b.sees.is_empty()).then(|| scan(&b.pose, &b.sees));
-                    let a = b.core.tick(t, &Sensors { odometry: b.pose, arm, scan });
+                    let scan =
+                        (t % (100 * MS) == 0 && !b.sees.is_empty()).then(|| scan(&b.pose, &b.sees));
+                    let a = b.core.tick(
+                        t,
+                        &Sensors {
+                            odometry: b.pose,
+                            arm,
+                            scan,
+                        },
+                    );
                     let d = rotate([a.drive.vx, a.drive.vy], b.pose.theta);
-                    b.pose = Pose2::new(b.pose.x + d[0] * 0.01, b.pose.y + d[1] * 0.01, b.pose.theta + a.drive.omega * 0.01);
+                    b.pose = Pose2::new(
+                        b.pose.x + d[0] * 0.01,
+                        b.pose.y + d[1] * 0.01,
+                        b.pose.theta + a.drive.omega * 0.01,
+                    );
                 }
                 // Distance between robot 1 and robot 2's home point (what the box spans).
                 let home = self.bots[1].pose.transform_point([0.568, -0.254]);
                 let front = self.bots[0].pose;
                 let gap = (front.x - home[0]).hypot(front.y - home[1]);
                 for b in &self.bots {
-                    let c = palanquin_formation::obstacle::clearance(&self.hidden, [b.pose.x, b.pose.y]);
+                    let c = palanquin_formation::obstacle::clearance(
+                        &self.hidden,
+                        [b.pose.x, b.pose.y],
+                    );
                     self.closest = self.closest.min(c);
                 }
                 if t > 1000 * MS {
@@ -239,32 +332,81 @@ fn the_team_carries_to_the_goal_and_stops_there() {
     let mut r = Run::new(1, vec![], vec![], 0.0);
     r.run(50_000);
     for b in &r.bots {
-        assert_eq!(b.core.stopped(), Some((m::StopReason::TaskComplete, 0)), "robot {}", b.core.id());
+        assert_eq!(
+            b.core.stopped(),
+            Some((m::StopReason::TaskComplete, 0)),
+            "robot {}",
+            b.core.id()
+        );
     }
-    assert!(r.bots[0].pose.x > 11.2 && r.bots[0].pose.x < 11.4, "front at {:?}", r.bots[0].pose);
+    assert!(
+        r.bots[0].pose.x > 11.2 && r.bots[0].pose.x < 11.4,
+        "front at {:?}",
+        r.bots[0].pose
+    );
     // The formation stayed rigid to a few millimetres on ideal platforms.
     let nominal = (1.3f64 - 0.568).hypot(0.254);
-    assert!(r.max_gap - nominal < 0.01 && nominal - r.min_gap < 0.01, "{} {}", r.min_gap, r.max_gap);
+    assert!(
+        r.max_gap - nominal < 0.01 && nominal - r.min_gap < 0.01,
+        "{} {}",
+        r.min_gap,
+        r.max_gap
+    );
 }
 
 #[test]
 fn a_hidden_obstacle_passes_the_lead_to_the_robot_that_sees_it_and_back() {
-    let post = Obstacle::Circle { center: [6.0, 0.1], radius: 0.25 };
+    let post = Obstacle::Circle {
+        center: [6.0, 0.1],
+        radius: 0.25,
+    };
     let mut r = Run::new(2, vec![], vec![post], 0.0);
     r.run(80_000);
     let front = &r.bots[0].core;
     let rear = &r.bots[1].core;
-    let leads = |c: &RobotCore| c.notes().iter().filter_map(|(_, n)| match n { Note::Leads { epoch } => Some(*epoch), _ => None }).collect::<Vec<_>>();
+    let leads = |c: &RobotCore| {
+        c.notes()
+            .iter()
+            .filter_map(|(_, n)| match n {
+                Note::Leads { epoch } => Some(*epoch),
+                _ => None,
+            })
+            .collect::<Vec<_>>()
+    };
     assert_eq!(leads(front), vec![2], "front robot leads epoch 2");
-    assert_eq!(leads(rear), vec![3], "rear robot takes the lead back in epoch 3");
-    assert!(front.notes().iter().any(|(_, n)| matches!(n, Note::Requested { .. })));
-    assert_eq!(front.leaders_seen(), rear.leaders_seen(), "both agree who led each epoch");
+    assert_eq!(
+        leads(rear),
+        vec![3],
+        "rear robot takes the lead back in epoch 3"
+    );
+    assert!(
+        front
+            .notes()
+            .iter()
+            .any(|(_, n)| matches!(n, Note::Requested { .. }))
+    );
+    assert_eq!(
+        front.leaders_seen(),
+        rear.leaders_seen(),
+        "both agree who led each epoch"
+    );
     assert_eq!(front.leader_conflicts() + rear.leader_conflicts(), 0);
-    assert_eq!(r.stop_reasons(), vec![Some((m::StopReason::TaskComplete, 0)); 2]);
-    eprintln!("front notes {:?}\nrear notes {:?}\nfront at {:?} gap {}..{} closest {}", front.notes(), rear.notes(), r.bots[0].pose, r.min_gap, r.max_gap, r.closest);
+    assert_eq!(
+        r.stop_reasons(),
+        vec![Some((m::StopReason::TaskComplete, 0)); 2]
+    );
     // Nobody touched the post (platforms of radius 0.35 m).
-    assert!(r.closest > 0.35, "closest approach to the post {}", r.closest);
-    assert!(r.max_gap - r.min_gap < 0.05, "formation held through both handovers: {} {}", r.min_gap, r.max_gap);
+    assert!(
+        r.closest > 0.35,
+        "closest approach to the post {}",
+        r.closest
+    );
+    assert!(
+        r.max_gap - r.min_gap < 0.05,
+        "formation held through both handovers: {} {}",
+        r.min_gap,
+        r.max_gap
+    );
 }
 
 #[test]
@@ -273,8 +415,17 @@ fn a_silent_peer_stops_the_team_within_the_timeout() {
     r.bots[1].silent_after = Some(5_000 * MS);
     r.run(6_000);
     let notes = r.bots[0].core.notes();
-    let (t, n) = notes.iter().find(|(_, n)| matches!(n, Note::Stopped { .. })).unwrap();
-    assert_eq!(*n, Note::Stopped { reason: m::StopReason::PeerLost, member: 2 });
+    let (t, n) = notes
+        .iter()
+        .find(|(_, n)| matches!(n, Note::Stopped { .. }))
+        .unwrap();
+    assert_eq!(
+        *n,
+        Note::Stopped {
+            reason: m::StopReason::PeerLost,
+            member: 2
+        }
+    );
     // Last datagram at 4.98 s (received 4.981 s); timeout 200 ms; a 10 ms tick.
     assert!(*t > 5_100 * MS && *t <= 5_200 * MS, "stopped at {t}");
 }
@@ -283,7 +434,13 @@ fn a_silent_peer_stops_the_team_within_the_timeout() {
 fn twenty_percent_loss_does_not_stop_the_carry() {
     let mut r = Run::new(1, vec![], vec![], 0.2);
     r.run(50_000);
-    assert_eq!(r.stop_reasons(), vec![Some((m::StopReason::TaskComplete, 0)); 2]);
-    assert!(r.bots[1].core.max_plan_age_ns() >= 40 * MS, "loss must have aged some plans");
+    assert_eq!(
+        r.stop_reasons(),
+        vec![Some((m::StopReason::TaskComplete, 0)); 2]
+    );
+    assert!(
+        r.bots[1].core.max_plan_age_ns() >= 40 * MS,
+        "loss must have aged some plans"
+    );
     assert!(r.bots[1].core.max_plan_age_ns() < 400 * MS);
 }

@@ -29,6 +29,10 @@ pub struct RtRequest {
     pub lock_memory: bool,
     /// Pin the loop thread to this CPU index.
     pub cpu: Option<usize>,
+    /// Hold `/dev/cpu_dma_latency` at this many µs while the loop runs
+    /// (0 = idle CPUs poll instead of sleeping; see [`crate::pm_qos`]).
+    /// System-wide and costs power; cyclictest does it by default.
+    pub cpu_dma_latency_us: Option<u32>,
 }
 
 impl RtRequest {
@@ -38,12 +42,22 @@ impl RtRequest {
             fifo_priority: Some(priority),
             lock_memory: true,
             cpu: None,
+            cpu_dma_latency_us: None,
         }
+    }
+
+    /// Adds a `/dev/cpu_dma_latency` hold of `max_us` µs.
+    pub fn with_cpu_dma_latency(mut self, max_us: u32) -> Self {
+        self.cpu_dma_latency_us = Some(max_us);
+        self
     }
 
     /// True when nothing beyond minimal timer slack is asked for.
     pub fn is_best_effort_only(&self) -> bool {
-        self.fifo_priority.is_none() && !self.lock_memory && self.cpu.is_none()
+        self.fifo_priority.is_none()
+            && !self.lock_memory
+            && self.cpu.is_none()
+            && self.cpu_dma_latency_us.is_none()
     }
 }
 
@@ -110,6 +124,14 @@ pub enum ConfigError {
         /// Highest valid priority.
         max: i32,
     },
+    /// `rt.cpu_dma_latency_us` does not fit the kernel's signed 32-bit value.
+    #[error("loop {name:?}: rt.cpu_dma_latency_us = {value} is out of range 0..=2147483647")]
+    CpuDmaLatencyOutOfRange {
+        /// Loop name.
+        name: String,
+        /// The value as given.
+        value: u32,
+    },
     /// `rt.cpu` names a CPU this system does not have.
     #[error("loop {name:?}: rt.cpu = {cpu} does not exist: this system has CPUs 0..={last}")]
     NoSuchCpu {
@@ -175,6 +197,14 @@ impl LoopConfig {
                 });
             }
         }
+        if let Some(value) = self.rt.cpu_dma_latency_us
+            && i32::try_from(value).is_err()
+        {
+            return Err(ConfigError::CpuDmaLatencyOutOfRange {
+                name: self.name.clone(),
+                value,
+            });
+        }
         if let Some(cpu) = self.rt.cpu {
             let count = sys::configured_cpus();
             if cpu >= count || cpu >= sys::cpu_set_size() {
@@ -212,10 +242,15 @@ mod tests {
         for bad in [0u8, 100, 255] {
             let cfg = LoopConfig::new("arm", 2_000_000).with_rt(RtRequest::fifo(bad));
             let err = cfg.validate().unwrap_err();
-            assert!(matches!(err, ConfigError::FifoPriorityOutOfRange { priority, .. } if priority == bad));
+            assert!(
+                matches!(err, ConfigError::FifoPriorityOutOfRange { priority, .. } if priority == bad)
+            );
             let text = err.to_string();
             assert!(text.contains("\"arm\""), "{text}");
-            assert!(text.contains(&format!("rt.fifo_priority = {bad}")), "{text}");
+            assert!(
+                text.contains(&format!("rt.fifo_priority = {bad}")),
+                "{text}"
+            );
             assert!(text.contains("1..=99"), "{text}");
         }
     }
@@ -240,6 +275,14 @@ mod tests {
             ..RtRequest::default()
         });
         assert!(matches!(cfg.validate(), Err(ConfigError::NoSuchCpu { .. })));
+        let qos = LoopConfig::new("q", 1_000_000)
+            .with_rt(RtRequest::default().with_cpu_dma_latency(u32::MAX));
+        assert!(
+            qos.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("rt.cpu_dma_latency_us = 4294967295")
+        );
         let mut zero = LoopConfig::new("z", 1_000_000);
         zero.stats_interval_ns = 0;
         assert!(matches!(

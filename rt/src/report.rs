@@ -143,7 +143,14 @@ impl TimingReport {
                 Some(ns) => format!("{:.3}", ns / 1e3),
                 None => "-".into(),
             };
-            row(&mut out, r, "wake", &r.wake_latency, &r.missed.to_string(), &period);
+            row(
+                &mut out,
+                r,
+                "wake",
+                &r.wake_latency,
+                &r.missed.to_string(),
+                &period,
+            );
             if let Some(c) = &r.compute {
                 row(&mut out, r, "compute", c, "", "");
             }
@@ -156,7 +163,14 @@ fn us(ns: u64) -> String {
     format!("{:.1}", ns as f64 / 1e3)
 }
 
-fn row(out: &mut String, r: &TimingReport, metric: &str, d: &Distribution, missed: &str, period: &str) {
+fn row(
+    out: &mut String,
+    r: &TimingReport,
+    metric: &str,
+    d: &Distribution,
+    missed: &str,
+    period: &str,
+) {
     let mut name = r.name.clone();
     if name.chars().count() > 20 {
         name = name.chars().take(19).collect::<String>() + "…";
@@ -200,7 +214,13 @@ impl Comparison {
     /// Ratios of `ours` against `reference`. A zero reference value (an empty
     /// histogram) gives `f64::NAN` for that ratio, never a division panic.
     pub fn new(ours: &TimingReport, reference: &TimingReport) -> Self {
-        let ratio = |a: u64, b: u64| if b == 0 { f64::NAN } else { a as f64 / b as f64 };
+        let ratio = |a: u64, b: u64| {
+            if b == 0 {
+                f64::NAN
+            } else {
+                a as f64 / b as f64
+            }
+        };
         let (a, b) = (&ours.wake_latency, &reference.wake_latency);
         Self {
             p50: ratio(a.p50_ns, b.p50_ns),
@@ -284,7 +304,9 @@ mod tests {
         assert_eq!(r.achieved_period_mean_ns, None);
         let c = Comparison::new(&r, &r);
         assert!(c.p50.is_nan() && c.max.is_nan());
-        assert!(TimingReport::table(&[&r]).contains(" - "));
+        let table = TimingReport::table(&[&r]);
+        let wake = table.lines().nth(1).unwrap();
+        assert!(wake.ends_with(" -"), "{table}");
     }
 
     #[test]

@@ -7,15 +7,23 @@
 //! missed-deadline policy), calls the callback once per period and records
 //! its timing.
 //!
-//! Statistics reach other threads without ever blocking the loop: the loop
-//! records into its own [`LoopStats`] and, every `stats_interval_ns`, merges
-//! them into a shared slot with `try_lock`; if a reader holds the slot, the
-//! loop keeps its delta and tries again next tick. On exit the final merge
-//! waits for the lock, so [`LoopHandle::join`] returns complete numbers.
+//! Statistics reach other threads without ever blocking the loop: each tick
+//! appends its [`TickSample`] to a preallocated buffer and, every
+//! `stats_interval_ns`, the loop `try_lock`s the shared [`LoopStats`] and
+//! records the buffered samples into it (~25 ns each, so publishing 100 ticks
+//! costs a few µs; merging whole histograms would cost ~75 µs). If a reader
+//! holds the slot, the loop keeps buffering and tries again next tick; should
+//! the buffer fill up, it is folded into a private [`LoopStats`] that is merged
+//! at the next successful publish. On exit the final publish waits for the
+//! lock, so [`LoopHandle::join`] returns complete numbers.
 //!
 //! Stopping: [`LoopHandle::stop`] sets a flag the loop reads before each sleep
 //! and after each wake, so it takes effect within one period; dropping the
-//! handle stops and joins the thread.
+//! handle stops and joins the thread. A callback that never returns therefore
+//! blocks `join` and drop: callbacks must be bounded (they are control steps).
+//!
+//! A panic in the callback is caught, ends the loop and is returned by
+//! [`LoopHandle::join`] as [`LoopError::Panicked`] with the statistics so far.
 
 use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -250,25 +258,28 @@ fn run<F>(
 where
     F: FnMut(Tick) -> Control,
 {
-    let status = status::apply(&config.name, &config.rt);
-    // Allocate before the first tick (and before the caller may lock memory).
-    let mut delta = LoopStats::new(config.name.clone(), config.period_ns);
-    let publish_every = config.ticks_per_publish();
+    // `_hold` keeps the PM QoS request until the loop thread ends.
+    let (status, _hold) = status::apply(&config.name, &config.rt);
+    // Allocate before the first tick, so the loop itself never allocates.
+    let mut pending = Pending {
+        samples: Vec::with_capacity(PENDING_CAPACITY),
+        overflow: LoopStats::new(config.name.clone(), config.period_ns),
+    };
+    let publish_every = config.ticks_per_publish().min(PENDING_CAPACITY as u64);
     if ready.send(status).is_err() {
         // The spawner is gone; nobody will read the results.
         return Ok(ExitReason::StopRequested);
     }
     drop(ready);
 
-    let publish = |delta: &mut LoopStats, blocking: bool| {
+    let publish = |pending: &mut Pending, blocking: bool| {
         let guard = if blocking {
             Some(lock(&shared))
         } else {
             shared.try_lock().ok()
         };
         if let Some(mut g) = guard {
-            g.merge(delta);
-            delta.reset();
+            pending.drain_into(&mut g);
         }
     };
 
@@ -277,7 +288,7 @@ where
         config.period_ns,
     );
     let mut since_publish = 0u64;
-    let exit = loop {
+    let exit = 'ticks: loop {
         if stop.load(Ordering::Acquire) {
             break Ok(ExitReason::StopRequested);
         }
@@ -293,7 +304,7 @@ where
         // still served at the deadline, not before it.
         while woke < target {
             if let Err(error) = sys::sleep_until_ns(target) {
-                return Err(LoopError::Sleep {
+                break 'ticks Err(LoopError::Sleep {
                     name: config.name.clone(),
                     error,
                 });
@@ -306,7 +317,7 @@ where
         let wake = schedule.on_wake(woke);
         let control = panic::catch_unwind(AssertUnwindSafe(|| callback(wake.tick)));
         let end = sys::monotonic_now_ns();
-        delta.record(TickSample {
+        pending.push(TickSample {
             wake_latency_ns: wake.latency_ns,
             compute_ns: end.saturating_sub(woke),
             missed: wake.tick.missed,
@@ -316,7 +327,7 @@ where
             Ok(Control::Continue) => {}
             Ok(Control::Stop) => break Ok(ExitReason::CallbackStopped),
             Err(payload) => {
-                publish(&mut delta, true);
+                publish(&mut pending, true);
                 return Err(LoopError::Panicked {
                     name: config.name.clone(),
                     tick: wake.tick.index,
@@ -327,12 +338,90 @@ where
         }
         since_publish += 1;
         if since_publish >= publish_every {
-            publish(&mut delta, false);
-            if delta.ticks == 0 {
+            publish(&mut pending, false);
+            if pending.is_empty() {
                 since_publish = 0;
             }
         }
     };
-    publish(&mut delta, true);
+    publish(&mut pending, true);
     exit
+}
+
+/// Samples buffered between publications (32 B each; 128 KiB in all).
+const PENDING_CAPACITY: usize = 4096;
+
+/// Ticks measured but not yet published.
+struct Pending {
+    /// Newest samples, in order.
+    samples: Vec<TickSample>,
+    /// Older samples folded in when `samples` filled up (readers were slow).
+    overflow: LoopStats,
+}
+
+impl Pending {
+    fn push(&mut self, s: TickSample) {
+        if self.samples.len() == self.samples.capacity() {
+            for old in self.samples.drain(..) {
+                self.overflow.record(old);
+            }
+        }
+        self.samples.push(s);
+    }
+
+    fn is_empty(&self) -> bool {
+        self.samples.is_empty() && self.overflow.ticks == 0
+    }
+
+    /// Moves everything into `shared`, oldest first.
+    fn drain_into(&mut self, shared: &mut LoopStats) {
+        if self.overflow.ticks > 0 {
+            shared.merge(&self.overflow);
+            self.overflow.reset();
+        }
+        for s in self.samples.drain(..) {
+            shared.record(s);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pending_overflow_keeps_every_sample_in_order() {
+        let mut direct = LoopStats::new("p", 1_000);
+        let mut shared = LoopStats::new("p", 1_000);
+        let mut pending = Pending {
+            samples: Vec::with_capacity(8),
+            overflow: LoopStats::new("p", 1_000),
+        };
+        for i in 0..29u64 {
+            let s = TickSample {
+                wake_latency_ns: i * 11 + 1,
+                compute_ns: i + 1,
+                missed: i % 5,
+                woke_ns: 1_000 * i,
+            };
+            direct.record(s);
+            pending.push(s);
+            // Readers keep the slot busy except every 13th tick.
+            if i % 13 == 12 {
+                pending.drain_into(&mut shared);
+                assert!(pending.is_empty());
+            }
+        }
+        pending.drain_into(&mut shared);
+        assert_eq!(shared.ticks, direct.ticks);
+        assert_eq!(shared.missed, direct.missed);
+        assert_eq!(shared.first_woke_ns, direct.first_woke_ns);
+        assert_eq!(shared.last_woke_ns, direct.last_woke_ns);
+        assert_eq!(shared.woke_intervals, direct.woke_intervals);
+        assert_eq!(shared.woke_interval_sum_ns, direct.woke_interval_sum_ns);
+        assert_eq!(shared.wake_latency_ns, direct.wake_latency_ns);
+        assert_eq!(shared.compute_ns, direct.compute_ns);
+        assert_eq!(shared.missed_per_overrun, direct.missed_per_overrun);
+        assert!(pending.samples.capacity() == 8, "never reallocates");
+    }
 }

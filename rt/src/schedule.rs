@@ -117,7 +117,10 @@ mod tests {
     fn a_late_wake_within_a_period_is_late_not_missed() {
         let mut s = Schedule::new(0, 100);
         let w = s.on_wake(99);
-        assert_eq!((w.tick.missed, w.latency_ns, w.tick.deadline_ns), (0, 99, 0));
+        assert_eq!(
+            (w.tick.missed, w.latency_ns, w.tick.deadline_ns),
+            (0, 99, 0)
+        );
         assert_eq!(s.target_ns(), 100);
     }
 
@@ -134,7 +137,10 @@ mod tests {
         assert_eq!(s.target_ns(), 400);
         // Back on the grid: consecutive index, no further misses.
         let w = s.on_wake(401);
-        assert_eq!((w.tick.index, w.tick.missed, w.tick.deadline_ns), (2, 0, 400));
+        assert_eq!(
+            (w.tick.index, w.tick.missed, w.tick.deadline_ns),
+            (2, 0, 400)
+        );
     }
 
     #[test]
@@ -148,7 +154,10 @@ mod tests {
     fn an_early_wake_has_zero_latency() {
         let mut s = Schedule::new(500, 100);
         let w = s.on_wake(400);
-        assert_eq!((w.latency_ns, w.tick.missed, w.tick.deadline_ns), (0, 0, 500));
+        assert_eq!(
+            (w.latency_ns, w.tick.missed, w.tick.deadline_ns),
+            (0, 0, 500)
+        );
     }
 
     #[test]

@@ -58,6 +58,10 @@ pub struct LoopStats {
     pub first_woke_ns: Option<u64>,
     /// Wake time of the latest tick.
     pub last_woke_ns: Option<u64>,
+    /// Sum of the intervals between consecutive wake-ups, ns.
+    pub woke_interval_sum_ns: u64,
+    /// Number of those intervals.
+    pub woke_intervals: u64,
     /// Exact largest wake latency, ns.
     pub wake_latency_max_ns: u64,
     /// Exact largest compute time, ns.
@@ -81,6 +85,8 @@ impl LoopStats {
             overruns: 0,
             first_woke_ns: None,
             last_woke_ns: None,
+            woke_interval_sum_ns: 0,
+            woke_intervals: 0,
             wake_latency_max_ns: 0,
             compute_max_ns: 0,
             wake_latency_ns: time_histogram(),
@@ -93,6 +99,12 @@ impl LoopStats {
     pub fn record(&mut self, s: TickSample) {
         self.ticks += 1;
         self.first_woke_ns.get_or_insert(s.woke_ns);
+        if let Some(last) = self.last_woke_ns {
+            self.woke_interval_sum_ns = self
+                .woke_interval_sum_ns
+                .saturating_add(s.woke_ns.saturating_sub(last));
+            self.woke_intervals += 1;
+        }
         self.last_woke_ns = Some(s.woke_ns);
         self.wake_latency_ns.saturating_record(s.wake_latency_ns);
         self.compute_ns.saturating_record(s.compute_ns);
@@ -105,11 +117,28 @@ impl LoopStats {
         }
     }
 
-    /// Adds `later`, measured after everything in `self`, into `self`.
+    /// Adds `later`, the continuation of the same run (its first tick follows
+    /// `self`'s last), into `self`.
     pub fn merge(&mut self, later: &LoopStats) {
+        if let (Some(last), Some(first)) = (self.last_woke_ns, later.first_woke_ns) {
+            self.woke_interval_sum_ns = self
+                .woke_interval_sum_ns
+                .saturating_add(first.saturating_sub(last));
+            self.woke_intervals += 1;
+        }
+        self.merge_run(later);
+    }
+
+    /// Adds a separate run (e.g. another round of a benchmark) into `self`:
+    /// the gap between the runs is not counted as a period.
+    pub fn merge_run(&mut self, later: &LoopStats) {
         if later.ticks == 0 {
             return;
         }
+        self.woke_interval_sum_ns = self
+            .woke_interval_sum_ns
+            .saturating_add(later.woke_interval_sum_ns);
+        self.woke_intervals += later.woke_intervals;
         self.ticks += later.ticks;
         self.missed = self.missed.saturating_add(later.missed);
         self.overruns += later.overruns;
@@ -135,6 +164,8 @@ impl LoopStats {
         self.overruns = 0;
         self.first_woke_ns = None;
         self.last_woke_ns = None;
+        self.woke_interval_sum_ns = 0;
+        self.woke_intervals = 0;
         self.wake_latency_max_ns = 0;
         self.compute_max_ns = 0;
         self.wake_latency_ns.reset();
@@ -144,12 +175,8 @@ impl LoopStats {
 
     /// Mean time between consecutive wake-ups, ns (`None` before two ticks).
     pub fn achieved_period_mean_ns(&self) -> Option<f64> {
-        match (self.first_woke_ns, self.last_woke_ns) {
-            (Some(first), Some(last)) if self.ticks >= 2 => {
-                Some(last.saturating_sub(first) as f64 / (self.ticks - 1) as f64)
-            }
-            _ => None,
-        }
+        (self.woke_intervals > 0)
+            .then(|| self.woke_interval_sum_ns as f64 / self.woke_intervals as f64)
     }
 
     /// The summary report of these statistics.
@@ -188,7 +215,14 @@ mod tests {
     #[test]
     fn merging_deltas_equals_recording_everything_in_one() {
         let samples: Vec<_> = (0..500u64)
-            .map(|i| sample(i * 37 % 1_000 + 1, i % 13 + 1, u64::from(i % 50 == 0), i * 1_000))
+            .map(|i| {
+                sample(
+                    i * 37 % 1_000 + 1,
+                    i % 13 + 1,
+                    u64::from(i % 50 == 0),
+                    i * 1_000,
+                )
+            })
             .collect();
         let mut whole = LoopStats::new("w", 1_000);
         let mut merged = LoopStats::new("w", 1_000);
@@ -207,9 +241,30 @@ mod tests {
         assert_eq!(merged.overruns, whole.overruns);
         assert_eq!(merged.first_woke_ns, whole.first_woke_ns);
         assert_eq!(merged.last_woke_ns, whole.last_woke_ns);
+        assert_eq!(merged.woke_intervals, whole.woke_intervals);
+        assert_eq!(merged.woke_interval_sum_ns, whole.woke_interval_sum_ns);
         assert_eq!(merged.wake_latency_ns, whole.wake_latency_ns);
         assert_eq!(merged.compute_ns, whole.compute_ns);
         assert_eq!(merged.missed_per_overrun, whole.missed_per_overrun);
+    }
+
+    #[test]
+    fn separate_runs_do_not_count_the_gap_as_a_period() {
+        let mut a = LoopStats::new("r", 1_000);
+        let mut b = LoopStats::new("r", 1_000);
+        for i in 0..10 {
+            a.record(sample(1, 1, 0, i * 1_000));
+            b.record(sample(1, 1, 0, 1_000_000 + i * 1_000));
+        }
+        let mut runs = a.clone();
+        runs.merge_run(&b);
+        assert_eq!(runs.ticks, 20);
+        assert_eq!(runs.woke_intervals, 18);
+        assert_eq!(runs.achieved_period_mean_ns(), Some(1_000.0));
+        let mut continued = a;
+        continued.merge(&b);
+        assert_eq!(continued.woke_intervals, 19);
+        assert!(continued.achieved_period_mean_ns().unwrap() > 50_000.0);
     }
 
     #[test]

@@ -11,6 +11,7 @@ use std::fmt;
 use serde::{Deserialize, Serialize};
 
 use crate::config::RtRequest;
+use crate::pm_qos::CpuLatencyRequest;
 use crate::sys::{self, Errno, Policy};
 
 /// The timer slack every loop asks for, in ns (the minimum the kernel takes).
@@ -87,10 +88,14 @@ pub struct Observed {
     pub policy: Policy,
     /// Static priority (0 for SCHED_OTHER).
     pub priority: i32,
-    /// Timer slack in ns, if it could be read.
+    /// Timer slack in ns, if it could be read. Linux >= 6.7 reports 0 for
+    /// real-time (SCHED_FIFO) threads: their timers get no slack at all.
     pub timer_slack_ns: Option<u64>,
     /// CPUs the thread may run on.
     pub cpus: Vec<usize>,
+    /// System-wide `/dev/cpu_dma_latency` target in µs, read back while our
+    /// request is held (`None` when not requested or not readable).
+    pub cpu_dma_latency_us: Option<i32>,
 }
 
 /// What a loop asked for, what it got and why.
@@ -108,6 +113,8 @@ pub struct RtStatus {
     pub memory_lock: Grant,
     /// CPU pinning.
     pub cpu: Grant,
+    /// `/dev/cpu_dma_latency` hold.
+    pub cpu_dma_latency: Grant,
     /// What the thread runs with afterwards.
     pub observed: Observed,
 }
@@ -118,6 +125,43 @@ impl RtStatus {
         self.denials().next().is_none()
     }
 
+    /// One line for logs: `loop "x": SCHED_FIFO 80 granted, mlockall DENIED
+    /// (ENOMEM), cpu not requested; running SCHED_FIFO 80`. The full
+    /// explanation (hints) is in the `Display` output.
+    pub fn summary_line(&self) -> String {
+        let part = |what: String, g: &Grant| match g {
+            Grant::NotRequested => format!("{what} not requested"),
+            Grant::Granted => format!("{what} granted"),
+            Grant::Denied(d) => format!("{what} DENIED ({})", d.errno_name),
+        };
+        let fifo = match self.requested.fifo_priority {
+            Some(p) => format!("SCHED_FIFO {p}"),
+            None => "SCHED_FIFO".into(),
+        };
+        let cpu = match self.requested.cpu {
+            Some(c) => format!("cpu {c}"),
+            None => "cpu".into(),
+        };
+        let qos = match self.requested.cpu_dma_latency_us {
+            Some(us) => format!("cpu_dma_latency {us} µs"),
+            None => "cpu_dma_latency".into(),
+        };
+        format!(
+            "loop {:?}: {}, {}, {}, {}, {}; running {} {}",
+            self.loop_name,
+            part(
+                format!("timer slack {TIMER_SLACK_NS} ns"),
+                &self.timer_slack
+            ),
+            part(fifo, &self.fifo),
+            part("mlockall".into(), &self.memory_lock),
+            part(cpu, &self.cpu),
+            part(qos, &self.cpu_dma_latency),
+            self.observed.policy,
+            self.observed.priority
+        )
+    }
+
     /// Each refused request with its name (`"SCHED_FIFO"`, ...).
     pub fn denials(&self) -> impl Iterator<Item = (&'static str, &Denial)> {
         [
@@ -125,6 +169,7 @@ impl RtStatus {
             ("SCHED_FIFO", &self.fifo),
             ("mlockall", &self.memory_lock),
             ("CPU pinning", &self.cpu),
+            ("cpu_dma_latency", &self.cpu_dma_latency),
         ]
         .into_iter()
         .filter_map(|(what, grant)| grant.denial().map(|d| (what, d)))
@@ -171,7 +216,11 @@ impl fmt::Display for RtStatus {
             "BEST-EFFORT (some requests denied)"
         };
         writeln!(f, "loop {:?} real-time status: {verdict}", self.loop_name)?;
-        fmt_grant(f, &format!("timer slack {TIMER_SLACK_NS} ns"), &self.timer_slack)?;
+        fmt_grant(
+            f,
+            &format!("timer slack {TIMER_SLACK_NS} ns"),
+            &self.timer_slack,
+        )?;
         let fifo = match self.requested.fifo_priority {
             Some(p) => format!("SCHED_FIFO priority {p}"),
             None => "SCHED_FIFO".into(),
@@ -183,6 +232,11 @@ impl fmt::Display for RtStatus {
             None => "CPU pinning".into(),
         };
         fmt_grant(f, &cpu, &self.cpu)?;
+        let qos = match self.requested.cpu_dma_latency_us {
+            Some(us) => format!("hold /dev/cpu_dma_latency at {us} µs"),
+            None => "/dev/cpu_dma_latency".into(),
+        };
+        fmt_grant(f, &qos, &self.cpu_dma_latency)?;
         let slack = match self.observed.timer_slack_ns {
             Some(ns) => format!("{ns} ns"),
             None => "unknown".into(),
@@ -240,6 +294,21 @@ fn memlock_hint(err: Errno, limits: sys::Limits) -> String {
     }
 }
 
+/// Explains a `/dev/cpu_dma_latency` refusal.
+fn pm_qos_hint(err: Errno) -> String {
+    match err.errno {
+        libc::EACCES | libc::EPERM => format!(
+            "{} is writable by root only (or grant access with a udev rule); idle CPUs \
+             may sleep deeply and wake late",
+            crate::pm_qos::CPU_DMA_LATENCY_PATH
+        ),
+        libc::ENOENT => {
+            "this kernel has no PM QoS device (no CONFIG_CPU_IDLE); nothing to hold".into()
+        }
+        _ => "the kernel refused the PM QoS request".into(),
+    }
+}
+
 /// Explains an affinity refusal.
 fn cpu_hint(err: Errno, cpu: usize, allowed: &[usize]) -> String {
     match err.errno {
@@ -253,11 +322,19 @@ fn cpu_hint(err: Errno, cpu: usize, allowed: &[usize]) -> String {
     }
 }
 
-/// Applies `request` to the calling thread and reports the outcome.
+/// Resources a loop holds while it runs (the PM QoS request); dropping it
+/// releases them.
+#[derive(Debug, Default)]
+pub struct RtHold {
+    _cpu_latency: Option<CpuLatencyRequest>,
+}
+
+/// Applies `request` to the calling thread and reports the outcome; keep the
+/// returned [`RtHold`] alive for as long as the loop runs.
 ///
-/// Order: timer slack, CPU pinning, memory lock, then SCHED_FIFO last so the
-/// page faulting of `mlockall` does not run at real-time priority.
-pub fn apply(loop_name: &str, request: &RtRequest) -> RtStatus {
+/// Order: timer slack, CPU pinning, PM QoS, memory lock, then SCHED_FIFO last
+/// so the page faulting of `mlockall` does not run at real-time priority.
+pub fn apply(loop_name: &str, request: &RtRequest) -> (RtStatus, RtHold) {
     let limits = sys::limits();
     let euid = sys::effective_uid();
     let timer_slack = match sys::set_timer_slack_ns(TIMER_SLACK_NS) {
@@ -273,6 +350,20 @@ pub fn apply(loop_name: &str, request: &RtRequest) -> RtStatus {
         Some(c) => match sys::pin_to_cpu(c) {
             Ok(()) => Grant::Granted,
             Err(e) => Grant::Denied(Denial::new(e, cpu_hint(e, c, &allowed_before))),
+        },
+    };
+    let mut qos_target = None;
+    let mut hold = RtHold::default();
+    let cpu_dma_latency = match request.cpu_dma_latency_us {
+        None => Grant::NotRequested,
+        // Out-of-range values are refused by validation; clamp defensively.
+        Some(us) => match CpuLatencyRequest::hold(i32::try_from(us).unwrap_or(i32::MAX)) {
+            Ok(mut held) => {
+                qos_target = held.current_target_us();
+                hold._cpu_latency = Some(held);
+                Grant::Granted
+            }
+            Err(e) => Grant::Denied(Denial::new(e, pm_qos_hint(e))),
         },
     };
     let memory_lock = if request.lock_memory {
@@ -291,20 +382,23 @@ pub fn apply(loop_name: &str, request: &RtRequest) -> RtStatus {
         },
     };
     let (policy, priority) = sys::current_scheduling().unwrap_or((Policy::Unknown(-1), -1));
-    RtStatus {
+    let status = RtStatus {
         loop_name: loop_name.to_string(),
         requested: request.clone(),
         timer_slack,
         fifo,
         memory_lock,
         cpu,
+        cpu_dma_latency,
         observed: Observed {
             policy,
             priority,
             timer_slack_ns: sys::timer_slack_ns().ok(),
             cpus: sys::current_cpus().unwrap_or_default(),
+            cpu_dma_latency_us: qos_target,
         },
-    }
+    };
+    (status, hold)
 }
 
 #[cfg(test)]
@@ -320,6 +414,10 @@ mod tests {
             rtprio: Some(0),
             memlock_bytes: Some(65_536),
         };
+        let eacces = Errno {
+            call: "open(/dev/cpu_dma_latency)",
+            errno: libc::EACCES,
+        };
         let enomem = Errno {
             call: "mlockall(MCL_CURRENT|MCL_FUTURE)",
             errno: libc::ENOMEM,
@@ -331,11 +429,13 @@ mod tests {
             fifo: Grant::Denied(Denial::new(eperm, fifo_hint(eperm, 80, limits, 1000))),
             memory_lock: Grant::Denied(Denial::new(enomem, memlock_hint(enomem, limits))),
             cpu: Grant::NotRequested,
+            cpu_dma_latency: Grant::Denied(Denial::new(eacces, pm_qos_hint(eacces))),
             observed: Observed {
                 policy: Policy::Other,
                 priority: 0,
                 timer_slack_ns: Some(1),
                 cpus: vec![0, 1, 2, 3, 6],
+                cpu_dma_latency_us: None,
             },
         }
     }
@@ -345,7 +445,7 @@ mod tests {
         let s = denied_status();
         assert!(!s.fully_granted());
         let names: Vec<_> = s.denials().map(|(w, _)| w).collect();
-        assert_eq!(names, ["SCHED_FIFO", "mlockall"]);
+        assert_eq!(names, ["SCHED_FIFO", "mlockall", "cpu_dma_latency"]);
         let text = s.to_string();
         assert!(text.contains("BEST-EFFORT"), "{text}");
         assert!(text.contains("SCHED_FIFO priority 80: DENIED"), "{text}");
@@ -354,9 +454,23 @@ mod tests {
         assert!(text.contains("ENOMEM"), "{text}");
         assert!(text.contains("RLIMIT_MEMLOCK = 65536 bytes"), "{text}");
         assert!(text.contains("CPU pinning: not requested"), "{text}");
+        assert!(text.contains("/dev/cpu_dma_latency: DENIED"), "{text}");
+        assert!(text.contains("EACCES (Permission denied)"), "{text}");
         assert!(
             text.contains("running as: SCHED_OTHER priority 0, timer slack 1 ns, CPUs 0-3,6"),
             "{text}"
+        );
+    }
+
+    #[test]
+    fn summary_line_is_one_line_with_every_request() {
+        let line = denied_status().summary_line();
+        assert!(!line.contains('\n'), "{line}");
+        assert_eq!(
+            line,
+            "loop \"arm-fw\": timer slack 1 ns granted, SCHED_FIFO 80 DENIED (EPERM), \
+             mlockall DENIED (ENOMEM), cpu not requested, cpu_dma_latency DENIED (EACCES); \
+             running SCHED_OTHER 0"
         );
     }
 
@@ -399,12 +513,13 @@ mod tests {
     fn applying_no_request_grants_timer_slack_and_touches_nothing_else() {
         std::thread::spawn(|| {
             let before = sys::current_scheduling().unwrap();
-            let s = apply("plain", &RtRequest::default());
+            let (s, _hold) = apply("plain", &RtRequest::default());
             assert_eq!(s.timer_slack, Grant::Granted);
             assert_eq!(s.observed.timer_slack_ns, Some(TIMER_SLACK_NS));
             assert_eq!(s.fifo, Grant::NotRequested);
             assert_eq!(s.memory_lock, Grant::NotRequested);
             assert_eq!(s.cpu, Grant::NotRequested);
+            assert_eq!(s.cpu_dma_latency, Grant::NotRequested);
             assert_eq!((s.observed.policy, s.observed.priority), before);
             assert!(s.fully_granted());
         })

@@ -50,6 +50,8 @@ pub fn errno_name(errno: i32) -> &'static str {
         libc::EFAULT => "EFAULT",
         libc::EINTR => "EINTR",
         libc::ENOTSUP => "ENOTSUP",
+        libc::EACCES => "EACCES",
+        libc::ENOENT => "ENOENT",
         _ => "E?",
     }
 }
@@ -403,7 +405,10 @@ mod tests {
         assert_eq!(err.errno, libc::EINVAL);
         let cpus = current_cpus().unwrap();
         assert!(!cpus.is_empty());
-        assert!(cpus.iter().all(|&c| c < configured_cpus().max(cpu_set_size())));
+        assert!(
+            cpus.iter()
+                .all(|&c| c < configured_cpus().max(cpu_set_size()))
+        );
     }
 
     #[test]

@@ -148,6 +148,8 @@ impl Proxy {
     pub fn start(cfg: ProxyConfig, opts: StartOptions) -> anyhow::Result<Proxy> {
         cfg.validate()
             .map_err(|e| anyhow::anyhow!("configuration: {e}"))?;
+        // Everything that can fail for a user's reason (ports taken, bad rules) happens
+        // before any thread starts, so an error leaves nothing running.
         let mut bound = Vec::new();
         let mut listen_socks = Vec::new();
         for l in &cfg.links {
@@ -158,28 +160,49 @@ impl Proxy {
             bound.push((l.clone(), addr));
             listen_socks.push(Arc::new(s));
         }
-        let clock = Clock::start();
         let mut engine = Engine::new(cfg.seed, bound.clone());
         for r in &cfg.rules {
             engine
                 .add(r.clone(), 0)
                 .map_err(|e| anyhow::anyhow!("rule `{}`: {}", r.name, e.message))?;
         }
+        let server = match cfg.control {
+            Some(addr) => Some(
+                tiny_http::Server::http(addr)
+                    .map_err(|e| anyhow::anyhow!("control API: cannot listen on {addr}: {e}"))?,
+            ),
+            None => None,
+        };
+        let control = server.as_ref().and_then(|s| s.server_addr().to_ip());
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_io()
+            .enable_time()
+            .build()
+            .context("building the IO runtime")?;
         let shared = Arc::new(Shared {
             engine: Mutex::new(engine),
             wake: Condvar::new(),
             armed_ns: AtomicU64::new(u64::MAX),
-            clock,
+            // Time zero of the model (and of the configured rules' timelines) is now.
+            clock: Clock::start(),
             shutdown: AtomicBool::new(false),
             spin_ns: cfg.spin_us.saturating_mul(1_000),
         });
-        let mut warnings = Vec::new();
-        let mut threads = Vec::new();
+        let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+        let mut proxy = Proxy {
+            shared: shared.clone(),
+            links: bound.iter().map(|(l, a)| (l.name.clone(), *a)).collect(),
+            control,
+            stop_io: Some(stop_tx),
+            threads: Vec::new(),
+            warnings: Vec::new(),
+        };
+        // From here on, an error drops `proxy`, which stops the threads already started.
 
         // Release thread.
         let (tx_warn, rx_warn) = std::sync::mpsc::channel();
         let sh = shared.clone();
-        threads.push(
+        proxy.threads.push(
             std::thread::Builder::new()
                 .name("netsim-release".into())
                 .spawn(move || {
@@ -196,16 +219,12 @@ impl Proxy {
                 })
                 .context("spawning the release thread")?,
         );
-        warnings.extend(rx_warn.iter());
+        proxy.warnings.extend(rx_warn.iter());
 
         // Control API.
-        let mut control = None;
-        if let Some(addr) = cfg.control {
-            let server = tiny_http::Server::http(addr)
-                .map_err(|e| anyhow::anyhow!("control API: cannot listen on {addr}: {e}"))?;
-            control = server.server_addr().to_ip();
+        if let Some(server) = server {
             let sh = shared.clone();
-            threads.push(
+            proxy.threads.push(
                 std::thread::Builder::new()
                     .name("netsim-control".into())
                     .spawn(move || api::serve(server, sh))
@@ -214,8 +233,6 @@ impl Proxy {
         }
 
         // IO thread.
-        let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
-        let sh = shared.clone();
         let io_links: Vec<_> = bound
             .iter()
             .zip(listen_socks)
@@ -224,12 +241,8 @@ impl Proxy {
             .collect();
         let idle_ns = (cfg.session_idle_s * 1e9) as u64;
         let max_sessions = cfg.max_sessions;
-        let runtime = tokio::runtime::Builder::new_current_thread()
-            .enable_io()
-            .enable_time()
-            .build()
-            .context("building the IO runtime")?;
-        threads.push(
+        let sh = shared.clone();
+        proxy.threads.push(
             std::thread::Builder::new()
                 .name("netsim-io".into())
                 .spawn(move || {
@@ -253,15 +266,7 @@ impl Proxy {
                 })
                 .context("spawning the IO thread")?,
         );
-
-        Ok(Proxy {
-            shared,
-            links: bound.into_iter().map(|(l, a)| (l.name, a)).collect(),
-            control,
-            stop_io: Some(stop_tx),
-            threads,
-            warnings,
-        })
+        Ok(proxy)
     }
 
     /// Bound listen address of link `name`.
@@ -272,6 +277,11 @@ impl Proxy {
     /// Bound control API address.
     pub fn control_addr(&self) -> Option<SocketAddr> {
         self.control
+    }
+
+    /// Links with their counters.
+    pub fn links(&self) -> Vec<engine::LinkView> {
+        self.shared.lock().links()
     }
 
     /// Statistics of every rule.
@@ -372,7 +382,15 @@ async fn listener(
     loop {
         tokio::select! {
             r = rx.recv_from(&mut buf) => {
-                let Ok((n, client)) = r else { continue };
+                let (n, client) = match r {
+                    Ok(v) => v,
+                    Err(e) => {
+                        // Transient on UDP; the pause keeps a persistent error from spinning.
+                        tracing::debug!("link {link}: recv: {e}");
+                        tokio::time::sleep(Duration::from_millis(1)).await;
+                        continue;
+                    }
+                };
                 let now = sh.clock.now_ns();
                 if !sessions.contains_key(&client) {
                     if sessions.len() >= max_sessions {
@@ -439,7 +457,14 @@ fn open_session(
         loop {
             tokio::select! {
                 r = rx.recv_from(&mut buf) => {
-                    let Ok((n, from)) = r else { continue };
+                    let (n, from) = match r {
+                        Ok(v) => v,
+                        Err(e) => {
+                            tracing::debug!("link {link}: session recv: {e}");
+                            tokio::time::sleep(Duration::from_millis(1)).await;
+                            continue;
+                        }
+                    };
                     // Only the target's replies go back to the client.
                     if from != target { continue; }
                     seen.store(sh2.clock.now_ns(), Ordering::Relaxed);

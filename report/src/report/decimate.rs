@@ -62,7 +62,7 @@ pub(crate) fn stride<T: Copy>(points: &[T], max: usize) -> Vec<T> {
     }
     let k = (points.len() - 1).div_ceil(max - 1);
     let mut out: Vec<T> = points.iter().step_by(k).copied().collect();
-    if (points.len() - 1) % k != 0 {
+    if !(points.len() - 1).is_multiple_of(k) {
         out.push(points[points.len() - 1]);
     }
     out

@@ -33,7 +33,10 @@ pub(crate) fn num(v: f64, decimals: usize) -> String {
     if v.is_finite() {
         // Avoid printing "-0.00" for tiny negatives.
         let s = format!("{v:.decimals$}");
-        if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') {
+        if s.trim_start_matches('-')
+            .chars()
+            .all(|c| c == '0' || c == '.')
+        {
             s.trim_start_matches('-').to_string()
         } else {
             s

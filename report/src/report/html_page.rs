@@ -4,9 +4,9 @@
 
 use std::fmt::Write as _;
 
+use super::ReportError;
 use super::format::{html, num, robot_name, time_span};
 use super::plots;
-use super::ReportError;
 use crate::record::{RunRecord, Stat, Summary};
 
 /// Rows of the events table shown on the page; the rest are in `events.csv`.
@@ -25,6 +25,7 @@ h2 { font-size: 1.25em; margin: 1.6em 0 0.4em; border-bottom: 1px solid #ddd; pa
 table { border-collapse: collapse; margin: 0.4em 0 1em; font-size: 0.9em; }
 th, td { border: 1px solid #ddd; padding: 0.25em 0.6em; text-align: left; vertical-align: top; }
 th { background: #f4f4f4; }
+td:first-child { white-space: nowrap; }
 td.n { text-align: right; font-variant-numeric: tabular-nums; }
 figure { margin: 0.5em 0 1.2em; }
 figcaption { color: #555; font-size: 0.9em; margin-top: 0.2em; }
@@ -147,7 +148,14 @@ fn plots_pose_every() -> String {
 }
 
 /// A figure section, or a note saying why it is empty.
-fn figure(out: &mut String, id: &str, heading: &str, svg: Option<String>, caption: &str, none: &str) {
+fn figure(
+    out: &mut String,
+    id: &str,
+    heading: &str,
+    svg: Option<String>,
+    caption: &str,
+    none: &str,
+) {
     let _ = writeln!(out, "<section id=\"{id}\">\n<h2>{}</h2>", html(heading));
     match svg {
         Some(svg) => {
@@ -187,11 +195,20 @@ fn robots_legend(out: &mut String, rec: &RunRecord) {
 }
 
 fn row(out: &mut String, key: &str, value: &str) {
-    let _ = writeln!(out, "<tr><th>{}</th><td>{}</td></tr>", html(key), html(value));
+    let _ = writeln!(
+        out,
+        "<tr><th>{}</th><td>{}</td></tr>",
+        html(key),
+        html(value)
+    );
 }
 
 fn stat_mm(s: &Stat) -> String {
-    format!("max {} mm, RMS {} mm", num(s.max * 1000.0, 1), num(s.rms * 1000.0, 1))
+    format!(
+        "max {} mm, RMS {} mm",
+        num(s.max * 1000.0, 1),
+        num(s.rms * 1000.0, 1)
+    )
 }
 
 /// The team-level metrics.
@@ -202,11 +219,24 @@ fn metrics(out: &mut String, s: &Summary) {
     row(
         out,
         "Failure time",
-        &s.failure_time.map_or("-".into(), |t| format!("{} s", num(t, 3))),
+        &s.failure_time
+            .map_or("-".into(), |t| format!("{} s", num(t, 3))),
     );
-    row(out, "Stop reason", s.stop_reason.as_deref().unwrap_or("none"));
-    row(out, "Simulated time", &format!("{} s", num(s.duration_s, 3)));
-    row(out, "Distance carried", &format!("{} m", num(s.distance_carried_m, 3)));
+    row(
+        out,
+        "Stop reason",
+        s.stop_reason.as_deref().unwrap_or("none"),
+    );
+    row(
+        out,
+        "Simulated time",
+        &format!("{} s", num(s.duration_s, 3)),
+    );
+    row(
+        out,
+        "Distance carried",
+        &format!("{} m", num(s.distance_carried_m, 3)),
+    );
     row(out, "Formation error", &stat_mm(&s.formation_err));
     row(
         out,

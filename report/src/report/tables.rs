@@ -68,7 +68,10 @@ pub fn terminal_table(s: &Summary) -> String {
     let mut kv: Vec<Vec<String>> = Vec::new();
     let mut add = |k: &str, v: String| kv.push(vec![format!("  {k}"), v]);
     add("simulated", format!("{} s", num(s.duration_s, 2)));
-    add("distance carried", format!("{} m", num(s.distance_carried_m, 3)));
+    add(
+        "distance carried",
+        format!("{} m", num(s.distance_carried_m, 3)),
+    );
     add(
         "formation error",
         format!(
@@ -173,7 +176,7 @@ impl Spread {
         }
         v.sort_by(f64::total_cmp);
         let n = v.len();
-        let median = if n % 2 == 1 {
+        let median = if !n.is_multiple_of(2) {
             v[n / 2]
         } else {
             (v[n / 2 - 1] + v[n / 2]) / 2.0
@@ -217,8 +220,18 @@ fn collect(runs: &[Summary]) -> Columns {
     for s in runs {
         c.push("simulated time".into(), "s", 2, s.duration_s);
         c.push("distance carried".into(), "m", 3, s.distance_carried_m);
-        c.push("formation error max".into(), "mm", 1, s.formation_err.max * 1000.0);
-        c.push("formation error RMS".into(), "mm", 1, s.formation_err.rms * 1000.0);
+        c.push(
+            "formation error max".into(),
+            "mm",
+            1,
+            s.formation_err.max * 1000.0,
+        );
+        c.push(
+            "formation error RMS".into(),
+            "mm",
+            1,
+            s.formation_err.rms * 1000.0,
+        );
         if let Some(v) = s.min_clearance_m {
             c.push("min clearance".into(), "m", 3, v);
         }
@@ -226,7 +239,12 @@ fn collect(runs: &[Summary]) -> Columns {
         let sent: u64 = s.links.iter().map(|l| l.sent).sum();
         let lost: u64 = s.links.iter().map(|l| l.lost).sum();
         if sent > 0 {
-            c.push("datagrams lost".into(), "%", 2, 100.0 * lost as f64 / sent as f64);
+            c.push(
+                "datagrams lost".into(),
+                "%",
+                2,
+                100.0 * lost as f64 / sent as f64,
+            );
         }
         for r in &s.robots {
             let n = &r.name;
@@ -239,12 +257,32 @@ fn collect(runs: &[Summary]) -> Columns {
             }
             if let Some(f) = &r.force_err {
                 for (k, comp) in forces.iter().enumerate() {
-                    c.push(format!("{n} force err {comp} max"), force_units[k], 2, f[k].max);
-                    c.push(format!("{n} force err {comp} RMS"), force_units[k], 2, f[k].rms);
+                    c.push(
+                        format!("{n} force err {comp} max"),
+                        force_units[k],
+                        2,
+                        f[k].max,
+                    );
+                    c.push(
+                        format!("{n} force err {comp} RMS"),
+                        force_units[k],
+                        2,
+                        f[k].rms,
+                    );
                 }
             }
-            c.push(format!("{n} tracking err max"), "mm", 1, r.tracking_err.max * 1000.0);
-            c.push(format!("{n} tracking err RMS"), "mm", 1, r.tracking_err.rms * 1000.0);
+            c.push(
+                format!("{n} tracking err max"),
+                "mm",
+                1,
+                r.tracking_err.max * 1000.0,
+            );
+            c.push(
+                format!("{n} tracking err RMS"),
+                "mm",
+                1,
+                r.tracking_err.rms * 1000.0,
+            );
             c.push(format!("{n} oldest plan"), "s", 3, r.oldest_plan_s);
         }
     }
@@ -318,7 +356,10 @@ mod tests {
     #[test]
     fn spread_of_odd_even_and_non_finite() {
         let s = Spread::of(&[3.0, 1.0, 2.0]).unwrap();
-        assert_eq!((s.n, s.min, s.median, s.max, s.mean), (3, 1.0, 2.0, 3.0, 2.0));
+        assert_eq!(
+            (s.n, s.min, s.median, s.max, s.mean),
+            (3, 1.0, 2.0, 3.0, 2.0)
+        );
         let s = Spread::of(&[4.0, 1.0, 2.0, 10.0, f64::NAN]).unwrap();
         assert_eq!((s.n, s.median, s.mean), (4, 3.0, 4.25));
         assert!(Spread::of(&[f64::NAN]).is_none());

@@ -6,8 +6,8 @@
 #![allow(dead_code)]
 
 use palanquin_report::record::{
-    Event, LinkStats, ObjectSample, ObstacleShape, RobotInfo, RobotMetrics, RobotSample,
-    RunRecord, Stat, Summary,
+    Event, LinkStats, ObjectSample, ObstacleShape, RobotInfo, RobotMetrics, RobotSample, RunRecord,
+    Stat, Summary,
 };
 
 /// Distance between the two platforms along the path, m (the paper's r12).
@@ -81,7 +81,11 @@ pub fn record(n: usize) -> RunRecord {
             pb[0] + HOME[0] * sb + HOME[1] * cb,
             pb[1] - HOME[0] * cb + HOME[1] * sb,
         ];
-        let arm = [HOME[0] + 0.004 * wobble, HOME[1] - 0.003 * wobble, 0.02 * wobble];
+        let arm = [
+            HOME[0] + 0.004 * wobble,
+            HOME[1] - 0.003 * wobble,
+            0.02 * wobble,
+        ];
         b.push(RobotSample {
             t,
             pose: pb,
@@ -89,7 +93,11 @@ pub fn record(n: usize) -> RunRecord {
             q_ref: q,
             p_actual: [q[0] + 0.004 * wobble, q[1] - 0.003 * wobble],
             arm,
-            wrench: [350.0 * (HOME[0] - arm[0]), 44.0 + 525.0 * (HOME[1] - arm[1]), -90.0 * arm[2]],
+            wrench: [
+                350.0 * (HOME[0] - arm[0]),
+                44.0 + 525.0 * (HOME[1] - arm[1]),
+                -90.0 * arm[2],
+            ],
             wrench_desired: [0.0, 44.0, 0.0],
             cmd: [ideal_b[0] + 0.02 * wobble, 0.0, ideal_b[2] - 0.01 * wobble],
             ideal: ideal_b,
@@ -104,7 +112,10 @@ pub fn record(n: usize) -> RunRecord {
     }
     let duration = (n.max(1) - 1) as f64 * dt;
     let planned = vec![
-        (0..=200).map(|k| curve(R12 + k as f64 * 0.05)).map(|p| [p[0], p[1]]).collect(),
+        (0..=200)
+            .map(|k| curve(R12 + k as f64 * 0.05))
+            .map(|p| [p[0], p[1]])
+            .collect(),
         b.iter().step_by(4).map(|s| s.q_ref).collect(),
     ];
     let obstacles = vec![

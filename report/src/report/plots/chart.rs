@@ -32,8 +32,14 @@ pub(crate) fn robot_color(i: usize) -> RGBColor {
 /// Width of every figure, px (the page's content width).
 pub(crate) const FIG_WIDTH: u32 = 1100;
 /// Height of one row of time-series panels, px.
-const PANEL_HEIGHT: u32 = 240;
-const FONT: &str = "sans-serif";
+const PANEL_HEIGHT: u32 = 260;
+pub(crate) const FONT: &str = "sans-serif";
+/// Font sizes in plotters' units (the SVG backend writes size / 1.24 px): captions, axis
+/// descriptions, tick labels, legend.
+pub(crate) const CAPTION_PT: f64 = 19.0;
+pub(crate) const DESC_PT: f64 = 16.0;
+pub(crate) const TICK_PT: f64 = 14.0;
+pub(crate) const LEGEND_PT: f64 = 15.0;
 
 /// One line of a plot.
 #[derive(Clone, Debug)]
@@ -148,16 +154,51 @@ pub(crate) fn legend_glyph<'a, DB: DrawingBackend + 'a>(
         + PathElement::new(vec![(8 + gap, 0), (20, 0)], style)
 }
 
-/// Draws the legend box of a chart in its upper right corner.
-pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>) -> DbResult<DB> {
+/// The corner of the view `x` x `y` whose quarter-width, third-height box holds the fewest
+/// of `points`, so the legend hides as little data as possible (ties: upper right first).
+pub(crate) fn legend_corner(
+    points: impl Iterator<Item = (f64, f64)>,
+    x: (f64, f64),
+    y: (f64, f64),
+) -> SeriesLabelPosition {
+    let (wx, wy) = ((x.1 - x.0) * 0.25, (y.1 - y.0) * 0.34);
+    // Upper right, upper left, lower right, lower left.
+    let mut count = [0usize; 4];
+    for (px, py) in points {
+        let right = px >= x.1 - wx;
+        let left = px <= x.0 + wx;
+        let top = py >= y.1 - wy;
+        let bottom = py <= y.0 + wy;
+        for (k, inside) in [right && top, left && top, right && bottom, left && bottom]
+            .into_iter()
+            .enumerate()
+        {
+            count[k] += usize::from(inside);
+        }
+    }
+    let best = (0..4).min_by_key(|&k| count[k]).unwrap_or(0);
+    [
+        SeriesLabelPosition::UpperRight,
+        SeriesLabelPosition::UpperLeft,
+        SeriesLabelPosition::LowerRight,
+        SeriesLabelPosition::LowerLeft,
+    ][best]
+        .clone()
+}
+
+/// Draws the legend box of a chart at `position`.
+pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    position: SeriesLabelPosition,
+) -> DbResult<DB> {
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(position)
         .margin(6)
         .legend_area_size(24)
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(190, 190, 190))
-        .label_font((FONT, 12))
+        .label_font((FONT, LEGEND_PT))
         .draw()
 }
 
@@ -174,20 +215,21 @@ fn draw_panel(
             .flat_map(|l| l.points.iter().map(|p| p.1)),
     );
     let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, (FONT, 15))
+        .caption(&panel.title, (FONT, CAPTION_PT))
         .margin(8)
         .margin_right(16)
-        .x_label_area_size(38)
-        .y_label_area_size(70)
+        .x_label_area_size(44)
+        .y_label_area_size(78)
         .build_cartesian_2d(t.0..t.1, y0..y1)?;
     chart
         .configure_mesh()
         .x_desc("t [s]")
         .y_desc(panel.y_desc.as_str())
-        .axis_desc_style((FONT, 13))
-        .label_style((FONT, 11))
+        .axis_desc_style((FONT, DESC_PT))
+        .label_style((FONT, TICK_PT))
         .light_line_style(RGBColor(242, 242, 242))
         .bold_line_style(RGBColor(218, 218, 218))
+        .max_light_lines(1)
         .x_labels(10)
         .y_labels(6)
         .draw()?;
@@ -195,7 +237,12 @@ fn draw_panel(
         draw_line(&mut chart, line)?;
     }
     if panel.lines.iter().any(|l| l.label.is_some()) {
-        draw_legend(&mut chart)?;
+        let corner = legend_corner(
+            panel.lines.iter().flat_map(|l| l.points.iter().copied()),
+            t,
+            (y0, y1),
+        );
+        draw_legend(&mut chart, corner)?;
     }
     Ok(())
 }
@@ -227,7 +274,10 @@ pub(crate) fn time_figure(
 }
 
 /// A plotters error as a [`ReportError`] naming the plot.
-pub(crate) fn plot_error(plot: &'static str, e: DrawingAreaErrorKind<std::io::Error>) -> ReportError {
+pub(crate) fn plot_error(
+    plot: &'static str,
+    e: DrawingAreaErrorKind<std::io::Error>,
+) -> ReportError {
     ReportError::Plot {
         plot,
         detail: e.to_string(),
@@ -255,6 +305,17 @@ mod tests {
     }
 
     #[test]
+    fn legend_goes_to_the_emptiest_corner() {
+        let rising: Vec<(f64, f64)> = (0..=100).map(|i| (f64::from(i), f64::from(i))).collect();
+        // A rising line fills the lower left and upper right corners.
+        let c = legend_corner(rising.iter().copied(), (0.0, 100.0), (0.0, 100.0));
+        assert!(matches!(c, SeriesLabelPosition::UpperLeft), "{c:?}");
+        let falling = rising.iter().map(|&(x, y)| (x, 100.0 - y));
+        let c = legend_corner(falling, (0.0, 100.0), (0.0, 100.0));
+        assert!(matches!(c, SeriesLabelPosition::UpperRight), "{c:?}");
+    }
+
+    #[test]
     fn segments_break_at_gaps() {
         let p = [
             (0.0, 1.0),
@@ -270,7 +331,9 @@ mod tests {
 
     #[test]
     fn time_figure_is_one_closed_svg_with_its_labels() {
-        let pts: Vec<(f64, f64)> = (0..50).map(|i| (i as f64 * 0.1, (i as f64).sqrt())).collect();
+        let pts: Vec<(f64, f64)> = (0..50)
+            .map(|i| (i as f64 * 0.1, (i as f64).sqrt()))
+            .collect();
         let panel = Panel {
             title: "Forward velocity".into(),
             y_desc: "v [m/s]".into(),

@@ -12,8 +12,8 @@ use plotters::prelude::*;
 use super::super::decimate;
 use super::MAX_LINE_POINTS;
 use super::chart::{
-    DrawResult, FIG_WIDTH, Line, NEUTRAL, draw_legend, draw_line, inline_svg, plot_error,
-    robot_color,
+    DESC_PT, DrawResult, FIG_WIDTH, FONT, Line, NEUTRAL, TICK_PT, draw_legend, draw_line,
+    inline_svg, legend_corner, plot_error, robot_color,
 };
 use crate::record::{ObstacleShape, RunRecord};
 use crate::report::ReportError;
@@ -22,8 +22,8 @@ use crate::report::ReportError;
 pub(crate) const POSE_EVERY_S: f64 = 2.0;
 
 const MARGIN: u32 = 12;
-const X_LABEL_AREA: u32 = 44;
-const Y_LABEL_AREA: u32 = 64;
+const X_LABEL_AREA: u32 = 50;
+const Y_LABEL_AREA: u32 = 72;
 /// Height limits of the map's plotting area, px: a long straight run stays readable and a
 /// tall map does not scroll forever.
 const MIN_PLOT_H: u32 = 320;
@@ -179,11 +179,26 @@ fn draw(
         .configure_mesh()
         .x_desc("x [m]")
         .y_desc("y [m]")
-        .axis_desc_style(("sans-serif", 13))
-        .label_style(("sans-serif", 11))
+        .axis_desc_style((FONT, DESC_PT))
+        .label_style((FONT, TICK_PT))
         .light_line_style(RGBColor(244, 244, 244))
         .bold_line_style(RGBColor(222, 222, 222))
+        .max_light_lines(4)
         .draw()?;
+
+    // What the legend should not cover: paths, plans and obstacle outlines (thinned).
+    let mut legend_avoid: Vec<(f64, f64)> = Vec::new();
+    for (i, samples) in rec.series.iter().enumerate() {
+        legend_avoid.extend(
+            decimate::stride(samples, 400)
+                .iter()
+                .map(|s| (s.pose[0], s.pose[1])),
+        );
+        if let Some(plan) = rec.planned.get(i) {
+            legend_avoid.extend(decimate::stride(plan, 400).iter().map(|p| (p[0], p[1])));
+        }
+    }
+    legend_avoid.extend(rec.obstacles.iter().flat_map(|o| outline(o).0));
 
     // Obstacles first, so paths stay visible over them.
     let grey = RGBColor(170, 170, 170);
@@ -204,7 +219,10 @@ fn draw(
             }
             let mut closed = pts;
             closed.push(closed[0]);
-            chart.draw_series(std::iter::once(PathElement::new(closed, grey.stroke_width(1))))?;
+            chart.draw_series(std::iter::once(PathElement::new(
+                closed,
+                grey.stroke_width(1),
+            )))?;
         } else {
             let mut closed = pts;
             closed.push(closed[0]);
@@ -260,11 +278,7 @@ fn draw(
                 &mut chart,
                 &Line {
                     label: Some(format!("{} tracked point P", info.name)),
-                    color: RGBColor(
-                        color.0 / 2 + 100,
-                        color.1 / 2 + 100,
-                        color.2 / 2 + 100,
-                    ),
+                    color: RGBColor(color.0 / 2 + 100, color.1 / 2 + 100, color.2 / 2 + 100),
                     dashed: false,
                     width: 1,
                     points: samples
@@ -279,7 +293,10 @@ fn draw(
         let mut arrows = Vec::new();
         for s in &rec.series[i] {
             if s.t >= next && s.pose.iter().all(|v| v.is_finite()) {
-                arrows.push(Polygon::new(arrow(s.pose, arrow_len).to_vec(), color.filled()));
+                arrows.push(Polygon::new(
+                    arrow(s.pose, arrow_len).to_vec(),
+                    color.filled(),
+                ));
                 next = s.t + POSE_EVERY_S;
             }
         }
@@ -304,7 +321,12 @@ fn draw(
     }
 
     // Handover marks H1, H2, ... on every platform's path at the handover time.
-    for (k, e) in rec.events.iter().filter(|e| e.kind == "handover").enumerate() {
+    for (k, e) in rec
+        .events
+        .iter()
+        .filter(|e| e.kind == "handover")
+        .enumerate()
+    {
         for (i, samples) in rec.series.iter().enumerate() {
             let idx = samples.partition_point(|s| s.t < e.t);
             let Some(s) = samples.get(idx).or(samples.last()) else {
@@ -316,12 +338,13 @@ fn draw(
             let color = robot_color(i);
             let mark = EmptyElement::at((s.pose[0], s.pose[1]))
                 + Circle::new((0, 0), 5, color.stroke_width(2))
-                + Text::new(format!("H{}", k + 1), (7, -16), ("sans-serif", 13).into_font());
+                + Text::new(format!("H{}", k + 1), (7, -16), (FONT, DESC_PT).into_font());
             chart.draw_series(std::iter::once(mark))?;
         }
     }
 
-    draw_legend(&mut chart)?;
+    let corner = legend_corner(legend_avoid.into_iter(), view.x, view.y);
+    draw_legend(&mut chart, corner)?;
     root.present()
 }
 
@@ -364,8 +387,9 @@ mod tests {
         let plot_w = FIG_WIDTH - 2 * MARGIN - Y_LABEL_AREA;
         let (plot_h, v) = equal_scale(b, 0.1, plot_w);
         let mut buf = String::new();
-        let root = SVGBackend::with_string(&mut buf, (FIG_WIDTH, plot_h + 2 * MARGIN + X_LABEL_AREA))
-            .into_drawing_area();
+        let root =
+            SVGBackend::with_string(&mut buf, (FIG_WIDTH, plot_h + 2 * MARGIN + X_LABEL_AREA))
+                .into_drawing_area();
         let chart = ChartBuilder::on(&root)
             .margin(MARGIN)
             .x_label_area_size(X_LABEL_AREA)

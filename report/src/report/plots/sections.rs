@@ -105,10 +105,10 @@ pub(crate) fn arm_pose(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>,
                     ],
                 },
                 Panel {
-                    title: format!("{n}: arm orientation theta_a against home"),
-                    y_desc: "theta_a [deg]".into(),
+                    title: format!("{n}: arm orientation θ_a against home"),
+                    y_desc: "θ_a [deg]".into(),
                     lines: vec![
-                        Line::actual(format!("{n} theta_a"), c, &scaled(theta, DEG)),
+                        Line::actual(format!("{n} θ_a"), c, &scaled(theta, DEG)),
                         Line::desired("home".into(), NEUTRAL, &level(t, 0.0)),
                     ],
                 },
@@ -189,7 +189,7 @@ pub(crate) fn velocities(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String
         if info.platform == "omni" {
             lateral.extend(pair(1, "v_y"));
         }
-        angular.extend(pair(2, "omega"));
+        angular.extend(pair(2, "ω"));
     }
     let mut panels = vec![Panel {
         title: "Forward velocity: commanded against ideal (feed-forward)".into(),
@@ -205,7 +205,7 @@ pub(crate) fn velocities(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String
     }
     panels.push(Panel {
         title: "Angular velocity: commanded against ideal".into(),
-        y_desc: "omega [rad/s]".into(),
+        y_desc: "ω [rad/s]".into(),
         lines: angular,
     });
     time_figure("velocities", &panels, 1, t).map(Some)
@@ -299,8 +299,8 @@ pub(crate) fn object(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, R
         },
         Panel {
             title: "Object heading".into(),
-            y_desc: "phi [deg]".into(),
-            lines: vec![Line::actual("object phi".into(), NEUTRAL, &scaled(phi, DEG))],
+            y_desc: "φ [deg]".into(),
+            lines: vec![Line::actual("object φ".into(), NEUTRAL, &scaled(phi, DEG))],
         },
     ];
     if rec.object.iter().any(|o| o.bending_ratio != 0.0) {
