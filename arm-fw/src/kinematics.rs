@@ -65,6 +65,47 @@ pub fn condition_number(j: &Matrix3<f64>, length_scale: f64) -> f64 {
     sqrt(e[2] / e[0])
 }
 
+/// Is `J` (rotation column divided by `length_scale`) better conditioned than `max`? `j_inv`
+/// is `J^-1` if it exists. Same answer as `condition_number(j, length_scale) <= max`, but
+/// cheap in the common case: the Frobenius condition number `|J_s|_F |J_s^-1|_F` bounds the
+/// 2-norm one from above, so a bound within `max` settles it without the eigenvalues; only
+/// otherwise (near a singularity) is the exact value computed. Returns the exact condition
+/// number when it exceeds `max`.
+pub(crate) fn conditioning_exceeds(
+    j: &Matrix3<f64>,
+    j_inv: Option<&Matrix3<f64>>,
+    length_scale: f64,
+    max: f64,
+) -> Option<f64> {
+    if let Some(inv) = j_inv {
+        let mut nj = 0.0;
+        let mut ni = 0.0;
+        for r in 0..3 {
+            for c in 0..3 {
+                // J_s = J D, J_s^-1 = D^-1 J^-1 with D = diag(1, 1, 1 / length_scale).
+                let a = if c == 2 {
+                    j[(r, c)] / length_scale
+                } else {
+                    j[(r, c)]
+                };
+                let b = if r == 2 {
+                    inv[(r, c)] * length_scale
+                } else {
+                    inv[(r, c)]
+                };
+                nj += a * a;
+                ni += b * b;
+            }
+        }
+        let bound = sqrt(nj * ni);
+        if bound.is_finite() && bound <= max {
+            return None;
+        }
+    }
+    let k = condition_number(j, length_scale);
+    (k > max).then_some(k)
+}
+
 /// Tuning of the forward-kinematics Newton iteration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FkConfig {
@@ -240,14 +281,19 @@ pub fn forward_kinematics(
             });
         }
         let j = jacobian(geometry, &pose);
-        let condition = condition_number(&j, config.length_scale);
-        if condition > config.max_condition {
+        let j_inv = j.try_inverse();
+        if let Some(condition) = conditioning_exceeds(
+            &j,
+            j_inv.as_ref(),
+            config.length_scale,
+            config.max_condition,
+        ) {
             return Err(FkError::Singular {
                 iteration,
                 condition,
             });
         }
-        let Some(j_inv) = j.try_inverse() else {
+        let Some(j_inv) = j_inv else {
             return Err(FkError::Singular {
                 iteration,
                 condition: f64::INFINITY,
@@ -342,6 +388,25 @@ mod tests {
             let sol = forward_kinematics(&g, &g.limb_lengths(&pose), &seed, &FkConfig::default())
                 .unwrap();
             prop_assert!(sol.iterations <= 5, "took {} steps", sol.iterations);
+        }
+
+        #[test]
+        fn the_cheap_conditioning_check_decides_as_the_exact_one(pose in workspace_pose(),
+                                                                 max in 1.0..4.0f64,
+                                                                 squash in 0.0..1.0f64) {
+            // Squashing the palm points towards its origin drives J towards singularity.
+            let mut g = ArmGeometry::testbed();
+            for p in &mut g.palm {
+                p[0] *= squash;
+                p[1] *= squash;
+            }
+            let j = jacobian(&g, &pose);
+            let exact = condition_number(&j, 0.12);
+            let got = conditioning_exceeds(&j, j.try_inverse().as_ref(), 0.12, max);
+            prop_assert_eq!(got.is_some(), exact > max, "exact {} max {}", exact, max);
+            if let Some(k) = got {
+                prop_assert_eq!(k.to_bits(), exact.to_bits());
+            }
         }
 
         #[test]

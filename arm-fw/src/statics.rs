@@ -7,7 +7,7 @@
 //! By virtual work `f = J^T tau`, with `J` from [`crate::kinematics::jacobian`].
 
 use crate::geometry::LIMBS;
-use crate::kinematics::condition_number;
+use crate::kinematics::conditioning_exceeds;
 use core::fmt;
 use nalgebra::{Matrix3, Vector3};
 
@@ -64,20 +64,18 @@ pub fn limb_forces_from_wrench(
     if let Some(index) = f.iter().position(|v| !v.is_finite()) {
         return Err(StaticsError::NotFinite { index });
     }
-    let condition = condition_number(j, length_scale);
-    if condition > max_condition {
+    let jt_inv = j.transpose().try_inverse();
+    let j_inv = jt_inv.map(|m| m.transpose());
+    if let Some(condition) = conditioning_exceeds(j, j_inv.as_ref(), length_scale, max_condition) {
         return Err(StaticsError::IllConditioned {
             condition,
             max: max_condition,
         });
     }
-    let jt_inv = j
-        .transpose()
-        .try_inverse()
-        .ok_or(StaticsError::IllConditioned {
-            condition: f64::INFINITY,
-            max: max_condition,
-        })?;
+    let jt_inv = jt_inv.ok_or(StaticsError::IllConditioned {
+        condition: f64::INFINITY,
+        max: max_condition,
+    })?;
     Ok((jt_inv * Vector3::from(*f)).into())
 }
 

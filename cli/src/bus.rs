@@ -1,6 +1,7 @@
-//! The team bus as `palanquin sim` models it: per directed link, seeded loss, latency and
-//! jitter; datagrams are delivered in arrival order. (A `[network]` section with netsim's full
-//! impairment model replaces this where a scenario has one.)
+//! The team bus as `palanquin sim` models it, per directed link between robots: netsim's full
+//! impairment model (the same one the `netsim` proxy runs) on the links a scenario's
+//! `[network]` section configures, and elsewhere the simple `[bus]` model (seeded Bernoulli
+//! loss, latency and jitter). Datagrams are delivered in arrival order.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -17,10 +18,14 @@ pub struct LinkModel {
     pub loss: f64,
 }
 
+/// netsim's model of the configured links, and each robot's endpoint name (by index).
+type Netsim = (palanquin_netsim::Network<(usize, usize)>, Vec<String>);
+
 /// Datagrams in flight between robots (indices), each link with its own random stream.
-#[derive(Debug)]
 pub struct Bus {
     model: LinkModel,
+    /// netsim's model and the robots' names its links use as endpoints.
+    network: Option<Netsim>,
     links: BTreeMap<(usize, usize), ChaCha8Rng>,
     seed: u64,
     in_flight: Vec<(u64, u64, usize, usize, Vec<u8>)>,
@@ -34,6 +39,7 @@ impl Bus {
     pub fn new(model: LinkModel, seed: u64) -> Self {
         Bus {
             model,
+            network: None,
             links: BTreeMap::new(),
             seed,
             in_flight: Vec::new(),
@@ -42,8 +48,30 @@ impl Bus {
         }
     }
 
+    /// Puts netsim's model on the links `config` names; `names[i]` is robot `i`'s endpoint name.
+    pub fn with_network(
+        mut self,
+        config: &palanquin_netsim::NetworkConfig,
+        names: Vec<String>,
+    ) -> Result<Self, palanquin_netsim::ConfigError> {
+        self.network = Some((palanquin_netsim::Network::new(config, 0)?, names));
+        Ok(self)
+    }
+
     /// Sends `datagram` from robot `from` to robot `to` at simulation time `now`.
     pub fn send(&mut self, now: u64, from: usize, to: usize, datagram: &[u8]) {
+        if let Some((net, names)) = &mut self.network
+            && let Some(route) = net.route(&names[from], &names[to])
+        {
+            let c = self.counts.entry((from, to)).or_default();
+            c.0 += 1;
+            if let Some(d) = net.submit(route, now, datagram.to_vec(), (from, to))
+                && matches!(d.outcome, palanquin_netsim::Outcome::Dropped(_))
+            {
+                c.1 += 1;
+            }
+            return;
+        }
         let seed = self.seed;
         let rng = self.links.entry((from, to)).or_insert_with(|| {
             ChaCha8Rng::seed_from_u64(
@@ -70,15 +98,22 @@ impl Bus {
     /// Removes and returns, in arrival order, every datagram that has arrived by `now`:
     /// `(arrival, from, to, bytes)`.
     pub fn deliver(&mut self, now: u64) -> Vec<(u64, usize, usize, Vec<u8>)> {
-        if !self.in_flight.iter().any(|d| d.0 <= now) {
-            return Vec::new();
+        let mut out = Vec::new();
+        if let Some((net, _)) = &mut self.network {
+            while let Some((_, d)) = net.poll(now) {
+                out.push((d.release_ns, d.tag.0, d.tag.1, d.payload));
+            }
         }
-        let (mut due, rest): (Vec<_>, Vec<_>) = self.in_flight.drain(..).partition(|d| d.0 <= now);
-        self.in_flight = rest;
-        due.sort_by_key(|d| (d.0, d.1));
-        due.into_iter()
-            .map(|(at, _, f, t, b)| (at, f, t, b))
-            .collect()
+        if self.in_flight.iter().any(|d| d.0 <= now) {
+            let (mut due, rest): (Vec<_>, Vec<_>) =
+                self.in_flight.drain(..).partition(|d| d.0 <= now);
+            self.in_flight = rest;
+            due.sort_by_key(|d| (d.0, d.1));
+            out.extend(due.into_iter().map(|(at, _, f, t, b)| (at, f, t, b)));
+            // Stable: equal arrival times keep their send order.
+            out.sort_by_key(|d| d.0);
+        }
+        out
     }
 }
 
@@ -106,6 +141,41 @@ mod tests {
         assert!((lost as f64 - 2000.0).abs() < 180.0, "lost {lost}");
         assert_eq!(bus.counts[&(0, 1)], (10_000, lost as u64));
         assert!(got.windows(2).all(|w| w[0].0 <= w[1].0));
+    }
+
+    #[test]
+    fn netsim_links_take_their_impairments_and_others_stay_perfect() {
+        let cfg = palanquin_netsim::NetworkConfig::from_toml_str(
+            "[network]\nseed = 3\n[[network.links]]\nname = \"ab\"\na = \"A\"\nb = \"B\"\n[network.links.a_to_b.impairment]\ndelay = { time_ms = 10.0 }\nloss = { model = \"random\", p = 0.5 }\n",
+        )
+        .unwrap();
+        let mut bus = Bus::new(
+            LinkModel {
+                latency_ns: 0,
+                jitter_ns: 0,
+                loss: 0.0,
+            },
+            1,
+        )
+        .with_network(&cfg, vec!["A".into(), "B".into(), "C".into()])
+        .unwrap();
+        for k in 0..2000u64 {
+            bus.send(k * 1_000_000, 0, 1, &[1]);
+            bus.send(k * 1_000_000, 0, 2, &[2]);
+        }
+        let got = bus.deliver(10_000_000_000);
+        let ab = got.iter().filter(|d| d.2 == 1).count();
+        let ac = got.iter().filter(|d| d.2 == 2).count();
+        assert_eq!(ac, 2000, "no link to C: perfect");
+        assert!(
+            (ab as f64 - 1000.0).abs() < 120.0,
+            "half lost on A->B: {ab}"
+        );
+        assert_eq!(bus.counts[&(0, 1)], (2000, 2000 - ab as u64));
+        assert!(
+            got.iter().filter(|d| d.2 == 1).all(|d| d.0 >= 10_000_000),
+            "delayed 10 ms"
+        );
     }
 
     #[test]

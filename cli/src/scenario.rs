@@ -35,9 +35,13 @@ pub struct Scenario {
     pub world: WorldSection,
     /// The team's task.
     pub task: TaskSection,
-    /// The team bus model.
+    /// The team bus model on links without a `[network]` entry.
     #[serde(default)]
     pub bus: BusSection,
+    /// netsim's impairments per link and direction (links join robots by name, e.g. `a = "A"`,
+    /// `b = "B"`); see netsim/README.md for every parameter.
+    #[serde(default)]
+    pub network: Option<palanquin_netsim::NetworkConfig>,
     /// Per-member settings, by the plant robot's name.
     #[serde(default)]
     pub members: Vec<MemberSection>,
@@ -382,7 +386,23 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
             "latency and jitter must be >= 0".into(),
         ));
     }
+    if let Some(n) = &s.network {
+        n.validate()
+            .map_err(|e| bad(&format!("network.{}", e.path), e.message))?;
+    }
     let names = robot_names(s.world.preset);
+    if let Some(n) = &s.network {
+        for (i, l) in n.links.iter().enumerate() {
+            for (k, e) in [("a", &l.a), ("b", &l.b)] {
+                if !names.contains(&e.as_str()) {
+                    return Err(bad(
+                        &format!("network.links[{i}].{k}"),
+                        format!("no robot `{e}` (robots: {})", names.join(", ")),
+                    ));
+                }
+            }
+        }
+    }
     if !names.contains(&s.task.leader.as_str()) {
         return Err(bad(
             "task.leader",

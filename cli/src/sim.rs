@@ -18,7 +18,7 @@ use palanquin_arm_fw::{
     ArmControlConfig, ArmController, ArmFlags, ArmGeometry, ArmMode, ArmReport, ArmSensors,
     ArmSetpoint,
 };
-use palanquin_follower::{FollowerConfig, PlatformKind};
+use palanquin_follower::{DiffReference, FollowerConfig, PlatformKind};
 use palanquin_formation::drive::LookAhead;
 use palanquin_formation::member::Offset;
 use palanquin_formation::obstacle::{Obstacle, clearance};
@@ -358,6 +358,14 @@ pub fn run(
                 },
                 omni_kp: 1.0,
                 omni_ktheta: 1.0,
+                // A differential drive that holds the object rigidly (the compliant arm) tracks
+                // its arm's home as a rigid point; one whose heading is free under the object
+                // (C's revolute joint) keeps its axle on its formation point.
+                diff_reference: if active {
+                    DiffReference::RigidPoint
+                } else {
+                    DiffReference::AxleTangent
+                },
                 odom_kp: 0.0,
                 v_max: rc.platform.max_speed,
                 omega_max: rc.platform.max_yaw_rate,
@@ -433,6 +441,14 @@ pub fn run(
         },
         seed ^ 0xB05,
     );
+    if let Some(net) = &scn.network {
+        // The run's seed varies netsim's streams too.
+        let mut net = net.clone();
+        net.seed ^= seed.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        bus = bus
+            .with_network(&net, names.clone())
+            .map_err(|e| SimError::World(format!("network.{}: {}", e.path, e.message)))?;
+    }
     let mut inputs = vec![RobotInput::default(); robots.len()];
     let steps = (scn.sim.duration_s / dt).ceil() as u64;
     let mut events = Vec::new();
@@ -835,9 +851,26 @@ fn record(robots: &mut [Robot], out: &StepOutput, t: f64, formation: &mut Acc, l
             [pose.x, pose.y]
         };
         let q = r.actions.q_ref;
+        let h = arm_to_body(r.arm_home[0], r.arm_home[1]);
+        let est_raw = out.robots[i].odometry.pose;
+        let est_pose = Pose2::new(est_raw[0], est_raw[1], est_raw[2]);
+        let est = r.core.pose_estimate(&est_pose).unwrap_or(est_pose);
         if r.core.follower().mode() == palanquin_follower::Mode::Tracking {
-            r.tracking
-                .add((p_actual[0] - q[0]).hypot(p_actual[1] - q[1]));
+            // What each controller steers by: the look-ahead robot its arm (P against Q on its
+            // platform, world frame), the others their odometry estimate against the reference
+            // (plan frame).
+            let err = if active && r.core.follower().config().look_ahead.enabled {
+                let qh = pose.transform_point(h);
+                (p_actual[0] - qh[0]).hypot(p_actual[1] - qh[1])
+            } else {
+                let pe = if diff {
+                    est.transform_point(h)
+                } else {
+                    [est.x, est.y]
+                };
+                (pe[0] - q[0]).hypot(pe[1] - q[1])
+            };
+            r.tracking.add(err);
         }
         let mut desired = [0.0; 3];
         if let Some((_, sp)) = &r.arm {
@@ -855,28 +888,25 @@ fn record(robots: &mut [Robot], out: &StepOutput, t: f64, formation: &mut Acc, l
             }
         }
         if i != li {
-            // Formation error: the member's true tracked point relative to the initial leader's
-            // true frame, against its nominal place.
-            let point = if diff {
-                pose.transform_point(arm_to_body(r.arm_home[0], r.arm_home[1]))
+            // Formation error: the member's rigid point (its arm home for the member that holds
+            // the object rigidly, its platform centre otherwise) relative to the frame robot's
+            // true pose, against its nominal place.
+            let rigid_home =
+                diff && r.core.follower().config().diff_reference == DiffReference::RigidPoint;
+            let point = if rigid_home {
+                pose.transform_point(h)
             } else {
                 [pose.x, pose.y]
             };
             let rel = frame.inverse().transform_point(point);
-            let nominal = if diff {
-                r.offset
-                    .pose()
-                    .transform_point(arm_to_body(r.arm_home[0], r.arm_home[1]))
+            let nominal = if rigid_home {
+                r.offset.pose().transform_point(h)
             } else {
                 [r.offset.x, r.offset.y]
             };
             formation.add((rel[0] - nominal[0]).hypot(rel[1] - nominal[1]));
         }
-        let est = out.robots[i].odometry.pose;
-        let e = r
-            .core
-            .pose_estimate(&Pose2::new(est[0], est[1], est[2]))
-            .unwrap_or(Pose2::new(est[0], est[1], est[2]));
+        let e = est;
         let a = r.actions;
         r.series.push(RobotSample {
             t,

@@ -206,3 +206,105 @@ fn the_same_seed_gives_an_identical_summary() {
     let c = serde_json::to_string(&run(&s, 8).summary).unwrap();
     assert_ne!(a, c, "different seeds must differ (slip noise)");
 }
+
+#[test]
+fn odometry_errors_the_look_ahead_carries_10_m_and_without_it_the_box_falls_within_about_1_m() {
+    let (with, without) = (
+        seeds(&scenario("odometry")),
+        seeds(&scenario("odometry_nola")),
+    );
+    for (w, n) in with.iter().zip(&without) {
+        assert!(
+            w.success,
+            "seed {}: with look-ahead {:?}",
+            w.seed, w.failure
+        );
+        assert!(
+            w.distance_carried_m >= 10.0,
+            "seed {}: carried {}",
+            w.seed,
+            w.distance_carried_m
+        );
+        assert!(
+            !n.success,
+            "seed {}: without look-ahead it succeeded",
+            n.seed
+        );
+        assert!(
+            n.distance_carried_m < 1.5,
+            "seed {}: without look-ahead carried {}",
+            n.seed,
+            n.distance_carried_m
+        );
+    }
+}
+
+#[test]
+fn exp1_survives_twenty_percent_bursty_loss_through_netsims_model() {
+    // Gilbert-Elliott loss on both directions of the A-B link: p = 0.125, r = 0.5, every datagram
+    // lost in the bad state: loss rate p / (p + r) = 20 %, mean burst 1 / r = 2 datagrams.
+    let mut s = scenario("exp1");
+    let net = palanquin_netsim::NetworkConfig::from_toml_str(
+        r#"
+[network]
+seed = 11
+[[network.links]]
+name = "A-B"
+a = "A"
+b = "B"
+[network.links.both.impairment]
+delay = { time_ms = 3.0, jitter_ms = 1.0 }
+loss = { model = "gemodel", p = 0.125, r = 0.5, one_minus_h = 1.0, one_minus_k = 0.0 }
+"#,
+    )
+    .unwrap();
+    s.network = Some(net);
+    // A burst of 25 lost datagrams in a row (0.5 s) is a silent peer; shorter ones are not.
+    s.task.peer_timeout_s = 0.5;
+    let runs = seeds(&s);
+    assert!(failures(&runs).is_empty(), "{:#?}", failures(&runs));
+    let lost: u64 = runs
+        .iter()
+        .flat_map(|r| r.links.iter().map(|l| l.lost))
+        .sum();
+    let sent: u64 = runs
+        .iter()
+        .flat_map(|r| r.links.iter().map(|l| l.sent))
+        .sum();
+    let rate = lost as f64 / sent as f64;
+    assert!((0.17..0.23).contains(&rate), "loss rate {rate}");
+}
+
+#[test]
+fn exp6_the_board_is_carried_through_the_turn_in_at_least_95_percent_of_seeds() {
+    let runs = seeds(&scenario("exp6"));
+    let ok = runs.iter().filter(|r| r.success).count();
+    assert!(
+        ok * 100 >= 95 * runs.len(),
+        "{ok} of {}: {:#?}",
+        runs.len(),
+        failures(&runs)
+    );
+    for r in runs.iter().filter(|r| r.success) {
+        assert!(
+            r.distance_carried_m > 5.0,
+            "seed {}: {}",
+            r.seed,
+            r.distance_carried_m
+        );
+    }
+}
+
+#[test]
+fn exp6_survives_twenty_percent_loss_on_the_bus() {
+    let mut s = scenario("exp6");
+    s.bus.loss = 0.2;
+    let runs = seeds(&s);
+    let ok = runs.iter().filter(|r| r.success).count();
+    assert!(
+        ok * 100 >= 95 * runs.len(),
+        "{ok} of {}: {:#?}",
+        runs.len(),
+        failures(&runs)
+    );
+}

@@ -1,8 +1,10 @@
 //! The follower state machine.
 
-use palanquin_formation::drive::{BodyTwist, LookAhead, diff_drive_follow, omni_track};
+use palanquin_formation::drive::{
+    BodyTwist, LookAhead, diff_drive_body, look_ahead_body, omni_track,
+};
 use palanquin_formation::member::{Offset, member_point, member_state};
-use palanquin_formation::pose::{Pose2, arm_to_body, wrap_angle};
+use palanquin_formation::pose::{Pose2, arm_to_body, rotate, wrap_angle};
 use palanquin_formation::trajectory::{Coverage, State, Trajectory};
 use serde::{Deserialize, Serialize};
 
@@ -16,6 +18,21 @@ pub enum PlatformKind {
     Omni,
 }
 
+/// What a differential drive's reference is.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DiffReference {
+    /// The tracked point (the arm's home) is a rigid point of the formation: for the member
+    /// that holds the object rigidly in heading (the compliant arm's line contact), whose axle
+    /// the formation's turning centre lies on.
+    #[default]
+    RigidPoint,
+    /// The axle centre follows its rigid formation point with the heading of that point's
+    /// velocity (a unicycle can follow any smooth point trajectory that way): for a member
+    /// whose heading is free under the object (a passive revolute joint, or no grasp).
+    AxleTangent,
+}
+
 /// Follower parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -27,6 +44,9 @@ pub struct FollowerConfig {
     /// Look-ahead controller (differential drive with the compliant arm). `home` also defines
     /// the tracked point of a differential drive when the look-ahead is disabled.
     pub look_ahead: LookAhead,
+    /// The reference of a differential drive.
+    #[serde(default)]
+    pub diff_reference: DiffReference,
     /// Position gain of the omnidirectional pose tracker, 1/s.
     pub omni_kp: f64,
     /// Heading gain of the omnidirectional pose tracker, 1/s.
@@ -60,8 +80,9 @@ pub struct FollowerConfig {
 pub struct FollowerInput {
     /// Odometry pose in the follower's own odometry frame.
     pub odometry: Pose2,
-    /// Measured arm tip in the arm frame `[x_a, y_a]` (None: no compliant arm or no reading).
-    pub arm_tip: Option<[f64; 2]>,
+    /// Measured arm effector pose in the arm frame `[x_a, y_a, theta_a]` (None: no compliant
+    /// arm or no reading).
+    pub arm: Option<[f64; 3]>,
 }
 
 /// What the follower is doing.
@@ -101,6 +122,18 @@ pub struct FollowerOutput {
     pub plan_age_ns: u64,
     /// Event raised this step.
     pub event: Option<Event>,
+}
+
+/// Heading and turn rate of a point's velocity; `fallback` when it is (almost) at rest.
+fn tangent(p: &palanquin_formation::member::PointMotion, fallback: f64) -> (f64, f64) {
+    let v2 = p.vel[0] * p.vel[0] + p.vel[1] * p.vel[1];
+    if v2 < 1e-6 {
+        return (fallback, 0.0);
+    }
+    (
+        p.vel[1].atan2(p.vel[0]),
+        (p.vel[0] * p.acc[1] - p.vel[1] * p.acc[0]) / v2,
+    )
 }
 
 /// The follower core.
@@ -269,31 +302,66 @@ impl Follower {
                     omni_track(&est, &pose, ff_motion.vel, omega, c.omni_kp, c.omni_ktheta),
                 )
             }
-            PlatformKind::Diff => {
+            PlatformKind::Diff if c.diff_reference == DiffReference::AxleTangent => {
                 let h = arm_to_body(c.look_ahead.home[0], c.look_ahead.home[1]);
-                let mut q = member_point(&frame, &c.offset, h);
-                q.vel = member_point(&ahead, &c.offset, h).vel;
-                out.q_ref = q.pos;
-                let no_la = LookAhead {
-                    enabled: false,
-                    ..c.look_ahead
-                };
-                let tip = input.arm_tip.unwrap_or(c.look_ahead.home);
-                let la = if input.arm_tip.is_some() {
-                    c.look_ahead
-                } else {
-                    no_la
-                };
-                let ff = diff_drive_follow(q.vel, est.theta, tip, &no_la).unwrap_or_default();
-                let q_est = est.transform_point(h);
+                let nominal_heading = member_state(&frame, &c.offset).0.theta;
+                let (axle, axle_ahead) = (
+                    member_point(&frame, &c.offset, [0.0, 0.0]),
+                    member_point(&ahead, &c.offset, [0.0, 0.0]),
+                );
+                let (th, _) = tangent(&axle, nominal_heading);
+                let (th_a, thdot_a) = tangent(&axle_ahead, nominal_heading);
+                let hq = rotate(h, th);
+                out.q_ref = [axle.pos[0] + hq[0], axle.pos[1] + hq[1]];
+                let ha = rotate(h, th_a);
                 let q_vel = [
-                    q.vel[0] + c.odom_kp * (q.pos[0] - q_est[0]),
-                    q.vel[1] + c.odom_kp * (q.pos[1] - q_est[1]),
+                    axle_ahead.vel[0] - thdot_a * ha[1],
+                    axle_ahead.vel[1] + thdot_a * ha[0],
                 ];
+                let u_ff = rotate(q_vel, -th_a);
+                let ff = diff_drive_body(u_ff, h).unwrap_or_default();
+                let q_est = est.transform_point(h);
+                let fb = rotate(
+                    [
+                        c.odom_kp * (out.q_ref[0] - q_est[0]),
+                        c.odom_kp * (out.q_ref[1] - q_est[1]),
+                    ],
+                    -est.theta,
+                );
                 (
                     ff,
-                    diff_drive_follow(q_vel, est.theta, tip, &la).unwrap_or_default(),
+                    diff_drive_body([u_ff[0] + fb[0], u_ff[1] + fb[1]], h).unwrap_or_default(),
                 )
+            }
+            PlatformKind::Diff => {
+                // The feed-forward is the reference's own motion, expressed with the reference
+                // heading (independent of odometry, whose heading drifts); the feedback is the
+                // look-ahead on the measured arm tip (body frame, no heading needed) and, when
+                // enabled, odometry feedback on the tracked point (with the estimated heading).
+                let h = arm_to_body(c.look_ahead.home[0], c.look_ahead.home[1]);
+                let q = member_point(&frame, &c.offset, h);
+                out.q_ref = q.pos;
+                // The platform's heading: with the arm read, the object's (on plan) minus the
+                // arm's measured angle, which does not drift; else odometry's.
+                let heading = match input.arm {
+                    Some(a) => member_state(&ahead, &c.offset).0.theta - a[2],
+                    None => est.theta,
+                };
+                let u_ff = rotate(member_point(&ahead, &c.offset, h).vel, -heading);
+                let ff = diff_drive_body(u_ff, h).unwrap_or_default();
+                let q_est = est.transform_point(h);
+                let fb = rotate(
+                    [
+                        c.odom_kp * (q.pos[0] - q_est[0]),
+                        c.odom_kp * (q.pos[1] - q_est[1]),
+                    ],
+                    -est.theta,
+                );
+                let la = input
+                    .arm
+                    .map_or([0.0, 0.0], |a| look_ahead_body([a[0], a[1]], &c.look_ahead));
+                let u = [u_ff[0] + fb[0] + la[0], u_ff[1] + fb[1] + la[1]];
+                (ff, diff_drive_body(u, h).unwrap_or_default())
             }
         };
         out.feed_forward = ff;
@@ -374,6 +442,7 @@ mod tests {
                 enabled: true,
             },
             omni_kp: 1.0,
+            diff_reference: DiffReference::RigidPoint,
             omni_ktheta: 1.0,
             odom_kp: 0.0,
             v_max: 1.0,
@@ -403,7 +472,7 @@ mod tests {
                 t,
                 &FollowerInput {
                     odometry: pose,
-                    arm_tip: None,
+                    arm: None,
                 },
             );
             let d = rotate([out.drive.vx, out.drive.vy], pose.theta);
@@ -436,6 +505,49 @@ mod tests {
     }
 
     #[test]
+    fn a_free_heading_member_keeps_its_axle_on_the_formation_through_a_turn() {
+        // A differential drive 1.3 m behind the frame on a 3 m circle: its axle point moves
+        // sideways relative to the formation's heading, which only a free heading can follow.
+        let mut cfg = config(PlatformKind::Diff);
+        cfg.diff_reference = DiffReference::AxleTangent;
+        cfg.look_ahead = LookAhead {
+            gain: 0.0,
+            home: [0.0, 0.5],
+            enabled: false,
+        };
+        cfg.odom_kp = 1.0;
+        let mut f = Follower::new(cfg);
+        let plan = circle_plan(0, 200, 3.0, 0.3);
+        let (frame0, _) = plan.at(0).unwrap();
+        // Start on the axle point, heading along its velocity (the plan is already moving).
+        let axle0 = member_point(&frame0, &f.config().offset, [0.0, 0.0]);
+        let mut pose = Pose2::new(axle0.pos[0], axle0.pos[1], axle0.vel[1].atan2(axle0.vel[0]));
+        f.on_plan(0, plan.clone(), 1);
+        f.set_odom_to_plan(Pose2::default());
+        let mut worst: f64 = 0.0;
+        for k in 0..1500 {
+            let t = k * S / 100;
+            let out = f.step(
+                t,
+                &FollowerInput {
+                    odometry: pose,
+                    arm: None,
+                },
+            );
+            let d = rotate([out.drive.vx, 0.0], pose.theta);
+            pose = Pose2::new(
+                pose.x + d[0] * 0.01,
+                pose.y + d[1] * 0.01,
+                pose.theta + out.drive.omega * 0.01,
+            );
+            let (frame, _) = plan.at(t + S / 100).unwrap();
+            let axle = member_point(&frame, &f.config().offset, [0.0, 0.0]).pos;
+            worst = worst.max((pose.x - axle[0]).hypot(pose.y - axle[1]));
+        }
+        assert!(worst < 0.01, "axle off its formation point by {worst}");
+    }
+
+    #[test]
     fn rides_the_horizon_then_stops_and_says_so() {
         let mut f = Follower::new(config(PlatformKind::Diff));
         let plan = circle_plan(0, 10, 3.0, 0.3); // 0.9 s of horizon
@@ -448,7 +560,7 @@ mod tests {
                 t,
                 &FollowerInput {
                     odometry: pose,
-                    arm_tip: Some([0.254, 0.568]),
+                    arm: Some([0.254, 0.568, 0.0]),
                 },
             );
             if let Some(e) = out.event {
@@ -510,7 +622,7 @@ mod tests {
                     k * S / 100,
                     &FollowerInput {
                         odometry: pose,
-                        arm_tip: None,
+                        arm: None,
                     },
                 );
                 v += (out.drive.vx - v) * (0.01 / 0.1);
@@ -541,7 +653,7 @@ mod tests {
                 k * S / 100,
                 &FollowerInput {
                     odometry: pose,
-                    arm_tip: None,
+                    arm: None,
                 },
             );
             let d = rotate([out.drive.vx, 0.0], pose.theta);
@@ -586,7 +698,7 @@ mod tests {
             0,
             &FollowerInput {
                 odometry: Pose2::new(-1.3, 0.0, 0.0),
-                arm_tip: Some([0.274, 0.538]),
+                arm: Some([0.274, 0.538, 0.0]),
             },
         );
         assert!(
@@ -600,7 +712,7 @@ mod tests {
             S / 100,
             &FollowerInput {
                 odometry: Pose2::new(-1.3, 0.0, 0.0),
-                arm_tip: Some([0.274, 0.538]),
+                arm: Some([0.274, 0.538, 0.0]),
             },
         );
         assert!(out.drive.vx.abs() < 1e-9 && out.drive.omega.abs() < 1e-9);

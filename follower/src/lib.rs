@@ -16,5 +16,6 @@
 pub mod follower;
 
 pub use follower::{
-    Event, Follower, FollowerConfig, FollowerInput, FollowerOutput, Mode, PlatformKind,
+    DiffReference, Event, Follower, FollowerConfig, FollowerInput, FollowerOutput, Mode,
+    PlatformKind,
 };

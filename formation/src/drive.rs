@@ -73,17 +73,33 @@ pub struct LookAhead {
 /// the platform heading `theta`. `None` if `h` lies on the wheel axis (`|f|` < 1 mm), where the
 /// point cannot be steered.
 pub fn diff_drive_point(q_vel: [f64; 2], theta: f64, h: [f64; 2]) -> Option<BodyTwist> {
+    diff_drive_body(rotate(q_vel, -theta), h)
+}
+
+/// Differential-drive command that moves the body point `h` with velocity `u` expressed in the
+/// body frame (the inverse of `u = [v - omega l, omega f]`). `None` if `|f|` < 1 mm.
+pub fn diff_drive_body(u: [f64; 2], h: [f64; 2]) -> Option<BodyTwist> {
     let (f, l) = (h[0], h[1]);
     if f.abs() < 1e-3 {
         return None;
     }
-    let u = rotate(q_vel, -theta);
     let omega = u[1] / f;
     Some(BodyTwist {
         vx: u[0] + omega * l,
         vy: 0.0,
         omega,
     })
+}
+
+/// The look-ahead correction of eqs. (6)-(10), generalised: the body-frame velocity to add to
+/// the home point's so that it moves toward the measured arm tip, `K (P - Q)` in the body frame.
+/// Zero when disabled.
+pub fn look_ahead_body(arm_tip: [f64; 2], la: &LookAhead) -> [f64; 2] {
+    if !la.enabled {
+        return [0.0, 0.0];
+    }
+    let e = arm_to_body(arm_tip[0] - la.home[0], arm_tip[1] - la.home[1]);
+    [la.gain * e[0], la.gain * e[1]]
 }
 
 /// Differential-drive follower command: feed-forward of the home point's reference velocity
@@ -95,13 +111,9 @@ pub fn diff_drive_follow(
     la: &LookAhead,
 ) -> Option<BodyTwist> {
     let h = arm_to_body(la.home[0], la.home[1]);
-    let mut u = rotate(q_ref_vel, -theta);
-    if la.enabled {
-        let e = arm_to_body(arm_tip[0] - la.home[0], arm_tip[1] - la.home[1]);
-        u[0] += la.gain * e[0];
-        u[1] += la.gain * e[1];
-    }
-    diff_drive_point(rotate(u, theta), theta, h)
+    let u = rotate(q_ref_vel, -theta);
+    let c = look_ahead_body(arm_tip, la);
+    diff_drive_body([u[0] + c[0], u[1] + c[1]], h)
 }
 
 /// Omnidirectional command toward a reference pose with world velocity `vel` and angular rate

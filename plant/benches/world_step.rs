@@ -14,15 +14,20 @@ fn bench(c: &mut Criterion) {
     let mut world = World::new(setups::exp6(7)).expect("exp6 config");
     let dt = world.dt();
     let a = world.output().truth.effectors[1].actuators;
-    let squeeze = ArmCommand { actuator_pos: [a[0] + 0.001, a[1] + 0.001, a[2]] };
+    let squeeze = ArmCommand {
+        actuator_pos: [a[0] + 0.001, a[1] + 0.001, a[2]],
+    };
     let mut inp: Vec<RobotInput> = (0..3)
         .map(|i| RobotInput {
-            drive: Some(DriveCommand { velocity: [0.2, 0.0, 0.0], issued_at: 0.0 }),
+            drive: Some(DriveCommand {
+                velocity: [0.2, 0.0, 0.0],
+                issued_at: 0.0,
+            }),
             arm: (i == 1).then_some(squeeze),
             lift: None,
         })
         .collect();
-    let mut step = |world: &mut World, inp: &mut Vec<RobotInput>| {
+    let step = |world: &mut World, inp: &mut [RobotInput]| {
         let t = world.time();
         for i in inp.iter_mut() {
             if let Some(d) = &mut i.drive {
@@ -35,7 +40,11 @@ fn bench(c: &mut Criterion) {
     for _ in 0..2000 {
         step(&mut world, &mut inp);
     }
-    assert!(world.failures().is_empty(), "bench world failed: {:?}", world.failures());
+    assert!(
+        world.failures().is_empty(),
+        "bench world failed: {:?}",
+        world.failures()
+    );
     assert_eq!(world.stability().substeps, 1);
     let mut g = c.benchmark_group("plant");
     const STEPS: u64 = 1000;
@@ -48,7 +57,11 @@ fn bench(c: &mut Criterion) {
         });
     });
     g.finish();
-    assert!(!world.output().truth.object.gone, "the board fell during the benchmark: {:?}", world.failures());
+    assert!(
+        !world.output().truth.object.gone,
+        "the board fell during the benchmark: {:?}",
+        world.failures()
+    );
 }
 
 criterion_group!(benches, bench);

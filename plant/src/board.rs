@@ -40,7 +40,10 @@ pub(crate) struct BoardModel {
     pub(crate) length: f64,
     pub(crate) width: f64,
     ei: f64,
-    section_modulus: f64,
+    /// pi^2 EI, the numerator of the Euler load (N m^2).
+    pi2_ei: f64,
+    /// 1 / (I / c), to turn a moment into the outer-fibre stress (1/m^3).
+    inv_section_modulus: f64,
     strength: f64,
 }
 
@@ -51,7 +54,8 @@ impl BoardModel {
             length: cfg.length,
             width: cfg.width,
             ei: cfg.youngs_modulus * i,
-            section_modulus: i / (0.5 * cfg.thickness),
+            pi2_ei: core::f64::consts::PI * core::f64::consts::PI * cfg.youngs_modulus * i,
+            inv_section_modulus: 0.5 * cfg.thickness / i,
             strength: cfg.flexural_strength,
         }
     }
@@ -59,7 +63,12 @@ impl BoardModel {
     /// Evaluate for weight `weight` (N, the share currently lifted), compression `p` (N) and a
     /// middle support at `support = Some((a, delta))` (m, m). Returns the state and, if the
     /// board fails, why.
-    pub(crate) fn evaluate(&self, weight: f64, p: f64, support: Option<(f64, f64)>) -> (BoardState, Option<BoardBreak>) {
+    pub(crate) fn evaluate(
+        &self,
+        weight: f64,
+        p: f64,
+        support: Option<(f64, f64)>,
+    ) -> (BoardState, Option<BoardBreak>) {
         let l = self.length;
         let w = weight / l;
         let ei = self.ei;
@@ -87,12 +96,12 @@ impl BoardModel {
             }
         }
         let le = if r > 0.0 { a.max(b) } else { l };
-        let p_cr = core::f64::consts::PI * core::f64::consts::PI * ei / (le * le);
+        let p_cr = self.pi2_ei / (le * le);
         let mut state = BoardState {
             compression: p,
             critical_load: p_cr,
             max_moment: m_max,
-            stress: m_max / self.section_modulus,
+            stress: m_max * self.inv_section_modulus,
             centre_reaction: r,
             end_reactions: [r0, rl],
             support_position: support.map(|s| s.0).filter(|&a| a > 0.0 && a < l),
@@ -100,12 +109,21 @@ impl BoardModel {
         if p >= p_cr {
             state.max_moment = f64::INFINITY;
             state.stress = f64::INFINITY;
-            return (state, Some(BoardBreak::Buckled { compression: p, critical: p_cr }));
+            return (
+                state,
+                Some(BoardBreak::Buckled {
+                    compression: p,
+                    critical: p_cr,
+                }),
+            );
         }
         let amp = if p > 0.0 { 1.0 / (1.0 - p / p_cr) } else { 1.0 };
         state.max_moment = m_max * amp;
-        state.stress = state.max_moment / self.section_modulus;
-        let fail = (state.stress > self.strength).then_some(BoardBreak::Overstressed { stress: state.stress, strength: self.strength });
+        state.stress = state.max_moment * self.inv_section_modulus;
+        let fail = (state.stress > self.strength).then_some(BoardBreak::Overstressed {
+            stress: state.stress,
+            strength: self.strength,
+        });
         (state, fail)
     }
 }
@@ -122,7 +140,11 @@ mod tests {
     fn a_level_centre_support_takes_five_eighths_of_the_weight() {
         let (s, f) = model().evaluate(2.0, 0.0, Some((0.75, 0.0)));
         assert!(f.is_none());
-        assert!((s.centre_reaction - 1.25).abs() < 1e-9, "{}", s.centre_reaction);
+        assert!(
+            (s.centre_reaction - 1.25).abs() < 1e-9,
+            "{}",
+            s.centre_reaction
+        );
         assert!((s.end_reactions[0] - 0.375).abs() < 1e-9);
         // Hogging moment over the middle support: w L^2 / 32.
         assert!((s.max_moment - (2.0 / 1.5) * 1.5 * 1.5 / 32.0).abs() < 1e-9);

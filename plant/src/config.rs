@@ -139,7 +139,10 @@ impl PlatformConfig {
     /// 1.5 rad/s^2, 0.1 s lag, 0.25 s watchdog; footprint radius 0.45 m.
     pub fn labmate() -> Self {
         PlatformConfig {
-            drive: DriveConfig::DiffDrive { wheel_radius: 0.0762, wheelbase: 0.5 },
+            drive: DriveConfig::DiffDrive {
+                wheel_radius: 0.0762,
+                wheelbase: 0.5,
+            },
             max_speed: 0.6,
             max_yaw_rate: 1.0,
             max_accel: 0.5,
@@ -154,14 +157,21 @@ impl PlatformConfig {
     /// (the XR4000 is a cylinder of about 0.62 m diameter).
     pub fn xr4000() -> Self {
         PlatformConfig {
-            drive: DriveConfig::Omni { wheel_radius: 0.05, base_radius: 0.25 },
+            drive: DriveConfig::Omni {
+                wheel_radius: 0.05,
+                base_radius: 0.25,
+            },
             footprint_radius: 0.31,
             ..Self::labmate()
         }
     }
 }
 
-/// Wheel encoders and the odometry's error model. All errors default to zero.
+/// Wheel encoders and the drive's error model. All errors default to zero.
+///
+/// The velocity loop and the odometry both assume the nominal geometry; the platform moves by
+/// the true one (see the `platform` and `odometry` modules): errors make the ground truth
+/// drift from the commanded motion, which the odometry keeps reporting.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EncoderConfig {
@@ -169,15 +179,16 @@ pub struct EncoderConfig {
     #[serde(default)]
     pub ticks_per_rev: u32,
     /// Per-wheel relative radius error: the true radius is `nominal * (1 + e)` while the
-    /// odometry assumes the nominal one. Empty = no error; else one entry per wheel
+    /// velocity loop and the odometry assume the nominal one. Empty = no error; else one entry per wheel
     /// (diff drive: left, right; omni: wheels at 0, 120, 240 degrees).
     #[serde(default)]
     pub radius_error: Vec<f64>,
     /// Relative error of the wheelbase (diff drive) or base radius (omni): true = nominal (1 + e).
     #[serde(default)]
     pub base_error: f64,
-    /// Standard deviation of the random slip: each wheel's rotation per step is scaled by
-    /// `1 + slip_std * n`, `n` standard normal (dimensionless).
+    /// Standard deviation of the random slip: each wheel's ground speed per physics substep
+    /// is its rotation times its true radius times `1 + slip_std * n`, `n` standard normal
+    /// (dimensionless). The encoders do not see it.
     #[serde(default)]
     pub slip_std: f64,
 }
@@ -262,7 +273,10 @@ pub struct ActiveArmConfig {
     #[serde(default)]
     pub geometry: ArmGeometryConfig,
     /// Closed-loop position bandwidth of each ball-screw actuator (Hz), first order.
-    /// Assumption: 30 Hz (a DC-motor ball-screw position loop), rate-limited by `max_speed`.
+    /// Assumption: 10 Hz (a DC-motor ball-screw position loop), rate-limited by `max_speed`;
+    /// with the arm-fw controller it gives closed-loop force bandwidths near the paper's
+    /// (stiffness mode on the box about 6 Hz, force mode on a wall about 20 Hz), where 30 Hz gives
+    /// about 90 Hz with a +6 dB resonance (`examples/arm_bandwidth.rs`).
     pub actuator_bandwidth_hz: f64,
     /// Mass of the palm (kg). Assumption: 0.5 (light aluminium plate).
     pub palm_mass: f64,
@@ -284,7 +298,7 @@ impl Default for ActiveArmConfig {
     fn default() -> Self {
         ActiveArmConfig {
             geometry: ArmGeometryConfig::default(),
-            actuator_bandwidth_hz: 30.0,
+            actuator_bandwidth_hz: 10.0,
             palm_mass: 0.5,
             palm_inertia: 0.008,
             limb_damping: 40.0,
@@ -295,7 +309,30 @@ impl Default for ActiveArmConfig {
     }
 }
 
-/// A stiff effector: a palm held at a rest pose on the platform by a 3x3 Cartesian spring.
+/// Default yaw inertia of robot C's arm link about its joint (kg m^2). Assumption: a stiff
+/// 5 kg arm with its palm bracket reaching about 0.4 m, about its end `m L^2 / 3 = 0.27`,
+/// rounded to 0.25 (the palm's own inertia is modelled separately). Lighter links stiffen
+/// the link's mode: with exp. 6's palm spring (about 1.3e4 N m/rad on the link) 0.25 keeps
+/// that world at one substep at 1 kHz; 0.1 would need two.
+pub const DEFAULT_LINK_INERTIA: f64 = 0.25;
+/// Default viscous friction of robot C's passive joint (N m s/rad). Assumption: 0.5, a plain
+/// bearing with a seal; it resists a 1 rad/s platform yaw with 0.5 N m.
+pub const DEFAULT_JOINT_FRICTION: f64 = 0.5;
+
+/// A stiff effector: a palm held at a rest pose by a 3x3 Cartesian spring.
+///
+/// Fork-lift (robot A): the rest pose is fixed on the platform (`mount`).
+///
+/// Passive revolute arm (robot C, "a passive stiff arm with one revolute joint"): a vertical
+/// joint at `joint` on the platform carries a rigid link whose end is the palm's rest pose.
+/// At joint angle `phi = 0` that rest pose is `mount`; in general its position is
+/// `J + R(phi) (mount - J)` and its angle `mount.theta + phi` (arm frame). The joint is free
+/// but for viscous friction and an optional spring to `phi = 0`; the link turns under the
+/// moment of the palm spring about `J` over `link_inertia` (the link's own mass acts only
+/// through that inertia: its centre is assumed on the joint axis's side of negligible
+/// offset, and the platform's acceleration does not load the joint). The joint sensor
+/// reports `phi`. So the platform can yaw and translate under the arm while the palm stays
+/// on the object: only the link length constrains it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StiffEffectorConfig {
@@ -316,6 +353,22 @@ pub struct StiffEffectorConfig {
     pub contact_length: f64,
     /// Standard deviation of the joint sensor (rad for the revolute joint, m for the lift).
     pub joint_noise_std: f64,
+    /// Passive revolute arm only: the joint's position `[x, y]` in the arm frame (m). Absent:
+    /// the platform reference point `[0, 0]` (assumption).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint: Option<[f64; 2]>,
+    /// Passive revolute arm only: yaw inertia of the link about the joint (kg m^2). Absent:
+    /// [`DEFAULT_LINK_INERTIA`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link_inertia: Option<f64>,
+    /// Passive revolute arm only: viscous friction of the joint (N m s/rad). Absent:
+    /// [`DEFAULT_JOINT_FRICTION`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint_friction: Option<f64>,
+    /// Passive revolute arm only: stiffness of an optional spring that pulls the joint back
+    /// to `phi = 0` (N m/rad). Absent: 0 (a free joint).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint_stiffness: Option<f64>,
 }
 
 impl StiffEffectorConfig {
@@ -338,7 +391,19 @@ impl StiffEffectorConfig {
             palm_inertia: i,
             contact_length,
             joint_noise_std: 1e-4,
+            joint: None,
+            link_inertia: None,
+            joint_friction: None,
+            joint_stiffness: None,
         }
+    }
+
+    /// Does this config set any of the revolute joint's fields?
+    pub fn has_joint_fields(&self) -> bool {
+        self.joint.is_some()
+            || self.link_inertia.is_some()
+            || self.joint_friction.is_some()
+            || self.joint_stiffness.is_some()
     }
 }
 
@@ -359,7 +424,12 @@ pub struct LiftConfig {
 
 impl Default for LiftConfig {
     fn default() -> Self {
-        LiftConfig { range: [0.2, 1.0], rest_height: 0.7, bandwidth_hz: 5.0, max_speed: 0.1 }
+        LiftConfig {
+            range: [0.2, 1.0],
+            rest_height: 0.7,
+            bandwidth_hz: 5.0,
+            max_speed: 0.1,
+        }
     }
 }
 
@@ -422,7 +492,13 @@ pub struct BoxConfig {
 impl BoxConfig {
     /// The paper's box at `initial_pose`.
     pub fn paper(initial_pose: [f64; 3]) -> Self {
-        BoxConfig { size: [0.57, 0.5, 0.7], weight: 25.0, friction: 0.5, crush_limit: 150.0, initial_pose }
+        BoxConfig {
+            size: [0.57, 0.5, 0.7],
+            weight: 25.0,
+            friction: 0.5,
+            crush_limit: 150.0,
+            initial_pose,
+        }
     }
 }
 
@@ -634,15 +710,22 @@ pub fn leading_minors(k: &[[f64; 3]; 3]) -> [f64; 3] {
 }
 
 /// Ok if `k` is symmetric (to 1e-9 relative) and positive definite; else why not.
+#[allow(clippy::needless_range_loop)] // k[i][j] against k[j][i] reads best with indices
 pub fn check_positive_definite(k: &[[f64; 3]; 3]) -> Result<(), String> {
-    let scale = (0..3).map(|i| k[i][i].abs()).fold(0.0, f64::max).max(1e-300);
+    let scale = (0..3)
+        .map(|i| k[i][i].abs())
+        .fold(0.0, f64::max)
+        .max(1e-300);
     for i in 0..3 {
         for j in 0..3 {
             if !k[i][j].is_finite() {
                 return Err(format!("entry [{i}][{j}] is not finite"));
             }
             if (k[i][j] - k[j][i]).abs() > 1e-9 * scale {
-                return Err(format!("not symmetric: [{i}][{j}] = {} but [{j}][{i}] = {}", k[i][j], k[j][i]));
+                return Err(format!(
+                    "not symmetric: [{i}][{j}] = {} but [{j}][{i}] = {}",
+                    k[i][j], k[j][i]
+                ));
             }
         }
     }
@@ -664,9 +747,21 @@ impl WorldConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         let bad = |path: String, reason: String| Err(ConfigError::Invalid { path, reason });
         pos("physics_rate_hz", self.physics_rate_hz)?;
+        if !(10.0..=1e6).contains(&self.physics_rate_hz) {
+            return bad(
+                "physics_rate_hz".into(),
+                format!(
+                    "must be within 10..=1e6 Hz (a step is at most 0.1 s), got {}",
+                    self.physics_rate_hz
+                ),
+            );
+        }
         pos("gravity", self.gravity)?;
         if self.robots.is_empty() || self.robots.len() > 4 {
-            return bad("robots".into(), format!("need 1..=4 robots, got {}", self.robots.len()));
+            return bad(
+                "robots".into(),
+                format!("need 1..=4 robots, got {}", self.robots.len()),
+            );
         }
         self.contact.validate()?;
         let (kind, faces_ok): (&str, fn(Face) -> bool) = match &self.object {
@@ -690,25 +785,43 @@ impl WorldConfig {
             match r.grasp {
                 Grasp::Face(f) => {
                     if !faces_ok(f) {
-                        return bad(format!("{p}.grasp"), format!("a {kind} cannot be held on face {f:?}"));
+                        return bad(
+                            format!("{p}.grasp"),
+                            format!("a {kind} cannot be held on face {f:?}"),
+                        );
                     }
                     if kind != "wall" && faces_used.contains(&f) {
-                        return bad(format!("{p}.grasp"), format!("face {f:?} is already held by another robot"));
+                        return bad(
+                            format!("{p}.grasp"),
+                            format!("face {f:?} is already held by another robot"),
+                        );
                     }
                     faces_used.push(f);
                 }
                 Grasp::Support => {
                     if kind != "board" {
-                        return bad(format!("{p}.grasp"), format!("only a board can be supported from below, not a {kind}"));
+                        return bad(
+                            format!("{p}.grasp"),
+                            format!("only a board can be supported from below, not a {kind}"),
+                        );
                     }
                     if !matches!(r.effector, EffectorConfig::ForkLift { .. }) {
-                        return bad(format!("{p}.grasp"), "only a fork-lift can support from below".into());
+                        return bad(
+                            format!("{p}.grasp"),
+                            "only a fork-lift can support from below".into(),
+                        );
                     }
                 }
             }
         }
         if kind == "board" && faces_used.len() != 2 {
-            return bad("robots".into(), format!("a board needs both ends held, found {} end grasps", faces_used.len()));
+            return bad(
+                "robots".into(),
+                format!(
+                    "a board needs both ends held, found {} end grasps",
+                    faces_used.len()
+                ),
+            );
         }
         for (i, o) in self.obstacles.iter().enumerate() {
             o.validate(&format!("obstacles[{i}]"))?;
@@ -721,7 +834,10 @@ fn finite(path: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(ConfigError::Invalid { path: path.into(), reason: format!("must be finite, got {v}") })
+        Err(ConfigError::Invalid {
+            path: path.into(),
+            reason: format!("must be finite, got {v}"),
+        })
     }
 }
 
@@ -729,7 +845,10 @@ fn pos(path: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(ConfigError::Invalid { path: path.into(), reason: format!("must be finite and > 0, got {v}") })
+        Err(ConfigError::Invalid {
+            path: path.into(),
+            reason: format!("must be finite and > 0, got {v}"),
+        })
     }
 }
 
@@ -737,7 +856,10 @@ fn nonneg(path: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(ConfigError::Invalid { path: path.into(), reason: format!("must be finite and >= 0, got {v}") })
+        Err(ConfigError::Invalid {
+            path: path.into(),
+            reason: format!("must be finite and >= 0, got {v}"),
+        })
     }
 }
 
@@ -802,7 +924,11 @@ impl ObstacleConfig {
                 finite_all(&format!("{p}.centre"), centre)?;
                 pos(&format!("{p}.radius"), *radius)
             }
-            ObstacleConfig::Rect { centre, size, angle } => {
+            ObstacleConfig::Rect {
+                centre,
+                size,
+                angle,
+            } => {
                 finite_all(&format!("{p}.centre"), centre)?;
                 pos(&format!("{p}.size[0]"), size[0])?;
                 pos(&format!("{p}.size[1]"), size[1])?;
@@ -818,20 +944,58 @@ impl RobotConfig {
         self.platform.validate(&format!("{p}.platform"))?;
         match &self.effector {
             EffectorConfig::ActiveArm(a) => a.validate(&format!("{p}.effector.active_arm"))?,
-            EffectorConfig::PassiveRevolute(s) => s.validate(&format!("{p}.effector.passive_revolute"))?,
+            EffectorConfig::PassiveRevolute(s) => {
+                let q = format!("{p}.effector.passive_revolute");
+                s.validate(&q)?;
+                {
+                    let j = s.joint.unwrap_or([0.0; 2]);
+                    finite_all(&format!("{q}.joint"), &j)?;
+                    let reach = (s.mount[0] - j[0]).hypot(s.mount[1] - j[1]);
+                    if reach <= 1e-3 {
+                        return Err(ConfigError::Invalid {
+                            path: format!("{q}.joint"),
+                            reason: format!(
+                                "the joint {j:?} must be at least 1 mm from the palm's rest point {:?} (the link carries the palm)",
+                                [s.mount[0], s.mount[1]]
+                            ),
+                        });
+                    }
+                }
+                if let Some(v) = s.link_inertia {
+                    pos(&format!("{q}.link_inertia"), v)?;
+                }
+                if let Some(v) = s.joint_friction {
+                    nonneg(&format!("{q}.joint_friction"), v)?;
+                }
+                if let Some(v) = s.joint_stiffness {
+                    nonneg(&format!("{q}.joint_stiffness"), v)?;
+                }
+            }
             EffectorConfig::ForkLift { arm, lift } => {
                 arm.validate(&format!("{p}.effector.fork_lift.arm"))?;
+                if arm.has_joint_fields() {
+                    return Err(ConfigError::Invalid {
+                        path: format!("{p}.effector.fork_lift.arm"),
+                        reason: "joint, link_inertia, joint_friction and joint_stiffness belong to a passive_revolute arm; the fork-lift has no revolute joint".into(),
+                    });
+                }
                 lift.validate(&format!("{p}.effector.fork_lift.lift"))?;
             }
         }
         if let Some(r) = &self.range_sensor {
             let q = format!("{p}.range_sensor");
             if r.beams == 0 || r.beams > 4096 {
-                return Err(ConfigError::Invalid { path: format!("{q}.beams"), reason: format!("need 1..=4096 beams, got {}", r.beams) });
+                return Err(ConfigError::Invalid {
+                    path: format!("{q}.beams"),
+                    reason: format!("need 1..=4096 beams, got {}", r.beams),
+                });
             }
             nonneg(&format!("{q}.fov"), r.fov)?;
             if r.fov > core::f64::consts::TAU {
-                return Err(ConfigError::Invalid { path: format!("{q}.fov"), reason: format!("at most 2 pi, got {}", r.fov) });
+                return Err(ConfigError::Invalid {
+                    path: format!("{q}.fov"),
+                    reason: format!("at most 2 pi, got {}", r.fov),
+                });
             }
             pos(&format!("{q}.max_range"), r.max_range)?;
             nonneg(&format!("{q}.noise_std"), r.noise_std)?;
@@ -845,11 +1009,17 @@ impl RobotConfig {
 impl PlatformConfig {
     fn validate(&self, p: &str) -> Result<(), ConfigError> {
         match self.drive {
-            DriveConfig::DiffDrive { wheel_radius, wheelbase } => {
+            DriveConfig::DiffDrive {
+                wheel_radius,
+                wheelbase,
+            } => {
                 pos(&format!("{p}.drive.diff_drive.wheel_radius"), wheel_radius)?;
                 pos(&format!("{p}.drive.diff_drive.wheelbase"), wheelbase)?;
             }
-            DriveConfig::Omni { wheel_radius, base_radius } => {
+            DriveConfig::Omni {
+                wheel_radius,
+                base_radius,
+            } => {
                 pos(&format!("{p}.drive.omni.wheel_radius"), wheel_radius)?;
                 pos(&format!("{p}.drive.omni.base_radius"), base_radius)?;
             }
@@ -866,16 +1036,25 @@ impl PlatformConfig {
         if !e.radius_error.is_empty() && e.radius_error.len() != n {
             return Err(ConfigError::Invalid {
                 path: format!("{p}.encoders.radius_error"),
-                reason: format!("need {n} entries (one per wheel) or none, got {}", e.radius_error.len()),
+                reason: format!(
+                    "need {n} entries (one per wheel) or none, got {}",
+                    e.radius_error.len()
+                ),
             });
         }
         for (i, v) in e.radius_error.iter().enumerate() {
             if !(v.is_finite() && *v > -0.5 && *v < 0.5) {
-                return Err(ConfigError::Invalid { path: format!("{p}.encoders.radius_error[{i}]"), reason: format!("must be in (-0.5, 0.5), got {v}") });
+                return Err(ConfigError::Invalid {
+                    path: format!("{p}.encoders.radius_error[{i}]"),
+                    reason: format!("must be in (-0.5, 0.5), got {v}"),
+                });
             }
         }
         if !(e.base_error.is_finite() && e.base_error > -0.5 && e.base_error < 0.5) {
-            return Err(ConfigError::Invalid { path: format!("{p}.encoders.base_error"), reason: format!("must be in (-0.5, 0.5), got {}", e.base_error) });
+            return Err(ConfigError::Invalid {
+                path: format!("{p}.encoders.base_error"),
+                reason: format!("must be in (-0.5, 0.5), got {}", e.base_error),
+            });
         }
         nonneg(&format!("{p}.encoders.slip_std"), e.slip_std)
     }
@@ -890,19 +1069,34 @@ impl ActiveArmConfig {
         }
         finite_all(&format!("{p}.geometry.home"), &g.home)?;
         pos(&format!("{p}.geometry.spring_k"), g.spring_k)?;
-        pos(&format!("{p}.geometry.spring_free_length"), g.spring_free_length)?;
+        pos(
+            &format!("{p}.geometry.spring_free_length"),
+            g.spring_free_length,
+        )?;
         finite_all(&format!("{p}.geometry.stroke"), &g.stroke)?;
-        if g.stroke[0] >= g.stroke[1] {
-            return Err(ConfigError::Invalid { path: format!("{p}.geometry.stroke"), reason: format!("min {} must be below max {}", g.stroke[0], g.stroke[1]) });
+        if g.stroke[0] < 0.0 || g.stroke[0] >= g.stroke[1] {
+            return Err(ConfigError::Invalid {
+                path: format!("{p}.geometry.stroke"),
+                reason: format!(
+                    "need 0 <= min < max (a ball-screw position), got [{}, {}]",
+                    g.stroke[0], g.stroke[1]
+                ),
+            });
         }
         pos(&format!("{p}.geometry.max_speed"), g.max_speed)?;
-        pos(&format!("{p}.actuator_bandwidth_hz"), self.actuator_bandwidth_hz)?;
+        pos(
+            &format!("{p}.actuator_bandwidth_hz"),
+            self.actuator_bandwidth_hz,
+        )?;
         pos(&format!("{p}.palm_mass"), self.palm_mass)?;
         pos(&format!("{p}.palm_inertia"), self.palm_inertia)?;
         nonneg(&format!("{p}.limb_damping"), self.limb_damping)?;
         pos(&format!("{p}.contact_length"), self.contact_length)?;
         nonneg(&format!("{p}.actuator_noise_std"), self.actuator_noise_std)?;
-        nonneg(&format!("{p}.deflection_noise_std"), self.deflection_noise_std)?;
+        nonneg(
+            &format!("{p}.deflection_noise_std"),
+            self.deflection_noise_std,
+        )?;
         // Home must be reachable with the actuators inside their stroke.
         let geo: ArmGeometry = g.into();
         for (i, l) in geo.limb_lengths(&geo.home).iter().enumerate() {
@@ -910,7 +1104,10 @@ impl ActiveArmConfig {
             if a < geo.stroke[0] || a > geo.stroke[1] {
                 return Err(ConfigError::Invalid {
                     path: format!("{p}.geometry"),
-                    reason: format!("limb {i} needs actuator position {a:.4} m at home, outside the stroke {:?}", geo.stroke),
+                    reason: format!(
+                        "limb {i} needs actuator position {a:.4} m at home, outside the stroke {:?}",
+                        geo.stroke
+                    ),
                 });
             }
         }
@@ -921,8 +1118,10 @@ impl ActiveArmConfig {
 impl StiffEffectorConfig {
     fn validate(&self, p: &str) -> Result<(), ConfigError> {
         finite_all(&format!("{p}.mount"), &self.mount)?;
-        check_positive_definite(&self.stiffness)
-            .map_err(|reason| ConfigError::Invalid { path: format!("{p}.stiffness"), reason })?;
+        check_positive_definite(&self.stiffness).map_err(|reason| ConfigError::Invalid {
+            path: format!("{p}.stiffness"),
+            reason,
+        })?;
         for i in 0..3 {
             nonneg(&format!("{p}.damping[{i}]"), self.damping[i])?;
         }
@@ -937,10 +1136,16 @@ impl LiftConfig {
     fn validate(&self, p: &str) -> Result<(), ConfigError> {
         finite_all(&format!("{p}.range"), &self.range)?;
         if self.range[0] >= self.range[1] {
-            return Err(ConfigError::Invalid { path: format!("{p}.range"), reason: format!("min {} must be below max {}", self.range[0], self.range[1]) });
+            return Err(ConfigError::Invalid {
+                path: format!("{p}.range"),
+                reason: format!("min {} must be below max {}", self.range[0], self.range[1]),
+            });
         }
         if !(self.rest_height >= self.range[0] && self.rest_height <= self.range[1]) {
-            return Err(ConfigError::Invalid { path: format!("{p}.rest_height"), reason: format!("{} is outside the range {:?}", self.rest_height, self.range) });
+            return Err(ConfigError::Invalid {
+                path: format!("{p}.rest_height"),
+                reason: format!("{} is outside the range {:?}", self.rest_height, self.range),
+            });
         }
         pos(&format!("{p}.bandwidth_hz"), self.bandwidth_hz)?;
         pos(&format!("{p}.max_speed"), self.max_speed)
@@ -951,7 +1156,11 @@ impl LiftConfig {
 mod tests {
     use super::*;
 
-    const EXP1: [[f64; 3]; 3] = [[20000.0, 0.0, -14000.0], [0.0, 35000.0, 0.0], [-14000.0, 0.0, 6500.0]];
+    const EXP1: [[f64; 3]; 3] = [
+        [20000.0, 0.0, -14000.0],
+        [0.0, 35000.0, 0.0],
+        [-14000.0, 0.0, 6500.0],
+    ];
 
     #[test]
     fn the_printed_passive_matrix_is_rejected_with_the_block_named() {
@@ -975,6 +1184,10 @@ mod tests {
     fn asymmetric_stiffness_is_rejected() {
         let mut k = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         k[0][1] = 0.1;
-        assert!(check_positive_definite(&k).unwrap_err().contains("not symmetric"));
+        assert!(
+            check_positive_definite(&k)
+                .unwrap_err()
+                .contains("not symmetric")
+        );
     }
 }

@@ -45,7 +45,10 @@ pub(crate) struct Contact {
 
 impl Contact {
     pub(crate) fn new(face: Option<Face>) -> Self {
-        Contact { face, ..Default::default() }
+        Contact {
+            face,
+            ..Default::default()
+        }
     }
 
     pub(crate) fn normal(&self) -> f64 {
@@ -54,7 +57,16 @@ impl Contact {
 
     /// Palm-to-face angle (rad).
     pub(crate) fn tilt(&self) -> f64 {
-        self.tilt_sc[0].atan2(self.tilt_sc[1])
+        let [s, c] = self.tilt_sc;
+        // Both vectors are unit length, so the angle is asin(s) while c > 0; its series to
+        // s^5 is exact to double precision below |s| = 0.01 (next term 5 s^7 / 112 < 5e-16)
+        // and spares the atan2 in the common, nearly aligned case.
+        if c > 0.0 && s.abs() < 0.01 {
+            let s2 = s * s;
+            s * (1.0 + s2 * (1.0 / 6.0 + s2 * 3.0 / 40.0))
+        } else {
+            s.atan2(c)
+        }
     }
 
     pub(crate) fn slip(&self) -> f64 {
@@ -64,7 +76,16 @@ impl Contact {
     /// Compute and apply this substep's contact forces. `share`: the weight share (N) this
     /// contact must hold now; `share_full`: the same at full lift (sets the end's mass).
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn compute(&mut self, palm: &mut PalmBody, obj: &mut Object, cfg: &ContactConfig, share: f64, share_full: f64, g: f64, h: f64) {
+    pub(crate) fn compute(
+        &mut self,
+        palm: &mut PalmBody,
+        obj: &mut Object,
+        cfg: &ContactConfig,
+        share: f64,
+        share_full: f64,
+        g: f64,
+        h: f64,
+    ) {
         let Some(face) = self.face else { return };
         let (fc, n, hl) = obj.face(face);
         let t = [-n[1], n[0]];
@@ -178,7 +199,13 @@ impl Contact {
     }
 
     pub(crate) fn hash_into(&self, h: &mut blake3::Hasher) {
-        for v in [self.anchor, self.slip_t, self.slip_z, self.vz, self.lost_for] {
+        for v in [
+            self.anchor,
+            self.slip_t,
+            self.slip_z,
+            self.vz,
+            self.lost_for,
+        ] {
             h.update(&v.to_bits().to_le_bytes());
         }
     }

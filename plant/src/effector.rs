@@ -5,9 +5,14 @@
 //!   stroke ends) in series with linear springs join base points on the platform to points on
 //!   the palm; exact planar kinematics (limb length `l_i = |P_i - B_i|` = actuator + free length
 //!   + deflection, geometry.rs), viscous damping parallel to each spring.
-//! - [`StiffPalm`]: robot C's passive revolute arm and robot A's fork-lift: a palm held at its
-//!   rest pose on the platform by a 3x3 positive-definite Cartesian spring (the paper's passive
-//!   stiffness made positive definite) with damping; the fork adds a vertical lift joint.
+//! - [`StiffPalm`]: robot C's passive revolute arm and robot A's fork-lift: a palm held at a
+//!   rest pose by a 3x3 positive-definite Cartesian spring (the paper's passive stiffness made
+//!   positive definite) with damping. The fork's rest pose is fixed on the platform and it
+//!   adds a vertical lift joint. The revolute arm's rest pose is the end of a rigid link on a
+//!   vertical joint at a base point `J` of the platform ([`RevoluteJoint`]): the link turns
+//!   under the spring's moment about `J`, against viscous friction and an optional spring,
+//!   with its own inertia (the absolute link angle is the state, so a platform yawing under
+//!   a held palm only drags the link through the joint friction).
 //!
 //! A palm's frame: origin at the centre of its contact line, x along the line, y the direction
 //! it pushes. Its world orientation `psi` is the angle of its x axis. Contact wrenches are
@@ -15,9 +20,13 @@
 
 use palanquin_arm_fw::geometry::{ArmGeometry, LIMBS};
 
-use crate::config::{ActiveArmConfig, LiftConfig, StiffEffectorConfig};
+use crate::config::{
+    ActiveArmConfig, DEFAULT_JOINT_FRICTION, DEFAULT_LINK_INERTIA, LiftConfig, StiffEffectorConfig,
+};
 use crate::failure::StrokeEnd;
-use crate::math::{V2, add, arm_to_world, cross, dot, norm, omega_cross, rot, rot_sc, scale, sub, wrap_angle};
+use crate::math::{
+    V2, add, arm_to_world, cross, dot, norm, omega_cross, rot, rot_sc, scale, sub, wrap_angle,
+};
 use crate::platform::Platform;
 
 /// Planar rigid body of a palm.
@@ -70,7 +79,14 @@ impl PalmBody {
         [d[0], d[1], wrap_angle(self.psi - f.angle)]
     }
     pub(crate) fn hash_into(&self, h: &mut blake3::Hasher) {
-        for v in [self.pos[0], self.pos[1], self.psi, self.vel[0], self.vel[1], self.omega] {
+        for v in [
+            self.pos[0],
+            self.pos[1],
+            self.psi,
+            self.vel[0],
+            self.vel[1],
+            self.omega,
+        ] {
             h.update(&v.to_bits().to_le_bytes());
         }
     }
@@ -105,7 +121,10 @@ pub(crate) struct Mount {
 impl Mount {
     pub(crate) fn new(pose: [f64; 3]) -> Self {
         let a = pose[2] - core::f64::consts::FRAC_PI_2;
-        Mount { pose, sc: [a.sin(), a.cos()] }
+        Mount {
+            pose,
+            sc: [a.sin(), a.cos()],
+        }
     }
     /// The mount's frame on `p` now, without trig calls (angle addition on cached values).
     pub(crate) fn frame(&self, p: &Platform) -> Frame {
@@ -123,7 +142,10 @@ impl Mount {
 
 /// Velocity of a platform-fixed point at world position `p`.
 pub(crate) fn platform_point_velocity(p: &Platform, at: V2) -> V2 {
-    add(p.world_velocity(), omega_cross(p.twist[2], sub(at, [p.pose[0], p.pose[1]])))
+    add(
+        p.world_velocity(),
+        omega_cross(p.twist[2], sub(at, [p.pose[0], p.pose[1]])),
+    )
 }
 
 /// Robot B's active compliant arm.
@@ -184,7 +206,8 @@ impl ActiveArm {
     pub(crate) fn step_actuators(&mut self, h: f64) {
         let [lo, hi] = self.geo.stroke;
         for i in 0..LIMBS {
-            let rate = (self.bandwidth * (self.command[i] - self.actuator[i])).clamp(-self.geo.max_speed, self.geo.max_speed);
+            let rate = (self.bandwidth * (self.command[i] - self.actuator[i]))
+                .clamp(-self.geo.max_speed, self.geo.max_speed);
             let a = (self.actuator[i] + rate * h).clamp(lo, hi);
             self.actuator_rate[i] = (a - self.actuator[i]) / h;
             self.actuator[i] = a;
@@ -212,8 +235,15 @@ impl ActiveArm {
             let u = scale(d, 1.0 / l);
             let defl = l - self.actuator[i] - self.geo.spring_free_length;
             self.deflection[i] = defl;
-            let l_rate = dot(u, sub(self.palm.point_velocity(p), platform_point_velocity(platform, b)));
-            let tension = self.geo.spring_k * defl + self.damping * (l_rate - self.actuator_rate[i]);
+            let l_rate = dot(
+                u,
+                sub(
+                    self.palm.point_velocity(p),
+                    platform_point_velocity(platform, b),
+                ),
+            );
+            let tension =
+                self.geo.spring_k * defl + self.damping * (l_rate - self.actuator_rate[i]);
             self.palm.apply(scale(u, -tension), p);
         }
     }
@@ -223,9 +253,9 @@ impl ActiveArm {
         self.palm.relative_pose(&self.mount.frame(platform))
     }
 
-    /// The arm frame's x-axis angle in the world.
-    pub(crate) fn frame_angle(&self, platform: &Platform) -> f64 {
-        self.mount.frame(platform).angle
+    /// The arm frame in the world now.
+    pub(crate) fn frame(&self, platform: &Platform) -> Frame {
+        self.mount.frame(platform)
     }
 
     pub(crate) fn limb_damping(&self) -> f64 {
@@ -233,7 +263,10 @@ impl ActiveArm {
     }
 
     pub(crate) fn spring_energy(&self) -> f64 {
-        self.deflection.iter().map(|d| 0.5 * self.geo.spring_k * d * d).sum()
+        self.deflection
+            .iter()
+            .map(|d| 0.5 * self.geo.spring_k * d * d)
+            .sum()
     }
 
     pub(crate) fn hash_into(&self, h: &mut blake3::Hasher) {
@@ -255,6 +288,55 @@ pub(crate) struct StiffPalm {
     pub(crate) deflection: [f64; 3],
     pub(crate) joint_noise: f64,
     pub(crate) lift: Option<Lift>,
+    pub(crate) joint: Option<RevoluteJoint>,
+}
+
+/// Robot C's passive vertical joint and the rigid link from it to the palm's rest pose.
+#[derive(Clone, Debug)]
+pub(crate) struct RevoluteJoint {
+    /// Joint position `J` in the platform's body frame (x forward, y left) (m).
+    base: V2,
+    /// Rest point minus `J` at `phi = 0`, platform body frame (m).
+    link: V2,
+    /// Absolute (world) link angle: platform heading plus `phi` (rad).
+    angle: f64,
+    /// Its rate (rad/s).
+    rate: f64,
+    /// sin and cos of `angle`.
+    sc: [f64; 2],
+    inertia: f64,
+    friction: f64,
+    stiffness: f64,
+    /// Moment about `J` accumulated this substep (N m).
+    torque: f64,
+    /// Rotational stiffness the palm spring puts on the link at rest, `d^T K d` (N m/rad).
+    k_link: f64,
+    /// Damping the palm spring's damper puts on the link at rest (N m s/rad).
+    c_link: f64,
+}
+
+impl RevoluteJoint {
+    /// Joint angle `phi` relative to the platform (rad).
+    pub(crate) fn phi(&self, platform: &Platform) -> f64 {
+        wrap_angle(self.angle - platform.pose[2])
+    }
+
+    fn world_base(&self, platform: &Platform) -> V2 {
+        let [ps, pc] = platform.sc;
+        add(
+            [platform.pose[0], platform.pose[1]],
+            rot_sc(ps, pc, self.base),
+        )
+    }
+
+    /// Semi-implicit Euler with the moment accumulated this substep.
+    pub(crate) fn integrate(&mut self, h: f64) {
+        self.rate += self.torque * h / self.inertia;
+        self.angle = wrap_angle(self.angle + self.rate * h);
+        let (s, c) = self.angle.sin_cos();
+        self.sc = [s, c];
+        self.torque = 0.0;
+    }
 }
 
 /// The fork-lift's vertical joint.
@@ -266,9 +348,48 @@ pub(crate) struct Lift {
 }
 
 impl StiffPalm {
-    pub(crate) fn new(cfg: &StiffEffectorConfig, lift: Option<&LiftConfig>, platform: &Platform) -> Self {
+    /// A stiff effector; `revolute` makes it robot C's arm (joint fields resolved to their
+    /// defaults), else its rest pose is fixed on the platform.
+    pub(crate) fn new(
+        cfg: &StiffEffectorConfig,
+        lift: Option<&LiftConfig>,
+        revolute: bool,
+        platform: &Platform,
+    ) -> Self {
         let (o, f) = mount_frame(platform.pose, cfg.mount);
+        let joint = revolute.then(|| {
+            let j = cfg.joint.unwrap_or([0.0; 2]);
+            // Arm frame (x right, y forward) to body frame (x forward, y left).
+            let base = [j[1], -j[0]];
+            let link = [cfg.mount[1] - j[1], -(cfg.mount[0] - j[0])];
+            // Lever of the rest pose about J in the rest frame, per radian of link turn:
+            // d = (R_rest^T (z x link), 1); the palm spring then resists with d^T K d.
+            let zl = [-link[1], link[0]];
+            let a = cfg.mount[2] - core::f64::consts::FRAC_PI_2;
+            let d = [rot(-a, zl)[0], rot(-a, zl)[1], 1.0];
+            let mut k_link = 0.0;
+            for r in 0..3 {
+                for c in 0..3 {
+                    k_link += d[r] * cfg.stiffness[r][c] * d[c];
+                }
+            }
+            let c_link = (0..3).map(|r| cfg.damping[r] * d[r] * d[r]).sum();
+            RevoluteJoint {
+                base,
+                link,
+                angle: platform.pose[2],
+                rate: platform.twist[2],
+                sc: platform.sc,
+                inertia: cfg.link_inertia.unwrap_or(DEFAULT_LINK_INERTIA),
+                friction: cfg.joint_friction.unwrap_or(DEFAULT_JOINT_FRICTION),
+                stiffness: cfg.joint_stiffness.unwrap_or(0.0),
+                torque: 0.0,
+                k_link,
+                c_link,
+            }
+        });
         StiffPalm {
+            joint,
             mount: Mount::new(cfg.mount),
             k: cfg.stiffness,
             c: cfg.damping,
@@ -286,26 +407,72 @@ impl StiffPalm {
             },
             deflection: [0.0; 3],
             joint_noise: cfg.joint_noise_std,
-            lift: lift.map(|l| Lift { cfg: l.clone(), height: l.rest_height, command: l.rest_height }),
+            lift: lift.map(|l| Lift {
+                cfg: l.clone(),
+                height: l.rest_height,
+                command: l.rest_height,
+            }),
         }
     }
 
-    /// Spring-damper wrench from the rest frame on the palm.
+    /// The rest frame in the world now: the mount on the platform, or the link's end.
+    pub(crate) fn rest_frame(&self, platform: &Platform) -> Frame {
+        match &self.joint {
+            None => self.mount.frame(platform),
+            Some(j) => {
+                let jw = j.world_base(platform);
+                let [ls, lc] = j.sc;
+                let [ms, mc] = self.mount.sc;
+                Frame {
+                    origin: add(jw, rot_sc(ls, lc, j.link)),
+                    angle: j.angle - core::f64::consts::FRAC_PI_2 + self.mount.pose[2],
+                    s: ls * mc + lc * ms,
+                    c: lc * mc - ls * ms,
+                }
+            }
+        }
+    }
+
+    /// Spring-damper wrench from the rest frame on the palm, and its reaction on the link.
     pub(crate) fn apply_spring(&mut self, platform: &Platform) {
-        let fr = self.mount.frame(platform);
+        let fr = self.rest_frame(platform);
         let e = self.palm.relative_pose(&fr);
         self.deflection = e;
-        let v_rest = platform_point_velocity(platform, fr.origin);
+        let (v_rest, w_rest, jw) = match &self.joint {
+            None => (
+                platform_point_velocity(platform, fr.origin),
+                platform.twist[2],
+                [0.0; 2],
+            ),
+            Some(j) => {
+                let jw = j.world_base(platform);
+                let v = add(
+                    platform_point_velocity(platform, jw),
+                    omega_cross(j.rate, sub(fr.origin, jw)),
+                );
+                (v, j.rate, jw)
+            }
+        };
         let v_rel = rot_sc(-fr.s, fr.c, sub(self.palm.vel, v_rest));
-        let w_rel = self.palm.omega - platform.twist[2];
+        let w_rel = self.palm.omega - w_rest;
         let rate = [v_rel[0], v_rel[1], w_rel];
         let mut w = [0.0; 3];
         for (r, wr) in w.iter_mut().enumerate() {
-            *wr = -(self.k[r][0] * e[0] + self.k[r][1] * e[1] + self.k[r][2] * e[2]) - self.c[r] * rate[r];
+            *wr = -(self.k[r][0] * e[0] + self.k[r][1] * e[1] + self.k[r][2] * e[2])
+                - self.c[r] * rate[r];
         }
         let fw = rot_sc(fr.s, fr.c, [w[0], w[1]]);
         self.palm.force = add(self.palm.force, fw);
         self.palm.torque += w[2];
+        if let Some(j) = &mut self.joint {
+            // Reaction on the link: -fw at the palm centre and -w[2]; plus the joint's
+            // friction and spring against the platform.
+            let phi = wrap_angle(j.angle - platform.pose[2]);
+            j.torque += -cross(sub(self.palm.pos, jw), fw)
+                - w[2]
+                - j.friction * (j.rate - platform.twist[2])
+                - j.stiffness * phi;
+        }
     }
 
     pub(crate) fn step_lift(&mut self, h: f64) {
@@ -317,6 +484,8 @@ impl StiffPalm {
         }
     }
 
+    /// Spring energy of the palm's deflection, plus the link's kinetic energy and the joint
+    /// spring's energy for the revolute arm (J).
     pub(crate) fn spring_energy(&self) -> f64 {
         let e = self.deflection;
         let mut s = 0.0;
@@ -325,22 +494,45 @@ impl StiffPalm {
                 s += e[r] * self.k[r][c] * e[c];
             }
         }
-        0.5 * s
+        let link = self
+            .joint
+            .as_ref()
+            .map_or(0.0, |j| 0.5 * j.inertia * j.rate * j.rate);
+        0.5 * s + link
     }
 
     /// Per-DOF bounds of `M^-1 K` and `M^-1 C` from the rest spring (see world.rs).
     pub(crate) fn stiffness_trace(&self) -> (f64, f64) {
         // Gershgorin on M^-1/2 K M^-1/2 (mass m for x, y; inertia I for theta).
         let mass = [self.palm.mass, self.palm.mass, self.palm.inertia];
-        let row = |r: usize| (0..3).map(|j| self.k[r][j].abs() / (mass[r] * mass[j]).sqrt()).sum::<f64>();
+        let row = |r: usize| {
+            (0..3)
+                .map(|j| self.k[r][j].abs() / (mass[r] * mass[j]).sqrt())
+                .sum::<f64>()
+        };
         let (m, i) = (self.palm.mass, self.palm.inertia);
-        (row(0).max(row(1)).max(row(2)), (self.c[0] / m).max(self.c[1] / m).max(self.c[2] / i))
+        // The link is a further body on the same spring: add its rotational bound (a sum of
+        // bounds stays an upper bound of the coupled pair).
+        let (kl, cl) = self.joint.as_ref().map_or((0.0, 0.0), |j| {
+            (
+                (j.k_link + j.stiffness) / j.inertia,
+                (j.c_link + j.friction) / j.inertia,
+            )
+        });
+        (
+            row(0).max(row(1)).max(row(2)) + kl,
+            (self.c[0] / m).max(self.c[1] / m).max(self.c[2] / i) + cl,
+        )
     }
 
     pub(crate) fn hash_into(&self, h: &mut blake3::Hasher) {
         self.palm.hash_into(h);
         if let Some(l) = &self.lift {
             h.update(&l.height.to_bits().to_le_bytes());
+        }
+        if let Some(j) = &self.joint {
+            h.update(&j.angle.to_bits().to_le_bytes());
+            h.update(&j.rate.to_bits().to_le_bytes());
         }
     }
 }

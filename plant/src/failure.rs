@@ -127,7 +127,11 @@ impl fmt::Display for Failure {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Failure::Dropped { robot, name, cause } => match cause {
-                DropCause::Slipped { slip, needed, capacity } => write!(
+                DropCause::Slipped {
+                    slip,
+                    needed,
+                    capacity,
+                } => write!(
                     f,
                     "dropped at robot {robot} ({name}): friction cone violated, slipped {:.1} mm \
                      (friction needed {needed:.2} N > capacity mu*N = {capacity:.2} N)",
@@ -146,11 +150,19 @@ impl fmt::Display for Failure {
                     duration * 1e3
                 ),
             },
-            Failure::Crushed { robot, name, normal_force, limit } => write!(
+            Failure::Crushed {
+                robot,
+                name,
+                normal_force,
+                limit,
+            } => write!(
                 f,
                 "crushed at robot {robot} ({name}): normal force {normal_force:.1} N above the limit {limit:.1} N"
             ),
-            Failure::BoardBroken(BoardBreak::Buckled { compression, critical }) => write!(
+            Failure::BoardBroken(BoardBreak::Buckled {
+                compression,
+                critical,
+            }) => write!(
                 f,
                 "board broken: compression {compression:.2} N reached the buckling load {critical:.2} N"
             ),
@@ -160,7 +172,13 @@ impl fmt::Display for Failure {
                 stress * 1e-6,
                 strength * 1e-6
             ),
-            Failure::ArmStrokeEnd { robot, name, actuator, end, position } => write!(
+            Failure::ArmStrokeEnd {
+                robot,
+                name,
+                actuator,
+                end,
+                position,
+            } => write!(
                 f,
                 "arm of robot {robot} ({name}): actuator {actuator} at its {} stroke end ({:.1} mm)",
                 match end {
@@ -169,8 +187,15 @@ impl fmt::Display for Failure {
                 },
                 position * 1e3
             ),
-            Failure::Collision { body, name, obstacle } => match body {
-                Body::Platform(i) => write!(f, "collision: platform of robot {i} ({name}) hit obstacle {obstacle}"),
+            Failure::Collision {
+                body,
+                name,
+                obstacle,
+            } => match body {
+                Body::Platform(i) => write!(
+                    f,
+                    "collision: platform of robot {i} ({name}) hit obstacle {obstacle}"
+                ),
                 Body::Object => write!(f, "collision: the object hit obstacle {obstacle}"),
             },
         }

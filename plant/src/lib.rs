@@ -37,6 +37,7 @@ pub mod odometry;
 pub mod platform;
 pub mod range;
 pub mod setups;
+mod wheels;
 pub mod world;
 
 pub use board::BoardState;
@@ -47,6 +48,6 @@ pub use odometry::Odometry;
 pub use platform::DriveCommand;
 pub use range::RangeScan;
 pub use world::{
-    ContactTruth, EffectorTruth, GroundTruth, JointSensors, ObjectTruth, PlatformTruth, RobotInput, RobotOutput, Stability,
-    StepOutput, World,
+    ContactTruth, EffectorTruth, GroundTruth, JointSensors, ObjectTruth, PlatformTruth, RobotInput,
+    RobotOutput, Stability, StepOutput, World,
 };

@@ -90,7 +90,13 @@ pub fn integrate_twist(pose: [f64; 3], twist: [f64; 3], dt: f64) -> [f64; 3] {
 }
 
 /// [`integrate_twist`] with the sine and cosine of `pose[2]` already known.
-pub(crate) fn integrate_twist_sc(pose: [f64; 3], s: f64, c: f64, twist: [f64; 3], dt: f64) -> [f64; 3] {
+pub(crate) fn integrate_twist_sc(
+    pose: [f64; 3],
+    s: f64,
+    c: f64,
+    twist: [f64; 3],
+    dt: f64,
+) -> [f64; 3] {
     let [vx, vy, w] = twist;
     let x = w * dt;
     // Body-frame displacement of the exponential map: sin(x)/x and (1 - cos x)/x. Below
@@ -98,7 +104,10 @@ pub(crate) fn integrate_twist_sc(pose: [f64; 3], s: f64, c: f64, twist: [f64; 3]
     // x^6/5040 < 2e-16) and avoid both trig calls and 0/0.
     let (a, b) = if x.abs() < 1e-2 {
         let x2 = x * x;
-        (1.0 - x2 / 6.0 + x2 * x2 / 120.0, x * (0.5 - x2 / 24.0 + x2 * x2 / 720.0))
+        (
+            1.0 - x2 / 6.0 + x2 * x2 / 120.0,
+            x * (0.5 - x2 / 24.0 + x2 * x2 / 720.0),
+        )
     } else {
         (x.sin() / x, (1.0 - x.cos()) / x)
     };
@@ -143,7 +152,10 @@ mod tests {
         for _ in 0..n {
             p = integrate_twist(p, [1.0, 0.0, w], t / n as f64);
         }
-        assert!((p[0] - 2.0).abs() < 1e-9 && (p[1] - 2.0).abs() < 1e-9, "{p:?}");
+        assert!(
+            (p[0] - 2.0).abs() < 1e-9 && (p[1] - 2.0).abs() < 1e-9,
+            "{p:?}"
+        );
         assert!((p[2] - core::f64::consts::FRAC_PI_2).abs() < 1e-9);
     }
 

@@ -60,15 +60,36 @@ impl Object {
             }
         };
         match cfg {
-            ObjectConfig::Box(b) => base(Shape::Box, b.initial_pose, [b.size[0], b.size[1]], b.weight, b.friction, b.crush_limit),
-            ObjectConfig::Board(b) => base(Shape::Board(BoardModel::new(b)), b.initial_pose, [b.length, b.width], b.weight, b.friction, b.crush_limit),
+            ObjectConfig::Box(b) => base(
+                Shape::Box,
+                b.initial_pose,
+                [b.size[0], b.size[1]],
+                b.weight,
+                b.friction,
+                b.crush_limit,
+            ),
+            ObjectConfig::Board(b) => base(
+                Shape::Board(BoardModel::new(b)),
+                b.initial_pose,
+                [b.length, b.width],
+                b.weight,
+                b.friction,
+                b.crush_limit,
+            ),
             ObjectConfig::Wall(w) => Object {
                 mass: f64::INFINITY,
                 inertia: f64::INFINITY,
                 weight: 0.0,
                 crush_limit: f64::INFINITY,
                 half: [0.0, 0.5 * w.length],
-                ..base(Shape::Wall, w.pose, [0.0, w.length], 0.0, w.friction, f64::INFINITY)
+                ..base(
+                    Shape::Wall,
+                    w.pose,
+                    [0.0, w.length],
+                    0.0,
+                    w.friction,
+                    f64::INFINITY,
+                )
             },
         }
     }
@@ -129,7 +150,14 @@ impl Object {
     }
 
     pub(crate) fn hash_into(&self, h: &mut blake3::Hasher) {
-        for v in [self.pos[0], self.pos[1], self.phi, self.vel[0], self.vel[1], self.omega] {
+        for v in [
+            self.pos[0],
+            self.pos[1],
+            self.phi,
+            self.vel[0],
+            self.vel[1],
+            self.omega,
+        ] {
             h.update(&v.to_bits().to_le_bytes());
         }
         h.update(&[self.gone as u8]);

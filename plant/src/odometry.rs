@@ -1,23 +1,24 @@
 //! Wheel encoders and dead-reckoning odometry, kept apart from ground truth.
 //!
-//! The true wheels turn with the platform's true motion over the *true* geometry
-//! (radius `r (1 + e_i)`, base `b (1 + e_b)`), scaled per step by a random slip factor
-//! `1 + slip_std n`; the encoders count that rotation (quantised to ticks if configured); the
-//! odometry integrates the counted rotation with the *nominal* geometry, using the same SE(2)
-//! exponential as the truth. With zero errors and no quantisation it equals the truth to
-//! rounding.
+//! The drive's velocity loop turns each wheel at the speed the nominal geometry asks for the
+//! drive twist (the private `wheels` module); the encoders count that rotation (quantised to
+//! ticks if configured), and the odometry integrates the counted rotation with the same *nominal*
+//! geometry and the same SE(2) exponential as the truth. Without quantisation it therefore
+//! reports the commanded (limited, lagged) motion to rounding, whatever the true radii,
+//! wheelbase or slip: those move the ground truth instead ([`crate::platform`]), which is how
+//! real dead reckoning drifts. With zero errors odometry equals the truth to rounding.
 //!
-//! Diff drive: wheel ground speeds `v -/+ omega b / 2` (left, right). Omni: three omni-wheels
-//! at angles `alpha_i = 0, 120, 240 deg` on radius `R`, rolling along `(-sin alpha_i, cos alpha_i)`,
-//! ground speed `-sin(alpha_i) vx + cos(alpha_i) vy + R omega`.
+//! Closed form, diff drive with right / left radius errors `e_r`, `e_l` and a straight
+//! command: odometry shows a straight line of length `d`; the truth follows a circle of
+//! curvature `(e_r - e_l) / (b (1 + (e_l + e_r) / 2))` for a length `d (1 + (e_l + e_r) / 2)`,
+//! so the lateral error grows as `d^2`. A base error `e_b` alone turns the truth by
+//! `1 / (1 + e_b)` of the odometry's turn.
 
 use core::f64::consts::TAU;
 
-use rand::Rng;
-use rand_distr::StandardNormal;
-
-use crate::config::{DriveConfig, PlatformConfig};
+use crate::config::PlatformConfig;
 use crate::math::integrate_twist_sc;
+use crate::wheels::Wheels;
 
 /// What the platform's odometry reports each step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -35,20 +36,12 @@ pub struct Odometry {
     pub wheels: u8,
 }
 
-const OMNI_SIN: [f64; 3] = [0.0, 0.866_025_403_784_438_6, -0.866_025_403_784_438_6];
-const OMNI_COS: [f64; 3] = [1.0, -0.5, -0.5];
-
 #[derive(Clone, Debug)]
 pub(crate) struct Encoders {
-    omni: bool,
-    r_nom: f64,
-    b_nom: f64,
-    /// Reciprocal of the true wheel radii (1/m).
-    inv_r_true: [f64; 3],
-    b_true: f64,
+    wheels: Wheels,
+    inv_r_nom: f64,
     ticks_per_rev: u32,
-    slip_std: f64,
-    /// True accumulated wheel rotation (rad).
+    /// Accumulated wheel rotation (rad).
     angle: [f64; 3],
     measured: [f64; 3],
     /// sin and cos of the odometry heading.
@@ -58,44 +51,31 @@ pub(crate) struct Encoders {
 
 impl Encoders {
     pub(crate) fn new(cfg: &PlatformConfig, pose: [f64; 3]) -> Self {
-        let (omni, r_nom, b_nom) = match cfg.drive {
-            DriveConfig::DiffDrive { wheel_radius, wheelbase } => (false, wheel_radius, wheelbase),
-            DriveConfig::Omni { wheel_radius, base_radius } => (true, wheel_radius, base_radius),
-        };
-        let e = &cfg.encoders;
-        let inv_r_true = core::array::from_fn(|i| 1.0 / (r_nom * (1.0 + e.radius_error.get(i).copied().unwrap_or(0.0))));
+        let wheels = Wheels::new(cfg);
         Encoders {
-            omni,
-            r_nom,
-            b_nom,
-            inv_r_true,
-            b_true: b_nom * (1.0 + e.base_error),
-            ticks_per_rev: e.ticks_per_rev,
-            slip_std: e.slip_std,
+            inv_r_nom: 1.0 / wheels.r_nom,
+            ticks_per_rev: cfg.encoders.ticks_per_rev,
             angle: [0.0; 3],
             measured: [0.0; 3],
             sc: [pose[2].sin(), pose[2].cos()],
-            out: Odometry { pose, wheels: if omni { 3 } else { 2 }, ..Odometry::default() },
+            out: Odometry {
+                pose,
+                wheels: wheels.count as u8,
+                ..Odometry::default()
+            },
+            wheels,
         }
     }
 
-    /// Advance by one step in which the platform executed `twist` (true body twist) over `dt`.
-    pub(crate) fn update<R: Rng>(&mut self, twist: [f64; 3], dt: f64, rng: &mut R) {
-        let n = self.out.wheels as usize;
-        let ground: [f64; 3] = if self.omni {
-            core::array::from_fn(|i| -OMNI_SIN[i] * twist[0] + OMNI_COS[i] * twist[1] + self.b_true * twist[2])
-        } else {
-            let h = 0.5 * self.b_true * twist[2];
-            [twist[0] - h, twist[0] + h, 0.0]
-        };
+    /// Advance by one step in which the velocity loop realised the drive twist `twist` over
+    /// `dt` (the wheels turned at its nominal inverse kinematics).
+    pub(crate) fn update(&mut self, twist: [f64; 3], dt: f64) {
+        let n = self.wheels.count;
+        let ground = self.wheels.nominal_ground_speeds(twist);
+        let r_nom = self.wheels.r_nom;
         let mut delta = [0.0; 3];
         for i in 0..n {
-            let slip = if self.slip_std > 0.0 {
-                1.0 + self.slip_std * rng.sample::<f64, _>(StandardNormal)
-            } else {
-                1.0
-            };
-            self.angle[i] += ground[i] * dt * self.inv_r_true[i] * slip;
+            self.angle[i] += ground[i] * dt * self.inv_r_nom;
             let m = if self.ticks_per_rev > 0 {
                 let t = (self.angle[i] * self.ticks_per_rev as f64 / TAU).floor();
                 self.out.ticks[i] = t as i64;
@@ -103,20 +83,11 @@ impl Encoders {
             } else {
                 self.angle[i]
             };
-            delta[i] = (m - self.measured[i]) * self.r_nom;
+            delta[i] = (m - self.measured[i]) * r_nom;
             self.measured[i] = m;
             self.out.wheel_angle[i] = m;
         }
-        let body = if self.omni {
-            let s = 2.0 / 3.0;
-            [
-                -s * (OMNI_SIN[0] * delta[0] + OMNI_SIN[1] * delta[1] + OMNI_SIN[2] * delta[2]),
-                s * (OMNI_COS[0] * delta[0] + OMNI_COS[1] * delta[1] + OMNI_COS[2] * delta[2]),
-                (delta[0] + delta[1] + delta[2]) / (3.0 * self.b_nom),
-            ]
-        } else {
-            [0.5 * (delta[0] + delta[1]), 0.0, (delta[1] - delta[0]) / self.b_nom]
-        };
+        let body = self.wheels.body_twist(delta, self.wheels.b_nom);
         let inv_dt = 1.0 / dt;
         let v = [body[0] * inv_dt, body[1] * inv_dt, body[2] * inv_dt];
         self.out.velocity = v;

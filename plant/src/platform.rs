@@ -8,9 +8,23 @@
 //! Body twist `(vx, vy, omega)`: x forward, y left; a differential drive has `vy = 0` and
 //! ignores a commanded `vy`. Pose integration is the exact SE(2) exponential of the twist
 //! (unicycle `x' = v cos theta`, PAPER.md eq. 9, for the differential drive).
+//!
+//! Actuation goes through the wheels: command -> limits and lag (the *drive twist*, what the
+//! velocity loop realises on its encoders) -> wheel speeds by the nominal inverse kinematics
+//! -> the *true* body twist by the true wheel radii, the true wheelbase / base radius and the
+//! random slip (the private `wheels` module) -> pose integration. So encoder errors make the ground
+//! truth drift away from the commanded motion, which the odometry keeps reporting. Example,
+//! diff drive with wheelbase `b`, right and left radius errors `e_r`, `e_l`, straight command
+//! `v`: the platform really turns at `(v / b) (e_r - e_l)` and moves at
+//! `v (1 + (e_l + e_r) / 2)`, a circle of curvature `(e_r - e_l) / (b (1 + (e_l + e_r) / 2))`
+//! whatever the speed profile, so its lateral drift grows quadratically with the distance.
+//! With every error zero the drive twist is executed exactly (bit for bit).
+
+use rand::Rng;
 
 use crate::config::PlatformConfig;
 use crate::math::integrate_twist_sc;
+use crate::wheels::Wheels;
 
 /// A drive command: body-frame velocities and the plant time it was issued (for the watchdog).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -29,8 +43,11 @@ pub(crate) struct Platform {
     lag: f64,
     timeout: f64,
     pub(crate) pose: [f64; 3],
-    /// Body twist actually executed.
+    /// Body twist the velocity loop realises on the wheel encoders (limited, lagged command).
+    pub(crate) drive_twist: [f64; 3],
+    /// Body twist actually executed over the ground (true wheel geometry and slip).
     pub(crate) twist: [f64; 3],
+    wheels: Wheels,
     last: Option<DriveCommand>,
     pub(crate) braking: bool,
     /// sin and cos of `pose[2]`, kept current.
@@ -43,12 +60,22 @@ impl Platform {
     pub(crate) fn new(cfg: &PlatformConfig, pose: [f64; 3]) -> Self {
         let omni = cfg.drive.is_omni();
         Platform {
-            speed_limit: [cfg.max_speed, if omni { cfg.max_speed } else { 0.0 }, cfg.max_yaw_rate],
-            accel_limit: [cfg.max_accel, if omni { cfg.max_accel } else { 0.0 }, cfg.max_yaw_accel],
+            speed_limit: [
+                cfg.max_speed,
+                if omni { cfg.max_speed } else { 0.0 },
+                cfg.max_yaw_rate,
+            ],
+            accel_limit: [
+                cfg.max_accel,
+                if omni { cfg.max_accel } else { 0.0 },
+                cfg.max_yaw_accel,
+            ],
             lag: cfg.lag_time_constant,
             timeout: cfg.watchdog_timeout,
             pose,
+            drive_twist: [0.0; 3],
             twist: [0.0; 3],
+            wheels: Wheels::new(cfg),
             last: None,
             braking: true,
             sc: [pose[2].sin(), pose[2].cos()],
@@ -64,19 +91,27 @@ impl Platform {
         }
     }
 
-    /// Advance by `dt` at plant time `now` (the end of the step). Returns the executed twist.
-    pub(crate) fn step(&mut self, now: f64, dt: f64) -> [f64; 3] {
+    /// Advance by `dt` at plant time `now` (the end of the step); `rng` draws the wheel slip.
+    /// Returns the drive twist (what the wheel encoders see).
+    pub(crate) fn step<R: Rng>(&mut self, now: f64, dt: f64, rng: &mut R) -> [f64; 3] {
         let fresh = self.last.filter(|c| now - c.issued_at <= self.timeout);
         self.braking = fresh.is_none();
         // Fraction of the remaining error a first-order lag removes in dt (exact for a step).
         if self.alpha.0 != dt {
-            self.alpha = (dt, if self.lag > 0.0 { 1.0 - (-dt / self.lag).exp() } else { 1.0 });
+            self.alpha = (
+                dt,
+                if self.lag > 0.0 {
+                    1.0 - (-dt / self.lag).exp()
+                } else {
+                    1.0
+                },
+            );
         }
         let alpha = self.alpha.1;
         for k in 0..3 {
             let lim = self.speed_limit[k];
             let dv_max = self.accel_limit[k] * dt;
-            let v = self.twist[k];
+            let v = self.drive_twist[k];
             let change = match fresh {
                 Some(c) => {
                     let target = c.velocity[k].clamp(-lim, lim);
@@ -85,12 +120,13 @@ impl Platform {
                 // Watchdog: brake at the deceleration limit, never overshooting zero.
                 None => (-v).clamp(-dv_max, dv_max),
             };
-            self.twist[k] = (v + change).clamp(-lim, lim);
+            self.drive_twist[k] = (v + change).clamp(-lim, lim);
         }
+        self.twist = self.wheels.execute(self.drive_twist, rng);
         self.pose = integrate_twist_sc(self.pose, self.sc[0], self.sc[1], self.twist, dt);
         let (s, c) = self.pose[2].sin_cos();
         self.sc = [s, c];
-        self.twist
+        self.drive_twist
     }
 
     /// World-frame linear velocity of the platform reference point.
@@ -99,7 +135,7 @@ impl Platform {
     }
 
     pub(crate) fn hash_into(&self, h: &mut blake3::Hasher) {
-        for v in self.pose.iter().chain(self.twist.iter()) {
+        for v in self.pose.iter().chain(&self.twist).chain(&self.drive_twist) {
             h.update(&v.to_bits().to_le_bytes());
         }
     }
@@ -110,30 +146,44 @@ mod tests {
     use super::*;
     use crate::config::PlatformConfig;
     use proptest::prelude::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn rng() -> ChaCha8Rng {
+        ChaCha8Rng::seed_from_u64(3)
+    }
 
     fn cmd(v: [f64; 3], t: f64) -> DriveCommand {
-        DriveCommand { velocity: v, issued_at: t }
+        DriveCommand {
+            velocity: v,
+            issued_at: t,
+        }
     }
 
     #[test]
     fn reaches_the_commanded_speed_and_the_watchdog_brakes_at_the_limit() {
         let cfg = PlatformConfig::labmate();
         let mut p = Platform::new(&cfg, [0.0; 3]);
+        let mut r = rng();
         let dt = 1e-3;
         let mut t = 0.0;
         for _ in 0..3000 {
             t += dt;
             p.command(cmd([0.4, 0.0, 0.2], t));
-            p.step(t, dt);
+            p.step(t, dt, &mut r);
         }
-        assert!((p.twist[0] - 0.4).abs() < 1e-6 && (p.twist[2] - 0.2).abs() < 1e-6, "{:?}", p.twist);
+        assert!(
+            (p.twist[0] - 0.4).abs() < 1e-6 && (p.twist[2] - 0.2).abs() < 1e-6,
+            "{:?}",
+            p.twist
+        );
         // Stop sending: after the timeout the watchdog brakes at max_accel.
         let stale_from = t;
         let mut stopped_at = None;
         let mut prev = p.twist[0];
         for _ in 0..3000 {
             t += dt;
-            p.step(t, dt);
+            p.step(t, dt, &mut r);
             if t - stale_from > cfg.watchdog_timeout + dt {
                 assert!(p.braking);
                 let decel = (prev - p.twist[0]) / dt;
@@ -152,10 +202,11 @@ mod tests {
     #[test]
     fn a_diff_drive_never_moves_sideways() {
         let mut p = Platform::new(&PlatformConfig::labmate(), [0.0; 3]);
+        let mut r = rng();
         for i in 0..500 {
             let t = i as f64 * 1e-3;
             p.command(cmd([0.3, 0.5, 0.0], t));
-            p.step(t, 1e-3);
+            p.step(t, 1e-3, &mut r);
         }
         assert_eq!(p.twist[1], 0.0);
         assert!(p.pose[1].abs() < 1e-12);
@@ -169,6 +220,7 @@ mod tests {
         ) {
             let cfg = if omni { PlatformConfig::xr4000() } else { PlatformConfig::labmate() };
             let mut p = Platform::new(&cfg, [0.0; 3]);
+            let mut r = rng();
             let dt = 1e-3;
             let mut t = 0.0;
             let lim = [cfg.max_speed, if omni { cfg.max_speed } else { 0.0 }, cfg.max_yaw_rate];
@@ -178,11 +230,11 @@ mod tests {
                     t += dt;
                     // Some commands are withheld so the watchdog also gets exercised.
                     if skip != 0 { p.command(cmd([vx, vy, w], t)); }
-                    let before = p.twist;
-                    p.step(t, dt);
+                    let before = p.drive_twist;
+                    p.step(t, dt, &mut r);
                     for k in 0..3 {
-                        prop_assert!(p.twist[k].abs() <= lim[k] + 1e-12);
-                        prop_assert!((p.twist[k] - before[k]).abs() <= acc[k] * dt * (1.0 + 1e-9) + 1e-15);
+                        prop_assert!(p.drive_twist[k].abs() <= lim[k] + 1e-12);
+                        prop_assert!((p.drive_twist[k] - before[k]).abs() <= acc[k] * dt * (1.0 + 1e-9) + 1e-15);
                     }
                 }
             }

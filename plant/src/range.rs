@@ -56,7 +56,13 @@ impl RangeSensor {
     }
 
     /// Scan if a period has elapsed at time `now`; platform at `pose`.
-    pub(crate) fn maybe_scan<R: Rng>(&mut self, now: f64, pose: [f64; 3], obstacles: &[Obstacle], rng: &mut R) {
+    pub(crate) fn maybe_scan<R: Rng>(
+        &mut self,
+        now: f64,
+        pose: [f64; 3],
+        obstacles: &[Obstacle],
+        rng: &mut R,
+    ) {
         self.scan.fresh = false;
         // A tolerance of a nanosecond keeps the schedule stable against rounding of `now`.
         if now + 1e-9 < self.next {
@@ -66,14 +72,24 @@ impl RangeSensor {
         if self.next <= now {
             self.next = now + self.period;
         }
-        let origin = add([pose[0], pose[1]], rot(pose[2], [self.cfg.mount[0], self.cfg.mount[1]]));
+        let origin = add(
+            [pose[0], pose[1]],
+            rot(pose[2], [self.cfg.mount[0], self.cfg.mount[1]]),
+        );
         let heading = pose[2] + self.cfg.mount[2];
         for (i, r) in self.scan.ranges.iter_mut().enumerate() {
             let a = heading + self.scan.angle_min + i as f64 * self.scan.angle_increment;
             let dir = [a.cos(), a.sin()];
-            let hit = obstacles.iter().filter_map(|o| o.ray(origin, dir)).fold(f64::INFINITY, f64::min);
+            let hit = obstacles
+                .iter()
+                .filter_map(|o| o.ray(origin, dir))
+                .fold(f64::INFINITY, f64::min);
             *r = if hit <= self.cfg.max_range {
-                let n: f64 = if self.cfg.noise_std > 0.0 { rng.sample(StandardNormal) } else { 0.0 };
+                let n: f64 = if self.cfg.noise_std > 0.0 {
+                    rng.sample(StandardNormal)
+                } else {
+                    0.0
+                };
                 (hit + self.cfg.noise_std * n).clamp(0.0, self.cfg.max_range)
             } else {
                 f64::INFINITY

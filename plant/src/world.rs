@@ -25,7 +25,7 @@ use crate::contact::Contact;
 use crate::effector::{ActiveArm, StiffPalm};
 use crate::error::{ConfigError, StepError};
 use crate::failure::{Body, DropCause, Failure, FailureEvent, StrokeEnd};
-use crate::math::{V2, dot, rot};
+use crate::math::{V2, dot};
 use crate::object::{Object, Shape};
 use crate::obstacle::Obstacle;
 use crate::odometry::{Encoders, Odometry};
@@ -36,7 +36,9 @@ use crate::range::{RangeScan, RangeSensor};
 const STABILITY_BUDGET: f64 = 3.0;
 
 /// What one robot gets from its computers this step. `None` fields keep the previous value
-/// (latest-value semantics; a drive command goes stale and trips the watchdog).
+/// (latest-value semantics; a drive command goes stale and trips the watchdog). An arm command
+/// for a robot without an active arm, or a lift setpoint for one without a fork-lift, is
+/// ignored. Actuator setpoints outside the stroke drive the actuator to its hard stop.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RobotInput {
     /// New drive command, if any.
@@ -50,7 +52,8 @@ pub struct RobotInput {
 /// A stiff effector's joint sensor.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct JointSensors {
-    /// Revolute arm: joint angle (rad) = the palm's rotation from rest. Fork-lift: height (m).
+    /// Revolute arm: joint angle `phi` (rad), the link's turn relative to the platform from
+    /// its mount (positive counter-clockwise seen from above). Fork-lift: height (m).
     pub position: f64,
     /// The in-plane deflection of the palm from rest `(x, y, theta)` in its rest frame
     /// (strain-gauge style reading of the stiff arm's elastic deformation) (m, m, rad).
@@ -220,27 +223,45 @@ impl World {
     pub fn new(cfg: WorldConfig) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let n = cfg.robots.len();
-        let platforms: Vec<Platform> = cfg.robots.iter().map(|r| Platform::new(&r.platform, r.initial_pose)).collect();
-        let encoders = cfg.robots.iter().map(|r| Encoders::new(&r.platform, r.initial_pose)).collect();
+        let platforms: Vec<Platform> = cfg
+            .robots
+            .iter()
+            .map(|r| Platform::new(&r.platform, r.initial_pose))
+            .collect();
+        let encoders = cfg
+            .robots
+            .iter()
+            .map(|r| Encoders::new(&r.platform, r.initial_pose))
+            .collect();
         let effectors = cfg
             .robots
             .iter()
             .zip(&platforms)
             .map(|(r, p)| match &r.effector {
                 EffectorConfig::ActiveArm(a) => Effector::Active(ActiveArm::new(a, p)),
-                EffectorConfig::PassiveRevolute(s) => Effector::Stiff(StiffPalm::new(s, None, p)),
-                EffectorConfig::ForkLift { arm, lift } => Effector::Stiff(StiffPalm::new(arm, Some(lift), p)),
+                EffectorConfig::PassiveRevolute(s) => {
+                    Effector::Stiff(StiffPalm::new(s, None, true, p))
+                }
+                EffectorConfig::ForkLift { arm, lift } => {
+                    Effector::Stiff(StiffPalm::new(arm, Some(lift), false, p))
+                }
             })
             .collect();
         let contacts = cfg
             .robots
             .iter()
-            .map(|r| Contact::new(match r.grasp {
-                Grasp::Face(f) => Some(f),
-                Grasp::Support => None,
-            }))
+            .map(|r| {
+                Contact::new(match r.grasp {
+                    Grasp::Face(f) => Some(f),
+                    Grasp::Support => None,
+                })
+            })
             .collect();
-        let ranges = cfg.robots.iter().map(|r| r.range_sensor.as_ref().map(RangeSensor::new)).collect();
+        let ranges = cfg
+            .robots
+            .iter()
+            .map(|r| r.range_sensor.as_ref().map(RangeSensor::new))
+            .collect();
         // One independent ChaCha stream per robot, so adding a sensor to one robot does not
         // change another robot's noise.
         let rngs = (0..n)
@@ -316,7 +337,12 @@ impl World {
     pub fn stability(&self) -> Stability {
         let n = self.substeps_for(self.dt);
         let h = self.dt / n as f64;
-        Stability { omega_max: self.omega2.sqrt(), damping_max: self.damp, substeps: n, omega_h: self.omega2.sqrt() * h }
+        Stability {
+            omega_max: self.omega2.sqrt(),
+            damping_max: self.damp,
+            substeps: n,
+            omega_h: self.omega2.sqrt() * h,
+        }
     }
 
     fn estimate_stability(&mut self) {
@@ -336,23 +362,33 @@ impl World {
                 let lt = crate::math::cross(r, t).abs();
                 ok_lin += (2.0 * c.normal_stiffness + c.tangential_stiffness) / obj.mass;
                 oc_lin += (2.0 * c.normal_damping + c.tangential_damping) / obj.mass;
-                ok_rot += (2.0 * c.normal_stiffness * ln * ln + c.tangential_stiffness * lt * lt) / obj.inertia;
-                oc_rot += (2.0 * c.normal_damping * ln * ln + c.tangential_damping * lt * lt) / obj.inertia;
+                ok_rot += (2.0 * c.normal_stiffness * ln * ln + c.tangential_stiffness * lt * lt)
+                    / obj.inertia;
+                oc_rot += (2.0 * c.normal_damping * ln * ln + c.tangential_damping * lt * lt)
+                    / obj.inertia;
             }
         }
         let (ko, co) = (f64::max(ok_lin, ok_rot), f64::max(oc_lin, oc_rot));
         let (mut w2, mut dm) = (ko, co);
         for (e, ct) in self.effectors.iter().zip(&self.contacts) {
             let (ke, ce) = match e {
-                Effector::Active(a) => palm_bounds(&a.palm, a.geo.spring_k, a.geo.palm.iter().map(|p| dot(*p, *p)), 3.0, a_damping(a)),
+                Effector::Active(a) => palm_bounds(
+                    &a.palm,
+                    a.geo.spring_k,
+                    a.geo.palm.iter().map(|p| dot(*p, *p)),
+                    3.0,
+                    a_damping(a),
+                ),
                 Effector::Stiff(s) => s.stiffness_trace(),
             };
             let p = e.palm();
             let (kc, cc, pair) = if ct.face.is_some() {
                 let hw2 = p.half_width * p.half_width;
                 (
-                    ((2.0 * c.normal_stiffness + c.tangential_stiffness) / p.mass).max(2.0 * c.normal_stiffness * hw2 / p.inertia),
-                    ((2.0 * c.normal_damping + c.tangential_damping) / p.mass).max(2.0 * c.normal_damping * hw2 / p.inertia),
+                    ((2.0 * c.normal_stiffness + c.tangential_stiffness) / p.mass)
+                        .max(2.0 * c.normal_stiffness * hw2 / p.inertia),
+                    ((2.0 * c.normal_damping + c.tangential_damping) / p.mass)
+                        .max(2.0 * c.normal_damping * hw2 / p.inertia),
                     1.0,
                 )
             } else {
@@ -383,23 +419,35 @@ impl World {
             return Err(StepError::BadDt(dt));
         }
         if inputs.len() != self.platforms.len() {
-            return Err(StepError::InputCount { expected: self.platforms.len(), got: inputs.len() });
+            return Err(StepError::InputCount {
+                expected: self.platforms.len(),
+                got: inputs.len(),
+            });
         }
         for (i, inp) in inputs.iter().enumerate() {
             if let Some(d) = inp.drive
                 && !(d.velocity.iter().all(|v| v.is_finite()) && d.issued_at.is_finite())
             {
-                return Err(StepError::NotFinite { robot: i, field: "drive" });
+                return Err(StepError::NotFinite {
+                    robot: i,
+                    field: "drive",
+                });
             }
             if let Some(a) = inp.arm
                 && !a.actuator_pos.iter().all(|v| v.is_finite())
             {
-                return Err(StepError::NotFinite { robot: i, field: "arm" });
+                return Err(StepError::NotFinite {
+                    robot: i,
+                    field: "arm",
+                });
             }
             if let Some(l) = inp.lift
                 && !l.is_finite()
             {
-                return Err(StepError::NotFinite { robot: i, field: "lift" });
+                return Err(StepError::NotFinite {
+                    robot: i,
+                    field: "lift",
+                });
             }
         }
         for (i, inp) in inputs.iter().enumerate() {
@@ -441,8 +489,8 @@ impl World {
 
     fn substep(&mut self, t: f64, h: f64) {
         for i in 0..self.platforms.len() {
-            let twist = self.platforms[i].step(t, h);
-            self.encoders[i].update(twist, h, &mut self.rngs[i]);
+            let twist = self.platforms[i].step(t, h, &mut self.rngs[i]);
+            self.encoders[i].update(twist, h);
             let p = &self.platforms[i];
             match &mut self.effectors[i] {
                 Effector::Active(a) => {
@@ -460,17 +508,28 @@ impl World {
         if !self.object.gone {
             // Weight shares: box, equal among its friction grasps (opposite faces, symmetric
             // by assumption); board, the beam's end reactions; wall, none.
-            let faces = self.contacts.iter().filter(|c| c.face.is_some()).count().max(1) as f64;
+            let faces = self
+                .contacts
+                .iter()
+                .filter(|c| c.face.is_some())
+                .count()
+                .max(1) as f64;
             let board_ends = self.board.map(|b| b.end_reactions);
             let w_full = self.object.weight;
             for i in 0..self.contacts.len() {
-                let Some(face) = self.contacts[i].face else { continue };
+                let Some(face) = self.contacts[i].face else {
+                    continue;
+                };
                 let full = match (&self.object.shape, board_ends) {
                     (Shape::Box, _) => w_full / faces,
                     (Shape::Board(_), Some(r)) => {
                         // Reactions are for the lifted weight; rescale to the full weight.
                         let k = if ramp > 0.0 { 1.0 / ramp } else { 0.0 };
-                        if face == Face::MinusX { r[0] * k } else { r[1] * k }
+                        if face == Face::MinusX {
+                            r[0] * k
+                        } else {
+                            r[1] * k
+                        }
                     }
                     _ => 0.0,
                 };
@@ -478,13 +537,26 @@ impl World {
                     Effector::Active(a) => &mut a.palm,
                     Effector::Stiff(s) => &mut s.palm,
                 };
-                self.contacts[i].compute(palm, &mut self.object, &self.cfg.contact, full * ramp, full, g, h);
+                self.contacts[i].compute(
+                    palm,
+                    &mut self.object,
+                    &self.cfg.contact,
+                    full * ramp,
+                    full,
+                    g,
+                    h,
+                );
             }
         }
         for e in &mut self.effectors {
             match e {
                 Effector::Active(a) => a.palm.integrate(h),
-                Effector::Stiff(s) => s.palm.integrate(h),
+                Effector::Stiff(s) => {
+                    s.palm.integrate(h);
+                    if let Some(j) = &mut s.joint {
+                        j.integrate(h);
+                    }
+                }
             }
         }
         self.object.integrate(h);
@@ -493,8 +565,13 @@ impl World {
 
     /// The board's bending state with the weight lifted by fraction `ramp`; the compression is
     /// the mean normal force of the end contacts.
-    fn evaluate_board(&self, ramp: f64) -> Option<(BoardState, Option<crate::failure::BoardBreak>)> {
-        let Shape::Board(model) = &self.object.shape else { return None };
+    fn evaluate_board(
+        &self,
+        ramp: f64,
+    ) -> Option<(BoardState, Option<crate::failure::BoardBreak>)> {
+        let Shape::Board(model) = &self.object.shape else {
+            return None;
+        };
         let (mut sum, mut count) = (0.0, 0usize);
         for c in self.contacts.iter().filter(|c| c.face.is_some()) {
             sum += c.normal();
@@ -509,7 +586,11 @@ impl World {
                 let local = self.object.to_local(s.palm.pos);
                 let a = local[0] + 0.5 * model.length;
                 if local[1].abs() <= 0.5 * model.width && a > 0.0 && a < model.length {
-                    let delta = s.lift.as_ref().map(|l| l.height - l.cfg.rest_height).unwrap_or(0.0);
+                    let delta = s
+                        .lift
+                        .as_ref()
+                        .map(|l| l.height - l.cfg.rest_height)
+                        .unwrap_or(0.0);
                     support = Some((a, delta));
                 }
             }
@@ -537,7 +618,13 @@ impl World {
                     if let Some(end) = ends[j]
                         && self.stroke[i][j] != Some(end)
                     {
-                        let f = Failure::ArmStrokeEnd { robot: i, name: self.name(i), actuator: j, end, position: pos[j] };
+                        let f = Failure::ArmStrokeEnd {
+                            robot: i,
+                            name: self.name(i),
+                            actuator: j,
+                            end,
+                            position: pos[j],
+                        };
                         self.report(t, f);
                     }
                     self.stroke[i][j] = ends[j];
@@ -562,19 +649,35 @@ impl World {
             } else if ct.established || ramp >= 1.0 {
                 ct.lost_for += h;
             }
-            let cause = if ct.lost_for > c.lost_time {
-                Some(DropCause::ContactLost { duration: ct.lost_for })
+            // Slipping out of a contact that no longer touches is a lost contact, not a
+            // friction failure.
+            let cause = if ct.lost_for > c.lost_time || (n == 0.0 && ct.slip() > c.slip_limit) {
+                Some(DropCause::ContactLost {
+                    duration: ct.lost_for,
+                })
             } else if n > 0.0 && ct.tilt_sc[1] < cos_max_tilt {
-                Some(DropCause::Tilted { angle: ct.tilt(), limit: c.max_tilt })
+                Some(DropCause::Tilted {
+                    angle: ct.tilt(),
+                    limit: c.max_tilt,
+                })
             } else if ct.slip() > c.slip_limit {
-                Some(DropCause::Slipped { slip: ct.slip(), needed: ct.needed, capacity: ct.capacity })
+                Some(DropCause::Slipped {
+                    slip: ct.slip(),
+                    needed: ct.needed,
+                    capacity: ct.capacity,
+                })
             } else {
                 None
             };
             let crushed = n > self.object.crush_limit && !self.crushed[i];
             if crushed {
                 self.crushed[i] = true;
-                let f = Failure::Crushed { robot: i, name: self.name(i), normal_force: n, limit: self.object.crush_limit };
+                let f = Failure::Crushed {
+                    robot: i,
+                    name: self.name(i),
+                    normal_force: n,
+                    limit: self.object.crush_limit,
+                };
                 self.report(t, f);
             }
             if drop.is_none()
@@ -584,7 +687,11 @@ impl World {
             }
         }
         if let Some((robot, cause)) = drop {
-            let f = Failure::Dropped { robot, name: self.name(robot), cause };
+            let f = Failure::Dropped {
+                robot,
+                name: self.name(robot),
+                cause,
+            };
             self.report(t, f);
             self.release_object();
             return;
@@ -618,14 +725,35 @@ impl World {
             for b in 0..=n {
                 let hit = if b < n {
                     let p = &self.platforms[b];
-                    self.obstacles[j].overlaps_circle([p.pose[0], p.pose[1]], self.cfg.robots[b].platform.footprint_radius)
+                    self.obstacles[j].overlaps_circle(
+                        [p.pose[0], p.pose[1]],
+                        self.cfg.robots[b].platform.footprint_radius,
+                    )
                 } else {
-                    !self.object.is_wall() && !self.object.gone && self.obstacles[j].overlaps_rect(self.object.pos, self.object.half, os, oc)
+                    !self.object.is_wall()
+                        && !self.object.gone
+                        && self.obstacles[j].overlaps_rect(
+                            self.object.pos,
+                            self.object.half,
+                            os,
+                            oc,
+                        )
                 };
                 let k = j * (n + 1) + b;
                 if hit && !self.colliding[k] {
-                    let (body, name) = if b < n { (Body::Platform(b), self.name(b)) } else { (Body::Object, "object".to_string()) };
-                    self.report(self.time, Failure::Collision { body, name, obstacle: j });
+                    let (body, name) = if b < n {
+                        (Body::Platform(b), self.name(b))
+                    } else {
+                        (Body::Object, "object".to_string())
+                    };
+                    self.report(
+                        self.time,
+                        Failure::Collision {
+                            body,
+                            name,
+                            obstacle: j,
+                        },
+                    );
                 }
                 self.colliding[k] = hit;
             }
@@ -646,9 +774,18 @@ impl World {
         let n = self.platforms.len();
         self.out.time = self.time;
         self.out.robots.resize_with(n, RobotOutput::default);
-        self.out.truth.platforms.resize_with(n, PlatformTruth::default);
-        self.out.truth.effectors.resize_with(n, EffectorTruth::default);
-        self.out.truth.contacts.resize_with(n, ContactTruth::default);
+        self.out
+            .truth
+            .platforms
+            .resize_with(n, PlatformTruth::default);
+        self.out
+            .truth
+            .effectors
+            .resize_with(n, EffectorTruth::default);
+        self.out
+            .truth
+            .contacts
+            .resize_with(n, ContactTruth::default);
         for i in 0..n {
             let p = &self.platforms[i];
             let rng = &mut self.rngs[i];
@@ -668,30 +805,57 @@ impl World {
                     et.palm_pose = a.arm_pose(p);
                     et.actuators = a.actuator;
                     et.deflections = a.deflection;
-                    let f = a.frame_angle(p);
-                    et.wrench = wrench_in(self.contacts[i].force_on_object, self.contacts[i].moment, f);
+                    let f = a.frame(p);
+                    et.wrench = wrench_in(
+                        self.contacts[i].force_on_object,
+                        self.contacts[i].moment,
+                        &f,
+                    );
                 }
                 Effector::Stiff(s) => {
                     let sd = s.joint_noise;
                     let position = match &s.lift {
                         Some(l) => l.height,
-                        None => s.deflection[2],
+                        None => s.joint.as_ref().map_or(s.deflection[2], |j| j.phi(p)),
                     } + noise(rng, sd);
-                    ro.joint = Some(JointSensors { position, deflection: s.deflection });
+                    ro.joint = Some(JointSensors {
+                        position,
+                        deflection: s.deflection,
+                    });
                     et.palm_pose = s.deflection;
-                    let f = s.mount.frame(p).angle;
-                    et.wrench = wrench_in(self.contacts[i].force_on_object, self.contacts[i].moment, f);
+                    let f = s.rest_frame(p);
+                    et.wrench = wrench_in(
+                        self.contacts[i].force_on_object,
+                        self.contacts[i].moment,
+                        &f,
+                    );
                 }
             }
             let palm = self.effectors[i].palm();
-            et.palm_world = [palm.pos[0], palm.pos[1], palm.psi + core::f64::consts::FRAC_PI_2];
+            et.palm_world = [
+                palm.pos[0],
+                palm.pos[1],
+                palm.psi + core::f64::consts::FRAC_PI_2,
+            ];
             if let Some(r) = &self.ranges[i] {
                 match &mut ro.range {
-                    Some(scan) => scan.clone_from(&r.scan),
+                    // Field by field: Vec::clone_from reuses the buffer (a derived clone_from
+                    // would allocate a new one every step).
+                    Some(scan) => {
+                        scan.time = r.scan.time;
+                        scan.angle_min = r.scan.angle_min;
+                        scan.angle_increment = r.scan.angle_increment;
+                        scan.fresh = r.scan.fresh;
+                        scan.ranges.clone_from(&r.scan.ranges);
+                    }
                     None => ro.range = Some(r.scan.clone()),
                 }
             }
-            self.out.truth.platforms[i] = PlatformTruth { pose: p.pose, twist: p.twist, braking: p.braking };
+            self.out.truth.platforms[i] = PlatformTruth {
+                pose: p.pose,
+                twist: p.twist,
+                braking: p.braking,
+            };
             let c = &self.contacts[i];
             self.out.truth.contacts[i] = if c.face.is_some() {
                 ContactTruth {
@@ -708,11 +872,20 @@ impl World {
                 }
             } else {
                 let r = self.board.map(|b| b.centre_reaction).unwrap_or(0.0);
-                ContactTruth { normal: r, weight_share: r, vertical: r, ..ContactTruth::default() }
+                ContactTruth {
+                    normal: r,
+                    weight_share: r,
+                    vertical: r,
+                    ..ContactTruth::default()
+                }
             };
         }
         let o = &self.object;
-        self.out.truth.object = ObjectTruth { pose: [o.pos[0], o.pos[1], o.phi], velocity: [o.vel[0], o.vel[1], o.omega], gone: o.gone };
+        self.out.truth.object = ObjectTruth {
+            pose: [o.pos[0], o.pos[1], o.phi],
+            velocity: [o.vel[0], o.vel[1], o.omega],
+            gone: o.gone,
+        };
         self.out.truth.board = self.board;
     }
 
@@ -762,6 +935,7 @@ impl World {
     pub fn set_object_pose(&mut self, pose: [f64; 3]) {
         self.object.pos = [pose[0], pose[1]];
         self.object.phi = pose[2];
+        self.object.sc = [pose[2].sin(), pose[2].cos()];
         self.object.vel = [0.0; 2];
         self.object.omega = 0.0;
         self.fill_output();
@@ -784,9 +958,18 @@ fn a_damping(a: &ActiveArm) -> f64 {
 }
 
 /// Per-DOF bounds of a palm on its limbs: linear `sum k / m`, rotational `sum k r^2 / I`.
-fn palm_bounds(p: &crate::effector::PalmBody, k: f64, r2: impl Iterator<Item = f64> + Clone, limbs: f64, c: f64) -> (f64, f64) {
+fn palm_bounds(
+    p: &crate::effector::PalmBody,
+    k: f64,
+    r2: impl Iterator<Item = f64> + Clone,
+    limbs: f64,
+    c: f64,
+) -> (f64, f64) {
     let sum_r2: f64 = r2.sum();
-    ((limbs * k / p.mass).max(k * sum_r2 / p.inertia), (limbs * c / p.mass).max(c * sum_r2 / p.inertia))
+    (
+        (limbs * k / p.mass).max(k * sum_r2 / p.inertia),
+        (limbs * c / p.mass).max(c * sum_r2 / p.inertia),
+    )
 }
 
 fn noise(rng: &mut ChaCha8Rng, std: f64) -> f64 {
@@ -798,8 +981,8 @@ fn noise(rng: &mut ChaCha8Rng, std: f64) -> f64 {
     }
 }
 
-/// Express a world force and moment in a frame with x-axis angle `frame`.
-fn wrench_in(f: V2, m: f64, frame: f64) -> [f64; 3] {
-    let l = rot(-frame, f);
+/// Express a world force and moment in a platform-mounted frame.
+fn wrench_in(f: V2, m: f64, frame: &crate::effector::Frame) -> [f64; 3] {
+    let l = crate::math::rot_sc(-frame.s, frame.c, f);
     [l[0], l[1], m]
 }

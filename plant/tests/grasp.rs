@@ -18,15 +18,30 @@ fn mu() -> f64 {
 
 #[test]
 fn a_44_n_squeeze_holds_the_box_for_10_s() {
-    let mut rig = Rig::new(exp1(11), stiffness_setpoint(EXP1_ARM_STIFFNESS, [0.0, 44.0, 0.0]));
+    let mut rig = Rig::new(
+        exp1(11),
+        stiffness_setpoint(EXP1_ARM_STIFFNESS, [0.0, 44.0, 0.0]),
+    );
     rig.run(10.0);
     let o = rig.world.output();
-    assert!(rig.world.failures().is_empty(), "{:?}", rig.world.failures());
+    assert!(
+        rig.world.failures().is_empty(),
+        "{:?}",
+        rig.world.failures()
+    );
     assert!(!o.truth.object.gone);
     for c in &o.truth.contacts {
         assert!(c.slip < 1e-3, "slip {}", c.slip);
-        assert!((c.weight_share - 12.5).abs() < 1e-9, "share {}", c.weight_share);
-        assert!((c.vertical - 12.5).abs() < 1e-9, "the friction carries the share: {}", c.vertical);
+        assert!(
+            (c.weight_share - 12.5).abs() < 1e-9,
+            "share {}",
+            c.weight_share
+        );
+        assert!(
+            (c.vertical - 12.5).abs() < 1e-9,
+            "the friction carries the share: {}",
+            c.vertical
+        );
         assert!(c.normal > 40.0 && c.normal < 46.0, "normal {}", c.normal);
     }
 }
@@ -34,25 +49,50 @@ fn a_44_n_squeeze_holds_the_box_for_10_s() {
 #[test]
 fn a_squeeze_below_what_friction_needs_drops_the_box_and_says_why() {
     let needed = 25.0 / (2.0 * mu());
-    let mut rig = Rig::new(exp1(11), stiffness_setpoint(EXP1_ARM_STIFFNESS, [0.0, 0.8 * needed, 0.0]));
+    let mut rig = Rig::new(
+        exp1(11),
+        stiffness_setpoint(EXP1_ARM_STIFFNESS, [0.0, 0.8 * needed, 0.0]),
+    );
     rig.run(5.0);
     let f = rig.world.failures();
-    let drop = f.iter().find(|e| matches!(e.failure, Failure::Dropped { .. })).unwrap_or_else(|| panic!("no drop: {f:?}"));
+    let drop = f
+        .iter()
+        .find(|e| matches!(e.failure, Failure::Dropped { .. }))
+        .unwrap_or_else(|| panic!("no drop: {f:?}"));
     match &drop.failure {
-        Failure::Dropped { cause: DropCause::Slipped { needed, capacity, .. }, .. } => assert!(needed > capacity),
+        Failure::Dropped {
+            cause: DropCause::Slipped {
+                needed, capacity, ..
+            },
+            ..
+        } => assert!(needed > capacity),
         other => panic!("wrong cause: {other:?}"),
     }
     let text = drop.to_string();
-    assert!(text.contains("friction cone violated") && text.contains("dropped"), "{text}");
+    assert!(
+        text.contains("friction cone violated") && text.contains("dropped"),
+        "{text}"
+    );
     // It slips once the lifted weight exceeds the friction: after the lift starts, before it ends + fall.
-    assert!(drop.time > 0.5 && drop.time < 1.5, "dropped at {}", drop.time);
+    assert!(
+        drop.time > 0.5 && drop.time < 1.5,
+        "dropped at {}",
+        drop.time
+    );
     assert!(rig.world.output().truth.object.gone);
 }
 
 #[test]
 fn a_squeeze_just_above_what_friction_needs_holds() {
     let needed = 25.0 / (2.0 * mu());
-    let mut rig = Rig::new(exp1(11), stiffness_setpoint(EXP1_ARM_STIFFNESS, [0.0, 1.25 * needed, 0.0]));
+    let mut rig = Rig::new(
+        exp1(11),
+        stiffness_setpoint(EXP1_ARM_STIFFNESS, [0.0, 1.25 * needed, 0.0]),
+    );
     rig.run(3.0);
-    assert!(rig.world.failures().is_empty(), "{:?}", rig.world.failures());
+    assert!(
+        rig.world.failures().is_empty(),
+        "{:?}",
+        rig.world.failures()
+    );
 }

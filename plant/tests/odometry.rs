@@ -2,7 +2,8 @@
 //! quantisation, and drifting as the closed-form models predict with radius / wheelbase errors.
 
 use palanquin_plant::config::{
-    ActiveArmConfig, EffectorConfig, EncoderConfig, Face, Grasp, ObjectConfig, PlatformConfig, RobotConfig, WallConfig, WorldConfig,
+    ActiveArmConfig, EffectorConfig, EncoderConfig, Face, Grasp, ObjectConfig, PlatformConfig,
+    RobotConfig, WallConfig, WorldConfig,
 };
 use palanquin_plant::{DriveCommand, RobotInput, World};
 
@@ -20,7 +21,11 @@ fn world(platform: PlatformConfig) -> World {
             range_sensor: None,
         }],
         // A wall far away: no contact.
-        object: ObjectConfig::Wall(WallConfig { pose: [100.0, 100.0, 0.0], length: 1.0, friction: 0.5 }),
+        object: ObjectConfig::Wall(WallConfig {
+            pose: [100.0, 100.0, 0.0],
+            length: 1.0,
+            friction: 0.5,
+        }),
         contact: Default::default(),
         obstacles: vec![],
     })
@@ -32,7 +37,13 @@ fn drive(w: &mut World, seconds: f64, cmd: impl Fn(f64) -> [f64; 3]) -> ([f64; 3
     let n = (seconds / w.dt()).round() as usize;
     for _ in 0..n {
         let t = w.time();
-        let inp = [RobotInput { drive: Some(DriveCommand { velocity: cmd(t), issued_at: t }), ..Default::default() }];
+        let inp = [RobotInput {
+            drive: Some(DriveCommand {
+                velocity: cmd(t),
+                issued_at: t,
+            }),
+            ..Default::default()
+        }];
         w.step(w.dt(), &inp).unwrap();
     }
     let o = w.output();
@@ -40,7 +51,11 @@ fn drive(w: &mut World, seconds: f64, cmd: impl Fn(f64) -> [f64; 3]) -> ([f64; 3
 }
 
 fn wiggle(t: f64) -> [f64; 3] {
-    [0.4 * (0.7 * t).cos(), 0.2 * (1.3 * t).sin(), 0.6 * (0.9 * t).sin()]
+    [
+        0.4 * (0.7 * t).cos(),
+        0.2 * (1.3 * t).sin(),
+        0.6 * (0.9 * t).sin(),
+    ]
 }
 
 #[test]
@@ -51,14 +66,20 @@ fn zero_errors_give_odometry_equal_to_the_truth() {
         for k in 0..3 {
             assert!((truth[k] - odo[k]).abs() < 1e-9, "{truth:?} vs {odo:?}");
         }
-        assert!((truth[0] - 1.0).hypot(truth[1] + 2.0) > 0.5, "it did move: {truth:?}");
+        assert!(
+            (truth[0] - 1.0).hypot(truth[1] + 2.0) > 0.5,
+            "it did move: {truth:?}"
+        );
     }
 }
 
 #[test]
 fn quantised_encoders_stay_within_the_tick_bound() {
     let mut p = PlatformConfig::labmate();
-    p.encoders = EncoderConfig { ticks_per_rev: 1024, ..Default::default() };
+    p.encoders = EncoderConfig {
+        ticks_per_rev: 1024,
+        ..Default::default()
+    };
     let (r, b) = (0.0762, 0.5);
     let tick = core::f64::consts::TAU * r / 1024.0;
     let mut w = world(p);
@@ -67,64 +88,186 @@ fn quantised_encoders_stay_within_the_tick_bound() {
     // Heading error at most two ticks over the wheelbase (cumulative counts do not drift);
     // lateral error at most that times the distance, plus a tick along track.
     let dth = 2.0 * tick / b;
-    assert!((truth[2] - odo[2]).abs() <= dth + 1e-12, "{truth:?} {odo:?}");
-    assert!((truth[0] - odo[0]).hypot(truth[1] - odo[1]) <= dist * dth + 2.0 * tick, "{truth:?} {odo:?}");
+    assert!(
+        (truth[2] - odo[2]).abs() <= dth + 1e-12,
+        "{truth:?} {odo:?}"
+    );
+    assert!(
+        (truth[0] - odo[0]).hypot(truth[1] - odo[1]) <= dist * dth + 2.0 * tick,
+        "{truth:?} {odo:?}"
+    );
     assert!(w.output().robots[0].odometry.ticks[0] > 10_000);
 }
 
-/// The closed-form odometry of a straight true run of length `d` with per-wheel radius errors
-/// and a wheelbase error: each wheel's measured distance is `d_i / (1 + e_i)`, the odometry
-/// follows an arc of length `(d_L' + d_R') / 2` turning by `(d_R' - d_L') / b`.
+/// End pose of an arc of length `s` turning by `dth` from `start`.
 fn arc_end(start: [f64; 3], s: f64, dth: f64) -> [f64; 3] {
-    let (a, c) = if dth.abs() < 1e-12 { (s, 0.0) } else { (s * dth.sin() / dth, s * (1.0 - dth.cos()) / dth) };
+    let (a, c) = if dth.abs() < 1e-12 {
+        (s, 0.0)
+    } else {
+        (s * dth.sin() / dth, s * (1.0 - dth.cos()) / dth)
+    };
     let (sn, cs) = start[2].sin_cos();
-    [start[0] + cs * a - sn * c, start[1] + sn * a + cs * c, start[2] + dth]
+    [
+        start[0] + cs * a - sn * c,
+        start[1] + sn * a + cs * c,
+        start[2] + dth,
+    ]
 }
 
+/// Actuation follows the wheels: with right / left radius errors `e_r`, `e_l` and a straight
+/// command, the odometry shows a straight line of some length `d` while the platform really
+/// follows a circle of curvature `(e_r - e_l) / (b (1 + (e_l + e_r) / 2))` (heading rate
+/// `(v / b) (e_r - e_l)`) for a length `d (1 + (e_l + e_r) / 2)`, whatever the speed profile.
 #[test]
-fn a_wheel_radius_error_drifts_as_the_closed_form_predicts() {
-    let e_r = 0.01;
+fn a_wheel_radius_error_curves_the_truth_as_the_closed_form_predicts() {
+    let (e_l, e_r, b) = (-0.004, 0.006, 0.5);
     let mut p = PlatformConfig::labmate();
-    p.encoders = EncoderConfig { radius_error: vec![0.0, e_r], ..Default::default() };
+    p.encoders = EncoderConfig {
+        radius_error: vec![e_l, e_r],
+        ..Default::default()
+    };
+    let start = [1.0, -2.0, 0.3];
     let mut w = world(p);
-    let mut errs = vec![];
+    let mut lateral = vec![];
     for _ in 0..2 {
-        // Accelerate, cruise, brake: the truth is a straight line of some length d.
-        let start_truth = [1.0, -2.0, 0.3];
+        // Accelerate, cruise, brake (8 s at 0.5 m/s): a straight line for the odometry.
         let (truth, odo) = drive(&mut w, 8.0, |_| [0.5, 0.0, 0.0]);
-        let d = (truth[0] - start_truth[0]).hypot(truth[1] - start_truth[1]);
-        let (dl, dr) = (d, d / (1.0 + e_r));
-        let expect = arc_end(start_truth, 0.5 * (dl + dr), (dr - dl) / 0.5);
+        let d = (odo[0] - start[0]).hypot(odo[1] - start[1]);
+        assert!(d > 3.0, "it moved {d} m");
+        assert!(
+            (odo[2] - start[2]).abs() < 1e-12,
+            "odometry heading {}",
+            odo[2]
+        );
+        let along = [start[2].cos(), start[2].sin()];
+        let off = (odo[0] - start[0]) * along[1] - (odo[1] - start[1]) * along[0];
+        assert!(off.abs() < 1e-9, "odometry leaves the line by {off}");
+        let mean = 0.5 * (e_l + e_r);
+        let kappa = (e_r - e_l) / (b * (1.0 + mean));
+        let s = d * (1.0 + mean);
+        let expect = arc_end(start, s, kappa * s);
         for k in 0..3 {
-            assert!((odo[k] - expect[k]).abs() < 1e-6, "d {d}: {odo:?} vs {expect:?}");
+            assert!(
+                (truth[k] - expect[k]).abs() < 1e-6,
+                "d {d}: {truth:?} vs {expect:?}"
+            );
         }
-        errs.push((odo[0] - truth[0]).hypot(odo[1] - truth[1]));
+        // The truth turns left (the right wheel is larger), away from the odometry.
+        lateral.push((truth[0] - odo[0]) * -along[1] + (truth[1] - odo[1]) * along[0]);
     }
+    assert!(lateral[0] > 0.01, "{lateral:?}");
     // Lateral drift grows about quadratically with distance: doubling it quadruples the error.
-    let ratio = errs[1] / errs[0];
-    assert!(ratio > 3.5 && ratio < 4.5, "{errs:?}");
+    let ratio = lateral[1] / lateral[0];
+    assert!(ratio > 3.5 && ratio < 4.5, "{lateral:?}");
 }
 
 #[test]
 fn a_wheelbase_error_scales_the_odometry_turn() {
     let e_b = 0.05;
     let mut p = PlatformConfig::labmate();
-    p.encoders = EncoderConfig { base_error: e_b, ..Default::default() };
+    p.encoders = EncoderConfig {
+        base_error: e_b,
+        ..Default::default()
+    };
     let mut w = world(p);
     let (truth, odo) = drive(&mut w, 6.0, |_| [0.3, 0.0, 0.4]);
     let turn = truth[2] - 0.3;
     let odo_turn = odo[2] - 0.3;
-    assert!(turn > 1.5, "{turn}");
-    assert!((odo_turn - turn * (1.0 + e_b)).abs() < 1e-9, "{odo_turn} vs {}", turn * (1.0 + e_b));
+    // The wheels turn for the nominal wheelbase: the odometry reports the commanded turn,
+    // the platform really turns 1 / (1 + e_b) of it.
+    assert!(odo_turn > 1.5, "{odo_turn}");
+    assert!(
+        (odo_turn - turn * (1.0 + e_b)).abs() < 1e-9,
+        "{odo_turn} vs {}",
+        turn * (1.0 + e_b)
+    );
+    let commanded = w.output().robots[0].odometry.velocity;
+    assert!((commanded[2] - 0.4).abs() < 1e-9, "{commanded:?}");
+    assert!(
+        (w.output().truth.platforms[0].twist[2] - 0.4 / (1.0 + e_b)).abs() < 1e-12,
+        "{:?}",
+        w.output().truth.platforms[0].twist
+    );
+}
+
+/// The omni base with per-wheel radius errors: the encoders still report the commanded
+/// motion; the truth moves by the true forward kinematics of the nominal wheel speeds.
+#[test]
+fn an_omni_base_with_radius_errors_drifts_while_odometry_follows_the_command() {
+    let e = [0.01, -0.01, 0.0];
+    let big_r = 0.25;
+    let mut p = PlatformConfig::xr4000();
+    p.encoders = EncoderConfig {
+        radius_error: e.to_vec(),
+        ..Default::default()
+    };
+    let mut w = world(p);
+    let (truth, odo) = drive(&mut w, 6.0, |_| [0.0, 0.3, 0.0]);
+    // Odometry: pure sideways motion, no turn.
+    assert!((odo[2] - 0.3).abs() < 1e-12, "{odo:?}");
+    // True twist: wheel i rolls at g_i (1 + e_i) with g_i = cos(alpha_i) vy.
+    let alpha = [0.0f64, 120f64.to_radians(), 240f64.to_radians()];
+    let g: Vec<f64> = (0..3)
+        .map(|i| alpha[i].cos() * 0.3 * (1.0 + e[i]))
+        .collect();
+    let w_true = g.iter().sum::<f64>() / (3.0 * big_r);
+    let tw = w.output().truth.platforms[0].twist;
+    assert!((tw[2] - w_true).abs() < 1e-12, "{tw:?} vs omega {w_true}");
+    assert!(w_true.abs() > 1e-3, "{w_true}");
+    assert!((truth[2] - 0.3).abs() > 0.01, "the truth turned: {truth:?}");
 }
 
 #[test]
 fn slip_makes_odometry_wander_but_deterministically() {
     let mut p = PlatformConfig::xr4000();
-    p.encoders = EncoderConfig { slip_std: 0.05, ..Default::default() };
+    p.encoders = EncoderConfig {
+        slip_std: 0.05,
+        ..Default::default()
+    };
     let (t1, o1) = drive(&mut world(p.clone()), 10.0, wiggle);
     let (t2, o2) = drive(&mut world(p), 10.0, wiggle);
     assert_eq!((t1, o1), (t2, o2));
     let err = (t1[0] - o1[0]).hypot(t1[1] - o1[1]);
     assert!(err > 1e-4 && err < 0.5, "slip error {err}");
+}
+
+/// FNV-1a over the bits of every step's true platform pose and twist and odometry pose.
+fn trajectory_fingerprint(platform: PlatformConfig) -> u64 {
+    let mut w = world(platform);
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for _ in 0..5000 {
+        let t = w.time();
+        let inp = [RobotInput {
+            drive: Some(DriveCommand {
+                velocity: wiggle(t),
+                issued_at: t,
+            }),
+            ..Default::default()
+        }];
+        let o = w.step(w.dt(), &inp).unwrap();
+        let p = &o.truth.platforms[0];
+        for v in p
+            .pose
+            .iter()
+            .chain(&p.twist)
+            .chain(&o.robots[0].odometry.pose)
+        {
+            for b in v.to_bits().to_le_bytes() {
+                h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+    h
+}
+
+/// With every error zero the drive executes the limited, lagged command exactly, as it did
+/// before actuation went through the wheels: the fingerprints were recorded from the model
+/// in which the platform executed its commanded twist directly (odometry errors only
+/// corrupting the dead reckoning).
+#[test]
+fn zero_errors_leave_the_trajectories_bit_identical() {
+    let diff = trajectory_fingerprint(PlatformConfig::labmate());
+    let omni = trajectory_fingerprint(PlatformConfig::xr4000());
+    assert_eq!(diff, 0x0a56_fef9_8fe6_e9fb, "diff drive: {diff:#018x}");
+    assert_eq!(omni, 0x47ea_ba31_19fb_174a, "omni: {omni:#018x}");
 }

@@ -15,17 +15,26 @@ fn noisy_exp6(seed: u64) -> WorldConfig {
         r.platform.encoders.slip_std = 0.02;
         r.platform.encoders.ticks_per_rev = 2048;
     }
-    c.obstacles.push(ObstacleConfig::Circle { centre: [5.0, 1.0], radius: 0.4 });
+    c.obstacles.push(ObstacleConfig::Circle {
+        centre: [5.0, 1.0],
+        radius: 0.4,
+    });
     c
 }
 
 fn run_hash(seed: u64) -> ([u8; 32], [f64; 3]) {
-    let mut rig = Rig::new(noisy_exp6(seed), stiffness_setpoint(EXP6_ARM_STIFFNESS, [0.0, 4.45, 0.0]));
+    let mut rig = Rig::new(
+        noisy_exp6(seed),
+        stiffness_setpoint(EXP6_ARM_STIFFNESS, [0.0, 4.45, 0.0]),
+    );
     for i in 0..3 {
         rig.drive[i] = Some([0.1, 0.0, 0.0]);
     }
     rig.run(3.0);
-    (rig.world.state_hash(), rig.world.output().robots[1].odometry.pose)
+    (
+        rig.world.state_hash(),
+        rig.world.output().robots[1].odometry.pose,
+    )
 }
 
 #[test]
@@ -42,10 +51,19 @@ fn same_seed_is_bit_identical_and_another_seed_is_not() {
 fn energy_does_not_grow_in_an_unforced_damped_world() {
     // Close the grasp with the controller, then freeze the actuators (no more input), kick the
     // box and watch the mechanical energy.
-    let mut rig = Rig::new(exp1(2), stiffness_setpoint(EXP1_ARM_STIFFNESS, [0.0, 44.0, 0.0]));
+    let mut rig = Rig::new(
+        exp1(2),
+        stiffness_setpoint(EXP1_ARM_STIFFNESS, [0.0, 44.0, 0.0]),
+    );
     rig.run(1.5);
     let hold = rig.world.output().truth.effectors[1].actuators;
-    let inputs = [RobotInput::default(), RobotInput { arm: Some(ArmCommand { actuator_pos: hold }), ..Default::default() }];
+    let inputs = [
+        RobotInput::default(),
+        RobotInput {
+            arm: Some(ArmCommand { actuator_pos: hold }),
+            ..Default::default()
+        },
+    ];
     let dt = rig.world.dt();
     for _ in 0..500 {
         rig.world.step(dt, &inputs).unwrap();
@@ -53,7 +71,10 @@ fn energy_does_not_grow_in_an_unforced_damped_world() {
     let settled = rig.world.energy();
     rig.world.set_object_velocity([0.02, 0.01, 0.05]);
     let e0 = rig.world.energy();
-    assert!(e0 > settled + 1e-4, "the kick adds energy: {settled} -> {e0}");
+    assert!(
+        e0 > settled + 1e-4,
+        "the kick adds energy: {settled} -> {e0}"
+    );
     let mut max = e0;
     for _ in 0..3000 {
         rig.world.step(dt, &inputs).unwrap();
@@ -61,8 +82,15 @@ fn energy_does_not_grow_in_an_unforced_damped_world() {
     }
     let end = rig.world.energy();
     assert!(max <= e0 * 1.02, "energy grew: {e0} -> max {max}");
-    assert!(end - settled < 0.1 * (e0 - settled), "not damped: {settled} {e0} {end}");
-    assert!(rig.world.failures().is_empty(), "{:?}", rig.world.failures());
+    assert!(
+        end - settled < 0.1 * (e0 - settled),
+        "not damped: {settled} {e0} {end}"
+    );
+    assert!(
+        rig.world.failures().is_empty(),
+        "{:?}",
+        rig.world.failures()
+    );
 }
 
 #[test]
@@ -81,20 +109,49 @@ fn configs_round_trip_through_toml_and_bad_ones_are_named() {
     let back: WorldConfig = toml::from_str(&text).unwrap();
     assert_eq!(back, c);
     let unknown = text.replacen("seed = 7", "seed = 7\nsede = 1", 1);
-    assert!(toml::from_str::<WorldConfig>(&unknown).unwrap_err().to_string().contains("sede"));
+    assert!(
+        toml::from_str::<WorldConfig>(&unknown)
+            .unwrap_err()
+            .to_string()
+            .contains("sede")
+    );
     // The paper's printed passive stiffness is rejected, naming the field.
     let mut bad = exp1(0);
-    if let palanquin_plant::config::EffectorConfig::ForkLift { arm, .. } = &mut bad.robots[0].effector {
+    if let palanquin_plant::config::EffectorConfig::ForkLift { arm, .. } =
+        &mut bad.robots[0].effector
+    {
         arm.stiffness = palanquin_plant::setups::EXP1_PASSIVE_PRINTED;
     }
     let e = World::new(bad).unwrap_err().to_string();
-    assert!(e.contains("robots[0].effector.fork_lift.arm.stiffness") && e.contains("not positive definite"), "{e}");
+    assert!(
+        e.contains("robots[0].effector.fork_lift.arm.stiffness")
+            && e.contains("not positive definite"),
+        "{e}"
+    );
     let mut bad = exp1(0);
     bad.robots[1].platform.max_speed = -1.0;
-    assert!(World::new(bad).unwrap_err().to_string().contains("robots[1].platform.max_speed"));
+    assert!(
+        World::new(bad)
+            .unwrap_err()
+            .to_string()
+            .contains("robots[1].platform.max_speed")
+    );
+    let mut bad = exp1(0);
+    bad.physics_rate_hz = 1.0;
+    assert!(
+        World::new(bad)
+            .unwrap_err()
+            .to_string()
+            .contains("physics_rate_hz")
+    );
     let mut bad = exp1(0);
     bad.robots.clear();
-    assert!(World::new(bad).unwrap_err().to_string().contains("1..=4 robots"));
+    assert!(
+        World::new(bad)
+            .unwrap_err()
+            .to_string()
+            .contains("1..=4 robots")
+    );
 }
 
 #[test]
@@ -104,9 +161,29 @@ fn bad_step_requests_are_refused_and_change_nothing() {
     let ok = [RobotInput::default(); 2];
     assert_eq!(w.step(0.0, &ok).unwrap_err(), StepError::BadDt(0.0));
     assert!(matches!(w.step(f64::NAN, &ok), Err(StepError::BadDt(_))));
-    assert_eq!(w.step(1e-3, &ok[..1]).unwrap_err(), StepError::InputCount { expected: 2, got: 1 });
-    let nan = [RobotInput::default(), RobotInput { arm: Some(ArmCommand { actuator_pos: [f64::NAN; 3] }), ..Default::default() }];
-    assert_eq!(w.step(1e-3, &nan).unwrap_err(), StepError::NotFinite { robot: 1, field: "arm" });
+    assert_eq!(
+        w.step(1e-3, &ok[..1]).unwrap_err(),
+        StepError::InputCount {
+            expected: 2,
+            got: 1
+        }
+    );
+    let nan = [
+        RobotInput::default(),
+        RobotInput {
+            arm: Some(ArmCommand {
+                actuator_pos: [f64::NAN; 3],
+            }),
+            ..Default::default()
+        },
+    ];
+    assert_eq!(
+        w.step(1e-3, &nan).unwrap_err(),
+        StepError::NotFinite {
+            robot: 1,
+            field: "arm"
+        }
+    );
     assert_eq!(w.state_hash(), h);
     // A coarse dt is sub-stepped and stays finite.
     w.step(0.02, &ok).unwrap();
@@ -117,15 +194,34 @@ fn bad_step_requests_are_refused_and_change_nothing() {
 fn range_sensor_sees_the_obstacle_and_driving_into_it_is_a_collision() {
     let mut c = exp1(4);
     // A circle 2 m ahead of robot A (at x = 1.3, heading +x).
-    c.obstacles.push(ObstacleConfig::Circle { centre: [3.3, 0.0], radius: 0.3 });
-    c.obstacles.push(ObstacleConfig::Rect { centre: [0.0, 5.0], size: [1.0, 1.0], angle: 0.4 });
+    c.obstacles.push(ObstacleConfig::Circle {
+        centre: [3.3, 0.0],
+        radius: 0.3,
+    });
+    c.obstacles.push(ObstacleConfig::Rect {
+        centre: [0.0, 5.0],
+        size: [1.0, 1.0],
+        angle: 0.4,
+    });
     let mut w = World::new(c).unwrap();
     let dt = w.dt();
     let mut t = 0.0;
     let mut checked = false;
     for _ in 0..8000 {
-        let d = Some(DriveCommand { velocity: [0.5, 0.0, 0.0], issued_at: t });
-        let inp = [RobotInput { drive: d, ..Default::default() }, RobotInput { drive: d, ..Default::default() }];
+        let d = Some(DriveCommand {
+            velocity: [0.5, 0.0, 0.0],
+            issued_at: t,
+        });
+        let inp = [
+            RobotInput {
+                drive: d,
+                ..Default::default()
+            },
+            RobotInput {
+                drive: d,
+                ..Default::default()
+            },
+        ];
         let o = w.step(dt, &inp).unwrap();
         t = o.time;
         let scan = o.robots[0].range.as_ref().unwrap();
@@ -139,17 +235,45 @@ fn range_sensor_sees_the_obstacle_and_driving_into_it_is_a_collision() {
         }
     }
     assert!(checked);
-    let hit = w.failures().iter().find(|e| matches!(e.failure, Failure::Collision { body: Body::Platform(0), obstacle: 0, .. }));
+    let hit = w.failures().iter().find(|e| {
+        matches!(
+            e.failure,
+            Failure::Collision {
+                body: Body::Platform(0),
+                obstacle: 0,
+                ..
+            }
+        )
+    });
     let hit = hit.unwrap_or_else(|| panic!("no collision: {:?}", w.failures()));
-    assert!(hit.failure.to_string().contains("platform of robot 0 (A) hit obstacle 0"), "{}", hit.failure);
+    assert!(
+        hit.failure
+            .to_string()
+            .contains("platform of robot 0 (A) hit obstacle 0"),
+        "{}",
+        hit.failure
+    );
 }
 
 #[test]
 fn the_watchdog_stops_a_platform_whose_commands_stop() {
     let mut w = World::new(exp1(1)).unwrap();
     let dt = w.dt();
-    let d = Some(DriveCommand { velocity: [0.3, 0.0, 0.0], issued_at: 0.0 });
-    w.step(dt, &[RobotInput { drive: d, ..Default::default() }, RobotInput::default()]).unwrap();
+    let d = Some(DriveCommand {
+        velocity: [0.3, 0.0, 0.0],
+        issued_at: 0.0,
+    });
+    w.step(
+        dt,
+        &[
+            RobotInput {
+                drive: d,
+                ..Default::default()
+            },
+            RobotInput::default(),
+        ],
+    )
+    .unwrap();
     for _ in 0..3000 {
         w.step(dt, &[RobotInput::default(); 2]).unwrap();
     }
@@ -165,18 +289,172 @@ fn stroke_ends_and_crushing_are_reported() {
     let dt = w.dt();
     let home = w.output().truth.effectors[1].actuators;
     // Push limbs 1 and 2 (the forward ones) 40 mm out: the palm crushes the box against A's fork.
-    let push = [RobotInput::default(), RobotInput { arm: Some(ArmCommand { actuator_pos: [home[0] + 0.04, home[1] + 0.04, home[2]] }), ..Default::default() }];
+    let push = [
+        RobotInput::default(),
+        RobotInput {
+            arm: Some(ArmCommand {
+                actuator_pos: [home[0] + 0.04, home[1] + 0.04, home[2]],
+            }),
+            ..Default::default()
+        },
+    ];
     for _ in 0..1000 {
         w.step(dt, &push).unwrap();
     }
-    assert!(w.failures().iter().any(|e| matches!(e.failure, Failure::Crushed { robot: 1, .. })), "{:?}", w.failures());
+    assert!(
+        w.failures()
+            .iter()
+            .any(|e| matches!(e.failure, Failure::Crushed { robot: 1, .. })),
+        "{:?}",
+        w.failures()
+    );
     // Beyond the stroke: the actuator stops at its end, reported once.
-    let far = [RobotInput::default(), RobotInput { arm: Some(ArmCommand { actuator_pos: [home[0], home[1], 1.0] }), ..Default::default() }];
+    let far = [
+        RobotInput::default(),
+        RobotInput {
+            arm: Some(ArmCommand {
+                actuator_pos: [home[0], home[1], 1.0],
+            }),
+            ..Default::default()
+        },
+    ];
     for _ in 0..2000 {
         w.step(dt, &far).unwrap();
     }
-    let ends: Vec<_> = w.failures().iter().filter(|e| matches!(e.failure, Failure::ArmStrokeEnd { actuator: 2, .. })).collect();
+    let ends: Vec<_> = w
+        .failures()
+        .iter()
+        .filter(|e| matches!(e.failure, Failure::ArmStrokeEnd { actuator: 2, .. }))
+        .collect();
     assert_eq!(ends.len(), 1, "{:?}", w.failures());
-    assert!(ends[0].failure.to_string().contains("actuator 2 at its upper stroke end"), "{}", ends[0].failure);
+    assert!(
+        ends[0]
+            .failure
+            .to_string()
+            .contains("actuator 2 at its upper stroke end"),
+        "{}",
+        ends[0].failure
+    );
     assert_eq!(w.output().truth.effectors[1].actuators[2], 0.225);
+}
+
+#[test]
+fn retracting_the_arm_loses_the_contact_and_hits_the_stroke_end() {
+    let mut w = World::new(exp1(8)).unwrap();
+    let dt = w.dt();
+    let home = w.output().truth.effectors[1].actuators;
+    let cmd = |a: [f64; 3]| {
+        [
+            RobotInput::default(),
+            RobotInput {
+                arm: Some(ArmCommand { actuator_pos: a }),
+                ..Default::default()
+            },
+        ]
+    };
+    // Squeeze by extending the forward limbs, and lift.
+    let squeeze = cmd([home[0] + 0.008, home[1] + 0.008, home[2]]);
+    for _ in 0..1500 {
+        w.step(dt, &squeeze).unwrap();
+    }
+    assert!(w.failures().is_empty(), "{:?}", w.failures());
+    let n = w.output().truth.contacts[1].normal;
+    assert!(n > 30.0, "squeeze {n}");
+    // Retract every actuator to the lower stroke end at full speed.
+    let retract = cmd([0.0; 3]);
+    for _ in 0..1000 {
+        w.step(dt, &retract).unwrap();
+    }
+    let f = w.failures();
+    assert!(
+        f.iter().any(|e| matches!(
+            e.failure,
+            Failure::ArmStrokeEnd {
+                robot: 1,
+                end: palanquin_plant::StrokeEnd::Min,
+                ..
+            }
+        )),
+        "{f:?}"
+    );
+    let drop = f
+        .iter()
+        .find(|e| matches!(e.failure, Failure::Dropped { .. }))
+        .unwrap_or_else(|| panic!("{f:?}"));
+    assert!(
+        matches!(
+            drop.failure,
+            Failure::Dropped {
+                cause: palanquin_plant::DropCause::ContactLost { .. },
+                ..
+            }
+        ),
+        "{drop}"
+    );
+    assert!(drop.failure.to_string().contains("contact lost"), "{drop}");
+}
+
+#[test]
+fn a_box_turned_against_the_palms_is_dropped_for_its_tilt() {
+    let mut rig = Rig::new(
+        exp1(8),
+        stiffness_setpoint(EXP1_ARM_STIFFNESS, [0.0, 44.0, 0.0]),
+    );
+    rig.run(1.5);
+    let p = rig.world.output().truth.object.pose;
+    // Turn the box by 0.2 rad (beyond the 0.15 rad a line contact holds), pulled back so its
+    // corners just touch.
+    rig.world.set_object_pose([p[0], p[1], 0.2]);
+    rig.run(0.2);
+    let f = rig.world.failures();
+    let drop = f
+        .iter()
+        .find(|e| matches!(e.failure, Failure::Dropped { .. }))
+        .unwrap_or_else(|| panic!("{f:?}"));
+    match drop.failure {
+        Failure::Dropped {
+            cause: palanquin_plant::DropCause::Tilted { angle, limit },
+            ..
+        } => assert!(angle.abs() > limit),
+        ref other => panic!("{other:?}"),
+    }
+    assert!(
+        drop.failure.to_string().contains("palm-to-face angle"),
+        "{drop}"
+    );
+}
+
+mod prop {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+        #[test]
+        fn arbitrary_inputs_never_produce_non_finite_state(
+            cmds in proptest::collection::vec((-3.0f64..3.0, -3.0f64..3.0, -3.0f64..3.0, 0.0f64..0.3, 0.0f64..0.3, 0.0f64..0.3, 0.0f64..1.2), 1..12),
+        ) {
+            let mut w = World::new(exp6(1)).unwrap();
+            let dt = w.dt();
+            for (vx, vy, om, a0, a1, a2, lift) in cmds {
+                for _ in 0..50 {
+                    let t = w.time();
+                    let d = Some(DriveCommand { velocity: [vx, vy, om], issued_at: t });
+                    let inp = [
+                        RobotInput { drive: d, ..Default::default() },
+                        RobotInput { drive: d, arm: Some(ArmCommand { actuator_pos: [a0, a1, a2] }), ..Default::default() },
+                        RobotInput { drive: d, lift: Some(lift), ..Default::default() },
+                    ];
+                    let o = w.step(dt, &inp).unwrap();
+                    let t = &o.truth;
+                    prop_assert!(t.object.pose.iter().chain(t.object.velocity.iter()).all(|v| v.is_finite()));
+                    for e in &t.effectors {
+                        prop_assert!(e.palm_world.iter().chain(e.wrench.iter()).all(|v| v.is_finite()));
+                        prop_assert!(e.actuators.iter().all(|a| (0.075..=0.225).contains(a) || *a == 0.0));
+                    }
+                    prop_assert!(o.robots.iter().all(|r| r.odometry.pose.iter().all(|v| v.is_finite())));
+                }
+            }
+        }
+    }
 }

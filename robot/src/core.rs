@@ -544,10 +544,10 @@ impl RobotCore {
             now,
             &FollowerInput {
                 odometry: s.odometry,
-                arm_tip: s
+                arm: s
                     .arm
                     .filter(|_| self.me.arm == m::ArmKind::Active)
-                    .map(|a| [a.pose.x_a as f64, a.pose.y_a as f64]),
+                    .map(|a| [a.pose.x_a as f64, a.pose.y_a as f64, a.pose.theta_a as f64]),
             },
         );
         if !self.leading && self.follower.mode() == Mode::Tracking {

@@ -52,6 +52,7 @@ fn robot_config(id: u16, platform: PlatformKind) -> RobotConfig {
             },
             omni_kp: 1.0,
             omni_ktheta: 1.0,
+            diff_reference: palanquin_follower::DiffReference::RigidPoint,
             odom_kp: 0.0,
             v_max: 0.6,
             omega_max: 1.0,

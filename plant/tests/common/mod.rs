@@ -2,7 +2,9 @@
 //! arm-fw daemon runs) for every robot with an active arm.
 #![allow(dead_code)]
 
-use palanquin_arm_fw::{ArmControlConfig, ArmController, ArmGeometry, ArmMode, ArmReport, ArmSetpoint};
+use palanquin_arm_fw::{
+    ArmControlConfig, ArmController, ArmGeometry, ArmMode, ArmReport, ArmSetpoint,
+};
 use palanquin_plant::config::{EffectorConfig, WorldConfig};
 use palanquin_plant::{DriveCommand, RobotInput, StepOutput, World};
 
@@ -18,12 +20,24 @@ pub struct Rig {
 
 pub fn stiffness_setpoint(k: [[f64; 3]; 3], preload: [f64; 3]) -> ArmSetpoint {
     let home = ArmGeometry::testbed().home;
-    ArmSetpoint { mode: ArmMode::Stiffness, x0: home, stiffness: k, preload, f_des: [0.0; 3] }
+    ArmSetpoint {
+        mode: ArmMode::Stiffness,
+        x0: home,
+        stiffness: k,
+        preload,
+        f_des: [0.0; 3],
+    }
 }
 
 pub fn force_setpoint(f: [f64; 3]) -> ArmSetpoint {
     let home = ArmGeometry::testbed().home;
-    ArmSetpoint { mode: ArmMode::Force, x0: home, stiffness: [[0.0; 3]; 3], preload: [0.0; 3], f_des: f }
+    ArmSetpoint {
+        mode: ArmMode::Force,
+        x0: home,
+        stiffness: [[0.0; 3]; 3],
+        preload: [0.0; 3],
+        f_des: f,
+    }
 }
 
 impl Rig {
@@ -32,7 +46,10 @@ impl Rig {
             .robots
             .iter()
             .map(|r| match &r.effector {
-                EffectorConfig::ActiveArm(a) => Some(ArmController::new((&a.geometry).into(), ArmControlConfig::default())),
+                EffectorConfig::ActiveArm(a) => Some(ArmController::new(
+                    (&a.geometry).into(),
+                    ArmControlConfig::default(),
+                )),
                 _ => None,
             })
             .collect();
@@ -52,11 +69,14 @@ impl Rig {
     pub fn step(&mut self) -> &StepOutput {
         let dt = self.world.dt();
         let t = self.world.time();
-        let run_arm = self.steps % 2 == 0;
+        let run_arm = self.steps.is_multiple_of(2);
         let mut inputs = Vec::with_capacity(self.arms.len());
         for i in 0..self.arms.len() {
             let mut inp = RobotInput {
-                drive: self.drive[i].map(|v| DriveCommand { velocity: v, issued_at: t }),
+                drive: self.drive[i].map(|v| DriveCommand {
+                    velocity: v,
+                    issued_at: t,
+                }),
                 lift: self.lift[i],
                 ..Default::default()
             };
