@@ -308,3 +308,28 @@ fn exp6_survives_twenty_percent_loss_on_the_bus() {
         failures(&runs)
     );
 }
+
+#[test]
+fn exp1_carries_the_box_with_clocks_hours_apart_and_drifting_200_ppm() {
+    // Each robot's clock: its own offset (hours) and drift; plans carry sender time and every
+    // receiver converts them with the offset it estimates from the traffic.
+    let mut s = scenario("exp1");
+    for (name, offset_s, drift_ppm) in [("A", 3.0 * 3600.0, 200.0), ("B", -2.0 * 3600.0, -200.0)] {
+        let m = s.members.iter_mut().find(|m| m.name == name);
+        match m {
+            Some(m) => {
+                m.clock_offset_s = offset_s;
+                m.clock_drift_ppm = drift_ppm;
+            }
+            None => panic!("exp1 has no [[members]] entry for {name}"),
+        }
+    }
+    let runs: Vec<Summary> = (1..=5).map(|seed| run(&s, seed).summary).collect();
+    assert!(failures(&runs).is_empty(), "{:#?}", failures(&runs));
+    let base: Vec<Summary> = (1..=5).map(|seed| run(&scenario("exp1"), seed).summary).collect();
+    for (r, b) in runs.iter().zip(&base) {
+        // The carry is as good as with synchronised clocks (within a few millimetres).
+        let (d, e) = (arm(r).arm_dev.unwrap()[1].max, arm(b).arm_dev.unwrap()[1].max);
+        assert!((d - e).abs() < 0.005, "seed {}: arm y {d} vs {e}", r.seed);
+    }
+}
