@@ -39,6 +39,15 @@ fn arm(r: &Summary) -> &palanquin_report::record::RobotMetrics {
         .expect("a robot with the active arm")
 }
 
+/// Fraction of the datagrams the bus model lost, over all runs and links.
+fn loss_rate(runs: &[Summary]) -> f64 {
+    let (lost, sent) = runs
+        .iter()
+        .flat_map(|r| &r.links)
+        .fold((0u64, 0u64), |(l, s), k| (l + k.lost, s + k.sent));
+    lost as f64 / sent as f64
+}
+
 fn mean(xs: impl Iterator<Item = f64>) -> f64 {
     let v: Vec<f64> = xs.collect();
     v.iter().sum::<f64>() / v.len() as f64
@@ -180,15 +189,7 @@ fn exp1_survives_twenty_percent_loss_on_the_bus() {
     s.bus.loss = 0.2;
     let runs = seeds(&s);
     assert!(failures(&runs).is_empty(), "{:#?}", failures(&runs));
-    let lost: u64 = runs
-        .iter()
-        .flat_map(|r| r.links.iter().map(|l| l.lost))
-        .sum();
-    let sent: u64 = runs
-        .iter()
-        .flat_map(|r| r.links.iter().map(|l| l.sent))
-        .sum();
-    let rate = lost as f64 / sent as f64;
+    let rate = loss_rate(&runs);
     assert!((0.18..0.22).contains(&rate), "loss rate {rate}");
     // Followers had to ride their horizon through lost plans.
     assert!(
@@ -263,15 +264,7 @@ loss = { model = "gemodel", p = 0.125, r = 0.5, one_minus_h = 1.0, one_minus_k =
     s.task.peer_timeout_s = 0.5;
     let runs = seeds(&s);
     assert!(failures(&runs).is_empty(), "{:#?}", failures(&runs));
-    let lost: u64 = runs
-        .iter()
-        .flat_map(|r| r.links.iter().map(|l| l.lost))
-        .sum();
-    let sent: u64 = runs
-        .iter()
-        .flat_map(|r| r.links.iter().map(|l| l.sent))
-        .sum();
-    let rate = lost as f64 / sent as f64;
+    let rate = loss_rate(&runs);
     assert!((0.17..0.23).contains(&rate), "loss rate {rate}");
 }
 

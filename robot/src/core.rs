@@ -463,23 +463,11 @@ impl RobotCore {
         match h {
             m::Handover::Request { obstacle, .. } => {
                 if self.leading && matches!(self.handover, Handover::Idle) && self.stop.is_none() {
-                    let new_epoch = self.epoch + 1;
-                    self.handover = Handover::Granted {
-                        to: from,
-                        epoch: new_epoch,
-                        sent_ns: now,
-                    };
                     self.known.push(Obstacle::Circle {
                         center: [obstacle.x as f64, obstacle.y as f64],
                         radius: 0.3,
                     });
-                    self.send(
-                        from,
-                        Message::Handover(m::Handover::Grant {
-                            to: from,
-                            new_epoch,
-                        }),
-                    );
+                    self.grant(now, from, self.epoch + 1);
                 }
             }
             m::Handover::Grant { to, new_epoch } => {
@@ -596,8 +584,7 @@ impl RobotCore {
             }
         }
         // Progress along the mission's waypoints (used by replans).
-        if let Some((nominal, frame)) = self.follower.nominal(now) {
-            let _ = nominal;
+        if let Some((_, frame)) = self.follower.nominal(now) {
             while let Some(w) = self.mission.waypoints.get(self.next_wp) {
                 let d = (w[0] - frame.pose.x).hypot(w[1] - frame.pose.y);
                 let is_last = self.next_wp + 1 == self.mission.waypoints.len();
@@ -612,40 +599,34 @@ impl RobotCore {
             if let Handover::Granted { to, epoch, sent_ns } = self.handover
                 && now.saturating_sub(sent_ns) > self.cfg.grant_retry_ns
             {
-                self.handover = Handover::Granted {
-                    to,
-                    epoch,
-                    sent_ns: now,
-                };
-                self.send(
-                    to,
-                    Message::Handover(m::Handover::Grant {
-                        to,
-                        new_epoch: epoch,
-                    }),
-                );
+                self.grant(now, to, epoch);
             }
             if let Handover::Detouring { to, obstacle } = self.handover
                 && self.obstacle_behind(now, &obstacle)
             {
-                let epoch = self.epoch + 1;
-                self.handover = Handover::Granted {
-                    to,
-                    epoch,
-                    sent_ns: now,
-                };
-                self.send(
-                    to,
-                    Message::Handover(m::Handover::Grant {
-                        to,
-                        new_epoch: epoch,
-                    }),
-                );
+                self.grant(now, to, self.epoch + 1);
             }
             if self.planner.finished(now) && matches!(self.handover, Handover::Idle) {
                 self.raise_stop(now, m::StopReason::TaskComplete, 0);
             }
         }
+    }
+
+    /// Grants the lead of `epoch` to `to` (re-sent until the new epoch is heard; never to
+    /// another robot for the same epoch).
+    fn grant(&mut self, now: u64, to: u16, epoch: u32) {
+        self.handover = Handover::Granted {
+            to,
+            epoch,
+            sent_ns: now,
+        };
+        self.send(
+            to,
+            Message::Handover(m::Handover::Grant {
+                to,
+                new_epoch: epoch,
+            }),
+        );
     }
 
     /// True if the footprint, swept along the current plan from `now` to its end, touches no
