@@ -37,7 +37,7 @@ use crate::config::{ArmControlConfig, ConfigError};
 use crate::filter::LowPass3;
 use crate::flags::ArmFlags;
 use crate::geometry::{ArmGeometry, LIMBS, Pose};
-use crate::kinematics::{FkError, forward_kinematics, jacobian, wrap_angle};
+use crate::kinematics::{FkError, forward_kinematics_with_jacobian, wrap_angle};
 use crate::plausibility::{SensorFault, check_sensors};
 use crate::setpoint::{ArmMode, ArmSetpoint, SetpointError};
 use crate::statics::{StaticsError, limb_forces_from_wrench, wrench_from_limb_forces};
@@ -219,8 +219,9 @@ impl ArmController {
         let l = self.lengths.update(&raw_l, dt);
         let tau = self.forces.update(&raw_tau, dt);
 
-        let pose = match forward_kinematics(&g, &l, &self.pose, &self.config.fk) {
-            Ok(sol) => sol.pose,
+        let (pose, j) = match forward_kinematics_with_jacobian(&g, &l, &self.pose, &self.config.fk)
+        {
+            Ok((sol, j)) => (sol.pose, j),
             Err(e) => {
                 self.reset_filters();
                 let mut f = flags | ArmFlags::FK_FAILED;
@@ -232,7 +233,6 @@ impl ArmController {
                 return self.hold(sensors, f, ArmFault::Kinematics(e), setpoint_error);
             }
         };
-        let j = jacobian(&g, &pose);
         let wrench = wrench_from_limb_forces(&j, &tau);
 
         let sp = self.setpoint.unwrap_or_else(|| ArmSetpoint::passive(&g));

@@ -20,6 +20,9 @@ pub fn low_pass_alpha(cutoff_hz: f64, dt: f64) -> f64 {
 pub struct LowPass3 {
     cutoff_hz: f64,
     state: Option<[f64; 3]>,
+    /// `(dt, low_pass_alpha(cutoff_hz, dt))` of the last step: a fixed-rate loop pays the
+    /// exp once.
+    alpha: (f64, f64),
 }
 
 impl LowPass3 {
@@ -28,6 +31,7 @@ impl LowPass3 {
         LowPass3 {
             cutoff_hz,
             state: None,
+            alpha: (f64::NAN, 1.0),
         }
     }
 
@@ -37,7 +41,10 @@ impl LowPass3 {
         let y = match self.state {
             None => *input,
             Some(s) => {
-                let a = low_pass_alpha(self.cutoff_hz, dt);
+                if self.alpha.0 != dt {
+                    self.alpha = (dt, low_pass_alpha(self.cutoff_hz, dt));
+                }
+                let a = self.alpha.1;
                 core::array::from_fn(|i| s[i] + a * (input[i] - s[i]))
             }
         };

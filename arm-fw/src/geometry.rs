@@ -17,7 +17,7 @@
 //! `tau_i = -spring_k * spring_deflection_i` (compression positive). Forward kinematics, the
 //! Jacobian and statics live in [`crate::kinematics`] and [`crate::statics`].
 
-use libm::{cos, sin, sqrt};
+use libm::{sincos, sqrt};
 
 /// A planar pose or displacement `(x, y, theta)` in metres and radians.
 pub type Pose = [f64; 3];
@@ -64,7 +64,13 @@ impl ArmGeometry {
 
     /// The world (arm-frame) position of palm point `i` when the palm is at `pose`.
     pub fn palm_point(&self, pose: &Pose, i: usize) -> [f64; 2] {
-        let (s, c) = (sin(pose[2]), cos(pose[2]));
+        let (s, c) = sincos(pose[2]);
+        self.palm_point_sc(pose, s, c, i)
+    }
+
+    /// [`palm_point`](Self::palm_point) with `sin` and `cos` of `pose[2]` known (the same
+    /// expression, so the same bits).
+    fn palm_point_sc(&self, pose: &Pose, s: f64, c: f64, i: usize) -> [f64; 2] {
         let b = self.palm[i];
         [pose[0] + c * b[0] - s * b[1], pose[1] + s * b[0] + c * b[1]]
     }
@@ -75,12 +81,24 @@ impl ArmGeometry {
         [q[0] - self.base[i][0], q[1] - self.base[i][1]]
     }
 
+    /// Every limb vector at `pose` with one sine and cosine (the hot path of forward
+    /// kinematics: each Newton step needs all three); returns them with `(sin, cos)` of
+    /// `pose[2]`. Bit for bit what [`limb_vector`](Self::limb_vector) gives per limb.
+    pub fn limb_vectors(&self, pose: &Pose) -> ([[f64; 2]; LIMBS], [f64; 2]) {
+        // libm's sincos shares one argument reduction and the kernels of sin and cos: the
+        // same bits as the two calls, for about half the cost.
+        let (s, c) = sincos(pose[2]);
+        let v = core::array::from_fn(|i| {
+            let q = self.palm_point_sc(pose, s, c, i);
+            [q[0] - self.base[i][0], q[1] - self.base[i][1]]
+        });
+        (v, [s, c])
+    }
+
     /// Inverse kinematics, exact and closed form: the three limb lengths at palm `pose`.
     pub fn limb_lengths(&self, pose: &Pose) -> [f64; LIMBS] {
-        core::array::from_fn(|i| {
-            let v = self.limb_vector(pose, i);
-            sqrt(v[0] * v[0] + v[1] * v[1])
-        })
+        let (v, _) = self.limb_vectors(pose);
+        v.map(|v| sqrt(v[0] * v[0] + v[1] * v[1]))
     }
 
     /// Mid-stroke actuator position.

@@ -20,6 +20,11 @@ use nalgebra::{Matrix3, Vector3};
 
 /// Wraps an angle to `[-pi, pi]`.
 pub fn wrap_angle(a: f64) -> f64 {
+    // In range, remainder returns its argument exactly (the quotient rounds to 0; at +-pi
+    // the tie goes to the even 0): skip it in that common case.
+    if a.abs() <= core::f64::consts::PI {
+        return a;
+    }
     remainder(a, 2.0 * core::f64::consts::PI)
 }
 
@@ -28,11 +33,27 @@ pub fn wrap_angle(a: f64) -> f64 {
 /// A limb of zero length has no direction; its row is zero, which the conditioning check then
 /// reports as singular.
 pub fn jacobian(geometry: &ArmGeometry, pose: &Pose) -> Matrix3<f64> {
-    let (s, c) = (libm::sin(pose[2]), libm::cos(pose[2]));
+    let (v, sc) = geometry.limb_vectors(pose);
+    jacobian_from(geometry, &v, sc, &lengths_of(&v))
+}
+
+/// The limb lengths of limb vectors `v`.
+fn lengths_of(v: &[[f64; 2]; LIMBS]) -> [f64; LIMBS] {
+    v.map(|v| sqrt(v[0] * v[0] + v[1] * v[1]))
+}
+
+/// [`jacobian`] from the limb vectors `v`, their lengths `len` and `(sin, cos)` of the palm
+/// angle, as [`ArmGeometry::limb_vectors`] gives them (no trig: forward kinematics shares one
+/// sine and cosine per iterate between the residual and the Jacobian).
+fn jacobian_from(
+    geometry: &ArmGeometry,
+    v: &[[f64; 2]; LIMBS],
+    [s, c]: [f64; 2],
+    len: &[f64; LIMBS],
+) -> Matrix3<f64> {
     let mut j = Matrix3::zeros();
     for i in 0..LIMBS {
-        let v = geometry.limb_vector(pose, i);
-        let len = sqrt(v[0] * v[0] + v[1] * v[1]);
+        let (v, len) = (v[i], len[i]);
         if len <= f64::MIN_POSITIVE {
             continue;
         }
@@ -258,29 +279,45 @@ pub fn forward_kinematics(
     seed: &Pose,
     config: &FkConfig,
 ) -> Result<FkSolution, FkError> {
+    forward_kinematics_with_jacobian(geometry, lengths, seed, config).map(|(sol, _)| sol)
+}
+
+/// [`forward_kinematics`], also returning the Jacobian at the solution (bit for bit
+/// [`jacobian`] there), which the iteration has at hand: the controller needs both.
+pub fn forward_kinematics_with_jacobian(
+    geometry: &ArmGeometry,
+    lengths: &[f64; LIMBS],
+    seed: &Pose,
+    config: &FkConfig,
+) -> Result<(FkSolution, Matrix3<f64>), FkError> {
     if let Some(limb) = lengths.iter().position(|l| !l.is_finite()) {
         return Err(FkError::NotFinite { limb });
     }
     if seed.iter().any(|v| !v.is_finite()) {
         return Err(FkError::NotFinite { limb: LIMBS });
     }
-    let residual_at = |pose: &Pose| -> [f64; LIMBS] {
-        let l = geometry.limb_lengths(pose);
-        core::array::from_fn(|i| l[i] - lengths[i])
+    // Limb vectors, their lengths, the trig of the angle and the residual at one iterate:
+    // one sine and cosine serve both the residual and the Jacobian.
+    let eval = |pose: &Pose| {
+        let (v, sc) = geometry.limb_vectors(pose);
+        let l = lengths_of(&v);
+        let r: [f64; LIMBS] = core::array::from_fn(|i| l[i] - lengths[i]);
+        (v, sc, l, r)
     };
     let mut pose = *seed;
-    let mut r = residual_at(&pose);
+    let (mut v, mut sc, mut l, mut r) = eval(&pose);
     let mut res = max_abs(&r);
     let mut growth = 0;
     for iteration in 0..config.max_iterations {
+        let j = jacobian_from(geometry, &v, sc, &l);
         if res <= config.tolerance {
-            return Ok(FkSolution {
+            let sol = FkSolution {
                 pose,
                 iterations: iteration,
                 residual: res,
-            });
+            };
+            return Ok((sol, j));
         }
-        let j = jacobian(geometry, &pose);
         let j_inv = j.try_inverse();
         if let Some(condition) = conditioning_exceeds(
             &j,
@@ -310,7 +347,7 @@ pub fn forward_kinematics(
         if !in_workspace(geometry, config, &pose) {
             return Err(FkError::OutOfWorkspace { pose });
         }
-        r = residual_at(&pose);
+        (v, sc, l, r) = eval(&pose);
         let new_res = max_abs(&r);
         growth = if new_res > res { growth + 1 } else { 0 };
         res = new_res;
@@ -322,11 +359,12 @@ pub fn forward_kinematics(
         }
     }
     if res <= config.tolerance {
-        return Ok(FkSolution {
+        let sol = FkSolution {
             pose,
             iterations: config.max_iterations,
             residual: res,
-        });
+        };
+        return Ok((sol, jacobian_from(geometry, &v, sc, &l)));
     }
     Err(FkError::NoConvergence {
         iterations: config.max_iterations,
@@ -365,6 +403,25 @@ mod tests {
 
     proptest! {
         #![proptest_config(cfg())]
+
+        #[test]
+        fn the_shared_trig_paths_give_the_same_bits(pose in workspace_pose(), seed_off in -0.02..0.02f64) {
+            let g = ArmGeometry::testbed();
+            let (v, sc) = g.limb_vectors(&pose);
+            prop_assert_eq!(sc.map(f64::to_bits), [libm::sin(pose[2]).to_bits(), libm::cos(pose[2]).to_bits()]);
+            for (i, vi) in v.iter().enumerate() {
+                prop_assert_eq!(vi.map(f64::to_bits), g.limb_vector(&pose, i).map(f64::to_bits));
+            }
+            prop_assume!(reachable(&g, &pose));
+            let seed = [pose[0] + seed_off, pose[1] - seed_off, pose[2] + seed_off];
+            let l = g.limb_lengths(&pose);
+            let (sol, j) = forward_kinematics_with_jacobian(&g, &l, &seed, &FkConfig::default()).unwrap();
+            prop_assert_eq!(sol, forward_kinematics(&g, &l, &seed, &FkConfig::default()).unwrap());
+            let want = jacobian(&g, &sol.pose);
+            for (a, b) in j.iter().zip(want.iter()) {
+                prop_assert_eq!(a.to_bits(), b.to_bits());
+            }
+        }
 
         #[test]
         fn fk_inverts_ik_over_the_workspace(pose in workspace_pose()) {
@@ -524,6 +581,24 @@ mod tests {
         let pi = core::f64::consts::PI;
         assert!((wrap_angle(3.0 * pi / 2.0) + pi / 2.0).abs() < 1e-12);
         assert!((wrap_angle(-0.25) + 0.25).abs() < 1e-15);
+        // The in-range fast path is bit for bit what remainder gives.
+        for a in [
+            pi,
+            -pi,
+            0.0,
+            -0.0,
+            1e-300,
+            3.0,
+            -3.0,
+            pi.next_down(),
+            (-pi).next_up(),
+        ] {
+            assert_eq!(
+                wrap_angle(a).to_bits(),
+                remainder(a, 2.0 * pi).to_bits(),
+                "{a}"
+            );
+        }
     }
 
     /// `format!` needs alloc; the test harness has std, so use it through a tiny writer.

@@ -10,10 +10,15 @@ use std::path::PathBuf;
 fn bench(c: &mut Criterion) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/exp6.toml");
     let scn = scenario::load(&path).expect("exp6 scenario");
-    let simulated = sim::run(&scn, 1, &mut |_| {}).expect("exp6 runs").summary.duration_s;
+    let simulated = sim::run(&scn, 1, &mut |_| {})
+        .expect("exp6 runs")
+        .summary
+        .duration_s;
     let mut g = c.benchmark_group("sim");
     g.sample_size(10);
-    g.bench_function("exp6_whole_run", |b| b.iter(|| sim::run(&scn, 1, &mut |_| {}).expect("exp6 runs")));
+    g.bench_function("exp6_whole_run", |b| {
+        b.iter(|| sim::run(&scn, 1, &mut |_| {}).expect("exp6 runs"))
+    });
     g.finish();
     // The real-time factor, from a few timed runs (criterion's own figure is the time per run).
     let t = std::time::Instant::now();
@@ -22,7 +27,11 @@ fn bench(c: &mut Criterion) {
         sim::run(&scn, seed, &mut |_| {}).expect("exp6 runs");
     }
     let per_run = t.elapsed().as_secs_f64() / n as f64;
-    println!("exp6: {simulated:.1} s simulated in {:.1} ms of wall time: {:.0}x real time", per_run * 1e3, simulated / per_run);
+    println!(
+        "exp6: {simulated:.1} s simulated in {:.1} ms of wall time: {:.0}x real time",
+        per_run * 1e3,
+        simulated / per_run
+    );
 }
 
 criterion_group!(benches, bench);

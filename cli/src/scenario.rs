@@ -202,9 +202,15 @@ pub struct MemberSection {
     #[serde(default)]
     pub look_ahead_gain: Option<f64>,
     /// Error of the member's formation pose as the task states it (x m, y m, psi rad), in the
-    /// formation frame: exp. 5's wrong length estimate is `[-0.14, 0, 0]`.
+    /// formation frame: exp. 5's wrong length estimate is `[0.14, 0, 0]` on A.
     #[serde(default)]
     pub offset_error: [f64; 3],
+    /// The member's pose in the formation frame as the task states it (x m forward, y m left,
+    /// psi rad), replacing the one measured from the set-up's start poses (the physical
+    /// placement stays the set-up's; a difference is a formation estimate error, as
+    /// `offset_error` gives it relatively).
+    #[serde(default)]
+    pub formation: Option<[f64; 3]>,
     /// Whether this robot's range sensor is used to detect obstacles (the rear robot's view is
     /// blocked by the object it carries).
     #[serde(default)]
@@ -614,6 +620,19 @@ alpha_max = 0.5
         .unwrap_err()
         .to_string();
         assert!(e.contains("members[0].name"), "{e}");
+    }
+
+    #[test]
+    fn a_member_can_state_its_formation_pose() {
+        let s = parse(
+            &format!("{MIN}\n[[members]]\nname = \"B\"\nformation = [-1.5, 0.0, 0.0]\n"),
+            Path::new("f.toml"),
+        )
+        .unwrap();
+        assert_eq!(
+            s.member("B").and_then(|m| m.formation),
+            Some([-1.5, 0.0, 0.0])
+        );
     }
 
     #[test]

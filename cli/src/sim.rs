@@ -203,6 +203,13 @@ pub fn run(
             radius: rc.platform.footprint_radius,
         });
         if let Some(ms) = ms {
+            if let Some(f) = ms.formation {
+                offset = Offset {
+                    x: f[0],
+                    y: f[1],
+                    psi: f[2],
+                };
+            }
             offset.x += ms.offset_error[0];
             offset.y += ms.offset_error[1];
             offset.psi += ms.offset_error[2];
@@ -484,7 +491,8 @@ pub fn run(
         }
         // arm-fw loops.
         if k.is_multiple_of(arm_every) {
-            let out = world.output();
+            // Sensors are sampled (noise drawn) only when a loop reads them.
+            let out = world.read_sensors();
             for (i, r) in robots.iter_mut().enumerate() {
                 if let (Some((ctl, sp)), Some(sensors)) =
                     (r.arm.as_mut(), out.robots[i].arm.as_ref())
@@ -501,7 +509,7 @@ pub fn run(
         }
         // robotd control loops.
         if k.is_multiple_of(ctl_every) {
-            let out = world.output();
+            let out = world.read_sensors();
             for (i, r) in robots.iter_mut().enumerate() {
                 let o = &out.robots[i];
                 let odo = Pose2::new(o.odometry.pose[0], o.odometry.pose[1], o.odometry.pose[2]);
@@ -548,7 +556,7 @@ pub fn run(
         }
         // Team bus transmissions.
         if k.is_multiple_of(bus_every) {
-            let out = world.output();
+            let out = world.read_sensors();
             for (i, r) in robots.iter_mut().enumerate() {
                 let o = &out.robots[i];
                 let odo = Pose2::new(o.odometry.pose[0], o.odometry.pose[1], o.odometry.pose[2]);
@@ -568,7 +576,7 @@ pub fn run(
             }
         }
         // Physics.
-        if let Err(e) = world.step(dt, &inputs) {
+        if let Err(e) = world.step_physics(dt, &inputs) {
             failure.get_or_insert((t, format!("physics: {e}")));
             break;
         }
@@ -576,7 +584,13 @@ pub fn run(
             r.drive = None;
             r.arm = None;
         }
-        let out = world.output();
+        // The record reads truth and odometry; otherwise the events suffice.
+        let out = if k.is_multiple_of(rec_every) {
+            world.read_truth();
+            world.read_sensors()
+        } else {
+            world.output()
+        };
         for e in &out.events {
             events.push(Event {
                 t: e.time,
@@ -629,7 +643,8 @@ pub fn run(
             && k.is_multiple_of(ctl_every)
             && robots.iter().all(|r| r.core.stopped().is_some())
         {
-            let at_rest = out
+            let at_rest = world
+                .read_truth()
                 .truth
                 .platforms
                 .iter()

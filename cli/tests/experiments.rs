@@ -319,10 +319,15 @@ fn exp1_carries_the_box_with_clocks_hours_apart_and_drifting_200_ppm() {
     }
     let runs: Vec<Summary> = (1..=5).map(|seed| run(&s, seed).summary).collect();
     assert!(failures(&runs).is_empty(), "{:#?}", failures(&runs));
-    let base: Vec<Summary> = (1..=5).map(|seed| run(&scenario("exp1"), seed).summary).collect();
+    let base: Vec<Summary> = (1..=5)
+        .map(|seed| run(&scenario("exp1"), seed).summary)
+        .collect();
     for (r, b) in runs.iter().zip(&base) {
         // The carry is as good as with synchronised clocks (within a few millimetres).
-        let (d, e) = (arm(r).arm_dev.unwrap()[1].max, arm(b).arm_dev.unwrap()[1].max);
+        let (d, e) = (
+            arm(r).arm_dev.unwrap()[1].max,
+            arm(b).arm_dev.unwrap()[1].max,
+        );
         assert!((d - e).abs() < 0.005, "seed {}: arm y {d} vs {e}", r.seed);
     }
 }

@@ -25,7 +25,8 @@ use crate::config::{
 };
 use crate::failure::StrokeEnd;
 use crate::math::{
-    V2, add, arm_to_world, cross, dot, norm, omega_cross, rot, rot_sc, scale, sub, wrap_angle,
+    V2, add, advance_sc, arm_to_world, cross, dot, norm, omega_cross, rot, rot_sc, scale, sub,
+    wrap_angle,
 };
 use crate::platform::Platform;
 
@@ -44,6 +45,8 @@ pub(crate) struct PalmBody {
     pub(crate) torque: f64,
     /// sin and cos of `psi`, kept current.
     pub(crate) sc: [f64; 2],
+    /// Updates of `sc` since it was last evaluated exactly ([`advance_sc`]).
+    pub(crate) sc_age: u32,
 }
 
 impl PalmBody {
@@ -64,9 +67,9 @@ impl PalmBody {
         self.vel = add(self.vel, scale(self.force, h / self.mass));
         self.omega += self.torque * h / self.inertia;
         self.pos = add(self.pos, scale(self.vel, h));
-        self.psi = wrap_angle(self.psi + self.omega * h);
-        let (s, c) = self.psi.sin_cos();
-        self.sc = [s, c];
+        let d = self.omega * h;
+        self.psi = wrap_angle(self.psi + d);
+        advance_sc(&mut self.sc, &mut self.sc_age, d, self.psi);
         self.force = [0.0; 2];
         self.torque = 0.0;
     }
@@ -178,6 +181,7 @@ impl ActiveArm {
             pos: add(o, rot(f, [geo.home[0], geo.home[1]])),
             psi,
             sc: [psi.sin(), psi.cos()],
+            sc_age: 0,
             vel: platform_point_velocity(platform, o),
             omega: platform.twist[2],
             mass: cfg.palm_mass,
@@ -248,11 +252,6 @@ impl ActiveArm {
         }
     }
 
-    /// True palm pose in the arm frame `(x_a, y_a, theta_a)`.
-    pub(crate) fn arm_pose(&self, platform: &Platform) -> [f64; 3] {
-        self.palm.relative_pose(&self.mount.frame(platform))
-    }
-
     /// The arm frame in the world now.
     pub(crate) fn frame(&self, platform: &Platform) -> Frame {
         self.mount.frame(platform)
@@ -304,6 +303,7 @@ pub(crate) struct RevoluteJoint {
     rate: f64,
     /// sin and cos of `angle`.
     sc: [f64; 2],
+    sc_age: u32,
     inertia: f64,
     friction: f64,
     stiffness: f64,
@@ -332,9 +332,9 @@ impl RevoluteJoint {
     /// Semi-implicit Euler with the moment accumulated this substep.
     pub(crate) fn integrate(&mut self, h: f64) {
         self.rate += self.torque * h / self.inertia;
-        self.angle = wrap_angle(self.angle + self.rate * h);
-        let (s, c) = self.angle.sin_cos();
-        self.sc = [s, c];
+        let d = self.rate * h;
+        self.angle = wrap_angle(self.angle + d);
+        advance_sc(&mut self.sc, &mut self.sc_age, d, self.angle);
         self.torque = 0.0;
     }
 }
@@ -380,6 +380,7 @@ impl StiffPalm {
                 angle: platform.pose[2],
                 rate: platform.twist[2],
                 sc: platform.sc,
+                sc_age: 0,
                 inertia: cfg.link_inertia.unwrap_or(DEFAULT_LINK_INERTIA),
                 friction: cfg.joint_friction.unwrap_or(DEFAULT_JOINT_FRICTION),
                 stiffness: cfg.joint_stiffness.unwrap_or(0.0),
@@ -397,6 +398,7 @@ impl StiffPalm {
                 pos: o,
                 psi: f,
                 sc: [f.sin(), f.cos()],
+                sc_age: 0,
                 vel: platform_point_velocity(platform, o),
                 omega: platform.twist[2],
                 mass: cfg.palm_mass,

@@ -58,6 +58,35 @@ pub(crate) fn omega_cross(omega: f64, r: V2) -> V2 {
     [-omega * r[1], omega * r[0]]
 }
 
+/// Exact re-evaluation period of [`advance_sc`]: it bounds the rounding the incremental
+/// rotations accumulate to a few hundred ulps (below 1e-13).
+const SC_RESYNC: u32 = 256;
+
+/// Keep `sc = (sin, cos)` of an angle current after the angle changed by `delta` to `angle`
+/// (any 2 pi wrap in between does not matter). Small increments rotate the cached pair by
+/// the series of `sin delta`, `cos delta` (to `delta^5` / `delta^6`: exact to double precision
+/// below |delta| = 1e-2, next terms `delta^7 / 5040 < 2e-18`), about a tenth of the cost of
+/// `sin_cos`; a larger increment, or every `SC_RESYNC`-th update (`age` counts them),
+/// evaluates `angle.sin_cos()` exactly. A zero increment leaves `sc` untouched.
+#[inline]
+pub(crate) fn advance_sc(sc: &mut [f64; 2], age: &mut u32, delta: f64, angle: f64) {
+    if delta == 0.0 {
+        return;
+    }
+    *age += 1;
+    if delta.abs() < 1e-2 && *age < SC_RESYNC {
+        let d2 = delta * delta;
+        let sd = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0));
+        let cd = 1.0 - d2 * 0.5 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0));
+        let [s, c] = *sc;
+        *sc = [s * cd + c * sd, c * cd - s * sd];
+    } else {
+        let (s, c) = angle.sin_cos();
+        *sc = [s, c];
+        *age = 0;
+    }
+}
+
 /// Wrap an angle to `(-pi, pi]`.
 pub fn wrap_angle(a: f64) -> f64 {
     use core::f64::consts::{PI, TAU};
@@ -141,6 +170,33 @@ pub fn world_to_arm(pose: [f64; 3], p: V2) -> V2 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn incremental_sin_cos_tracks_the_angle() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut a = 0.3f64;
+        let mut sc = [a.sin(), a.cos()];
+        let mut age = 0;
+        let mut worst = 0.0f64;
+        for k in 0..100_000 {
+            // Mostly small increments (every path: series, resync, large steps, wraps).
+            let d = if k % 997 == 0 {
+                rng.random_range(-1.0..1.0)
+            } else {
+                rng.random_range(-9e-3..9e-3)
+            };
+            a = wrap_angle(a + d);
+            advance_sc(&mut sc, &mut age, d, a);
+            let (s, c) = a.sin_cos();
+            worst = worst.max((sc[0] - s).abs()).max((sc[1] - c).abs());
+        }
+        assert!(worst < 1e-13, "worst deviation {worst:e}");
+        // A zero increment keeps the bits.
+        let before = sc;
+        advance_sc(&mut sc, &mut age, 0.0, a);
+        assert_eq!(before.map(f64::to_bits), sc.map(f64::to_bits));
+    }
 
     #[test]
     fn twist_integration_matches_a_circle() {

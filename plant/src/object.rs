@@ -6,7 +6,7 @@
 
 use crate::board::BoardModel;
 use crate::config::{Face, ObjectConfig};
-use crate::math::{V2, add, cross, dot, omega_cross, rot_sc, scale, sub, wrap_angle};
+use crate::math::{V2, add, advance_sc, cross, dot, omega_cross, rot_sc, scale, sub, wrap_angle};
 
 #[derive(Clone, Debug)]
 pub(crate) enum Shape {
@@ -35,6 +35,8 @@ pub(crate) struct Object {
     pub(crate) gone: bool,
     /// sin and cos of `phi`, kept current.
     pub(crate) sc: [f64; 2],
+    /// Updates of `sc` since its last exact evaluation ([`advance_sc`]).
+    pub(crate) sc_age: u32,
 }
 
 impl Object {
@@ -57,6 +59,7 @@ impl Object {
                 torque: 0.0,
                 gone: false,
                 sc: [pose[2].sin(), pose[2].cos()],
+                sc_age: 0,
             }
         };
         match cfg {
@@ -133,9 +136,9 @@ impl Object {
             self.vel = add(self.vel, scale(self.force, h / self.mass));
             self.omega += self.torque * h / self.inertia;
             self.pos = add(self.pos, scale(self.vel, h));
-            self.phi = wrap_angle(self.phi + self.omega * h);
-            let (s, c) = self.phi.sin_cos();
-            self.sc = [s, c];
+            let d = self.omega * h;
+            self.phi = wrap_angle(self.phi + d);
+            advance_sc(&mut self.sc, &mut self.sc_age, d, self.phi);
         }
         self.force = [0.0; 2];
         self.torque = 0.0;

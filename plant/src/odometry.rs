@@ -92,6 +92,8 @@ impl Encoders {
         let v = [body[0] * inv_dt, body[1] * inv_dt, body[2] * inv_dt];
         self.out.velocity = v;
         self.out.pose = integrate_twist_sc(self.out.pose, self.sc[0], self.sc[1], v, dt);
+        // Exact (not advance_sc): platform and odometry poses are pinned bit for bit by the
+        // zero-error fingerprint test.
         let (s, c) = self.out.pose[2].sin_cos();
         self.sc = [s, c];
     }

@@ -124,6 +124,8 @@ impl Platform {
         }
         self.twist = self.wheels.execute(self.drive_twist, rng);
         self.pose = integrate_twist_sc(self.pose, self.sc[0], self.sc[1], self.twist, dt);
+        // Exact (not advance_sc): platform and odometry poses are pinned bit for bit by the
+        // zero-error fingerprint test.
         let (s, c) = self.pose[2].sin_cos();
         self.sc = [s, c];
         self.drive_twist

@@ -20,7 +20,8 @@ pub struct RangeScan {
     pub angle_increment: f64,
     /// Ranges (m), one per beam; `f64::INFINITY` for no return.
     pub ranges: Vec<f64>,
-    /// True on the step that produced this scan.
+    /// True when read on the step that produced this scan (a reader that samples less often
+    /// than every step should compare `time` with the last scan it used instead).
     pub fresh: bool,
 }
 

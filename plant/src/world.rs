@@ -3,8 +3,16 @@
 //!
 //! Each [`World::step`] runs `n` equal substeps of `h = dt / n`: platforms, encoders and
 //! actuators advance; effector springs and contacts accumulate forces; palms and the object
-//! integrate with semi-implicit (symplectic) Euler; failures are checked. Sensors (arm, joints,
-//! range) and collisions are evaluated once per step.
+//! integrate with semi-implicit (symplectic) Euler; failures are checked. Collisions and the
+//! range sensor's schedule are evaluated once per step.
+//!
+//! Outputs are computed when read: [`World::step`] returns sensors and ground truth fresh
+//! every step, while [`World::step_physics`] leaves them to [`World::read_sensors`] and
+//! [`World::read_truth`], so a caller that reads the
+//! arm at 500 Hz and the odometry at 100 Hz does not pay for noise drawn at 1 kHz. Noise comes
+//! from per-robot ChaCha8 streams of their own (wheel slip, range, arm and joint sensors:
+//! three streams per robot), so the physics never depends on when or how often sensors are
+//! read, and a given read pattern gives bit-identical values for a given seed.
 //!
 //! Stability: `n` is the smallest count with `(omega h)^2 + 2 c h <= 3`, three quarters of the
 //! limit `(omega h)^2 + 2 c h < 4` of semi-implicit Euler on a damped oscillator
@@ -72,6 +80,12 @@ pub struct RobotOutput {
     /// Range scan (see `fresh`).
     pub range: Option<RangeScan>,
 }
+
+/// Stream offsets of the per-robot RNGs (robot `i` uses `offset + i + 1`): wheel slip,
+/// range noise, arm and joint sensor noise are independent of each other.
+const SLIP_STREAMS: u64 = 0;
+const RANGE_STREAMS: u64 = 1 << 32;
+const SENSOR_STREAMS: u64 = 2 << 32;
 
 /// A platform's true state.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -157,9 +171,13 @@ pub struct GroundTruth {
 pub struct StepOutput {
     /// World time at the end of the step (s).
     pub time: f64,
-    /// Sensor outputs, by robot.
+    /// Sensor outputs, by robot, sampled at `sensors_time` (after [`World::step`] always
+    /// this step's; after [`World::step_physics`] those of the last
+    /// [`World::read_sensors`]).
     pub robots: Vec<RobotOutput>,
-    /// Ground truth.
+    /// World time at which `robots` were sampled (s).
+    pub sensors_time: f64,
+    /// Ground truth (after [`World::step_physics`]: as of the last [`World::read_truth`]).
     pub truth: GroundTruth,
     /// Failures that started during this step.
     pub events: Vec<FailureEvent>,
@@ -208,6 +226,12 @@ pub struct World {
     contacts: Vec<Contact>,
     ranges: Vec<Option<RangeSensor>>,
     rngs: Vec<ChaCha8Rng>,
+    range_rngs: Vec<ChaCha8Rng>,
+    sensor_rngs: Vec<ChaCha8Rng>,
+    /// `out.robots` were sampled at the current time.
+    sensors_fresh: bool,
+    /// `out.truth` is the current state.
+    truth_fresh: bool,
     object: Object,
     obstacles: Vec<Obstacle>,
     board: Option<BoardState>,
@@ -262,15 +286,23 @@ impl World {
             .iter()
             .map(|r| r.range_sensor.as_ref().map(RangeSensor::new))
             .collect();
-        // One independent ChaCha stream per robot, so adding a sensor to one robot does not
-        // change another robot's noise.
-        let rngs = (0..n)
-            .map(|i| {
-                let mut r = ChaCha8Rng::seed_from_u64(cfg.seed);
-                r.set_stream(i as u64 + 1);
-                r
-            })
-            .collect();
+        // Independent ChaCha streams per robot and purpose, so adding a sensor to one robot
+        // does not change another robot's noise, and reading sensors does not change the
+        // physics.
+        let streams = |offset: u64| -> Vec<ChaCha8Rng> {
+            (0..n)
+                .map(|i| {
+                    let mut r = ChaCha8Rng::seed_from_u64(cfg.seed);
+                    r.set_stream(offset + i as u64 + 1);
+                    r
+                })
+                .collect()
+        };
+        let (rngs, range_rngs, sensor_rngs) = (
+            streams(SLIP_STREAMS),
+            streams(RANGE_STREAMS),
+            streams(SENSOR_STREAMS),
+        );
         let object = Object::new(&cfg.object, cfg.gravity);
         let obstacles: Vec<Obstacle> = cfg.obstacles.iter().map(Obstacle::from).collect();
         let n_obst = obstacles.len();
@@ -287,6 +319,10 @@ impl World {
             contacts,
             ranges,
             rngs,
+            range_rngs,
+            sensor_rngs,
+            sensors_fresh: false,
+            truth_fresh: false,
             object,
             obstacles,
             board: None,
@@ -299,7 +335,8 @@ impl World {
         };
         w.estimate_stability();
         w.board = w.evaluate_board(0.0).map(|(s, _)| s);
-        w.fill_output();
+        w.fill_truth();
+        w.fill_sensors();
         Ok(w)
     }
 
@@ -323,8 +360,27 @@ impl World {
         self.platforms.len()
     }
 
-    /// The latest output (also returned by [`step`](Self::step)).
+    /// The latest output (also returned by [`step`](Self::step)). After
+    /// [`step_physics`](Self::step_physics) its `robots` are those of the last sensor read
+    /// (see `sensors_time`); [`read_sensors`](Self::read_sensors) brings them up to date.
     pub fn output(&self) -> &StepOutput {
+        &self.out
+    }
+
+    /// The output with the ground truth brought up to date (cheap; no noise).
+    pub fn read_truth(&mut self) -> &StepOutput {
+        if !self.truth_fresh {
+            self.fill_truth();
+        }
+        &self.out
+    }
+
+    /// The output with the sensors sampled now: draws their noise unless they were already
+    /// sampled at this world time (then it returns the same values again).
+    pub fn read_sensors(&mut self) -> &StepOutput {
+        if !self.sensors_fresh {
+            self.fill_sensors();
+        }
         &self.out
     }
 
@@ -412,9 +468,23 @@ impl World {
         }
     }
 
-    /// Advance the world by `dt` seconds with one input per robot; returns this step's output.
-    /// On an error nothing changes.
+    /// Advance the world by `dt` seconds with one input per robot; returns this step's output,
+    /// sensors included. On an error nothing changes.
     pub fn step(&mut self, dt: f64, inputs: &[RobotInput]) -> Result<&StepOutput, StepError> {
+        self.step_physics(dt, inputs)?;
+        self.read_truth();
+        Ok(self.read_sensors())
+    }
+
+    /// [`step`](Self::step) with the outputs left for when they are read: the output's time
+    /// and events are this step's; its `truth` stays as it was until
+    /// [`read_truth`](Self::read_truth), its `robots` until
+    /// [`read_sensors`](Self::read_sensors). On an error nothing changes.
+    pub fn step_physics(
+        &mut self,
+        dt: f64,
+        inputs: &[RobotInput],
+    ) -> Result<&StepOutput, StepError> {
         if !(dt.is_finite() && dt > 0.0 && dt <= 0.1) {
             return Err(StepError::BadDt(dt));
         }
@@ -478,7 +548,9 @@ impl World {
         self.time = t0 + dt;
         self.check_collisions();
         self.sense();
-        self.fill_output();
+        self.sensors_fresh = false;
+        self.truth_fresh = false;
+        self.out.time = self.time;
         Ok(&self.out)
     }
 
@@ -763,72 +835,36 @@ impl World {
     fn sense(&mut self) {
         let now = self.time;
         for i in 0..self.platforms.len() {
-            let rng = &mut self.rngs[i];
+            let rng = &mut self.range_rngs[i];
             if let Some(r) = &mut self.ranges[i] {
                 r.maybe_scan(now, self.platforms[i].pose, &self.obstacles, rng);
             }
         }
     }
 
-    fn fill_output(&mut self) {
+    /// Time and ground truth (cheap: copies and frame changes, no noise).
+    fn fill_truth(&mut self) {
         let n = self.platforms.len();
-        self.out.time = self.time;
-        self.out.robots.resize_with(n, RobotOutput::default);
-        self.out
-            .truth
-            .platforms
-            .resize_with(n, PlatformTruth::default);
-        self.out
-            .truth
-            .effectors
-            .resize_with(n, EffectorTruth::default);
-        self.out
-            .truth
-            .contacts
-            .resize_with(n, ContactTruth::default);
+        self.truth_fresh = true;
+        let truth = &mut self.out.truth;
+        truth.platforms.resize_with(n, PlatformTruth::default);
+        truth.effectors.resize_with(n, EffectorTruth::default);
+        truth.contacts.resize_with(n, ContactTruth::default);
         for i in 0..n {
             let p = &self.platforms[i];
-            let rng = &mut self.rngs[i];
-            let ro = &mut self.out.robots[i];
-            ro.odometry = self.encoders[i].out;
-            let et = &mut self.out.truth.effectors[i];
+            let et = &mut truth.effectors[i];
+            let c = &self.contacts[i];
             match &self.effectors[i] {
                 Effector::Active(a) => {
-                    let an = a.actuator_noise;
-                    let dn = a.deflection_noise;
-                    let mut s = ArmSensors::default();
-                    for j in 0..LIMBS {
-                        s.actuator_pos[j] = a.actuator[j] + noise(rng, an);
-                        s.spring_deflection[j] = a.deflection[j] + noise(rng, dn);
-                    }
-                    ro.arm = Some(s);
-                    et.palm_pose = a.arm_pose(p);
+                    let f = a.frame(p);
+                    et.palm_pose = a.palm.relative_pose(&f);
                     et.actuators = a.actuator;
                     et.deflections = a.deflection;
-                    let f = a.frame(p);
-                    et.wrench = wrench_in(
-                        self.contacts[i].force_on_object,
-                        self.contacts[i].moment,
-                        &f,
-                    );
+                    et.wrench = wrench_in(c.force_on_object, c.moment, &f);
                 }
                 Effector::Stiff(s) => {
-                    let sd = s.joint_noise;
-                    let position = match &s.lift {
-                        Some(l) => l.height,
-                        None => s.joint.as_ref().map_or(s.deflection[2], |j| j.phi(p)),
-                    } + noise(rng, sd);
-                    ro.joint = Some(JointSensors {
-                        position,
-                        deflection: s.deflection,
-                    });
                     et.palm_pose = s.deflection;
-                    let f = s.rest_frame(p);
-                    et.wrench = wrench_in(
-                        self.contacts[i].force_on_object,
-                        self.contacts[i].moment,
-                        &f,
-                    );
+                    et.wrench = wrench_in(c.force_on_object, c.moment, &s.rest_frame(p));
                 }
             }
             let palm = self.effectors[i].palm();
@@ -837,27 +873,12 @@ impl World {
                 palm.pos[1],
                 palm.psi + core::f64::consts::FRAC_PI_2,
             ];
-            if let Some(r) = &self.ranges[i] {
-                match &mut ro.range {
-                    // Field by field: Vec::clone_from reuses the buffer (a derived clone_from
-                    // would allocate a new one every step).
-                    Some(scan) => {
-                        scan.time = r.scan.time;
-                        scan.angle_min = r.scan.angle_min;
-                        scan.angle_increment = r.scan.angle_increment;
-                        scan.fresh = r.scan.fresh;
-                        scan.ranges.clone_from(&r.scan.ranges);
-                    }
-                    None => ro.range = Some(r.scan.clone()),
-                }
-            }
-            self.out.truth.platforms[i] = PlatformTruth {
+            truth.platforms[i] = PlatformTruth {
                 pose: p.pose,
                 twist: p.twist,
                 braking: p.braking,
             };
-            let c = &self.contacts[i];
-            self.out.truth.contacts[i] = if c.face.is_some() {
+            truth.contacts[i] = if c.face.is_some() {
                 ContactTruth {
                     normal: c.normal(),
                     end_forces: c.ends,
@@ -881,12 +902,64 @@ impl World {
             };
         }
         let o = &self.object;
-        self.out.truth.object = ObjectTruth {
+        truth.object = ObjectTruth {
             pose: [o.pos[0], o.pos[1], o.phi],
             velocity: [o.vel[0], o.vel[1], o.omega],
             gone: o.gone,
         };
-        self.out.truth.board = self.board;
+        truth.board = self.board;
+    }
+
+    /// Sensor outputs now, with their noise.
+    fn fill_sensors(&mut self) {
+        let n = self.platforms.len();
+        self.out.sensors_time = self.time;
+        self.sensors_fresh = true;
+        self.out.robots.resize_with(n, RobotOutput::default);
+        for i in 0..n {
+            let p = &self.platforms[i];
+            let rng = &mut self.sensor_rngs[i];
+            let ro = &mut self.out.robots[i];
+            ro.odometry = self.encoders[i].out;
+            match &self.effectors[i] {
+                Effector::Active(a) => {
+                    let an = a.actuator_noise;
+                    let dn = a.deflection_noise;
+                    let mut s = ArmSensors::default();
+                    for j in 0..LIMBS {
+                        s.actuator_pos[j] = a.actuator[j] + noise(rng, an);
+                        s.spring_deflection[j] = a.deflection[j] + noise(rng, dn);
+                    }
+                    ro.arm = Some(s);
+                }
+                Effector::Stiff(s) => {
+                    let position = match &s.lift {
+                        Some(l) => l.height,
+                        None => s.joint.as_ref().map_or(s.deflection[2], |j| j.phi(p)),
+                    } + noise(rng, s.joint_noise);
+                    ro.joint = Some(JointSensors {
+                        position,
+                        deflection: s.deflection,
+                    });
+                }
+            }
+            if let Some(r) = &self.ranges[i] {
+                match &mut ro.range {
+                    // A scan's rays change only when a new scan is taken: copy them then
+                    // (into the same buffer), otherwise only the flag.
+                    Some(scan) => {
+                        if scan.time != r.scan.time || scan.ranges.len() != r.scan.ranges.len() {
+                            scan.time = r.scan.time;
+                            scan.angle_min = r.scan.angle_min;
+                            scan.angle_increment = r.scan.angle_increment;
+                            scan.ranges.clone_from(&r.scan.ranges);
+                        }
+                        scan.fresh = r.scan.fresh;
+                    }
+                    None => ro.range = Some(r.scan.clone()),
+                }
+            }
+        }
     }
 
     /// Mechanical energy: kinetic energy of palms and object plus the potential energy of limb
@@ -919,7 +992,9 @@ impl World {
                 Effector::Stiff(s) => s.hash_into(&mut h),
             }
             self.contacts[i].hash_into(&mut h);
-            h.update(&self.rngs[i].get_word_pos().to_le_bytes());
+            for r in [&self.rngs[i], &self.range_rngs[i], &self.sensor_rngs[i]] {
+                h.update(&r.get_word_pos().to_le_bytes());
+            }
             if let Some(r) = &self.ranges[i] {
                 for v in &r.scan.ranges {
                     h.update(&v.to_bits().to_le_bytes());
@@ -936,9 +1011,10 @@ impl World {
         self.object.pos = [pose[0], pose[1]];
         self.object.phi = pose[2];
         self.object.sc = [pose[2].sin(), pose[2].cos()];
+        self.object.sc_age = 0;
         self.object.vel = [0.0; 2];
         self.object.omega = 0.0;
-        self.fill_output();
+        self.fill_truth();
     }
 
     /// Give the object a velocity `(vx, vy, omega)` (for stability tests).
@@ -985,4 +1061,137 @@ fn noise(rng: &mut ChaCha8Rng, std: f64) -> f64 {
 fn wrench_in(f: V2, m: f64, frame: &crate::effector::Frame) -> [f64; 3] {
     let l = crate::math::rot_sc(-frame.s, frame.c, f);
     [l[0], l[1], m]
+}
+
+// The only unsafe code of the crate: a test-only counting allocator (forwarding to the
+// system's), to prove the step loop allocation free.
+#[cfg(test)]
+#[allow(unsafe_code)]
+mod tests {
+    use super::*;
+    use crate::setups;
+    use std::alloc::{GlobalAlloc, Layout, System};
+    use std::cell::Cell;
+
+    /// Counts this thread's allocations (tests run in parallel threads).
+    struct Counting;
+    std::thread_local! {
+        static ALLOCS: Cell<u64> = const { Cell::new(0) };
+    }
+    // SAFETY: forwards to the system allocator; only counts.
+    unsafe impl GlobalAlloc for Counting {
+        unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+            ALLOCS.with(|c| c.set(c.get() + 1));
+            // SAFETY: same contract as the caller's.
+            unsafe { System.alloc(l) }
+        }
+        unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+            // SAFETY: same contract as the caller's.
+            unsafe { System.dealloc(p, l) }
+        }
+    }
+    #[global_allocator]
+    static GLOBAL: Counting = Counting;
+
+    fn allocs() -> u64 {
+        ALLOCS.with(Cell::get)
+    }
+
+    /// Three robots carrying the board, driven straight; B's arm squeezes a little.
+    fn drive(w: &mut World, steps: usize, read_every: usize) -> Vec<[f64; 3]> {
+        let dt = w.dt();
+        let a = w.output().truth.effectors[1].actuators;
+        let mut poses = Vec::with_capacity(steps);
+        let mut inp = [RobotInput::default(); 3];
+        for k in 0..steps {
+            for (i, r) in inp.iter_mut().enumerate() {
+                r.drive = Some(DriveCommand {
+                    velocity: [0.2, 0.0, 0.0],
+                    issued_at: w.time(),
+                });
+                r.arm = (i == 1).then_some(ArmCommand {
+                    actuator_pos: [a[0] + 0.001, a[1] + 0.001, a[2]],
+                });
+            }
+            w.step_physics(dt, &inp).expect("step");
+            if read_every > 0 && k % read_every == 0 {
+                w.read_sensors();
+            }
+            poses.push(w.read_truth().truth.object.pose);
+        }
+        poses
+    }
+
+    #[test]
+    fn stepping_and_reading_never_allocate() {
+        let mut w = World::new(setups::exp6(3)).expect("exp6");
+        // Warm up (the first reads size the output buffers).
+        drive(&mut w, 50, 1);
+        let a = w.output().truth.effectors[1].actuators;
+        let failures = w.failures().len();
+        let mut inp = [RobotInput::default(); 3];
+        let before = allocs();
+        for k in 0..500 {
+            for (i, r) in inp.iter_mut().enumerate() {
+                r.drive = Some(DriveCommand {
+                    velocity: [0.2, 0.0, 0.0],
+                    issued_at: w.time(),
+                });
+                r.arm = (i == 1).then_some(ArmCommand {
+                    actuator_pos: [a[0] + 0.001, a[1] + 0.001, a[2]],
+                });
+            }
+            w.step_physics(w.dt(), &inp).expect("step");
+            if k % 3 == 0 {
+                w.read_truth();
+                w.read_sensors();
+            }
+            w.step(w.dt(), &inp).expect("step");
+        }
+        let n = allocs() - before;
+        // A failure report allocates its names; none may happen here.
+        assert_eq!(w.failures().len(), failures, "{:?}", w.failures());
+        assert_eq!(n, 0, "allocations in the step loop");
+    }
+
+    #[test]
+    fn physics_does_not_depend_on_when_sensors_are_read() {
+        let run = |read_every| {
+            let mut w = World::new(setups::exp6(5)).expect("exp6");
+            let poses = drive(&mut w, 800, read_every);
+            (poses, w.output().truth.platforms.clone())
+        };
+        let (a, pa) = run(0);
+        let (b, pb) = run(1);
+        let (c, pc) = run(7);
+        assert_eq!(a, b);
+        assert_eq!(a, c);
+        assert_eq!(pa, pb);
+        assert_eq!(pa, pc);
+        // The board really moved (the comparison is not between resting worlds).
+        assert!(
+            (a[799][0] - a[0][0]).abs() > 0.01,
+            "{:?} -> {:?}",
+            a[0],
+            a[799]
+        );
+    }
+
+    #[test]
+    fn sensors_are_sampled_once_per_time_and_go_stale_after_a_physics_step() {
+        let mut w = World::new(setups::exp6(9)).expect("exp6");
+        let inp = [RobotInput::default(); 3];
+        w.step_physics(w.dt(), &inp).expect("step");
+        assert!(w.output().sensors_time < w.time());
+        let first = w.read_sensors().robots.clone();
+        assert_eq!(w.output().sensors_time, w.time());
+        // Reading again at the same time repeats the same noisy values.
+        assert_eq!(w.read_sensors().robots, first);
+        w.step_physics(w.dt(), &inp).expect("step");
+        assert_eq!(w.output().robots, first, "stale until read");
+        let second = w.read_sensors().robots.clone();
+        // New noise: B's arm readings change although nothing moved much.
+        let (x, y) = (first[1].arm.unwrap(), second[1].arm.unwrap());
+        assert_ne!(x.actuator_pos, y.actuator_pos);
+    }
 }

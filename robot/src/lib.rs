@@ -9,10 +9,13 @@
 //! - [`core`]: the state machine and its inputs and outputs.
 //! - [`detect`]: obstacles in a range scan that the plan does not clear.
 //! - [`wire`]: conversions between the cores' f64 types and the wire's messages.
+//! - [`config`]: the `robotd` daemon's configuration file (serde forms of the core's
+//!   parameters and mission; no IO).
 //!
 //! Guarantees: time is passed in; the same inputs give the same outputs; no clock, socket or
-//! sleep anywhere in this crate.
+//! sleep anywhere in this library (the `robotd` binary, src/bin/robotd, is the IO shell).
 
+pub mod config;
 pub mod core;
 pub mod detect;
 pub mod wire;

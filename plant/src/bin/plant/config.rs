@@ -81,7 +81,11 @@ pub fn load_toml<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<
 
 impl PlantDaemonConfig {
     /// Checks rates and that the ports match the world's robots.
-    pub fn validate(&self, file: &Path, world: &palanquin_plant::WorldConfig) -> anyhow::Result<()> {
+    pub fn validate(
+        &self,
+        file: &Path,
+        world: &palanquin_plant::WorldConfig,
+    ) -> anyhow::Result<()> {
         let f = file.display();
         for (key, v) in [
             ("odometry_rate_hz", self.odometry_rate_hz),
@@ -115,7 +119,10 @@ impl PlantDaemonConfig {
                 palanquin_plant::config::EffectorConfig::ActiveArm(_)
             );
             if active && p.arm.is_none() {
-                anyhow::bail!("{f}: robots[{i}].arm: robot {} has an active arm: give its port", r.name);
+                anyhow::bail!(
+                    "{f}: robots[{i}].arm: robot {} has an active arm: give its port",
+                    r.name
+                );
             }
             if !active && p.arm.is_some() {
                 anyhow::bail!("{f}: robots[{i}].arm: robot {} has no active arm", r.name);

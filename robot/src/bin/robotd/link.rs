@@ -1,0 +1,102 @@
+//! The IO shell's socket side: one blocking receiver thread per bound port that verifies every
+//! datagram (proto's [`Subscriber`]) and hands accepted ones to a callback that publishes the
+//! newest value to the loop thread; a sender that seals and sends one datagram.
+//!
+//! UDP send on a bound socket does not wait for the peer, so the loop thread sends directly
+//! (no queue between the loop and the network); receiving blocks, so it has its own thread.
+
+use palanquin_proto::link::{Event, SocketBuilder, Subscriber};
+use palanquin_proto::{Accepted, Clock, MAX_DATAGRAM, Message, Sealer, Verifier};
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// How often a receiver thread looks at the stop flag when nothing arrives.
+const POLL: Duration = Duration::from_millis(50);
+
+/// Binds `addr` (errors name the port's role); returns the receiving socket and a clone to
+/// send from.
+pub fn bind(role: &str, addr: SocketAddr) -> anyhow::Result<(UdpSocket, UdpSocket)> {
+    let rx = SocketBuilder::new(addr)
+        .read_timeout(Some(POLL))
+        .build_std()
+        .map_err(|e| anyhow::anyhow!("{role} port {addr}: {e}"))?;
+    let tx = rx
+        .try_clone()
+        .map_err(|e| anyhow::anyhow!("{role} port {addr}: {e}"))?;
+    Ok((rx, tx))
+}
+
+/// Counters of one receiver, readable from any thread.
+#[derive(Debug, Default)]
+pub struct RxCounters {
+    /// Datagrams accepted.
+    pub accepted: AtomicU64,
+    /// Datagrams rejected (bad MAC, replay, wrong sender, ...).
+    pub rejected: AtomicU64,
+}
+
+/// Starts a receiver thread on `socket` until `stop` is set.
+pub fn spawn_receiver<C, F>(
+    name: &str,
+    socket: UdpSocket,
+    verifier: Verifier,
+    clock: C,
+    stop: Arc<AtomicBool>,
+    counters: Arc<RxCounters>,
+    mut on_accept: F,
+) -> anyhow::Result<JoinHandle<()>>
+where
+    C: Clock + Send + 'static,
+    F: FnMut(SocketAddr, &Accepted) + Send + 'static,
+{
+    let mut sub = Subscriber::new(socket, verifier, clock);
+    let thread_name = format!("rx-{name}");
+    std::thread::Builder::new()
+        .name(thread_name.chars().take(15).collect())
+        .spawn(move || {
+            while !stop.load(Ordering::Relaxed) {
+                match sub.recv() {
+                    Ok(Some(Event::Accepted { from, accepted })) => {
+                        counters.accepted.fetch_add(1, Ordering::Relaxed);
+                        on_accept(from, &accepted);
+                    }
+                    Ok(Some(Event::Rejected { .. })) => {
+                        counters.rejected.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Ok(None) => {}
+                    // ICMP port-unreachable from an earlier send and the like: keep serving.
+                    Err(_) => std::thread::sleep(POLL),
+                }
+            }
+        })
+        .map_err(|e| anyhow::anyhow!("receiver thread {name}: {e}"))
+}
+
+/// Seals `msg` for `dest_id` at `now_ns` and sends it to `to`; false if it could not be sent
+/// (the peer not listening yet is normal at start-up; the next period sends the newest value).
+pub fn send(
+    socket: &UdpSocket,
+    sealer: &mut Sealer,
+    now_ns: u64,
+    dest_id: u16,
+    msg: &Message,
+    to: SocketAddr,
+) -> bool {
+    let mut buf = [0u8; MAX_DATAGRAM];
+    match sealer.seal(now_ns, dest_id, msg, &mut buf) {
+        Ok(n) => socket.send_to(&buf[..n], to).is_ok(),
+        Err(_) => false,
+    }
+}
+
+/// A boot incarnation for the sealers: seconds since the Unix epoch, so a restarted daemon's
+/// datagrams (sequence numbers from 1 again) are not taken for replays of its previous life.
+pub fn incarnation() -> u32 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(1, |d| d.as_secs() as u32)
+        .max(1)
+}

@@ -1,0 +1,585 @@
+//! `robotd`: one robot's locomotion computer as a daemon.
+//!
+//! A real-time loop (default 100 Hz, palanquin-rt) drives the [`RobotCore`] (leader or follower
+//! of the current epoch, handover, stops, peer supervision):
+//! - every tick: the bus messages received since the last tick go to `core.on_message`; the
+//!   newest Odometry, the newest RangeScan (once) and a fresh ArmState go to `core.tick`; the
+//!   DriveCmd goes to the plant's locomotion port and the ArmSetpoint to the arm-fw;
+//! - at the bus rate (default 50 Hz): `core.poll_bus`, sealed with the core's epoch, unicast to
+//!   every addressed peer.
+//!
+//! Receiving runs on one thread per socket (proto's verifier), handing the loop the newest
+//! hardware values and a bounded queue of bus messages (full: the newest are dropped and
+//! counted; at 50 Hz per peer it never fills while the loop runs).
+//!
+//! Safe behaviour: before the first Odometry the core is not ticked and nothing is driven (the
+//! plant's motor watchdog keeps the platform braked); Odometry older than
+//! `plant.odometry_timeout_ns` sends zero velocity; an ArmState older than
+//! `arm_fw.state_timeout_ns` is withheld from the core, which then stops the team.
+//!
+//! Clocks: `--clock-offset-s` and `--clock-drift-ppm` shift this daemon's clock as a machine
+//! booted at another time with a drifting oscillator would (for tests of the offset estimates).
+//!
+//! Exit: 0 when the task completed, 1 when the team stopped for another reason, 2 on a
+//! configuration or start-up error; SIGINT/SIGTERM stop it (exit 1 unless complete).
+
+mod link;
+
+use anyhow::Context;
+use clap::Parser;
+use palanquin_formation::pose::Pose2;
+use palanquin_proto::message as m;
+use palanquin_proto::{
+    Accepted, BROADCAST, Clock, MonotonicClock, Sealer, TeamKey, Verifier, VerifierConfig,
+};
+use palanquin_robot::config::{ARM_FW_ID_BASE, PLANT_ID, RobotdConfig};
+use palanquin_robot::detect::Scan;
+use palanquin_robot::{Note, RobotCore, Sensors};
+use palanquin_rt::{
+    Control, LatestReader, LoopConfig, RtRequest, TimingReport, latest, spawn_loop,
+};
+use serde::Serialize;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::{Arc, Mutex};
+
+/// Bus messages queued between the receiver thread and the loop, at most.
+const BUS_QUEUE: usize = 256;
+/// The daemon's clock starts at this many ns plus its offset, so offsets may be negative.
+const CLOCK_BASE_NS: i64 = 1_000_000_000_000_000;
+
+/// The daemon file's layout, for `--help`.
+const ROBOTD_CONFIG_HELP: &str = "\
+Daemon file (--config), palanquin_robot::config::RobotdConfig:
+  id = 2                        # member id, 1..=255
+  team = 1                      # (default 1)
+  key_file = \"team.key\"         # 64 hex digits, mode 0600; relative to this file
+  control_rate_hz = 100         # (default 100)
+  detects_obstacles = true      # search range scans for obstacles (default false)
+  exit_after_stop_s = 1.0       # after a stop and at rest, linger then exit (<0: never)
+  [bus]
+  bind = \"0.0.0.0:7202\"         # team bus socket
+  rate_hz = 50                  # (default 50; at most control_rate_hz)
+  peers = [{ id = 1, addr = \"192.0.2.1:7201\" }]   # every other member
+  [plant]
+  bind = \"0.0.0.0:7212\"         # hardware socket: Odometry, RangeScan, ArmState in
+  locomotion = \"192.0.2.9:7102\"  # the plant's locomotion port: DriveCmd out
+  drive_timeout_ns = 250000000  # carried in DriveCmd
+  odometry_timeout_ns = 200000000   # older odometry: drive zero
+  [arm_fw]                      # only for the member with the active arm
+  addr = \"127.0.0.1:7301\"       # ArmSetpoint out
+  state_timeout_ns = 100000000  # older ArmState is withheld from the core
+  [robot]                       # the core's RobotConfig without id (follower, planner, ...)
+  [mission]                     # the task: task_id, initial_leader, members, start, waypoints
+RobotdConfig implements From for the core types: robot/tests/daemons.rs writes complete files.";
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "robotd",
+    about = "One robot of a palanquin team: leader/follower core on the team bus, its platform and arm",
+    long_about = "Runs the robot core at control_rate_hz against the plant's locomotion port and \
+the robot's arm-fw, and talks to the other robots on the team bus (unicast fan-out at \
+bus.rate_hz). Every datagram is sealed and verified with the team key. Ids: this robot is its \
+member id n on every link, its arm-fw 256+n, the plant 512. Exit code 0: task complete; 1: the \
+team stopped for another reason; 2: configuration or start-up error.",
+    after_long_help = ROBOTD_CONFIG_HELP
+)]
+struct Args {
+    /// Daemon file (TOML): id, team, key_file, bus (bind, peers, rate), plant, arm_fw, robot
+    /// parameters, mission.
+    #[arg(long, value_name = "FILE")]
+    config: PathBuf,
+    /// Team key file; overrides the config's key_file.
+    #[arg(long, value_name = "FILE")]
+    key: Option<PathBuf>,
+    /// Stop after this many seconds even if the task is not done.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Ask for SCHED_FIFO at this priority and locked memory for the control loop (refusals
+    /// are reported, never fatal).
+    #[arg(long, value_name = "PRIO", num_args = 0..=1, default_missing_value = "75")]
+    rt: Option<u8>,
+    /// Offset of this daemon's clock, s (simulates an unsynchronised machine).
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    clock_offset_s: f64,
+    /// Drift of this daemon's clock, ppm.
+    #[arg(
+        long,
+        value_name = "PPM",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    clock_drift_ppm: f64,
+    /// Write a JSON summary (outcome, notes, counters, loop timing) here on exit.
+    #[arg(long, value_name = "FILE")]
+    summary: Option<PathBuf>,
+}
+
+/// A monotonic clock shifted and scaled like another machine's.
+#[derive(Clone, Copy, Debug)]
+struct DaemonClock {
+    base: MonotonicClock,
+    offset_ns: i64,
+    rate: f64,
+}
+
+impl Clock for DaemonClock {
+    fn now_ns(&self) -> u64 {
+        let t = self.base.now_ns() as f64 * self.rate;
+        (CLOCK_BASE_NS + self.offset_ns + t as i64) as u64
+    }
+}
+
+#[derive(Debug, Default, Serialize)]
+struct Summary {
+    /// Member id.
+    id: u16,
+    /// Why the team stopped (`TaskComplete` on success), if it did.
+    stop_reason: Option<String>,
+    /// The member named in the stop.
+    stop_member: Option<u16>,
+    /// The core's notes (local time s since start, text).
+    notes: Vec<(f64, String)>,
+    /// Epoch at exit, and whether this robot led.
+    epoch: u32,
+    leader: bool,
+    /// Oldest plan the follower used, s.
+    oldest_plan_s: f64,
+    /// Control ticks run; ticks skipped for want of odometry.
+    ticks: u64,
+    waiting_ticks: u64,
+    /// Datagrams on the bus: accepted, rejected, dropped for a full queue, sent.
+    bus_accepted: u64,
+    bus_rejected: u64,
+    bus_dropped: u64,
+    bus_sent: u64,
+    /// Hardware datagrams accepted / rejected.
+    hw_accepted: u64,
+    hw_rejected: u64,
+    /// Estimated clock offset of each peer, ns: our clock minus the peer's plus the minimum
+    /// one-way delay (proto's OffsetEstimator over the bus traffic).
+    peer_offsets_ns: Vec<(u16, i64)>,
+    /// Loop timing.
+    timing: Option<TimingReport>,
+}
+
+fn main() {
+    match run() {
+        Ok(true) => {}
+        Ok(false) => std::process::exit(1),
+        Err(e) => {
+            eprintln!("robotd: error: {e:#}");
+            std::process::exit(2);
+        }
+    }
+}
+
+fn run() -> anyhow::Result<bool> {
+    let args = Args::parse();
+    let text = std::fs::read_to_string(&args.config)
+        .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", args.config.display()))?;
+    let cfg: RobotdConfig =
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
+    cfg.validate()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
+    for (flag, v) in [
+        ("--clock-offset-s", args.clock_offset_s),
+        ("--clock-drift-ppm", args.clock_drift_ppm),
+    ] {
+        if !v.is_finite() {
+            anyhow::bail!("{flag} {v}: must be a finite number");
+        }
+    }
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        anyhow::bail!("--duration {d}: must be a positive number of seconds");
+    }
+    let key_path = match &args.key {
+        Some(k) => k.clone(),
+        None if cfg.key_file.is_absolute() => cfg.key_file.clone(),
+        None => args
+            .config
+            .parent()
+            .unwrap_or(std::path::Path::new("."))
+            .join(&cfg.key_file),
+    };
+    let key =
+        TeamKey::load(&key_path).map_err(|e| anyhow::anyhow!("{}: {e}", key_path.display()))?;
+    let core = RobotCore::new(cfg.robot_config(), cfg.mission.to_mission()).ok_or_else(|| {
+        anyhow::anyhow!("{}: id {} is not a member", args.config.display(), cfg.id)
+    })?;
+
+    let clock = DaemonClock {
+        base: MonotonicClock::new(),
+        offset_ns: (args.clock_offset_s * 1e9) as i64,
+        rate: 1.0 + args.clock_drift_ppm * 1e-6,
+    };
+    let start_ns = clock.now_ns();
+    let stop = Arc::new(AtomicBool::new(false));
+    let incarnation = link::incarnation();
+
+    // Team bus.
+    let (bus_rx, bus_tx) = link::bind("bus", cfg.bus.bind)?;
+    let roster: Vec<u16> = cfg.bus.peers.iter().map(|p| p.id).collect();
+    let bus_verifier = Verifier::new(key.clone(), &VerifierConfig::new(cfg.team, cfg.id, &roster))
+        .context("bus verifier")?;
+    let (queue_tx, queue_rx): (SyncSender<Accepted>, Receiver<Accepted>) = sync_channel(BUS_QUEUE);
+    let dropped = Arc::new(AtomicU64::new(0));
+    let bus_counts = Arc::new(link::RxCounters::default());
+    let offsets: Arc<Mutex<Vec<(u16, i64)>>> = Arc::default();
+    let bus_thread = {
+        let dropped = dropped.clone();
+        let offsets = offsets.clone();
+        let mut estimates =
+            std::collections::BTreeMap::<u16, palanquin_proto::OffsetEstimator>::new();
+        link::spawn_receiver(
+            "bus",
+            bus_rx,
+            bus_verifier,
+            clock,
+            stop.clone(),
+            bus_counts.clone(),
+            move |_, a| {
+                // Offsets of the peers' clocks against ours, from the traffic itself.
+                let e = estimates.entry(a.header.envelope.sender).or_default();
+                e.observe(a.received_ns, a.header.envelope.sent_ns);
+                if let Some(o) = e.offset_ns() {
+                    let mut v = offsets.lock().unwrap_or_else(|p| p.into_inner());
+                    match v.iter_mut().find(|(id, _)| *id == a.header.envelope.sender) {
+                        Some(slot) => slot.1 = o,
+                        None => v.push((a.header.envelope.sender, o)),
+                    }
+                }
+                if let Err(TrySendError::Full(_)) = queue_tx.try_send(*a) {
+                    dropped.fetch_add(1, Ordering::Relaxed);
+                }
+            },
+        )?
+    };
+
+    // Hardware: plant (Odometry, RangeScan) and arm-fw (ArmState) on one socket.
+    let (hw_rx, hw_tx) = link::bind("hardware", cfg.plant.bind)?;
+    let mut hw_roster = vec![PLANT_ID];
+    if cfg.arm_fw.is_some() {
+        hw_roster.push(ARM_FW_ID_BASE + cfg.id);
+    }
+    let hw_verifier = Verifier::new(
+        key.clone(),
+        &VerifierConfig::new(cfg.team, cfg.id, &hw_roster),
+    )
+    .context("hardware verifier")?;
+    let (mut odo_w, odo_r) = latest::<m::Odometry>();
+    let (mut scan_w, scan_r) = latest::<m::RangeScan>();
+    let (mut arm_w, arm_r) = latest::<m::ArmState>();
+    let hw_counts = Arc::new(link::RxCounters::default());
+    let arm_id = ARM_FW_ID_BASE + cfg.id;
+    let hw_thread = link::spawn_receiver(
+        "hw",
+        hw_rx,
+        hw_verifier,
+        clock,
+        stop.clone(),
+        hw_counts.clone(),
+        move |_, a| {
+            let from = a.header.envelope.sender;
+            match a.message {
+                m::Message::Odometry(o) if from == PLANT_ID => {
+                    odo_w.publish(o, a.received_ns);
+                }
+                m::Message::RangeScan(s) if from == PLANT_ID => {
+                    scan_w.publish(s, a.received_ns);
+                }
+                m::Message::ArmState(s) if from == arm_id => {
+                    arm_w.publish(s, a.received_ns);
+                }
+                _ => {}
+            }
+        },
+    )?;
+
+    let summary = Arc::new(Mutex::new(Summary {
+        id: cfg.id,
+        ..Summary::default()
+    }));
+    let period_ns = (1e9 / cfg.control_rate_hz).round() as u64;
+    let bus_every = (cfg.control_rate_hz / cfg.bus.rate_hz).round().max(1.0) as u64;
+    let done = Arc::new(AtomicBool::new(false));
+    let mut d = Daemon {
+        core,
+        clock,
+        start_ns,
+        queue: queue_rx,
+        odometry: odo_r,
+        scans: scan_r,
+        last_scan_seq: 0,
+        arm: arm_r,
+        hw_tx,
+        bus_tx,
+        plant_sealer: Sealer::new(key.clone(), cfg.team, cfg.id, incarnation),
+        arm_sealer: Sealer::new(key.clone(), cfg.team, cfg.id, incarnation),
+        bus_sealer: Sealer::new(key, cfg.team, cfg.id, incarnation),
+        peers: cfg.bus.peers.iter().map(|p| (p.id, p.addr)).collect(),
+        bus_every,
+        cfg: cfg.clone(),
+        last_now: 0,
+        at_rest_since: None,
+        summary: summary.clone(),
+        done: done.clone(),
+    };
+    let rt = args.rt.map_or(RtRequest::default(), RtRequest::fifo);
+    let handle = spawn_loop(
+        LoopConfig::new("robotd", period_ns).with_rt(rt),
+        move |tick| d.tick(tick.index),
+    )
+    .map_err(|e| anyhow::anyhow!("control loop: {e}"))?;
+    eprintln!("robotd {}: {}", cfg.id, handle.rt_status().summary_line());
+    eprintln!(
+        "robotd {}: control {} Hz, bus {} Hz on {} to {} peers, plant {}, arm-fw {}",
+        cfg.id,
+        cfg.control_rate_hz,
+        cfg.bus.rate_hz,
+        cfg.bus.bind,
+        cfg.bus.peers.len(),
+        cfg.plant.locomotion,
+        cfg.arm_fw
+            .as_ref()
+            .map_or("none".to_string(), |a| a.addr.to_string())
+    );
+    wait_for_end(args.duration, || handle.is_finished())?;
+    handle.stop();
+    let timing = handle
+        .join()
+        .ok()
+        .map(|s| TimingReport::from_stats(&s.stats));
+    stop.store(true, Ordering::Relaxed);
+    let _ = bus_thread.join();
+    let _ = hw_thread.join();
+    let mut s = std::mem::take(&mut *summary.lock().unwrap_or_else(|e| e.into_inner()));
+    s.timing = timing;
+    s.bus_accepted = bus_counts.accepted.load(Ordering::Relaxed);
+    s.bus_rejected = bus_counts.rejected.load(Ordering::Relaxed);
+    s.bus_dropped = dropped.load(Ordering::Relaxed);
+    s.hw_accepted = hw_counts.accepted.load(Ordering::Relaxed);
+    s.hw_rejected = hw_counts.rejected.load(Ordering::Relaxed);
+    s.peer_offsets_ns = offsets.lock().unwrap_or_else(|p| p.into_inner()).clone();
+    let complete = s.stop_reason.as_deref() == Some("TaskComplete");
+    eprintln!(
+        "robotd {}: exit: {}",
+        cfg.id,
+        s.stop_reason.as_deref().unwrap_or("not stopped")
+    );
+    if let Some(path) = &args.summary {
+        std::fs::write(path, serde_json::to_string_pretty(&s)?)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    }
+    Ok(complete)
+}
+
+/// The loop thread's state.
+struct Daemon {
+    core: RobotCore,
+    clock: DaemonClock,
+    start_ns: u64,
+    queue: Receiver<Accepted>,
+    odometry: LatestReader<m::Odometry>,
+    scans: LatestReader<m::RangeScan>,
+    last_scan_seq: u64,
+    arm: LatestReader<m::ArmState>,
+    hw_tx: UdpSocket,
+    bus_tx: UdpSocket,
+    plant_sealer: Sealer,
+    arm_sealer: Sealer,
+    bus_sealer: Sealer,
+    peers: Vec<(u16, SocketAddr)>,
+    bus_every: u64,
+    cfg: RobotdConfig,
+    last_now: u64,
+    at_rest_since: Option<u64>,
+    summary: Arc<Mutex<Summary>>,
+    done: Arc<AtomicBool>,
+}
+
+impl Daemon {
+    fn tick(&mut self, index: u64) -> Control {
+        let now = self.clock.now_ns().max(self.last_now);
+        // Bus messages in arrival order; times never go backwards for the core.
+        while let Ok(a) = self.queue.try_recv() {
+            let t = a.received_ns.clamp(self.last_now, now);
+            self.core.on_message(t, &a);
+        }
+        self.last_now = now;
+        let Some(odo) = self.odometry.latest() else {
+            self.summary
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .waiting_ticks += 1;
+            return Control::Continue;
+        };
+        let odo_fresh = odo.age_ns(now) <= self.cfg.plant.odometry_timeout_ns;
+        let pose = Pose2::new(
+            odo.value.pose.x as f64,
+            odo.value.pose.y as f64,
+            odo.value.pose.theta as f64,
+        );
+        let scan = match self.scans.latest() {
+            Some(s) if self.cfg.detects_obstacles && s.seq != self.last_scan_seq => {
+                self.last_scan_seq = s.seq;
+                Some(Scan {
+                    angle_min: s.value.angle_min as f64,
+                    angle_step: s.value.angle_step as f64,
+                    range_max: s.value.range_max as f64,
+                    ranges: s
+                        .value
+                        .ranges
+                        .as_slice()
+                        .iter()
+                        .map(|&r| r as f64)
+                        .collect(),
+                })
+            }
+            _ => None,
+        };
+        let arm = match (&self.cfg.arm_fw, self.arm.latest()) {
+            (Some(link), Some(s)) if s.age_ns(now) <= link.state_timeout_ns => Some(s.value),
+            _ => None,
+        };
+        let actions = self.core.tick(
+            now,
+            &Sensors {
+                odometry: pose,
+                arm,
+                scan,
+            },
+        );
+        let twist = if odo_fresh {
+            m::Twist2 {
+                vx: actions.drive.vx as f32,
+                vy: actions.drive.vy as f32,
+                omega: actions.drive.omega as f32,
+            }
+        } else {
+            m::Twist2::default()
+        };
+        let drive = m::DriveCmd {
+            twist,
+            timeout_ns: self.cfg.plant.drive_timeout_ns,
+        };
+        link::send(
+            &self.hw_tx,
+            &mut self.plant_sealer,
+            now,
+            PLANT_ID,
+            &drive.into(),
+            self.cfg.plant.locomotion,
+        );
+        if let (Some(link_cfg), Some(sp)) = (&self.cfg.arm_fw, actions.arm_setpoint) {
+            link::send(
+                &self.hw_tx,
+                &mut self.arm_sealer,
+                now,
+                ARM_FW_ID_BASE + self.cfg.id,
+                &sp.into(),
+                link_cfg.addr,
+            );
+        }
+        let mut sent = 0;
+        if index.is_multiple_of(self.bus_every) {
+            self.bus_sealer.set_epoch(self.core.epoch());
+            for (dest, msg) in self.core.poll_bus(now, &pose) {
+                for &(id, addr) in &self.peers {
+                    if dest == BROADCAST || dest == id {
+                        sent += u64::from(link::send(
+                            &self.bus_tx,
+                            &mut self.bus_sealer,
+                            now,
+                            dest,
+                            &msg,
+                            addr,
+                        ));
+                    }
+                }
+            }
+        }
+        let stopped = self.core.stopped();
+        {
+            let mut s = self.summary.lock().unwrap_or_else(|e| e.into_inner());
+            s.ticks += 1;
+            s.bus_sent += sent;
+            s.epoch = self.core.epoch();
+            s.leader = self.core.is_leader();
+            s.oldest_plan_s = self.core.max_plan_age_ns() as f64 * 1e-9;
+            if let Some((reason, member)) = stopped {
+                s.stop_reason = Some(format!("{reason:?}"));
+                s.stop_member = Some(member);
+            }
+            // Notes only grow; format the new ones (no allocation on a quiet tick).
+            for (t, n) in self.core.notes().iter().skip(s.notes.len()) {
+                s.notes
+                    .push((t.saturating_sub(self.start_ns) as f64 * 1e-9, note_text(n)));
+            }
+        }
+        // Exit after a stop, once at rest and the Stop has been repeated for a while.
+        if stopped.is_some() && self.cfg.exit_after_stop_s >= 0.0 {
+            let tw = odo.value.twist;
+            let at_rest = tw.vx.abs() < 1e-3 && tw.vy.abs() < 1e-3 && tw.omega.abs() < 1e-3;
+            if at_rest {
+                let since = *self.at_rest_since.get_or_insert(now);
+                if now.saturating_sub(since) as f64 * 1e-9 >= self.cfg.exit_after_stop_s {
+                    self.done.store(true, Ordering::Relaxed);
+                    return Control::Stop;
+                }
+            } else {
+                self.at_rest_since = None;
+            }
+        }
+        Control::Continue
+    }
+}
+
+fn note_text(n: &Note) -> String {
+    match n {
+        Note::Leads { epoch } => format!("leads epoch {epoch}"),
+        Note::Follows { epoch, leader } => format!("follows robot {leader} in epoch {epoch}"),
+        Note::Requested { at } => format!(
+            "asks for the lead: obstacle at ({:.2}, {:.2})",
+            at[0], at[1]
+        ),
+        Note::Stopped { reason, member } => format!("stops: {reason:?} (member {member})"),
+        Note::PlanFailed => "could not plan".into(),
+    }
+}
+
+/// Blocks until SIGINT, SIGTERM, `duration` seconds, or `finished()`.
+fn wait_for_end(duration: Option<f64>, finished: impl Fn() -> bool) -> anyhow::Result<()> {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("signal runtime")?;
+    rt.block_on(async {
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+            .context("SIGTERM handler")?;
+        let deadline =
+            duration.map(|d| tokio::time::Instant::now() + std::time::Duration::from_secs_f64(d));
+        let mut poll = tokio::time::interval(std::time::Duration::from_millis(20));
+        loop {
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => break,
+                _ = term.recv() => break,
+                _ = poll.tick() => {
+                    if finished() || deadline.is_some_and(|d| tokio::time::Instant::now() >= d) {
+                        break;
+                    }
+                }
+            }
+        }
+        Ok::<(), anyhow::Error>(())
+    })
+}

@@ -1,0 +1,762 @@
+//! The `robotd` daemon's configuration file: serde-able forms of [`RobotConfig`] and
+//! [`Mission`] (the cores' own types carry wire enums and planner types without serde), plus
+//! the daemon's ids, addresses and rates.
+//!
+//! Units follow the cores' fields one to one (times in ns where the core counts ns), so a file
+//! written from a [`RobotConfig`] and read back gives the same core
+//! ([`RobotdConfig::robot_config`], [`MissionFile::to_mission`]; tested).
+//!
+//! Ids on the links (documented in `robotd --help`): robotd of member `n` is `n` on the team
+//! bus and on its hardware links; its arm-fw is `256 + n`; the plant is `512`.
+
+use crate::core::{MemberTask, Mission, RobotConfig};
+use crate::detect::DetectConfig;
+use palanquin_follower::FollowerConfig;
+use palanquin_formation::member::Offset;
+use palanquin_formation::obstacle::Obstacle;
+use palanquin_formation::pose::Pose2;
+use palanquin_leader::path::TurnSpec;
+use palanquin_leader::planner::PlannerConfig;
+use palanquin_leader::profile::Limits;
+use palanquin_leader::route::FootCircle;
+use palanquin_proto::message as m;
+use serde::{Deserialize, Serialize};
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+/// Sender id of the plant on the hardware links.
+pub const PLANT_ID: u16 = 512;
+/// The arm-fw of member `n` sends as `ARM_FW_ID_BASE + n`.
+pub const ARM_FW_ID_BASE: u16 = 256;
+
+/// Everything one `robotd` needs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotdConfig {
+    /// Member id, 1..=255.
+    pub id: u16,
+    /// Team id.
+    #[serde(default = "default_team")]
+    pub team: u16,
+    /// Team key file (64 hex digits); relative to the config file.
+    pub key_file: PathBuf,
+    /// Control loop rate, Hz (default 100, DESIGN.md).
+    #[serde(default = "default_control_rate")]
+    pub control_rate_hz: f64,
+    /// The team bus.
+    pub bus: BusConfig,
+    /// The link to the plant (the robot's platform drivers).
+    pub plant: PlantLink,
+    /// The link to the robot's arm-fw, if it has the active arm.
+    #[serde(default)]
+    pub arm_fw: Option<ArmFwLink>,
+    /// Whether this robot's range scans are searched for obstacles (handover requests).
+    #[serde(default)]
+    pub detects_obstacles: bool,
+    /// After the team has stopped and the platform is at rest, keep running this long (s) so
+    /// the repeated Stop reaches everyone, then exit (0 if the task completed, 1 otherwise).
+    /// Negative: never exit on a stop.
+    #[serde(default = "default_linger")]
+    pub exit_after_stop_s: f64,
+    /// The robot's parameters.
+    pub robot: RobotSettings,
+    /// The task.
+    pub mission: MissionFile,
+}
+
+/// Team bus addresses and rate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BusConfig {
+    /// robotd binds its team-bus socket here.
+    pub bind: SocketAddr,
+    /// Every other member's team-bus address (unicast fan-out).
+    pub peers: Vec<Peer>,
+    /// Bus rate, Hz (default 50, DESIGN.md; the paper's IPX allowed at most 80 packets/s).
+    #[serde(default = "default_bus_rate")]
+    pub rate_hz: f64,
+}
+
+/// One peer on the bus.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Peer {
+    /// Its member id.
+    pub id: u16,
+    /// Its team-bus address.
+    pub addr: SocketAddr,
+}
+
+/// The plant link.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantLink {
+    /// robotd binds its hardware socket here (Odometry, RangeScan and ArmState arrive here).
+    pub bind: SocketAddr,
+    /// The plant's locomotion port for this robot (DriveCmd goes there).
+    pub locomotion: SocketAddr,
+    /// Watchdog timeout carried in every DriveCmd, ns (default 250 ms).
+    #[serde(default = "default_drive_timeout")]
+    pub drive_timeout_ns: u32,
+    /// Odometry older than this means the platform link is silent: the drive command is zero
+    /// and the core is not ticked on stale data, ns (default 200 ms).
+    #[serde(default = "default_odometry_timeout")]
+    pub odometry_timeout_ns: u64,
+}
+
+/// The arm-fw link.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmFwLink {
+    /// The arm-fw's address (ArmSetpoint goes there).
+    pub addr: SocketAddr,
+    /// ArmState older than this is not given to the core (it then sees no arm and stops the
+    /// team), ns (default 100 ms).
+    #[serde(default = "default_arm_timeout")]
+    pub state_timeout_ns: u64,
+}
+
+/// [`RobotConfig`] without its id (the file's top-level `id`) and with a serde planner.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSettings {
+    /// The platform tracker (its offset is taken from the mission).
+    pub follower: FollowerConfig,
+    /// Odometry feedback gain while leading, 1/s.
+    pub leader_odom_kp: f64,
+    /// The planner (used while leading).
+    pub planner: PlannerFile,
+    /// Obstacle detection.
+    #[serde(default)]
+    pub detect: DetectConfig,
+    /// A peer silent for longer than this stops the team, ns.
+    pub peer_timeout_ns: u64,
+    /// Delay from "every member heard" to the start of motion, ns.
+    pub start_delay_ns: u64,
+    /// Bus ticks over which an event message is repeated.
+    pub event_repeats: u32,
+    /// A grant not confirmed within this is re-sent, ns.
+    pub grant_retry_ns: u64,
+}
+
+/// [`PlannerConfig`] in a file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlannerFile {
+    /// Corner rounding.
+    pub turn: TurnSpec,
+    /// Tightest turn radius, m.
+    pub min_radius: f64,
+    /// Speed limits.
+    pub limits: Limits,
+    /// Footprint circles `{ center = [x, y], radius }` in the formation frame, m.
+    pub footprint: Vec<FootFile>,
+    /// Required clearance, m.
+    pub clearance: f64,
+    /// Splice lead, ns.
+    pub splice_lead_ns: u64,
+    /// Plan sample spacing, ns.
+    pub spacing_ns: u64,
+    /// Samples per horizon.
+    pub samples: usize,
+}
+
+/// A footprint circle.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FootFile {
+    /// Centre, formation frame, m.
+    pub center: [f64; 2],
+    /// Radius, m.
+    pub radius: f64,
+}
+
+/// [`Mission`] in a file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MissionFile {
+    /// Task id.
+    pub task_id: u32,
+    /// Member leading at the start.
+    pub initial_leader: u16,
+    /// Every member.
+    pub members: Vec<MemberFile>,
+    /// Start pose of the formation frame.
+    pub start: Pose2,
+    /// Waypoints, the goal last.
+    pub waypoints: Vec<[f64; 2]>,
+    /// Obstacles the initial leader knows of.
+    #[serde(default)]
+    pub known_obstacles: Vec<Obstacle>,
+}
+
+/// [`MemberTask`] in a file.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MemberFile {
+    /// Member id.
+    pub id: u16,
+    /// Platform kind.
+    pub platform: PlatformName,
+    /// Arm kind.
+    pub arm: ArmName,
+    /// Nominal pose in the formation frame.
+    pub offset: Offset,
+    /// The arm's set point.
+    pub arm_setpoint: SetpointFile,
+}
+
+/// Platform kinds by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlatformName {
+    /// Differential drive.
+    Diff,
+    /// Omnidirectional.
+    Omni,
+}
+
+/// Arm kinds by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ArmName {
+    /// The actively controlled compliant arm.
+    Active,
+    /// A passive revolute joint.
+    PassiveRevolute,
+    /// A stiff fork-lift.
+    Fork,
+}
+
+/// Arm modes by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModeName {
+    /// Stiffness control, eq. (1).
+    Stiffness,
+    /// Force control.
+    Force,
+    /// Passive.
+    Passive,
+}
+
+/// An arm set point (m, rad, N/m, N, N m).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SetpointFile {
+    /// Mode.
+    pub mode: ModeName,
+    /// Desired palm pose x0 (x_a, y_a, theta_a).
+    pub x0: [f32; 3],
+    /// Stiffness K, row-major.
+    pub stiffness: [[f32; 3]; 3],
+    /// Preload (fx, fy, mz).
+    pub preload: [f32; 3],
+    /// Force-mode wrench (fx, fy, mz).
+    pub force: [f32; 3],
+}
+
+fn default_team() -> u16 {
+    1
+}
+fn default_control_rate() -> f64 {
+    100.0
+}
+fn default_bus_rate() -> f64 {
+    50.0
+}
+fn default_linger() -> f64 {
+    1.0
+}
+fn default_drive_timeout() -> u32 {
+    250_000_000
+}
+fn default_odometry_timeout() -> u64 {
+    200_000_000
+}
+fn default_arm_timeout() -> u64 {
+    100_000_000
+}
+
+fn wrench(w: [f32; 3]) -> m::Wrench {
+    m::Wrench {
+        fx: w[0],
+        fy: w[1],
+        mz: w[2],
+    }
+}
+fn unwrench(w: &m::Wrench) -> [f32; 3] {
+    [w.fx, w.fy, w.mz]
+}
+
+impl From<&m::ArmSetpoint> for SetpointFile {
+    fn from(s: &m::ArmSetpoint) -> Self {
+        SetpointFile {
+            mode: match s.mode {
+                m::ArmMode::Stiffness => ModeName::Stiffness,
+                m::ArmMode::Force => ModeName::Force,
+                m::ArmMode::Passive => ModeName::Passive,
+            },
+            x0: [s.x0.x_a, s.x0.y_a, s.x0.theta_a],
+            stiffness: s.stiffness.k,
+            preload: unwrench(&s.preload),
+            force: unwrench(&s.force),
+        }
+    }
+}
+
+impl From<&SetpointFile> for m::ArmSetpoint {
+    fn from(s: &SetpointFile) -> Self {
+        m::ArmSetpoint {
+            mode: match s.mode {
+                ModeName::Stiffness => m::ArmMode::Stiffness,
+                ModeName::Force => m::ArmMode::Force,
+                ModeName::Passive => m::ArmMode::Passive,
+            },
+            x0: m::ArmPose {
+                x_a: s.x0[0],
+                y_a: s.x0[1],
+                theta_a: s.x0[2],
+            },
+            stiffness: m::Stiffness { k: s.stiffness },
+            preload: wrench(s.preload),
+            force: wrench(s.force),
+        }
+    }
+}
+
+impl From<&MemberTask> for MemberFile {
+    fn from(t: &MemberTask) -> Self {
+        MemberFile {
+            id: t.id,
+            platform: match t.platform {
+                m::PlatformKind::Diff => PlatformName::Diff,
+                m::PlatformKind::Omni => PlatformName::Omni,
+            },
+            arm: match t.arm {
+                m::ArmKind::Active => ArmName::Active,
+                m::ArmKind::PassiveRevolute => ArmName::PassiveRevolute,
+                m::ArmKind::Fork => ArmName::Fork,
+            },
+            offset: t.offset,
+            arm_setpoint: (&t.arm_setpoint).into(),
+        }
+    }
+}
+
+impl From<&MemberFile> for MemberTask {
+    fn from(f: &MemberFile) -> Self {
+        MemberTask {
+            id: f.id,
+            platform: match f.platform {
+                PlatformName::Diff => m::PlatformKind::Diff,
+                PlatformName::Omni => m::PlatformKind::Omni,
+            },
+            arm: match f.arm {
+                ArmName::Active => m::ArmKind::Active,
+                ArmName::PassiveRevolute => m::ArmKind::PassiveRevolute,
+                ArmName::Fork => m::ArmKind::Fork,
+            },
+            offset: f.offset,
+            arm_setpoint: (&f.arm_setpoint).into(),
+        }
+    }
+}
+
+impl From<&Mission> for MissionFile {
+    fn from(ms: &Mission) -> Self {
+        MissionFile {
+            task_id: ms.task_id,
+            initial_leader: ms.initial_leader,
+            members: ms.members.iter().map(MemberFile::from).collect(),
+            start: ms.start,
+            waypoints: ms.waypoints.clone(),
+            known_obstacles: ms.known_obstacles.clone(),
+        }
+    }
+}
+
+impl MissionFile {
+    /// The core's mission.
+    pub fn to_mission(&self) -> Mission {
+        Mission {
+            task_id: self.task_id,
+            initial_leader: self.initial_leader,
+            members: self.members.iter().map(MemberTask::from).collect(),
+            start: self.start,
+            waypoints: self.waypoints.clone(),
+            known_obstacles: self.known_obstacles.clone(),
+        }
+    }
+}
+
+impl From<&PlannerConfig> for PlannerFile {
+    fn from(p: &PlannerConfig) -> Self {
+        PlannerFile {
+            turn: p.turn,
+            min_radius: p.min_radius,
+            limits: p.limits.clone(),
+            footprint: p
+                .footprint
+                .iter()
+                .map(|c| FootFile {
+                    center: c.center,
+                    radius: c.radius,
+                })
+                .collect(),
+            clearance: p.clearance,
+            splice_lead_ns: p.splice_lead_ns,
+            spacing_ns: p.spacing_ns,
+            samples: p.samples,
+        }
+    }
+}
+
+impl From<&PlannerFile> for PlannerConfig {
+    fn from(p: &PlannerFile) -> Self {
+        PlannerConfig {
+            turn: p.turn,
+            min_radius: p.min_radius,
+            limits: p.limits.clone(),
+            footprint: p
+                .footprint
+                .iter()
+                .map(|c| FootCircle {
+                    center: c.center,
+                    radius: c.radius,
+                })
+                .collect(),
+            clearance: p.clearance,
+            splice_lead_ns: p.splice_lead_ns,
+            spacing_ns: p.spacing_ns,
+            samples: p.samples,
+        }
+    }
+}
+
+impl From<&RobotConfig> for RobotSettings {
+    fn from(c: &RobotConfig) -> Self {
+        RobotSettings {
+            follower: c.follower.clone(),
+            leader_odom_kp: c.leader_odom_kp,
+            planner: (&c.planner).into(),
+            detect: c.detect,
+            peer_timeout_ns: c.peer_timeout_ns,
+            start_delay_ns: c.start_delay_ns,
+            event_repeats: c.event_repeats,
+            grant_retry_ns: c.grant_retry_ns,
+        }
+    }
+}
+
+/// A configuration problem: the key and what is wrong with it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ConfigProblem {
+    /// Dotted key, e.g. `bus.peers[1].id`.
+    pub key: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl std::fmt::Display for ConfigProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.key, self.message)
+    }
+}
+
+impl std::error::Error for ConfigProblem {}
+
+fn problem(key: impl Into<String>, message: impl Into<String>) -> ConfigProblem {
+    ConfigProblem {
+        key: key.into(),
+        message: message.into(),
+    }
+}
+
+impl RobotdConfig {
+    /// The core's parameters.
+    pub fn robot_config(&self) -> RobotConfig {
+        let r = &self.robot;
+        RobotConfig {
+            id: self.id,
+            follower: r.follower.clone(),
+            leader_odom_kp: r.leader_odom_kp,
+            planner: (&r.planner).into(),
+            detect: r.detect,
+            peer_timeout_ns: r.peer_timeout_ns,
+            start_delay_ns: r.start_delay_ns,
+            event_repeats: r.event_repeats,
+            grant_retry_ns: r.grant_retry_ns,
+        }
+    }
+
+    /// Checks what the types cannot: ids, rates, membership, peers.
+    pub fn validate(&self) -> Result<(), ConfigProblem> {
+        if self.id == 0 || self.id > 255 {
+            return Err(problem("id", format!("{}: must be 1..=255", self.id)));
+        }
+        for (key, v) in [
+            ("control_rate_hz", self.control_rate_hz),
+            ("bus.rate_hz", self.bus.rate_hz),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 10_000.0) {
+                return Err(problem(key, format!("{v}: must be in (0, 10000] Hz")));
+            }
+        }
+        if self.bus.rate_hz > self.control_rate_hz {
+            return Err(problem(
+                "bus.rate_hz",
+                format!(
+                    "{}: at most control_rate_hz ({}): the bus is polled from the control loop",
+                    self.bus.rate_hz, self.control_rate_hz
+                ),
+            ));
+        }
+        if !self.exit_after_stop_s.is_finite() {
+            return Err(problem("exit_after_stop_s", "must be a finite number"));
+        }
+        let ms = &self.mission;
+        let Some(me) = ms.members.iter().find(|m| m.id == self.id) else {
+            return Err(problem(
+                "mission.members",
+                format!("no member with this robot's id {}", self.id),
+            ));
+        };
+        if !ms.members.iter().any(|m| m.id == ms.initial_leader) {
+            return Err(problem(
+                "mission.initial_leader",
+                format!("{}: not a member", ms.initial_leader),
+            ));
+        }
+        if ms.waypoints.is_empty() {
+            return Err(problem(
+                "mission.waypoints",
+                "at least one waypoint (the goal)",
+            ));
+        }
+        for (i, p) in self.bus.peers.iter().enumerate() {
+            if p.id == self.id {
+                return Err(problem(
+                    format!("bus.peers[{i}].id"),
+                    format!("{}: this robot's own id", p.id),
+                ));
+            }
+            if !ms.members.iter().any(|m| m.id == p.id) {
+                return Err(problem(
+                    format!("bus.peers[{i}].id"),
+                    format!("{}: not a member of the mission", p.id),
+                ));
+            }
+        }
+        for m in &ms.members {
+            if m.id != self.id && !self.bus.peers.iter().any(|p| p.id == m.id) {
+                return Err(problem(
+                    "bus.peers",
+                    format!("member {} of the mission has no address", m.id),
+                ));
+            }
+        }
+        match (me.arm, &self.arm_fw) {
+            (ArmName::Active, None) => {
+                return Err(problem(
+                    "arm_fw",
+                    "this member has the active arm: give its arm-fw",
+                ));
+            }
+            (ArmName::PassiveRevolute | ArmName::Fork, Some(_)) => {
+                return Err(problem("arm_fw", "this member has no active arm"));
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use palanquin_follower::{DiffReference, PlatformKind};
+    use palanquin_formation::drive::LookAhead;
+    use palanquin_leader::profile::MemberLimits;
+
+    fn sample() -> (RobotConfig, Mission) {
+        let sp = m::ArmSetpoint {
+            mode: m::ArmMode::Stiffness,
+            x0: m::ArmPose {
+                x_a: 0.254,
+                y_a: 0.568,
+                theta_a: 0.0,
+            },
+            stiffness: m::Stiffness::diagonal(350.0, 525.0, 90.0),
+            preload: m::Wrench {
+                fx: 0.0,
+                fy: 44.0,
+                mz: 0.0,
+            },
+            force: m::Wrench::default(),
+        };
+        let mission = Mission {
+            task_id: 7,
+            initial_leader: 1,
+            members: vec![
+                MemberTask {
+                    id: 1,
+                    platform: m::PlatformKind::Omni,
+                    arm: m::ArmKind::Fork,
+                    offset: Offset {
+                        x: 1.3,
+                        y: 0.0,
+                        psi: 0.0,
+                    },
+                    arm_setpoint: sp,
+                },
+                MemberTask {
+                    id: 2,
+                    platform: m::PlatformKind::Diff,
+                    arm: m::ArmKind::Active,
+                    offset: Offset::default(),
+                    arm_setpoint: sp,
+                },
+            ],
+            start: Pose2::new(0.0, 0.0, 0.0),
+            waypoints: vec![[3.4, 0.0], [3.4, 3.0]],
+            known_obstacles: vec![Obstacle::Circle {
+                center: [2.0, 1.0],
+                radius: 0.3,
+            }],
+        };
+        let cfg = RobotConfig {
+            id: 2,
+            follower: FollowerConfig {
+                platform: PlatformKind::Diff,
+                offset: Offset::default(),
+                look_ahead: LookAhead {
+                    gain: 1.0,
+                    home: [0.254, 0.568],
+                    enabled: true,
+                },
+                diff_reference: DiffReference::RigidPoint,
+                omni_kp: 1.0,
+                omni_ktheta: 1.0,
+                odom_kp: 0.0,
+                v_max: 0.5,
+                omega_max: 1.0,
+                stop_decel: 0.4,
+                stop_alpha: 1.0,
+                stale_after_ns: 60_000_000,
+                velocity_lag_s: 0.1,
+            },
+            leader_odom_kp: 0.0,
+            planner: PlannerConfig {
+                turn: TurnSpec {
+                    radius: 1.5,
+                    clothoid_length: 0.5,
+                },
+                min_radius: 0.75,
+                limits: Limits {
+                    v_max: 0.3,
+                    a_max: 0.2,
+                    d_max: 0.2,
+                    alpha_max: 0.5,
+                    members: vec![MemberLimits {
+                        point: [0.0, 0.0],
+                        v_max: 0.5,
+                        a_max: 0.5,
+                        a_lat_max: 0.5,
+                        omega_max: 1.0,
+                    }],
+                },
+                footprint: vec![FootCircle {
+                    center: [0.5, 0.0],
+                    radius: 0.4,
+                }],
+                clearance: 0.2,
+                splice_lead_ns: 300_000_000,
+                spacing_ns: 100_000_000,
+                samples: 21,
+            },
+            detect: DetectConfig::default(),
+            peer_timeout_ns: 300_000_000,
+            start_delay_ns: 1_000_000_000,
+            event_repeats: 5,
+            grant_retry_ns: 500_000_000,
+        };
+        (cfg, mission)
+    }
+
+    fn file(cfg: &RobotConfig, mission: &Mission) -> RobotdConfig {
+        RobotdConfig {
+            id: cfg.id,
+            team: 1,
+            key_file: "team.key".into(),
+            control_rate_hz: 100.0,
+            bus: BusConfig {
+                bind: "127.0.0.1:7202".parse().unwrap(),
+                peers: vec![Peer {
+                    id: 1,
+                    addr: "127.0.0.1:7201".parse().unwrap(),
+                }],
+                rate_hz: 50.0,
+            },
+            plant: PlantLink {
+                bind: "127.0.0.1:7212".parse().unwrap(),
+                locomotion: "127.0.0.1:7102".parse().unwrap(),
+                drive_timeout_ns: default_drive_timeout(),
+                odometry_timeout_ns: default_odometry_timeout(),
+            },
+            arm_fw: Some(ArmFwLink {
+                addr: "127.0.0.1:7302".parse().unwrap(),
+                state_timeout_ns: default_arm_timeout(),
+            }),
+            detects_obstacles: true,
+            exit_after_stop_s: 1.0,
+            robot: cfg.into(),
+            mission: mission.into(),
+        }
+    }
+
+    #[test]
+    fn toml_round_trip_gives_the_same_core_inputs() {
+        let (cfg, mission) = sample();
+        let f = file(&cfg, &mission);
+        let text = toml::to_string(&f).expect("serialises");
+        let back: RobotdConfig = toml::from_str(&text).expect("parses");
+        assert_eq!(back, f);
+        assert_eq!(back.robot_config(), cfg);
+        assert_eq!(back.mission.to_mission(), mission);
+        assert_eq!(back.validate(), Ok(()));
+    }
+
+    #[test]
+    fn problems_name_the_key() {
+        let (cfg, mission) = sample();
+        let mut f = file(&cfg, &mission);
+        f.bus.peers[0].id = 9;
+        assert_eq!(f.validate().unwrap_err().key, "bus.peers[0].id");
+        let mut f = file(&cfg, &mission);
+        f.bus.peers.clear();
+        let e = f.validate().unwrap_err();
+        assert_eq!(e.key, "bus.peers");
+        assert!(e.message.contains("member 1"), "{e}");
+        let mut f = file(&cfg, &mission);
+        f.arm_fw = None;
+        assert_eq!(f.validate().unwrap_err().key, "arm_fw");
+        let mut f = file(&cfg, &mission);
+        f.bus.rate_hz = 200.0;
+        assert_eq!(f.validate().unwrap_err().key, "bus.rate_hz");
+        let mut f = file(&cfg, &mission);
+        f.id = 3;
+        assert_eq!(f.validate().unwrap_err().key, "mission.members");
+    }
+
+    #[test]
+    fn unknown_keys_are_refused_with_their_name() {
+        let (cfg, mission) = sample();
+        let text = toml::to_string(&file(&cfg, &mission)).expect("serialises");
+        let bad = text.replacen("control_rate_hz", "control_rate", 1);
+        let e = toml::from_str::<RobotdConfig>(&bad)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("control_rate"), "{e}");
+    }
+}
