@@ -4,6 +4,7 @@
 //! Thin shells around the IO-free cores ([`PublisherCore`], [`Inbox`](crate::Inbox)); socket2
 //! is an implementation detail of the builder. Time comes from a [`Clock`](crate::Clock).
 
+pub mod endpoint;
 mod publisher;
 mod socket;
 mod subscriber;

@@ -19,7 +19,7 @@
 //! `256 + n`.
 
 mod config;
-mod link;
+use palanquin_proto::link::endpoint as link;
 
 use anyhow::Context;
 use clap::Parser;
@@ -167,7 +167,7 @@ fn run() -> anyhow::Result<()> {
             _ => {}
         },
     )?;
-    let incarnation = link::incarnation();
+    let incarnation = palanquin_proto::incarnation::incarnation_from_wall_clock();
     let summary = Arc::new(Mutex::new(Summary::default()));
     let period_ns = (1e9 / cfg.loop_rate_hz).round() as u64;
     let mut fw = Firmware {

@@ -17,7 +17,7 @@
 //! failures, loop timing).
 
 mod config;
-mod link;
+use palanquin_proto::link::endpoint as link;
 
 use anyhow::Context;
 use clap::Parser;
@@ -191,7 +191,7 @@ fn run() -> anyhow::Result<()> {
 
     let clock = MonotonicClock::new();
     let stop = Arc::new(AtomicBool::new(false));
-    let incarnation = link::incarnation();
+    let incarnation = palanquin_proto::incarnation::incarnation_from_wall_clock();
     let mut receivers = Vec::new();
     let mut counters = Vec::new();
     let mut ios = Vec::new();

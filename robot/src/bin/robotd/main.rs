@@ -23,7 +23,7 @@
 //! Exit: 0 when the task completed, 1 when the team stopped for another reason, 2 on a
 //! configuration or start-up error; SIGINT/SIGTERM stop it (exit 1 unless complete).
 
-mod link;
+use palanquin_proto::link::endpoint as link;
 
 use anyhow::Context;
 use clap::Parser;
@@ -224,7 +224,7 @@ fn run() -> anyhow::Result<bool> {
     };
     let start_ns = clock.now_ns();
     let stop = Arc::new(AtomicBool::new(false));
-    let incarnation = link::incarnation();
+    let incarnation = palanquin_proto::incarnation::incarnation_from_wall_clock();
 
     // Team bus.
     let (bus_rx, bus_tx) = link::bind("bus", cfg.bus.bind)?;

@@ -1,12 +1,14 @@
-//! The IO shell's socket side: one blocking receiver thread per bound port that verifies every
-//! datagram (proto's [`Subscriber`]) and hands accepted ones to a callback that publishes the
-//! newest value to the loop thread; a sender that seals and sends one datagram.
+//! A daemon's socket side (std, no async runtime): one blocking receiver thread per bound port
+//! that verifies every datagram ([`Subscriber`]) and hands accepted ones to a callback (which
+//! publishes the newest value to the control loop's thread); a sender that seals and sends one
+//! datagram. The plant, arm-fw and robotd daemons share it.
 //!
 //! UDP send on a bound socket does not wait for the peer, so the loop thread sends directly
 //! (no queue between the loop and the network); receiving blocks, so it has its own thread.
 
-use palanquin_proto::link::{Event, SocketBuilder, Subscriber};
-use palanquin_proto::{Accepted, Clock, MAX_DATAGRAM, Message, Sealer, Verifier};
+use super::{Event, SocketBuilder, Subscriber};
+use crate::{Accepted, Clock, MAX_DATAGRAM, Message, Sealer, Verifier};
+use std::io;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -18,14 +20,13 @@ const POLL: Duration = Duration::from_millis(50);
 
 /// Binds `addr` (errors name the port's role); returns the receiving socket and a clone to
 /// send from.
-pub fn bind(role: &str, addr: SocketAddr) -> anyhow::Result<(UdpSocket, UdpSocket)> {
+pub fn bind(role: &str, addr: SocketAddr) -> io::Result<(UdpSocket, UdpSocket)> {
+    let named = |e: &dyn std::fmt::Display| io::Error::other(format!("{role} port {addr}: {e}"));
     let rx = SocketBuilder::new(addr)
         .read_timeout(Some(POLL))
         .build_std()
-        .map_err(|e| anyhow::anyhow!("{role} port {addr}: {e}"))?;
-    let tx = rx
-        .try_clone()
-        .map_err(|e| anyhow::anyhow!("{role} port {addr}: {e}"))?;
+        .map_err(|e| named(&e))?;
+    let tx = rx.try_clone().map_err(|e| named(&e))?;
     Ok((rx, tx))
 }
 
@@ -47,7 +48,7 @@ pub fn spawn_receiver<C, F>(
     stop: Arc<AtomicBool>,
     counters: Arc<RxCounters>,
     mut on_accept: F,
-) -> anyhow::Result<JoinHandle<()>>
+) -> io::Result<JoinHandle<()>>
 where
     C: Clock + Send + 'static,
     F: FnMut(SocketAddr, &Accepted) + Send + 'static,
@@ -72,7 +73,7 @@ where
                 }
             }
         })
-        .map_err(|e| anyhow::anyhow!("receiver thread {name}: {e}"))
+        .map_err(|e| io::Error::other(format!("receiver thread {name}: {e}")))
 }
 
 /// Seals `msg` for `dest_id` at `now_ns` and sends it to `to`; false if it could not be sent
@@ -90,13 +91,4 @@ pub fn send(
         Ok(n) => socket.send_to(&buf[..n], to).is_ok(),
         Err(_) => false,
     }
-}
-
-/// A boot incarnation for the sealers: seconds since the Unix epoch, so a restarted daemon's
-/// datagrams (sequence numbers from 1 again) are not taken for replays of its previous life.
-pub fn incarnation() -> u32 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(1, |d| d.as_secs() as u32)
-        .max(1)
 }
