@@ -58,6 +58,8 @@ pub mod plausibility;
 pub mod setpoint;
 pub mod statics;
 pub mod sym3;
+#[cfg(feature = "wire")]
+pub mod wire;
 
 /// The linear-algebra crate of the public API ([`jacobian`] returns a `nalgebra::Matrix3`).
 pub use nalgebra;

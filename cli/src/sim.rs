@@ -14,9 +14,9 @@
 
 use crate::bus::{Bus, LinkModel};
 use crate::scenario::{self, ArmModeName, Scenario};
+use palanquin_arm_fw::wire::{setpoint_from_wire, state_to_wire};
 use palanquin_arm_fw::{
-    ArmControlConfig, ArmController, ArmFlags, ArmGeometry, ArmMode, ArmReport, ArmSensors,
-    ArmSetpoint,
+    ArmControlConfig, ArmController, ArmGeometry, ArmMode, ArmReport, ArmSensors, ArmSetpoint,
 };
 use palanquin_follower::{DiffReference, FollowerConfig, PlatformKind};
 use palanquin_formation::drive::LookAhead;
@@ -112,53 +112,6 @@ impl Robot {
     fn local(&self, t_ns: u64) -> u64 {
         (CLOCK_BASE_NS + self.clock_offset_ns + (t_ns as f64 * (1.0 + self.clock_drift)) as i64)
             as u64
-    }
-}
-
-/// The proto-side arm set point to the arm-fw core's.
-fn arm_setpoint(sp: &m::ArmSetpoint) -> ArmSetpoint {
-    let w = |w: &m::Wrench| [w.fx as f64, w.fy as f64, w.mz as f64];
-    ArmSetpoint {
-        mode: match sp.mode {
-            m::ArmMode::Stiffness => ArmMode::Stiffness,
-            m::ArmMode::Force => ArmMode::Force,
-            m::ArmMode::Passive => ArmMode::Passive,
-        },
-        x0: [sp.x0.x_a as f64, sp.x0.y_a as f64, sp.x0.theta_a as f64],
-        stiffness: sp.stiffness.k.map(|r| r.map(|v| v as f64)),
-        preload: w(&sp.preload),
-        f_des: w(&sp.force),
-    }
-}
-
-/// The arm-fw core's report as the wire's `ArmState`.
-fn arm_state(r: &ArmReport) -> m::ArmState {
-    let mut faults = m::ArmFaults::empty();
-    if r.flags.contains(ArmFlags::AT_STROKE_END) {
-        faults.insert(m::ArmFaults::STROKE_LIMIT);
-    }
-    if r.flags
-        .intersects(ArmFlags::SENSORS_IMPLAUSIBLE | ArmFlags::FK_FAILED | ArmFlags::SINGULAR)
-    {
-        faults.insert(m::ArmFaults::SENSOR);
-    }
-    m::ArmState {
-        pose: m::ArmPose {
-            x_a: r.pose[0] as f32,
-            y_a: r.pose[1] as f32,
-            theta_a: r.pose[2] as f32,
-        },
-        wrench: m::Wrench {
-            fx: r.wrench[0] as f32,
-            fy: r.wrench[1] as f32,
-            mz: r.wrench[2] as f32,
-        },
-        mode: match r.mode {
-            ArmMode::Stiffness => m::ArmMode::Stiffness,
-            ArmMode::Force => m::ArmMode::Force,
-            ArmMode::Passive => m::ArmMode::Passive,
-        },
-        faults,
     }
 }
 
@@ -403,7 +356,7 @@ pub fn run(
                 let g: ArmGeometry = (&a.geometry).into();
                 let c = ArmController::try_new(g, ArmControlConfig::default())
                     .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?;
-                Some((c, arm_setpoint(&members[i].arm_setpoint)))
+                Some((c, setpoint_from_wire(&members[i].arm_setpoint)))
             }
             _ => None,
         };
@@ -530,7 +483,7 @@ pub fn run(
                                 .collect(),
                         }
                     });
-                let arm = r.arm_report.as_ref().map(arm_state);
+                let arm = r.arm_report.as_ref().map(state_to_wire);
                 let local = r.local(t_ns);
                 let mut a = r.core.tick(
                     local,
@@ -545,7 +498,7 @@ pub fn run(
                     a.q_ref = r.actions.q_ref;
                 }
                 if let (Some((_, sp)), Some(new)) = (r.arm.as_mut(), a.arm_setpoint) {
-                    *sp = arm_setpoint(&new);
+                    *sp = setpoint_from_wire(&new);
                 }
                 inputs[i].drive = Some(DriveCommand {
                     velocity: [a.drive.vx, a.drive.vy, a.drive.omega],

@@ -92,3 +92,42 @@ pub fn send(
         Err(_) => false,
     }
 }
+
+/// Blocks until SIGINT, SIGTERM, `duration` seconds, or `finished()` (checked every `poll`):
+/// the daemons' main thread, while their loops run on their own threads.
+pub fn wait_for_end(
+    poll: Duration,
+    duration: Option<f64>,
+    finished: impl Fn() -> bool,
+) -> io::Result<()> {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    rt.block_on(async {
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+        let deadline = duration.map(|d| tokio::time::Instant::now() + Duration::from_secs_f64(d));
+        let mut tick = tokio::time::interval(poll);
+        loop {
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => break,
+                _ = term.recv() => break,
+                _ = tick.tick() => {
+                    if finished() || deadline.is_some_and(|d| tokio::time::Instant::now() >= d) {
+                        break;
+                    }
+                }
+            }
+        }
+        Ok(())
+    })
+}
+
+/// `p` relative to the directory of the configuration `file` unless `p` is absolute (key files
+/// named in a daemon's configuration).
+pub fn relative_to(file: &std::path::Path, p: &std::path::Path) -> std::path::PathBuf {
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        file.parent().unwrap_or(std::path::Path::new(".")).join(p)
+    }
+}

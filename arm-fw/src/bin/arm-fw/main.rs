@@ -19,14 +19,14 @@
 //! `256 + n`.
 
 mod config;
+use palanquin_arm_fw::wire;
 use palanquin_proto::link::endpoint as link;
 
 use anyhow::Context;
 use clap::Parser;
 use config::{ARM_FW_ID_BASE, ArmFwConfig, PLANT_ID, load_toml};
 use palanquin_arm_fw::{
-    ArmControlConfig, ArmController, ArmFlags, ArmGeometry, ArmMode, ArmReport, ArmSensors,
-    ArmSetpoint,
+    ArmControlConfig, ArmController, ArmFlags, ArmGeometry, ArmReport, ArmSensors, ArmSetpoint,
 };
 use palanquin_proto::message as m;
 use palanquin_proto::{Clock, MonotonicClock, Sealer, TeamKey, Verifier, VerifierConfig};
@@ -126,7 +126,7 @@ fn run() -> anyhow::Result<()> {
     }
     let key_path = match &args.key {
         Some(k) => k.clone(),
-        None => relative_to(&args.config, &cfg.key_file),
+        None => link::relative_to(&args.config, &cfg.key_file),
     };
     let key =
         TeamKey::load(&key_path).map_err(|e| anyhow::anyhow!("{}: {e}", key_path.display()))?;
@@ -201,7 +201,9 @@ fn run() -> anyhow::Result<()> {
         "arm-fw: member {}, {} Hz, bound {}, plant {}, robotd {}",
         cfg.member, cfg.loop_rate_hz, cfg.bind, cfg.plant, cfg.robotd
     );
-    wait_for_end(args.duration, || handle.is_finished())?;
+    link::wait_for_end(std::time::Duration::from_millis(50), args.duration, || {
+        handle.is_finished()
+    })?;
     handle.stop();
     let timing = handle
         .join()
@@ -254,7 +256,7 @@ impl Firmware {
         // Before the first set point: passive (hold and report). After: the newest one, even
         // if stale (see the module docs).
         let sp = sp_sample.map_or(ArmSetpoint::passive(&self.geometry), |s| {
-            arm_setpoint(&s.value)
+            wire::setpoint_from_wire(&s.value)
         });
         let fresh = self
             .sensors
@@ -297,12 +299,12 @@ impl Firmware {
         if index.is_multiple_of(self.state_every) {
             let mut st = self.last_report.as_ref().map_or(
                 m::ArmState {
-                    pose: pose(self.geometry.home),
+                    pose: wire::pose_to_wire(self.geometry.home),
                     wrench: m::Wrench::default(),
                     mode: m::ArmMode::Passive,
                     faults: m::ArmFaults::empty(),
                 },
-                arm_state,
+                wire::state_to_wire,
             );
             if plant_silent {
                 st.faults.insert(m::ArmFaults::SENSOR);
@@ -333,92 +335,5 @@ impl Firmware {
             );
         }
         Control::Continue
-    }
-}
-
-fn pose(p: [f64; 3]) -> m::ArmPose {
-    m::ArmPose {
-        x_a: p[0] as f32,
-        y_a: p[1] as f32,
-        theta_a: p[2] as f32,
-    }
-}
-
-/// The wire's set point as the core's.
-fn arm_setpoint(sp: &m::ArmSetpoint) -> ArmSetpoint {
-    let w = |w: &m::Wrench| [w.fx as f64, w.fy as f64, w.mz as f64];
-    ArmSetpoint {
-        mode: match sp.mode {
-            m::ArmMode::Stiffness => ArmMode::Stiffness,
-            m::ArmMode::Force => ArmMode::Force,
-            m::ArmMode::Passive => ArmMode::Passive,
-        },
-        x0: [sp.x0.x_a as f64, sp.x0.y_a as f64, sp.x0.theta_a as f64],
-        stiffness: sp.stiffness.k.map(|r| r.map(|v| v as f64)),
-        preload: w(&sp.preload),
-        f_des: w(&sp.force),
-    }
-}
-
-/// The core's report as the wire's ArmState.
-fn arm_state(r: &ArmReport) -> m::ArmState {
-    let mut faults = m::ArmFaults::empty();
-    if r.flags.contains(ArmFlags::AT_STROKE_END) {
-        faults.insert(m::ArmFaults::STROKE_LIMIT);
-    }
-    if r.flags
-        .intersects(ArmFlags::SENSORS_IMPLAUSIBLE | ArmFlags::FK_FAILED | ArmFlags::SINGULAR)
-    {
-        faults.insert(m::ArmFaults::SENSOR);
-    }
-    m::ArmState {
-        pose: pose(r.pose),
-        wrench: m::Wrench {
-            fx: r.wrench[0] as f32,
-            fy: r.wrench[1] as f32,
-            mz: r.wrench[2] as f32,
-        },
-        mode: match r.mode {
-            ArmMode::Stiffness => m::ArmMode::Stiffness,
-            ArmMode::Force => m::ArmMode::Force,
-            ArmMode::Passive => m::ArmMode::Passive,
-        },
-        faults,
-    }
-}
-
-/// Blocks until SIGINT, SIGTERM, `duration` seconds, or `finished()`.
-fn wait_for_end(duration: Option<f64>, finished: impl Fn() -> bool) -> anyhow::Result<()> {
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .context("signal runtime")?;
-    rt.block_on(async {
-        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-            .context("SIGTERM handler")?;
-        let deadline =
-            duration.map(|d| tokio::time::Instant::now() + std::time::Duration::from_secs_f64(d));
-        let mut poll = tokio::time::interval(std::time::Duration::from_millis(50));
-        loop {
-            tokio::select! {
-                _ = tokio::signal::ctrl_c() => break,
-                _ = term.recv() => break,
-                _ = poll.tick() => {
-                    if finished() || deadline.is_some_and(|d| tokio::time::Instant::now() >= d) {
-                        break;
-                    }
-                }
-            }
-        }
-        Ok::<(), anyhow::Error>(())
-    })
-}
-
-/// `p` relative to the directory of `file` unless absolute.
-fn relative_to(file: &std::path::Path, p: &std::path::Path) -> PathBuf {
-    if p.is_absolute() {
-        p.to_path_buf()
-    } else {
-        file.parent().unwrap_or(std::path::Path::new(".")).join(p)
     }
 }

@@ -170,7 +170,7 @@ fn run() -> anyhow::Result<()> {
     }
     let key_path = match &args.key {
         Some(k) => k.clone(),
-        None => relative_to(&args.config, &cfg.key_file),
+        None => link::relative_to(&args.config, &cfg.key_file),
     };
     let key =
         TeamKey::load(&key_path).map_err(|e| anyhow::anyhow!("{}: {e}", key_path.display()))?;
@@ -338,7 +338,9 @@ fn run() -> anyhow::Result<()> {
             .join(", ")
     );
 
-    wait_for_end(args.duration, || handle.is_finished())?;
+    link::wait_for_end(std::time::Duration::from_millis(50), args.duration, || {
+        handle.is_finished()
+    })?;
     handle.stop();
     let timing = handle
         .join()
@@ -567,41 +569,5 @@ impl Physics {
             }
         }
         Control::Continue
-    }
-}
-
-/// Blocks until SIGINT, SIGTERM, `duration` seconds, or `finished()`.
-fn wait_for_end(duration: Option<f64>, finished: impl Fn() -> bool) -> anyhow::Result<()> {
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .context("signal runtime")?;
-    rt.block_on(async {
-        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-            .context("SIGTERM handler")?;
-        let deadline =
-            duration.map(|d| tokio::time::Instant::now() + std::time::Duration::from_secs_f64(d));
-        let mut poll = tokio::time::interval(std::time::Duration::from_millis(50));
-        loop {
-            tokio::select! {
-                _ = tokio::signal::ctrl_c() => break,
-                _ = term.recv() => break,
-                _ = poll.tick() => {
-                    if finished() || deadline.is_some_and(|d| tokio::time::Instant::now() >= d) {
-                        break;
-                    }
-                }
-            }
-        }
-        Ok::<(), anyhow::Error>(())
-    })
-}
-
-/// `p` relative to the directory of `file` unless absolute.
-fn relative_to(file: &std::path::Path, p: &std::path::Path) -> PathBuf {
-    if p.is_absolute() {
-        p.to_path_buf()
-    } else {
-        file.parent().unwrap_or(std::path::Path::new(".")).join(p)
     }
 }

@@ -353,7 +353,9 @@ fn run() -> anyhow::Result<bool> {
             .as_ref()
             .map_or("none".to_string(), |a| a.addr.to_string())
     );
-    wait_for_end(args.duration, || handle.is_finished())?;
+    link::wait_for_end(std::time::Duration::from_millis(20), args.duration, || {
+        handle.is_finished()
+    })?;
     handle.stop();
     let timing = handle
         .join()
@@ -555,31 +557,4 @@ fn note_text(n: &Note) -> String {
         Note::Stopped { reason, member } => format!("stops: {reason:?} (member {member})"),
         Note::PlanFailed => "could not plan".into(),
     }
-}
-
-/// Blocks until SIGINT, SIGTERM, `duration` seconds, or `finished()`.
-fn wait_for_end(duration: Option<f64>, finished: impl Fn() -> bool) -> anyhow::Result<()> {
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .context("signal runtime")?;
-    rt.block_on(async {
-        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-            .context("SIGTERM handler")?;
-        let deadline =
-            duration.map(|d| tokio::time::Instant::now() + std::time::Duration::from_secs_f64(d));
-        let mut poll = tokio::time::interval(std::time::Duration::from_millis(20));
-        loop {
-            tokio::select! {
-                _ = tokio::signal::ctrl_c() => break,
-                _ = term.recv() => break,
-                _ = poll.tick() => {
-                    if finished() || deadline.is_some_and(|d| tokio::time::Instant::now() >= d) {
-                        break;
-                    }
-                }
-            }
-        }
-        Ok::<(), anyhow::Error>(())
-    })
 }
