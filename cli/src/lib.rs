@@ -4,6 +4,8 @@
 //! - [`sim`]: `palanquin sim`, the whole team in one process, lock-step and deterministic,
 //!   running the same cores as the daemons with real datagrams over a seeded bus model.
 //! - [`bus`]: that bus model.
+//! - [`team`]: a scenario's team (world, member configurations, mission), shared by `sim`,
+//!   `run` and `export`.
 //!
 //! Guarantee: the same scenario and seed give the same run record, bit for bit (wall-clock time
 //! is excluded from the record).
@@ -11,3 +13,4 @@
 pub mod bus;
 pub mod scenario;
 pub mod sim;
+pub mod team;

@@ -13,20 +13,16 @@
 //! second, so the record shows it), or at `duration_s`.
 
 use crate::bus::{Bus, LinkModel};
-use crate::scenario::{self, ArmModeName, Scenario};
+use crate::scenario::Scenario;
+use crate::team::{self, START_DELAY_S};
 use palanquin_arm_fw::wire::{setpoint_from_wire, state_to_wire};
 use palanquin_arm_fw::{
     ArmControlConfig, ArmController, ArmGeometry, ArmMode, ArmReport, ArmSensors, ArmSetpoint,
 };
-use palanquin_follower::{DiffReference, FollowerConfig, PlatformKind};
-use palanquin_formation::drive::LookAhead;
+use palanquin_follower::{DiffReference, PlatformKind};
 use palanquin_formation::member::Offset;
 use palanquin_formation::obstacle::{Obstacle, clearance};
 use palanquin_formation::pose::{Pose2, arm_to_body};
-use palanquin_leader::path::TurnSpec;
-use palanquin_leader::planner::PlannerConfig;
-use palanquin_leader::profile::{Limits, MemberLimits};
-use palanquin_leader::route::FootCircle;
 use palanquin_plant::config::EffectorConfig;
 use palanquin_plant::platform::DriveCommand;
 use palanquin_plant::world::{RobotInput, StepOutput, World};
@@ -37,16 +33,13 @@ use palanquin_report::record::{
     Event, LinkStats, ObjectSample, ObstacleShape, RobotInfo, RobotMetrics, RobotSample, RunRecord,
     Stat, Summary,
 };
-use palanquin_robot::detect::{DetectConfig, Scan};
-use palanquin_robot::{Actions, MemberTask, Mission, Note, RobotConfig, RobotCore, Sensors};
+use palanquin_robot::detect::Scan;
+use palanquin_robot::{Actions, Note, RobotCore, Sensors};
 use thiserror::Error;
 
 const TEAM: u16 = 1;
 /// Every robot clock starts at this many ns plus its offset, so offsets may be negative.
 const CLOCK_BASE_NS: i64 = 1_000_000_000_000;
-/// The team starts moving this long after every member has been heard; the grasp closes in
-/// the meantime (in under 0.5 s), and the arm and force metrics count from then on.
-const START_DELAY_S: f64 = 1.0;
 
 /// Why a simulation could not run.
 #[derive(Debug, Error)]
@@ -57,6 +50,9 @@ pub enum SimError {
     /// A robot could not be configured.
     #[error("robot {0}: {1}")]
     Robot(String, String),
+    /// The scenario does not make a team.
+    #[error(transparent)]
+    Team(#[from] team::BuildError),
 }
 
 /// Accumulates max and RMS.
@@ -126,263 +122,57 @@ pub fn run(
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunRecord, SimError> {
     let wall = std::time::Instant::now();
-    let wcfg = scn.world(seed);
+    let team = team::build(scn, seed)?;
+    let wcfg = team.world.clone();
     let mut world = World::new(wcfg.clone()).map_err(|e| SimError::World(e.to_string()))?;
-    let names: Vec<String> = wcfg.robots.iter().map(|r| r.name.clone()).collect();
-    let li = names
-        .iter()
-        .position(|n| *n == scn.task.leader)
-        .ok_or_else(|| SimError::Robot(scn.task.leader.clone(), "not in the world".into()))?;
-    let frame_name = scn.task.frame.as_deref().unwrap_or(&scn.task.leader);
-    let fi = names
-        .iter()
-        .position(|n| n == frame_name)
-        .ok_or_else(|| SimError::Robot(frame_name.into(), "not in the world".into()))?;
-    // The formation frame: the frame robot's start pose.
-    let lpose = wcfg.robots[fi].initial_pose;
-    let obstacles = scn.obstacles(&wcfg);
-    let margin = scn.task.limit_margin;
-
-    // Members: nominal offsets from the initial poses, plus the scenario's estimate errors.
-    let mut members = Vec::new();
-    let mut limits = Vec::new();
-    let mut footprint = Vec::new();
-    let mut homes = Vec::new();
-    for (i, rc) in wcfg.robots.iter().enumerate() {
-        let ms = scn.member(&rc.name);
-        let mut offset = scenario::offset_of(lpose, rc.initial_pose);
-        footprint.push(FootCircle {
-            center: [offset.x, offset.y],
-            radius: rc.platform.footprint_radius,
-        });
-        if let Some(ms) = ms {
-            if let Some(f) = ms.formation {
-                offset = Offset {
-                    x: f[0],
-                    y: f[1],
-                    psi: f[2],
-                };
-            }
-            offset.x += ms.offset_error[0];
-            offset.y += ms.offset_error[1];
-            offset.psi += ms.offset_error[2];
-        }
-        let omni = rc.platform.drive.is_omni();
-        let (arm, home, setpoint) = match &rc.effector {
-            EffectorConfig::ActiveArm(a) => {
-                let g: ArmGeometry = (&a.geometry).into();
-                let mode = ms
-                    .and_then(|m| m.arm_mode)
-                    .unwrap_or(ArmModeName::Stiffness);
-                let k = ms.and_then(|m| m.stiffness).unwrap_or([
-                    [350.0, 0.0, 0.0],
-                    [0.0, 525.0, 0.0],
-                    [0.0, 0.0, 90.0],
-                ]);
-                let pre = ms.and_then(|m| m.preload).unwrap_or([0.0, 44.0, 0.0]);
-                let f = ms.and_then(|m| m.force).unwrap_or(pre);
-                let wr = |w: [f64; 3]| m::Wrench {
-                    fx: w[0] as f32,
-                    fy: w[1] as f32,
-                    mz: w[2] as f32,
-                };
-                let sp = m::ArmSetpoint {
-                    mode: match mode {
-                        ArmModeName::Stiffness => m::ArmMode::Stiffness,
-                        ArmModeName::Force => m::ArmMode::Force,
-                        ArmModeName::Passive => m::ArmMode::Passive,
-                    },
-                    x0: m::ArmPose {
-                        x_a: g.home[0] as f32,
-                        y_a: g.home[1] as f32,
-                        theta_a: g.home[2] as f32,
-                    },
-                    stiffness: m::Stiffness {
-                        k: k.map(|r| r.map(|v| v as f32)),
-                    },
-                    preload: wr(pre),
-                    force: wr(f),
-                };
-                (m::ArmKind::Active, [g.home[0], g.home[1]], sp)
-            }
-            EffectorConfig::PassiveRevolute(_) | EffectorConfig::ForkLift { .. } => {
-                let kind = if matches!(rc.effector, EffectorConfig::ForkLift { .. }) {
-                    m::ArmKind::Fork
-                } else {
-                    m::ArmKind::PassiveRevolute
-                };
-                // Without a compliant arm a differential drive tracks a point 0.5 m ahead.
-                (
-                    kind,
-                    [0.0, 0.5],
-                    m::ArmSetpoint {
-                        mode: m::ArmMode::Passive,
-                        x0: m::ArmPose::default(),
-                        stiffness: m::Stiffness::default(),
-                        preload: m::Wrench::default(),
-                        force: m::Wrench::default(),
-                    },
-                )
-            }
-        };
-        homes.push(home);
-        let tracked = if omni {
-            [offset.x, offset.y]
-        } else {
-            let h = palanquin_formation::pose::rotate(arm_to_body(home[0], home[1]), offset.psi);
-            [offset.x + h[0], offset.y + h[1]]
-        };
-        let p = &rc.platform;
-        limits.push(MemberLimits {
-            point: tracked,
-            v_max: p.max_speed * margin,
-            a_max: p.max_accel * margin,
-            a_lat_max: p.max_accel * margin,
-            omega_max: p.max_yaw_rate * margin,
-        });
-        members.push(MemberTask {
-            id: (i + 1) as u16,
-            platform: if omni {
-                m::PlatformKind::Omni
-            } else {
-                m::PlatformKind::Diff
-            },
-            arm,
-            offset,
-            arm_setpoint: setpoint,
-        });
-    }
-    for (c, r) in scenario::object_footprint(&wcfg, lpose) {
-        footprint.push(FootCircle {
-            center: c,
-            radius: r,
-        });
-    }
-    let mission = Mission {
-        task_id: 1,
-        initial_leader: (li + 1) as u16,
-        members: members.clone(),
-        start: Pose2::new(lpose[0], lpose[1], lpose[2]),
-        waypoints: scn.task.waypoints.clone(),
-        known_obstacles: obstacles
-            .iter()
-            .filter(|(_, k)| *k)
-            .map(|(o, _)| *o)
-            .collect(),
-    };
-    let s_to_ns = |s: f64| (s * 1e9).round() as u64;
-    let planner = PlannerConfig {
-        turn: TurnSpec {
-            radius: scn.task.turn_radius_m,
-            clothoid_length: scn.task.clothoid_length_m,
-        },
-        min_radius: scn
-            .task
-            .min_turn_radius_m
-            .unwrap_or(0.5 * scn.task.turn_radius_m),
-        limits: Limits {
-            v_max: scn.task.v_max,
-            a_max: scn.task.a_max,
-            d_max: scn.task.a_max,
-            alpha_max: scn.task.alpha_max,
-            members: limits,
-        },
-        footprint: footprint.clone(),
-        clearance: scn.task.clearance_m,
-        splice_lead_ns: s_to_ns(0.3),
-        spacing_ns: s_to_ns(scn.task.plan_spacing_s),
-        samples: scn.task.plan_samples,
-    };
+    let names: Vec<String> = team.members.iter().map(|m| m.name.clone()).collect();
+    let fi = team.frame;
+    let obstacles = team.obstacles.clone();
     let key = TeamKey::from_bytes(blake3_key(seed));
     let roster: Vec<u16> = (1..=wcfg.robots.len() as u16).collect();
-    let bus_period = s_to_ns(1.0 / scn.sim.bus_rate_hz);
     let mut robots = Vec::new();
-    for (i, rc) in wcfg.robots.iter().enumerate() {
-        let ms = scn.member(&rc.name);
-        let omni = rc.platform.drive.is_omni();
-        let active = matches!(rc.effector, EffectorConfig::ActiveArm(_));
-        let la_on = ms.and_then(|m| m.look_ahead).unwrap_or(false) && active && !omni;
-        let cfg = RobotConfig {
-            id: (i + 1) as u16,
-            follower: FollowerConfig {
-                platform: if omni {
-                    PlatformKind::Omni
-                } else {
-                    PlatformKind::Diff
-                },
-                offset: members[i].offset,
-                look_ahead: LookAhead {
-                    gain: ms.and_then(|m| m.look_ahead_gain).unwrap_or(1.0),
-                    home: homes[i],
-                    enabled: la_on,
-                },
-                omni_kp: 1.0,
-                omni_ktheta: 1.0,
-                // A differential drive that holds the object rigidly (the compliant arm) tracks
-                // its arm's home as a rigid point; one whose heading is free under the object
-                // (C's revolute joint) keeps its axle on its formation point.
-                diff_reference: if active {
-                    DiffReference::RigidPoint
-                } else {
-                    DiffReference::AxleTangent
-                },
-                odom_kp: 0.0,
-                v_max: rc.platform.max_speed,
-                omega_max: rc.platform.max_yaw_rate,
-                stop_decel: 0.8 * rc.platform.max_accel,
-                stop_alpha: 0.8 * rc.platform.max_yaw_accel,
-                stale_after_ns: 3 * bus_period,
-                velocity_lag_s: rc.platform.lag_time_constant,
-            },
-            // A robot with the compliant arm and its look-ahead steers by its arm in either role
-            // (the arm measures what matters: where the object is); others by odometry.
-            leader_odom_kp: if la_on { 0.0 } else { 1.0 },
-            planner: planner.clone(),
-            detect: DetectConfig::default(),
-            peer_timeout_ns: s_to_ns(scn.task.peer_timeout_s),
-            start_delay_ns: s_to_ns(START_DELAY_S),
-            event_repeats: 5,
-            grant_retry_ns: s_to_ns(0.5),
-        };
-        let core = RobotCore::new(cfg, mission.clone())
+    for (i, (rc, mb)) in wcfg.robots.iter().zip(&team.members).enumerate() {
+        let id = mb.config.id;
+        let core = RobotCore::new(mb.config.clone(), team.mission.clone())
             .ok_or_else(|| SimError::Robot(rc.name.clone(), "not a member".into()))?;
-        let vcfg = VerifierConfig::new(TEAM, (i + 1) as u16, &roster);
+        let vcfg = VerifierConfig::new(TEAM, id, &roster);
         let inbox = Inbox::new(
             Verifier::new(key.clone(), &vcfg)
                 .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?,
         );
+        let task = &team.mission.members[i];
         let arm = match &rc.effector {
             EffectorConfig::ActiveArm(a) => {
                 let g: ArmGeometry = (&a.geometry).into();
                 let c = ArmController::try_new(g, ArmControlConfig::default())
                     .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?;
-                Some((c, setpoint_from_wire(&members[i].arm_setpoint)))
+                Some((c, setpoint_from_wire(&task.arm_setpoint)))
             }
             _ => None,
         };
         robots.push(Robot {
-            id: (i + 1) as u16,
+            id,
             name: rc.name.clone(),
             core,
-            sealer: Sealer::new(key.clone(), TEAM, (i + 1) as u16, 1),
+            sealer: Sealer::new(key.clone(), TEAM, id, 1),
             inbox,
-            clock_offset_ns: ms.map_or(0, |m| (m.clock_offset_s * 1e9) as i64),
-            clock_drift: ms.map_or(0.0, |m| m.clock_drift_ppm * 1e-6),
+            clock_offset_ns: mb.clock_offset_ns,
+            clock_drift: mb.clock_drift,
             arm,
             arm_report: None,
-            arm_home: homes[i],
-            detects: ms.and_then(|m| m.detects_obstacles).unwrap_or(i != li)
-                && rc.range_sensor.is_some(),
+            arm_home: mb.home,
+            detects: mb.detects,
             last_scan: -1.0,
             range_max: rc.range_sensor.as_ref().map_or(0.0, |r| r.max_range),
             actions: Actions::default(),
-            offset: members[i].offset,
+            offset: task.offset,
             arm_dev: [Acc::default(); 3],
             force_err: [Acc::default(); 3],
             tracking: Acc::default(),
             series: Vec::new(),
         });
     }
+    let s_to_ns = |s: f64| (s * 1e9).round() as u64;
 
     let dt = 1.0 / wcfg.physics_rate_hz;
     let dt_ns = s_to_ns(dt);

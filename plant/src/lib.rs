@@ -37,6 +37,7 @@ pub mod odometry;
 pub mod platform;
 pub mod range;
 pub mod setups;
+pub mod telemetry;
 mod wheels;
 pub mod world;
 

@@ -17,7 +17,7 @@
 use core::f64::consts::TAU;
 
 use crate::config::PlatformConfig;
-use crate::math::integrate_twist_sc;
+use crate::math::{advance_sc, integrate_twist_sc};
 use crate::wheels::Wheels;
 
 /// What the platform's odometry reports each step.
@@ -46,6 +46,8 @@ pub(crate) struct Encoders {
     measured: [f64; 3],
     /// sin and cos of the odometry heading.
     sc: [f64; 2],
+    /// Updates of `sc` since its last exact evaluation ([`advance_sc`]).
+    sc_age: u32,
     pub(crate) out: Odometry,
 }
 
@@ -58,6 +60,7 @@ impl Encoders {
             angle: [0.0; 3],
             measured: [0.0; 3],
             sc: [pose[2].sin(), pose[2].cos()],
+            sc_age: 0,
             out: Odometry {
                 pose,
                 wheels: wheels.count as u8,
@@ -92,10 +95,8 @@ impl Encoders {
         let v = [body[0] * inv_dt, body[1] * inv_dt, body[2] * inv_dt];
         self.out.velocity = v;
         self.out.pose = integrate_twist_sc(self.out.pose, self.sc[0], self.sc[1], v, dt);
-        // Exact (not advance_sc): platform and odometry poses are pinned bit for bit by the
-        // zero-error fingerprint test.
-        let (s, c) = self.out.pose[2].sin_cos();
-        self.sc = [s, c];
+        // Incremental, like the platform's (see there).
+        advance_sc(&mut self.sc, &mut self.sc_age, v[2] * dt, self.out.pose[2]);
     }
 
     pub(crate) fn hash_into(&self, h: &mut blake3::Hasher) {

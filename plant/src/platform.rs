@@ -23,7 +23,7 @@
 use rand::Rng;
 
 use crate::config::PlatformConfig;
-use crate::math::integrate_twist_sc;
+use crate::math::{advance_sc, integrate_twist_sc};
 use crate::wheels::Wheels;
 
 /// A drive command: body-frame velocities and the plant time it was issued (for the watchdog).
@@ -52,6 +52,8 @@ pub(crate) struct Platform {
     pub(crate) braking: bool,
     /// sin and cos of `pose[2]`, kept current.
     pub(crate) sc: [f64; 2],
+    /// Updates of `sc` since its last exact evaluation ([`advance_sc`]).
+    sc_age: u32,
     /// `(dt, 1 - exp(-dt / lag))` of the last step, to skip the exp for a fixed dt.
     alpha: (f64, f64),
 }
@@ -79,6 +81,7 @@ impl Platform {
             last: None,
             braking: true,
             sc: [pose[2].sin(), pose[2].cos()],
+            sc_age: 0,
             alpha: (f64::NAN, 1.0),
         }
     }
@@ -124,10 +127,9 @@ impl Platform {
         }
         self.twist = self.wheels.execute(self.drive_twist, rng);
         self.pose = integrate_twist_sc(self.pose, self.sc[0], self.sc[1], self.twist, dt);
-        // Exact (not advance_sc): platform and odometry poses are pinned bit for bit by the
-        // zero-error fingerprint test.
-        let (s, c) = self.pose[2].sin_cos();
-        self.sc = [s, c];
+        // Incremental rotation by this step's turn (exact sin_cos every SC_RESYNC updates):
+        // two libm calls per platform and step were a tenth of the plant's cost.
+        advance_sc(&mut self.sc, &mut self.sc_age, self.twist[2] * dt, self.pose[2]);
         self.drive_twist
     }
 

@@ -58,6 +58,13 @@ pub struct RobotdConfig {
     /// Negative: never exit on a stop.
     #[serde(default = "default_linger")]
     pub exit_after_stop_s: f64,
+    /// Where the controller's state goes as Telemetry (channel
+    /// [`crate::telemetry::CHANNEL`]); none if absent.
+    #[serde(default)]
+    pub telemetry: Option<SocketAddr>,
+    /// Telemetry rate, Hz (default 50; at most control_rate_hz).
+    #[serde(default = "default_telemetry_rate")]
+    pub telemetry_rate_hz: f64,
     /// The robot's parameters.
     pub robot: RobotSettings,
     /// The task.
@@ -261,6 +268,9 @@ fn default_team() -> u16 {
 }
 fn default_control_rate() -> f64 {
     100.0
+}
+fn default_telemetry_rate() -> f64 {
+    50.0
 }
 fn default_bus_rate() -> f64 {
     50.0
@@ -498,6 +508,7 @@ impl RobotdConfig {
         for (key, v) in [
             ("control_rate_hz", self.control_rate_hz),
             ("bus.rate_hz", self.bus.rate_hz),
+            ("telemetry_rate_hz", self.telemetry_rate_hz),
         ] {
             if !(v.is_finite() && v > 0.0 && v <= 10_000.0) {
                 return Err(problem(key, format!("{v}: must be in (0, 10000] Hz")));
@@ -509,6 +520,15 @@ impl RobotdConfig {
                 format!(
                     "{}: at most control_rate_hz ({}): the bus is polled from the control loop",
                     self.bus.rate_hz, self.control_rate_hz
+                ),
+            ));
+        }
+        if self.telemetry_rate_hz > self.control_rate_hz {
+            return Err(problem(
+                "telemetry_rate_hz",
+                format!(
+                    "{}: at most control_rate_hz ({}): telemetry is sent from the control loop",
+                    self.telemetry_rate_hz, self.control_rate_hz
                 ),
             ));
         }
@@ -710,6 +730,8 @@ mod tests {
             }),
             detects_obstacles: true,
             exit_after_stop_s: 1.0,
+            telemetry: None,
+            telemetry_rate_hz: 50.0,
             robot: cfg.into(),
             mission: mission.into(),
         }

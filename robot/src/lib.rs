@@ -8,6 +8,8 @@
 //!
 //! - [`core`]: the state machine and its inputs and outputs.
 //! - [`detect`]: obstacles in a range scan that the plan does not clear.
+//! - [`notes`]: how a core's notes read in reports (kind, text, outcome).
+//! - [`telemetry`]: robotd's controller state on the telemetry channel.
 //! - [`wire`]: conversions between the cores' f64 types and the wire's messages.
 //! - [`config`]: the `robotd` daemon's configuration file (serde forms of the core's
 //!   parameters and mission; no IO).
@@ -18,6 +20,8 @@
 pub mod config;
 pub mod core;
 pub mod detect;
+pub mod notes;
+pub mod telemetry;
 pub mod wire;
 
 pub use core::{Actions, MemberTask, Mission, Note, RobotConfig, RobotCore, Sensors};

@@ -415,6 +415,8 @@ pub fn start_exp1(
             }),
             detects_obstacles: id != 1,
             exit_after_stop_s: 1.0,
+            telemetry: None,
+            telemetry_rate_hz: 50.0,
             robot: rc.into(),
             mission: (&mission).into(),
         };

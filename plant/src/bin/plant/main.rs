@@ -6,7 +6,8 @@
 //! - locomotion: DriveCmd in; Odometry (at `odometry_rate_hz`) and RangeScan (whenever the
 //!   world's range sensor has a fresh scan) out;
 //! - arm (robots with the active arm): ArmCmd in; ArmSensors out at `arm_sensors_rate_hz`;
-//! - ground truth as Telemetry (channel [`TRUTH_CHANNEL`]) to an optional address.
+//! - ground truth as Telemetry (palanquin_plant::telemetry: the object on channel 1, robot i
+//!   on channel 16 + i) to an optional address.
 //!
 //! Every datagram is authenticated with the team key (proto). Motor watchdogs are the world's
 //! own (a platform whose last command is older than its `watchdog_timeout` brakes to a stop;
@@ -24,7 +25,8 @@ use clap::Parser;
 use config::{ARM_FW_ID_BASE, PLANT_ID, PlantDaemonConfig, load_toml};
 use palanquin_arm_fw::ArmCommand;
 use palanquin_plant::WorldConfig;
-use palanquin_plant::config::EffectorConfig;
+use palanquin_plant::config::ObjectConfig;
+use palanquin_plant::telemetry::{self, ObjectTelemetry, RobotTruthTelemetry};
 use palanquin_plant::platform::DriveCommand;
 use palanquin_plant::world::{RobotInput, World};
 use palanquin_proto::message as m;
@@ -38,10 +40,6 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
-/// Telemetry channel of the plant's ground truth. Values: `[t, object x, y, theta, object gone
-/// (0/1), failures so far]`, then per robot `[x, y, theta, vx, vy, omega, palm x_a, y_a,
-/// theta_a, fx, fy, mz]` (world pose, body twist, palm pose in the arm frame, effector wrench).
-const TRUTH_CHANNEL: u16 = 1;
 
 /// The daemon file's keys, for `--help`.
 const PLANT_CONFIG_HELP: &str = "\
@@ -50,7 +48,7 @@ Daemon file (--config), every key:
   key_file = \"team.key\"         # 64 hex digits, mode 0600; relative to this file
   odometry_rate_hz = 100        # Odometry per robot (default 100)
   arm_sensors_rate_hz = 500     # ArmSensors per active arm (default 500)
-  telemetry = \"127.0.0.1:7000\"  # ground truth (channel 1); omit for none
+  telemetry = \"127.0.0.1:7000\"  # ground truth (object: channel 1, robot i: 16+i); omit for none
   telemetry_rate_hz = 50        # (default 50)
   [[robots]]                    # one per world robot, in the world's order
   name = \"A\"                    # must match the world's robot
@@ -315,11 +313,7 @@ fn run() -> anyhow::Result<()> {
         inputs: vec![RobotInput::default(); world_cfg.robots.len()],
         summary: summary.clone(),
         step: 0,
-        active: world_cfg
-            .robots
-            .iter()
-            .map(|r| matches!(r.effector, EffectorConfig::ActiveArm(_)))
-            .collect(),
+        object: world_cfg.object.clone(),
     };
     let handle = spawn_loop(loop_cfg, move |tick| physics.tick(tick.missed))
         .map_err(|e| anyhow::anyhow!("physics loop: {e}"))?;
@@ -398,7 +392,8 @@ struct Physics {
     inputs: Vec<RobotInput>,
     summary: Arc<Mutex<Summary>>,
     step: u64,
-    active: Vec<bool>,
+    /// The object's configuration (for the board's bending ratio).
+    object: ObjectConfig,
 }
 
 impl Physics {
@@ -536,35 +531,25 @@ impl Physics {
                 s.failures.len()
             };
             if let Some((tx, sealer, to)) = &mut self.telemetry {
-                let tr = &out.truth;
-                let ob = &tr.object;
-                let mut v = vec![
-                    out.time,
-                    ob.pose[0],
-                    ob.pose[1],
-                    ob.pose[2],
-                    f64::from(u8::from(ob.gone)),
-                    nf as f64,
-                ];
-                for (i, p) in tr.platforms.iter().enumerate() {
-                    v.extend_from_slice(&p.pose);
-                    v.extend_from_slice(&p.twist);
-                    let e = &tr.effectors[i];
-                    if self.active[i] {
-                        v.extend_from_slice(&e.palm_pose);
-                    } else {
-                        v.extend_from_slice(&[0.0; 3]);
+                // One message for the object, one per robot: any team fits (telemetry.rs).
+                let object = ObjectTelemetry::from_output(out, nf as u32, &self.object);
+                let mut send = |channel: u16, v: &[f64]| {
+                    if let Ok(values) = BoundedList::from_slice(v) {
+                        let msg = m::Telemetry {
+                            channel,
+                            stamp_ns: now,
+                            values,
+                        };
+                        link::send(tx, sealer, now, BROADCAST, &msg.into(), *to);
                     }
-                    v.extend_from_slice(&e.wrench);
-                }
-                v.truncate(m::MAX_TELEMETRY_VALUES);
-                if let Ok(values) = BoundedList::from_slice(&v) {
-                    let msg = m::Telemetry {
-                        channel: TRUTH_CHANNEL,
-                        stamp_ns: now,
-                        values,
-                    };
-                    link::send(tx, sealer, now, BROADCAST, &msg.into(), *to);
+                };
+                send(telemetry::OBJECT_CHANNEL, &object.to_values());
+                for i in 0..out.truth.platforms.len() {
+                    let r = RobotTruthTelemetry::from_output(out, i);
+                    send(
+                        telemetry::ROBOT_CHANNEL_BASE + i as u16,
+                        &r.to_values(),
+                    );
                 }
             }
         }

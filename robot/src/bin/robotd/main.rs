@@ -30,13 +30,15 @@ use clap::Parser;
 use palanquin_formation::pose::Pose2;
 use palanquin_proto::message as m;
 use palanquin_proto::{
-    Accepted, BROADCAST, Clock, MonotonicClock, Sealer, TeamKey, Verifier, VerifierConfig,
+    Accepted, BROADCAST, BoundedList, Clock, Sealer, TeamKey, Verifier, VerifierConfig,
 };
 use palanquin_robot::config::{ARM_FW_ID_BASE, PLANT_ID, RobotdConfig};
 use palanquin_robot::detect::Scan;
-use palanquin_robot::{Note, RobotCore, Sensors};
+use palanquin_robot::notes::NoteRecord;
+use palanquin_robot::telemetry::{self, RobotTelemetry};
+use palanquin_robot::{RobotCore, Sensors};
 use palanquin_rt::{
-    Control, LatestReader, LoopConfig, RtRequest, TimingReport, latest, spawn_loop,
+    Control, Distribution, LatestReader, LoopConfig, RtRequest, TimingReport, latest, spawn_loop,
 };
 use serde::Serialize;
 use std::net::{SocketAddr, UdpSocket};
@@ -125,14 +127,15 @@ struct Args {
 /// A monotonic clock shifted and scaled like another machine's.
 #[derive(Clone, Copy, Debug)]
 struct DaemonClock {
-    base: MonotonicClock,
     offset_ns: i64,
     rate: f64,
 }
 
 impl Clock for DaemonClock {
     fn now_ns(&self) -> u64 {
-        let t = self.base.now_ns() as f64 * self.rate;
+        // The host's CLOCK_MONOTONIC, shared by every daemon on one machine: with no injected
+        // offset, send times of other local daemons compare directly (plan-to-drive latency).
+        let t = palanquin_rt::monotonic_now_ns() as f64 * self.rate;
         (CLOCK_BASE_NS + self.offset_ns + t as i64) as u64
     }
 }
@@ -145,8 +148,8 @@ struct Summary {
     stop_reason: Option<String>,
     /// The member named in the stop.
     stop_member: Option<u16>,
-    /// The core's notes (local time s since start, text).
-    notes: Vec<(f64, String)>,
+    /// The core's notes (t: local time s since start).
+    notes: Vec<NoteRecord>,
     /// Epoch at exit, and whether this robot led.
     epoch: u32,
     leader: bool,
@@ -166,8 +169,23 @@ struct Summary {
     /// Estimated clock offset of each peer, ns: our clock minus the peer's plus the minimum
     /// one-way delay (proto's OffsetEstimator over the bus traffic).
     peer_offsets_ns: Vec<(u16, i64)>,
+    /// Per peer: datagrams sent to it and accepted from it on the bus.
+    peers: Vec<PeerCounts>,
+    /// From a Plan's send time (the leader's clock) to the first DriveCmd this robot sent after
+    /// using it, ns. Meaningful only when both daemons read one clock (one host, no injected
+    /// clock offset): `plan_to_drive_clock` says whether that held here.
+    plan_to_drive: Option<Distribution>,
+    /// "shared host clock" when no clock offset or drift was injected, else why not.
+    plan_to_drive_clock: String,
     /// Loop timing.
     timing: Option<TimingReport>,
+}
+
+#[derive(Debug, Default, Clone, Serialize)]
+struct PeerCounts {
+    id: u16,
+    sent: u64,
+    accepted: u64,
 }
 
 fn main() {
@@ -218,7 +236,6 @@ fn run() -> anyhow::Result<bool> {
     })?;
 
     let clock = DaemonClock {
-        base: MonotonicClock::new(),
         offset_ns: (args.clock_offset_s * 1e9) as i64,
         rate: 1.0 + args.clock_drift_ppm * 1e-6,
     };
@@ -235,9 +252,12 @@ fn run() -> anyhow::Result<bool> {
     let dropped = Arc::new(AtomicU64::new(0));
     let bus_counts = Arc::new(link::RxCounters::default());
     let offsets: Arc<Mutex<Vec<(u16, i64)>>> = Arc::default();
+    let per_peer: Arc<Vec<(u16, AtomicU64)>> =
+        Arc::new(roster.iter().map(|&id| (id, AtomicU64::new(0))).collect());
     let bus_thread = {
         let dropped = dropped.clone();
         let offsets = offsets.clone();
+        let per_peer = per_peer.clone();
         let mut estimates =
             std::collections::BTreeMap::<u16, palanquin_proto::OffsetEstimator>::new();
         link::spawn_receiver(
@@ -248,6 +268,12 @@ fn run() -> anyhow::Result<bool> {
             stop.clone(),
             bus_counts.clone(),
             move |_, a| {
+                if let Some((_, n)) = per_peer
+                    .iter()
+                    .find(|(id, _)| *id == a.header.envelope.sender)
+                {
+                    n.fetch_add(1, Ordering::Relaxed);
+                }
                 // Offsets of the peers' clocks against ours, from the traffic itself.
                 let e = estimates.entry(a.header.envelope.sender).or_default();
                 e.observe(a.received_ns, a.header.envelope.sent_ns);
@@ -305,12 +331,37 @@ fn run() -> anyhow::Result<bool> {
         },
     )?;
 
+    let shared_clock = args.clock_offset_s == 0.0 && args.clock_drift_ppm == 0.0;
     let summary = Arc::new(Mutex::new(Summary {
         id: cfg.id,
+        plan_to_drive_clock: if shared_clock {
+            "shared host clock".into()
+        } else {
+            "not comparable: this daemon's clock was offset or scaled".into()
+        },
+        peers: cfg
+            .bus
+            .peers
+            .iter()
+            .map(|p| PeerCounts {
+                id: p.id,
+                ..PeerCounts::default()
+            })
+            .collect(),
         ..Summary::default()
     }));
     let period_ns = (1e9 / cfg.control_rate_hz).round() as u64;
     let bus_every = (cfg.control_rate_hz / cfg.bus.rate_hz).round().max(1.0) as u64;
+    let telemetry_every = (cfg.control_rate_hz / cfg.telemetry_rate_hz)
+        .round()
+        .max(1.0) as u64;
+    let desired = cfg
+        .mission
+        .members
+        .iter()
+        .find(|mb| mb.id == cfg.id)
+        .map(|mb| desired_wrench(&(&mb.arm_setpoint).into()))
+        .unwrap_or_default();
     let done = Arc::new(AtomicBool::new(false));
     let mut d = Daemon {
         core,
@@ -325,8 +376,14 @@ fn run() -> anyhow::Result<bool> {
         bus_tx,
         plant_sealer: Sealer::new(key.clone(), cfg.team, cfg.id, incarnation),
         arm_sealer: Sealer::new(key.clone(), cfg.team, cfg.id, incarnation),
-        bus_sealer: Sealer::new(key, cfg.team, cfg.id, incarnation),
+        bus_sealer: Sealer::new(key.clone(), cfg.team, cfg.id, incarnation),
+        telemetry_sealer: Sealer::new(key, cfg.team, cfg.id, incarnation),
+        telemetry_every,
+        desired,
+        plan_sent: None,
+        plan_to_drive: palanquin_rt::stats::time_histogram(),
         peers: cfg.bus.peers.iter().map(|p| (p.id, p.addr)).collect(),
+        sent: vec![0; cfg.bus.peers.len()],
         bus_every,
         cfg: cfg.clone(),
         last_now: 0,
@@ -372,6 +429,11 @@ fn run() -> anyhow::Result<bool> {
     s.hw_accepted = hw_counts.accepted.load(Ordering::Relaxed);
     s.hw_rejected = hw_counts.rejected.load(Ordering::Relaxed);
     s.peer_offsets_ns = offsets.lock().unwrap_or_else(|p| p.into_inner()).clone();
+    for p in &mut s.peers {
+        if let Some((_, n)) = per_peer.iter().find(|(id, _)| *id == p.id) {
+            p.accepted = n.load(Ordering::Relaxed);
+        }
+    }
     let complete = s.stop_reason.as_deref() == Some("TaskComplete");
     eprintln!(
         "robotd {}: exit: {}",
@@ -400,7 +462,16 @@ struct Daemon {
     plant_sealer: Sealer,
     arm_sealer: Sealer,
     bus_sealer: Sealer,
+    telemetry_sealer: Sealer,
+    telemetry_every: u64,
+    /// The desired wrench of the arm set point in force (for telemetry).
+    desired: [f64; 3],
+    /// Send time of the newest Plan not yet followed by a DriveCmd.
+    plan_sent: Option<u64>,
+    plan_to_drive: hdrhistogram::Histogram<u64>,
     peers: Vec<(u16, SocketAddr)>,
+    /// Datagrams sent to each peer in this tick.
+    sent: Vec<u64>,
     bus_every: u64,
     cfg: RobotdConfig,
     last_now: u64,
@@ -415,6 +486,9 @@ impl Daemon {
         // Bus messages in arrival order; times never go backwards for the core.
         while let Ok(a) = self.queue.try_recv() {
             let t = a.received_ns.clamp(self.last_now, now);
+            if matches!(a.message, m::Message::Plan(_)) && !self.core.is_leader() {
+                self.plan_sent = Some(a.header.envelope.sent_ns);
+            }
             self.core.on_message(t, &a);
         }
         self.last_now = now;
@@ -474,7 +548,7 @@ impl Daemon {
             twist,
             timeout_ns: self.cfg.plant.drive_timeout_ns,
         };
-        link::send(
+        let drove = link::send(
             &self.hw_tx,
             &mut self.plant_sealer,
             now,
@@ -482,6 +556,15 @@ impl Daemon {
             &drive.into(),
             self.cfg.plant.locomotion,
         );
+        if let Some(sent) = self.plan_sent.take().filter(|_| drove) {
+            let after = self.clock.now_ns();
+            let _ = self
+                .plan_to_drive
+                .record(after.saturating_sub(sent).max(1));
+        }
+        if let Some(sp) = actions.arm_setpoint {
+            self.desired = desired_wrench(&sp);
+        }
         if let (Some(link_cfg), Some(sp)) = (&self.cfg.arm_fw, actions.arm_setpoint) {
             link::send(
                 &self.hw_tx,
@@ -492,13 +575,14 @@ impl Daemon {
                 link_cfg.addr,
             );
         }
-        let mut sent = 0;
+        self.sent.iter_mut().for_each(|n| *n = 0);
+        let mut sent_total = 0;
         if index.is_multiple_of(self.bus_every) {
             self.bus_sealer.set_epoch(self.core.epoch());
             for (dest, msg) in self.core.poll_bus(now, &pose) {
-                for &(id, addr) in &self.peers {
+                for (k, &(id, addr)) in self.peers.iter().enumerate() {
                     if dest == BROADCAST || dest == id {
-                        sent += u64::from(link::send(
+                        let ok = u64::from(link::send(
                             &self.bus_tx,
                             &mut self.bus_sealer,
                             now,
@@ -506,15 +590,65 @@ impl Daemon {
                             &msg,
                             addr,
                         ));
+                        sent_total += ok;
+                        self.sent[k] += ok;
                     }
                 }
             }
         }
         let stopped = self.core.stopped();
+        if let Some(to) = self.cfg.telemetry
+            && index.is_multiple_of(self.telemetry_every)
+        {
+            let est = self.core.pose_estimate(&pose).unwrap_or(pose);
+            let t = RobotTelemetry {
+                leader: self.core.is_leader(),
+                epoch: self.core.epoch(),
+                tracking: self.core.follower().mode() == palanquin_follower::Mode::Tracking,
+                q_ref: actions.q_ref,
+                estimate: [est.x, est.y, est.theta],
+                cmd: [
+                    f64::from(twist.vx),
+                    f64::from(twist.vy),
+                    f64::from(twist.omega),
+                ],
+                ideal: [
+                    actions.feed_forward.vx,
+                    actions.feed_forward.vy,
+                    actions.feed_forward.omega,
+                ],
+                desired: self.desired,
+                notes: self.core.notes().len() as u32,
+                stopped: stopped.is_some(),
+                oldest_plan_s: self.core.max_plan_age_ns() as f64 * 1e-9,
+            };
+            if let Ok(values) = BoundedList::from_slice(&t.to_values()) {
+                let msg = m::Telemetry {
+                    channel: telemetry::CHANNEL,
+                    stamp_ns: now,
+                    values,
+                };
+                link::send(
+                    &self.hw_tx,
+                    &mut self.telemetry_sealer,
+                    now,
+                    BROADCAST,
+                    &msg.into(),
+                    to,
+                );
+            }
+        }
         {
             let mut s = self.summary.lock().unwrap_or_else(|e| e.into_inner());
             s.ticks += 1;
-            s.bus_sent += sent;
+            s.bus_sent += sent_total;
+            for (p, n) in s.peers.iter_mut().zip(&self.sent) {
+                p.sent += n;
+            }
+            // The distribution costs a histogram walk: twice a second, and at the stop.
+            if self.plan_to_drive.len() > 0 && (index.is_multiple_of(50) || stopped.is_some()) {
+                s.plan_to_drive = Some(Distribution::from_histogram(&self.plan_to_drive, None));
+            }
             s.epoch = self.core.epoch();
             s.leader = self.core.is_leader();
             s.oldest_plan_s = self.core.max_plan_age_ns() as f64 * 1e-9;
@@ -525,7 +659,7 @@ impl Daemon {
             // Notes only grow; format the new ones (no allocation on a quiet tick).
             for (t, n) in self.core.notes().iter().skip(s.notes.len()) {
                 s.notes
-                    .push((t.saturating_sub(self.start_ns) as f64 * 1e-9, note_text(n)));
+                    .push(n.record(t.saturating_sub(self.start_ns) as f64 * 1e-9));
             }
         }
         // Exit after a stop, once at rest and the Stop has been repeated for a while.
@@ -546,15 +680,12 @@ impl Daemon {
     }
 }
 
-fn note_text(n: &Note) -> String {
-    match n {
-        Note::Leads { epoch } => format!("leads epoch {epoch}"),
-        Note::Follows { epoch, leader } => format!("follows robot {leader} in epoch {epoch}"),
-        Note::Requested { at } => format!(
-            "asks for the lead: obstacle at ({:.2}, {:.2})",
-            at[0], at[1]
-        ),
-        Note::Stopped { reason, member } => format!("stops: {reason:?} (member {member})"),
-        Note::PlanFailed => "could not plan".into(),
-    }
+/// The wrench an arm set point asks for: f_des in force mode, else the preload.
+fn desired_wrench(sp: &m::ArmSetpoint) -> [f64; 3] {
+    let w = if sp.mode == m::ArmMode::Force {
+        sp.force
+    } else {
+        sp.preload
+    };
+    [f64::from(w.fx), f64::from(w.fy), f64::from(w.mz)]
 }

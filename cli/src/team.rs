@@ -1,0 +1,309 @@
+//! The team a scenario describes: the world, each member's core configuration and the mission.
+//!
+//! [`build`] is the one place where a scenario becomes [`RobotConfig`]s and a [`Mission`]:
+//! `palanquin sim` steps these cores in one process, `palanquin run` and `palanquin export`
+//! write them into the daemons' files. Every choice that is ours rather than the paper's is
+//! commented where it is made.
+
+use crate::scenario::{self, ArmModeName, Scenario};
+use palanquin_arm_fw::ArmGeometry;
+use palanquin_follower::{DiffReference, FollowerConfig, PlatformKind};
+use palanquin_formation::drive::LookAhead;
+use palanquin_formation::member::Offset;
+use palanquin_formation::obstacle::Obstacle;
+use palanquin_formation::pose::{Pose2, arm_to_body};
+use palanquin_leader::path::TurnSpec;
+use palanquin_leader::planner::PlannerConfig;
+use palanquin_leader::profile::{Limits, MemberLimits};
+use palanquin_leader::route::FootCircle;
+use palanquin_plant::WorldConfig;
+use palanquin_plant::config::EffectorConfig;
+use palanquin_proto::message as m;
+use palanquin_robot::detect::DetectConfig;
+use palanquin_robot::{MemberTask, Mission, RobotConfig, RobotCore};
+use thiserror::Error;
+
+/// The team starts moving this long after every member has been heard; the grasp closes in
+/// the meantime (in under 0.5 s), and the arm and force metrics count from then on, s.
+pub const START_DELAY_S: f64 = 1.0;
+
+/// Why a scenario does not make a team.
+#[derive(Debug, Error)]
+pub enum BuildError {
+    /// A robot could not be configured.
+    #[error("robot {0}: {1}")]
+    Robot(String, String),
+}
+
+/// One member: its name in the world, its core's configuration and what the runners need.
+#[derive(Clone, Debug)]
+pub struct Member {
+    /// The world robot's name (the paper's letter); member id = index + 1.
+    pub name: String,
+    /// The core's configuration (follower, planner, detection, timeouts).
+    pub config: RobotConfig,
+    /// Arm home (x_a, y_a) in the arm frame: the tracked point of a differential drive.
+    pub home: [f64; 2],
+    /// Whether its range scans are searched for obstacles.
+    pub detects: bool,
+    /// Its clock's offset from simulation time, ns, and drift (fraction).
+    pub clock_offset_ns: i64,
+    /// Clock drift, dimensionless (ppm * 1e-6).
+    pub clock_drift: f64,
+}
+
+/// A scenario's team at one seed.
+#[derive(Clone, Debug)]
+pub struct Team {
+    /// The world (the plant's configuration).
+    pub world: WorldConfig,
+    /// Index of the initial leader.
+    pub leader: usize,
+    /// Index of the robot whose platform is the formation frame.
+    pub frame: usize,
+    /// The task every member is given.
+    pub mission: Mission,
+    /// The members, in the world's order.
+    pub members: Vec<Member>,
+    /// Every obstacle, and whether the initial leader knows it.
+    pub obstacles: Vec<(Obstacle, bool)>,
+}
+
+/// Builds `scn`'s team at `seed` (the seed varies the world's random parts).
+pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
+    let wcfg = scn.world(seed);
+    let names: Vec<String> = wcfg.robots.iter().map(|r| r.name.clone()).collect();
+    let li = names
+        .iter()
+        .position(|n| *n == scn.task.leader)
+        .ok_or_else(|| BuildError::Robot(scn.task.leader.clone(), "not in the world".into()))?;
+    let frame_name = scn.task.frame.as_deref().unwrap_or(&scn.task.leader);
+    let fi = names
+        .iter()
+        .position(|n| n == frame_name)
+        .ok_or_else(|| BuildError::Robot(frame_name.into(), "not in the world".into()))?;
+    // The formation frame: the frame robot's start pose.
+    let lpose = wcfg.robots[fi].initial_pose;
+    let obstacles = scn.obstacles(&wcfg);
+    let margin = scn.task.limit_margin;
+
+    // Members: nominal offsets from the initial poses, plus the scenario's estimate errors.
+    let mut members = Vec::new();
+    let mut limits = Vec::new();
+    let mut footprint = Vec::new();
+    let mut homes = Vec::new();
+    for (i, rc) in wcfg.robots.iter().enumerate() {
+        let ms = scn.member(&rc.name);
+        let mut offset = scenario::offset_of(lpose, rc.initial_pose);
+        footprint.push(FootCircle {
+            center: [offset.x, offset.y],
+            radius: rc.platform.footprint_radius,
+        });
+        if let Some(ms) = ms {
+            if let Some(f) = ms.formation {
+                offset = Offset {
+                    x: f[0],
+                    y: f[1],
+                    psi: f[2],
+                };
+            }
+            offset.x += ms.offset_error[0];
+            offset.y += ms.offset_error[1];
+            offset.psi += ms.offset_error[2];
+        }
+        let omni = rc.platform.drive.is_omni();
+        let (arm, home, setpoint) = match &rc.effector {
+            EffectorConfig::ActiveArm(a) => {
+                let g: ArmGeometry = (&a.geometry).into();
+                let mode = ms
+                    .and_then(|m| m.arm_mode)
+                    .unwrap_or(ArmModeName::Stiffness);
+                let k = ms.and_then(|m| m.stiffness).unwrap_or([
+                    [350.0, 0.0, 0.0],
+                    [0.0, 525.0, 0.0],
+                    [0.0, 0.0, 90.0],
+                ]);
+                let pre = ms.and_then(|m| m.preload).unwrap_or([0.0, 44.0, 0.0]);
+                let f = ms.and_then(|m| m.force).unwrap_or(pre);
+                let wr = |w: [f64; 3]| m::Wrench {
+                    fx: w[0] as f32,
+                    fy: w[1] as f32,
+                    mz: w[2] as f32,
+                };
+                let sp = m::ArmSetpoint {
+                    mode: match mode {
+                        ArmModeName::Stiffness => m::ArmMode::Stiffness,
+                        ArmModeName::Force => m::ArmMode::Force,
+                        ArmModeName::Passive => m::ArmMode::Passive,
+                    },
+                    x0: m::ArmPose {
+                        x_a: g.home[0] as f32,
+                        y_a: g.home[1] as f32,
+                        theta_a: g.home[2] as f32,
+                    },
+                    stiffness: m::Stiffness {
+                        k: k.map(|r| r.map(|v| v as f32)),
+                    },
+                    preload: wr(pre),
+                    force: wr(f),
+                };
+                (m::ArmKind::Active, [g.home[0], g.home[1]], sp)
+            }
+            EffectorConfig::PassiveRevolute(_) | EffectorConfig::ForkLift { .. } => {
+                let kind = if matches!(rc.effector, EffectorConfig::ForkLift { .. }) {
+                    m::ArmKind::Fork
+                } else {
+                    m::ArmKind::PassiveRevolute
+                };
+                // Without a compliant arm a differential drive tracks a point 0.5 m ahead.
+                (
+                    kind,
+                    [0.0, 0.5],
+                    m::ArmSetpoint {
+                        mode: m::ArmMode::Passive,
+                        x0: m::ArmPose::default(),
+                        stiffness: m::Stiffness::default(),
+                        preload: m::Wrench::default(),
+                        force: m::Wrench::default(),
+                    },
+                )
+            }
+        };
+        homes.push(home);
+        let tracked = if omni {
+            [offset.x, offset.y]
+        } else {
+            let h = palanquin_formation::pose::rotate(arm_to_body(home[0], home[1]), offset.psi);
+            [offset.x + h[0], offset.y + h[1]]
+        };
+        let p = &rc.platform;
+        limits.push(MemberLimits {
+            point: tracked,
+            v_max: p.max_speed * margin,
+            a_max: p.max_accel * margin,
+            a_lat_max: p.max_accel * margin,
+            omega_max: p.max_yaw_rate * margin,
+        });
+        members.push(MemberTask {
+            id: (i + 1) as u16,
+            platform: if omni {
+                m::PlatformKind::Omni
+            } else {
+                m::PlatformKind::Diff
+            },
+            arm,
+            offset,
+            arm_setpoint: setpoint,
+        });
+    }
+    for (c, r) in scenario::object_footprint(&wcfg, lpose) {
+        footprint.push(FootCircle {
+            center: c,
+            radius: r,
+        });
+    }
+    let mission = Mission {
+        task_id: 1,
+        initial_leader: (li + 1) as u16,
+        members: members.clone(),
+        start: Pose2::new(lpose[0], lpose[1], lpose[2]),
+        waypoints: scn.task.waypoints.clone(),
+        known_obstacles: obstacles
+            .iter()
+            .filter(|(_, k)| *k)
+            .map(|(o, _)| *o)
+            .collect(),
+    };
+    let s_to_ns = |s: f64| (s * 1e9).round() as u64;
+    let planner = PlannerConfig {
+        turn: TurnSpec {
+            radius: scn.task.turn_radius_m,
+            clothoid_length: scn.task.clothoid_length_m,
+        },
+        min_radius: scn
+            .task
+            .min_turn_radius_m
+            .unwrap_or(0.5 * scn.task.turn_radius_m),
+        limits: Limits {
+            v_max: scn.task.v_max,
+            a_max: scn.task.a_max,
+            d_max: scn.task.a_max,
+            alpha_max: scn.task.alpha_max,
+            members: limits,
+        },
+        footprint: footprint.clone(),
+        clearance: scn.task.clearance_m,
+        splice_lead_ns: s_to_ns(0.3),
+        spacing_ns: s_to_ns(scn.task.plan_spacing_s),
+        samples: scn.task.plan_samples,
+    };
+    let bus_period = s_to_ns(1.0 / scn.sim.bus_rate_hz);
+    let mut team_members = Vec::new();
+    for (i, rc) in wcfg.robots.iter().enumerate() {
+        let ms = scn.member(&rc.name);
+        let omni = rc.platform.drive.is_omni();
+        let active = matches!(rc.effector, EffectorConfig::ActiveArm(_));
+        let la_on = ms.and_then(|m| m.look_ahead).unwrap_or(false) && active && !omni;
+        let cfg = RobotConfig {
+            id: (i + 1) as u16,
+            follower: FollowerConfig {
+                platform: if omni {
+                    PlatformKind::Omni
+                } else {
+                    PlatformKind::Diff
+                },
+                offset: members[i].offset,
+                look_ahead: LookAhead {
+                    gain: ms.and_then(|m| m.look_ahead_gain).unwrap_or(1.0),
+                    home: homes[i],
+                    enabled: la_on,
+                },
+                omni_kp: 1.0,
+                omni_ktheta: 1.0,
+                // A differential drive that holds the object rigidly (the compliant arm) tracks
+                // its arm's home as a rigid point; one whose heading is free under the object
+                // (C's revolute joint) keeps its axle on its formation point.
+                diff_reference: if active {
+                    DiffReference::RigidPoint
+                } else {
+                    DiffReference::AxleTangent
+                },
+                odom_kp: 0.0,
+                v_max: rc.platform.max_speed,
+                omega_max: rc.platform.max_yaw_rate,
+                stop_decel: 0.8 * rc.platform.max_accel,
+                stop_alpha: 0.8 * rc.platform.max_yaw_accel,
+                stale_after_ns: 3 * bus_period,
+                velocity_lag_s: rc.platform.lag_time_constant,
+            },
+            // A robot with the compliant arm and its look-ahead steers by its arm in either role
+            // (the arm measures what matters: where the object is); others by odometry.
+            leader_odom_kp: if la_on { 0.0 } else { 1.0 },
+            planner: planner.clone(),
+            detect: DetectConfig::default(),
+            peer_timeout_ns: s_to_ns(scn.task.peer_timeout_s),
+            start_delay_ns: s_to_ns(START_DELAY_S),
+            event_repeats: 5,
+            grant_retry_ns: s_to_ns(0.5),
+        };
+        RobotCore::new(cfg.clone(), mission.clone())
+            .ok_or_else(|| BuildError::Robot(rc.name.clone(), "not a member".into()))?;
+        team_members.push(Member {
+            name: rc.name.clone(),
+            config: cfg,
+            home: homes[i],
+            detects: ms.and_then(|m| m.detects_obstacles).unwrap_or(i != li)
+                && rc.range_sensor.is_some(),
+            clock_offset_ns: ms.map_or(0, |m| (m.clock_offset_s * 1e9) as i64),
+            clock_drift: ms.map_or(0.0, |m| m.clock_drift_ppm * 1e-6),
+        });
+    }
+    Ok(Team {
+        world: wcfg,
+        leader: li,
+        frame: fi,
+        mission,
+        members: team_members,
+        obstacles,
+    })
+}

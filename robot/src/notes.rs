@@ -1,0 +1,98 @@
+//! How a [`Note`] reads in reports: its kind, its text, and what it means for the run's
+//! outcome. `palanquin sim` and `robotd` (its summary, which `palanquin run` reads) both use
+//! these, so a note reads the same whichever ran the team.
+
+use crate::core::Note;
+use palanquin_proto::message as m;
+use serde::{Deserialize, Serialize};
+
+impl Note {
+    /// The report's event kind: "handover", "request", "stop" or "plan_failed".
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Note::Leads { .. } | Note::Follows { .. } => "handover",
+            Note::Requested { .. } => "request",
+            Note::Stopped { .. } => "stop",
+            Note::PlanFailed => "plan_failed",
+        }
+    }
+
+    /// What happened, as a sentence without the robot's name.
+    pub fn detail(&self) -> String {
+        match self {
+            Note::Leads { epoch } => format!("leads epoch {epoch}"),
+            Note::Follows { epoch, leader } => format!("follows robot {leader} in epoch {epoch}"),
+            Note::Requested { at } => format!(
+                "asks for the lead: obstacle at ({:.2}, {:.2})",
+                at[0], at[1]
+            ),
+            Note::Stopped { reason, member } => format!("stops: {reason:?} (member {member})"),
+            Note::PlanFailed => "could not plan".into(),
+        }
+    }
+
+    /// Whether this robot took over the lead from another (epoch 1 is the initial leader's).
+    pub fn is_handover(&self) -> bool {
+        matches!(self, Note::Leads { epoch } if *epoch > 1)
+    }
+
+    /// The stop's reason and member, for a stop.
+    pub fn stop(&self) -> Option<(m::StopReason, u16)> {
+        match self {
+            Note::Stopped { reason, member } => Some((*reason, *member)),
+            _ => None,
+        }
+    }
+
+    /// The note as a record at time `t` (s).
+    pub fn record(&self, t: f64) -> NoteRecord {
+        NoteRecord {
+            t,
+            kind: self.kind().into(),
+            detail: self.detail(),
+            handover: self.is_handover(),
+            stop: self.stop().map(|(r, mb)| (format!("{r:?}"), mb)),
+        }
+    }
+}
+
+/// A note as `robotd` writes it in its summary.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NoteRecord {
+    /// Time, s (the writer says since when).
+    pub t: f64,
+    /// [`Note::kind`].
+    pub kind: String,
+    /// [`Note::detail`].
+    pub detail: String,
+    /// [`Note::is_handover`].
+    pub handover: bool,
+    /// A stop's reason (the StopReason's name) and member.
+    pub stop: Option<(String, u16)>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn notes_read_as_the_report_expects() {
+        let first = Note::Leads { epoch: 1 };
+        let second = Note::Leads { epoch: 2 };
+        assert!(!first.is_handover());
+        assert!(second.is_handover());
+        assert_eq!(second.kind(), "handover");
+        let stop = Note::Stopped {
+            reason: m::StopReason::PeerLost,
+            member: 2,
+        };
+        let r = stop.record(1.5);
+        assert_eq!(r.kind, "stop");
+        assert_eq!(r.stop, Some(("PeerLost".to_string(), 2)));
+        assert_eq!(r.detail, "stops: PeerLost (member 2)");
+        assert_eq!(
+            Note::Requested { at: [1.0, -2.0] }.detail(),
+            "asks for the lead: obstacle at (1.00, -2.00)"
+        );
+    }
+}
