@@ -4,6 +4,7 @@
 //! - [`sim`]: `palanquin sim`, the whole team in one process, lock-step and deterministic,
 //!   running the same cores as the daemons with real datagrams over a seeded bus model.
 //! - [`bus`]: that bus model.
+//! - [`metrics`]: every metric of the report, from samples of truth and controller state.
 //! - [`team`]: a scenario's team (world, member configurations, mission), shared by `sim`,
 //!   `run` and `export`.
 //!
@@ -11,6 +12,7 @@
 //! is excluded from the record).
 
 pub mod bus;
+pub mod metrics;
 pub mod scenario;
 pub mod sim;
 pub mod team;

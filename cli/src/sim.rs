@@ -14,27 +14,22 @@
 
 use crate::bus::{Bus, LinkModel};
 use crate::scenario::Scenario;
-use crate::team::{self, START_DELAY_S};
+use crate::metrics::{ControlSample, Outcome, Recorder, TruthRobot};
+use crate::team;
+use palanquin_plant::WorldConfig;
 use palanquin_arm_fw::wire::{setpoint_from_wire, state_to_wire};
 use palanquin_arm_fw::{
     ArmControlConfig, ArmController, ArmGeometry, ArmMode, ArmReport, ArmSensors, ArmSetpoint,
 };
-use palanquin_follower::{DiffReference, PlatformKind};
-use palanquin_formation::member::Offset;
-use palanquin_formation::obstacle::{Obstacle, clearance};
-use palanquin_formation::pose::{Pose2, arm_to_body};
+use palanquin_formation::pose::Pose2;
 use palanquin_plant::config::EffectorConfig;
 use palanquin_plant::platform::DriveCommand;
 use palanquin_plant::world::{RobotInput, StepOutput, World};
-use palanquin_proto::message::{self as m};
 use palanquin_proto::receive::{Inbox, Verifier, VerifierConfig};
 use palanquin_proto::{Sealer, TeamKey};
-use palanquin_report::record::{
-    Event, LinkStats, ObjectSample, ObstacleShape, RobotInfo, RobotMetrics, RobotSample, RunRecord,
-    Stat, Summary,
-};
+use palanquin_report::record::{Event, LinkStats, ObjectSample, RunRecord};
 use palanquin_robot::detect::Scan;
-use palanquin_robot::{Actions, Note, RobotCore, Sensors};
+use palanquin_robot::{Actions, RobotCore, Sensors};
 use thiserror::Error;
 
 const TEAM: u16 = 1;
@@ -55,32 +50,6 @@ pub enum SimError {
     Team(#[from] team::BuildError),
 }
 
-/// Accumulates max and RMS.
-#[derive(Clone, Copy, Debug, Default)]
-struct Acc {
-    max: f64,
-    sum2: f64,
-    n: u64,
-}
-
-impl Acc {
-    fn add(&mut self, x: f64) {
-        self.max = self.max.max(x.abs());
-        self.sum2 += x * x;
-        self.n += 1;
-    }
-    fn stat(&self) -> Stat {
-        Stat {
-            max: self.max,
-            rms: if self.n > 0 {
-                (self.sum2 / self.n as f64).sqrt()
-            } else {
-                0.0
-            },
-        }
-    }
-}
-
 struct Robot {
     id: u16,
     name: String,
@@ -91,17 +60,10 @@ struct Robot {
     clock_drift: f64,
     arm: Option<(ArmController, ArmSetpoint)>,
     arm_report: Option<ArmReport>,
-    arm_home: [f64; 2],
     detects: bool,
     last_scan: f64,
     range_max: f64,
     actions: Actions,
-    offset: Offset,
-    // Metrics.
-    arm_dev: [Acc; 3],
-    force_err: [Acc; 3],
-    tracking: Acc,
-    series: Vec<RobotSample>,
 }
 
 impl Robot {
@@ -111,9 +73,6 @@ impl Robot {
     }
 }
 
-fn stop_name(r: m::StopReason) -> String {
-    format!("{r:?}")
-}
 
 /// Runs `scn` with `seed`; `progress` is called with the fraction of `duration_s` done.
 pub fn run(
@@ -126,8 +85,6 @@ pub fn run(
     let wcfg = team.world.clone();
     let mut world = World::new(wcfg.clone()).map_err(|e| SimError::World(e.to_string()))?;
     let names: Vec<String> = team.members.iter().map(|m| m.name.clone()).collect();
-    let fi = team.frame;
-    let obstacles = team.obstacles.clone();
     let key = TeamKey::from_bytes(blake3_key(seed));
     let roster: Vec<u16> = (1..=wcfg.robots.len() as u16).collect();
     let mut robots = Vec::new();
@@ -160,16 +117,10 @@ pub fn run(
             clock_drift: mb.clock_drift,
             arm,
             arm_report: None,
-            arm_home: mb.home,
             detects: mb.detects,
             last_scan: -1.0,
             range_max: rc.range_sensor.as_ref().map_or(0.0, |r| r.max_range),
             actions: Actions::default(),
-            offset: task.offset,
-            arm_dev: [Acc::default(); 3],
-            force_err: [Acc::default(); 3],
-            tracking: Acc::default(),
-            series: Vec::new(),
         });
     }
     let s_to_ns = |s: f64| (s * 1e9).round() as u64;
@@ -204,18 +155,9 @@ pub fn run(
     let mut events = Vec::new();
     let mut failure: Option<(f64, String)> = None;
     let mut end_at: Option<u64> = None;
-    let mut object = Vec::new();
-    let mut formation = Acc::default();
-    let mut min_clear = f64::INFINITY;
-    let mut distance = 0.0;
-    let mut last_obj: Option<[f64; 3]> = None;
+    let mut recorder = Recorder::new(&team);
     let mut accepted = vec![vec![0u64; robots.len()]; robots.len()];
     let mut rejected = vec![vec![0u64; robots.len()]; robots.len()];
-    let board_strength = match &wcfg.object {
-        palanquin_plant::config::ObjectConfig::Board(b) => b.flexural_strength,
-        _ => f64::INFINITY,
-    };
-    let planner_obstacles: Vec<Obstacle> = obstacles.iter().map(|(o, _)| *o).collect();
     let mut k = 0u64;
     while k < steps {
         let t_ns = k * dt_ns;
@@ -348,37 +290,7 @@ pub fn run(
         }
         // Metrics every step would be costly; sample at the record rate.
         if k.is_multiple_of(rec_every) {
-            record(&mut robots, out, t, &mut formation, fi);
-            let ob = &out.truth.object;
-            if let Some(p) = last_obj {
-                distance += (ob.pose[0] - p[0]).hypot(ob.pose[1] - p[1]);
-            }
-            last_obj = Some(ob.pose);
-            let mut normal = [0.0; 4];
-            for (n, c) in normal.iter_mut().zip(&out.truth.contacts) {
-                *n = c.normal;
-            }
-            object.push(ObjectSample {
-                t,
-                pose: ob.pose,
-                normal,
-                bending_ratio: out.truth.board.as_ref().map_or(0.0, |b| {
-                    let buckling = if b.critical_load > 0.0 {
-                        b.compression / b.critical_load
-                    } else {
-                        0.0
-                    };
-                    (b.stress / board_strength).max(buckling)
-                }),
-            });
-            if !planner_obstacles.is_empty() {
-                for (i, p) in out.truth.platforms.iter().enumerate() {
-                    min_clear = min_clear.min(
-                        clearance(&planner_obstacles, [p.pose[0], p.pose[1]])
-                            - wcfg.robots[i].platform.footprint_radius,
-                    );
-                }
-            }
+            sample(&mut recorder, &robots, out, t, &wcfg);
             progress(t / scn.sim.duration_s);
         }
         // The end: everyone stopped and at rest.
@@ -411,67 +323,18 @@ pub fn run(
             let ts = ((*lt as i64 - CLOCK_BASE_NS - r.clock_offset_ns) as f64
                 / (1.0 + r.clock_drift))
                 * 1e-9;
-            let (kind, detail) = match n {
-                Note::Leads { epoch } => {
-                    if *epoch > 1 {
-                        handovers.push(ts);
-                    }
-                    ("handover", format!("{} leads epoch {epoch}", r.name))
-                }
-                Note::Follows { epoch, leader } => (
-                    "handover",
-                    format!("{} follows robot {leader} in epoch {epoch}", r.name),
-                ),
-                Note::Requested { at } => (
-                    "request",
-                    format!(
-                        "{} asks for the lead: obstacle at ({:.2}, {:.2})",
-                        r.name, at[0], at[1]
-                    ),
-                ),
-                Note::Stopped { reason, member } => {
-                    if stop_reason.is_none() {
-                        stop_reason = Some(stop_name(*reason));
-                    }
-                    (
-                        "stop",
-                        format!("{} stops: {reason:?} (member {member})", r.name),
-                    )
-                }
-                Note::PlanFailed => ("plan_failed", format!("{} could not plan", r.name)),
-            };
+            if n.is_handover() {
+                handovers.push(ts);
+            }
+            if let Some((reason, _)) = n.stop() {
+                stop_reason.get_or_insert_with(|| format!("{reason:?}"));
+            }
             events.push(Event {
                 t: ts,
                 robot: r.id,
-                kind: kind.into(),
-                detail,
+                kind: n.kind().into(),
+                detail: format!("{} {}", r.name, n.detail()),
             });
-        }
-    }
-    events.sort_by(|a, b| a.t.total_cmp(&b.t));
-    handovers.sort_by(f64::total_cmp);
-    let complete = robots
-        .iter()
-        .all(|r| matches!(r.core.stopped(), Some((m::StopReason::TaskComplete, _))));
-    let mut failure_reason = failure.as_ref().map(|f| f.1.clone());
-    let mut failure_time = failure.as_ref().map(|f| f.0);
-    if failure_reason.is_none() {
-        if let Some((reason, member)) = robots
-            .iter()
-            .find_map(|r| r.core.stopped())
-            .filter(|(r, _)| *r != m::StopReason::TaskComplete)
-        {
-            failure_reason = Some(format!("team stopped: {reason:?} (member {member})"));
-            failure_time = events.iter().find(|e| e.kind == "stop").map(|e| e.t);
-        } else if scn.success.require_complete && !complete {
-            failure_reason = Some("timeout: the task did not complete".into());
-            failure_time = Some(duration);
-        } else if distance < scn.success.min_distance_m {
-            failure_reason = Some(format!(
-                "carried {distance:.2} m of the required {:.2} m",
-                scn.success.min_distance_m
-            ));
-            failure_time = Some(duration);
         }
     }
     let links = (0..robots.len())
@@ -492,196 +355,77 @@ pub fn run(
             }
         })
         .collect();
-    let robot_metrics = robots
-        .iter()
-        .map(|r| RobotMetrics {
-            id: r.id,
-            name: r.name.clone(),
-            arm_dev: r.arm.as_ref().map(|_| {
-                [
-                    r.arm_dev[0].stat(),
-                    r.arm_dev[1].stat(),
-                    r.arm_dev[2].stat(),
-                ]
-            }),
-            force_err: r.arm.as_ref().map(|_| {
-                [
-                    r.force_err[0].stat(),
-                    r.force_err[1].stat(),
-                    r.force_err[2].stat(),
-                ]
-            }),
-            tracking_err: r.tracking.stat(),
-            oldest_plan_s: r.core.max_plan_age_ns() as f64 * 1e-9,
-        })
-        .collect();
-    let summary = Summary {
-        scenario: scn.title.clone(),
-        seed,
-        success: failure_reason.is_none(),
-        failure: failure_reason,
-        failure_time,
-        stop_reason,
+    let outcome = Outcome {
         duration_s: duration,
-        distance_carried_m: distance,
-        formation_err: formation.stat(),
-        min_clearance_m: (!planner_obstacles.is_empty()).then_some(min_clear),
-        handovers_s: handovers,
-        robots: robot_metrics,
+        failure,
+        events,
+        handovers,
+        stops: robots
+            .iter()
+            .map(|r| r.core.stopped().map(|(reason, m)| (format!("{reason:?}"), m)))
+            .collect(),
+        stop_reason,
+        oldest_plan_s: robots
+            .iter()
+            .map(|r| r.core.max_plan_age_ns() as f64 * 1e-9)
+            .collect(),
         links,
         wall_s: wall.elapsed().as_secs_f64(),
     };
-    let infos = wcfg
-        .robots
+    Ok(recorder.finish(scn, seed, outcome))
+}
+
+/// Samples truth and controller state into the recorder.
+fn sample(rec: &mut Recorder, robots: &[Robot], out: &StepOutput, t: f64, wcfg: &WorldConfig) {
+    let truth: Vec<TruthRobot> = out
+        .truth
+        .platforms
         .iter()
-        .zip(&robots)
-        .map(|(rc, r)| RobotInfo {
-            id: r.id,
-            name: rc.name.clone(),
-            platform: if rc.platform.drive.is_omni() {
-                "omni"
-            } else {
-                "diff"
-            }
-            .into(),
-            arm: match rc.effector {
-                EffectorConfig::ActiveArm(_) => "active",
-                EffectorConfig::PassiveRevolute(_) => "passive_revolute",
-                EffectorConfig::ForkLift { .. } => "fork",
-            }
-            .into(),
-            arm_home: r.arm_home,
+        .zip(&out.truth.effectors)
+        .map(|(p, e)| TruthRobot {
+            pose: p.pose,
+            palm_world: [e.palm_world[0], e.palm_world[1]],
+            palm_pose: e.palm_pose,
+            wrench: e.wrench,
         })
         .collect();
-    let planned = robots
+    let control: Vec<ControlSample> = robots
         .iter()
-        .map(|r| r.series.iter().map(|s| s.q_ref).collect())
-        .collect();
-    Ok(RunRecord {
-        title: scn.title.clone(),
-        description: scn.description.clone(),
-        robots: infos,
-        series: robots.into_iter().map(|r| r.series).collect(),
-        object,
-        planned,
-        obstacles: obstacles
-            .iter()
-            .map(|(o, known)| match *o {
-                Obstacle::Circle { center, radius } => ObstacleShape::Circle {
-                    center,
-                    radius,
-                    known: *known,
-                },
-                Obstacle::Box {
-                    center,
-                    half_extents,
-                    angle,
-                } => ObstacleShape::Box {
-                    center,
-                    half_extents,
-                    angle,
-                    known: *known,
-                },
-            })
-            .collect(),
-        events,
-        summary,
-    })
-}
-
-/// Records one sample per robot and updates the metrics.
-fn record(robots: &mut [Robot], out: &StepOutput, t: f64, formation: &mut Acc, li: usize) {
-    let lp = out.truth.platforms[li].pose;
-    let frame = Pose2::new(lp[0], lp[1], lp[2]);
-    for (i, r) in robots.iter_mut().enumerate() {
-        let truth = &out.truth.platforms[i];
-        let pose = Pose2::new(truth.pose[0], truth.pose[1], truth.pose[2]);
-        let eff = &out.truth.effectors[i];
-        let active = r.arm.is_some();
-        let diff = r.core.platform() == PlatformKind::Diff;
-        // The tracked point: the palm (P) for the compliant arm's robot, else the platform's
-        // tracked point.
-        let p_actual = if active {
-            [eff.palm_world[0], eff.palm_world[1]]
-        } else if diff {
-            pose.transform_point(arm_to_body(r.arm_home[0], r.arm_home[1]))
-        } else {
-            [pose.x, pose.y]
-        };
-        let q = r.actions.q_ref;
-        let h = arm_to_body(r.arm_home[0], r.arm_home[1]);
-        let est_raw = out.robots[i].odometry.pose;
-        let est_pose = Pose2::new(est_raw[0], est_raw[1], est_raw[2]);
-        let est = r.core.pose_estimate(&est_pose).unwrap_or(est_pose);
-        if r.core.follower().mode() == palanquin_follower::Mode::Tracking {
-            // What each controller steers by: the look-ahead robot its arm (P against Q on its
-            // platform, world frame), the others their odometry estimate against the reference
-            // (plan frame).
-            let err = if active && r.core.follower().config().look_ahead.enabled {
-                let qh = pose.transform_point(h);
-                (p_actual[0] - qh[0]).hypot(p_actual[1] - qh[1])
-            } else {
-                let pe = if diff {
-                    est.transform_point(h)
-                } else {
-                    [est.x, est.y]
-                };
-                (pe[0] - q[0]).hypot(pe[1] - q[1])
-            };
-            r.tracking.add(err);
-        }
-        let mut desired = [0.0; 3];
-        if let Some((_, sp)) = &r.arm {
-            desired = if sp.mode == ArmMode::Force {
-                sp.f_des
-            } else {
-                sp.preload
-            };
-            if t >= START_DELAY_S {
-                let home = [r.arm_home[0], r.arm_home[1], 0.0];
-                for c in 0..3 {
-                    r.arm_dev[c].add(eff.palm_pose[c] - home[c]);
-                    r.force_err[c].add(eff.wrench[c] - desired[c]);
-                }
+        .enumerate()
+        .map(|(i, r)| {
+            let raw = out.robots[i].odometry.pose;
+            let odo = Pose2::new(raw[0], raw[1], raw[2]);
+            let est = r.core.pose_estimate(&odo).unwrap_or(odo);
+            let a = r.actions;
+            ControlSample {
+                estimate: [est.x, est.y, est.theta],
+                q_ref: a.q_ref,
+                tracking: r.core.follower().mode() == palanquin_follower::Mode::Tracking,
+                cmd: [a.drive.vx, a.drive.vy, a.drive.omega],
+                ideal: [a.feed_forward.vx, a.feed_forward.vy, a.feed_forward.omega],
+                desired: r.arm.as_ref().map_or([0.0; 3], |(_, sp)| {
+                    if sp.mode == ArmMode::Force {
+                        sp.f_des
+                    } else {
+                        sp.preload
+                    }
+                }),
+                leader: r.core.is_leader(),
             }
-        }
-        if i != li {
-            // Formation error: the member's rigid point (its arm home for the member that holds
-            // the object rigidly, its platform centre otherwise) relative to the frame robot's
-            // true pose, against its nominal place.
-            let rigid_home =
-                diff && r.core.follower().config().diff_reference == DiffReference::RigidPoint;
-            let point = if rigid_home {
-                pose.transform_point(h)
-            } else {
-                [pose.x, pose.y]
-            };
-            let rel = frame.inverse().transform_point(point);
-            let nominal = if rigid_home {
-                r.offset.pose().transform_point(h)
-            } else {
-                [r.offset.x, r.offset.y]
-            };
-            formation.add((rel[0] - nominal[0]).hypot(rel[1] - nominal[1]));
-        }
-        let e = est;
-        let a = r.actions;
-        r.series.push(RobotSample {
-            t,
-            pose: truth.pose,
-            estimate: [e.x, e.y, e.theta],
-            q_ref: q,
-            p_actual,
-            arm: if active { eff.palm_pose } else { [0.0; 3] },
-            wrench: eff.wrench,
-            wrench_desired: desired,
-            cmd: [a.drive.vx, a.drive.vy, a.drive.omega],
-            ideal: [a.feed_forward.vx, a.feed_forward.vy, a.feed_forward.omega],
-            leader: u8::from(r.core.is_leader()),
-        });
+        })
+        .collect();
+    let mut normal = [0.0; 4];
+    for (n, c) in normal.iter_mut().zip(&out.truth.contacts) {
+        *n = c.normal;
     }
+    let object = ObjectSample {
+        t,
+        pose: out.truth.object.pose,
+        normal,
+        bending_ratio: palanquin_plant::telemetry::bending_ratio(&out.truth, &wcfg.object),
+    };
+    rec.sample(t, &truth, &control, object);
 }
-
 /// The team key of a simulated run (derived from the seed; a simulation has no secrets).
 fn blake3_key(seed: u64) -> [u8; 32] {
     let mut k = [0u8; 32];

@@ -1,0 +1,408 @@
+//! The run's metrics and record, from samples of truth and controller state.
+//!
+//! [`Recorder`] is fed at the record rate with what the world truly did ([`TruthRobot`], the
+//! object's [`ObjectSample`]) and what each controller believed and commanded
+//! ([`ControlSample`]); [`Recorder::finish`] turns it and the run's [`Outcome`] into the
+//! [`RunRecord`] the report writer takes. `palanquin sim` samples its in-process world and
+//! cores; `palanquin run` samples the plant's and the daemons' telemetry. One definition of
+//! every metric, whichever ran the team.
+
+use crate::scenario::Scenario;
+use crate::team::{START_DELAY_S, Team};
+use palanquin_follower::{DiffReference, PlatformKind};
+use palanquin_formation::member::Offset;
+use palanquin_formation::obstacle::{Obstacle, clearance};
+use palanquin_formation::pose::{Pose2, arm_to_body};
+use palanquin_plant::config::EffectorConfig;
+use palanquin_report::record::{
+    Event, LinkStats, ObjectSample, ObstacleShape, RobotInfo, RobotMetrics, RobotSample, RunRecord,
+    Stat, Summary,
+};
+
+/// Accumulates max and RMS.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Acc {
+    max: f64,
+    sum2: f64,
+    n: u64,
+}
+
+impl Acc {
+    /// Adds a sample.
+    pub fn add(&mut self, x: f64) {
+        self.max = self.max.max(x.abs());
+        self.sum2 += x * x;
+        self.n += 1;
+    }
+
+    /// Max and RMS so far (zeros without samples).
+    pub fn stat(&self) -> Stat {
+        Stat {
+            max: self.max,
+            rms: if self.n > 0 {
+                (self.sum2 / self.n as f64).sqrt()
+            } else {
+                0.0
+            },
+        }
+    }
+}
+
+/// One robot's truth at a sample.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct TruthRobot {
+    /// Platform pose, world.
+    pub pose: [f64; 3],
+    /// Palm centre, world (x, y).
+    pub palm_world: [f64; 2],
+    /// Palm pose in the arm frame.
+    pub palm_pose: [f64; 3],
+    /// Effector wrench on the object, arm frame.
+    pub wrench: [f64; 3],
+}
+
+/// One robot's controller state at a sample.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ControlSample {
+    /// Pose estimate, plan frame.
+    pub estimate: [f64; 3],
+    /// Reference of the tracked point, plan frame.
+    pub q_ref: [f64; 2],
+    /// Tracking a plan (tracking error counts only then).
+    pub tracking: bool,
+    /// Commanded and feed-forward body velocities.
+    pub cmd: [f64; 3],
+    /// Feed-forward body velocity.
+    pub ideal: [f64; 3],
+    /// Desired effector wrench (active arm).
+    pub desired: [f64; 3],
+    /// Leads now.
+    pub leader: bool,
+}
+
+/// What a member is, for the metrics.
+#[derive(Clone, Debug)]
+struct MemberView {
+    id: u16,
+    name: String,
+    home: [f64; 2],
+    offset: Offset,
+    active: bool,
+    diff: bool,
+    look_ahead: bool,
+    rigid_point: bool,
+    info: RobotInfo,
+}
+
+struct PerRobot {
+    arm_dev: [Acc; 3],
+    force_err: [Acc; 3],
+    tracking: Acc,
+    series: Vec<RobotSample>,
+}
+
+/// How a run ended, as the runner knows it.
+#[derive(Clone, Debug, Default)]
+pub struct Outcome {
+    /// Time run, s.
+    pub duration_s: f64,
+    /// The first physical failure (time s, text).
+    pub failure: Option<(f64, String)>,
+    /// Every event (failures, the cores' notes), in any order.
+    pub events: Vec<Event>,
+    /// Handover times, s.
+    pub handovers: Vec<f64>,
+    /// Per robot: its stop's reason (the StopReason's name) and member, if it stopped.
+    pub stops: Vec<Option<(String, u16)>>,
+    /// Why the team stopped: the first stop note's reason, robots in order.
+    pub stop_reason: Option<String>,
+    /// Per robot: oldest plan used, s.
+    pub oldest_plan_s: Vec<f64>,
+    /// Per directed link.
+    pub links: Vec<LinkStats>,
+    /// Wall-clock time, s.
+    pub wall_s: f64,
+}
+
+/// Collects samples and computes the metrics.
+pub struct Recorder {
+    members: Vec<MemberView>,
+    robots: Vec<PerRobot>,
+    frame: usize,
+    formation: Acc,
+    object: Vec<ObjectSample>,
+    distance: f64,
+    last_object: Option<[f64; 3]>,
+    obstacles: Vec<(Obstacle, bool)>,
+    shapes: Vec<Obstacle>,
+    footprints: Vec<f64>,
+    min_clear: f64,
+}
+
+impl Recorder {
+    /// A recorder for `team`.
+    pub fn new(team: &Team) -> Self {
+        let members = team
+            .members
+            .iter()
+            .zip(&team.world.robots)
+            .map(|(mb, rc)| {
+                let f = &mb.config.follower;
+                let active = matches!(rc.effector, EffectorConfig::ActiveArm(_));
+                MemberView {
+                    id: mb.config.id,
+                    name: mb.name.clone(),
+                    home: mb.home,
+                    offset: f.offset,
+                    active,
+                    diff: f.platform == PlatformKind::Diff,
+                    look_ahead: f.look_ahead.enabled,
+                    rigid_point: f.diff_reference == DiffReference::RigidPoint,
+                    info: RobotInfo {
+                        id: mb.config.id,
+                        name: mb.name.clone(),
+                        platform: if rc.platform.drive.is_omni() {
+                            "omni"
+                        } else {
+                            "diff"
+                        }
+                        .into(),
+                        arm: match rc.effector {
+                            EffectorConfig::ActiveArm(_) => "active",
+                            EffectorConfig::PassiveRevolute(_) => "passive_revolute",
+                            EffectorConfig::ForkLift { .. } => "fork",
+                        }
+                        .into(),
+                        arm_home: mb.home,
+                    },
+                }
+            })
+            .collect::<Vec<_>>();
+        Self {
+            robots: members
+                .iter()
+                .map(|_| PerRobot {
+                    arm_dev: [Acc::default(); 3],
+                    force_err: [Acc::default(); 3],
+                    tracking: Acc::default(),
+                    series: Vec::new(),
+                })
+                .collect(),
+            members,
+            frame: team.frame,
+            formation: Acc::default(),
+            object: Vec::new(),
+            distance: 0.0,
+            last_object: None,
+            obstacles: team.obstacles.clone(),
+            shapes: team.obstacles.iter().map(|(o, _)| *o).collect(),
+            footprints: team
+                .world
+                .robots
+                .iter()
+                .map(|r| r.platform.footprint_radius)
+                .collect(),
+            min_clear: f64::INFINITY,
+        }
+    }
+
+    /// Records one sample at time `t` (s).
+    pub fn sample(
+        &mut self,
+        t: f64,
+        truth: &[TruthRobot],
+        control: &[ControlSample],
+        object: ObjectSample,
+    ) {
+        let lp = truth[self.frame].pose;
+        let frame = Pose2::new(lp[0], lp[1], lp[2]);
+        for (i, (mv, r)) in self.members.iter().zip(&mut self.robots).enumerate() {
+            let tr = &truth[i];
+            let c = &control[i];
+            let pose = Pose2::new(tr.pose[0], tr.pose[1], tr.pose[2]);
+            let h = arm_to_body(mv.home[0], mv.home[1]);
+            // The tracked point: the palm (P) for the compliant arm's robot, else the
+            // platform's tracked point.
+            let p_actual = if mv.active {
+                tr.palm_world
+            } else if mv.diff {
+                pose.transform_point(h)
+            } else {
+                [pose.x, pose.y]
+            };
+            let q = c.q_ref;
+            let est = Pose2::new(c.estimate[0], c.estimate[1], c.estimate[2]);
+            if c.tracking {
+                // What each controller steers by: the look-ahead robot its arm (P against Q on
+                // its platform, world frame), the others their estimate against the reference
+                // (plan frame).
+                let err = if mv.active && mv.look_ahead {
+                    let qh = pose.transform_point(h);
+                    (p_actual[0] - qh[0]).hypot(p_actual[1] - qh[1])
+                } else {
+                    let pe = if mv.diff {
+                        est.transform_point(h)
+                    } else {
+                        [est.x, est.y]
+                    };
+                    (pe[0] - q[0]).hypot(pe[1] - q[1])
+                };
+                r.tracking.add(err);
+            }
+            let desired = if mv.active { c.desired } else { [0.0; 3] };
+            if mv.active && t >= START_DELAY_S {
+                let home = [mv.home[0], mv.home[1], 0.0];
+                for k in 0..3 {
+                    r.arm_dev[k].add(tr.palm_pose[k] - home[k]);
+                    r.force_err[k].add(tr.wrench[k] - desired[k]);
+                }
+            }
+            if i != self.frame {
+                // Formation error: the member's rigid point (its arm home for the member that
+                // holds the object rigidly, its platform centre otherwise) relative to the
+                // frame robot's true pose, against its nominal place.
+                let rigid_home = mv.diff && mv.rigid_point;
+                let point = if rigid_home {
+                    pose.transform_point(h)
+                } else {
+                    [pose.x, pose.y]
+                };
+                let rel = frame.inverse().transform_point(point);
+                let nominal = if rigid_home {
+                    mv.offset.pose().transform_point(h)
+                } else {
+                    [mv.offset.x, mv.offset.y]
+                };
+                self.formation
+                    .add((rel[0] - nominal[0]).hypot(rel[1] - nominal[1]));
+            }
+            r.series.push(RobotSample {
+                t,
+                pose: tr.pose,
+                estimate: c.estimate,
+                q_ref: q,
+                p_actual,
+                arm: if mv.active { tr.palm_pose } else { [0.0; 3] },
+                wrench: tr.wrench,
+                wrench_desired: desired,
+                cmd: c.cmd,
+                ideal: c.ideal,
+                leader: u8::from(c.leader),
+            });
+        }
+        if let Some(p) = self.last_object {
+            self.distance += (object.pose[0] - p[0]).hypot(object.pose[1] - p[1]);
+        }
+        self.last_object = Some(object.pose);
+        self.object.push(object);
+        if !self.shapes.is_empty() {
+            for (tr, r) in truth.iter().zip(&self.footprints) {
+                let c = clearance(&self.shapes, [tr.pose[0], tr.pose[1]]);
+                self.min_clear = self.min_clear.min(c - r);
+            }
+        }
+    }
+
+    /// The record of the run: metrics, outcome, series, events.
+    pub fn finish(self, scn: &Scenario, seed: u64, mut outcome: Outcome) -> RunRecord {
+        outcome.events.sort_by(|a, b| a.t.total_cmp(&b.t));
+        outcome.handovers.sort_by(f64::total_cmp);
+        let events = outcome.events;
+        let duration = outcome.duration_s;
+        let stop_reason = outcome.stop_reason;
+        let complete = !outcome.stops.is_empty()
+            && outcome
+                .stops
+                .iter()
+                .all(|s| s.as_ref().is_some_and(|s| s.0 == "TaskComplete"));
+        let mut failure_reason = outcome.failure.as_ref().map(|f| f.1.clone());
+        let mut failure_time = outcome.failure.as_ref().map(|f| f.0);
+        if failure_reason.is_none() {
+            if let Some((reason, member)) = outcome
+                .stops
+                .iter()
+                .flatten()
+                .next()
+                .filter(|(r, _)| r != "TaskComplete")
+            {
+                failure_reason = Some(format!("team stopped: {reason} (member {member})"));
+                failure_time = events.iter().find(|e| e.kind == "stop").map(|e| e.t);
+            } else if scn.success.require_complete && !complete {
+                failure_reason = Some("timeout: the task did not complete".into());
+                failure_time = Some(duration);
+            } else if self.distance < scn.success.min_distance_m {
+                failure_reason = Some(format!(
+                    "carried {:.2} m of the required {:.2} m",
+                    self.distance, scn.success.min_distance_m
+                ));
+                failure_time = Some(duration);
+            }
+        }
+        let robot_metrics = self
+            .members
+            .iter()
+            .zip(&self.robots)
+            .enumerate()
+            .map(|(i, (mv, r))| RobotMetrics {
+                id: mv.id,
+                name: mv.name.clone(),
+                arm_dev: mv.active.then(|| r.arm_dev.map(|a| a.stat())),
+                force_err: mv.active.then(|| r.force_err.map(|a| a.stat())),
+                tracking_err: r.tracking.stat(),
+                oldest_plan_s: outcome.oldest_plan_s.get(i).copied().unwrap_or(0.0),
+            })
+            .collect();
+        let summary = Summary {
+            scenario: scn.title.clone(),
+            seed,
+            success: failure_reason.is_none(),
+            failure: failure_reason,
+            failure_time,
+            stop_reason,
+            duration_s: duration,
+            distance_carried_m: self.distance,
+            formation_err: self.formation.stat(),
+            min_clearance_m: (!self.obstacles.is_empty()).then_some(self.min_clear),
+            handovers_s: outcome.handovers,
+            robots: robot_metrics,
+            links: outcome.links,
+            wall_s: outcome.wall_s,
+        };
+        let planned = self
+            .robots
+            .iter()
+            .map(|r| r.series.iter().map(|s| s.q_ref).collect())
+            .collect();
+        RunRecord {
+            title: scn.title.clone(),
+            description: scn.description.clone(),
+            robots: self.members.iter().map(|m| m.info.clone()).collect(),
+            series: self.robots.into_iter().map(|r| r.series).collect(),
+            object: self.object,
+            planned,
+            obstacles: self
+                .obstacles
+                .iter()
+                .map(|(o, known)| match *o {
+                    Obstacle::Circle { center, radius } => ObstacleShape::Circle {
+                        center,
+                        radius,
+                        known: *known,
+                    },
+                    Obstacle::Box {
+                        center,
+                        half_extents,
+                        angle,
+                    } => ObstacleShape::Box {
+                        center,
+                        half_extents,
+                        angle,
+                        known: *known,
+                    },
+                })
+                .collect(),
+            events,
+            summary,
+        }
+    }
+}
