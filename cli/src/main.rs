@@ -1,12 +1,16 @@
 //! `palanquin`: the user's front door.
 //!
-//! `palanquin sim SCENARIO.toml [--seed N] [--seeds N] [--out DIR]` runs a scenario of the
-//! paper in simulation and writes `summary.json`, CSV series and `report.html`.
+//! - `palanquin sim SCENARIO.toml [--seed N] [--seeds N] [--out DIR]` runs a scenario of the
+//!   paper in simulation and writes `summary.json`, CSV series and `report.html`.
+//! - `palanquin run SCENARIO.toml [--out DIR] [--via-netsim] [--rt] [--load N]` runs it as
+//!   real daemons on loopback and writes the same report plus the timing of every loop.
+//! - `palanquin export SCENARIO.toml --out DIR [--host NAME=IP ...]` writes every daemon's
+//!   configuration and a start script for separate machines or containers.
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use palanquin_cli::{scenario, sim};
+use palanquin_cli::{deploy, run, scenario, sim, team};
 use palanquin_report::report;
 use std::path::PathBuf;
 
@@ -41,11 +45,231 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Run a scenario as real daemons (plant, arm-fw, robotd, netsim) on loopback.
+    #[command(long_about = "Starts every daemon of the scenario as a child process on \
+loopback (ports from --base-port, see `palanquin export --help`), collects the plant's ground \
+truth and each robot's controller state from their telemetry, and writes the same report as \
+`sim` (summary.json, CSV, report.html) plus run.json (processes, exit statuses, stop timing) \
+and the timing of every daemon's loop. Ends when every robotd has exited (after the team \
+stops and is at rest), at the scenario's duration plus 30 s, or on Ctrl-C / SIGTERM; then it \
+stops the other daemons (SIGTERM, SIGKILL after 5 s) and still writes the report. Exit code \
+0 when the run succeeded, 1 when it did not, 2 on an error.")]
+    Run {
+        /// The scenario file (see scenarios/).
+        scenario: PathBuf,
+        /// Output folder (default: runs/<scenario file stem>-run).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Seed of the run (default: the scenario's `sim.seed`).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Put netsim on every team-bus link, impaired as the scenario's `[network]` says
+        /// (links without an entry: its `[bus]` latency, jitter and loss).
+        #[arg(long)]
+        via_netsim: bool,
+        /// Replace the scenario's `[network]` with this file's (a TOML file with a
+        /// `[network]` table, as in a scenario); implies --via-netsim.
+        #[arg(long, value_name = "FILE")]
+        network: Option<PathBuf>,
+        /// SCHED_FIFO at this priority and locked memory for every daemon's loop (refusals
+        /// are reported in each log and in the timing, never fatal).
+        #[arg(long, value_name = "PRIO", num_args = 0..=1, default_missing_value = "80")]
+        rt: Option<u8>,
+        /// Run N CPU-bound load workers beside the team (control timing under load).
+        #[arg(long, value_name = "N", default_value_t = 0)]
+        load: usize,
+        /// First port of the daemons' port block.
+        #[arg(long, value_name = "PORT", default_value_t = 7000)]
+        base_port: u16,
+        /// Where the daemons' binaries are (default: beside this executable, else PATH).
+        #[arg(long, value_name = "DIR")]
+        bin_dir: Option<PathBuf>,
+        /// No progress line.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Write every daemon's configuration and a start script, for separate machines.
+    #[command(long_about = "Writes into --out: world.toml, plant.toml, arm-fw-NAME.toml, \
+robotd-NAME.toml (netsim.toml with --netsim-host), a fresh team.key (mode 0600: copy it to \
+every machine over a secure channel) and start.sh. On each machine run `./start.sh GROUP` \
+(GROUP: plant, netsim, or a robot's name; `all` for one machine), the plant first. Binaries \
+come from $PALANQUIN_BIN or PATH. Ports from --base-port B (default 7000): B telemetry \
+collector; B+100+n plant locomotion of member n; B+110+n plant arm port; B+200+n robotd n \
+team bus; B+210+n robotd n hardware port; B+300+n arm-fw n; B+400+10n+m netsim link n to m.")]
+    Export {
+        /// The scenario file.
+        scenario: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Host of a group: `plant=10.0.0.1`, `A=10.0.0.2` (robot groups by the robot's name);
+        /// groups not given run on 127.0.0.1.
+        #[arg(long = "host", value_name = "GROUP=IP")]
+        hosts: Vec<String>,
+        /// Send telemetry (plant truth, robot state) to this host's collector port.
+        #[arg(long, value_name = "IP")]
+        collector: Option<std::net::IpAddr>,
+        /// Run netsim on this host on the team bus.
+        #[arg(long, value_name = "IP")]
+        netsim_host: Option<std::net::IpAddr>,
+        /// Bind 0.0.0.0 instead of each host's address (containers behind NAT).
+        #[arg(long)]
+        bind_any: bool,
+        /// Seed (the world's random parts; default: the scenario's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// First port of the port block.
+        #[arg(long, value_name = "PORT", default_value_t = 7000)]
+        base_port: u16,
+        /// `--rt PRIO` in every daemon's command line.
+        #[arg(long, value_name = "PRIO")]
+        rt: Option<u8>,
+    },
 }
 
-fn main() -> Result<()> {
+fn main() {
+    match real_main() {
+        Ok(true) => {}
+        Ok(false) => std::process::exit(1),
+        Err(e) => {
+            eprintln!("palanquin: error: {e:#}");
+            std::process::exit(2);
+        }
+    }
+}
+
+fn stem(path: &std::path::Path) -> String {
+    path.file_stem()
+        .map_or("run".into(), |s| s.to_string_lossy().into_owned())
+}
+
+fn real_main() -> Result<bool> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Run {
+            scenario: path,
+            out,
+            seed,
+            via_netsim,
+            network,
+            rt,
+            load,
+            base_port,
+            bin_dir,
+            quiet,
+        } => {
+            let mut scn = scenario::load(&path)?;
+            let mut via_netsim = via_netsim;
+            if let Some(f) = &network {
+                let text = std::fs::read_to_string(f)
+                    .with_context(|| format!("{}: cannot read", f.display()))?;
+                scn.network = Some(
+                    palanquin_netsim::NetworkConfig::from_toml_str(&text)
+                        .map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?,
+                );
+                via_netsim = true;
+            }
+            let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-run", stem(&path))));
+            let opts = run::RunOptions {
+                out: out.clone(),
+                seed: seed.unwrap_or(scn.sim.seed),
+                via_netsim,
+                rt,
+                load,
+                base_port,
+                bin_dir,
+            };
+            let result = run::run(&scn, &opts, &mut |p| {
+                if !quiet {
+                    eprint!(
+                        "\r{} plant time {:6.1} s ({:3.0}%), {} of {} robots stopped ",
+                        stem(&path),
+                        p.plant_s,
+                        p.fraction * 100.0,
+                        p.stopped,
+                        p.robots
+                    );
+                }
+            })?;
+            if !quiet {
+                eprintln!();
+            }
+            let rec = &result.record;
+            report::write_run(&out, rec)
+                .with_context(|| format!("writing the report to {}", out.display()))?;
+            println!("{}", report::terminal_table(&rec.summary));
+            println!("{}", run::timing_table(&rec.timing));
+            println!(
+                "ran {:.1} s of plant time ({}); report: {}",
+                rec.summary.duration_s,
+                result.file.ended_by,
+                out.join("report.html").display()
+            );
+            Ok(rec.summary.success)
+        }
+        Command::Export {
+            scenario: path,
+            out,
+            hosts,
+            collector,
+            netsim_host,
+            bind_any,
+            seed,
+            base_port,
+            rt,
+        } => {
+            let scn = scenario::load(&path)?;
+            let seed = seed.unwrap_or(scn.sim.seed);
+            let team = team::build(&scn, seed)?;
+            let mut layout = deploy::Layout::loopback(base_port, team.members.len());
+            layout.collector_host = collector;
+            layout.netsim_host = netsim_host;
+            layout.bind_any = bind_any;
+            layout.rt = rt;
+            for h in &hosts {
+                let (group, ip) = h
+                    .split_once('=')
+                    .with_context(|| format!("--host {h}: expected GROUP=IP"))?;
+                let ip: std::net::IpAddr = ip
+                    .parse()
+                    .with_context(|| format!("--host {h}: `{ip}` is not an IP address"))?;
+                if group == "plant" {
+                    layout.plant_host = ip;
+                } else if let Some(i) = team.members.iter().position(|m| m.name == group) {
+                    layout.robot_hosts[i] = ip;
+                } else {
+                    bail!(
+                        "--host {h}: no group `{group}` (plant or a robot: {})",
+                        team.members
+                            .iter()
+                            .map(|m| m.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    );
+                }
+            }
+            let d = deploy::plan(&scn, &team, seed, &layout)?;
+            d.write(&out)
+                .with_context(|| format!("writing into {}", out.display()))?;
+            let script = out.join("start.sh");
+            std::fs::write(&script, deploy::start_script(&d))
+                .with_context(|| format!("{}", script.display()))?;
+            let mut perm = std::fs::metadata(&script)?.permissions();
+            std::os::unix::fs::PermissionsExt::set_mode(&mut perm, 0o755);
+            std::fs::set_permissions(&script, perm)?;
+            let key = out.join("team.key");
+            if !key.exists() {
+                palanquin_proto::TeamKey::write_new(&key, &deploy::fresh_key())
+                    .with_context(|| format!("{}", key.display()))?;
+            }
+            println!(
+                "wrote {} files and start.sh into {}; on each machine: ./start.sh GROUP ({}|all)",
+                d.files.len() + 1,
+                out.display(),
+                d.groups().join("|")
+            );
+            Ok(true)
+        }
         Command::Sim {
             scenario: path,
             seed,
@@ -103,7 +327,8 @@ fn main() -> Result<()> {
                 println!("{}", report::seeds_table(&summaries));
                 println!("reports: {}/seed-*/report.html", out.display());
             }
-            Ok(())
+            Ok(true)
         }
     }
 }
+

@@ -403,6 +403,7 @@ impl Recorder {
                 .collect(),
             events,
             summary,
+            timing: Vec::new(),
         }
     }
 }

@@ -257,4 +257,29 @@ pub struct RunRecord {
     pub events: Vec<Event>,
     /// Metrics.
     pub summary: Summary,
+    /// Timing of real processes (`palanquin run`; empty for `sim`).
+    pub timing: Vec<TimingRow>,
+}
+
+/// One row of a run's timing table: a distribution of times measured in a daemon.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TimingRow {
+    /// The daemon ("robotd-B", "plant", ...).
+    pub daemon: String,
+    /// What was measured ("wake latency", "compute", "plan to drive").
+    pub what: String,
+    /// The loop's period, s (0 for a latency that is not a loop's).
+    pub period_s: f64,
+    /// Samples.
+    pub count: u64,
+    /// Median, s.
+    pub p50_s: f64,
+    /// 99th percentile, s.
+    pub p99_s: f64,
+    /// 99.9th percentile, s.
+    pub p999_s: f64,
+    /// Largest, s.
+    pub max_s: f64,
+    /// Deadlines missed (loops only).
+    pub missed: Option<u64>,
 }

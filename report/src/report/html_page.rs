@@ -76,6 +76,7 @@ pub(crate) fn render(rec: &RunRecord) -> Result<String, ReportError> {
     metrics(&mut out, s);
     robot_metrics(&mut out, s);
     links(&mut out, rec);
+    timing(&mut out, rec);
     out.push_str("</section>\n");
 
     figure(
@@ -355,4 +356,33 @@ fn events(out: &mut String, rec: &RunRecord) {
             rec.events.len() - MAX_EVENT_ROWS
         );
     }
+}
+
+/// The timing table of a run of real processes (nothing for a simulation).
+fn timing(out: &mut String, rec: &RunRecord) {
+    if rec.timing.is_empty() {
+        return;
+    }
+    out.push_str(
+        "<h3>Timing</h3>\n<table>\n<tr><th>daemon</th><th>what</th><th>period ms</th>\
+         <th>count</th><th>p50 us</th><th>p99 us</th><th>p99.9 us</th><th>max us</th>\
+         <th>missed</th></tr>\n",
+    );
+    for r in &rec.timing {
+        let _ = writeln!(
+            out,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
+             <td>{}</td><td>{}</td></tr>",
+            html(&r.daemon),
+            html(&r.what),
+            num(r.period_s * 1e3, 1),
+            r.count,
+            num(r.p50_s * 1e6, 0),
+            num(r.p99_s * 1e6, 0),
+            num(r.p999_s * 1e6, 0),
+            num(r.max_s * 1e6, 0),
+            r.missed.map_or("-".to_string(), |m| m.to_string())
+        );
+    }
+    out.push_str("</table>\n");
 }

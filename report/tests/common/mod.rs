@@ -7,7 +7,7 @@
 
 use palanquin_report::record::{
     Event, LinkStats, ObjectSample, ObstacleShape, RobotInfo, RobotMetrics, RobotSample, RunRecord,
-    Stat, Summary,
+    Stat, Summary, TimingRow,
 };
 
 /// Distance between the two platforms along the path, m (the paper's r12).
@@ -213,6 +213,17 @@ pub fn record(n: usize) -> RunRecord {
         obstacles,
         events,
         summary,
+        timing: vec![TimingRow {
+            daemon: "robotd-B".into(),
+            what: "wake latency".into(),
+            period_s: 0.01,
+            count: 1000,
+            p50_s: 40e-6,
+            p99_s: 120e-6,
+            p999_s: 300e-6,
+            max_s: 900e-6,
+            missed: Some(0),
+        }],
     }
 }
 

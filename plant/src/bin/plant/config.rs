@@ -34,6 +34,12 @@ pub struct PlantDaemonConfig {
     /// Ground-truth rate, Hz (default 50).
     #[serde(default = "default_telemetry_rate")]
     pub telemetry_rate_hz: f64,
+    /// Hold physics until every robot has sent a DriveCmd and every active arm an ArmCmd
+    /// (default true): the object rests where the set-up puts it until the team is there to
+    /// take it, as a real team's object rests on its stand until the grasp closes. Sensors
+    /// are published meanwhile (at plant time 0).
+    #[serde(default = "default_wait")]
+    pub wait_for_team: bool,
     /// One entry per robot of the world, in the world's order (member id = index + 1).
     pub robots: Vec<RobotPorts>,
 }
@@ -59,6 +65,9 @@ pub struct RobotPorts {
     pub arm_fw: Option<SocketAddr>,
 }
 
+fn default_wait() -> bool {
+    true
+}
 fn default_team() -> u16 {
     1
 }

@@ -50,6 +50,8 @@ Daemon file (--config), every key:
   arm_sensors_rate_hz = 500     # ArmSensors per active arm (default 500)
   telemetry = \"127.0.0.1:7000\"  # ground truth (object: channel 1, robot i: 16+i); omit for none
   telemetry_rate_hz = 50        # (default 50)
+  wait_for_team = true          # hold physics (the object at rest where the set-up puts it)
+                                # until every robot drives and every arm commands (default true)
   [[robots]]                    # one per world robot, in the world's order
   name = \"A\"                    # must match the world's robot
   locomotion = \"0.0.0.0:7101\"   # bind: DriveCmd in
@@ -314,6 +316,7 @@ fn run() -> anyhow::Result<()> {
         summary: summary.clone(),
         step: 0,
         object: world_cfg.object.clone(),
+        waiting: cfg.wait_for_team,
     };
     let handle = spawn_loop(loop_cfg, move |tick| physics.tick(tick.missed))
         .map_err(|e| anyhow::anyhow!("physics loop: {e}"))?;
@@ -394,6 +397,9 @@ struct Physics {
     step: u64,
     /// The object's configuration (for the board's bending ratio).
     object: ObjectConfig,
+    /// Physics has not started: waiting for every robot's first DriveCmd and every arm's
+    /// first ArmCmd (`wait_for_team`).
+    waiting: bool,
 }
 
 impl Physics {
@@ -422,7 +428,22 @@ impl Physics {
         }
         // Missed deadlines are stepped over too, so plant time keeps up with wall time.
         let dt = self.period_s * (1 + missed) as f64;
-        let res = self.world.step(dt, &self.inputs).map(|_| ());
+        if self.waiting {
+            // The object rests where the set-up puts it until every robot drives and every
+            // arm commands (then the team holds it from its first physics step, as in `sim`).
+            self.waiting = !self
+                .ios
+                .iter()
+                .all(|io| io.last_drive_seq != 0 && io.arm.as_ref().is_none_or(|a| a.last_seq != 0));
+            if !self.waiting {
+                eprintln!("plant: every robot drives and every arm commands: physics starts");
+            }
+        }
+        let res = if self.waiting {
+            Ok(())
+        } else {
+            self.world.step(dt, &self.inputs).map(|_| ())
+        };
         for input in &mut self.inputs {
             input.drive = None;
             input.arm = None;

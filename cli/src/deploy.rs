@@ -1,0 +1,520 @@
+//! A team as daemons: every daemon's configuration file, its command line and its host.
+//!
+//! [`plan`] turns a scenario's [`Team`] and a [`Layout`] (which host runs what, the port block)
+//! into a [`Deployment`]: the files (world, plant, arm-fw, robotd and netsim configurations)
+//! and one [`DaemonSpec`] per process. `palanquin run` writes it into its output folder and
+//! starts every daemon on loopback; `palanquin export` writes it with a start script for
+//! separate machines or containers. The key file is written by the caller.
+//!
+//! Ports, from the layout's `base_port` (default 7000), member `n` = 1, 2, ...:
+//!
+//! | port            | who binds it  | what arrives                                   |
+//! |-----------------|---------------|------------------------------------------------|
+//! | base            | collector     | Telemetry (plant truth, robotd state)          |
+//! | base + 100 + n  | plant         | DriveCmd of member n (its locomotion port)     |
+//! | base + 110 + n  | plant         | ArmCmd of member n (its arm port)              |
+//! | base + 200 + n  | robotd n      | team bus                                       |
+//! | base + 210 + n  | robotd n      | Odometry, RangeScan, ArmState (hardware port)  |
+//! | base + 300 + n  | arm-fw n      | ArmSensors, ArmSetpoint                        |
+//! | base + 400 + 10 n + m | netsim  | team bus datagrams of n for m (with netsim)    |
+
+use crate::scenario::Scenario;
+use crate::team::Team;
+use palanquin_netsim::config::{DirectionConfig, Impairment};
+use palanquin_netsim::proxy::config::{
+    Directions, LinkConfig as ProxyLink, ProxyConfig, RuleConfig,
+};
+use palanquin_plant::config::EffectorConfig;
+use palanquin_robot::config::{ArmFwLink, BusConfig, Peer, PlantLink, RobotdConfig};
+use std::fmt::Write as _;
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Why a team cannot be laid out.
+#[derive(Debug, Error)]
+pub enum DeployError {
+    /// Ports or hosts do not fit.
+    #[error("{0}")]
+    Layout(String),
+    /// A generated configuration failed its own validation (a bug, reported plainly).
+    #[error("{file}: {message}")]
+    Invalid {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Where the daemons run.
+#[derive(Clone, Debug)]
+pub struct Layout {
+    /// First port of the block (see the module docs).
+    pub base_port: u16,
+    /// The plant's host.
+    pub plant_host: IpAddr,
+    /// Each robot's host (robotd and its arm-fw), in the world's order.
+    pub robot_hosts: Vec<IpAddr>,
+    /// The host of the telemetry collector (`palanquin run`), if any.
+    pub collector_host: Option<IpAddr>,
+    /// The host of netsim on the team bus, if it is used.
+    pub netsim_host: Option<IpAddr>,
+    /// Bind 0.0.0.0 instead of the host's own address (containers behind NAT).
+    pub bind_any: bool,
+    /// robotd gives up after this long, s (none: only on a stop).
+    pub robotd_duration_s: Option<f64>,
+    /// Real-time priority for every loop (`--rt`).
+    pub rt: Option<u8>,
+}
+
+impl Layout {
+    /// Everything on loopback.
+    pub fn loopback(base_port: u16, robots: usize) -> Self {
+        let lo = IpAddr::V4(Ipv4Addr::LOCALHOST);
+        Layout {
+            base_port,
+            plant_host: lo,
+            robot_hosts: vec![lo; robots],
+            collector_host: Some(lo),
+            netsim_host: None,
+            bind_any: false,
+            robotd_duration_s: None,
+            rt: None,
+        }
+    }
+
+    fn at(&self, host: IpAddr, offset: u16) -> SocketAddr {
+        SocketAddr::new(host, self.base_port + offset)
+    }
+
+    fn bind(&self, host: IpAddr, offset: u16) -> SocketAddr {
+        let h = if self.bind_any {
+            IpAddr::V4(Ipv4Addr::UNSPECIFIED)
+        } else {
+            host
+        };
+        self.at(h, offset)
+    }
+}
+
+/// One process of the deployment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DaemonSpec {
+    /// Unique name: "plant", "netsim", "arm-fw-B", "robotd-B".
+    pub name: String,
+    /// The host group it belongs to: "plant", "netsim" or the robot's name.
+    pub group: String,
+    /// The binary: "plant", "arm-fw", "robotd" or "netsim".
+    pub program: &'static str,
+    /// Arguments; file names relative to the deployment's folder.
+    pub args: Vec<String>,
+    /// robotd's member id.
+    pub member: Option<u16>,
+}
+
+/// Files and processes of a team.
+#[derive(Clone, Debug, Default)]
+pub struct Deployment {
+    /// (file name, contents).
+    pub files: Vec<(String, String)>,
+    /// Processes, in start order (plant and netsim first, robotd last).
+    pub daemons: Vec<DaemonSpec>,
+    /// The collector's address, if telemetry is collected.
+    pub collector: Option<SocketAddr>,
+}
+
+impl Deployment {
+    /// Writes every file into `dir`.
+    pub fn write(&self, dir: &Path) -> std::io::Result<()> {
+        std::fs::create_dir_all(dir)?;
+        for (name, text) in &self.files {
+            std::fs::write(dir.join(name), text)?;
+        }
+        Ok(())
+    }
+
+    /// The names of the host groups, in start order.
+    pub fn groups(&self) -> Vec<String> {
+        let mut g: Vec<String> = Vec::new();
+        for d in &self.daemons {
+            if !g.contains(&d.group) {
+                g.push(d.group.clone());
+            }
+        }
+        g
+    }
+}
+
+fn toml_text<T: serde::Serialize>(file: &str, v: &T) -> Result<String, DeployError> {
+    toml::to_string(v).map_err(|e| DeployError::Invalid {
+        file: file.into(),
+        message: e.to_string(),
+    })
+}
+
+/// The impairment of `[bus]` (latency, jitter, Bernoulli loss) as netsim rules.
+fn bus_impairment(scn: &Scenario) -> Result<Impairment, DeployError> {
+    let b = &scn.bus;
+    let text = format!(
+        "delay = {{ time_ms = {}, jitter_ms = {} }}\nloss = {{ model = \"random\", p = {} }}\n",
+        b.latency_ms, b.jitter_ms, b.loss
+    );
+    toml::from_str(&text).map_err(|e| DeployError::Invalid {
+        file: "netsim.toml".into(),
+        message: format!("[bus] as a netsim impairment: {e}"),
+    })
+}
+
+/// The rules of the directed link `from -> to` (robot names): the scenario's `[network]` link
+/// between them if there is one, else the `[bus]` model.
+fn direction_rules(scn: &Scenario, from: &str, to: &str) -> Result<DirectionConfig, DeployError> {
+    if let Some(net) = &scn.network {
+        for l in &net.links {
+            let dir = if l.a == from && l.b == to {
+                l.a_to_b.as_ref().or(l.both.as_ref())
+            } else if l.b == from && l.a == to {
+                l.b_to_a.as_ref().or(l.both.as_ref())
+            } else {
+                continue;
+            };
+            return Ok(dir.cloned().unwrap_or_default());
+        }
+    }
+    Ok(DirectionConfig {
+        impairment: bus_impairment(scn)?,
+        timeline: Vec::new(),
+    })
+}
+
+/// Lays out `team` (of `scn` at `seed`) as daemons.
+pub fn plan(
+    scn: &Scenario,
+    team: &Team,
+    seed: u64,
+    layout: &Layout,
+) -> Result<Deployment, DeployError> {
+    let n = team.members.len();
+    if n == 0 || n > 9 {
+        return Err(DeployError::Layout(format!(
+            "{n} robots: the port layout serves 1 to 9"
+        )));
+    }
+    if layout.robot_hosts.len() != n {
+        return Err(DeployError::Layout(format!(
+            "{} robot hosts for {n} robots",
+            layout.robot_hosts.len()
+        )));
+    }
+    if u32::from(layout.base_port) + 500 > u32::from(u16::MAX) {
+        return Err(DeployError::Layout(format!(
+            "base port {}: the block needs 500 ports below 65536",
+            layout.base_port
+        )));
+    }
+    let id = |i: usize| (i + 1) as u16;
+    let host = |i: usize| layout.robot_hosts[i];
+    let loco = |i: usize| 100 + id(i);
+    let arm_port = |i: usize| 110 + id(i);
+    let bus = |i: usize| 200 + id(i);
+    let hw = |i: usize| 210 + id(i);
+    let fw = |i: usize| 300 + id(i);
+    let via = |from: usize, to: usize| 400 + 10 * id(from) + id(to);
+    let collector = layout.collector_host.map(|h| layout.at(h, 0));
+    let rt_args = |v: &mut Vec<String>| {
+        if let Some(p) = layout.rt {
+            v.push(format!("--rt={p}"));
+        }
+    };
+
+    let mut d = Deployment {
+        collector,
+        ..Deployment::default()
+    };
+    d.files
+        .push(("world.toml".into(), toml_text("world.toml", &team.world)?));
+
+    // The plant.
+    let mut plant = String::new();
+    let _ = writeln!(plant, "# palanquin plant: the world's hardware ports (deploy.rs).");
+    let _ = writeln!(plant, "key_file = \"team.key\"");
+    let _ = writeln!(plant, "odometry_rate_hz = {:?}", scn.sim.control_rate_hz);
+    let _ = writeln!(plant, "arm_sensors_rate_hz = {:?}", scn.sim.arm_rate_hz);
+    if let Some(c) = collector {
+        let _ = writeln!(plant, "telemetry = \"{c}\"");
+        let _ = writeln!(plant, "telemetry_rate_hz = {:?}", scn.sim.record_rate_hz);
+    }
+    for (i, rc) in team.world.robots.iter().enumerate() {
+        let _ = writeln!(plant, "\n[[robots]]\nname = \"{}\"", rc.name);
+        let _ = writeln!(
+            plant,
+            "locomotion = \"{}\"",
+            layout.bind(layout.plant_host, loco(i))
+        );
+        let _ = writeln!(plant, "robotd = \"{}\"", layout.at(host(i), hw(i)));
+        if matches!(rc.effector, EffectorConfig::ActiveArm(_)) {
+            let _ = writeln!(
+                plant,
+                "arm = \"{}\"",
+                layout.bind(layout.plant_host, arm_port(i))
+            );
+            let _ = writeln!(plant, "arm_fw = \"{}\"", layout.at(host(i), fw(i)));
+        }
+    }
+    d.files.push(("plant.toml".into(), plant));
+    let mut args: Vec<String> = [
+        "--world",
+        "world.toml",
+        "--config",
+        "plant.toml",
+        "--summary",
+        "plant.json",
+    ]
+    .map(String::from)
+    .to_vec();
+    rt_args(&mut args);
+    d.daemons.push(DaemonSpec {
+        name: "plant".into(),
+        group: "plant".into(),
+        program: "plant",
+        args,
+        member: None,
+    });
+
+    // netsim on the team bus: one listener per directed pair.
+    if let Some(nh) = layout.netsim_host {
+        let mut links = Vec::new();
+        let mut rules = Vec::new();
+        for i in 0..n {
+            for j in (0..n).filter(|&j| j != i) {
+                let (a, b) = (&team.members[i].name, &team.members[j].name);
+                let name = format!("{a}>{b}");
+                links.push(ProxyLink {
+                    name: name.clone(),
+                    listen: layout.bind(nh, via(i, j)),
+                    target: layout.at(host(j), bus(j)),
+                });
+                let dir = direction_rules(scn, a, b)?;
+                rules.push(RuleConfig {
+                    name: format!("bus {name}"),
+                    link: name,
+                    direction: Directions::Upstream,
+                    src: None,
+                    dst: None,
+                    impairment: dir.impairment,
+                    timeline: dir.timeline,
+                });
+            }
+        }
+        let net_seed = scn.network.as_ref().map_or(0, |n| n.seed);
+        let cfg = ProxyConfig {
+            // As in sim: the run's seed varies netsim's streams too.
+            seed: net_seed ^ seed.wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            control: None,
+            // Sleeping alone releases 50-100 us late, far inside the bus's 20 ms period; a
+            // spinning release thread would take a core from the control loops.
+            spin_us: 0,
+            session_idle_s: 60.0,
+            max_sessions: 16,
+            links,
+            rules,
+        };
+        d.files
+            .push(("netsim.toml".into(), toml_text("netsim.toml", &cfg)?));
+        let mut args = vec!["run".to_string(), "netsim.toml".to_string()];
+        if layout.rt.is_some() {
+            args.push("--rt".into());
+        }
+        d.daemons.push(DaemonSpec {
+            name: "netsim".into(),
+            group: "netsim".into(),
+            program: "netsim",
+            args,
+            member: None,
+        });
+    }
+
+    // Per robot: its arm-fw (active arm) and robotd.
+    for (i, (mb, rc)) in team.members.iter().zip(&team.world.robots).enumerate() {
+        let active = match &rc.effector {
+            EffectorConfig::ActiveArm(a) => Some(a),
+            _ => None,
+        };
+        if let Some(a) = active {
+            let file = format!("arm-fw-{}.toml", mb.name);
+            let mut t = String::new();
+            let _ = writeln!(t, "# palanquin arm-fw of robot {} (deploy.rs).", mb.name);
+            let _ = writeln!(t, "member = {}", id(i));
+            let _ = writeln!(t, "key_file = \"team.key\"");
+            let _ = writeln!(t, "bind = \"{}\"", layout.bind(host(i), fw(i)));
+            let _ = writeln!(
+                t,
+                "plant = \"{}\"",
+                layout.at(layout.plant_host, arm_port(i))
+            );
+            let _ = writeln!(t, "robotd = \"{}\"", layout.at(host(i), hw(i)));
+            let _ = writeln!(t, "loop_rate_hz = {:?}", scn.sim.arm_rate_hz);
+            let _ = writeln!(
+                t,
+                "state_rate_hz = {:?}",
+                scn.sim.control_rate_hz.max(100.0)
+            );
+            let _ = writeln!(t, "\n[geometry]");
+            t += &toml_text(&file, &a.geometry)?;
+            d.files.push((file.clone(), t));
+            let mut args = vec![
+                "--config".to_string(),
+                file,
+                "--summary".into(),
+                format!("arm-fw-{}.json", mb.name),
+            ];
+            rt_args(&mut args);
+            d.daemons.push(DaemonSpec {
+                name: format!("arm-fw-{}", mb.name),
+                group: mb.name.clone(),
+                program: "arm-fw",
+                args,
+                member: None,
+            });
+        }
+        let peers = (0..n)
+            .filter(|&j| j != i)
+            .map(|j| Peer {
+                id: id(j),
+                addr: match layout.netsim_host {
+                    Some(nh) => layout.at(nh, via(i, j)),
+                    None => layout.at(host(j), bus(j)),
+                },
+            })
+            .collect();
+        let cfg = RobotdConfig {
+            id: id(i),
+            team: 1,
+            key_file: "team.key".into(),
+            control_rate_hz: scn.sim.control_rate_hz,
+            bus: BusConfig {
+                bind: layout.bind(host(i), bus(i)),
+                peers,
+                rate_hz: scn.sim.bus_rate_hz,
+            },
+            plant: PlantLink {
+                bind: layout.bind(host(i), hw(i)),
+                locomotion: layout.at(layout.plant_host, loco(i)),
+                drive_timeout_ns: 250_000_000,
+                odometry_timeout_ns: 200_000_000,
+            },
+            arm_fw: active.map(|_| ArmFwLink {
+                addr: layout.at(host(i), fw(i)),
+                state_timeout_ns: 100_000_000,
+            }),
+            detects_obstacles: mb.detects,
+            exit_after_stop_s: 1.0,
+            telemetry: collector,
+            telemetry_rate_hz: scn.sim.record_rate_hz.min(scn.sim.control_rate_hz),
+            robot: (&mb.config).into(),
+            mission: (&team.mission).into(),
+        };
+        let file = format!("robotd-{}.toml", mb.name);
+        cfg.validate().map_err(|e| DeployError::Invalid {
+            file: file.clone(),
+            message: e.to_string(),
+        })?;
+        d.files.push((file.clone(), toml_text(&file, &cfg)?));
+        let mut args = vec![
+            "--config".to_string(),
+            file,
+            "--summary".into(),
+            format!("robotd-{}.json", mb.name),
+        ];
+        if mb.clock_offset_ns != 0 {
+            args.push(format!("--clock-offset-s={}", mb.clock_offset_ns as f64 * 1e-9));
+        }
+        if mb.clock_drift != 0.0 {
+            args.push(format!("--clock-drift-ppm={}", mb.clock_drift * 1e6));
+        }
+        if let Some(s) = layout.robotd_duration_s {
+            args.push(format!("--duration={s}"));
+        }
+        rt_args(&mut args);
+        d.daemons.push(DaemonSpec {
+            name: format!("robotd-{}", mb.name),
+            group: mb.name.clone(),
+            program: "robotd",
+            args,
+            member: Some(id(i)),
+        });
+    }
+    Ok(d)
+}
+
+/// The start script of an exported deployment: `./start.sh GROUP` on each machine.
+pub fn start_script(d: &Deployment) -> String {
+    let groups = d.groups();
+    let mut s = String::from(
+        "#!/bin/sh\n\
+         # Starts this machine's palanquin daemons (written by `palanquin export`).\n\
+         # Usage: ./start.sh GROUP   (GROUP: plant, netsim or a robot's name; `all` starts every\n\
+         # group here, for a single machine). Binaries come from $PALANQUIN_BIN (default: PATH).\n\
+         # Logs go to NAME.log beside this script; each daemon's summary to NAME.json.\n\
+         # Start the plant first, then the robots (each waits for its peers before it moves).\n\
+         # Ctrl-C or SIGTERM stops this machine's daemons.\n\
+         set -eu\n\
+         cd \"$(dirname \"$0\")\"\n\
+         bin=\"${PALANQUIN_BIN:+$PALANQUIN_BIN/}\"\n\
+         pids=\"\"\n\
+         start() { name=$1; shift; prog=$1; shift; \"$bin$prog\" \"$@\" >\"$name.log\" 2>&1 & pids=\"$pids $!\"; echo \"started $name (pid $!)\"; }\n",
+    );
+    for (k, g) in groups.iter().enumerate() {
+        let _ = writeln!(s, "group_{k}() {{ # {g}");
+        for dm in d.daemons.iter().filter(|x| &x.group == g) {
+            let _ = writeln!(s, "    start {} {} {}", dm.name, dm.program, dm.args.join(" "));
+        }
+        let _ = writeln!(s, "}}");
+    }
+    let _ = writeln!(s, "case \"${{1:-}}\" in");
+    for (k, g) in groups.iter().enumerate() {
+        let _ = writeln!(s, "  {g}) group_{k} ;;");
+    }
+    let all: Vec<String> = (0..groups.len()).map(|k| format!("group_{k}")).collect();
+    let _ = writeln!(s, "  all) {} ;;", all.join("; "));
+    let _ = writeln!(
+        s,
+        "  *) echo \"usage: $0 {{{}|all}}\" >&2; exit 2 ;;\nesac",
+        groups.join("|")
+    );
+    s += "trap 'kill -TERM $pids 2>/dev/null' INT TERM\n\
+          status=0\n\
+          for p in $pids; do wait \"$p\" || status=$?; done\n\
+          exit $status\n";
+    s
+}
+
+/// Where the daemons' binaries are: beside the running `palanquin`, else on PATH.
+pub fn binary(program: &str) -> PathBuf {
+    let beside = std::env::current_exe()
+        .ok()
+        .and_then(|p| p.parent().map(|d| d.join(program)));
+    match beside {
+        Some(p) if p.is_file() => p,
+        _ => PathBuf::from(program),
+    }
+}
+
+/// A fresh team key from the kernel's random source (a key is a secret, not part of a run's
+/// behaviour: it is the one thing not derived from the seed).
+pub fn fresh_key() -> [u8; 32] {
+    use std::io::Read;
+    let mut k = [0u8; 32];
+    let read = std::fs::File::open("/dev/urandom").and_then(|mut f| f.read_exact(&mut k));
+    if read.is_err() {
+        // No /dev/urandom: hash what differs between machines and moments.
+        let mut h = blake3::Hasher::new();
+        h.update(&std::process::id().to_le_bytes());
+        let t = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos());
+        h.update(&t.to_le_bytes());
+        k = *h.finalize().as_bytes();
+    }
+    k
+}

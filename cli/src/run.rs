@@ -1,0 +1,704 @@
+//! `palanquin run`: a scenario's team as real daemons on loopback, and the same report as `sim`.
+//!
+//! [`run`] lays the team out ([`deploy::plan`] on loopback, netsim on the team bus with
+//! `via_netsim`), writes every configuration and a fresh team key into the output folder,
+//! starts each daemon as a child process (plant and netsim first; logs as NAME.log), collects
+//! the plant's ground truth and each robotd's controller state from their Telemetry, and ends
+//! when every robotd has exited (a robotd exits after the team stops and it is at rest), on
+//! SIGINT/SIGTERM, or at the scenario's duration plus a start-up allowance. Then it stops the
+//! remaining daemons (SIGTERM, SIGKILL after [`GRACE`]), reads their summaries and writes the
+//! report: `summary.json`, the CSV series and `report.html` as `sim` writes them, plus
+//! `run.json` (processes, exit statuses, stop timing, every loop's timing) and a timing table.
+//!
+//! Children live in their own process group and get SIGTERM should `palanquin run` die
+//! (PR_SET_PDEATHSIG), so no daemon outlives it. `pids.json` in the output folder names every
+//! child's pid as soon as it runs (fault-injection tests kill from it).
+//!
+//! Times in the record are plant time (the plant's telemetry); a note of a core is timed by
+//! the first telemetry that shows it (within one telemetry period, 20 ms by default).
+
+use crate::deploy::{self, DaemonSpec, Deployment, Layout};
+use crate::metrics::{ControlSample, Outcome, Recorder, TruthRobot};
+use crate::scenario::Scenario;
+use crate::team;
+use anyhow::{Context, bail};
+use palanquin_plant::telemetry::{
+    OBJECT_CHANNEL, ObjectTelemetry, ROBOT_CHANNEL_BASE, RobotTruthTelemetry,
+};
+use palanquin_proto::link::endpoint as link;
+use palanquin_proto::message as m;
+use palanquin_proto::{MonotonicClock, TeamKey, Verifier, VerifierConfig};
+use palanquin_report::record::{Event, LinkStats, ObjectSample, RunRecord, TimingRow};
+use palanquin_robot::config::PLANT_ID;
+use palanquin_robot::notes::NoteRecord;
+use palanquin_robot::telemetry::{self as robot_tel, RobotTelemetry};
+use palanquin_rt::{Distribution, TimingReport};
+use serde::{Deserialize, Serialize};
+use std::net::{IpAddr, Ipv4Addr};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// How long the daemons have to exit after SIGTERM before they are killed.
+pub const GRACE: Duration = Duration::from_secs(5);
+/// Start-up allowance on top of the scenario's duration, s.
+const STARTUP_S: f64 = 20.0;
+/// The collector's member id on the telemetry link.
+const COLLECTOR_ID: u16 = 1000;
+
+/// What to run and how.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Output folder (configurations, logs, summaries, report).
+    pub out: PathBuf,
+    /// The run's seed (world randomness, netsim streams).
+    pub seed: u64,
+    /// Put netsim on the team bus (the scenario's `[network]`, else its `[bus]` model).
+    pub via_netsim: bool,
+    /// SCHED_FIFO priority for every daemon's loop.
+    pub rt: Option<u8>,
+    /// CPU-bound load workers beside the team.
+    pub load: usize,
+    /// First port of the block (see [`deploy`]).
+    pub base_port: u16,
+    /// Where the daemons' binaries are (default: beside this executable, else PATH).
+    pub bin_dir: Option<PathBuf>,
+}
+
+/// One child's fate.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct ProcessOutcome {
+    /// Daemon name.
+    pub name: String,
+    /// Its pid.
+    pub pid: u32,
+    /// Exit code, if it exited.
+    pub code: Option<i32>,
+    /// Signal that ended it, if one did.
+    pub signal: Option<i32>,
+    /// Whether `palanquin run` had to stop it (it was still running at the end).
+    pub stopped_by_run: bool,
+}
+
+/// `run.json`: what only a run of real processes has.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct RunFile {
+    /// Why the run ended: "robots exited", "signal" or "timeout".
+    pub ended_by: String,
+    /// Every child.
+    pub processes: Vec<ProcessOutcome>,
+    /// Per robot (world order): when its robotd was last heard on the telemetry link, s since
+    /// the run started (collector clock).
+    pub last_heard_s: Vec<Option<f64>>,
+    /// Per robot: when its telemetry first showed the team stopped, s since the run started.
+    pub stopped_s: Vec<Option<f64>>,
+    /// Telemetry datagrams accepted / rejected by the collector.
+    pub telemetry_accepted: u64,
+    /// Rejected.
+    pub telemetry_rejected: u64,
+    /// Every loop's timing, and the plan-to-drive latency.
+    pub timing: Vec<TimingRow>,
+    /// Load workers that ran beside the team.
+    pub load: usize,
+}
+
+/// What a run produced.
+pub struct RunResult {
+    /// The report's record.
+    pub record: RunRecord,
+    /// The run's own file.
+    pub file: RunFile,
+}
+
+/// Progress for the caller's display.
+#[derive(Clone, Debug, Default)]
+pub struct Progress {
+    /// Plant time, s.
+    pub plant_s: f64,
+    /// Fraction of the scenario's duration.
+    pub fraction: f64,
+    /// Robots whose telemetry shows the team stopped.
+    pub stopped: usize,
+    /// Robots.
+    pub robots: usize,
+}
+
+/// What the collector thread keeps.
+struct Collected {
+    recorder: Recorder,
+    object: Option<ObjectTelemetry>,
+    truth: Vec<Option<RobotTruthTelemetry>>,
+    control: Vec<ControlSample>,
+    notes_seen: Vec<u32>,
+    note_times: Vec<Vec<f64>>,
+    failures_seen: u32,
+    failure_times: Vec<f64>,
+    last_heard: Vec<Option<Instant>>,
+    stopped_at: Vec<Option<Instant>>,
+    plant_s: f64,
+    /// Plant time when the collector's clock read `anchor`.
+    anchor: Option<(Instant, f64)>,
+}
+
+impl Collected {
+    fn plant_now(&self) -> f64 {
+        match self.anchor {
+            Some((at, t)) => t + at.elapsed().as_secs_f64(),
+            None => 0.0,
+        }
+    }
+
+    fn on_telemetry(&mut self, sender: u16, t: &m::Telemetry, now: Instant) {
+        let v = t.values.as_slice();
+        let n = self.truth.len();
+        if sender == PLANT_ID {
+            if t.channel == OBJECT_CHANNEL {
+                if let Some(o) = ObjectTelemetry::from_values(v) {
+                    self.plant_s = o.t;
+                    self.anchor = Some((now, o.t));
+                    while self.failures_seen < o.failures {
+                        self.failures_seen += 1;
+                        self.failure_times.push(o.t);
+                    }
+                    self.object = Some(o);
+                }
+            } else if let Some(i) = t.channel.checked_sub(ROBOT_CHANNEL_BASE)
+                && usize::from(i) < n
+                && let Some(r) = RobotTruthTelemetry::from_values(v)
+            {
+                self.truth[usize::from(i)] = Some(r);
+                // The plant sends the object, then robot 0, 1, ...: the last robot completes a
+                // sample.
+                if usize::from(i) == n - 1 {
+                    self.sample();
+                }
+            }
+        } else if t.channel == robot_tel::CHANNEL
+            && let Some(i) = usize::from(sender).checked_sub(1).filter(|&i| i < n)
+            && let Some(r) = RobotTelemetry::from_values(v)
+        {
+            self.last_heard[i] = Some(now);
+            if r.stopped && self.stopped_at[i].is_none() {
+                self.stopped_at[i] = Some(now);
+            }
+            let at = self.plant_now();
+            while self.notes_seen[i] < r.notes {
+                self.notes_seen[i] += 1;
+                self.note_times[i].push(at);
+            }
+            let c = &mut self.control[i];
+            // Hold the last reference while waiting or braking, as `sim` records it.
+            if r.tracking || c.q_ref == [0.0; 2] {
+                c.q_ref = r.q_ref;
+            }
+            c.estimate = r.estimate;
+            c.tracking = r.tracking;
+            c.cmd = r.cmd;
+            c.ideal = r.ideal;
+            c.desired = r.desired;
+            c.leader = r.leader;
+        }
+    }
+
+    fn sample(&mut self) {
+        let Some(o) = self.object else { return };
+        let mut truth = Vec::with_capacity(self.truth.len());
+        for r in &self.truth {
+            match r {
+                Some(r) if r.t == o.t => truth.push(TruthRobot {
+                    pose: r.pose,
+                    palm_world: r.palm_world,
+                    palm_pose: r.palm_pose,
+                    wrench: r.wrench,
+                }),
+                // A robot's truth of another instant (a datagram lost on loopback): skip.
+                _ => return,
+            }
+        }
+        let mut normal = [0.0; 4];
+        for (n, r) in normal.iter_mut().zip(self.truth.iter().flatten()) {
+            *n = r.normal;
+        }
+        let object = ObjectSample {
+            t: o.t,
+            pose: o.pose,
+            normal,
+            bending_ratio: o.bending_ratio,
+        };
+        self.recorder.sample(o.t, &truth, &self.control, object);
+    }
+}
+
+/// Kills every child still running when dropped (a panic or an early error included).
+struct Children(Vec<(DaemonSpec, Child, Option<std::process::ExitStatus>)>);
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for (_, c, st) in &mut self.0 {
+            if st.is_none() {
+                let _ = c.kill();
+                let _ = c.wait();
+            }
+        }
+    }
+}
+
+#[allow(unsafe_code)]
+fn signal_child(pid: u32, sig: i32) {
+    if let Ok(p) = i32::try_from(pid) {
+        // SAFETY: kill(2) has no memory effects; the pid is a child of ours not yet reaped,
+        // so it cannot have been reused.
+        unsafe {
+            libc::kill(p, sig);
+        }
+    }
+}
+
+fn spawn(spec: &DaemonSpec, dir: &Path, bin_dir: Option<&Path>) -> anyhow::Result<Child> {
+    let exe = match bin_dir {
+        Some(d) => d.join(spec.program),
+        None => deploy::binary(spec.program),
+    };
+    let log = std::fs::File::create(dir.join(format!("{}.log", spec.name)))
+        .with_context(|| format!("{}: log file", spec.name))?;
+    let mut cmd = Command::new(&exe);
+    cmd.args(&spec.args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log);
+    // Own process group: a terminal's Ctrl-C reaches `palanquin run` only, which then stops
+    // the daemons in order and still writes the report.
+    std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+    die_with_parent(&mut cmd);
+    cmd.spawn().with_context(|| {
+        format!(
+            "starting {} ({}): is it built? (cargo build --release --workspace)",
+            spec.name,
+            exe.display()
+        )
+    })
+}
+
+/// The child gets SIGTERM when `palanquin run` dies, however it dies.
+#[allow(unsafe_code)]
+fn die_with_parent(cmd: &mut Command) {
+    // SAFETY: prctl is async-signal-safe and touches no memory of the parent; the closure
+    // runs in the forked child before exec.
+    unsafe {
+        std::os::unix::process::CommandExt::pre_exec(cmd, || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+}
+
+#[derive(Deserialize, Default)]
+struct RobotdSummary {
+    #[serde(default)]
+    stop_reason: Option<String>,
+    #[serde(default)]
+    stop_member: Option<u16>,
+    #[serde(default)]
+    notes: Vec<NoteRecord>,
+    #[serde(default)]
+    oldest_plan_s: f64,
+    #[serde(default)]
+    peers: Vec<PeerCounts>,
+    #[serde(default)]
+    timing: Option<TimingReport>,
+    #[serde(default)]
+    plan_to_drive: Option<Distribution>,
+}
+
+#[derive(Deserialize, Default)]
+struct PeerCounts {
+    id: u16,
+    sent: u64,
+    accepted: u64,
+}
+
+#[derive(Deserialize, Default)]
+struct DaemonSummary {
+    #[serde(default)]
+    failures: Vec<String>,
+    #[serde(default)]
+    timing: Option<TimingReport>,
+}
+
+fn read_json<T: serde::de::DeserializeOwned + Default>(path: &Path) -> Option<T> {
+    let text = std::fs::read_to_string(path).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+fn rows(daemon: &str, t: &TimingReport) -> Vec<TimingRow> {
+    let row = |what: &str, d: &Distribution, missed: Option<u64>| TimingRow {
+        daemon: daemon.into(),
+        what: what.into(),
+        period_s: t.period_ns as f64 * 1e-9,
+        count: d.count,
+        p50_s: d.p50_ns as f64 * 1e-9,
+        p99_s: d.p99_ns as f64 * 1e-9,
+        p999_s: d.p999_ns as f64 * 1e-9,
+        max_s: d.max_ns as f64 * 1e-9,
+        missed,
+    };
+    let mut v = vec![row("wake latency", &t.wake_latency, Some(t.missed))];
+    if let Some(c) = &t.compute {
+        v.push(row("compute", c, None));
+    }
+    v
+}
+
+/// Runs `scn` as daemons; `progress` is called about twice a second.
+pub fn run(
+    scn: &Scenario,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(&Progress),
+) -> anyhow::Result<RunResult> {
+    let wall = Instant::now();
+    let team = team::build(scn, opts.seed)?;
+    let n = team.members.len();
+    let mut layout = Layout::loopback(opts.base_port, n);
+    if opts.via_netsim {
+        layout.netsim_host = Some(IpAddr::V4(Ipv4Addr::LOCALHOST));
+    }
+    layout.rt = opts.rt;
+    layout.robotd_duration_s = Some(scn.sim.duration_s + STARTUP_S);
+    let deployment: Deployment = deploy::plan(scn, &team, opts.seed, &layout)?;
+    let dir = &opts.out;
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    deployment
+        .write(dir)
+        .with_context(|| format!("writing the daemons' files into {}", dir.display()))?;
+    let key_path = dir.join("team.key");
+    let _ = std::fs::remove_file(&key_path);
+    TeamKey::write_new(&key_path, &deploy::fresh_key())
+        .with_context(|| format!("{}: team key", key_path.display()))?;
+    let key = TeamKey::load(&key_path).with_context(|| key_path.display().to_string())?;
+
+    // The collector.
+    let collector_addr = deployment
+        .collector
+        .context("the loopback layout has a collector")?;
+    let (rx, _tx) = link::bind("telemetry", collector_addr)
+        .with_context(|| format!("telemetry collector on {collector_addr}"))?;
+    let mut roster: Vec<u16> = (1..=n as u16).collect();
+    roster.push(PLANT_ID);
+    let mut vcfg = VerifierConfig::new(1, COLLECTOR_ID, &roster);
+    // Telemetry is for the record, not for control: a late datagram is still a true sample.
+    vcfg.max_age_ns = None;
+    let verifier = Verifier::new(key, &vcfg).context("telemetry verifier")?;
+    let collected = Arc::new(Mutex::new(Collected {
+        recorder: Recorder::new(&team),
+        object: None,
+        truth: vec![None; n],
+        control: vec![ControlSample::default(); n],
+        notes_seen: vec![0; n],
+        note_times: vec![Vec::new(); n],
+        failures_seen: 0,
+        failure_times: Vec::new(),
+        last_heard: vec![None; n],
+        stopped_at: vec![None; n],
+        plant_s: 0.0,
+        anchor: None,
+    }));
+    let stop = Arc::new(AtomicBool::new(false));
+    let counts = Arc::new(link::RxCounters::default());
+    let rx_thread = {
+        let collected = collected.clone();
+        link::spawn_receiver(
+            "telemetry",
+            rx,
+            verifier,
+            MonotonicClock::new(),
+            stop.clone(),
+            counts.clone(),
+            move |_, a| {
+                if let m::Message::Telemetry(t) = &a.message {
+                    collected
+                        .lock()
+                        .unwrap_or_else(|e| e.into_inner())
+                        .on_telemetry(a.header.envelope.sender, t, Instant::now());
+                }
+            },
+        )?
+    };
+
+    let load = crate::load::Load::start(opts.load);
+
+    // The daemons, in order; their pids as soon as they run.
+    let mut children = Children(Vec::new());
+    for spec in &deployment.daemons {
+        let child = spawn(spec, dir, opts.bin_dir.as_deref())?;
+        children.0.push((spec.clone(), child, None));
+        let pids: std::collections::BTreeMap<&str, u32> = children
+            .0
+            .iter()
+            .map(|(s, c, _)| (s.name.as_str(), c.id()))
+            .collect();
+        std::fs::write(dir.join("pids.json"), serde_json::to_string_pretty(&pids)?)?;
+        if spec.program == "plant" || spec.program == "netsim" {
+            // Let the plant bind its ports before the robots drive at them.
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+
+    // Wait for the robots to finish, a signal, or the time limit.
+    let limit = scn.sim.duration_s + STARTUP_S + 10.0;
+    let finished = std::cell::Cell::new(false);
+    let last_progress = std::cell::Cell::new(Instant::now());
+    let kids = std::cell::RefCell::new(&mut children);
+    let prog = std::cell::RefCell::new(progress);
+    link::wait_for_end(Duration::from_millis(50), Some(limit), || {
+        let mut k = kids.borrow_mut();
+        let mut robots_left = 0;
+        for (spec, c, st) in k.0.iter_mut() {
+            if st.is_none()
+                && let Ok(Some(s)) = c.try_wait()
+            {
+                *st = Some(s);
+            }
+            if spec.program == "robotd" && st.is_none() {
+                robots_left += 1;
+            }
+        }
+        if last_progress.get().elapsed() >= Duration::from_millis(500) {
+            last_progress.set(Instant::now());
+            let c = collected.lock().unwrap_or_else(|e| e.into_inner());
+            let p = Progress {
+                plant_s: c.plant_s,
+                fraction: (c.plant_s / scn.sim.duration_s).min(1.0),
+                stopped: c.stopped_at.iter().flatten().count(),
+                robots: n,
+            };
+            drop(c);
+            (prog.borrow_mut())(&p);
+        }
+        let done = robots_left == 0;
+        finished.set(done);
+        done
+    })?;
+    let ended_by = if finished.get() {
+        "robots exited"
+    } else if wall.elapsed().as_secs_f64() >= limit {
+        "timeout"
+    } else {
+        "signal"
+    };
+    drop(kids);
+    let stopped_by_run = stop_all(&mut children);
+    drop(load);
+    stop.store(true, Ordering::Relaxed);
+    let _ = rx_thread.join();
+
+    // Summaries.
+    let c = Arc::try_unwrap(collected)
+        .map_err(|_| anyhow::anyhow!("the collector thread still holds its state"))?
+        .into_inner()
+        .unwrap_or_else(|e| e.into_inner());
+    let start = wall;
+    let since = |i: Option<Instant>| i.map(|t| t.duration_since(start).as_secs_f64());
+    let mut file = RunFile {
+        ended_by: ended_by.into(),
+        last_heard_s: c.last_heard.iter().map(|&t| since(t)).collect(),
+        stopped_s: c.stopped_at.iter().map(|&t| since(t)).collect(),
+        telemetry_accepted: counts.accepted.load(Ordering::Relaxed),
+        telemetry_rejected: counts.rejected.load(Ordering::Relaxed),
+        load: opts.load,
+        ..RunFile::default()
+    };
+    let mut events = Vec::new();
+    for (spec, child, st) in &children.0 {
+        let st = *st;
+        let code = st.and_then(|s| s.code());
+        let signal = st.and_then(|s| std::os::unix::process::ExitStatusExt::signal(&s));
+        file.processes.push(ProcessOutcome {
+            name: spec.name.clone(),
+            pid: child.id(),
+            code,
+            signal,
+            stopped_by_run: stopped_by_run.contains(&spec.name),
+        });
+        if let Some(sig) = signal
+            && sig != libc::SIGTERM
+        {
+            events.push(Event {
+                t: c.plant_s,
+                robot: spec.member.unwrap_or(0),
+                kind: "process".into(),
+                detail: format!("{} ended by signal {sig}", spec.name),
+            });
+        }
+    }
+
+    let mut handovers = Vec::new();
+    let mut stops = vec![None; n];
+    let mut oldest = vec![0.0; n];
+    let mut stop_reason = None;
+    let mut summaries = Vec::new();
+    for (i, mb) in team.members.iter().enumerate() {
+        let s: RobotdSummary =
+            read_json(&dir.join(format!("robotd-{}.json", mb.name))).unwrap_or_default();
+        for (k, note) in s.notes.iter().enumerate() {
+            let t = c.note_times[i].get(k).copied().unwrap_or(note.t);
+            if note.handover {
+                handovers.push(t);
+            }
+            if let Some((r, _)) = &note.stop {
+                stop_reason.get_or_insert_with(|| r.clone());
+            }
+            events.push(Event {
+                t,
+                robot: (i + 1) as u16,
+                kind: note.kind.clone(),
+                detail: format!("{} {}", mb.name, note.detail),
+            });
+        }
+        stops[i] = s.stop_reason.clone().zip(s.stop_member);
+        oldest[i] = s.oldest_plan_s;
+        let name = format!("robotd-{}", mb.name);
+        if let Some(t) = &s.timing {
+            file.timing.extend(rows(&name, t));
+        }
+        if let Some(d) = &s.plan_to_drive {
+            file.timing.push(TimingRow {
+                daemon: name,
+                what: "plan to drive".into(),
+                period_s: 0.0,
+                count: d.count,
+                p50_s: d.p50_ns as f64 * 1e-9,
+                p99_s: d.p99_ns as f64 * 1e-9,
+                p999_s: d.p999_ns as f64 * 1e-9,
+                max_s: d.max_ns as f64 * 1e-9,
+                missed: None,
+            });
+        }
+        summaries.push(s);
+    }
+    let plant: DaemonSummary = read_json(&dir.join("plant.json")).unwrap_or_default();
+    if let Some(t) = &plant.timing {
+        file.timing.extend(rows("plant", t));
+    }
+    for spec in deployment.daemons.iter().filter(|d| d.program == "arm-fw") {
+        let s: DaemonSummary =
+            read_json(&dir.join(format!("{}.json", spec.name))).unwrap_or_default();
+        if let Some(t) = &s.timing {
+            file.timing.extend(rows(&spec.name, t));
+        }
+    }
+    let failure = plant.failures.first().map(|f| {
+        (
+            c.failure_times.first().copied().unwrap_or(c.plant_s),
+            f.clone(),
+        )
+    });
+    for (k, f) in plant.failures.iter().enumerate() {
+        events.push(Event {
+            t: c.failure_times.get(k).copied().unwrap_or(c.plant_s),
+            robot: 0,
+            kind: "failure".into(),
+            detail: f.clone(),
+        });
+    }
+    let mut links = Vec::new();
+    for (i, si) in summaries.iter().enumerate() {
+        for (j, sj) in summaries.iter().enumerate().filter(|&(j, _)| j != i) {
+            let (from, to) = ((i + 1) as u16, (j + 1) as u16);
+            let sent = si.peers.iter().find(|p| p.id == to).map_or(0, |p| p.sent);
+            let accepted = sj.peers.iter().find(|p| p.id == from).map_or(0, |p| p.accepted);
+            links.push(LinkStats {
+                from,
+                to,
+                sent,
+                lost: sent.saturating_sub(accepted),
+                accepted,
+                rejected: 0,
+            });
+        }
+    }
+    let outcome = Outcome {
+        duration_s: c.plant_s,
+        failure,
+        events,
+        handovers,
+        stops,
+        stop_reason,
+        oldest_plan_s: oldest,
+        links,
+        wall_s: wall.elapsed().as_secs_f64(),
+    };
+    let mut record = c.recorder.finish(scn, opts.seed, outcome);
+    record.timing = file.timing.clone();
+    std::fs::write(dir.join("run.json"), serde_json::to_string_pretty(&file)?)
+        .with_context(|| format!("{}: run.json", dir.display()))?;
+    if record.object.is_empty() {
+        bail!(
+            "no telemetry arrived from the plant (see {}/plant.log)",
+            dir.display()
+        );
+    }
+    Ok(RunResult { record, file })
+}
+
+/// SIGTERM to every running child, SIGKILL to those still running after [`GRACE`]; returns
+/// the names of the children it stopped.
+fn stop_all(children: &mut Children) -> Vec<String> {
+    let mut stopped = Vec::new();
+    for (spec, c, st) in &mut children.0 {
+        if st.is_none() {
+            signal_child(c.id(), libc::SIGTERM);
+            stopped.push(spec.name.clone());
+        }
+    }
+    let deadline = Instant::now() + GRACE;
+    loop {
+        let mut running = 0;
+        for (_, c, st) in &mut children.0 {
+            if st.is_none() {
+                match c.try_wait() {
+                    Ok(Some(s)) => *st = Some(s),
+                    _ => running += 1,
+                }
+            }
+        }
+        if running == 0 || Instant::now() >= deadline {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    for (_, c, st) in &mut children.0 {
+        if st.is_none() {
+            let _ = c.kill();
+            *st = c.wait().ok();
+        }
+    }
+    stopped
+}
+
+/// The timing rows as a text table, times in microseconds.
+pub fn timing_table(rows: &[TimingRow]) -> String {
+    let mut out = format!(
+        "{:<16} {:<14} {:>9} {:>8} {:>8} {:>8} {:>9} {:>8} {:>7}\n",
+        "daemon", "what", "period ms", "count", "p50 us", "p99 us", "p99.9 us", "max us", "missed"
+    );
+    for r in rows {
+        out += &format!(
+            "{:<16} {:<14} {:>9.1} {:>8} {:>8.0} {:>8.0} {:>9.0} {:>8.0} {:>7}\n",
+            r.daemon,
+            r.what,
+            r.period_s * 1e3,
+            r.count,
+            r.p50_s * 1e6,
+            r.p99_s * 1e6,
+            r.p999_s * 1e6,
+            r.max_s * 1e6,
+            r.missed.map_or("-".to_string(), |m| m.to_string())
+        );
+    }
+    out
+}
