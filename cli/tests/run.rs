@@ -1,0 +1,210 @@
+//! `palanquin run`: the paper's experiments as real daemons (plant, arm-fw, robotd, netsim)
+//! over real UDP on loopback, each a child process.
+//!
+//! exp1, exp3 (handover on the real bus) and exp6 (three robots, the board) must succeed as
+//! they do in `sim`, and again with netsim on every team-bus link dropping 20 % of the
+//! datagrams in bursts (Gilbert-Elliott: p = 0.125, r = 0.5, every datagram lost in the bad
+//! state; mean burst 2 datagrams). With that loss the peer timeout is 0.5 s, as
+//! scenarios/exp1_wifi.toml has it: 0.25 s is 12 bus periods, and bursts that long come about
+//! once in ten runs of this model (a stop for a peer that is only unlucky).
+//! exp1 also runs with robot B's clock two hours ahead and 200 ppm fast (an unsynchronised
+//! machine): each robotd estimates the other's offset from the bus traffic.
+//! The tests assert outcomes only (success, stop reasons, files), never timing.
+
+mod common;
+
+use common::{RunDir, base_port, bin_dir, json, logs, turn};
+use palanquin_cli::run::{RunOptions, RunResult, run};
+use palanquin_cli::scenario::{self, Scenario};
+use std::path::Path;
+
+/// 20 % loss in bursts on every link between `names`, both ways.
+fn bursty_loss(names: &[&str]) -> palanquin_netsim::NetworkConfig {
+    let mut text = String::from("[network]\nseed = 5\n");
+    for (i, a) in names.iter().enumerate() {
+        for b in &names[i + 1..] {
+            text += &format!(
+                "[[network.links]]\nname = \"{a}-{b}\"\na = \"{a}\"\nb = \"{b}\"\n\
+                 [network.links.both.impairment]\n\
+                 loss = {{ model = \"gemodel\", p = 0.125, r = 0.5, one_minus_h = 1.0, \
+                 one_minus_k = 0.0 }}\n"
+            );
+        }
+    }
+    palanquin_netsim::NetworkConfig::from_toml_str(&text).expect("a valid network")
+}
+
+fn load(name: &str) -> Scenario {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(name);
+    scenario::load(&p).expect("scenario loads")
+}
+
+fn run_team(scn: &Scenario, dir: &RunDir, slot: u16, via_netsim: bool) -> RunResult {
+    let opts = RunOptions {
+        out: dir.0.clone(),
+        seed: scn.sim.seed,
+        via_netsim,
+        rt: None,
+        load: 0,
+        base_port: base_port(slot),
+        bin_dir: Some(bin_dir()),
+    };
+    run(scn, &opts, &mut |_| {}).unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)))
+}
+
+fn assert_success(r: &RunResult, dir: &RunDir) {
+    let s = &r.record.summary;
+    assert!(
+        s.success,
+        "{}: {:?} at {:?}; stop {:?}\n{}",
+        s.scenario,
+        s.failure,
+        s.failure_time,
+        s.stop_reason,
+        logs(&dir.0)
+    );
+    assert_eq!(s.stop_reason.as_deref(), Some("TaskComplete"));
+    assert_eq!(r.file.ended_by, "robots exited", "every robotd ended itself");
+    for p in &r.file.processes {
+        if p.name.starts_with("robotd") {
+            assert_eq!(p.code, Some(0), "{}: exit 0 = task complete", p.name);
+        } else {
+            // Stopped by SIGTERM at the end: they exit 0 after writing their summaries.
+            assert!(p.stopped_by_run, "{} ran to the end", p.name);
+            assert_eq!(p.code, Some(0), "{} exits cleanly on SIGTERM", p.name);
+        }
+    }
+}
+
+#[test]
+fn exp1_runs_as_daemons_with_an_unsynchronised_clock() {
+    let _t = turn();
+    let dir = RunDir::new("run-exp1");
+    let mut scn = load("exp1.toml");
+    let b = scn
+        .members
+        .iter_mut()
+        .find(|m| m.name == "B")
+        .expect("exp1 configures B");
+    b.clock_offset_s = 7200.0;
+    b.clock_drift_ppm = 200.0;
+    let r = run_team(&scn, &dir, 0, false);
+    assert_success(&r, &dir);
+    let s = &r.record.summary;
+    assert!(s.distance_carried_m > 5.5, "carried {}", s.distance_carried_m);
+    // The same report as sim: series, events, every file.
+    palanquin_report::report::write_run(&dir.0, &r.record).expect("the report writes");
+    for f in ["summary.json", "report.html", "run.json", "robot-B.csv", "object.csv"] {
+        assert!(dir.0.join(f).exists(), "{f} written");
+    }
+    let expected = s.duration_s * scn.sim.record_rate_hz;
+    let got = r.record.series[1].len() as f64;
+    assert!(
+        got > 0.8 * expected,
+        "B sampled at the record rate: {got} of {expected} samples"
+    );
+    assert!(r.record.events.iter().any(|e| e.kind == "stop"));
+    // Every loop reported its timing; the follower measured plan-to-drive latency.
+    for d in ["plant", "arm-fw-B", "robotd-A", "robotd-B"] {
+        assert!(
+            r.file
+                .timing
+                .iter()
+                .any(|t| t.daemon == d && t.what == "wake latency" && t.count > 100),
+            "{d} timing in {:?}",
+            r.file.timing
+        );
+    }
+    // Each robot estimates the other's clock offset (ours minus theirs plus the minimum
+    // delay): about -2 h for A, +2 h for B, plus the drift: B's clock is the host's
+    // CLOCK_MONOTONIC scaled by 1 + 200 ppm, so it is ahead by 200 ppm of the host's uptime.
+    let drift_s = 200e-6 * palanquin_rt::monotonic_now_ns() as f64 * 1e-9;
+    for (name, expect) in [("A", -7200.0 - drift_s), ("B", 7200.0 + drift_s)] {
+        let s = json(&dir.0, &format!("robotd-{name}.json"));
+        let est = s["peer_offsets_ns"][0][1].as_f64().expect("an offset estimate") * 1e-9;
+        assert!(
+            (est - expect).abs() < 1.0,
+            "robotd {name}: offset {est} s, expected {expect} s"
+        );
+    }
+}
+
+#[test]
+fn exp1_runs_with_bursty_loss_on_the_bus() {
+    let _t = turn();
+    let dir = RunDir::new("run-exp1-loss");
+    let mut scn = load("exp1.toml");
+    scn.network = Some(bursty_loss(&["A", "B"]));
+    scn.task.peer_timeout_s = 0.5;
+    let r = run_team(&scn, &dir, 1, true);
+    assert_success(&r, &dir);
+    let links = &r.record.summary.links;
+    let (sent, lost): (u64, u64) = links.iter().fold((0, 0), |a, l| (a.0 + l.sent, a.1 + l.lost));
+    let rate = lost as f64 / sent.max(1) as f64;
+    assert!(
+        (0.12..0.30).contains(&rate),
+        "netsim dropped {lost} of {sent} ({rate:.3}); expected about 20 %"
+    );
+    // The follower's plan-to-drive latency was measured on the shared host clock.
+    assert!(
+        r.file
+            .timing
+            .iter()
+            .any(|t| t.what == "plan to drive" && t.count > 100),
+        "{:?}",
+        r.file.timing
+    );
+}
+
+#[test]
+fn exp3_hands_over_on_the_real_bus_also_with_bursty_loss() {
+    let _t = turn();
+    for (slot, lossy) in [(2, false), (3, true)] {
+        let dir = RunDir::new(if lossy { "run-exp3-loss" } else { "run-exp3" });
+        let mut scn = load("exp3.toml");
+        if lossy {
+            scn.network = Some(bursty_loss(&["A", "B"]));
+            scn.task.peer_timeout_s = 0.5;
+        }
+        let r = run_team(&scn, &dir, slot, lossy);
+        assert_success(&r, &dir);
+        assert!(
+            !r.record.summary.handovers_s.is_empty(),
+            "lossy {lossy}: the lead passed to B and back\n{}",
+            logs(&dir.0)
+        );
+        assert!(
+            r.record.summary.min_clearance_m.is_some_and(|c| c > 0.0),
+            "lossy {lossy}: clear of the obstacle: {:?}",
+            r.record.summary.min_clearance_m
+        );
+    }
+}
+
+#[test]
+fn exp6_carries_the_board_with_three_daemons_also_with_bursty_loss() {
+    let _t = turn();
+    for (slot, lossy) in [(4, false), (5, true)] {
+        let dir = RunDir::new(if lossy { "run-exp6-loss" } else { "run-exp6" });
+        let mut scn = load("exp6.toml");
+        if lossy {
+            scn.network = Some(bursty_loss(&["A", "B", "C"]));
+            scn.task.peer_timeout_s = 0.5;
+        }
+        let r = run_team(&scn, &dir, slot, lossy);
+        assert_success(&r, &dir);
+        assert_eq!(r.record.robots.len(), 3);
+        let bending = r
+            .record
+            .object
+            .iter()
+            .map(|o| o.bending_ratio)
+            .fold(0.0, f64::max);
+        assert!(
+            bending > 0.0 && bending < 1.0,
+            "lossy {lossy}: the board bent ({bending}) and did not break"
+        );
+    }
+}
