@@ -405,7 +405,7 @@ pub fn plan(
             },
             arm_fw: active.map(|_| ArmFwLink {
                 addr: layout.at(host(i), fw(i)),
-                state_timeout_ns: 100_000_000,
+                state_timeout_ns: 200_000_000,
             }),
             detects_obstacles: mb.detects,
             exit_after_stop_s: 1.0,

@@ -54,11 +54,29 @@ pub fn rotate(v: [f64; 2], angle: f64) -> [f64; 2] {
     [c * v[0] - s * v[1], s * v[0] + c * v[1]]
 }
 
-/// Wraps an angle to `(-pi, pi]`.
+/// Wraps an angle to `(-pi, pi]`. An angle already in range is returned unchanged (bit for
+/// bit), one a turn out is shifted by one `2 pi`; only others pay for the remainder (`fmod`,
+/// which was a visible share of the controllers' cost at the sim's rates).
 pub fn wrap_angle(a: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
-    let r = (a + PI).rem_euclid(TAU) - PI;
-    if r <= -PI { r + TAU } else { r }
+    if a > -PI && a <= PI {
+        return a;
+    }
+    let r = if a > PI && a <= PI + TAU {
+        a - TAU
+    } else if a <= -PI && a > -PI - TAU {
+        a + TAU
+    } else {
+        (a + PI).rem_euclid(TAU) - PI
+    };
+    // Rounding of the shift can land on the open end.
+    if r <= -PI {
+        r + TAU
+    } else if r > PI {
+        r - TAU
+    } else {
+        r
+    }
 }
 
 /// Converts a point of the arm frame of PAPER.md (x to the right, y along the heading) into the
@@ -97,6 +115,29 @@ mod tests {
             let k = ((a - w) / std::f64::consts::TAU).round();
             prop_assert!((k * std::f64::consts::TAU - (a - w)).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn wrap_keeps_in_range_angles_and_lands_strictly_inside_at_the_ends() {
+        use std::f64::consts::{PI, TAU};
+        for a in [0.1, -0.1, PI, 3.0, -3.0, 1e-300] {
+            assert_eq!(wrap_angle(a).to_bits(), a.to_bits(), "{a}");
+        }
+        for a in [
+            -PI,
+            PI + TAU,
+            -PI - TAU,
+            3.0 * PI,
+            -3.0 * PI,
+            1e6,
+            -1e6,
+            PI + 1e-15,
+        ] {
+            let w = wrap_angle(a);
+            assert!(w > -PI && w <= PI, "{a} -> {w}");
+        }
+        assert_eq!(wrap_angle(-PI), PI);
+        assert!((wrap_angle(1.5 * PI) + 0.5 * PI).abs() < 1e-15);
     }
 
     #[test]

@@ -180,7 +180,13 @@ impl Profile {
             0.0
         };
         let tau = (t - self.t[i]).max(0.0);
-        let speed = (v0 + a * tau).max(0.0);
+        // At a segment's end the speed is its end speed exactly (the profile ends at rest,
+        // not at a rounding residue of v0 + a tau).
+        let speed = if t >= self.t[i + 1] {
+            v1
+        } else {
+            (v0 + a * tau).max(0.0)
+        };
         let s = (pts[i].s + v0 * tau + 0.5 * a * tau * tau).min(pts[i + 1].s);
         let p = self.path.at(s);
         let (sn, cs) = p.pose.theta.sin_cos();

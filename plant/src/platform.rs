@@ -129,7 +129,12 @@ impl Platform {
         self.pose = integrate_twist_sc(self.pose, self.sc[0], self.sc[1], self.twist, dt);
         // Incremental rotation by this step's turn (exact sin_cos every SC_RESYNC updates):
         // two libm calls per platform and step were a tenth of the plant's cost.
-        advance_sc(&mut self.sc, &mut self.sc_age, self.twist[2] * dt, self.pose[2]);
+        advance_sc(
+            &mut self.sc,
+            &mut self.sc_age,
+            self.twist[2] * dt,
+            self.pose[2],
+        );
         self.drive_twist
     }
 

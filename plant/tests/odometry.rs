@@ -263,11 +263,14 @@ fn trajectory_fingerprint(platform: PlatformConfig) -> u64 {
 /// With every error zero the drive executes the limited, lagged command exactly, as it did
 /// before actuation went through the wheels: the fingerprints were recorded from the model
 /// in which the platform executed its commanded twist directly (odometry errors only
-/// corrupting the dead reckoning).
+/// corrupting the dead reckoning), and re-pinned once, deliberately, when platform and
+/// odometry headings moved from an exact `sin_cos` per step to the incremental rotation
+/// (`math::advance_sc`, exact every 256 steps) for speed: that changes the last bits of the
+/// poses, not the model, and the zero-error execution stays bit for bit the command's.
 #[test]
 fn zero_errors_leave_the_trajectories_bit_identical() {
     let diff = trajectory_fingerprint(PlatformConfig::labmate());
     let omni = trajectory_fingerprint(PlatformConfig::xr4000());
-    assert_eq!(diff, 0x0a56_fef9_8fe6_e9fb, "diff drive: {diff:#018x}");
-    assert_eq!(omni, 0x47ea_ba31_19fb_174a, "omni: {omni:#018x}");
+    assert_eq!(diff, 0x6987_3957_d149_1e7a, "diff drive: {diff:#018x}");
+    assert_eq!(omni, 0x73c1_e217_0f30_1599, "omni: {omni:#018x}");
 }

@@ -5,6 +5,8 @@
 //! the datagram length, the MAC (before looking at the payload), then decodes the payload,
 //! refusing unknown enum tags, over-long lists, trailing bytes and non-finite floats.
 //! Team, roster, sequence, epoch and age are the stateful [`Verifier`](crate::Verifier)'s job.
+//! Plan and Status payloads, the bus's steady traffic, take a hand-written path that writes
+//! and reads bincode's exact bytes (tested against it) and hands every other case to bincode.
 
 use crate::header::{Envelope, HEADER_LEN, Header, PROTOCOL_VERSION};
 use crate::key::TeamKey;
@@ -49,7 +51,7 @@ pub enum EncodeError {
 }
 
 /// Checks that apply to both directions: finite floats and consistent fields.
-fn validate(msg: &Message) -> Result<(), PayloadError> {
+pub(crate) fn validate(msg: &Message) -> Result<(), PayloadError> {
     if let Some(field) = msg.non_finite() {
         return Err(PayloadError::NonFinite { field });
     }
@@ -65,7 +67,7 @@ fn validate(msg: &Message) -> Result<(), PayloadError> {
 }
 
 /// Encodes `msg` with the header fields `env`, sealed with `key`, into `out`. Returns the
-/// datagram length. Does not allocate.
+/// datagram length. Does not allocate. On an error `out` may hold part of a datagram.
 pub fn encode(
     env: &Envelope,
     msg: &Message,
@@ -73,18 +75,28 @@ pub fn encode(
     out: &mut [u8],
 ) -> Result<usize, EncodeError> {
     let kind = msg.kind();
-    validate(msg).map_err(|error| EncodeError::Invalid { kind, error })?;
     let too_small = EncodeError::BufferTooSmall {
         available: out.len(),
         kind,
     };
     let cap = out.len().min(MAX_DATAGRAM);
-    if cap < HEADER_LEN + MAC_LEN {
-        return Err(too_small);
-    }
-    let n = msg
-        .encode_payload(&mut out[HEADER_LEN..cap - MAC_LEN])
-        .map_err(|_| too_small)?;
+    // The hot kinds' fast encoder writes only valid messages that fit; anything else takes
+    // the checks and bincode, which decide the error.
+    let fast = match out.get_mut(HEADER_LEN..cap.saturating_sub(MAC_LEN)) {
+        Some(payload) => crate::fast_codec::try_encode(msg, payload),
+        None => None,
+    };
+    let n = match fast {
+        Some(n) => n,
+        None => {
+            validate(msg).map_err(|error| EncodeError::Invalid { kind, error })?;
+            if cap < HEADER_LEN + MAC_LEN {
+                return Err(too_small);
+            }
+            msg.encode_payload(&mut out[HEADER_LEN..cap - MAC_LEN])
+                .map_err(|_| too_small)?
+        }
+    };
     let header = Header {
         version: PROTOCOL_VERSION,
         kind,
@@ -143,14 +155,23 @@ pub(crate) fn decode_body(header: &Header, datagram: &[u8]) -> Result<Message, R
         len: datagram.len(),
         expected: end + MAC_LEN,
     })?;
-    let (msg, used) =
-        Message::decode_payload(header.kind, payload).map_err(|e| bad(payload_error(e)))?;
+    // The hot kinds' fast decoder accepts only what the validation below would accept.
+    let (msg, used, valid) = match crate::fast_codec::try_decode(header.kind, payload) {
+        Some((msg, used)) => (msg, used, true),
+        None => {
+            let (msg, used) =
+                Message::decode_payload(header.kind, payload).map_err(|e| bad(payload_error(e)))?;
+            (msg, used, false)
+        }
+    };
     if used != payload.len() {
         return Err(bad(PayloadError::TrailingBytes {
             count: payload.len() - used,
         }));
     }
-    validate(&msg).map_err(bad)?;
+    if !valid {
+        validate(&msg).map_err(bad)?;
+    }
     Ok(msg)
 }
 

@@ -70,11 +70,14 @@
 //! checks, restarts, epochs, maximum age), [`reject`] rejection reasons and their IEC 61784-3
 //! mapping, [`clock`] clocks and offset estimation, [`incarnation`] boot counter, [`link`]
 //! UDP sockets, publisher and subscriber, [`loopback`] the end-to-end exchange, [`sizes`] the
-//! largest message of each kind, [`fuzzing`] the body of the fuzz target.
+//! largest message of each kind, [`fuzzing`] the body of the fuzz target; a private
+//! `fast_codec` writes and reads the hot Plan and Status payloads without bincode's generic
+//! reader and writer (the same bytes).
 
 pub mod bounded;
 pub mod clock;
 pub mod codec;
+mod fast_codec;
 pub mod fuzzing;
 pub mod header;
 pub mod incarnation;

@@ -7,8 +7,10 @@
 //!
 //! Defined safe behaviour:
 //! - before the first set point: passive mode (the arm holds its actuators and reports);
-//! - **robotd silent** (no set point for `setpoint_timeout_s`): the last set point stays in
-//!   force, so the object stays squeezed (releasing it would drop it); ArmState carries
+//! - **robotd silent** (no set point for `setpoint_timeout_s`): the arm holds the last set
+//!   point's squeeze under force control (its preload, or f_des in force mode), so the object
+//!   stays squeezed while the platforms brake on their own and drift by centimetres (the
+//!   stiffness law would lose the grip; releasing it would drop the object); ArmState carries
 //!   SETPOINT_TIMEOUT so the team can stop;
 //! - **plant silent** (no sensors for `plant_timeout_s`): the controller is not stepped on
 //!   stale data; the last actuator command is re-sent (the actuators hold) and ArmState carries
@@ -26,7 +28,8 @@ use anyhow::Context;
 use clap::Parser;
 use config::{ARM_FW_ID_BASE, ArmFwConfig, PLANT_ID, load_toml};
 use palanquin_arm_fw::{
-    ArmControlConfig, ArmController, ArmFlags, ArmGeometry, ArmReport, ArmSensors, ArmSetpoint,
+    ArmControlConfig, ArmController, ArmFlags, ArmGeometry, ArmMode, ArmReport, ArmSensors,
+    ArmSetpoint,
 };
 use palanquin_proto::message as m;
 use palanquin_proto::{Clock, MonotonicClock, Sealer, TeamKey, Verifier, VerifierConfig};
@@ -51,7 +54,7 @@ Daemon file (--config), every key:
   loop_rate_hz = 500            # control loop (default 500)
   state_rate_hz = 100           # ArmState (default 100)
   plant_timeout_s = 0.05        # sensors older: hold actuators, flag SENSOR
-  setpoint_timeout_s = 0.1      # set point older: keep it, flag SETPOINT_TIMEOUT
+  setpoint_timeout_s = 0.1      # set point older: hold its squeeze (force control), flag SETPOINT_TIMEOUT
   [geometry]                    # optional; default the testbed arm. Keys as the plant's
   base = [[0.034, 0.265], [0.474, 0.265], [-0.046, 0.548]]   # active_arm.geometry:
   palm = [[-0.12, -0.02], [0.12, -0.02], [0.0, -0.02]]       # m, N/m, m/s
@@ -248,15 +251,34 @@ struct Firmware {
     summary: Arc<Mutex<Summary>>,
 }
 
+/// What the arm does while its robotd is silent: force control at the set point's squeeze
+/// (f_des in force mode, the preload otherwise), so the object stays squeezed while the
+/// platforms brake on their own (the motor watchdog) and drift apart or together by
+/// centimetres, which the stiffness law would turn into a lost or crushing grip. A passive set
+/// point stays passive.
+fn hold_squeeze(sp: &ArmSetpoint) -> ArmSetpoint {
+    let squeeze = match sp.mode {
+        ArmMode::Force => sp.f_des,
+        ArmMode::Stiffness => sp.preload,
+        ArmMode::Passive => return *sp,
+    };
+    ArmSetpoint {
+        mode: ArmMode::Force,
+        f_des: squeeze,
+        ..*sp
+    }
+}
+
 impl Firmware {
     fn tick(&mut self, index: u64, woke_ns: u64) -> Control {
         let now = self.clock.now_ns();
         let sp_sample = self.setpoints.latest();
         let sp_stale = sp_sample.is_none_or(|s| s.age_ns(now) > self.setpoint_timeout_ns);
-        // Before the first set point: passive (hold and report). After: the newest one, even
-        // if stale (see the module docs).
+        // Before the first set point: passive (hold and report). After: the newest one; when
+        // it is stale, its squeeze under force control (see the module docs).
         let sp = sp_sample.map_or(ArmSetpoint::passive(&self.geometry), |s| {
-            wire::setpoint_from_wire(&s.value)
+            let sp = wire::setpoint_from_wire(&s.value);
+            if sp_stale { hold_squeeze(&sp) } else { sp }
         });
         let fresh = self
             .sensors

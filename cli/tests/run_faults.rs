@@ -1,0 +1,208 @@
+//! Faults in `palanquin run`: a follower's robotd killed (-9) mid-task, an arm-fw killed, a
+//! team-bus partition longer than the plan horizon, and SIGTERM to `palanquin run` itself.
+//!
+//! Each kill is injected from the run's progress callback once the team is carrying (plant
+//! time > 6 s), with SIGKILL: no goodbye from the victim. Outcomes asserted: who stops, why,
+//! that the report names the reason, and how soon the others stop after the victim's last
+//! datagram (run.json: the collector hears every robotd's telemetry at 50 Hz, so each time is
+//! known to 20 ms; the bound asserted is the issue's 300 ms plus those 2 x 20 ms).
+
+mod common;
+
+use common::{RunDir, base_port, bin_dir, json, logs, turn};
+use palanquin_cli::run::{RunOptions, RunResult, run};
+use palanquin_cli::scenario::{self, Scenario};
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn load(name: &str) -> Scenario {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(name);
+    scenario::load(&p).expect("scenario loads")
+}
+
+fn pid_of(dir: &Path, daemon: &str) -> u32 {
+    json(dir, "pids.json")[daemon]
+        .as_u64()
+        .unwrap_or_else(|| panic!("{daemon} in pids.json")) as u32
+}
+
+/// Runs `scn`, sending SIGKILL to `victim` once plant time passes 6 s.
+fn run_and_kill(scn: &Scenario, dir: &RunDir, slot: u16, victim: Option<&str>, netsim: bool) -> RunResult {
+    let opts = RunOptions {
+        out: dir.0.clone(),
+        seed: scn.sim.seed,
+        via_netsim: netsim,
+        rt: None,
+        load: 0,
+        base_port: base_port(slot),
+        bin_dir: Some(bin_dir()),
+    };
+    let mut killed = false;
+    let out = dir.0.clone();
+    run(scn, &opts, &mut |p| {
+        if let Some(v) = victim
+            && !killed
+            && p.plant_s > 6.0
+        {
+            let pid = pid_of(&out, v);
+            let _ = Command::new("kill").args(["-KILL", &pid.to_string()]).status();
+            killed = true;
+        }
+    })
+    .unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)))
+}
+
+fn exit_code(r: &RunResult, name: &str) -> Option<i32> {
+    r.file.processes.iter().find(|p| p.name == name).and_then(|p| p.code)
+}
+
+fn failures(dir: &Path) -> serde_json::Value {
+    json(dir, "plant.json")["failures"].clone()
+}
+
+#[test]
+fn killing_a_followers_robotd_stops_the_team_within_300_ms_and_holds_the_object() {
+    let _t = turn();
+    let dir = RunDir::new("fault-robotd");
+    let scn = load("exp1.toml");
+    let r = run_and_kill(&scn, &dir, 0, Some("robotd-B"), false);
+    let ctx = logs(&dir.0);
+    let s = &r.record.summary;
+    assert!(!s.success, "the task cannot complete without B");
+    assert_eq!(exit_code(&r, "robotd-A"), Some(1), "A stopped, not complete\n{ctx}");
+    let a = json(&dir.0, "robotd-A.json");
+    assert_eq!(a["stop_reason"], "PeerLost", "{a}\n{ctx}");
+    assert_eq!(a["stop_member"], 2);
+    // The report names the reason and the kill.
+    let why = s.failure.clone().unwrap_or_default();
+    assert!(why.contains("PeerLost") && why.contains("member 2"), "failure: {why}");
+    assert!(
+        r.record
+            .events
+            .iter()
+            .any(|e| e.kind == "process" && e.detail.contains("robotd-B") && e.detail.contains('9')),
+        "the kill is an event: {:?}",
+        r.record.events
+    );
+    let last_b = r.file.last_heard_s[1].expect("B was heard");
+    let stop_a = r.file.stopped_s[0].expect("A stopped");
+    let after = stop_a - last_b;
+    eprintln!("A stopped {:.0} ms after B's last datagram", after * 1e3);
+    assert!(
+        (0.0..0.34).contains(&after),
+        "A stopped {after:.3} s after B's last datagram\n{ctx}"
+    );
+    let f = failures(&dir.0);
+    assert_eq!(f.as_array().map(Vec::len), Some(0), "the object was held: {f}\n{ctx}");
+}
+
+#[test]
+fn killing_an_arm_firmware_makes_its_robotd_stop_the_team() {
+    let _t = turn();
+    let dir = RunDir::new("fault-armfw");
+    let scn = load("exp1.toml");
+    let r = run_and_kill(&scn, &dir, 1, Some("arm-fw-B"), false);
+    let ctx = logs(&dir.0);
+    for name in ["A", "B"] {
+        assert_eq!(exit_code(&r, &format!("robotd-{name}")), Some(1), "{name}\n{ctx}");
+        let j = json(&dir.0, &format!("robotd-{name}.json"));
+        assert_eq!(j["stop_reason"], "LinkDown", "robotd {name}: {j}\n{ctx}");
+        assert_eq!(j["stop_member"], 2);
+    }
+    let f = failures(&dir.0);
+    assert_eq!(f.as_array().map(Vec::len), Some(0), "the object was held: {f}\n{ctx}");
+}
+
+#[test]
+fn a_bus_partition_longer_than_the_plan_horizon_is_a_controlled_stop() {
+    let _t = turn();
+    let dir = RunDir::new("fault-partition");
+    let mut scn = load("exp1.toml");
+    // 3 s without a datagram either way, from 6 s: longer than the plan's 2 s horizon.
+    scn.network = Some(
+        palanquin_netsim::NetworkConfig::from_toml_str(
+            "[network]\nseed = 3\n[[network.links]]\nname = \"A-B\"\na = \"A\"\nb = \"B\"\n\
+             [[network.links.both.timeline]]\nat_s = 6.0\nduration_s = 3.0\npartition = true\n",
+        )
+        .expect("a valid network"),
+    );
+    let r = run_and_kill(&scn, &dir, 2, None, true);
+    let ctx = logs(&dir.0);
+    for name in ["A", "B"] {
+        assert_eq!(exit_code(&r, &format!("robotd-{name}")), Some(1), "{name}\n{ctx}");
+        let j = json(&dir.0, &format!("robotd-{name}.json"));
+        let why = j["stop_reason"].as_str().unwrap_or("");
+        assert!(
+            why == "PeerLost" || why == "PlanHorizonExhausted",
+            "robotd {name}: {j}\n{ctx}"
+        );
+    }
+    let f = failures(&dir.0);
+    assert_eq!(f.as_array().map(Vec::len), Some(0), "the object was held: {f}\n{ctx}");
+}
+
+#[test]
+fn sigterm_to_palanquin_run_stops_every_daemon_and_still_writes_the_report() {
+    let _t = turn();
+    let dir = RunDir::new("fault-sigterm");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_palanquin"))
+        .args(["run", "--quiet", "--base-port"])
+        .arg(base_port(3).to_string())
+        .arg("--bin-dir")
+        .arg(bin_dir())
+        .arg("--out")
+        .arg(&dir.0)
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/exp1.toml"))
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .expect("palanquin runs");
+    // Wait until every daemon runs, then a few seconds more.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while Instant::now() < deadline {
+        let n = std::fs::read_to_string(dir.0.join("pids.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|v| v.as_object().map(|o| o.len()))
+            .unwrap_or(0);
+        if n == 4 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    std::thread::sleep(Duration::from_secs(4));
+    let pids: Vec<u32> = ["plant", "arm-fw-B", "robotd-A", "robotd-B"]
+        .iter()
+        .map(|d| pid_of(&dir.0, d))
+        .collect();
+    let _ = Command::new("kill").args(["-TERM", &child.id().to_string()]).status();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let status = loop {
+        if let Ok(Some(s)) = child.try_wait() {
+            break Some(s);
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let ctx = logs(&dir.0);
+    assert_eq!(
+        status.and_then(|s| s.code()),
+        Some(1),
+        "palanquin run exits 1 (the run did not complete)\n{ctx}"
+    );
+    for pid in pids {
+        assert!(
+            !Path::new(&format!("/proc/{pid}")).exists(),
+            "daemon {pid} outlived palanquin run\n{ctx}"
+        );
+    }
+    for f in ["summary.json", "report.html", "run.json"] {
+        assert!(dir.0.join(f).exists(), "{f} written\n{ctx}");
+    }
+    assert_eq!(json(&dir.0, "run.json")["ended_by"], "signal");
+}
