@@ -236,7 +236,10 @@ pub fn plan(
 
     // The plant.
     let mut plant = String::new();
-    let _ = writeln!(plant, "# palanquin plant: the world's hardware ports (deploy.rs).");
+    let _ = writeln!(
+        plant,
+        "# palanquin plant: the world's hardware ports (deploy.rs)."
+    );
     let _ = writeln!(plant, "key_file = \"team.key\"");
     let _ = writeln!(plant, "odometry_rate_hz = {:?}", scn.sim.control_rate_hz);
     let _ = writeln!(plant, "arm_sensors_rate_hz = {:?}", scn.sim.arm_rate_hz);
@@ -427,7 +430,10 @@ pub fn plan(
             format!("robotd-{}.json", mb.name),
         ];
         if mb.clock_offset_ns != 0 {
-            args.push(format!("--clock-offset-s={}", mb.clock_offset_ns as f64 * 1e-9));
+            args.push(format!(
+                "--clock-offset-s={}",
+                mb.clock_offset_ns as f64 * 1e-9
+            ));
         }
         if mb.clock_drift != 0.0 {
             args.push(format!("--clock-drift-ppm={}", mb.clock_drift * 1e6));
@@ -467,7 +473,13 @@ pub fn start_script(d: &Deployment) -> String {
     for (k, g) in groups.iter().enumerate() {
         let _ = writeln!(s, "group_{k}() {{ # {g}");
         for dm in d.daemons.iter().filter(|x| &x.group == g) {
-            let _ = writeln!(s, "    start {} {} {}", dm.name, dm.program, dm.args.join(" "));
+            let _ = writeln!(
+                s,
+                "    start {} {} {}",
+                dm.name,
+                dm.program,
+                dm.args.join(" ")
+            );
         }
         let _ = writeln!(s, "}}");
     }

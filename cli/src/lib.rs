@@ -6,7 +6,6 @@
 //! - [`bus`]: that bus model.
 //! - [`deploy`]: a team as daemons (files, command lines, hosts, ports).
 //! - [`run`]: `palanquin run`, the team as real daemons on loopback, and the same report.
-//! - [`load`]: CPU-bound load workers for `run --load N`.
 //! - [`metrics`]: every metric of the report, from samples of truth and controller state.
 //! - [`team`]: a scenario's team (world, member configurations, mission), shared by `sim`,
 //!   `run` and `export`.
@@ -16,7 +15,6 @@
 
 pub mod bus;
 pub mod deploy;
-pub mod load;
 pub mod metrics;
 pub mod run;
 pub mod scenario;

@@ -4,6 +4,8 @@
 //!   paper in simulation and writes `summary.json`, CSV series and `report.html`.
 //! - `palanquin run SCENARIO.toml [--out DIR] [--via-netsim] [--rt] [--load N]` runs it as
 //!   real daemons on loopback and writes the same report plus the timing of every loop.
+//! - `palanquin bench [--load N] [--rt]` measures loop wake latency against cyclictest and
+//!   bus latency against bare UDP.
 //! - `palanquin export SCENARIO.toml --out DIR [--host NAME=IP ...]` writes every daemon's
 //!   configuration and a start script for separate machines or containers.
 
@@ -46,14 +48,16 @@ enum Command {
         quiet: bool,
     },
     /// Run a scenario as real daemons (plant, arm-fw, robotd, netsim) on loopback.
-    #[command(long_about = "Starts every daemon of the scenario as a child process on \
+    #[command(
+        long_about = "Starts every daemon of the scenario as a child process on \
 loopback (ports from --base-port, see `palanquin export --help`), collects the plant's ground \
 truth and each robot's controller state from their telemetry, and writes the same report as \
 `sim` (summary.json, CSV, report.html) plus run.json (processes, exit statuses, stop timing) \
 and the timing of every daemon's loop. Ends when every robotd has exited (after the team \
 stops and is at rest), at the scenario's duration plus 30 s, or on Ctrl-C / SIGTERM; then it \
 stops the other daemons (SIGTERM, SIGKILL after 5 s) and still writes the report. Exit code \
-0 when the run succeeded, 1 when it did not, 2 on an error.")]
+0 when the run succeeded, 1 when it did not, 2 on an error."
+    )]
     Run {
         /// The scenario file (see scenarios/).
         scenario: PathBuf,
@@ -88,14 +92,27 @@ stops the other daemons (SIGTERM, SIGKILL after 5 s) and still writes the report
         #[arg(long)]
         quiet: bool,
     },
+    /// Measure control timing and bus latency against cyclictest and bare UDP, idle and
+    /// under load.
+    #[command(
+        long_about = "Measures, in one go on this machine: the wake latency of the \
+daemons' real-time loop (palanquin-rt, the code every daemon runs) against cyclictest (Debian \
+rt-tests) at the same period, policy and priority; and the team bus's one-way latency (round \
+trip / 2) through the sealed, verified link layer against a bare UDP ping-pong of the same \
+574-byte size; each idle and under --load N CPU-bound workers, ours and the baseline \
+alternating in rounds. Prints the percentiles and the ratios ours / baseline."
+    )]
+    Bench(palanquin_bench::args::BenchArgs),
     /// Write every daemon's configuration and a start script, for separate machines.
-    #[command(long_about = "Writes into --out: world.toml, plant.toml, arm-fw-NAME.toml, \
+    #[command(
+        long_about = "Writes into --out: world.toml, plant.toml, arm-fw-NAME.toml, \
 robotd-NAME.toml (netsim.toml with --netsim-host), a fresh team.key (mode 0600: copy it to \
 every machine over a secure channel) and start.sh. On each machine run `./start.sh GROUP` \
 (GROUP: plant, netsim, or a robot's name; `all` for one machine), the plant first. Binaries \
 come from $PALANQUIN_BIN or PATH. Ports from --base-port B (default 7000): B telemetry \
 collector; B+100+n plant locomotion of member n; B+110+n plant arm port; B+200+n robotd n \
-team bus; B+210+n robotd n hardware port; B+300+n arm-fw n; B+400+10n+m netsim link n to m.")]
+team bus; B+210+n robotd n hardware port; B+300+n arm-fw n; B+400+10n+m netsim link n to m."
+    )]
     Export {
         /// The scenario file.
         scenario: PathBuf,
@@ -146,6 +163,10 @@ fn stem(path: &std::path::Path) -> String {
 fn real_main() -> Result<bool> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Bench(args) => {
+            palanquin_bench::args::run_from_args(&args)?;
+            Ok(true)
+        }
         Command::Run {
             scenario: path,
             out,
@@ -169,7 +190,8 @@ fn real_main() -> Result<bool> {
                 );
                 via_netsim = true;
             }
-            let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-run", stem(&path))));
+            let out =
+                out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-run", stem(&path))));
             let opts = run::RunOptions {
                 out: out.clone(),
                 seed: seed.unwrap_or(scn.sim.seed),
@@ -331,4 +353,3 @@ fn real_main() -> Result<bool> {
         }
     }
 }
-

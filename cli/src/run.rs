@@ -429,7 +429,7 @@ pub fn run(
         )?
     };
 
-    let load = crate::load::Load::start(opts.load);
+    let load = palanquin_bench::Load::start(opts.load).context("load workers")?;
 
     // The daemons, in order; their pids as soon as they run.
     let mut children = Children(Vec::new());
@@ -610,7 +610,11 @@ pub fn run(
         for (j, sj) in summaries.iter().enumerate().filter(|&(j, _)| j != i) {
             let (from, to) = ((i + 1) as u16, (j + 1) as u16);
             let sent = si.peers.iter().find(|p| p.id == to).map_or(0, |p| p.sent);
-            let accepted = sj.peers.iter().find(|p| p.id == from).map_or(0, |p| p.accepted);
+            let accepted = sj
+                .peers
+                .iter()
+                .find(|p| p.id == from)
+                .map_or(0, |p| p.accepted);
             links.push(LinkStats {
                 from,
                 to,

@@ -13,15 +13,15 @@
 //! second, so the record shows it), or at `duration_s`.
 
 use crate::bus::{Bus, LinkModel};
-use crate::scenario::Scenario;
 use crate::metrics::{ControlSample, Outcome, Recorder, TruthRobot};
+use crate::scenario::Scenario;
 use crate::team;
-use palanquin_plant::WorldConfig;
 use palanquin_arm_fw::wire::{setpoint_from_wire, state_to_wire};
 use palanquin_arm_fw::{
     ArmControlConfig, ArmController, ArmGeometry, ArmMode, ArmReport, ArmSensors, ArmSetpoint,
 };
 use palanquin_formation::pose::Pose2;
+use palanquin_plant::WorldConfig;
 use palanquin_plant::config::EffectorConfig;
 use palanquin_plant::platform::DriveCommand;
 use palanquin_plant::world::{RobotInput, StepOutput, World};
@@ -72,7 +72,6 @@ impl Robot {
             as u64
     }
 }
-
 
 /// Runs `scn` with `seed`; `progress` is called with the fraction of `duration_s` done.
 pub fn run(
@@ -362,7 +361,11 @@ pub fn run(
         handovers,
         stops: robots
             .iter()
-            .map(|r| r.core.stopped().map(|(reason, m)| (format!("{reason:?}"), m)))
+            .map(|r| {
+                r.core
+                    .stopped()
+                    .map(|(reason, m)| (format!("{reason:?}"), m))
+            })
             .collect(),
         stop_reason,
         oldest_plan_s: robots

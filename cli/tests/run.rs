@@ -66,7 +66,10 @@ fn assert_success(r: &RunResult, dir: &RunDir) {
         logs(&dir.0)
     );
     assert_eq!(s.stop_reason.as_deref(), Some("TaskComplete"));
-    assert_eq!(r.file.ended_by, "robots exited", "every robotd ended itself");
+    assert_eq!(
+        r.file.ended_by, "robots exited",
+        "every robotd ended itself"
+    );
     for p in &r.file.processes {
         if p.name.starts_with("robotd") {
             assert_eq!(p.code, Some(0), "{}: exit 0 = task complete", p.name);
@@ -93,10 +96,20 @@ fn exp1_runs_as_daemons_with_an_unsynchronised_clock() {
     let r = run_team(&scn, &dir, 0, false);
     assert_success(&r, &dir);
     let s = &r.record.summary;
-    assert!(s.distance_carried_m > 5.5, "carried {}", s.distance_carried_m);
+    assert!(
+        s.distance_carried_m > 5.5,
+        "carried {}",
+        s.distance_carried_m
+    );
     // The same report as sim: series, events, every file.
     palanquin_report::report::write_run(&dir.0, &r.record).expect("the report writes");
-    for f in ["summary.json", "report.html", "run.json", "robot-B.csv", "object.csv"] {
+    for f in [
+        "summary.json",
+        "report.html",
+        "run.json",
+        "robot-B.csv",
+        "object.csv",
+    ] {
         assert!(dir.0.join(f).exists(), "{f} written");
     }
     let expected = s.duration_s * scn.sim.record_rate_hz;
@@ -123,7 +136,10 @@ fn exp1_runs_as_daemons_with_an_unsynchronised_clock() {
     let drift_s = 200e-6 * palanquin_rt::monotonic_now_ns() as f64 * 1e-9;
     for (name, expect) in [("A", -7200.0 - drift_s), ("B", 7200.0 + drift_s)] {
         let s = json(&dir.0, &format!("robotd-{name}.json"));
-        let est = s["peer_offsets_ns"][0][1].as_f64().expect("an offset estimate") * 1e-9;
+        let est = s["peer_offsets_ns"][0][1]
+            .as_f64()
+            .expect("an offset estimate")
+            * 1e-9;
         assert!(
             (est - expect).abs() < 1.0,
             "robotd {name}: offset {est} s, expected {expect} s"
@@ -141,7 +157,9 @@ fn exp1_runs_with_bursty_loss_on_the_bus() {
     let r = run_team(&scn, &dir, 1, true);
     assert_success(&r, &dir);
     let links = &r.record.summary.links;
-    let (sent, lost): (u64, u64) = links.iter().fold((0, 0), |a, l| (a.0 + l.sent, a.1 + l.lost));
+    let (sent, lost): (u64, u64) = links
+        .iter()
+        .fold((0, 0), |a, l| (a.0 + l.sent, a.1 + l.lost));
     let rate = lost as f64 / sent.max(1) as f64;
     assert!(
         (0.12..0.30).contains(&rate),

@@ -30,7 +30,13 @@ fn pid_of(dir: &Path, daemon: &str) -> u32 {
 }
 
 /// Runs `scn`, sending SIGKILL to `victim` once plant time passes 6 s.
-fn run_and_kill(scn: &Scenario, dir: &RunDir, slot: u16, victim: Option<&str>, netsim: bool) -> RunResult {
+fn run_and_kill(
+    scn: &Scenario,
+    dir: &RunDir,
+    slot: u16,
+    victim: Option<&str>,
+    netsim: bool,
+) -> RunResult {
     let opts = RunOptions {
         out: dir.0.clone(),
         seed: scn.sim.seed,
@@ -48,7 +54,9 @@ fn run_and_kill(scn: &Scenario, dir: &RunDir, slot: u16, victim: Option<&str>, n
             && p.plant_s > 6.0
         {
             let pid = pid_of(&out, v);
-            let _ = Command::new("kill").args(["-KILL", &pid.to_string()]).status();
+            let _ = Command::new("kill")
+                .args(["-KILL", &pid.to_string()])
+                .status();
             killed = true;
         }
     })
@@ -56,7 +64,11 @@ fn run_and_kill(scn: &Scenario, dir: &RunDir, slot: u16, victim: Option<&str>, n
 }
 
 fn exit_code(r: &RunResult, name: &str) -> Option<i32> {
-    r.file.processes.iter().find(|p| p.name == name).and_then(|p| p.code)
+    r.file
+        .processes
+        .iter()
+        .find(|p| p.name == name)
+        .and_then(|p| p.code)
 }
 
 fn failures(dir: &Path) -> serde_json::Value {
@@ -72,18 +84,24 @@ fn killing_a_followers_robotd_stops_the_team_within_300_ms_and_holds_the_object(
     let ctx = logs(&dir.0);
     let s = &r.record.summary;
     assert!(!s.success, "the task cannot complete without B");
-    assert_eq!(exit_code(&r, "robotd-A"), Some(1), "A stopped, not complete\n{ctx}");
+    assert_eq!(
+        exit_code(&r, "robotd-A"),
+        Some(1),
+        "A stopped, not complete\n{ctx}"
+    );
     let a = json(&dir.0, "robotd-A.json");
     assert_eq!(a["stop_reason"], "PeerLost", "{a}\n{ctx}");
     assert_eq!(a["stop_member"], 2);
     // The report names the reason and the kill.
     let why = s.failure.clone().unwrap_or_default();
-    assert!(why.contains("PeerLost") && why.contains("member 2"), "failure: {why}");
     assert!(
-        r.record
-            .events
-            .iter()
-            .any(|e| e.kind == "process" && e.detail.contains("robotd-B") && e.detail.contains('9')),
+        why.contains("PeerLost") && why.contains("member 2"),
+        "failure: {why}"
+    );
+    assert!(
+        r.record.events.iter().any(|e| e.kind == "process"
+            && e.detail.contains("robotd-B")
+            && e.detail.contains('9')),
         "the kill is an event: {:?}",
         r.record.events
     );
@@ -96,7 +114,11 @@ fn killing_a_followers_robotd_stops_the_team_within_300_ms_and_holds_the_object(
         "A stopped {after:.3} s after B's last datagram\n{ctx}"
     );
     let f = failures(&dir.0);
-    assert_eq!(f.as_array().map(Vec::len), Some(0), "the object was held: {f}\n{ctx}");
+    assert_eq!(
+        f.as_array().map(Vec::len),
+        Some(0),
+        "the object was held: {f}\n{ctx}"
+    );
 }
 
 #[test]
@@ -107,13 +129,21 @@ fn killing_an_arm_firmware_makes_its_robotd_stop_the_team() {
     let r = run_and_kill(&scn, &dir, 1, Some("arm-fw-B"), false);
     let ctx = logs(&dir.0);
     for name in ["A", "B"] {
-        assert_eq!(exit_code(&r, &format!("robotd-{name}")), Some(1), "{name}\n{ctx}");
+        assert_eq!(
+            exit_code(&r, &format!("robotd-{name}")),
+            Some(1),
+            "{name}\n{ctx}"
+        );
         let j = json(&dir.0, &format!("robotd-{name}.json"));
         assert_eq!(j["stop_reason"], "LinkDown", "robotd {name}: {j}\n{ctx}");
         assert_eq!(j["stop_member"], 2);
     }
     let f = failures(&dir.0);
-    assert_eq!(f.as_array().map(Vec::len), Some(0), "the object was held: {f}\n{ctx}");
+    assert_eq!(
+        f.as_array().map(Vec::len),
+        Some(0),
+        "the object was held: {f}\n{ctx}"
+    );
 }
 
 #[test]
@@ -132,7 +162,11 @@ fn a_bus_partition_longer_than_the_plan_horizon_is_a_controlled_stop() {
     let r = run_and_kill(&scn, &dir, 2, None, true);
     let ctx = logs(&dir.0);
     for name in ["A", "B"] {
-        assert_eq!(exit_code(&r, &format!("robotd-{name}")), Some(1), "{name}\n{ctx}");
+        assert_eq!(
+            exit_code(&r, &format!("robotd-{name}")),
+            Some(1),
+            "{name}\n{ctx}"
+        );
         let j = json(&dir.0, &format!("robotd-{name}.json"));
         let why = j["stop_reason"].as_str().unwrap_or("");
         assert!(
@@ -141,7 +175,11 @@ fn a_bus_partition_longer_than_the_plan_horizon_is_a_controlled_stop() {
         );
     }
     let f = failures(&dir.0);
-    assert_eq!(f.as_array().map(Vec::len), Some(0), "the object was held: {f}\n{ctx}");
+    assert_eq!(
+        f.as_array().map(Vec::len),
+        Some(0),
+        "the object was held: {f}\n{ctx}"
+    );
 }
 
 #[test]
@@ -177,7 +215,9 @@ fn sigterm_to_palanquin_run_stops_every_daemon_and_still_writes_the_report() {
         .iter()
         .map(|d| pid_of(&dir.0, d))
         .collect();
-    let _ = Command::new("kill").args(["-TERM", &child.id().to_string()]).status();
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
     let deadline = Instant::now() + Duration::from_secs(30);
     let status = loop {
         if let Ok(Some(s)) = child.try_wait() {

@@ -179,7 +179,11 @@ mod tests {
         let v = r.to_values();
         assert_eq!(RobotTruthTelemetry::from_values(&v), Some(r));
         assert_eq!(RobotTruthTelemetry::from_values(&v[..16]), None);
-        assert_eq!(ObjectTelemetry::from_values(&v), None, "a robot's layout is not an object's");
+        assert_eq!(
+            ObjectTelemetry::from_values(&v),
+            None,
+            "a robot's layout is not an object's"
+        );
     }
 
     #[test]
@@ -191,7 +195,10 @@ mod tests {
         }
         let out = w.step(1e-3, &none).expect("steps").clone();
         let ratio = bending_ratio(&out.truth, &w.config().object);
-        assert!(ratio > 0.0 && ratio < 1.0, "board under its own weight: {ratio}");
+        assert!(
+            ratio > 0.0 && ratio < 1.0,
+            "board under its own weight: {ratio}"
+        );
         let b = crate::World::new(crate::setups::exp1(1)).expect("exp1 world");
         assert_eq!(bending_ratio(&b.output().truth, &b.config().object), 0.0);
     }

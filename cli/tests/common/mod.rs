@@ -106,7 +106,10 @@ pub fn logs(dir: &Path) -> String {
         .map(|r| r.flatten().map(|e| e.path()).collect())
         .unwrap_or_default();
     names.sort();
-    for p in names.iter().filter(|p| p.extension().is_some_and(|e| e == "log")) {
+    for p in names
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "log"))
+    {
         let t = std::fs::read_to_string(p).unwrap_or_default();
         let tail: Vec<&str> = t.lines().rev().take(12).collect();
         out += &format!("--- {}\n", p.display());

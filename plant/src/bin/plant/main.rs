@@ -26,8 +26,8 @@ use config::{ARM_FW_ID_BASE, PLANT_ID, PlantDaemonConfig, load_toml};
 use palanquin_arm_fw::ArmCommand;
 use palanquin_plant::WorldConfig;
 use palanquin_plant::config::ObjectConfig;
-use palanquin_plant::telemetry::{self, ObjectTelemetry, RobotTruthTelemetry};
 use palanquin_plant::platform::DriveCommand;
+use palanquin_plant::telemetry::{self, ObjectTelemetry, RobotTruthTelemetry};
 use palanquin_plant::world::{RobotInput, World};
 use palanquin_proto::message as m;
 use palanquin_proto::{
@@ -39,7 +39,6 @@ use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
-
 
 /// The daemon file's keys, for `--help`.
 const PLANT_CONFIG_HELP: &str = "\
@@ -431,10 +430,9 @@ impl Physics {
         if self.waiting {
             // The object rests where the set-up puts it until every robot drives and every
             // arm commands (then the team holds it from its first physics step, as in `sim`).
-            self.waiting = !self
-                .ios
-                .iter()
-                .all(|io| io.last_drive_seq != 0 && io.arm.as_ref().is_none_or(|a| a.last_seq != 0));
+            self.waiting = !self.ios.iter().all(|io| {
+                io.last_drive_seq != 0 && io.arm.as_ref().is_none_or(|a| a.last_seq != 0)
+            });
             if !self.waiting {
                 eprintln!("plant: every robot drives and every arm commands: physics starts");
             }
@@ -567,10 +565,7 @@ impl Physics {
                 send(telemetry::OBJECT_CHANNEL, &object.to_values());
                 for i in 0..out.truth.platforms.len() {
                     let r = RobotTruthTelemetry::from_output(out, i);
-                    send(
-                        telemetry::ROBOT_CHANNEL_BASE + i as u16,
-                        &r.to_values(),
-                    );
+                    send(telemetry::ROBOT_CHANNEL_BASE + i as u16, &r.to_values());
                 }
             }
         }

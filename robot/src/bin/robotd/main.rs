@@ -558,9 +558,7 @@ impl Daemon {
         );
         if let Some(sent) = self.plan_sent.take().filter(|_| drove) {
             let after = self.clock.now_ns();
-            let _ = self
-                .plan_to_drive
-                .record(after.saturating_sub(sent).max(1));
+            let _ = self.plan_to_drive.record(after.saturating_sub(sent).max(1));
         }
         if let Some(sp) = actions.arm_setpoint {
             self.desired = desired_wrench(&sp);
