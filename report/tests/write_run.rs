@@ -138,7 +138,9 @@ fn report_html_is_self_contained_and_has_every_plot() {
     assert!(html.contains("seed <b>42</b>"));
     // A run of real processes has its timing table: wake latency p99 120 us.
     assert!(html.contains("<h3>Timing</h3>"));
-    assert!(html.contains("<td>robotd-B</td><td>wake latency</td><td>10.0</td><td>1000</td><td>40</td><td>120</td>"));
+    assert!(html.contains(
+        "<td>robotd-B</td><td>wake latency</td><td>10.0</td><td>1000</td><td>40</td><td>120</td>"
+    ));
     assert!(html.contains("synthetic-exp1"));
 
     // Nothing that could load anything.
