@@ -490,7 +490,6 @@ pub fn run(
     } else {
         "signal"
     };
-    drop(kids);
     let stopped_by_run = stop_all(&mut children);
     drop(load);
     stop.store(true, Ordering::Relaxed);

@@ -644,7 +644,7 @@ impl Daemon {
                 p.sent += n;
             }
             // The distribution costs a histogram walk: twice a second, and at the stop.
-            if self.plan_to_drive.len() > 0 && (index.is_multiple_of(50) || stopped.is_some()) {
+            if !self.plan_to_drive.is_empty() && (index.is_multiple_of(50) || stopped.is_some()) {
                 s.plan_to_drive = Some(Distribution::from_histogram(&self.plan_to_drive, None));
             }
             s.epoch = self.core.epoch();
