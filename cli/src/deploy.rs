@@ -187,6 +187,16 @@ fn direction_rules(scn: &Scenario, from: &str, to: &str) -> Result<DirectionConf
     })
 }
 
+/// `--config FILE --summary NAME.json`.
+fn config_args(file: String, name: &str) -> Vec<String> {
+    vec![
+        "--config".into(),
+        file,
+        "--summary".into(),
+        format!("{name}.json"),
+    ]
+}
+
 /// Lays out `team` (of `scn` at `seed`) as daemons.
 pub fn plan(
     scn: &Scenario,
@@ -365,12 +375,7 @@ pub fn plan(
             let _ = writeln!(t, "\n[geometry]");
             t += &toml_text(&file, &a.geometry)?;
             d.files.push((file.clone(), t));
-            let mut args = vec![
-                "--config".to_string(),
-                file,
-                "--summary".into(),
-                format!("arm-fw-{}.json", mb.name),
-            ];
+            let mut args = config_args(file, &format!("arm-fw-{}", mb.name));
             rt_args(&mut args);
             d.daemons.push(DaemonSpec {
                 name: format!("arm-fw-{}", mb.name),
@@ -423,12 +428,7 @@ pub fn plan(
             message: e.to_string(),
         })?;
         d.files.push((file.clone(), toml_text(&file, &cfg)?));
-        let mut args = vec![
-            "--config".to_string(),
-            file,
-            "--summary".into(),
-            format!("robotd-{}.json", mb.name),
-        ];
+        let mut args = config_args(file, &format!("robotd-{}", mb.name));
         if mb.clock_offset_ns != 0 {
             args.push(format!(
                 "--clock-offset-s={}",

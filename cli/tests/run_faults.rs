@@ -71,8 +71,28 @@ fn exit_code(r: &RunResult, name: &str) -> Option<i32> {
         .and_then(|p| p.code)
 }
 
-fn failures(dir: &Path) -> serde_json::Value {
-    json(dir, "plant.json")["failures"].clone()
+/// The plant saw no physical failure: the object was held throughout.
+fn assert_held(dir: &Path, ctx: &str) {
+    let f = json(dir, "plant.json")["failures"].clone();
+    assert_eq!(
+        f.as_array().map(Vec::len),
+        Some(0),
+        "the object was held: {f}\n{ctx}"
+    );
+}
+
+/// Both robotds stopped (exit 1, not complete) for one of `reasons`.
+fn assert_team_stopped(r: &RunResult, dir: &Path, reasons: &[&str], ctx: &str) {
+    for name in ["A", "B"] {
+        assert_eq!(
+            exit_code(r, &format!("robotd-{name}")),
+            Some(1),
+            "{name}\n{ctx}"
+        );
+        let j = json(dir, &format!("robotd-{name}.json"));
+        let why = j["stop_reason"].as_str().unwrap_or("");
+        assert!(reasons.contains(&why), "robotd {name}: {j}\n{ctx}");
+    }
 }
 
 #[test]
@@ -113,12 +133,7 @@ fn killing_a_followers_robotd_stops_the_team_within_300_ms_and_holds_the_object(
         (0.0..0.34).contains(&after),
         "A stopped {after:.3} s after B's last datagram\n{ctx}"
     );
-    let f = failures(&dir.0);
-    assert_eq!(
-        f.as_array().map(Vec::len),
-        Some(0),
-        "the object was held: {f}\n{ctx}"
-    );
+    assert_held(&dir.0, &ctx);
 }
 
 #[test]
@@ -128,22 +143,14 @@ fn killing_an_arm_firmware_makes_its_robotd_stop_the_team() {
     let scn = load("exp1.toml");
     let r = run_and_kill(&scn, &dir, 1, Some("arm-fw-B"), false);
     let ctx = logs(&dir.0);
+    assert_team_stopped(&r, &dir.0, &["LinkDown"], &ctx);
     for name in ["A", "B"] {
         assert_eq!(
-            exit_code(&r, &format!("robotd-{name}")),
-            Some(1),
-            "{name}\n{ctx}"
+            json(&dir.0, &format!("robotd-{name}.json"))["stop_member"],
+            2
         );
-        let j = json(&dir.0, &format!("robotd-{name}.json"));
-        assert_eq!(j["stop_reason"], "LinkDown", "robotd {name}: {j}\n{ctx}");
-        assert_eq!(j["stop_member"], 2);
     }
-    let f = failures(&dir.0);
-    assert_eq!(
-        f.as_array().map(Vec::len),
-        Some(0),
-        "the object was held: {f}\n{ctx}"
-    );
+    assert_held(&dir.0, &ctx);
 }
 
 #[test]
@@ -161,25 +168,8 @@ fn a_bus_partition_longer_than_the_plan_horizon_is_a_controlled_stop() {
     );
     let r = run_and_kill(&scn, &dir, 2, None, true);
     let ctx = logs(&dir.0);
-    for name in ["A", "B"] {
-        assert_eq!(
-            exit_code(&r, &format!("robotd-{name}")),
-            Some(1),
-            "{name}\n{ctx}"
-        );
-        let j = json(&dir.0, &format!("robotd-{name}.json"));
-        let why = j["stop_reason"].as_str().unwrap_or("");
-        assert!(
-            why == "PeerLost" || why == "PlanHorizonExhausted",
-            "robotd {name}: {j}\n{ctx}"
-        );
-    }
-    let f = failures(&dir.0);
-    assert_eq!(
-        f.as_array().map(Vec::len),
-        Some(0),
-        "the object was held: {f}\n{ctx}"
-    );
+    assert_team_stopped(&r, &dir.0, &["PeerLost", "PlanHorizonExhausted"], &ctx);
+    assert_held(&dir.0, &ctx);
 }
 
 #[test]
