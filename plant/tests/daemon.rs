@@ -3,6 +3,7 @@
 //! for bad files that name the file and the key.
 
 use palanquin_plant::setups;
+use palanquin_plant::telemetry::{ObjectTelemetry, ROBOT_CHANNEL_BASE, RobotTruthTelemetry};
 use palanquin_proto::message as m;
 use palanquin_proto::{MAX_DATAGRAM, Message, Sealer, TeamKey, Verifier, VerifierConfig};
 use std::net::{SocketAddr, UdpSocket};
@@ -67,6 +68,8 @@ struct Setup {
     dir: PathBuf,
     key: TeamKey,
     loco_a: SocketAddr,
+    loco_b: SocketAddr,
+    arm_b: SocketAddr,
     robotd_a: (UdpSocket, SocketAddr),
     arm_fw_b: (UdpSocket, SocketAddr),
     telemetry: (UdpSocket, SocketAddr),
@@ -78,7 +81,9 @@ impl Drop for Setup {
     }
 }
 
-fn setup(tag: &str) -> Setup {
+/// A plant set-up; `wait`: its `wait_for_team` (hold physics until every robot drives and
+/// every arm commands).
+fn setup(tag: &str, wait: bool) -> Setup {
     let dir = temp_dir(tag);
     let bytes = [0x33; 32];
     TeamKey::write_new(dir.join("team.key"), &bytes).expect("key");
@@ -94,7 +99,7 @@ fn setup(tag: &str) -> Setup {
     let arm_fw_b = socket();
     let telemetry = socket();
     let cfg = format!(
-        "key_file = \"team.key\"\ntelemetry = \"{}\"\n\
+        "key_file = \"team.key\"\ntelemetry = \"{}\"\nwait_for_team = {wait}\n\
          [[robots]]\nname = \"A\"\nlocomotion = \"{loco_a}\"\nrobotd = \"{}\"\n\
          [[robots]]\nname = \"B\"\nlocomotion = \"{loco_b}\"\nrobotd = \"{}\"\n\
          arm = \"{arm_b}\"\narm_fw = \"{}\"\n",
@@ -105,6 +110,8 @@ fn setup(tag: &str) -> Setup {
         dir,
         key: TeamKey::from_bytes(bytes),
         loco_a,
+        loco_b,
+        arm_b,
         robotd_a,
         arm_fw_b,
         telemetry,
@@ -139,7 +146,7 @@ fn odometry(msgs: &[Message]) -> Vec<m::Odometry> {
 
 #[test]
 fn drive_port_moves_the_platform_and_the_watchdog_stops_it() {
-    let s = setup("drive");
+    let s = setup("drive", false);
     let _plant = start(&s.dir);
     let mut v = Verifier::new(s.key.clone(), &VerifierConfig::new(1, 1, &[PLANT_ID])).unwrap();
     // Odometry flows before any command (to the configured robotd address).
@@ -199,7 +206,7 @@ fn drive_port_moves_the_platform_and_the_watchdog_stops_it() {
 
 #[test]
 fn arm_sensors_and_ground_truth_are_published() {
-    let s = setup("arm");
+    let s = setup("arm", false);
     let _plant = start(&s.dir);
     let mut v = Verifier::new(s.key.clone(), &VerifierConfig::new(1, 258, &[PLANT_ID])).unwrap();
     let arm = receive(&s.arm_fw_b.0, &mut v, Duration::from_secs(2));
@@ -228,20 +235,30 @@ fn arm_sensors_and_ground_truth_are_published() {
         })
         .collect();
     assert!(truth.len() > 10, "ground truth at 50 Hz: {}", truth.len());
-    let vals = truth.last().unwrap().values.as_slice().to_vec();
-    assert_eq!(vals.len(), 6 + 2 * 12, "layout: 6 + 12 per robot");
+    let object = ObjectTelemetry::from_values(truth.last().unwrap().values.as_slice())
+        .expect("the object's layout");
+    assert!(object.t > 0.0, "plant time advances");
+    let robot_a: Vec<_> = tel
+        .iter()
+        .filter_map(|x| match x {
+            Message::Telemetry(t) if t.channel == ROBOT_CHANNEL_BASE => {
+                RobotTruthTelemetry::from_values(t.values.as_slice())
+            }
+            _ => None,
+        })
+        .collect();
+    let a = robot_a.last().expect("robot A's truth on channel 16");
     let world = setups::exp1(3);
-    // A's x (values[6]) is where the world put it (nothing drives it).
+    // A is where the world put it (nothing drives it).
     assert!(
-        (vals[6] - world.robots[0].initial_pose[0]).abs() < 0.05,
-        "{vals:?}"
+        (a.pose[0] - world.robots[0].initial_pose[0]).abs() < 0.05,
+        "{a:?}"
     );
-    assert!(vals[0] > 0.0, "plant time advances");
 }
 
 #[test]
 fn a_bad_file_names_the_file_and_the_key() {
-    let s = setup("bad");
+    let s = setup("bad", false);
     let path = s.dir.join("plant.toml");
     let text = std::fs::read_to_string(&path).unwrap();
     std::fs::write(&path, text.replace("name = \"B\"", "name = \"C\"")).unwrap();
@@ -271,5 +288,70 @@ fn a_bad_file_names_the_file_and_the_key() {
     assert!(
         err.contains("plant.toml") && err.contains("keyfile"),
         "{err}"
+    );
+}
+
+/// Plant time at the newest object truth received within `dur`.
+fn plant_time(s: &Setup, v: &mut Verifier, dur: Duration) -> Option<f64> {
+    receive(&s.telemetry.0, v, dur)
+        .iter()
+        .filter_map(|x| match x {
+            Message::Telemetry(t) if t.channel == 1 => {
+                ObjectTelemetry::from_values(t.values.as_slice())
+            }
+            _ => None,
+        })
+        .map(|o| o.t)
+        .next_back()
+}
+
+#[test]
+fn physics_waits_until_every_robot_drives_and_every_arm_commands() {
+    let s = setup("wait", true);
+    let _plant = start(&s.dir);
+    let mut tv = Verifier::new(s.key.clone(), &VerifierConfig::new(1, 999, &[PLANT_ID])).unwrap();
+    let t = plant_time(&s, &mut tv, Duration::from_millis(800));
+    assert_eq!(t, Some(0.0), "no commands yet: the world holds at t = 0");
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut drive = |sealer: &mut Sealer, to: SocketAddr| {
+        let cmd = m::DriveCmd {
+            twist: m::Twist2::default(),
+            timeout_ns: 250_000_000,
+        };
+        let mut buf = [0u8; MAX_DATAGRAM];
+        let n = sealer
+            .seal(now_ns(), PLANT_ID, &cmd.into(), &mut buf)
+            .unwrap();
+        tx.send_to(&buf[..n], to).unwrap();
+    };
+    let (mut a, mut b) = (
+        Sealer::new(s.key.clone(), 1, 1, 1),
+        Sealer::new(s.key.clone(), 1, 2, 1),
+    );
+    // Both platforms driven, but B's arm silent: still waiting.
+    for _ in 0..10 {
+        drive(&mut a, s.loco_a);
+        drive(&mut b, s.loco_b);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let t = plant_time(&s, &mut tv, Duration::from_millis(300));
+    assert_eq!(t, Some(0.0), "B's arm has not commanded: still t = 0");
+    // B's arm-fw commands (as member 2's arm-fw, 258): physics starts.
+    let mut fw = Sealer::new(s.key.clone(), 1, 258, 1);
+    for _ in 0..25 {
+        let cmd = m::ArmCmd {
+            positions: [0.15; 3],
+        };
+        let mut buf = [0u8; MAX_DATAGRAM];
+        let n = fw.seal(now_ns(), PLANT_ID, &cmd.into(), &mut buf).unwrap();
+        tx.send_to(&buf[..n], s.arm_b).unwrap();
+        drive(&mut a, s.loco_a);
+        drive(&mut b, s.loco_b);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let t = plant_time(&s, &mut tv, Duration::from_millis(300)).expect("truth keeps coming");
+    assert!(
+        t > 0.1,
+        "every robot drives and every arm commands: physics runs, t = {t}"
     );
 }
