@@ -194,11 +194,20 @@ fn arm_fw_controls_and_holds_safely_when_a_peer_falls_silent() {
         "preload pushes: {cmd:?} vs {home:?}"
     );
 
-    // robotd silent: the last set point stays in force, flagged.
+    // robotd silent: the last set point's squeeze held under force control, flagged.
     p.run(Duration::from_millis(600), Some(home), None);
     let st = *p.states.last().unwrap();
-    assert_eq!(st.mode, m::ArmMode::Stiffness, "last set point kept");
+    assert_eq!(
+        st.mode,
+        m::ArmMode::Force,
+        "the squeeze is held by force control"
+    );
     assert!(st.faults.contains(m::ArmFaults::SETPOINT_TIMEOUT), "{st:?}");
+    let held = *p.cmds.last().unwrap();
+    assert!(
+        held.positions[0] > home.positions[0] && held.positions[1] > home.positions[1],
+        "still squeezing: {held:?} vs {home:?}"
+    );
 
     // Plant silent: actuators hold the last command, ArmState carries SENSOR.
     p.run(Duration::from_millis(200), Some(home), Some(sp));

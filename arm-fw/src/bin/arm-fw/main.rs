@@ -70,8 +70,8 @@ Daemon file (--config), every key:
     about = "Arm firmware daemon: the compliant arm's control loop between the plant and robotd",
     long_about = "Steps the arm-fw control core at loop_rate_hz with the plant's ArmSensors, sends \
 ArmCmd to the plant and ArmState to robotd, takes ArmSetpoint from robotd. Every datagram is \
-sealed and verified with the team key. If robotd falls silent the last set point stays in force \
-(SETPOINT_TIMEOUT); if the plant falls silent the actuators hold (SENSOR).",
+sealed and verified with the team key. If robotd falls silent the arm holds the last set point's \
+squeeze under force control (SETPOINT_TIMEOUT); if the plant falls silent the actuators hold (SENSOR).",
     after_long_help = ARM_FW_CONFIG_HELP
 )]
 struct Args {
