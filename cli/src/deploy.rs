@@ -454,6 +454,10 @@ pub fn plan(
 }
 
 /// The start script of an exported deployment: `./start.sh GROUP` on each machine.
+///
+/// A robot group ends when its robotd ends (the script then stops the group's arm-fw and exits
+/// with robotd's status: 0 task complete, 1 stopped); the plant and netsim groups run until
+/// SIGINT/SIGTERM, which the script passes on to its daemons before it waits for them.
 pub fn start_script(d: &Deployment) -> String {
     let groups = d.groups();
     let mut s = String::from(
@@ -463,12 +467,17 @@ pub fn start_script(d: &Deployment) -> String {
          # group here, for a single machine). Binaries come from $PALANQUIN_BIN (default: PATH).\n\
          # Logs go to NAME.log beside this script; each daemon's summary to NAME.json.\n\
          # Start the plant first, then the robots (each waits for its peers before it moves).\n\
-         # Ctrl-C or SIGTERM stops this machine's daemons.\n\
+         # A robot group ends with its robotd (exit 0: task complete, 1: stopped); Ctrl-C or\n\
+         # SIGTERM stops this machine's daemons.\n\
          set -eu\n\
          cd \"$(dirname \"$0\")\"\n\
          bin=\"${PALANQUIN_BIN:+$PALANQUIN_BIN/}\"\n\
          pids=\"\"\n\
-         start() { name=$1; shift; prog=$1; shift; \"$bin$prog\" \"$@\" >\"$name.log\" 2>&1 & pids=\"$pids $!\"; echo \"started $name (pid $!)\"; }\n",
+         robots=\"\"\n\
+         trap 'kill -TERM $pids 2>/dev/null || :' INT TERM\n\
+         start() { name=$1; shift; prog=$1; shift; \"$bin$prog\" \"$@\" >\"$name.log\" 2>&1 & pids=\"$pids $!\"; [ \"$prog\" != robotd ] || robots=\"$robots $!\"; echo \"started $name (pid $!)\"; }\n\
+         # Waits until process $1 has exited (a trap interrupts wait); its status in $rc.\n\
+         reap() { while :; do rc=0; wait \"$1\" || rc=$?; kill -0 \"$1\" 2>/dev/null || break; done; }\n",
     );
     for (k, g) in groups.iter().enumerate() {
         let _ = writeln!(s, "group_{k}() {{ # {g}");
@@ -494,9 +503,15 @@ pub fn start_script(d: &Deployment) -> String {
         "  *) echo \"usage: $0 {{{}|all}}\" >&2; exit 2 ;;\nesac",
         groups.join("|")
     );
-    s += "trap 'kill -TERM $pids 2>/dev/null' INT TERM\n\
-          status=0\n\
-          for p in $pids; do wait \"$p\" || status=$?; done\n\
+    s += "status=0\n\
+          if [ -n \"$robots\" ]; then\n\
+          \x20   # Robots: the first robotd that did not complete sets the status; then the rest stops.\n\
+          \x20   for p in $robots; do reap \"$p\"; [ \"$status\" -ne 0 ] || status=$rc; done\n\
+          \x20   kill -TERM $pids 2>/dev/null || :\n\
+          \x20   for p in $pids; do reap \"$p\"; done\n\
+          else\n\
+          \x20   for p in $pids; do reap \"$p\"; [ \"$rc\" -eq 0 ] || status=$rc; done\n\
+          fi\n\
           exit $status\n";
     s
 }

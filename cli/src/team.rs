@@ -271,8 +271,13 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
                 odom_kp: 0.0,
                 v_max: rc.platform.max_speed,
                 omega_max: rc.platform.max_yaw_rate,
-                stop_decel: 0.8 * rc.platform.max_accel,
-                stop_alpha: 0.8 * rc.platform.max_yaw_accel,
+                // A stop commands rest within one control period and the platform's own
+                // deceleration limit shapes it, exactly as the motor watchdog brakes a platform
+                // whose robot died: the living members and a dead one then brake alike, and
+                // the object is not torn from its grasp (a gentler ramp left 5 cm between a
+                // dead member and the others, more than the grasp's compliance takes).
+                stop_decel: rc.platform.max_speed * scn.sim.control_rate_hz,
+                stop_alpha: rc.platform.max_yaw_rate * scn.sim.control_rate_hz,
                 stale_after_ns: 3 * bus_period,
                 velocity_lag_s: rc.platform.lag_time_constant,
             },

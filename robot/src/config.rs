@@ -6,6 +6,9 @@
 //! written from a [`RobotConfig`] and read back gives the same core
 //! ([`RobotdConfig::robot_config`], [`MissionFile::to_mission`]; tested).
 //!
+//! A file may list further tasks after `mission` (`[[mission.then]]`,
+//! [`MissionFile::to_tasks`]); a file without them reads and writes exactly as before.
+//!
 //! Ids on the links (documented in `robotd --help`): robotd of member `n` is `n` on the team
 //! bus and on its hardware links; its arm-fw is `256 + n`; the plant is `512`.
 
@@ -53,8 +56,9 @@ pub struct RobotdConfig {
     /// Whether this robot's range scans are searched for obstacles (handover requests).
     #[serde(default)]
     pub detects_obstacles: bool,
-    /// After the team has stopped and the platform is at rest, keep running this long (s) so
-    /// the repeated Stop reaches everyone, then exit (0 if the task completed, 1 otherwise).
+    /// Once this robot's part is over (its last task complete, or a stop for any other
+    /// reason) and the platform is at rest, keep running this long (s) so the repeated Stop
+    /// (or Leave) reaches everyone, then exit (0 if its last task completed, 1 otherwise).
     /// Negative: never exit on a stop.
     #[serde(default = "default_linger")]
     pub exit_after_stop_s: f64,
@@ -77,7 +81,8 @@ pub struct RobotdConfig {
 pub struct BusConfig {
     /// robotd binds its team-bus socket here.
     pub bind: SocketAddr,
-    /// Every other member's team-bus address (unicast fan-out).
+    /// The team-bus address of every other robot that may ever be a member (of any task);
+    /// broadcasts go only to the current roster (unicast fan-out).
     pub peers: Vec<Peer>,
     /// Bus rate, Hz (default 50, DESIGN.md; the paper's IPX allowed at most 80 packets/s).
     #[serde(default = "default_bus_rate")]
@@ -195,6 +200,15 @@ pub struct MissionFile {
     /// Obstacles the initial leader knows of.
     #[serde(default)]
     pub known_obstacles: Vec<Obstacle>,
+    /// Further tasks, in order, after this one (`[[mission.then]]`; only on the top-level
+    /// mission). Each has the same keys; its `members` are the places that task has. The
+    /// leader decides the roster between tasks: a robot with no place in the current task but
+    /// one in a later task of its own file asks to join; a member whose file's next task has
+    /// no place for it leaves after the current task. The team's leader at the end of a task
+    /// forms the next roster and starts the next task, led by that task's `initial_leader` if
+    /// it is in the roster, else by itself. Absent: one task, as before.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub then: Vec<MissionFile>,
 }
 
 /// [`MemberTask`] in a file.
@@ -382,12 +396,29 @@ impl From<&Mission> for MissionFile {
             start: ms.start,
             waypoints: ms.waypoints.clone(),
             known_obstacles: ms.known_obstacles.clone(),
+            then: Vec::new(),
         }
     }
 }
 
 impl MissionFile {
-    /// The core's mission.
+    /// A file of the sequence `tasks` (the first, with the others as `then`); `None` if empty.
+    pub fn from_tasks(tasks: &[Mission]) -> Option<Self> {
+        let (first, rest) = tasks.split_first()?;
+        let mut f = MissionFile::from(first);
+        f.then = rest.iter().map(MissionFile::from).collect();
+        Some(f)
+    }
+
+    /// The sequence of tasks: this one, then each of `then` (their own `then` is not read:
+    /// [`RobotdConfig::validate`] refuses it).
+    pub fn to_tasks(&self) -> Vec<Mission> {
+        std::iter::once(self.to_mission())
+            .chain(self.then.iter().map(MissionFile::to_mission))
+            .collect()
+    }
+
+    /// The core's mission (this task alone, without `then`).
     pub fn to_mission(&self) -> Mission {
         Mission {
             task_id: self.task_id,
@@ -535,25 +566,82 @@ impl RobotdConfig {
         if !self.exit_after_stop_s.is_finite() {
             return Err(problem("exit_after_stop_s", "must be a finite number"));
         }
-        let ms = &self.mission;
-        let Some(me) = ms.members.iter().find(|m| m.id == self.id) else {
+        let tasks: Vec<(String, &MissionFile)> =
+            std::iter::once(("mission".to_string(), &self.mission))
+                .chain(
+                    self.mission
+                        .then
+                        .iter()
+                        .enumerate()
+                        .map(|(i, t)| (format!("mission.then[{i}]"), t)),
+                )
+                .collect();
+        let mut me: Option<(&str, &MemberFile)> = None;
+        for (k, (key, ms)) in tasks.iter().enumerate() {
+            if k > 0 && !ms.then.is_empty() {
+                return Err(problem(
+                    format!("{key}.then"),
+                    "further tasks go in mission.then, not nested",
+                ));
+            }
+            if tasks[..k].iter().any(|(_, t)| t.task_id == ms.task_id) {
+                return Err(problem(
+                    format!("{key}.task_id"),
+                    format!("{}: used by an earlier task", ms.task_id),
+                ));
+            }
+            for (i, a) in ms.members.iter().enumerate() {
+                if ms.members[..i].iter().any(|b| b.id == a.id) {
+                    return Err(problem(
+                        format!("{key}.members[{i}].id"),
+                        format!("{}: listed twice", a.id),
+                    ));
+                }
+            }
+            if ms.members.len() > m::MAX_MEMBERS {
+                return Err(problem(
+                    format!("{key}.members"),
+                    format!(
+                        "{} members: a Task carries at most {}",
+                        ms.members.len(),
+                        m::MAX_MEMBERS
+                    ),
+                ));
+            }
+            if !ms.members.iter().any(|m| m.id == ms.initial_leader) {
+                return Err(problem(
+                    format!("{key}.initial_leader"),
+                    format!("{}: not a member", ms.initial_leader),
+                ));
+            }
+            if ms.waypoints.is_empty() {
+                return Err(problem(
+                    format!("{key}.waypoints"),
+                    "at least one waypoint (the goal)",
+                ));
+            }
+            if let Some(mb) = ms.members.iter().find(|m| m.id == self.id) {
+                match me {
+                    None => me = Some((key.as_str(), mb)),
+                    Some((first, m0)) if m0.arm != mb.arm || m0.platform != mb.platform => {
+                        return Err(problem(
+                            format!("{key}.members"),
+                            format!(
+                                "robot {}: its platform or arm differs from its place in {first}",
+                                self.id
+                            ),
+                        ));
+                    }
+                    Some(_) => {}
+                }
+            }
+        }
+        let Some((_, me)) = me else {
             return Err(problem(
                 "mission.members",
-                format!("no member with this robot's id {}", self.id),
+                format!("no member with this robot's id {} in any task", self.id),
             ));
         };
-        if !ms.members.iter().any(|m| m.id == ms.initial_leader) {
-            return Err(problem(
-                "mission.initial_leader",
-                format!("{}: not a member", ms.initial_leader),
-            ));
-        }
-        if ms.waypoints.is_empty() {
-            return Err(problem(
-                "mission.waypoints",
-                "at least one waypoint (the goal)",
-            ));
-        }
         for (i, p) in self.bus.peers.iter().enumerate() {
             if p.id == self.id {
                 return Err(problem(
@@ -561,19 +649,24 @@ impl RobotdConfig {
                     format!("{}: this robot's own id", p.id),
                 ));
             }
-            if !ms.members.iter().any(|m| m.id == p.id) {
+            if !tasks
+                .iter()
+                .any(|(_, ms)| ms.members.iter().any(|m| m.id == p.id))
+            {
                 return Err(problem(
                     format!("bus.peers[{i}].id"),
-                    format!("{}: not a member of the mission", p.id),
+                    format!("{}: not a member of any task", p.id),
                 ));
             }
         }
-        for m in &ms.members {
-            if m.id != self.id && !self.bus.peers.iter().any(|p| p.id == m.id) {
-                return Err(problem(
-                    "bus.peers",
-                    format!("member {} of the mission has no address", m.id),
-                ));
+        for (key, ms) in &tasks {
+            for m in &ms.members {
+                if m.id != self.id && !self.bus.peers.iter().any(|p| p.id == m.id) {
+                    return Err(problem(
+                        "bus.peers",
+                        format!("member {} of {key} has no address", m.id),
+                    ));
+                }
             }
         }
         match (me.arm, &self.arm_fw) {
@@ -769,6 +862,126 @@ mod tests {
         let mut f = file(&cfg, &mission);
         f.id = 3;
         assert_eq!(f.validate().unwrap_err().key, "mission.members");
+    }
+
+    /// The sample's mission, then a second task with a place for robot 3 as well.
+    fn two_tasks(mission: &Mission) -> Vec<Mission> {
+        let mut second = mission.clone();
+        second.task_id = 8;
+        second.start = Pose2::new(3.4, 3.0, 1.57);
+        second.waypoints = vec![[3.4, 6.0]];
+        second.known_obstacles.clear();
+        let mut third = second.members[0];
+        third.id = 3;
+        third.offset = Offset {
+            x: 0.65,
+            y: 0.7,
+            psi: 0.0,
+        };
+        second.members.push(third);
+        vec![mission.clone(), second]
+    }
+
+    #[test]
+    fn further_tasks_round_trip_as_mission_then() {
+        let (cfg, mission) = sample();
+        let tasks = two_tasks(&mission);
+        let mut f = file(&cfg, &mission);
+        f.mission = MissionFile::from_tasks(&tasks).unwrap();
+        f.bus.peers.push(Peer {
+            id: 3,
+            addr: "127.0.0.1:7203".parse().unwrap(),
+        });
+        let text = toml::to_string(&f).expect("serialises");
+        assert!(text.contains("[[mission.then]]"), "{text}");
+        let back: RobotdConfig = toml::from_str(&text).expect("parses");
+        assert_eq!(back, f);
+        assert_eq!(back.mission.to_tasks(), tasks);
+        assert_eq!(back.mission.to_mission(), mission);
+        assert_eq!(back.validate(), Ok(()));
+        // A standby robot: a place only in the second task.
+        let mut standby = back.clone();
+        standby.id = 3;
+        standby.arm_fw = None;
+        standby.bus.peers = vec![
+            Peer {
+                id: 1,
+                addr: "127.0.0.1:7201".parse().unwrap(),
+            },
+            Peer {
+                id: 2,
+                addr: "127.0.0.1:7202".parse().unwrap(),
+            },
+        ];
+        assert_eq!(standby.validate(), Ok(()));
+        assert!(MissionFile::from_tasks(&[]).is_none());
+    }
+
+    #[test]
+    fn a_file_without_further_tasks_reads_and_writes_as_before() {
+        let (cfg, mission) = sample();
+        let f = file(&cfg, &mission);
+        let text = toml::to_string(&f).expect("serialises");
+        assert!(!text.contains("then"), "no new key in a one-task file");
+        let back: RobotdConfig = toml::from_str(&text).expect("parses");
+        assert_eq!(back.mission.to_tasks(), vec![mission]);
+    }
+
+    #[test]
+    fn problems_in_further_tasks_name_their_key() {
+        let (cfg, mission) = sample();
+        let tasks = two_tasks(&mission);
+        let base = {
+            let mut f = file(&cfg, &mission);
+            f.mission = MissionFile::from_tasks(&tasks).unwrap();
+            f
+        };
+        // Robot 3 has a place in the second task but no address.
+        let e = base.validate().unwrap_err();
+        assert_eq!(e.key, "bus.peers");
+        assert!(e.message.contains("member 3 of mission.then[0]"), "{e}");
+        let mut f = base.clone();
+        f.mission.then[0].members.truncate(2);
+        assert_eq!(f.validate(), Ok(()));
+        let mut g = f.clone();
+        g.mission.then[0].task_id = g.mission.task_id;
+        assert_eq!(g.validate().unwrap_err().key, "mission.then[0].task_id");
+        let mut g = f.clone();
+        g.mission.then[0].waypoints.clear();
+        assert_eq!(g.validate().unwrap_err().key, "mission.then[0].waypoints");
+        let mut g = f.clone();
+        g.mission.then[0].initial_leader = 9;
+        assert_eq!(
+            g.validate().unwrap_err().key,
+            "mission.then[0].initial_leader"
+        );
+        let mut g = f.clone();
+        let nested = g.mission.then[0].clone();
+        g.mission.then[0].then.push(nested);
+        assert_eq!(g.validate().unwrap_err().key, "mission.then[0].then");
+        let mut g = f.clone();
+        g.mission.then[0].members[1].arm = ArmName::Fork;
+        let e = g.validate().unwrap_err();
+        assert_eq!(e.key, "mission.then[0].members");
+        assert!(
+            e.message.contains("differs from its place in mission"),
+            "{e}"
+        );
+        let mut g = f.clone();
+        let dup = g.mission.then[0].members[0];
+        g.mission.then[0].members.push(dup);
+        assert_eq!(
+            g.validate().unwrap_err().key,
+            "mission.then[0].members[2].id"
+        );
+        // Robot 2 in no task at all.
+        let mut g = f;
+        g.mission.members.retain(|m| m.id != 2);
+        g.mission.initial_leader = 1;
+        g.mission.then[0].members.retain(|m| m.id != 2);
+        let e = g.validate().unwrap_err();
+        assert_eq!(e.key, "mission.members");
+        assert!(e.message.contains("in any task"), "{e}");
     }
 
     #[test]

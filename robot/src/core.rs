@@ -22,6 +22,25 @@
 //! **Stops.** Any robot that sees a reason (peer silent, plan horizon exhausted, arm fault,
 //! task complete) broadcasts `Stop`, repeatedly; everyone who hears it brakes to rest.
 //!
+//! **Roster** (a robot joins or leaves between tasks). A core may be given a sequence of
+//! tasks ([`RobotCore::with_tasks`]); each [`Mission`]'s `members` are the places that task
+//! has. The leader is the authority on who takes part (the roster): a robot not in the
+//! current task that has a place in a later task of its own list sends `Join` at the bus rate
+//! until a `Task` lists it; a member whose list's next task has no place for it (or that
+//! called [`RobotCore::request_leave`]) sends `Leave` at the bus rate once the task is
+//! complete. Both are only *taken* between tasks: after `TaskComplete`, once its own platform
+//! has been at rest for `start_delay_ns`, the leader forms the next roster (previous roster,
+//! plus Joins, minus Leaves, restricted to the next task's places), and starts the next task
+//! in a new epoch with a `Task` listing it (repeated every bus tick until every listed member
+//! has been heard in that epoch). The next task is led by its mission's `initial_leader` if
+//! that robot is in the new roster (the Task names it; the previous leader repeats the Task
+//! until it hears the new leader in the new epoch), else by the previous task's leader. Members adopt the roster from that `Task`; supervision,
+//! readiness and [`RobotCore::bus_audience`] follow it, so a member that left and went silent
+//! never stops the team, and one that joined is supervised. During a task a `Leave` is
+//! deferred (noted; the member stays supervised: it holds the object). Epochs keep rising
+//! across tasks, so a late datagram of a finished task (a repeated `Stop`) is recognised and
+//! ignored. With one task and no Join or Leave, the core behaves exactly as without roster.
+//!
 //! Logic without IO: time and inputs are passed in; outputs are returned.
 
 use crate::detect::{self, DetectConfig, Scan};
@@ -36,7 +55,7 @@ use palanquin_proto::bounded::BoundedList;
 use palanquin_proto::header::BROADCAST;
 use palanquin_proto::message::{self as m, Message};
 use palanquin_proto::receive::Accepted;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 /// One member's part in the task (what the leader's `Task` carries, plus the footprint).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -146,6 +165,53 @@ pub enum Note {
     },
     /// A plan could not be made.
     PlanFailed,
+    /// The leader heard `member` ask to join: it is taken at the next task (never mid-task).
+    JoinDeferred {
+        /// Who asked.
+        member: u16,
+    },
+    /// A Leave from `member` (this robot's own, or one the leader heard) during a task: taken
+    /// at the task's end; until then the member is supervised as before.
+    LeaveDeferred {
+        /// Who asked.
+        member: u16,
+    },
+    /// The leader cannot leave: it decides the roster (hand the lead over first).
+    LeaveRefused {
+        /// The leader.
+        member: u16,
+    },
+    /// Task `task_id` begins with `members` robots in epoch `epoch` (started by the leader or
+    /// adopted from its Task).
+    TaskStarted {
+        /// Task id.
+        task_id: u32,
+        /// Its first epoch.
+        epoch: u32,
+        /// Robots in its roster.
+        members: u8,
+    },
+    /// `member` is in the roster of `task_id` and was not in the previous task's.
+    Joined {
+        /// The member.
+        member: u16,
+        /// The task.
+        task_id: u32,
+    },
+    /// `member` is not in the roster of `task_id` (it left, or that task has no place for it).
+    Left {
+        /// The member.
+        member: u16,
+        /// The task.
+        task_id: u32,
+    },
+    /// `member` asked to join or stay, but task `task_id` has no place for it.
+    NoPlace {
+        /// The member.
+        member: u16,
+        /// The task.
+        task_id: u32,
+    },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -201,21 +267,68 @@ pub struct RobotCore {
     last_arm: Option<m::ArmState>,
     last_odometry: Pose2,
     max_plan_age_ns: u64,
+    /// Every task of the sequence, as this robot's list gives them (places per task).
+    tasks: Vec<Mission>,
+    /// Index in `tasks` of the current (or last) task.
+    task_index: usize,
+    /// Whether this robot is in the current task's roster.
+    in_task: bool,
+    /// The current task's first epoch (0 for the first task: every epoch counts).
+    task_epoch: u32,
+    /// Members heard in the current task's epochs (readiness).
+    heard_in_task: BTreeSet<u16>,
+    /// Leader: Joins heard (member -> its Join), taken at the next task.
+    joins: BTreeMap<u16, m::Join>,
+    /// Leader: Leaves heard, taken at the next task.
+    leaves: BTreeSet<u16>,
+    /// Leader: members removed at the last roster change (still sent the task's broadcasts,
+    /// so they hear the Task that releases them).
+    departed: Vec<u16>,
+    /// Leader: a later task's Task is repeated every bus tick until it has started.
+    announcing: bool,
+    /// This robot wants out after the current task.
+    want_leave: bool,
+    /// This robot left (a Task without it followed its Leave): it does not ask to join again.
+    left: bool,
+    /// Leader: at rest after a TaskComplete since.
+    rest_since: Option<u64>,
+    /// Leader: the next task cannot be led by it (no place for it): the sequence ends here.
+    no_next: bool,
+    /// Leader: when the current task was announced.
+    announced_at: u64,
+    /// The previous task's leader, having named another leader for this task: it repeats the
+    /// Task until it hears that leader in this task's epochs.
+    handing_over: bool,
 }
 
 impl RobotCore {
     /// A robot of `mission` with parameters `cfg`. Returns `None` if `cfg.id` is not a member.
     pub fn new(cfg: RobotConfig, mission: Mission) -> Option<Self> {
-        let me = *mission.members.iter().find(|m| m.id == cfg.id)?;
+        if !mission.members.iter().any(|m| m.id == cfg.id) {
+            return None;
+        }
+        Self::with_tasks(cfg, vec![mission])
+    }
+
+    /// A robot of a sequence of tasks (the first is the team's first task; its `members` are
+    /// the first roster). A robot that is not in the first task starts on standby and asks to
+    /// join. Returns `None` if `tasks` is empty or `cfg.id` has a place in none of them.
+    pub fn with_tasks(cfg: RobotConfig, tasks: Vec<Mission>) -> Option<Self> {
+        let first = tasks.first()?.clone();
+        let in_task = first.members.iter().any(|m| m.id == cfg.id);
+        let me = *tasks
+            .iter()
+            .flat_map(|t| t.members.iter())
+            .find(|m| m.id == cfg.id)?;
         let mut fcfg = cfg.follower.clone();
         fcfg.offset = me.offset;
-        let leading = mission.initial_leader == cfg.id;
+        let leading = in_task && first.initial_leader == cfg.id;
         let mut follower = Follower::new(fcfg);
         if leading {
             follower.set_odom_kp(cfg.leader_odom_kp);
         }
         let known = if leading {
-            mission.known_obstacles.clone()
+            first.known_obstacles.clone()
         } else {
             Vec::new()
         };
@@ -225,8 +338,8 @@ impl RobotCore {
             me,
             leading,
             epoch: 1,
-            leader: mission.initial_leader,
-            leaders_seen: BTreeMap::from([(1, mission.initial_leader)]),
+            leader: first.initial_leader,
+            leaders_seen: BTreeMap::from([(1, first.initial_leader)]),
             conflicts: 0,
             started: false,
             last_heard: BTreeMap::new(),
@@ -241,8 +354,367 @@ impl RobotCore {
             last_odometry: Pose2::default(),
             max_plan_age_ns: 0,
             cfg,
-            mission,
+            mission: first,
+            tasks,
+            task_index: 0,
+            in_task,
+            task_epoch: 0,
+            heard_in_task: BTreeSet::new(),
+            joins: BTreeMap::new(),
+            leaves: BTreeSet::new(),
+            departed: Vec::new(),
+            announcing: false,
+            want_leave: false,
+            left: false,
+            rest_since: None,
+            no_next: false,
+            announced_at: 0,
+            handing_over: false,
         })
+    }
+
+    /// The current task's id.
+    pub fn task_id(&self) -> u32 {
+        self.mission.task_id
+    }
+
+    /// The current task's roster (member ids in the Task's order); empty while this robot is
+    /// in no task.
+    pub fn roster(&self) -> Vec<u16> {
+        if self.in_task {
+            self.mission.members.iter().map(|m| m.id).collect()
+        } else {
+            Vec::new()
+        }
+    }
+
+    /// Whether this robot is in the current task's roster.
+    pub fn in_task(&self) -> bool {
+        self.in_task
+    }
+
+    /// Who the broadcasts of this tick should reach: `None` = every robot that may ever be a
+    /// member (a robot in no task announces itself to all); otherwise the roster, plus (at
+    /// the leader) robots asking to join and robots just released from the roster.
+    pub fn bus_audience(&self) -> Option<Vec<u16>> {
+        if !self.in_task {
+            return None;
+        }
+        let mut ids: Vec<u16> = self
+            .mission
+            .members
+            .iter()
+            .map(|m| m.id)
+            .chain(self.joins.keys().copied())
+            .chain(self.departed.iter().copied())
+            .filter(|&id| id != self.cfg.id)
+            .collect();
+        ids.sort_unstable();
+        ids.dedup();
+        Some(ids)
+    }
+
+    /// Whether this robot's part is over: the team stopped for a reason other than
+    /// `TaskComplete`, or its last task is complete, or it is out of the team with no later
+    /// task to join (a daemon may exit once at rest).
+    pub fn finished(&self) -> bool {
+        if let Some((reason, _)) = self.stop
+            && reason != m::StopReason::TaskComplete
+            && self.in_task
+        {
+            return true;
+        }
+        if self.in_task {
+            let later = self.task_index + 1 < self.tasks.len() && !self.no_next;
+            self.stop.is_some() && !later
+        } else {
+            self.left || self.later_place().is_none()
+        }
+    }
+
+    /// This robot wants out of the team. During a task it is deferred (noted) to the task's
+    /// end, since every member holds the object; between tasks the Leave goes out at once. The
+    /// leader cannot leave (refused, noted): it decides the roster.
+    pub fn request_leave(&mut self, now: u64) {
+        if !self.in_task {
+            self.left = true;
+            return;
+        }
+        if self.leading {
+            let id = self.cfg.id;
+            self.note(now, Note::LeaveRefused { member: id });
+            return;
+        }
+        if !self.want_leave && self.stop.is_none() {
+            let id = self.cfg.id;
+            self.note(now, Note::LeaveDeferred { member: id });
+        }
+        self.want_leave = true;
+    }
+
+    /// The first later task in this robot's list that has a place for it.
+    fn later_place(&self) -> Option<&MemberTask> {
+        self.tasks
+            .iter()
+            .skip(self.task_index + 1)
+            .flat_map(|t| t.members.iter())
+            .find(|m| m.id == self.cfg.id)
+    }
+
+    /// Whether this robot's list has a next task without a place for it (it then leaves).
+    fn next_task_without_me(&self) -> bool {
+        self.tasks
+            .get(self.task_index + 1)
+            .is_some_and(|t| !t.members.iter().any(|m| m.id == self.cfg.id))
+    }
+
+    /// Begins task `index` with roster `members` in epoch `epoch`, led by `leader`: every
+    /// per-task state starts afresh (the follower aligns to the new plan from where it is).
+    fn begin_task(
+        &mut self,
+        now: u64,
+        index: usize,
+        members: Vec<MemberTask>,
+        epoch: u32,
+        leader: u16,
+    ) {
+        let mut mission = self.tasks[index].clone();
+        mission.members = members;
+        mission.initial_leader = leader;
+        if let Some(me) = mission.members.iter().find(|m| m.id == self.cfg.id) {
+            self.me = *me;
+        }
+        let mut fcfg = self.cfg.follower.clone();
+        fcfg.offset = self.me.offset;
+        self.follower = Follower::new(fcfg);
+        self.planner = FormationPlanner::new(self.cfg.planner.clone());
+        self.leading = leader == self.cfg.id;
+        if self.leading {
+            self.follower.set_odom_kp(self.cfg.leader_odom_kp);
+        }
+        self.known = if self.leading {
+            mission.known_obstacles.clone()
+        } else {
+            Vec::new()
+        };
+        self.epoch = epoch;
+        self.leader = leader;
+        self.leaders_seen.insert(epoch, leader);
+        self.started = false;
+        self.handover = Handover::Idle;
+        self.stop = None;
+        self.next_wp = 0;
+        // Events of the finished task (its repeated Stop) must not go out in the new epoch.
+        self.pending.clear();
+        self.task_index = index;
+        self.task_epoch = epoch;
+        self.heard_in_task.clear();
+        self.in_task = true;
+        self.rest_since = None;
+        self.announcing = self.leading;
+        self.announced_at = now;
+        self.handing_over = false;
+        let n = mission.members.len().min(u8::MAX as usize) as u8;
+        let task_id = mission.task_id;
+        self.mission = mission;
+        self.note(
+            now,
+            Note::TaskStarted {
+                task_id,
+                epoch,
+                members: n,
+            },
+        );
+    }
+
+    /// Leader, between tasks: forms the next roster and starts the next task.
+    fn start_next_task(&mut self, now: u64) {
+        let index = self.task_index + 1;
+        let next = self.tasks[index].clone();
+        let task_id = next.task_id;
+        let old: Vec<u16> = self.mission.members.iter().map(|m| m.id).collect();
+        if !next.members.iter().any(|m| m.id == self.cfg.id) {
+            let id = self.cfg.id;
+            self.note(
+                now,
+                Note::NoPlace {
+                    member: id,
+                    task_id,
+                },
+            );
+            self.no_next = true;
+            return;
+        }
+        let mut members = Vec::new();
+        for slot in &next.members {
+            let stays = old.contains(&slot.id) && !self.leaves.contains(&slot.id);
+            if slot.id == self.cfg.id || stays || self.joins.contains_key(&slot.id) {
+                members.push(*slot);
+            }
+        }
+        let asked: Vec<u16> = old
+            .iter()
+            .copied()
+            .filter(|id| !self.leaves.contains(id))
+            .chain(self.joins.keys().copied())
+            .collect();
+        for id in asked {
+            if !members.iter().any(|m| m.id == id) {
+                self.note(
+                    now,
+                    Note::NoPlace {
+                        member: id,
+                        task_id,
+                    },
+                );
+            }
+        }
+        for mb in &members {
+            if !old.contains(&mb.id) {
+                self.note(
+                    now,
+                    Note::Joined {
+                        member: mb.id,
+                        task_id,
+                    },
+                );
+            }
+        }
+        self.departed = old
+            .iter()
+            .copied()
+            .filter(|id| !members.iter().any(|m| m.id == *id))
+            .collect();
+        for &id in &self.departed.clone() {
+            self.note(
+                now,
+                Note::Left {
+                    member: id,
+                    task_id,
+                },
+            );
+        }
+        self.joins.clear();
+        self.leaves.clear();
+        let epoch = self
+            .leaders_seen
+            .keys()
+            .next_back()
+            .copied()
+            .unwrap_or(0)
+            .max(self.epoch)
+            + 1;
+        // The next task's own leader if it takes part, else this robot leads on. A handing
+        // leader keeps announcing until it hears the new one in the new epoch.
+        let leader = if members.iter().any(|m| m.id == next.initial_leader) {
+            next.initial_leader
+        } else {
+            self.cfg.id
+        };
+        self.begin_task(now, index, members, epoch, leader);
+        self.handing_over = leader != self.cfg.id;
+    }
+
+    /// A Task of a later task (index `index` in this robot's list) from its leader.
+    fn on_next_task(&mut self, now: u64, index: usize, epoch: u32, t: &m::Task) {
+        let task_id = t.task_id;
+        let places = &self.tasks[index];
+        let x0_of = |id: u16, fallback: m::ArmPose| {
+            places
+                .members
+                .iter()
+                .find(|p| p.id == id)
+                .map_or(fallback, |p| p.arm_setpoint.x0)
+        };
+        let members: Vec<MemberTask> = t
+            .members
+            .as_slice()
+            .iter()
+            .map(|s| MemberTask {
+                id: s.member,
+                platform: s.platform,
+                arm: s.arm,
+                offset: wire::offset_from_wire(&s.formation),
+                arm_setpoint: m::ArmSetpoint {
+                    mode: s.arm_mode,
+                    x0: x0_of(s.member, self.me.arm_setpoint.x0),
+                    stiffness: s.stiffness,
+                    preload: s.preload,
+                    force: s.force_setpoint,
+                },
+            })
+            .collect();
+        let listed = members.iter().any(|m| m.id == self.cfg.id);
+        let old: Vec<u16> = if self.in_task {
+            self.mission.members.iter().map(|m| m.id).collect()
+        } else {
+            Vec::new()
+        };
+        if listed {
+            for mb in &members {
+                if !old.contains(&mb.id) && (self.in_task || mb.id == self.cfg.id) {
+                    self.note(
+                        now,
+                        Note::Joined {
+                            member: mb.id,
+                            task_id,
+                        },
+                    );
+                }
+            }
+            for &id in &old {
+                if !members.iter().any(|m| m.id == id) {
+                    self.note(
+                        now,
+                        Note::Left {
+                            member: id,
+                            task_id,
+                        },
+                    );
+                }
+            }
+            self.begin_task(now, index, members, epoch, t.leader);
+            if self.want_leave {
+                // The Leave did not reach the leader in time: it waits for this task's end.
+                let id = self.cfg.id;
+                self.note(now, Note::LeaveDeferred { member: id });
+            }
+        } else {
+            let id = self.cfg.id;
+            if !self.in_task && !self.left {
+                self.note(
+                    now,
+                    Note::NoPlace {
+                        member: id,
+                        task_id,
+                    },
+                );
+            }
+            if self.in_task {
+                self.note(
+                    now,
+                    Note::Left {
+                        member: id,
+                        task_id,
+                    },
+                );
+                if self.want_leave {
+                    self.left = true;
+                    self.want_leave = false;
+                }
+            }
+            self.in_task = false;
+            self.task_index = index;
+            self.epoch = epoch;
+            self.leader = t.leader;
+            self.leaders_seen.entry(epoch).or_insert(t.leader);
+            self.leading = false;
+            self.started = false;
+            self.pending.clear();
+            let mut fcfg = self.cfg.follower.clone();
+            fcfg.offset = self.me.offset;
+            self.follower = Follower::new(fcfg);
+        }
     }
 
     /// This robot's id.
@@ -406,13 +878,16 @@ impl RobotCore {
             return;
         }
         self.last_heard.insert(from, now);
+        if env.epoch >= self.task_epoch {
+            self.heard_in_task.insert(from);
+        }
         if env.destination != BROADCAST && env.destination != self.cfg.id {
             return;
         }
         let offset = a.sent_local_ns.wrapping_sub(env.sent_ns) as i64;
         match a.message {
             Message::Plan(p) => {
-                if env.epoch < self.epoch {
+                if env.epoch < self.epoch || !self.in_task {
                     return;
                 }
                 match self.leaders_seen.get(&env.epoch) {
@@ -433,6 +908,27 @@ impl RobotCore {
                     self.follower.on_plan(now, tr, p.plan_id);
                 }
             }
+            Message::Task(t) if t.task_id != self.mission.task_id || !self.in_task => {
+                // A later task of the sequence: adopt its roster (or learn that we are out).
+                let later = self
+                    .tasks
+                    .iter()
+                    .enumerate()
+                    .skip(self.task_index + 1)
+                    .find(|(_, ms)| ms.task_id == t.task_id)
+                    .map(|(i, _)| i);
+                let free = !self.in_task
+                    || self
+                        .stop
+                        .is_none_or(|(r, _)| r == m::StopReason::TaskComplete);
+                if let Some(index) = later
+                    && env.epoch >= self.epoch
+                    && free
+                    && !self.leading
+                {
+                    self.on_next_task(now, index, env.epoch, &t);
+                }
+            }
             Message::Task(t) => {
                 if let Some(spec) = t
                     .members
@@ -451,10 +947,28 @@ impl RobotCore {
                     self.follower.set_offset(self.me.offset);
                 }
             }
-            Message::Handover(h) => self.on_handover(now, from, env.epoch, h),
-            // Relay the stop as well: a member that missed the original hears it from us.
-            Message::Stop(s) => self.raise_stop(now, s.reason, s.member),
-            Message::Status(_) | Message::Join(_) | Message::Leave(_) => {}
+            Message::Handover(h) if self.in_task => self.on_handover(now, from, env.epoch, h),
+            // Relay the stop as well: a member that missed the original hears it from us. A
+            // stop from an earlier task's epochs (a late repeat) concerns no one now.
+            Message::Stop(s) if self.in_task && env.epoch >= self.task_epoch => {
+                self.raise_stop(now, s.reason, s.member)
+            }
+            Message::Join(j) if self.leading && self.in_task => {
+                // A robot speaks only for itself (the MAC authenticates the sender id).
+                let member = if j.member == from { from } else { return };
+                let listed = self.mission.members.iter().any(|m| m.id == member);
+                if !listed && !self.joins.contains_key(&member) {
+                    self.joins.insert(member, j);
+                    self.note(now, Note::JoinDeferred { member });
+                }
+            }
+            Message::Leave(l) if self.leading && self.in_task => {
+                let member = if l.member == from { from } else { return };
+                let listed = self.mission.members.iter().any(|m| m.id == member);
+                if listed && self.leaves.insert(member) && self.stop.is_none() {
+                    self.note(now, Note::LeaveDeferred { member });
+                }
+            }
             _ => {}
         }
     }
@@ -496,15 +1010,18 @@ impl RobotCore {
     pub fn tick(&mut self, now: u64, s: &Sensors) -> Actions {
         self.last_arm = s.arm;
         self.last_odometry = s.odometry;
+        self.between_tasks(now);
+        self.await_members(now);
         // Start: the leader waits until it has heard every member, then plans from rest.
         if self.leading && !self.started {
             let all = self
                 .mission
                 .members
                 .iter()
-                .all(|m| m.id == self.cfg.id || self.last_heard.contains_key(&m.id));
+                .all(|m| m.id == self.cfg.id || self.heard_in_task.contains(&m.id));
             if all {
                 let t0 = now + self.cfg.start_delay_ns;
+                self.announcing = false;
                 match self.planner.start(
                     t0,
                     self.mission.start,
@@ -555,8 +1072,54 @@ impl RobotCore {
         }
     }
 
+    /// Leader, after `TaskComplete`: once its platform has rested for `start_delay_ns`, the
+    /// next task of the sequence starts with the new roster.
+    fn between_tasks(&mut self, now: u64) {
+        let complete = self.stop == Some((m::StopReason::TaskComplete, 0));
+        if !(self.leading
+            && self.in_task
+            && complete
+            && !self.no_next
+            && self.task_index + 1 < self.tasks.len())
+        {
+            return;
+        }
+        if self.follower.mode() != Mode::Stopped {
+            self.rest_since = None;
+            return;
+        }
+        let since = *self.rest_since.get_or_insert(now);
+        if now.saturating_sub(since) >= self.cfg.start_delay_ns {
+            self.start_next_task(now);
+        }
+    }
+
+    /// Leader announcing a later task: a listed member silent for longer than the peer
+    /// timeout (e.g. one that went away without a Leave) stops the team before it moves.
+    fn await_members(&mut self, now: u64) {
+        if !(self.leading && self.announcing && self.stop.is_none()) {
+            return;
+        }
+        // Silence counts from the announcement at the earliest, so that the Task (and then
+        // the Stop, in the new epoch) reaches every other member first.
+        let since = self.announced_at;
+        let silent = self
+            .mission
+            .members
+            .iter()
+            .filter(|m| m.id != self.cfg.id)
+            .find(|m| {
+                let heard = self.last_heard.get(&m.id).map_or(since, |&t| t.max(since));
+                now.saturating_sub(heard) > self.cfg.peer_timeout_ns
+            })
+            .map(|m| m.id);
+        if let Some(peer) = silent {
+            self.raise_stop(now, m::StopReason::PeerLost, peer);
+        }
+    }
+
     fn supervise(&mut self, now: u64, s: &Sensors) {
-        if self.stop.is_some() || !self.started {
+        if self.stop.is_some() || !self.started || !self.in_task {
             return;
         }
         let silent = self
@@ -747,6 +1310,31 @@ impl RobotCore {
                 }),
             );
         }
+        if self.handing_over && self.heard_in_task.contains(&self.leader) {
+            self.handing_over = false;
+        }
+        let announce = (self.leading && self.announcing) || self.handing_over;
+        if announce && self.in_task && self.stop.is_none() {
+            // A later task: announced every tick until every listed member has been heard (by
+            // its leader; by the previous leader until it hears the new one).
+            out.push((BROADCAST, Message::Task(self.task_message())));
+        }
+        if !self.in_task && !self.left && self.later_place().is_some() {
+            out.push((BROADCAST, Message::Join(self.join_message())));
+        }
+        let complete = self.stop == Some((m::StopReason::TaskComplete, 0));
+        if self.in_task
+            && !self.leading
+            && complete
+            && (self.want_leave || self.next_task_without_me())
+        {
+            out.push((
+                self.leader,
+                Message::Leave(m::Leave {
+                    member: self.cfg.id,
+                }),
+            ));
+        }
         out.push((BROADCAST, Message::Status(self.status(now, odometry))));
         for p in &mut self.pending {
             out.push((p.dest, p.msg));
@@ -754,6 +1342,15 @@ impl RobotCore {
         }
         self.pending.retain(|p| p.left > 0);
         out
+    }
+
+    fn join_message(&self) -> m::Join {
+        let place = self.later_place().copied().unwrap_or(self.me);
+        m::Join {
+            member: self.cfg.id,
+            platform: place.platform,
+            arm: place.arm,
+        }
     }
 
     fn task_message(&self) -> m::Task {

@@ -2,7 +2,8 @@
 //!
 //! [`core::RobotCore`] is the role state machine that `palanquin sim` steps lock-step and the
 //! `robotd` daemon drives from its sockets and its real-time loop: leader or follower of the
-//! current leadership epoch, handover on obstacles, team stops, peer supervision. It consumes
+//! current leadership epoch, handover on obstacles, team stops, peer supervision, and a
+//! sequence of tasks whose roster the leader changes between tasks (Join / Leave). It consumes
 //! authenticated datagrams ([`palanquin_proto::Accepted`]) and produces messages to send, drive
 //! commands and arm set points.
 //!

@@ -7,13 +7,21 @@ use palanquin_proto::message as m;
 use serde::{Deserialize, Serialize};
 
 impl Note {
-    /// The report's event kind: "handover", "request", "stop" or "plan_failed".
+    /// The report's event kind: "handover", "request", "stop", "plan_failed" or "roster"
+    /// (joins, leaves and task starts of a sequence of tasks).
     pub fn kind(&self) -> &'static str {
         match self {
             Note::Leads { .. } | Note::Follows { .. } => "handover",
             Note::Requested { .. } => "request",
             Note::Stopped { .. } => "stop",
             Note::PlanFailed => "plan_failed",
+            Note::JoinDeferred { .. }
+            | Note::LeaveDeferred { .. }
+            | Note::LeaveRefused { .. }
+            | Note::TaskStarted { .. }
+            | Note::Joined { .. }
+            | Note::Left { .. }
+            | Note::NoPlace { .. } => "roster",
         }
     }
 
@@ -28,6 +36,29 @@ impl Note {
             ),
             Note::Stopped { reason, member } => format!("stops: {reason:?} (member {member})"),
             Note::PlanFailed => "could not plan".into(),
+            Note::JoinDeferred { member } => {
+                format!("robot {member} asks to join: taken at the next task")
+            }
+            Note::LeaveDeferred { member } => {
+                format!("robot {member} asks to leave during a task: deferred to the task's end")
+            }
+            Note::LeaveRefused { member } => {
+                format!("robot {member} leads: it cannot leave (hand the lead over first)")
+            }
+            Note::TaskStarted {
+                task_id,
+                epoch,
+                members,
+            } => format!("task {task_id} starts in epoch {epoch} with {members} robots"),
+            Note::Joined { member, task_id } => {
+                format!("robot {member} joins the team for task {task_id}")
+            }
+            Note::Left { member, task_id } => {
+                format!("robot {member} is not in task {task_id}")
+            }
+            Note::NoPlace { member, task_id } => {
+                format!("task {task_id} has no place for robot {member}")
+            }
         }
     }
 
@@ -93,6 +124,18 @@ mod tests {
         assert_eq!(
             Note::Requested { at: [1.0, -2.0] }.detail(),
             "asks for the lead: obstacle at (1.00, -2.00)"
+        );
+        let joined = Note::Joined {
+            member: 3,
+            task_id: 2,
+        }
+        .record(2.0);
+        assert_eq!(joined.kind, "roster");
+        assert_eq!(joined.detail, "robot 3 joins the team for task 2");
+        assert!(!joined.handover && joined.stop.is_none());
+        assert_eq!(
+            Note::LeaveDeferred { member: 2 }.detail(),
+            "robot 2 asks to leave during a task: deferred to the task's end"
         );
     }
 }

@@ -12,7 +12,8 @@
 //! Every datagram is authenticated with the team key (proto). Motor watchdogs are the world's
 //! own (a platform whose last command is older than its `watchdog_timeout` brakes to a stop;
 //! arm actuators hold their last set point). A late loop wake-up steps the world over the
-//! missed periods too, so plant time keeps up with wall time.
+//! missed periods too (one period at a time, at most 200 per wake-up; a longer stall loses the
+//! rest and says so), so plant time keeps up with wall time.
 //!
 //! On SIGINT/SIGTERM or after `--duration` it stops and writes `--summary` (JSON: plant time,
 //! failures, loop timing).
@@ -39,6 +40,10 @@ use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
+
+/// At most this many physics steps per loop tick: a stall longer than that (0.2 s at 1 kHz)
+/// loses the rest of its time instead of stepping the world in a burst.
+const MAX_CATCH_UP: u64 = 200;
 
 /// The daemon file's keys, for `--help`.
 const PLANT_CONFIG_HELP: &str = "\
@@ -111,6 +116,8 @@ struct Summary {
     timing: Option<TimingReport>,
     /// Error that stopped the physics, if any.
     error: Option<String>,
+    /// Plant time lost to loop stalls longer than the catch-up limit, s.
+    lost_time_s: f64,
 }
 
 #[derive(Debug, Default, Serialize)]
@@ -425,8 +432,6 @@ impl Physics {
                 });
             }
         }
-        // Missed deadlines are stepped over too, so plant time keeps up with wall time.
-        let dt = self.period_s * (1 + missed) as f64;
         if self.waiting {
             // The object rests where the set-up puts it until every robot drives and every
             // arm commands (then the team holds it from its first physics step, as in `sim`).
@@ -437,11 +442,44 @@ impl Physics {
                 eprintln!("plant: every robot drives and every arm commands: physics starts");
             }
         }
-        let res = if self.waiting {
-            Ok(())
-        } else {
-            self.world.step(dt, &self.inputs).map(|_| ())
-        };
+        // Missed deadlines are stepped over too, one period at a time, so plant time keeps up
+        // with wall time; a stall longer than MAX_CATCH_UP periods loses the rest (counted).
+        let mut res = Ok(());
+        if !self.waiting {
+            let steps = (1 + missed).min(MAX_CATCH_UP);
+            if missed > 0 && (1 + missed) > MAX_CATCH_UP {
+                let lost = (1 + missed - MAX_CATCH_UP) as f64 * self.period_s;
+                eprintln!(
+                    "plant: the loop stalled for {} periods; {lost:.3} s of plant time lost",
+                    1 + missed
+                );
+                self.summary
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .lost_time_s += lost;
+            }
+            for k in 0..steps {
+                res = self.world.step(self.period_s, &self.inputs).map(|_| ());
+                if k == 0 {
+                    for input in &mut self.inputs {
+                        input.drive = None;
+                        input.arm = None;
+                    }
+                }
+                if res.is_err() {
+                    break;
+                }
+                // Failures start in a step: record each step's, catch-up steps included.
+                let events = &self.world.output().events;
+                if !events.is_empty() {
+                    let mut s = self.summary.lock().unwrap_or_else(|e| e.into_inner());
+                    for e in events {
+                        eprintln!("plant: FAILURE {e}");
+                        s.failures.push(e.to_string());
+                    }
+                }
+            }
+        }
         for input in &mut self.inputs {
             input.drive = None;
             input.arm = None;
@@ -455,13 +493,6 @@ impl Physics {
         self.step += 1;
         let now = self.clock.now_ns();
         let out = self.world.output();
-        if !out.events.is_empty() {
-            let mut s = self.summary.lock().unwrap_or_else(|e| e.into_inner());
-            for e in &out.events {
-                eprintln!("plant: FAILURE {e}");
-                s.failures.push(e.to_string());
-            }
-        }
         for (i, io) in self.ios.iter_mut().enumerate() {
             let o = &out.robots[i];
             let robotd = io

@@ -6,7 +6,13 @@
 //!   newest Odometry, the newest RangeScan (once) and a fresh ArmState go to `core.tick`; the
 //!   DriveCmd goes to the plant's locomotion port and the ArmSetpoint to the arm-fw;
 //! - at the bus rate (default 50 Hz): `core.poll_bus`, sealed with the core's epoch, unicast to
-//!   every addressed peer.
+//!   the addressed peer, or for a broadcast to the current roster (`core.bus_audience`: the
+//!   robots of the current task, plus at the leader those asking to join or just released;
+//!   every configured peer while this robot is in no task).
+//!
+//! Tasks: the file's `mission`, then each `[[mission.then]]` in order. The leader starts the
+//! next task once the team is at rest after `TaskComplete`; a robot whose file gives it a
+//! place only in a later task starts on standby and asks to join (see `palanquin_robot::core`).
 //!
 //! Receiving runs on one thread per socket (proto's verifier), handing the loop the newest
 //! hardware values and a bounded queue of bus messages (full: the newest are dropped and
@@ -20,8 +26,9 @@
 //! Clocks: `--clock-offset-s` and `--clock-drift-ppm` shift this daemon's clock as a machine
 //! booted at another time with a drifting oscillator would (for tests of the offset estimates).
 //!
-//! Exit: 0 when the task completed, 1 when the team stopped for another reason, 2 on a
-//! configuration or start-up error; SIGINT/SIGTERM stop it (exit 1 unless complete).
+//! Exit (after `exit_after_stop_s` at rest): when this robot's last task completed (exit 0),
+//! or when the team stopped for another reason (1); 2 on a configuration or start-up error;
+//! SIGINT/SIGTERM stop it (exit 1 unless its last task completed).
 
 use palanquin_proto::link::endpoint as link;
 
@@ -75,6 +82,9 @@ Daemon file (--config), palanquin_robot::config::RobotdConfig:
   state_timeout_ns = 100000000  # older ArmState is withheld from the core
   [robot]                       # the core's RobotConfig without id (follower, planner, ...)
   [mission]                     # the task: task_id, initial_leader, members, start, waypoints
+  [[mission.then]]              # optional further tasks, same keys; members = that task's places.
+                                # No place in the current task but one later: standby, Join;
+                                # no place in the next task: Leave after the current one.
 RobotdConfig implements From for the core types: robot/tests/daemons.rs writes complete files.";
 
 #[derive(Parser, Debug)]
@@ -148,6 +158,9 @@ struct Summary {
     stop_reason: Option<String>,
     /// The member named in the stop.
     stop_member: Option<u16>,
+    /// The task this robot was in (or waiting for) at exit, and that task's roster.
+    task_id: u32,
+    roster: Vec<u16>,
     /// The core's notes (t: local time s since start).
     notes: Vec<NoteRecord>,
     /// Epoch at exit, and whether this robot led.
@@ -231,9 +244,14 @@ fn run() -> anyhow::Result<bool> {
     };
     let key =
         TeamKey::load(&key_path).map_err(|e| anyhow::anyhow!("{}: {e}", key_path.display()))?;
-    let core = RobotCore::new(cfg.robot_config(), cfg.mission.to_mission()).ok_or_else(|| {
-        anyhow::anyhow!("{}: id {} is not a member", args.config.display(), cfg.id)
-    })?;
+    let core =
+        RobotCore::with_tasks(cfg.robot_config(), cfg.mission.to_tasks()).ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: id {} is a member of no task",
+                args.config.display(),
+                cfg.id
+            )
+        })?;
 
     let clock = DaemonClock {
         offset_ns: (args.clock_offset_s * 1e9) as i64,
@@ -388,6 +406,7 @@ fn run() -> anyhow::Result<bool> {
         cfg: cfg.clone(),
         last_now: 0,
         at_rest_since: None,
+        task_seen: None,
         summary: summary.clone(),
         done: done.clone(),
     };
@@ -476,6 +495,8 @@ struct Daemon {
     cfg: RobotdConfig,
     last_now: u64,
     at_rest_since: Option<u64>,
+    /// (task id, in it) when the summary's roster was last copied.
+    task_seen: Option<(u32, bool)>,
     summary: Arc<Mutex<Summary>>,
     done: Arc<AtomicBool>,
 }
@@ -577,9 +598,15 @@ impl Daemon {
         let mut sent_total = 0;
         if index.is_multiple_of(self.bus_every) {
             self.bus_sealer.set_epoch(self.core.epoch());
+            let audience = self.core.bus_audience();
             for (dest, msg) in self.core.poll_bus(now, &pose) {
                 for (k, &(id, addr)) in self.peers.iter().enumerate() {
-                    if dest == BROADCAST || dest == id {
+                    let reached = match &audience {
+                        _ if dest == id => true,
+                        Some(ids) => dest == BROADCAST && ids.contains(&id),
+                        None => dest == BROADCAST,
+                    };
+                    if reached {
                         let ok = u64::from(link::send(
                             &self.bus_tx,
                             &mut self.bus_sealer,
@@ -650,9 +677,15 @@ impl Daemon {
             s.epoch = self.core.epoch();
             s.leader = self.core.is_leader();
             s.oldest_plan_s = self.core.max_plan_age_ns() as f64 * 1e-9;
-            if let Some((reason, member)) = stopped {
-                s.stop_reason = Some(format!("{reason:?}"));
-                s.stop_member = Some(member);
+            // The current task's stop (none while a later task runs).
+            s.stop_reason = stopped.map(|(reason, _)| format!("{reason:?}"));
+            s.stop_member = stopped.map(|(_, member)| member);
+            // The roster changes only with the task (or on leaving it): copy it then.
+            let task = (self.core.task_id(), self.core.in_task());
+            if self.task_seen != Some(task) {
+                self.task_seen = Some(task);
+                s.task_id = task.0;
+                s.roster = self.core.roster();
             }
             // Notes only grow; format the new ones (no allocation on a quiet tick).
             for (t, n) in self.core.notes().iter().skip(s.notes.len()) {
@@ -660,10 +693,14 @@ impl Daemon {
                     .push(n.record(t.saturating_sub(self.start_ns) as f64 * 1e-9));
             }
         }
-        // Exit after a stop, once at rest and the Stop has been repeated for a while.
-        if stopped.is_some() && self.cfg.exit_after_stop_s >= 0.0 {
+        // Exit after the last task's stop (or any other stop), once at rest and the Stop has
+        // been repeated for a while.
+        if self.core.finished() && self.cfg.exit_after_stop_s >= 0.0 {
             let tw = odo.value.twist;
-            let at_rest = tw.vx.abs() < 1e-3 && tw.vy.abs() < 1e-3 && tw.omega.abs() < 1e-3;
+            // Stale odometry (the plant unreachable) counts as at rest: this daemon already
+            // drives zero and the plant's watchdog brakes well inside exit_after_stop_s.
+            let at_rest =
+                !odo_fresh || (tw.vx.abs() < 1e-3 && tw.vy.abs() < 1e-3 && tw.omega.abs() < 1e-3);
             if at_rest {
                 let since = *self.at_rest_since.get_or_insert(now);
                 if now.saturating_sub(since) as f64 * 1e-9 >= self.cfg.exit_after_stop_s {

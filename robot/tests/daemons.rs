@@ -1,0 +1,348 @@
+//! robotd as real processes over loopback UDP: three daemons run a sequence of two tasks and
+//! robot 3, on standby through task 1, joins for task 2. The plant is a stand-in in this test
+//! (ideal platforms integrating the DriveCmds and answering with sealed Odometry), so only
+//! robotd and its sockets, clocks and fan-out are under test. Every robot has a stiff arm (no
+//! arm-fw). Timeouts are wide (1.5 s) so a loaded machine cannot make the test flaky; it
+//! takes about 12 s of wall time.
+
+use palanquin_follower::{FollowerConfig, PlatformKind};
+use palanquin_formation::drive::LookAhead;
+use palanquin_formation::member::Offset;
+use palanquin_formation::pose::{Pose2, rotate};
+use palanquin_leader::path::TurnSpec;
+use palanquin_leader::planner::PlannerConfig;
+use palanquin_leader::profile::{Limits, MemberLimits};
+use palanquin_leader::route::FootCircle;
+use palanquin_proto::message::{self as m};
+use palanquin_proto::receive::{Inbox, Verifier, VerifierConfig};
+use palanquin_proto::{Sealer, TeamKey};
+use palanquin_robot::config::{BusConfig, MissionFile, PLANT_ID, Peer, PlantLink, RobotdConfig};
+use palanquin_robot::detect::DetectConfig;
+use palanquin_robot::{MemberTask, Mission, RobotConfig};
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+const MS: u64 = 1_000_000;
+const KEY: [u8; 32] = [0x5a; 32];
+
+fn robot_config(id: u16, platform: PlatformKind) -> RobotConfig {
+    RobotConfig {
+        id,
+        follower: FollowerConfig {
+            platform,
+            offset: Offset::default(),
+            look_ahead: LookAhead {
+                gain: 1.0,
+                home: [0.254, 0.568],
+                enabled: false,
+            },
+            omni_kp: 1.0,
+            omni_ktheta: 1.0,
+            diff_reference: palanquin_follower::DiffReference::RigidPoint,
+            odom_kp: 0.0,
+            v_max: 0.6,
+            omega_max: 1.0,
+            stop_decel: 0.5,
+            stop_alpha: 1.0,
+            stale_after_ns: 500 * MS,
+            velocity_lag_s: 0.0,
+        },
+        leader_odom_kp: 1.0,
+        planner: PlannerConfig {
+            turn: TurnSpec {
+                radius: 1.5,
+                clothoid_length: 0.5,
+            },
+            min_radius: 0.6,
+            limits: Limits {
+                v_max: 0.3,
+                a_max: 0.2,
+                d_max: 0.2,
+                alpha_max: 0.5,
+                members: vec![MemberLimits {
+                    point: [0.0, 0.0],
+                    v_max: 0.5,
+                    a_max: 0.4,
+                    a_lat_max: 0.4,
+                    omega_max: 0.8,
+                }],
+            },
+            footprint: vec![FootCircle {
+                center: [0.65, 0.0],
+                radius: 0.9,
+            }],
+            clearance: 0.2,
+            splice_lead_ns: 300 * MS,
+            spacing_ns: 100 * MS,
+            samples: 21,
+        },
+        detect: DetectConfig::default(),
+        peer_timeout_ns: 1_500 * MS,
+        start_delay_ns: 500 * MS,
+        event_repeats: 5,
+        grant_retry_ns: 500 * MS,
+    }
+}
+
+fn place(id: u16) -> MemberTask {
+    let (platform, offset) = match id {
+        1 => (m::PlatformKind::Omni, [1.3, 0.0]),
+        2 => (m::PlatformKind::Diff, [0.0, 0.0]),
+        _ => (m::PlatformKind::Omni, [0.65, 0.7]),
+    };
+    MemberTask {
+        id,
+        platform,
+        arm: m::ArmKind::Fork,
+        offset: Offset {
+            x: offset[0],
+            y: offset[1],
+            psi: 0.0,
+        },
+        arm_setpoint: m::ArmSetpoint {
+            mode: m::ArmMode::Passive,
+            x0: m::ArmPose::default(),
+            stiffness: m::Stiffness::default(),
+            preload: m::Wrench::default(),
+            force: m::Wrench::default(),
+        },
+    }
+}
+
+/// Task 1 carries 1 m from x = 0 with robots 1 and 2; task 2 the next metre with 1, 2, 3.
+fn tasks() -> Vec<Mission> {
+    [(1u32, vec![1u16, 2]), (2, vec![1, 2, 3])]
+        .into_iter()
+        .map(|(task_id, ids)| {
+            let x0 = task_id as f64 - 1.0;
+            Mission {
+                task_id,
+                initial_leader: 1,
+                members: ids.into_iter().map(place).collect(),
+                start: Pose2::new(x0, 0.0, 0.0),
+                waypoints: vec![[x0 + 1.0, 0.0]],
+                known_obstacles: Vec::new(),
+            }
+        })
+        .collect()
+}
+
+fn free_addr() -> SocketAddr {
+    // Bound and released: the daemon binds it right after (loopback, no other users).
+    UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .expect("a free loopback port")
+}
+
+/// One robot's platform in the stand-in plant.
+struct Platform {
+    id: u16,
+    socket: UdpSocket,
+    robotd_hw: SocketAddr,
+    inbox: Inbox,
+    sealer: Sealer,
+    pose: Pose2,
+    cmd: m::Twist2,
+    cmd_at: Option<Instant>,
+    cmd_timeout: Duration,
+}
+
+/// Ideal platforms at 100 Hz: integrate the newest DriveCmd (zero once it is older than its
+/// watchdog), send Odometry (pose and body twist) to the robot's hardware socket.
+fn run_plant(mut platforms: Vec<Platform>, stop: Arc<AtomicBool>, poses: Arc<Mutex<Vec<Pose2>>>) {
+    let t0 = Instant::now();
+    let mut next = t0;
+    let mut buf = [0u8; 1024];
+    while !stop.load(Ordering::Relaxed) {
+        next += Duration::from_millis(10);
+        let now_ns = t0.elapsed().as_nanos() as u64 + 1_000_000_000;
+        for p in &mut platforms {
+            while let Ok(n) = p.socket.recv(&mut buf) {
+                if let Ok(a) = p.inbox.handle(now_ns, &buf[..n])
+                    && let m::Message::DriveCmd(d) = a.message
+                {
+                    p.cmd = d.twist;
+                    p.cmd_at = Some(Instant::now());
+                    p.cmd_timeout = Duration::from_nanos(d.timeout_ns as u64);
+                }
+            }
+            let fresh = p.cmd_at.is_some_and(|t| t.elapsed() <= p.cmd_timeout);
+            let tw = if fresh { p.cmd } else { m::Twist2::default() };
+            let d = rotate([tw.vx as f64, tw.vy as f64], p.pose.theta);
+            p.pose = Pose2::new(
+                p.pose.x + d[0] * 0.01,
+                p.pose.y + d[1] * 0.01,
+                p.pose.theta + tw.omega as f64 * 0.01,
+            );
+            let odo = m::Odometry {
+                pose: m::Pose2 {
+                    x: p.pose.x as f32,
+                    y: p.pose.y as f32,
+                    theta: p.pose.theta as f32,
+                },
+                twist: tw,
+                ticks: [0; 4],
+            };
+            let mut out = [0u8; 576];
+            if let Ok(n) = p.sealer.seal(now_ns, p.id, &odo.into(), &mut out) {
+                let _ = p.socket.send_to(&out[..n], p.robotd_hw);
+            }
+        }
+        *poses.lock().unwrap() = platforms.iter().map(|p| p.pose).collect();
+        if let Some(d) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(d);
+        }
+    }
+}
+
+#[test]
+fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
+    let dir = std::env::temp_dir().join(format!("palanquin-roster-daemons-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    TeamKey::write_new(dir.join("team.key"), &KEY).unwrap();
+    let key = TeamKey::from_bytes(KEY);
+    let ids = [1u16, 2, 3];
+    let kinds = [PlatformKind::Omni, PlatformKind::Diff, PlatformKind::Omni];
+    let starts = [
+        Pose2::new(1.3, 0.0, 0.0),
+        Pose2::default(),
+        Pose2::new(1.65, 0.7, 0.0),
+    ];
+    let bus: Vec<SocketAddr> = ids.iter().map(|_| free_addr()).collect();
+    let hw: Vec<SocketAddr> = ids.iter().map(|_| free_addr()).collect();
+    let mut platforms = Vec::new();
+    let mut children = Vec::new();
+    for (i, &id) in ids.iter().enumerate() {
+        let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+        socket.set_nonblocking(true).unwrap();
+        let loco = socket.local_addr().unwrap();
+        let cfg = RobotdConfig {
+            id,
+            team: 1,
+            key_file: "team.key".into(),
+            control_rate_hz: 100.0,
+            bus: BusConfig {
+                bind: bus[i],
+                peers: ids
+                    .iter()
+                    .zip(&bus)
+                    .filter(|(p, _)| **p != id)
+                    .map(|(&p, &addr)| Peer { id: p, addr })
+                    .collect(),
+                rate_hz: 50.0,
+            },
+            plant: PlantLink {
+                bind: hw[i],
+                locomotion: loco,
+                drive_timeout_ns: 250_000_000,
+                odometry_timeout_ns: 500_000_000,
+            },
+            arm_fw: None,
+            detects_obstacles: false,
+            exit_after_stop_s: 0.5,
+            telemetry: None,
+            telemetry_rate_hz: 50.0,
+            robot: (&robot_config(id, kinds[i])).into(),
+            mission: MissionFile::from_tasks(&tasks()).unwrap(),
+        };
+        assert_eq!(cfg.validate(), Ok(()));
+        let file = dir.join(format!("robotd-{id}.toml"));
+        std::fs::write(&file, toml::to_string(&cfg).unwrap()).unwrap();
+        platforms.push(Platform {
+            id,
+            socket,
+            robotd_hw: hw[i],
+            inbox: Inbox::new(
+                Verifier::new(key.clone(), &VerifierConfig::new(1, PLANT_ID, &[id])).unwrap(),
+            ),
+            sealer: Sealer::new(key.clone(), 1, PLANT_ID, 1),
+            pose: starts[i],
+            cmd: m::Twist2::default(),
+            cmd_at: None,
+            cmd_timeout: Duration::ZERO,
+        });
+        let child = std::process::Command::new(env!("CARGO_BIN_EXE_robotd"))
+            .arg("--config")
+            .arg(&file)
+            .arg("--summary")
+            .arg(dir.join(format!("robotd-{id}.json")))
+            .args(["--duration", "60"])
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("robotd starts");
+        children.push(child);
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    let poses = Arc::new(Mutex::new(Vec::new()));
+    let plant = {
+        let (stop, poses) = (stop.clone(), poses.clone());
+        std::thread::spawn(move || run_plant(platforms, stop, poses))
+    };
+    let deadline = Instant::now() + Duration::from_secs(90);
+    let mut codes = vec![None; children.len()];
+    while codes.iter().any(Option::is_none) && Instant::now() < deadline {
+        for (c, code) in children.iter_mut().zip(codes.iter_mut()) {
+            if code.is_none()
+                && let Ok(Some(s)) = c.try_wait()
+            {
+                *code = Some(s.code());
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    for (c, code) in children.iter_mut().zip(&codes) {
+        if code.is_none() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    plant.join().unwrap();
+    let poses = poses.lock().unwrap().clone();
+    let summaries: Vec<serde_json::Value> = ids
+        .iter()
+        .map(|id| {
+            let text = std::fs::read_to_string(dir.join(format!("robotd-{id}.json")))
+                .expect("robotd wrote its summary");
+            serde_json::from_str(&text).unwrap()
+        })
+        .collect();
+    assert_eq!(
+        codes,
+        vec![Some(Some(0)); 3],
+        "exit codes; summaries {summaries:#?}"
+    );
+    for s in &summaries {
+        assert_eq!(s["stop_reason"], "TaskComplete", "{s:#}");
+        assert_eq!(s["task_id"], 2, "{s:#}");
+        assert_eq!(s["roster"], serde_json::json!([1, 2, 3]), "{s:#}");
+        let roster_notes = s["notes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|n| n["kind"] == "roster")
+            .count();
+        assert!(roster_notes >= 2, "joined + task started: {s:#}");
+    }
+    let leader_notes: Vec<String> = summaries[0]["notes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n["detail"].as_str().unwrap().to_string())
+        .collect();
+    assert!(
+        leader_notes.contains(&"robot 3 asks to join: taken at the next task".to_string()),
+        "{leader_notes:?}"
+    );
+    // Each task carried the formation 1 m; robot 3 only in the second.
+    assert!((poses[0].x - 3.3).abs() < 0.1, "{poses:?}");
+    assert!((poses[1].x - 2.0).abs() < 0.1, "{poses:?}");
+    assert!(
+        (poses[2].x - 2.65).abs() < 0.1 && (poses[2].y - 0.7).abs() < 0.1,
+        "{poses:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
