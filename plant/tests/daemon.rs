@@ -313,7 +313,7 @@ fn physics_waits_until_every_robot_drives_and_every_arm_commands() {
     let t = plant_time(&s, &mut tv, Duration::from_millis(800));
     assert_eq!(t, Some(0.0), "no commands yet: the world holds at t = 0");
     let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let mut drive = |sealer: &mut Sealer, to: SocketAddr| {
+    let drive = |sealer: &mut Sealer, to: SocketAddr| {
         let cmd = m::DriveCmd {
             twist: m::Twist2::default(),
             timeout_ns: 250_000_000,
