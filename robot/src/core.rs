@@ -1140,7 +1140,7 @@ impl RobotCore {
         if self.me.arm == m::ArmKind::Active {
             match s.arm {
                 None => self.raise_stop(now, m::StopReason::LinkDown, self.cfg.id),
-                Some(a) if a.faults.bits() != 0 => {
+                Some(a) if arm_faulted(&a) => {
                     self.raise_stop(now, m::StopReason::ArmFault, self.cfg.id);
                 }
                 _ => {}
@@ -1385,7 +1385,7 @@ impl RobotCore {
             flags.insert(m::StatusFlags::STOPPING);
         }
         let arm = self.last_arm;
-        if arm.is_some_and(|a| a.faults.bits() != 0) {
+        if arm.as_ref().is_some_and(arm_faulted) {
             flags.insert(m::StatusFlags::ARM_FAULT);
         }
         let age = self
@@ -1416,5 +1416,35 @@ impl RobotCore {
     /// The platform kind of this robot's tracker.
     pub fn platform(&self) -> PlatformKind {
         self.follower.config().platform
+    }
+}
+
+/// Whether the arm reports a fault of its own. SETPOINT_TIMEOUT is not one: it says the arm
+/// went without this robot's set points for a while (the arm then holds the squeeze), and an
+/// ArmState that reaches this core shows the robot is back; a robot that stays silent cannot
+/// act on it anyway, and its peers stop the team for its silence.
+fn arm_faulted(a: &m::ArmState) -> bool {
+    let mut f = a.faults;
+    f.remove(m::ArmFaults::SETPOINT_TIMEOUT);
+    f.bits() != 0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_set_point_timeout_alone_is_not_an_arm_fault() {
+        let mut a = m::ArmState {
+            pose: m::ArmPose::default(),
+            wrench: m::Wrench::default(),
+            mode: m::ArmMode::Force,
+            faults: m::ArmFaults::empty(),
+        };
+        assert!(!arm_faulted(&a));
+        a.faults.insert(m::ArmFaults::SETPOINT_TIMEOUT);
+        assert!(!arm_faulted(&a), "the arm only missed our set points");
+        a.faults.insert(m::ArmFaults::STROKE_LIMIT);
+        assert!(arm_faulted(&a), "a stroke limit is the arm's own fault");
     }
 }
