@@ -4,118 +4,18 @@
 //! platforms. Task 1 carries from x = 0 to 4 m with robots 1 (leader) and 2; task 2 from 4 to
 //! 8 m has places for robots 1, 2 and 3.
 
-use palanquin_follower::{FollowerConfig, PlatformKind};
-use palanquin_formation::drive::LookAhead;
+use palanquin_follower::PlatformKind;
 use palanquin_formation::member::Offset;
 use palanquin_formation::pose::{Pose2, rotate};
-use palanquin_leader::path::TurnSpec;
-use palanquin_leader::planner::PlannerConfig;
-use palanquin_leader::profile::{Limits, MemberLimits};
-use palanquin_leader::route::FootCircle;
+use palanquin_proto::Sealer;
 use palanquin_proto::header::BROADCAST;
 use palanquin_proto::message::{self as m};
 use palanquin_proto::receive::{Inbox, Verifier, VerifierConfig};
-use palanquin_proto::{Sealer, TeamKey};
-use palanquin_robot::detect::DetectConfig;
-use palanquin_robot::{MemberTask, Mission, Note, RobotConfig, RobotCore, Sensors};
+use palanquin_robot::{MemberTask, Mission, Note, RobotCore, Sensors};
 
-const MS: u64 = 1_000_000;
-const TEAM: u16 = 7;
-fn setpoint() -> m::ArmSetpoint {
-    m::ArmSetpoint {
-        mode: m::ArmMode::Stiffness,
-        x0: m::ArmPose {
-            x_a: 0.254,
-            y_a: 0.568,
-            theta_a: 0.0,
-        },
-        stiffness: m::Stiffness::diagonal(350.0, 525.0, 90.0),
-        preload: m::Wrench {
-            fx: 0.0,
-            fy: 44.0,
-            mz: 0.0,
-        },
-        force: m::Wrench::default(),
-    }
-}
+mod common;
 
-fn robot_config(id: u16, platform: PlatformKind) -> RobotConfig {
-    RobotConfig {
-        id,
-        follower: FollowerConfig {
-            platform,
-            offset: Offset::default(),
-            look_ahead: LookAhead {
-                gain: 1.0,
-                home: [0.254, 0.568],
-                enabled: true,
-            },
-            omni_kp: 1.0,
-            omni_ktheta: 1.0,
-            diff_reference: palanquin_follower::DiffReference::RigidPoint,
-            odom_kp: 0.0,
-            v_max: 0.6,
-            omega_max: 1.0,
-            stop_decel: 0.5,
-            stop_alpha: 1.0,
-            stale_after_ns: 200 * MS,
-            velocity_lag_s: 0.0,
-        },
-        leader_odom_kp: 1.0,
-        planner: PlannerConfig {
-            turn: TurnSpec {
-                radius: 1.5,
-                clothoid_length: 0.5,
-            },
-            min_radius: 0.6,
-            limits: Limits {
-                v_max: 0.3,
-                a_max: 0.2,
-                d_max: 0.2,
-                alpha_max: 0.5,
-                members: vec![
-                    MemberLimits {
-                        point: [0.0, 0.0],
-                        v_max: 0.5,
-                        a_max: 0.4,
-                        a_lat_max: 0.4,
-                        omega_max: 0.8,
-                    },
-                    MemberLimits {
-                        point: [1.3, 0.0],
-                        v_max: 0.5,
-                        a_max: 0.4,
-                        a_lat_max: 0.4,
-                        omega_max: 0.8,
-                    },
-                ],
-            },
-            footprint: vec![
-                FootCircle {
-                    center: [0.0, 0.0],
-                    radius: 0.35,
-                },
-                FootCircle {
-                    center: [0.65, 0.0],
-                    radius: 0.35,
-                },
-                FootCircle {
-                    center: [1.3, 0.0],
-                    radius: 0.35,
-                },
-            ],
-            clearance: 0.2,
-            splice_lead_ns: 300 * MS,
-            spacing_ns: 100 * MS,
-            samples: 21,
-        },
-        detect: DetectConfig::default(),
-        peer_timeout_ns: 200 * MS,
-        start_delay_ns: 500 * MS,
-        event_repeats: 5,
-        grant_retry_ns: 500 * MS,
-    }
-}
+use common::{MS, TEAM, key, robot_config, setpoint};
 
 const A: usize = 0;
 const B: usize = 1;
@@ -179,10 +79,6 @@ struct Bot {
     silent_after: Option<u64>,
     /// When its part was over and the platform at rest (a daemon then exits 1 s later).
     finished_at: Option<u64>,
-}
-
-fn key() -> TeamKey {
-    TeamKey::from_bytes([7u8; 32])
 }
 
 fn arm_state() -> m::ArmState {
