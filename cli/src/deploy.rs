@@ -367,6 +367,9 @@ pub fn plan(
             );
             let _ = writeln!(t, "robotd = \"{}\"", layout.at(host(i), hw(i)));
             let _ = writeln!(t, "loop_rate_hz = {:?}", scn.sim.arm_rate_hz);
+            // 0.15 s (75 sensor periods): a plant that hiccups for 50 ms on a loaded machine is
+            // not a dead one; the actuators hold meanwhile either way.
+            let _ = writeln!(t, "plant_timeout_s = 0.15");
             let _ = writeln!(
                 t,
                 "state_rate_hz = {:?}",
