@@ -271,13 +271,11 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
                 odom_kp: 0.0,
                 v_max: rc.platform.max_speed,
                 omega_max: rc.platform.max_yaw_rate,
-                // A stop commands rest within one control period and the platform's own
-                // deceleration limit shapes it, exactly as the motor watchdog brakes a platform
-                // whose robot died: the living members and a dead one then brake alike, and
-                // the object is not torn from its grasp (a gentler ramp left 5 cm between a
-                // dead member and the others, more than the grasp's compliance takes).
-                stop_decel: rc.platform.max_speed * scn.sim.control_rate_hz,
-                stop_alpha: rc.platform.max_yaw_rate * scn.sim.control_rate_hz,
+                // A stop ramps down at 0.8 of the platform's limits: braking at the limit
+                // itself needs more friction at the grasp than a frozen arm leaves (tried:
+                // the box slipped after an arm-fw was killed).
+                stop_decel: 0.8 * rc.platform.max_accel,
+                stop_alpha: 0.8 * rc.platform.max_yaw_accel,
                 stale_after_ns: 3 * bus_period,
                 velocity_lag_s: rc.platform.lag_time_constant,
             },
