@@ -688,9 +688,9 @@ fn robot_b_s_link_down_mid_run_stops_the_team() {
     site.terminate("plant");
     let plant = site.json("plant.json");
     assert!(plant["error"].is_null(), "plant error: {}", plant["error"]);
-    // Not asserted: with B's arm cut off from the plant its actuators hold (no force control),
-    // and stopping at the platforms' limit needs about 12.5 N of friction at B's palm against
-    // 11.7 to 12.5 N available: the object is held in most runs, not all.
+    // Not asserted: with B's arm cut off from the plant its actuators only hold (no force
+    // control), and the stop needs about 12.5 N of friction at B's palm, more than the frozen
+    // arm leaves in most runs (the issue asks for a safe stop here, which is asserted).
     println!(
         "b: plant time {} s; failures during the stop (not asserted): {}",
         plant["plant_time_s"], plant["failures"]
