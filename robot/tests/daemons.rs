@@ -5,85 +5,38 @@
 //! arm-fw). Timeouts are wide (1.5 s) so a loaded machine cannot make the test flaky; it
 //! takes about 12 s of wall time.
 
-use palanquin_follower::{FollowerConfig, PlatformKind};
-use palanquin_formation::drive::LookAhead;
+use palanquin_follower::PlatformKind;
 use palanquin_formation::member::Offset;
 use palanquin_formation::pose::{Pose2, rotate};
-use palanquin_leader::path::TurnSpec;
-use palanquin_leader::planner::PlannerConfig;
-use palanquin_leader::profile::{Limits, MemberLimits};
 use palanquin_leader::route::FootCircle;
 use palanquin_proto::message::{self as m};
 use palanquin_proto::receive::{Inbox, Verifier, VerifierConfig};
 use palanquin_proto::{Sealer, TeamKey};
 use palanquin_robot::config::{BusConfig, MissionFile, PLANT_ID, Peer, PlantLink, RobotdConfig};
-use palanquin_robot::detect::DetectConfig;
 use palanquin_robot::{MemberTask, Mission, RobotConfig};
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-const MS: u64 = 1_000_000;
+mod common;
+
+use common::MS;
 const KEY: [u8; 32] = [0x5a; 32];
 
+/// The in-memory tests' member, as real processes need it: wide timeouts, stiff arms (no
+/// look-ahead), one footprint circle round the whole formation.
 fn robot_config(id: u16, platform: PlatformKind) -> RobotConfig {
-    RobotConfig {
-        id,
-        follower: FollowerConfig {
-            platform,
-            offset: Offset::default(),
-            look_ahead: LookAhead {
-                gain: 1.0,
-                home: [0.254, 0.568],
-                enabled: false,
-            },
-            omni_kp: 1.0,
-            omni_ktheta: 1.0,
-            diff_reference: palanquin_follower::DiffReference::RigidPoint,
-            odom_kp: 0.0,
-            v_max: 0.6,
-            omega_max: 1.0,
-            stop_decel: 0.5,
-            stop_alpha: 1.0,
-            stale_after_ns: 500 * MS,
-            velocity_lag_s: 0.0,
-        },
-        leader_odom_kp: 1.0,
-        planner: PlannerConfig {
-            turn: TurnSpec {
-                radius: 1.5,
-                clothoid_length: 0.5,
-            },
-            min_radius: 0.6,
-            limits: Limits {
-                v_max: 0.3,
-                a_max: 0.2,
-                d_max: 0.2,
-                alpha_max: 0.5,
-                members: vec![MemberLimits {
-                    point: [0.0, 0.0],
-                    v_max: 0.5,
-                    a_max: 0.4,
-                    a_lat_max: 0.4,
-                    omega_max: 0.8,
-                }],
-            },
-            footprint: vec![FootCircle {
-                center: [0.65, 0.0],
-                radius: 0.9,
-            }],
-            clearance: 0.2,
-            splice_lead_ns: 300 * MS,
-            spacing_ns: 100 * MS,
-            samples: 21,
-        },
-        detect: DetectConfig::default(),
-        peer_timeout_ns: 1_500 * MS,
-        start_delay_ns: 500 * MS,
-        event_repeats: 5,
-        grant_retry_ns: 500 * MS,
-    }
+    let mut c = common::robot_config(id, platform);
+    c.follower.look_ahead.enabled = false;
+    c.follower.stale_after_ns = 500 * MS;
+    c.planner.limits.members.truncate(1);
+    c.planner.footprint = vec![FootCircle {
+        center: [0.65, 0.0],
+        radius: 0.9,
+    }];
+    c.peer_timeout_ns = 1_500 * MS;
+    c
 }
 
 fn place(id: u16) -> MemberTask {

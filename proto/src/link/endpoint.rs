@@ -122,6 +122,28 @@ pub fn wait_for_end(
     })
 }
 
+/// A daemon's `--duration`, if given, is a positive finite number of seconds; the error says
+/// what is wrong with it.
+pub fn check_duration(duration: Option<f64>) -> Result<(), String> {
+    match duration {
+        Some(d) if !(d.is_finite() && d > 0.0) => Err(format!(
+            "--duration {d}: must be a positive number of seconds"
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// The team key of a daemon: the `--key` file if given, else the configuration's `key_file`
+/// (relative to the configuration `config`); errors name the key file.
+pub fn team_key(
+    config: &std::path::Path,
+    key_file: &std::path::Path,
+    flag: Option<&std::path::Path>,
+) -> Result<crate::TeamKey, String> {
+    let path = flag.map_or_else(|| relative_to(config, key_file), |k| k.to_path_buf());
+    crate::TeamKey::load(&path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
 /// `p` relative to the directory of the configuration `file` unless `p` is absolute (key files
 /// named in a daemon's configuration).
 pub fn relative_to(file: &std::path::Path, p: &std::path::Path) -> std::path::PathBuf {
@@ -129,5 +151,37 @@ pub fn relative_to(file: &std::path::Path, p: &std::path::Path) -> std::path::Pa
         p.to_path_buf()
     } else {
         file.parent().unwrap_or(std::path::Path::new(".")).join(p)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_and_key_files_are_checked_with_errors_that_name_them() {
+        assert!(check_duration(None).is_ok());
+        assert!(check_duration(Some(1.5)).is_ok());
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let e = check_duration(Some(bad)).unwrap_err();
+            assert!(e.starts_with("--duration"), "{e}");
+        }
+        let e = team_key(
+            std::path::Path::new("/nonexistent/robotd.toml"),
+            std::path::Path::new("team.key"),
+            None,
+        )
+        .unwrap_err();
+        assert!(
+            e.contains("/nonexistent/team.key"),
+            "relative to the config: {e}"
+        );
+        let e = team_key(
+            std::path::Path::new("/nonexistent/robotd.toml"),
+            std::path::Path::new("team.key"),
+            Some(std::path::Path::new("/elsewhere/k")),
+        )
+        .unwrap_err();
+        assert!(e.contains("/elsewhere/k"), "--key wins: {e}");
     }
 }

@@ -32,7 +32,7 @@ use palanquin_arm_fw::{
     ArmSetpoint,
 };
 use palanquin_proto::message as m;
-use palanquin_proto::{Clock, MonotonicClock, Sealer, TeamKey, Verifier, VerifierConfig};
+use palanquin_proto::{Clock, MonotonicClock, Sealer, Verifier, VerifierConfig};
 use palanquin_rt::{
     Control, LatestReader, LoopConfig, RtRequest, TimingReport, latest, spawn_loop,
 };
@@ -122,17 +122,9 @@ fn run() -> anyhow::Result<()> {
     let args = Args::parse();
     let cfg: ArmFwConfig = load_toml(&args.config)?;
     cfg.validate(&args.config)?;
-    if let Some(d) = args.duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        anyhow::bail!("--duration {d}: must be a positive number of seconds");
-    }
-    let key_path = match &args.key {
-        Some(k) => k.clone(),
-        None => link::relative_to(&args.config, &cfg.key_file),
-    };
-    let key =
-        TeamKey::load(&key_path).map_err(|e| anyhow::anyhow!("{}: {e}", key_path.display()))?;
+    link::check_duration(args.duration).map_err(anyhow::Error::msg)?;
+    let key = link::team_key(&args.config, &cfg.key_file, args.key.as_deref())
+        .map_err(anyhow::Error::msg)?;
     let geometry: ArmGeometry = cfg
         .geometry
         .as_ref()

@@ -32,7 +32,7 @@ use palanquin_plant::telemetry::{self, ObjectTelemetry, RobotTruthTelemetry};
 use palanquin_plant::world::{RobotInput, World};
 use palanquin_proto::message as m;
 use palanquin_proto::{
-    BROADCAST, BoundedList, Clock, MonotonicClock, Sealer, TeamKey, Verifier, VerifierConfig,
+    BROADCAST, BoundedList, Clock, MonotonicClock, Sealer, Verifier, VerifierConfig,
 };
 use palanquin_rt::{Control, LoopConfig, RtRequest, TimingReport, latest, spawn_loop};
 use serde::Serialize;
@@ -169,17 +169,9 @@ fn run() -> anyhow::Result<()> {
     if let Some(t) = args.telemetry {
         cfg.telemetry = Some(t);
     }
-    if let Some(d) = args.duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        anyhow::bail!("--duration {d}: must be a positive number of seconds");
-    }
-    let key_path = match &args.key {
-        Some(k) => k.clone(),
-        None => link::relative_to(&args.config, &cfg.key_file),
-    };
-    let key =
-        TeamKey::load(&key_path).map_err(|e| anyhow::anyhow!("{}: {e}", key_path.display()))?;
+    link::check_duration(args.duration).map_err(anyhow::Error::msg)?;
+    let key = link::team_key(&args.config, &cfg.key_file, args.key.as_deref())
+        .map_err(anyhow::Error::msg)?;
     for (i, r) in world_cfg.robots.iter().enumerate() {
         if let Some(rs) = &r.range_sensor
             && rs.beams as usize > m::MAX_RANGES

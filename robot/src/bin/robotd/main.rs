@@ -36,9 +36,7 @@ use anyhow::Context;
 use clap::Parser;
 use palanquin_formation::pose::Pose2;
 use palanquin_proto::message as m;
-use palanquin_proto::{
-    Accepted, BROADCAST, BoundedList, Clock, Sealer, TeamKey, Verifier, VerifierConfig,
-};
+use palanquin_proto::{Accepted, BROADCAST, BoundedList, Clock, Sealer, Verifier, VerifierConfig};
 use palanquin_robot::config::{ARM_FW_ID_BASE, PLANT_ID, RobotdConfig};
 use palanquin_robot::detect::Scan;
 use palanquin_robot::notes::NoteRecord;
@@ -228,22 +226,9 @@ fn run() -> anyhow::Result<bool> {
             anyhow::bail!("{flag} {v}: must be a finite number");
         }
     }
-    if let Some(d) = args.duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        anyhow::bail!("--duration {d}: must be a positive number of seconds");
-    }
-    let key_path = match &args.key {
-        Some(k) => k.clone(),
-        None if cfg.key_file.is_absolute() => cfg.key_file.clone(),
-        None => args
-            .config
-            .parent()
-            .unwrap_or(std::path::Path::new("."))
-            .join(&cfg.key_file),
-    };
-    let key =
-        TeamKey::load(&key_path).map_err(|e| anyhow::anyhow!("{}: {e}", key_path.display()))?;
+    link::check_duration(args.duration).map_err(anyhow::Error::msg)?;
+    let key = link::team_key(&args.config, &cfg.key_file, args.key.as_deref())
+        .map_err(anyhow::Error::msg)?;
     let core =
         RobotCore::with_tasks(cfg.robot_config(), cfg.mission.to_tasks()).ok_or_else(|| {
             anyhow::anyhow!(
