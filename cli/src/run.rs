@@ -30,7 +30,7 @@ use palanquin_proto::message as m;
 use palanquin_proto::{MonotonicClock, TeamKey, Verifier, VerifierConfig};
 use palanquin_report::record::{Event, LinkStats, ObjectSample, RunRecord, TimingRow};
 use palanquin_robot::config::PLANT_ID;
-use palanquin_robot::notes::NoteRecord;
+use palanquin_robot::summary::Summary as RobotdSummary;
 use palanquin_robot::telemetry::{self as robot_tel, RobotTelemetry};
 use palanquin_rt::{Distribution, TimingReport};
 use serde::{Deserialize, Serialize};
@@ -295,31 +295,6 @@ fn die_with_parent(cmd: &mut Command) {
             Ok(())
         });
     }
-}
-
-#[derive(Deserialize, Default)]
-struct RobotdSummary {
-    #[serde(default)]
-    stop_reason: Option<String>,
-    #[serde(default)]
-    stop_member: Option<u16>,
-    #[serde(default)]
-    notes: Vec<NoteRecord>,
-    #[serde(default)]
-    oldest_plan_s: f64,
-    #[serde(default)]
-    peers: Vec<PeerCounts>,
-    #[serde(default)]
-    timing: Option<TimingReport>,
-    #[serde(default)]
-    plan_to_drive: Option<Distribution>,
-}
-
-#[derive(Deserialize, Default)]
-struct PeerCounts {
-    id: u16,
-    sent: u64,
-    accepted: u64,
 }
 
 #[derive(Deserialize, Default)]

@@ -10,6 +10,7 @@
 //! - [`core`]: the state machine and its inputs and outputs.
 //! - [`detect`]: obstacles in a range scan that the plan does not clear.
 //! - [`notes`]: how a core's notes read in reports (kind, text, outcome).
+//! - [`summary`]: what robotd writes at exit (read back by `palanquin run`).
 //! - [`telemetry`]: robotd's controller state on the telemetry channel.
 //! - [`wire`]: conversions between the cores' f64 types and the wire's messages.
 //! - [`config`]: the `robotd` daemon's configuration file (serde forms of the core's
@@ -22,6 +23,7 @@ pub mod config;
 pub mod core;
 pub mod detect;
 pub mod notes;
+pub mod summary;
 pub mod telemetry;
 pub mod wire;
 

@@ -39,13 +39,12 @@ use palanquin_proto::message as m;
 use palanquin_proto::{Accepted, BROADCAST, BoundedList, Clock, Sealer, Verifier, VerifierConfig};
 use palanquin_robot::config::{ARM_FW_ID_BASE, PLANT_ID, RobotdConfig};
 use palanquin_robot::detect::Scan;
-use palanquin_robot::notes::NoteRecord;
+use palanquin_robot::summary::{PeerCounts, Summary};
 use palanquin_robot::telemetry::{self, RobotTelemetry};
 use palanquin_robot::{RobotCore, Sensors};
 use palanquin_rt::{
     Control, Distribution, LatestReader, LoopConfig, RtRequest, TimingReport, latest, spawn_loop,
 };
-use serde::Serialize;
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -146,57 +145,6 @@ impl Clock for DaemonClock {
         let t = palanquin_rt::monotonic_now_ns() as f64 * self.rate;
         (CLOCK_BASE_NS + self.offset_ns + t as i64) as u64
     }
-}
-
-#[derive(Debug, Default, Serialize)]
-struct Summary {
-    /// Member id.
-    id: u16,
-    /// Why the team stopped (`TaskComplete` on success), if it did.
-    stop_reason: Option<String>,
-    /// The member named in the stop.
-    stop_member: Option<u16>,
-    /// The task this robot was in (or waiting for) at exit, and that task's roster.
-    task_id: u32,
-    roster: Vec<u16>,
-    /// The core's notes (t: local time s since start).
-    notes: Vec<NoteRecord>,
-    /// Epoch at exit, and whether this robot led.
-    epoch: u32,
-    leader: bool,
-    /// Oldest plan the follower used, s.
-    oldest_plan_s: f64,
-    /// Control ticks run; ticks skipped for want of odometry.
-    ticks: u64,
-    waiting_ticks: u64,
-    /// Datagrams on the bus: accepted, rejected, dropped for a full queue, sent.
-    bus_accepted: u64,
-    bus_rejected: u64,
-    bus_dropped: u64,
-    bus_sent: u64,
-    /// Hardware datagrams accepted / rejected.
-    hw_accepted: u64,
-    hw_rejected: u64,
-    /// Estimated clock offset of each peer, ns: our clock minus the peer's plus the minimum
-    /// one-way delay (proto's OffsetEstimator over the bus traffic).
-    peer_offsets_ns: Vec<(u16, i64)>,
-    /// Per peer: datagrams sent to it and accepted from it on the bus.
-    peers: Vec<PeerCounts>,
-    /// From a Plan's send time (the leader's clock) to the first DriveCmd this robot sent after
-    /// using it, ns. Meaningful only when both daemons read one clock (one host, no injected
-    /// clock offset): `plan_to_drive_clock` says whether that held here.
-    plan_to_drive: Option<Distribution>,
-    /// "shared host clock" when no clock offset or drift was injected, else why not.
-    plan_to_drive_clock: String,
-    /// Loop timing.
-    timing: Option<TimingReport>,
-}
-
-#[derive(Debug, Default, Clone, Serialize)]
-struct PeerCounts {
-    id: u16,
-    sent: u64,
-    accepted: u64,
 }
 
 fn main() {
