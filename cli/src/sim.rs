@@ -3,7 +3,8 @@
 //! The same cores that the daemons run ([`RobotCore`] per robot, [`ArmController`] per active
 //! arm) are stepped against the plant's [`World`] at its physics rate. The team bus carries real
 //! datagrams: every message is sealed by proto's [`Sealer`] with the robot's own clock, crosses
-//! the seeded [`Bus`] model, and is verified by the receiver's [`Inbox`]. Each robot has its own
+//! the seeded [`Bus`] model, and is verified by the receiver's [`Inbox`] (which takes the MAC of
+//! bytes sealed in this run as good without recomputing it, [`SealedMemo`]). Each robot has its own
 //! clock (offset and drift from the scenario), so plans are converted between clocks exactly as
 //! on real machines.
 //!
@@ -26,7 +27,7 @@ use palanquin_plant::config::EffectorConfig;
 use palanquin_plant::platform::DriveCommand;
 use palanquin_plant::world::{RobotInput, StepOutput, World};
 use palanquin_proto::receive::{Inbox, Verifier, VerifierConfig};
-use palanquin_proto::{Sealer, TeamKey};
+use palanquin_proto::{SealedMemo, Sealer, TeamKey};
 use palanquin_report::record::{Event, LinkStats, ObjectSample, RunRecord};
 use palanquin_robot::detect::Scan;
 use palanquin_robot::{Actions, RobotCore, Sensors};
@@ -149,6 +150,10 @@ pub fn run(
             .with_network(&net, names.clone())
             .map_err(|e| SimError::World(format!("network.{}: {}", e.path, e.message)))?;
     }
+    // Every datagram is sealed and delivered here: receivers skip recomputing the MAC of
+    // bytes sealed in this run (proto's memo; a corrupted copy is verified in full). 256
+    // datagrams are several seconds of the team's traffic, longer than any modelled delay.
+    let mut memo = SealedMemo::new(&key, 256);
     let mut inputs = vec![RobotInput::default(); robots.len()];
     let steps = (scn.sim.duration_s / dt).ceil() as u64;
     let mut events = Vec::new();
@@ -165,7 +170,7 @@ pub fn run(
         for (at, from, to, bytes) in bus.deliver(t_ns) {
             let r = &mut robots[to];
             let local = r.local(at);
-            match r.inbox.handle(local, &bytes) {
+            match r.inbox.handle_with(local, &bytes, &memo) {
                 Ok(a) => {
                     accepted[from][to] += 1;
                     r.core.on_message(local, &a);
@@ -248,7 +253,7 @@ pub fn run(
                 r.sealer.set_epoch(r.core.epoch());
                 for (dest, msg) in r.core.poll_bus(local, &odo) {
                     let mut buf = [0u8; palanquin_proto::MAX_DATAGRAM];
-                    let Ok(n) = r.sealer.seal(local, dest, &msg, &mut buf) else {
+                    let Ok(n) = memo.seal(&mut r.sealer, local, dest, &msg, &mut buf) else {
                         continue;
                     };
                     for j in 0..wcfg.robots.len() {

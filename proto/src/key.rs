@@ -149,6 +149,11 @@ impl TeamKey {
     pub(crate) fn mac_key(&self) -> &[u8; KEY_LEN] {
         &self.mac_key
     }
+
+    /// Whether both are the same key (not constant time: for the in-process [`crate::memo`]).
+    pub(crate) fn same_as(&self, other: &TeamKey) -> bool {
+        self.mac_key == other.mac_key
+    }
 }
 
 const HEX: &[u8; 16] = b"0123456789abcdef";

@@ -85,6 +85,7 @@ pub mod key;
 pub mod link;
 pub mod loopback;
 pub mod mac;
+pub mod memo;
 pub mod message;
 pub mod receive;
 pub mod reject;
@@ -97,6 +98,7 @@ pub use clock::{Clock, ManualClock, MonotonicClock, OffsetEstimator};
 pub use codec::{EncodeError, MAX_DATAGRAM, MAX_PAYLOAD, decode, encode};
 pub use header::{BROADCAST, Envelope, HEADER_LEN, Header, PROTOCOL_VERSION};
 pub use key::{KeyError, TeamKey};
+pub use memo::SealedMemo;
 pub use message::*;
 pub use receive::{
     Accepted, ConfigError, Inbox, Latest, LatestStore, Order, SenderStats, Verifier, VerifierConfig,

@@ -39,6 +39,7 @@ use crate::clock::OffsetEstimator;
 use crate::codec;
 use crate::header::{BROADCAST, Header};
 use crate::key::TeamKey;
+use crate::memo::SealedMemo;
 use crate::message::{Kind, Message};
 use crate::reject::{Reject, RejectCounts, RejectReason};
 use crate::window::{SeqCheck, SeqWindow};
@@ -263,6 +264,27 @@ impl Verifier {
 
     /// Verifies one datagram received at local time `now_ns`.
     pub fn verify(&mut self, now_ns: u64, datagram: &[u8]) -> Result<Accepted, Reject> {
+        self.verify_inner(now_ns, datagram, None)
+    }
+
+    /// [`verify`](Self::verify), with the MAC taken as good without computing it when
+    /// `memo` sealed exactly these bytes under this verifier's key ([`SealedMemo`]). The answer
+    /// is the same as `verify`'s for every datagram.
+    pub fn verify_with(
+        &mut self,
+        now_ns: u64,
+        datagram: &[u8],
+        memo: &SealedMemo,
+    ) -> Result<Accepted, Reject> {
+        self.verify_inner(now_ns, datagram, Some(memo))
+    }
+
+    fn verify_inner(
+        &mut self,
+        now_ns: u64,
+        datagram: &[u8],
+        memo: Option<&SealedMemo>,
+    ) -> Result<Accepted, Reject> {
         let header = Header::parse(datagram).map_err(|r| self.unattributed_reject(r))?;
         let env = header.envelope;
         if env.team != self.team {
@@ -271,7 +293,8 @@ impl Verifier {
                 expected: self.team,
             }));
         }
-        if let Err(r) = codec::check_mac(&header, datagram, &self.key) {
+        let vouched = memo.is_some_and(|m| m.vouches_for(&self.key, datagram));
+        if !vouched && let Err(r) = codec::check_mac(&header, datagram, &self.key) {
             return Err(self.unattributed_reject(r));
         }
         if env.sender == self.own_id {
@@ -505,6 +528,18 @@ impl Inbox {
     /// (sender, kind).
     pub fn handle(&mut self, now_ns: u64, datagram: &[u8]) -> Result<Accepted, Reject> {
         let a = self.verifier.verify(now_ns, datagram)?;
+        self.latest.offer(&a);
+        Ok(a)
+    }
+
+    /// [`handle`](Self::handle) through [`Verifier::verify_with`].
+    pub fn handle_with(
+        &mut self,
+        now_ns: u64,
+        datagram: &[u8],
+        memo: &SealedMemo,
+    ) -> Result<Accepted, Reject> {
+        let a = self.verifier.verify_with(now_ns, datagram, memo)?;
         self.latest.offer(&a);
         Ok(a)
     }

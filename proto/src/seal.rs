@@ -41,6 +41,11 @@ impl Sealer {
         self.epoch
     }
 
+    /// The key it seals with.
+    pub(crate) fn key(&self) -> &TeamKey {
+        &self.key
+    }
+
     /// Sender id.
     pub fn sender(&self) -> u16 {
         self.sender
