@@ -1,7 +1,8 @@
 //! Physics steps per second of the three-robot board world (Exp. 6) on one core, and the
 //! resulting real-time factor at 1 kHz. The formation drives straight at 0.2 m/s with the board
 //! held (robot B's actuators set 1 mm out on the forward limbs, a squeeze of a few newtons), so
-//! every contact is active. Run:
+//! every contact is active; a second figure steps as `palanquin sim` does (physics every step,
+//! sensors when a loop reads them), the plant's share of a sim step. Run:
 //! `cargo bench -p palanquin-plant --bench world_step -- --warm-up-time 1 --measurement-time 3`
 //! Real-time factor = 1000 steps per simulated second / measured steps per second... i.e.
 //! `(1 ms) / (time per step)`.
@@ -53,6 +54,27 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             for _ in 0..STEPS {
                 step(&mut world, &mut inp);
+            }
+        });
+    });
+    // What `palanquin sim` pays the plant per step: physics every step, the arm's sensors
+    // every other step (arm-fw at 500 Hz), odometry every tenth (robotd at 100 Hz). Its
+    // inverse bounds the sim's real-time factor from above: 1 ms over this time per step.
+    let mut k = 0u64;
+    g.bench_function("exp6_as_sim_reads_it_1000_steps", |b| {
+        b.iter(|| {
+            for _ in 0..STEPS {
+                let t = world.time();
+                for i in inp.iter_mut() {
+                    if let Some(d) = &mut i.drive {
+                        d.issued_at = t;
+                    }
+                }
+                world.step_physics(dt, &inp).expect("step");
+                if k.is_multiple_of(2) {
+                    std::hint::black_box(world.read_sensors());
+                }
+                k += 1;
             }
         });
     });
