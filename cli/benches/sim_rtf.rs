@@ -1,5 +1,7 @@
 //! Real-time factor of `palanquin sim` on experiment 6 (three robots, the board): simulated
-//! time over wall time, one core. Goal (issue 4): at least 2000x.
+//! time over wall time, one core. Goal (issue 4): at least 2000x; measured on the build machine
+//! 1130x. The plant alone, stepped the same way, takes about 470 ns of every simulated 1 ms
+//! (plant's `world_step` bench), a cap near 2100x at the default 1 kHz physics rate.
 //!
 //! `cargo bench -p palanquin-cli --bench sim_rtf -- --warm-up-time 1 --measurement-time 10`
 
