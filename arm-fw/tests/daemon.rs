@@ -106,22 +106,21 @@ impl Peers {
     }
 }
 
-#[test]
-fn arm_fw_controls_and_holds_safely_when_a_peer_falls_silent() {
-    let dir = std::env::temp_dir().join(format!("palanquin-armfw-{}", std::process::id()));
+const KEY: [u8; 32] = [0x44; 32];
+
+/// Starts arm-fw with `extra` flags on a free loopback port, its plant and robotd at these
+/// addresses; returns the guard (which kills it) and its port.
+fn start(tag: &str, plant: SocketAddr, robotd: SocketAddr, extra: &[&str]) -> (Guard, SocketAddr) {
+    let dir = std::env::temp_dir().join(format!("palanquin-armfw-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let bytes = [0x44; 32];
-    TeamKey::write_new(dir.join("team.key"), &bytes).unwrap();
-    let key = TeamKey::from_bytes(bytes);
-    let (plant, plant_addr) = socket();
-    let (robotd, robotd_addr) = socket();
+    TeamKey::write_new(dir.join("team.key"), &KEY).unwrap();
     let fw = socket().1;
     std::fs::write(
         dir.join("arm-fw.toml"),
         format!(
-            "member = {MEMBER}\nkey_file = \"team.key\"\nbind = \"{fw}\"\nplant = \"{plant_addr}\"\n\
-             robotd = \"{robotd_addr}\"\n"
+            "member = {MEMBER}\nkey_file = \"team.key\"\nbind = \"{fw}\"\nplant = \"{plant}\"\n\
+             robotd = \"{robotd}\"\n"
         ),
     )
     .unwrap();
@@ -130,12 +129,21 @@ fn arm_fw_controls_and_holds_safely_when_a_peer_falls_silent() {
         .arg("--config")
         .arg(dir.join("arm-fw.toml"))
         .args(["--duration", "60"])
+        .args(extra)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(log)
         .spawn()
         .expect("arm-fw starts");
-    let _guard = Guard(child, dir.clone());
+    (Guard(child, dir), fw)
+}
+
+#[test]
+fn arm_fw_controls_and_holds_safely_when_a_peer_falls_silent() {
+    let key = TeamKey::from_bytes(KEY);
+    let (plant, plant_addr) = socket();
+    let (robotd, robotd_addr) = socket();
+    let (_guard, fw) = start("safe", plant_addr, robotd_addr, &[]);
     let mut p = Peers {
         plant,
         robotd,
@@ -221,4 +229,22 @@ fn arm_fw_controls_and_holds_safely_when_a_peer_falls_silent() {
     assert!(n > 50, "the held command is re-sent: {n}");
     let last = p.cmds[n - 1];
     assert_eq!(p.cmds[n - 20], last, "held, not moving");
+}
+
+#[test]
+fn under_rt_the_receiver_runs_sched_fifo_just_below_the_loop() {
+    // Only where this process may use SCHED_FIFO (root, or CAP_SYS_NICE).
+    if !palanquin_rt::sys::may_use_fifo() {
+        eprintln!("skipped: SCHED_FIFO is not allowed here (run as root to test --rt)");
+        return;
+    }
+    let (_plant, plant_addr) = socket();
+    let (_robotd, robotd_addr) = socket();
+    let (guard, _) = start("rt", plant_addr, robotd_addr, &["--rt", "20"]);
+    let pid = guard.0.id();
+    let fifo = |p| (palanquin_rt::Policy::Fifo, p);
+    let wait = Duration::from_secs(10);
+    let seen = |name, p| palanquin_rt::sys::await_thread_scheduling(pid, name, fifo(p), wait);
+    assert_eq!(seen("arm-fw", 20), Some(fifo(20)), "control loop");
+    assert_eq!(seen("rx-arm-fw", 19), Some(fifo(19)), "receiver");
 }

@@ -119,6 +119,10 @@ fn setup(tag: &str, wait: bool) -> Setup {
 }
 
 fn start(dir: &Path) -> Guard {
+    start_with(dir, &[])
+}
+
+fn start_with(dir: &Path, extra: &[&str]) -> Guard {
     let log = std::fs::File::create(dir.join("plant.log")).expect("log");
     Guard(
         Command::new(env!("CARGO_BIN_EXE_plant"))
@@ -127,6 +131,7 @@ fn start(dir: &Path) -> Guard {
             .arg("--config")
             .arg(dir.join("plant.toml"))
             .args(["--duration", "60"])
+            .args(extra)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(log)
@@ -354,4 +359,22 @@ fn physics_waits_until_every_robot_drives_and_every_arm_commands() {
         t > 0.1,
         "every robot drives and every arm commands: physics runs, t = {t}"
     );
+}
+
+#[test]
+fn under_rt_the_receivers_run_sched_fifo_just_below_the_physics_loop() {
+    if !palanquin_rt::sys::may_use_fifo() {
+        eprintln!("skipped: SCHED_FIFO is not allowed here (run as root to test --rt)");
+        return;
+    }
+    let s = setup("rt", false);
+    let plant = start_with(&s.dir, &["--rt", "30"]);
+    let pid = plant.0.id();
+    let fifo = |p| (palanquin_rt::Policy::Fifo, p);
+    let wait = Duration::from_secs(10);
+    let seen = |name, p| palanquin_rt::sys::await_thread_scheduling(pid, name, fifo(p), wait);
+    assert_eq!(seen("plant-physics", 30), Some(fifo(30)), "physics loop");
+    for rx in ["rx-A-loco", "rx-B-loco", "rx-B-arm"] {
+        assert_eq!(seen(rx, 29), Some(fifo(29)), "{rx}");
+    }
 }

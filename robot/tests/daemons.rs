@@ -168,6 +168,7 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
     let hw: Vec<SocketAddr> = ids.iter().map(|_| free_addr()).collect();
     let mut platforms = Vec::new();
     let mut children = Vec::new();
+    let rt_leader = palanquin_rt::sys::may_use_fifo();
     for (i, &id) in ids.iter().enumerate() {
         let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
         socket.set_nonblocking(true).unwrap();
@@ -217,16 +218,35 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
             cmd_at: None,
             cmd_timeout: Duration::ZERO,
         });
+        // The leader runs under --rt where SCHED_FIFO is allowed (root here).
+        let rt: &[&str] = if id == 1 && rt_leader {
+            &["--rt", "20"]
+        } else {
+            &[]
+        };
         let child = std::process::Command::new(env!("CARGO_BIN_EXE_robotd"))
             .arg("--config")
             .arg(&file)
             .arg("--summary")
             .arg(dir.join(format!("robotd-{id}.json")))
             .args(["--duration", "60"])
+            .args(rt)
             .stderr(std::process::Stdio::null())
             .spawn()
             .expect("robotd starts");
         children.push(child);
+    }
+    if rt_leader {
+        // Its loop at the asked priority, its receivers just below.
+        let pid = children[0].id();
+        let fifo = |p| (palanquin_rt::Policy::Fifo, p);
+        let wait = Duration::from_secs(10);
+        let seen = |name, p| palanquin_rt::sys::await_thread_scheduling(pid, name, fifo(p), wait);
+        assert_eq!(seen("robotd", 20), Some(fifo(20)), "control loop");
+        assert_eq!(seen("rx-bus", 19), Some(fifo(19)), "bus receiver");
+        assert_eq!(seen("rx-hw", 19), Some(fifo(19)), "hardware receiver");
+    } else {
+        eprintln!("robotd without --rt: SCHED_FIFO is not allowed here");
     }
     let stop = Arc::new(AtomicBool::new(false));
     let poses = Arc::new(Mutex::new(Vec::new()));

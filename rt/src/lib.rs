@@ -55,6 +55,7 @@ compile_error!(
 
 pub mod config;
 pub mod cyclictest;
+pub mod io_thread;
 pub mod latest;
 pub mod pm_qos;
 pub mod report;
@@ -68,6 +69,7 @@ pub use config::{ConfigError, LoopConfig, RtRequest};
 pub use cyclictest::{
     CyclictestConfig, CyclictestError, CyclictestSamples, run_cyclictest, run_cyclictest_samples,
 };
+pub use io_thread::{apply_io, io_request, io_thread_setup};
 pub use latest::{LatestReader, LatestWriter, Publish, Sample, latest};
 pub use report::{Comparison, Distribution, Source, TimingReport};
 pub use runner::{ExitReason, LoopError, LoopHandle, LoopSummary, SpawnError, spawn_loop};

@@ -218,6 +218,77 @@ pub fn current_scheduling() -> Result<(Policy, i32), Errno> {
     Ok((policy_from_raw(policy), param.sched_priority))
 }
 
+/// Every thread of process `pid` with its scheduling, from `/proc/PID/task/*/stat`:
+/// `(name, policy, static priority)`, in thread-id order. For tests and tools that check what
+/// a daemon's threads really run with.
+pub fn process_threads(pid: u32) -> std::io::Result<Vec<(String, Policy, i32)>> {
+    let mut tids: Vec<u64> = std::fs::read_dir(format!("/proc/{pid}/task"))?
+        .filter_map(|e| e.ok()?.file_name().to_str()?.parse().ok())
+        .collect();
+    tids.sort_unstable();
+    let mut out = Vec::new();
+    for tid in tids {
+        // A thread may end between the listing and the read.
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/task/{tid}/stat")) else {
+            continue;
+        };
+        let bad = || std::io::Error::other(format!("/proc/{pid}/task/{tid}/stat: {stat:?}"));
+        // "tid (name) state ...": the name may hold spaces and parentheses, so split at the
+        // last ')'; fields 40 (rt_priority) and 41 (policy) are the 38th and 39th after it.
+        let (open, close) = (
+            stat.find('(').ok_or_else(bad)?,
+            stat.rfind(')').ok_or_else(bad)?,
+        );
+        let name = stat[open + 1..close].to_string();
+        let rest: Vec<&str> = stat[close + 1..].split_whitespace().collect();
+        let field = |i: usize| -> std::io::Result<i32> {
+            rest.get(i).and_then(|v| v.parse().ok()).ok_or_else(bad)
+        };
+        out.push((name, policy_from_raw(field(38)?), field(37)?));
+    }
+    Ok(out)
+}
+
+/// Whether this process may run threads at SCHED_FIFO (root, CAP_SYS_NICE or an RLIMIT_RTPRIO
+/// grant), probed on a short-lived thread of its own.
+pub fn may_use_fifo() -> bool {
+    std::thread::spawn(|| set_fifo(1).is_ok())
+        .join()
+        .unwrap_or(false)
+}
+
+/// Waits up to `timeout` until process `pid` has a thread called `name` with scheduling
+/// `want` (threads raise themselves once started); returns what that thread last showed
+/// (`None`: no thread of that name). Of several threads of one name (a daemon's main thread
+/// bears the binary's name, like its loop may), one with `want` wins, else one not at
+/// SCHED_OTHER, else the first.
+pub fn await_thread_scheduling(
+    pid: u32,
+    name: &str,
+    want: (Policy, i32),
+    timeout: std::time::Duration,
+) -> Option<(Policy, i32)> {
+    let end = std::time::Instant::now() + timeout;
+    loop {
+        let named: Vec<(Policy, i32)> = process_threads(pid)
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|t| t.0 == name)
+            .map(|t| (t.1, t.2))
+            .collect();
+        let seen = named
+            .iter()
+            .find(|&&p| p == want)
+            .or_else(|| named.iter().find(|p| p.0 != Policy::Other))
+            .or(named.first())
+            .copied();
+        if seen == Some(want) || std::time::Instant::now() >= end {
+            return seen;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
 /// Switches the calling thread to SCHED_FIFO at `priority`.
 pub fn set_fifo(priority: i32) -> Result<(), Errno> {
     let param = libc::sched_param {
@@ -374,6 +445,29 @@ mod tests {
         sleep_until_ns(target).unwrap();
         // An absolute sleep never returns before its deadline.
         assert!(monotonic_now_ns() >= target);
+    }
+
+    #[test]
+    fn process_threads_finds_a_named_thread_with_its_policy() {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+        let t = std::thread::Builder::new()
+            .name("p (x) y".into())
+            .spawn(move || {
+                // SCHED_FIFO where allowed (root), else the policy it has.
+                let _ = set_fifo(3);
+                tx.send(current_scheduling().unwrap()).unwrap();
+                done_rx.recv().unwrap();
+            })
+            .unwrap();
+        let own = rx.recv().unwrap();
+        let threads = process_threads(std::process::id()).unwrap();
+        done_tx.send(()).unwrap();
+        t.join().unwrap();
+        let found: Vec<_> = threads.iter().filter(|t| t.0 == "p (x) y").collect();
+        assert_eq!(found.len(), 1, "{threads:?}");
+        assert_eq!((found[0].1, found[0].2), own);
+        assert!(threads.len() >= 2);
     }
 
     #[test]

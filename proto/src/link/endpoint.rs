@@ -47,10 +47,40 @@ pub fn spawn_receiver<C, F>(
     clock: C,
     stop: Arc<AtomicBool>,
     counters: Arc<RxCounters>,
+    on_accept: F,
+) -> io::Result<JoinHandle<()>>
+where
+    C: Clock + Send + 'static,
+    F: FnMut(SocketAddr, &Accepted) + Send + 'static,
+{
+    spawn_receiver_with(
+        name,
+        socket,
+        verifier,
+        clock,
+        stop,
+        counters,
+        || {},
+        on_accept,
+    )
+}
+
+/// [`spawn_receiver`], running `on_start` first on the new thread (a daemon under `--rt`
+/// raises the thread's scheduling there: palanquin-rt's `io_thread_setup`).
+#[allow(clippy::too_many_arguments)]
+pub fn spawn_receiver_with<C, S, F>(
+    name: &str,
+    socket: UdpSocket,
+    verifier: Verifier,
+    clock: C,
+    stop: Arc<AtomicBool>,
+    counters: Arc<RxCounters>,
+    on_start: S,
     mut on_accept: F,
 ) -> io::Result<JoinHandle<()>>
 where
     C: Clock + Send + 'static,
+    S: FnOnce() + Send + 'static,
     F: FnMut(SocketAddr, &Accepted) + Send + 'static,
 {
     let mut sub = Subscriber::new(socket, verifier, clock);
@@ -58,6 +88,7 @@ where
     std::thread::Builder::new()
         .name(thread_name.chars().take(15).collect())
         .spawn(move || {
+            on_start();
             while !stop.load(Ordering::Relaxed) {
                 match sub.recv() {
                     Ok(Some(Event::Accepted { from, accepted })) => {

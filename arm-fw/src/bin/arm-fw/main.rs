@@ -145,13 +145,16 @@ fn run() -> anyhow::Result<()> {
     let (mut sp_w, sp_r) = latest::<m::ArmSetpoint>();
     let counters = Arc::new(link::RxCounters::default());
     let member = cfg.member;
-    let receiver = link::spawn_receiver(
+    // Under --rt the receiver runs SCHED_FIFO just below the control loop (palanquin-rt).
+    let rt = args.rt.map_or(RtRequest::default(), RtRequest::fifo);
+    let receiver = link::spawn_receiver_with(
         "arm-fw",
         rx,
         verifier,
         clock,
         stop.clone(),
         counters.clone(),
+        palanquin_rt::io_thread_setup("arm-fw", "rx-arm-fw", &rt),
         move |_, a| match a.message {
             m::Message::ArmSensors(s) if a.header.envelope.sender == PLANT_ID => {
                 sensors_w.publish(s, a.received_ns);
@@ -185,7 +188,6 @@ fn run() -> anyhow::Result<()> {
         last_report: None,
         summary: summary.clone(),
     };
-    let rt = args.rt.map_or(RtRequest::default(), RtRequest::fifo);
     let handle = spawn_loop(
         LoopConfig::new("arm-fw", period_ns).with_rt(rt),
         move |tick| fw.tick(tick.index, tick.woke_ns),

@@ -190,6 +190,9 @@ fn run() -> anyhow::Result<()> {
     let clock = MonotonicClock::new();
     let stop = Arc::new(AtomicBool::new(false));
     let incarnation = palanquin_proto::incarnation::incarnation_from_wall_clock();
+    // Under --rt the receivers run SCHED_FIFO just below the physics loop (palanquin-rt).
+    let rt = args.rt.map_or(RtRequest::default(), RtRequest::fifo);
+    let io_rt = |name: &str| palanquin_rt::io_thread_setup("plant", name, &rt);
     let mut receivers = Vec::new();
     let mut counters = Vec::new();
     let mut ios = Vec::new();
@@ -204,13 +207,14 @@ fn run() -> anyhow::Result<()> {
         let (mut drive_w, drive_r) = latest::<m::DriveCmd>();
         let (mut from_w, from_r) = latest::<SocketAddr>();
         let loco_counts = Arc::new(link::RxCounters::default());
-        receivers.push(link::spawn_receiver(
+        receivers.push(link::spawn_receiver_with(
             &format!("{}-loco", ports.name),
             rx,
             verifier,
             clock,
             stop.clone(),
             loco_counts.clone(),
+            io_rt(&format!("rx-{}-loco", ports.name)),
             move |from, a| {
                 if let m::Message::DriveCmd(c) = a.message {
                     drive_w.publish(c, a.received_ns);
@@ -230,13 +234,14 @@ fn run() -> anyhow::Result<()> {
                 let (mut from_w, from_r) = latest::<SocketAddr>();
                 let c = Arc::new(link::RxCounters::default());
                 arm_counts = Some(c.clone());
-                receivers.push(link::spawn_receiver(
+                receivers.push(link::spawn_receiver_with(
                     &format!("{}-arm", ports.name),
                     rx,
                     verifier,
                     clock,
                     stop.clone(),
                     c,
+                    io_rt(&format!("rx-{}-arm", ports.name)),
                     move |from, a| {
                         if let m::Message::ArmCmd(c) = a.message {
                             cmd_w.publish(c, a.received_ns);
@@ -296,10 +301,6 @@ fn run() -> anyhow::Result<()> {
         every(cfg.arm_sensors_rate_hz),
         every(cfg.telemetry_rate_hz),
     );
-    let mut rt = RtRequest::default();
-    if let Some(p) = args.rt {
-        rt = RtRequest::fifo(p);
-    }
     let loop_cfg = LoopConfig::new("plant-physics", period_ns).with_rt(rt);
     let mut physics = Physics {
         world,

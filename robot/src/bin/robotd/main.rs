@@ -205,19 +205,22 @@ fn run() -> anyhow::Result<bool> {
     let offsets: Arc<Mutex<Vec<(u16, i64)>>> = Arc::default();
     let per_peer: Arc<Vec<(u16, AtomicU64)>> =
         Arc::new(roster.iter().map(|&id| (id, AtomicU64::new(0))).collect());
+    // Under --rt the receivers run SCHED_FIFO just below the control loop (palanquin-rt).
+    let rt = args.rt.map_or(RtRequest::default(), RtRequest::fifo);
     let bus_thread = {
         let dropped = dropped.clone();
         let offsets = offsets.clone();
         let per_peer = per_peer.clone();
         let mut estimates =
             std::collections::BTreeMap::<u16, palanquin_proto::OffsetEstimator>::new();
-        link::spawn_receiver(
+        link::spawn_receiver_with(
             "bus",
             bus_rx,
             bus_verifier,
             clock,
             stop.clone(),
             bus_counts.clone(),
+            palanquin_rt::io_thread_setup("robotd", "rx-bus", &rt),
             move |_, a| {
                 if let Some((_, n)) = per_peer
                     .iter()
@@ -258,13 +261,14 @@ fn run() -> anyhow::Result<bool> {
     let (mut arm_w, arm_r) = latest::<m::ArmState>();
     let hw_counts = Arc::new(link::RxCounters::default());
     let arm_id = ARM_FW_ID_BASE + cfg.id;
-    let hw_thread = link::spawn_receiver(
+    let hw_thread = link::spawn_receiver_with(
         "hw",
         hw_rx,
         hw_verifier,
         clock,
         stop.clone(),
         hw_counts.clone(),
+        palanquin_rt::io_thread_setup("robotd", "rx-hw", &rt),
         move |_, a| {
             let from = a.header.envelope.sender;
             match a.message {
@@ -343,7 +347,6 @@ fn run() -> anyhow::Result<bool> {
         summary: summary.clone(),
         done: done.clone(),
     };
-    let rt = args.rt.map_or(RtRequest::default(), RtRequest::fifo);
     let handle = spawn_loop(
         LoopConfig::new("robotd", period_ns).with_rt(rt),
         move |tick| d.tick(tick.index),
