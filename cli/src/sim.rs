@@ -3,8 +3,8 @@
 //! The same cores that the daemons run ([`RobotCore`] per robot, [`ArmController`] per active
 //! arm) are stepped against the plant's [`World`] at its physics rate. The team bus carries real
 //! datagrams: every message is sealed by proto's [`Sealer`] with the robot's own clock, crosses
-//! the seeded [`Bus`] model, and is verified by the receiver's [`Inbox`] (which takes the MAC of
-//! bytes sealed in this run as good without recomputing it, [`SealedMemo`]). Each robot has its own
+//! the seeded [`Bus`] model, and is verified by the receiver's [`Verifier`] (which takes the MAC
+//! of bytes sealed in this run as good without recomputing it, [`SealedMemo`]). Each robot has its own
 //! clock (offset and drift from the scenario), so plans are converted between clocks exactly as
 //! on real machines.
 //!
@@ -26,7 +26,7 @@ use palanquin_plant::WorldConfig;
 use palanquin_plant::config::EffectorConfig;
 use palanquin_plant::platform::DriveCommand;
 use palanquin_plant::world::{RobotInput, StepOutput, World};
-use palanquin_proto::receive::{Inbox, Verifier, VerifierConfig};
+use palanquin_proto::receive::{Verifier, VerifierConfig};
 use palanquin_proto::{SealedMemo, Sealer, TeamKey};
 use palanquin_report::record::{Event, LinkStats, ObjectSample, RunRecord};
 use palanquin_robot::detect::Scan;
@@ -56,7 +56,8 @@ struct Robot {
     name: String,
     core: RobotCore,
     sealer: Sealer,
-    inbox: Inbox,
+    /// The robot core takes every accepted message itself (no latest-value store needed).
+    verifier: Verifier,
     clock_offset_ns: i64,
     clock_drift: f64,
     arm: Option<(ArmController, ArmSetpoint)>,
@@ -93,10 +94,8 @@ pub fn run(
         let core = RobotCore::new(mb.config.clone(), team.mission.clone())
             .ok_or_else(|| SimError::Robot(rc.name.clone(), "not a member".into()))?;
         let vcfg = VerifierConfig::new(TEAM, id, &roster);
-        let inbox = Inbox::new(
-            Verifier::new(key.clone(), &vcfg)
-                .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?,
-        );
+        let verifier = Verifier::new(key.clone(), &vcfg)
+            .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?;
         let task = &team.mission.members[i];
         let arm = match &rc.effector {
             EffectorConfig::ActiveArm(a) => {
@@ -112,7 +111,7 @@ pub fn run(
             name: rc.name.clone(),
             core,
             sealer: Sealer::new(key.clone(), TEAM, id, 1),
-            inbox,
+            verifier,
             clock_offset_ns: mb.clock_offset_ns,
             clock_drift: mb.clock_drift,
             arm,
@@ -170,7 +169,7 @@ pub fn run(
         for (at, from, to, bytes) in bus.deliver(t_ns) {
             let r = &mut robots[to];
             let local = r.local(at);
-            match r.inbox.handle_with(local, &bytes, &memo) {
+            match r.verifier.verify_with(local, &bytes, &memo) {
                 Ok(a) => {
                     accepted[from][to] += 1;
                     r.core.on_message(local, &a);

@@ -531,16 +531,4 @@ impl Inbox {
         self.latest.offer(&a);
         Ok(a)
     }
-
-    /// [`handle`](Self::handle) through [`Verifier::verify_with`].
-    pub fn handle_with(
-        &mut self,
-        now_ns: u64,
-        datagram: &[u8],
-        memo: &SealedMemo,
-    ) -> Result<Accepted, Reject> {
-        let a = self.verifier.verify_with(now_ns, datagram, memo)?;
-        self.latest.offer(&a);
-        Ok(a)
-    }
 }
