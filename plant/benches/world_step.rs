@@ -28,13 +28,16 @@ fn bench(c: &mut Criterion) {
             lift: None,
         })
         .collect();
-    let step = |world: &mut World, inp: &mut [RobotInput]| {
-        let t = world.time();
+    // Every command fresh at the world's time (the watchdog never trips).
+    let stamp = |world: &World, inp: &mut [RobotInput]| {
         for i in inp.iter_mut() {
             if let Some(d) = &mut i.drive {
-                d.issued_at = t;
+                d.issued_at = world.time();
             }
         }
+    };
+    let step = |world: &mut World, inp: &mut [RobotInput]| {
+        stamp(world, inp);
         world.step(dt, inp).expect("step");
     };
     // Settle the grasp and lift, and check the board really is carried.
@@ -64,12 +67,7 @@ fn bench(c: &mut Criterion) {
     g.bench_function("exp6_as_sim_reads_it_1000_steps", |b| {
         b.iter(|| {
             for _ in 0..STEPS {
-                let t = world.time();
-                for i in inp.iter_mut() {
-                    if let Some(d) = &mut i.drive {
-                        d.issued_at = t;
-                    }
-                }
+                stamp(&world, &mut inp);
                 world.step_physics(dt, &inp).expect("step");
                 if k.is_multiple_of(2) {
                     std::hint::black_box(world.read_sensors());

@@ -25,6 +25,8 @@ use crate::seal::Sealer;
 pub struct SealedMemo {
     key: TeamKey,
     slots: Vec<Slot>,
+    /// Ring size (a `Vec`'s capacity may exceed what was asked for).
+    capacity: usize,
     /// Where the next datagram goes (the ring's oldest entry once full).
     next: usize,
 }
@@ -43,6 +45,7 @@ impl SealedMemo {
         Self {
             key: key.clone(),
             slots: Vec::with_capacity(capacity.max(1)),
+            capacity: capacity.max(1),
             next: 0,
         }
     }
@@ -63,19 +66,20 @@ impl SealedMemo {
         Ok(n)
     }
 
+    /// Keeps `datagram` (a sealed one, so at least header and MAC long) in the ring.
     fn remember(&mut self, datagram: &[u8]) {
-        let mut slot = Slot {
-            tag: tag_of(datagram),
-            len: datagram.len(),
-            bytes: [0; MAX_DATAGRAM],
-        };
-        slot.bytes[..datagram.len()].copy_from_slice(datagram);
-        if self.slots.len() < self.slots.capacity() {
-            self.slots.push(slot);
-        } else {
-            self.slots[self.next] = slot;
+        if self.slots.len() < self.capacity {
+            self.slots.push(Slot {
+                tag: 0,
+                len: 0,
+                bytes: [0; MAX_DATAGRAM],
+            });
         }
-        self.next = (self.next + 1) % self.slots.capacity();
+        let slot = &mut self.slots[self.next];
+        slot.tag = tag_of(datagram);
+        slot.len = datagram.len();
+        slot.bytes[..datagram.len()].copy_from_slice(datagram);
+        self.next = (self.next + 1) % self.capacity;
     }
 
     /// Whether `datagram` is byte for byte one this memo sealed under `key`.
@@ -92,11 +96,11 @@ impl SealedMemo {
     }
 }
 
+/// The first 8 bytes of the MAC of a datagram at least [`MAC_LEN`] long.
 fn tag_of(datagram: &[u8]) -> u64 {
-    let start = datagram.len().saturating_sub(MAC_LEN);
+    let start = datagram.len() - MAC_LEN;
     let mut t = [0u8; 8];
-    let take = (datagram.len() - start).min(8);
-    t[..take].copy_from_slice(&datagram[start..start + take]);
+    t.copy_from_slice(&datagram[start..start + 8]);
     u64::from_le_bytes(t)
 }
 

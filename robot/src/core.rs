@@ -1102,38 +1102,34 @@ impl RobotCore {
         }
         // Silence counts from the announcement at the earliest, so that the Task (and then
         // the Stop, in the new epoch) reaches every other member first.
-        let since = self.announced_at;
-        let silent = self
-            .mission
+        if let Some(peer) = self.silent_member(now, Some(self.announced_at)) {
+            self.raise_stop(now, m::StopReason::PeerLost, peer);
+        }
+    }
+
+    /// The first other member of the mission silent for longer than the peer timeout: heard
+    /// last before `since` counts as heard at `since`; without `since`, a member never heard is
+    /// not silent.
+    fn silent_member(&self, now: u64, since: Option<u64>) -> Option<u16> {
+        self.mission
             .members
             .iter()
             .filter(|m| m.id != self.cfg.id)
             .find(|m| {
-                let heard = self.last_heard.get(&m.id).map_or(since, |&t| t.max(since));
-                now.saturating_sub(heard) > self.cfg.peer_timeout_ns
+                let heard = match (self.last_heard.get(&m.id), since) {
+                    (Some(&t), s) => Some(s.map_or(t, |s| t.max(s))),
+                    (None, s) => s,
+                };
+                heard.is_some_and(|h| now.saturating_sub(h) > self.cfg.peer_timeout_ns)
             })
-            .map(|m| m.id);
-        if let Some(peer) = silent {
-            self.raise_stop(now, m::StopReason::PeerLost, peer);
-        }
+            .map(|m| m.id)
     }
 
     fn supervise(&mut self, now: u64, s: &Sensors) {
         if self.stop.is_some() || !self.started || !self.in_task {
             return;
         }
-        let silent = self
-            .mission
-            .members
-            .iter()
-            .filter(|m| m.id != self.cfg.id)
-            .find(|m| {
-                self.last_heard
-                    .get(&m.id)
-                    .is_some_and(|&t| now.saturating_sub(t) > self.cfg.peer_timeout_ns)
-            })
-            .map(|m| m.id);
-        if let Some(peer) = silent {
+        if let Some(peer) = self.silent_member(now, None) {
             self.raise_stop(now, m::StopReason::PeerLost, peer);
             return;
         }

@@ -15,7 +15,7 @@ use palanquin_robot::{MemberTask, Mission, Note, RobotCore, Sensors};
 
 mod common;
 
-use common::{MS, TEAM, key, robot_config, setpoint};
+use common::{MS, TEAM, arm_state, key, robot_config, setpoint};
 
 const A: usize = 0;
 const B: usize = 1;
@@ -79,23 +79,6 @@ struct Bot {
     silent_after: Option<u64>,
     /// When its part was over and the platform at rest (a daemon then exits 1 s later).
     finished_at: Option<u64>,
-}
-
-fn arm_state() -> m::ArmState {
-    m::ArmState {
-        pose: m::ArmPose {
-            x_a: 0.254,
-            y_a: 0.568,
-            theta_a: 0.0,
-        },
-        wrench: m::Wrench {
-            fx: 0.0,
-            fy: 44.0,
-            mz: 0.0,
-        },
-        mode: m::ArmMode::Stiffness,
-        faults: m::ArmFaults::empty(),
-    }
 }
 
 /// A sealed datagram on the in-memory bus: sender index, its audience, destination, bytes.

@@ -15,7 +15,7 @@ use palanquin_robot::{MemberTask, Mission, Note, RobotCore, Sensors};
 
 mod common;
 
-use common::{MS, TEAM, key, robot_config, setpoint};
+use common::{MS, TEAM, arm_state, key, robot_config, setpoint};
 
 /// Robot 2 (differential drive, at the formation origin) and robot 1 (omnidirectional,
 /// 1.3 m ahead), as in the paper's experiment 3 where the rear robot leads first.
@@ -169,20 +169,7 @@ impl Run {
             }
             if t % (10 * MS) == 0 {
                 for b in &mut self.bots {
-                    let arm = Some(m::ArmState {
-                        pose: m::ArmPose {
-                            x_a: 0.254,
-                            y_a: 0.568,
-                            theta_a: 0.0,
-                        },
-                        wrench: m::Wrench {
-                            fx: 0.0,
-                            fy: 44.0,
-                            mz: 0.0,
-                        },
-                        mode: m::ArmMode::Stiffness,
-                        faults: m::ArmFaults::empty(),
-                    });
+                    let arm = Some(arm_state());
                     let scan =
                         (t % (100 * MS) == 0 && !b.sees.is_empty()).then(|| scan(&b.pose, &b.sees));
                     let a = b.core.tick(

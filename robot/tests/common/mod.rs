@@ -1,5 +1,5 @@
 //! Shared set-up of the in-memory team tests (team.rs, roster.rs): the team key, an active
-//! arm's set point and a member's core configuration.
+//! arm's set point and state, and a member's core configuration.
 
 #![allow(dead_code)] // each test binary uses its own part
 
@@ -19,6 +19,24 @@ use palanquin_robot::detect::DetectConfig;
 pub const MS: u64 = 1_000_000;
 /// The tests' team id.
 pub const TEAM: u16 = 7;
+
+/// An active arm at home holding the 44 N squeeze of [`setpoint`], fault-free.
+pub fn arm_state() -> m::ArmState {
+    m::ArmState {
+        pose: m::ArmPose {
+            x_a: 0.254,
+            y_a: 0.568,
+            theta_a: 0.0,
+        },
+        wrench: m::Wrench {
+            fx: 0.0,
+            fy: 44.0,
+            mz: 0.0,
+        },
+        mode: m::ArmMode::Stiffness,
+        faults: m::ArmFaults::empty(),
+    }
+}
 
 pub fn setpoint() -> m::ArmSetpoint {
     m::ArmSetpoint {
