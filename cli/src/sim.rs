@@ -26,16 +26,18 @@ use palanquin_plant::WorldConfig;
 use palanquin_plant::config::EffectorConfig;
 use palanquin_plant::platform::DriveCommand;
 use palanquin_plant::world::{RobotInput, StepOutput, World};
+use palanquin_proto::Accepted;
 use palanquin_proto::receive::{Verifier, VerifierConfig};
 use palanquin_proto::{SealedMemo, Sealer, TeamKey};
 use palanquin_report::record::{Event, LinkStats, ObjectSample, RunRecord};
+use palanquin_robot::RobotCore;
 use palanquin_robot::detect::Scan;
-use palanquin_robot::{Actions, RobotCore, Sensors};
+use palanquin_robot::runtime::{
+    self, AT_REST_SPEED, Inputs, Odometry, RobotClock, RobotRuntime, RuntimeConfig, Stamped,
+};
 use thiserror::Error;
 
 const TEAM: u16 = 1;
-/// Every robot clock starts at this many ns plus its offset, so offsets may be negative.
-const CLOCK_BASE_NS: i64 = 1_000_000_000_000;
 
 /// Why a simulation could not run.
 #[derive(Debug, Error)]
@@ -51,27 +53,28 @@ pub enum SimError {
     Team(#[from] team::BuildError),
 }
 
+/// One robot: its runtime (as in robotd) with the sim's sources and sinks.
 struct Robot {
     id: u16,
     name: String,
-    core: RobotCore,
+    runtime: RobotRuntime,
     sealer: Sealer,
-    /// The robot core takes every accepted message itself (no latest-value store needed).
+    /// The runtime takes every accepted message itself (no latest-value store needed).
     verifier: Verifier,
-    clock_offset_ns: i64,
-    clock_drift: f64,
+    /// Accepted bus messages since the robot's last tick, in arrival order.
+    inbox: Vec<Accepted>,
+    clock: RobotClock,
     arm: Option<(ArmController, ArmSetpoint)>,
-    arm_report: Option<ArmReport>,
-    detects: bool,
-    last_scan: f64,
+    /// The arm-fw's newest report and when (this robot's clock) it was made.
+    arm_report: Option<(ArmReport, u64)>,
+    /// The newest range scan in the core's units, and its sample (the plant's scan time, ns).
+    scan: Option<(u64, Scan)>,
     range_max: f64,
-    actions: Actions,
 }
 
 impl Robot {
-    fn local(&self, t_ns: u64) -> u64 {
-        (CLOCK_BASE_NS + self.clock_offset_ns + (t_ns as f64 * (1.0 + self.clock_drift)) as i64)
-            as u64
+    fn core(&self) -> &RobotCore {
+        self.runtime.core()
     }
 }
 
@@ -106,20 +109,33 @@ pub fn run(
             }
             _ => None,
         };
+        let rcfg = RuntimeConfig {
+            control_rate_hz: scn.sim.control_rate_hz,
+            bus_rate_hz: scn.sim.bus_rate_hz,
+            odometry_timeout_ns: runtime::DEFAULT_ODOMETRY_TIMEOUT_NS,
+            arm_state_timeout_ns: arm
+                .is_some()
+                .then_some(runtime::DEFAULT_ARM_STATE_TIMEOUT_NS),
+            detects_obstacles: mb.detects,
+            // The run ends by the world's rule below, not by a robot's exit.
+            exit_after_stop_s: -1.0,
+            peers: roster.iter().copied().filter(|&p| p != id).collect(),
+        };
         robots.push(Robot {
             id,
             name: rc.name.clone(),
-            core,
+            runtime: RobotRuntime::new(core, rcfg),
             sealer: Sealer::new(key.clone(), TEAM, id, 1),
             verifier,
-            clock_offset_ns: mb.clock_offset_ns,
-            clock_drift: mb.clock_drift,
+            inbox: Vec::new(),
+            clock: RobotClock {
+                offset_ns: mb.clock_offset_ns,
+                rate: 1.0 + mb.clock_drift,
+            },
             arm,
             arm_report: None,
-            detects: mb.detects,
-            last_scan: -1.0,
+            scan: None,
             range_max: rc.range_sensor.as_ref().map_or(0.0, |r| r.max_range),
-            actions: Actions::default(),
         });
     }
     let s_to_ns = |s: f64| (s * 1e9).round() as u64;
@@ -127,10 +143,9 @@ pub fn run(
     let dt = 1.0 / wcfg.physics_rate_hz;
     let dt_ns = s_to_ns(dt);
     let every = |rate: f64| ((1.0 / rate) / dt).round().max(1.0) as u64;
-    let (arm_every, ctl_every, bus_every, rec_every) = (
+    let (arm_every, ctl_every, rec_every) = (
         every(scn.sim.arm_rate_hz),
         every(scn.sim.control_rate_hz),
-        every(scn.sim.bus_rate_hz),
         every(scn.sim.record_rate_hz),
     );
     let mut bus = Bus::new(
@@ -168,11 +183,11 @@ pub fn run(
         // Team bus deliveries.
         for (at, from, to, bytes) in bus.deliver(t_ns) {
             let r = &mut robots[to];
-            let local = r.local(at);
+            let local = r.clock.local(at);
             match r.verifier.verify_with(local, &bytes, &memo) {
                 Ok(a) => {
                     accepted[from][to] += 1;
-                    r.core.on_message(local, &a);
+                    r.inbox.push(a);
                 }
                 Err(_) => rejected[from][to] += 1,
             }
@@ -191,73 +206,89 @@ pub fn run(
                     };
                     let (cmd, rep) = ctl.step(arm_every as f64 * dt, &s, sp);
                     inputs[i].arm = Some(cmd);
-                    r.arm_report = Some(rep);
+                    r.arm_report = Some((rep, r.clock.local(t_ns)));
                 }
             }
         }
-        // robotd control loops.
+        // robotd control loops, with their bus transmissions (the runtime's schedule).
         if k.is_multiple_of(ctl_every) {
             let out = world.read_sensors();
             for (i, r) in robots.iter_mut().enumerate() {
                 let o = &out.robots[i];
-                let odo = Pose2::new(o.odometry.pose[0], o.odometry.pose[1], o.odometry.pose[2]);
-                let scan = o
-                    .range
-                    .as_ref()
-                    .filter(|s| r.detects && s.time > r.last_scan)
-                    .map(|s| {
-                        r.last_scan = s.time;
-                        Scan {
-                            angle_min: s.angle_min,
-                            angle_step: s.angle_increment,
-                            range_max: r.range_max,
-                            ranges: s
-                                .ranges
-                                .iter()
-                                .map(|&x| if x.is_finite() { x } else { 0.0 })
-                                .collect(),
-                        }
-                    });
-                let arm = r.arm_report.as_ref().map(state_to_wire);
-                let local = r.local(t_ns);
-                let mut a = r.core.tick(
-                    local,
-                    &Sensors {
-                        odometry: odo,
-                        arm,
-                        scan,
+                let local = r.clock.local(t_ns);
+                let odometry = Stamped {
+                    value: Odometry {
+                        pose: Pose2::new(
+                            o.odometry.pose[0],
+                            o.odometry.pose[1],
+                            o.odometry.pose[2],
+                        ),
+                        twist: o.odometry.velocity,
                     },
-                );
-                if r.core.follower().mode() != palanquin_follower::Mode::Tracking {
-                    // Hold the last reference while waiting or braking, for the record.
-                    a.q_ref = r.actions.q_ref;
+                    received_ns: local,
+                    seq: k,
+                };
+                // Converted once per scan, and only for a robot that searches scans.
+                if let Some(s) = o.range.as_ref()
+                    && r.runtime.config().detects_obstacles
+                {
+                    let seq = s_to_ns(s.time);
+                    if r.scan.as_ref().is_none_or(|(last, _)| *last != seq) {
+                        r.scan = Some((
+                            seq,
+                            Scan {
+                                angle_min: s.angle_min,
+                                angle_step: s.angle_increment,
+                                range_max: r.range_max,
+                                ranges: s
+                                    .ranges
+                                    .iter()
+                                    .map(|&x| if x.is_finite() { x } else { 0.0 })
+                                    .collect(),
+                            },
+                        ));
+                    }
                 }
-                if let (Some((_, sp)), Some(new)) = (r.arm.as_mut(), a.arm_setpoint) {
+                let scan = r.scan.as_ref().map(|(seq, s)| Stamped {
+                    value: s,
+                    received_ns: local,
+                    seq: *seq,
+                });
+                let arm = r.arm_report.as_ref().map(|(rep, at)| Stamped {
+                    value: state_to_wire(rep),
+                    received_ns: *at,
+                    seq: *at,
+                });
+                let tick = r.runtime.tick(
+                    local,
+                    &Inputs {
+                        odometry: Some(odometry),
+                        scan,
+                        arm,
+                    },
+                    r.inbox.drain(..),
+                );
+                if let (Some((_, sp)), Some(new)) = (r.arm.as_mut(), tick.arm_setpoint) {
                     *sp = setpoint_from_wire(&new);
                 }
-                inputs[i].drive = Some(DriveCommand {
-                    velocity: [a.drive.vx, a.drive.vy, a.drive.omega],
-                    issued_at: t,
-                });
-                r.actions = a;
-            }
-        }
-        // Team bus transmissions.
-        if k.is_multiple_of(bus_every) {
-            let out = world.read_sensors();
-            for (i, r) in robots.iter_mut().enumerate() {
-                let o = &out.robots[i];
-                let odo = Pose2::new(o.odometry.pose[0], o.odometry.pose[1], o.odometry.pose[2]);
-                let local = r.local(t_ns);
-                r.sealer.set_epoch(r.core.epoch());
-                for (dest, msg) in r.core.poll_bus(local, &odo) {
-                    let mut buf = [0u8; palanquin_proto::MAX_DATAGRAM];
-                    let Ok(n) = memo.seal(&mut r.sealer, local, dest, &msg, &mut buf) else {
-                        continue;
-                    };
-                    for j in 0..wcfg.robots.len() {
-                        if j != i && (dest == 0 || dest == (j + 1) as u16) {
-                            bus.send(t_ns, i, j, &buf[..n]);
+                if let Some(d) = tick.drive {
+                    inputs[i].drive = Some(DriveCommand {
+                        velocity: [d.vx, d.vy, d.omega],
+                        issued_at: t,
+                    });
+                }
+                if let Some(bus_out) = tick.bus {
+                    r.sealer.set_epoch(bus_out.epoch);
+                    for send in &bus_out.sends {
+                        let mut buf = [0u8; palanquin_proto::MAX_DATAGRAM];
+                        let Ok(n) =
+                            memo.seal(&mut r.sealer, local, send.dest, &send.message, &mut buf)
+                        else {
+                            continue;
+                        };
+                        // Member ids are world indices + 1.
+                        for &to in &send.to {
+                            bus.send(t_ns, i, usize::from(to) - 1, &buf[..n]);
                         }
                     }
                 }
@@ -299,14 +330,14 @@ pub fn run(
         // The end: everyone stopped and at rest.
         if end_at.is_none()
             && k.is_multiple_of(ctl_every)
-            && robots.iter().all(|r| r.core.stopped().is_some())
+            && robots.iter().all(|r| r.core().stopped().is_some())
         {
             let at_rest = world
                 .read_truth()
                 .truth
                 .platforms
                 .iter()
-                .all(|p| p.twist.iter().all(|v| v.abs() < 1e-3));
+                .all(|p| p.twist.iter().all(|v| v.abs() < AT_REST_SPEED));
             if at_rest {
                 end_at = Some(k + (0.5 / dt) as u64);
             }
@@ -322,10 +353,8 @@ pub fn run(
     let mut handovers = Vec::new();
     let mut stop_reason = None;
     for r in &robots {
-        for (lt, n) in r.core.notes() {
-            let ts = ((*lt as i64 - CLOCK_BASE_NS - r.clock_offset_ns) as f64
-                / (1.0 + r.clock_drift))
-                * 1e-9;
+        for (lt, n) in r.core().notes() {
+            let ts = r.clock.reference_s(*lt);
             if n.is_handover() {
                 handovers.push(ts);
             }
@@ -366,7 +395,7 @@ pub fn run(
         stops: robots
             .iter()
             .map(|r| {
-                r.core
+                r.core()
                     .stopped()
                     .map(|(reason, m)| (format!("{reason:?}"), m))
             })
@@ -374,7 +403,7 @@ pub fn run(
         stop_reason,
         oldest_plan_s: robots
             .iter()
-            .map(|r| r.core.max_plan_age_ns() as f64 * 1e-9)
+            .map(|r| r.core().max_plan_age_ns() as f64 * 1e-9)
             .collect(),
         links,
         wall_s: wall.elapsed().as_secs_f64(),
@@ -402,12 +431,12 @@ fn sample(rec: &mut Recorder, robots: &[Robot], out: &StepOutput, t: f64, wcfg: 
         .map(|(i, r)| {
             let raw = out.robots[i].odometry.pose;
             let odo = Pose2::new(raw[0], raw[1], raw[2]);
-            let est = r.core.pose_estimate(&odo).unwrap_or(odo);
-            let a = r.actions;
+            let est = r.core().pose_estimate(&odo).unwrap_or(odo);
+            let a = r.runtime.actions();
             ControlSample {
                 estimate: [est.x, est.y, est.theta],
                 q_ref: a.q_ref,
-                tracking: r.core.follower().mode() == palanquin_follower::Mode::Tracking,
+                tracking: r.core().follower().mode() == palanquin_follower::Mode::Tracking,
                 cmd: [a.drive.vx, a.drive.vy, a.drive.omega],
                 ideal: [a.feed_forward.vx, a.feed_forward.vy, a.feed_forward.omega],
                 desired: r.arm.as_ref().map_or([0.0; 3], |(_, sp)| {
@@ -417,7 +446,7 @@ fn sample(rec: &mut Recorder, robots: &[Robot], out: &StepOutput, t: f64, wcfg: 
                         sp.preload
                     }
                 }),
-                leader: r.core.is_leader(),
+                leader: r.core().is_leader(),
             }
         })
         .collect();

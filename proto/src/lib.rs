@@ -66,10 +66,10 @@
 //! ## Modules
 //! [`header`] layout, [`message`] kinds and payloads (frames and units), [`bounded`] inline
 //! bounded lists, [`codec`] encode/decode, [`mac`], [`key`] team keys, [`seal`] sending
-//! state, [`window`] sequence window, [`receive`] verifier and latest-value store (order of
-//! checks, restarts, epochs, maximum age), [`reject`] rejection reasons and their IEC 61784-3
-//! mapping, [`clock`] clocks and offset estimation, [`incarnation`] boot counter, [`link`]
-//! UDP sockets, publisher and subscriber, [`loopback`] the end-to-end exchange, [`sizes`] the
+//! state, [`ids`] the sender ids of every link, [`window`] sequence window, [`receive`]
+//! verifier and latest-value store (order of checks, restarts, epochs, maximum age),
+//! [`reject`] rejection reasons and their IEC 61784-3 mapping, [`clock`] clocks and offset
+//! estimation, [`incarnation`] boot counter, [`link`] UDP sockets, publisher and subscriber, [`loopback`] the end-to-end exchange, [`sizes`] the
 //! largest message of each kind, [`fuzzing`] the body of the fuzz target; a private
 //! `fast_codec` writes and reads the hot Plan and Status payloads without bincode's generic
 //! reader and writer (the same bytes).
@@ -80,6 +80,7 @@ pub mod codec;
 mod fast_codec;
 pub mod fuzzing;
 pub mod header;
+pub mod ids;
 pub mod incarnation;
 pub mod key;
 pub mod link;

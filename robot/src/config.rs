@@ -14,6 +14,7 @@
 
 use crate::core::{MemberTask, Mission, RobotConfig};
 use crate::detect::DetectConfig;
+use crate::runtime::RuntimeConfig;
 use palanquin_follower::FollowerConfig;
 use palanquin_formation::member::Offset;
 use palanquin_formation::obstacle::Obstacle;
@@ -27,10 +28,7 @@ use serde::{Deserialize, Serialize};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
-/// Sender id of the plant on the hardware links.
-pub const PLANT_ID: u16 = 512;
-/// The arm-fw of member `n` sends as `ARM_FW_ID_BASE + n`.
-pub const ARM_FW_ID_BASE: u16 = 256;
+pub use palanquin_proto::ids::{ARM_FW_ID_BASE, PLANT_ID};
 
 /// Everything one `robotd` needs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -296,10 +294,10 @@ fn default_drive_timeout() -> u32 {
     250_000_000
 }
 fn default_odometry_timeout() -> u64 {
-    200_000_000
+    crate::runtime::DEFAULT_ODOMETRY_TIMEOUT_NS
 }
 fn default_arm_timeout() -> u64 {
-    100_000_000
+    crate::runtime::DEFAULT_ARM_STATE_TIMEOUT_NS
 }
 
 fn wrench(w: [f32; 3]) -> m::Wrench {
@@ -528,6 +526,19 @@ impl RobotdConfig {
             start_delay_ns: r.start_delay_ns,
             event_repeats: r.event_repeats,
             grant_retry_ns: r.grant_retry_ns,
+        }
+    }
+
+    /// The runtime's parameters (robot::runtime).
+    pub fn runtime_config(&self) -> RuntimeConfig {
+        RuntimeConfig {
+            control_rate_hz: self.control_rate_hz,
+            bus_rate_hz: self.bus.rate_hz,
+            odometry_timeout_ns: self.plant.odometry_timeout_ns,
+            arm_state_timeout_ns: self.arm_fw.as_ref().map(|a| a.state_timeout_ns),
+            detects_obstacles: self.detects_obstacles,
+            exit_after_stop_s: self.exit_after_stop_s,
+            peers: self.bus.peers.iter().map(|p| p.id).collect(),
         }
     }
 

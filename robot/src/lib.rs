@@ -8,6 +8,8 @@
 //! commands and arm set points.
 //!
 //! - [`core`]: the state machine and its inputs and outputs.
+//! - [`runtime`]: the one runtime around the core (what a tick reads, stale inputs, bus
+//!   fan-out, the robot clock, exit at rest), for robotd, `palanquin sim` and the tests.
 //! - [`detect`]: obstacles in a range scan that the plan does not clear.
 //! - [`notes`]: how a core's notes read in reports (kind, text, outcome).
 //! - [`summary`]: what robotd writes at exit (read back by `palanquin run`).
@@ -23,6 +25,7 @@ pub mod config;
 pub mod core;
 pub mod detect;
 pub mod notes;
+pub mod runtime;
 pub mod summary;
 pub mod telemetry;
 pub mod wire;

@@ -1,21 +1,19 @@
-//! Roster tests: a robot joins or leaves the team between tasks. Three `RobotCore`s exchange
-//! real sealed datagrams (proto's Sealer and Inbox) over an in-memory bus that fans out as
-//! robotd does (a broadcast reaches the sender's `bus_audience`), on ideal kinematic
-//! platforms. Task 1 carries from x = 0 to 4 m with robots 1 (leader) and 2; task 2 from 4 to
+//! Roster tests: a robot joins or leaves the team between tasks. Three robots, each the robot
+//! runtime around its `RobotCore`, exchange real sealed datagrams over the in-memory bus of
+//! `common::harness` (the runtime fans out as robotd does: a broadcast reaches the sender's
+//! `bus_audience`), on ideal kinematic platforms. Task 1 carries from x = 0 to 4 m with robots 1 (leader) and 2; task 2 from 4 to
 //! 8 m has places for robots 1, 2 and 3.
 
 use palanquin_follower::PlatformKind;
 use palanquin_formation::member::Offset;
-use palanquin_formation::pose::{Pose2, rotate};
-use palanquin_proto::Sealer;
-use palanquin_proto::header::BROADCAST;
+use palanquin_formation::pose::Pose2;
 use palanquin_proto::message::{self as m};
-use palanquin_proto::receive::{Inbox, Verifier, VerifierConfig};
-use palanquin_robot::{MemberTask, Mission, Note, RobotCore, Sensors};
+use palanquin_robot::{MemberTask, Mission, Note, RobotCore};
 
 mod common;
 
-use common::{MS, TEAM, arm_state, key, robot_config, setpoint};
+use common::harness::Team;
+use common::{MS, robot_config, setpoint};
 
 const A: usize = 0;
 const B: usize = 1;
@@ -69,31 +67,23 @@ fn task(task_id: u32, ids: &[u16]) -> Mission {
     }
 }
 
-struct Bot {
-    core: RobotCore,
-    pose: Pose2,
-    sealer: Sealer,
-    inbox: Inbox,
-    /// Sends nothing before this time (powered off) or from `silent_after` on.
-    wakes_at: u64,
-    silent_after: Option<u64>,
-    /// When its part was over and the platform at rest (a daemon then exits 1 s later).
-    finished_at: Option<u64>,
+/// The team, and what the leader's Task said while task 1 ran.
+struct Run {
+    team: Team,
+    task1_rosters: Vec<Vec<u16>>,
 }
 
-/// A sealed datagram on the in-memory bus: sender index, its audience, destination, bytes.
-type Datagram = (usize, Option<Vec<u16>>, u16, Vec<u8>);
+impl std::ops::Deref for Run {
+    type Target = Team;
+    fn deref(&self) -> &Team {
+        &self.team
+    }
+}
 
-struct Run {
-    bots: Vec<Bot>,
-    t: u64,
-    /// Raw datagrams to inject: (time, sender index, destination, message).
-    inject: Vec<(u64, usize, u16, m::Message)>,
-    /// What each robot's Task said while task 1 ran (as the leader sent it).
-    task1_rosters: Vec<Vec<u16>>,
-    /// Probability that a datagram is lost on its way to one receiver; xorshift64* state.
-    loss: f64,
-    rng: u64,
+impl std::ops::DerefMut for Run {
+    fn deref_mut(&mut self) -> &mut Team {
+        &mut self.team
+    }
 }
 
 impl Run {
@@ -105,49 +95,22 @@ impl Run {
             (PlatformKind::Diff, Pose2::default()),
             (PlatformKind::Omni, Pose2::new(4.65, 0.7, 0.0)),
         ];
-        let bots = lists
+        let cores = lists
             .into_iter()
             .zip(start)
             .enumerate()
             .map(|(i, (tasks, (kind, pose)))| {
                 let id = i as u16 + 1;
-                let cfg = VerifierConfig::new(TEAM, id, &[1, 2, 3]);
-                Bot {
-                    core: RobotCore::with_tasks(robot_config(id, kind), tasks).unwrap(),
+                (
+                    RobotCore::with_tasks(robot_config(id, kind), tasks).unwrap(),
                     pose,
-                    sealer: Sealer::new(key(), TEAM, id, 1),
-                    inbox: Inbox::new(Verifier::new(key(), &cfg).unwrap()),
-                    wakes_at: 0,
-                    silent_after: None,
-                    finished_at: None,
-                }
+                )
             })
             .collect();
         Run {
-            bots,
-            t: 0,
-            inject: Vec::new(),
+            team: Team::new(cores),
             task1_rosters: Vec::new(),
-            loss: 0.0,
-            rng: 0x9E37_79B9_7F4A_7C15,
         }
-    }
-
-    fn lose(&mut self) -> bool {
-        // xorshift64*: seeded, deterministic.
-        self.rng ^= self.rng >> 12;
-        self.rng ^= self.rng << 25;
-        self.rng ^= self.rng >> 27;
-        let x = self.rng.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11;
-        (x as f64 / (1u64 << 53) as f64) < self.loss
-    }
-
-    fn sends(&self, i: usize, t: u64) -> bool {
-        let b = &self.bots[i];
-        t >= b.wakes_at
-            && b.silent_after.is_none_or(|s| t < s)
-            // A daemon exits one second after its part is over.
-            && b.finished_at.is_none_or(|f| t < f + 1_000 * MS)
     }
 
     /// Runs 1 ms steps until `done` holds or `limit_ms` more have passed; true if `done`.
@@ -157,108 +120,36 @@ impl Run {
             if done(self) {
                 return true;
             }
-            self.step();
-            self.t += MS;
+            self.team.step();
+            for (_, send) in &self.team.sent {
+                if let m::Message::Task(tk) = &send.message
+                    && tk.task_id == 1
+                {
+                    self.task1_rosters
+                        .push(tk.members.as_slice().iter().map(|s| s.member).collect());
+                }
+            }
+            self.team.t += MS;
         }
         done(self)
     }
 
-    fn step(&mut self) {
-        let t = self.t;
-        if t.is_multiple_of(20 * MS) {
-            let mut wire: Vec<Datagram> = Vec::new();
-            let injected: Vec<_> = self
-                .inject
-                .iter()
-                .filter(|(at, ..)| *at == t)
-                .map(|&(_, i, dest, msg)| (i, dest, msg))
-                .collect();
-            for i in 0..self.bots.len() {
-                if !self.sends(i, t) {
-                    continue;
-                }
-                let b = &mut self.bots[i];
-                b.sealer.set_epoch(b.core.epoch());
-                let audience = b.core.bus_audience();
-                let mut msgs = b.core.poll_bus(t, &b.pose);
-                msgs.extend(
-                    injected
-                        .iter()
-                        .filter(|(j, ..)| *j == i)
-                        .map(|&(_, d, msg)| (d, msg)),
-                );
-                for (dest, msg) in msgs {
-                    if let m::Message::Task(tk) = &msg
-                        && tk.task_id == 1
-                    {
-                        self.task1_rosters
-                            .push(tk.members.as_slice().iter().map(|s| s.member).collect());
-                    }
-                    let mut buf = [0u8; 576];
-                    let n = b.sealer.seal(t, dest, &msg, &mut buf).unwrap();
-                    wire.push((i, audience.clone(), dest, buf[..n].to_vec()));
-                }
-            }
-            // Fan-out as robotd does it: a unicast to its destination, a broadcast to the
-            // sender's audience (everyone while it is in no task).
-            for (from, audience, dest, d) in wire {
-                for j in 0..self.bots.len() {
-                    let id = j as u16 + 1;
-                    let reached = j != from
-                        && (dest == id
-                            || (dest == BROADCAST
-                                && audience.as_ref().is_none_or(|a| a.contains(&id))));
-                    if !reached || t < self.bots[j].wakes_at || self.lose() {
-                        continue;
-                    }
-                    let b = &mut self.bots[j];
-                    if let Ok(a) = b.inbox.handle(t + MS, &d) {
-                        b.core.on_message(t + MS, &a);
-                    }
-                }
-            }
-        }
-        if t.is_multiple_of(10 * MS) {
-            for i in 0..self.bots.len() {
-                if t < self.bots[i].wakes_at {
-                    continue;
-                }
-                let b = &mut self.bots[i];
-                let a = b.core.tick(
-                    t,
-                    &Sensors {
-                        odometry: b.pose,
-                        arm: Some(arm_state()),
-                        scan: None,
-                    },
-                );
-                let d = rotate([a.drive.vx, a.drive.vy], b.pose.theta);
-                b.pose = Pose2::new(
-                    b.pose.x + d[0] * 0.01,
-                    b.pose.y + d[1] * 0.01,
-                    b.pose.theta + a.drive.omega * 0.01,
-                );
-                let at_rest = a.drive.vx.abs() < 1e-6 && a.drive.omega.abs() < 1e-6;
-                if b.core.finished() && at_rest {
-                    b.finished_at.get_or_insert(t);
-                } else {
-                    b.finished_at = None;
-                }
-            }
-        }
-    }
-
     fn all_finished(&self) -> bool {
-        self.bots.iter().all(|b| b.core.finished())
+        self.bots.iter().all(|b| b.core().finished())
     }
 
     fn notes(&self, i: usize) -> Vec<Note> {
-        self.bots[i].core.notes().iter().map(|(_, n)| *n).collect()
+        self.bots[i]
+            .core()
+            .notes()
+            .iter()
+            .map(|(_, n)| *n)
+            .collect()
     }
 
     fn note_time(&self, i: usize, f: impl Fn(&Note) -> bool) -> Option<u64> {
         self.bots[i]
-            .core
+            .core()
             .notes()
             .iter()
             .find(|(_, n)| f(n))
@@ -283,10 +174,10 @@ fn joining_lists() -> [Vec<Mission>; 3] {
 #[test]
 fn a_robot_joins_between_tasks_and_the_next_task_lists_it() {
     let mut r = Run::new(joining_lists());
-    assert!(!r.bots[C].core.in_task(), "robot 3 starts on standby");
+    assert!(!r.bots[C].core().in_task(), "robot 3 starts on standby");
     assert!(r.run_until(120_000, Run::all_finished), "the sequence ends");
     for i in [A, B, C] {
-        let core = &r.bots[i].core;
+        let core = r.bots[i].core();
         assert_eq!(core.task_id(), 2, "robot {}", i + 1);
         assert_eq!(core.roster(), vec![1, 2, 3], "robot {}", i + 1);
         assert_eq!(core.stopped(), Some((m::StopReason::TaskComplete, 0)));
@@ -320,7 +211,7 @@ fn a_robot_joins_between_tasks_and_the_next_task_lists_it() {
     assert_eq!(
         r.bots
             .iter()
-            .map(|b| b.core.leader_conflicts())
+            .map(|b| b.core().leader_conflicts())
             .sum::<u64>(),
         0
     );
@@ -332,7 +223,7 @@ fn a_join_during_a_task_is_deferred_to_the_next_task() {
     // Robot 3 comes up while task 1 runs.
     r.bots[C].wakes_at = 6_000 * MS;
     let c0 = r.bots[C].pose;
-    let task1_done = |r: &Run| r.bots[A].core.stopped().is_some();
+    let task1_done = |r: &Run| r.bots[A].core().stopped().is_some();
     assert!(r.run_until(60_000, task1_done));
     let heard = r
         .note_time(A, |n| *n == Note::JoinDeferred { member: 3 })
@@ -341,15 +232,15 @@ fn a_join_during_a_task_is_deferred_to_the_next_task() {
     assert!(heard > 6_000 * MS && heard < 6_100 * MS, "heard at {heard}");
     assert!(heard < done1, "the Join arrived during task 1");
     // Task 1 ran to its end with its own roster, and robot 3 stayed put.
-    assert_eq!(r.bots[A].core.roster(), vec![1, 2]);
+    assert_eq!(r.bots[A].core().roster(), vec![1, 2]);
     assert_eq!(
-        r.bots[A].core.stopped(),
+        r.bots[A].core().stopped(),
         Some((m::StopReason::TaskComplete, 0))
     );
     assert_eq!(r.bots[C].pose, c0);
-    assert!(!r.bots[C].core.in_task());
+    assert!(!r.bots[C].core().in_task());
     assert!(r.run_until(60_000, Run::all_finished));
-    assert_eq!(r.bots[C].core.roster(), vec![1, 2, 3]);
+    assert_eq!(r.bots[C].core().roster(), vec![1, 2, 3]);
     let joined = r.note_time(A, |n| matches!(n, Note::Joined { member: 3, .. }));
     assert!(joined.is_some_and(|t| t > done1), "taken after task 1");
     assert_eq!(stops(&r.notes(A)), complete());
@@ -359,14 +250,14 @@ fn a_join_during_a_task_is_deferred_to_the_next_task() {
 fn a_joined_robot_is_supervised_its_silence_stops_the_team() {
     let mut r = Run::new(joining_lists());
     let in_task2 = |r: &Run| {
-        r.bots[C].core.in_task()
-            && r.bots[C].core.follower().mode() == palanquin_follower::Mode::Tracking
+        r.bots[C].core().in_task()
+            && r.bots[C].core().follower().mode() == palanquin_follower::Mode::Tracking
     };
     assert!(r.run_until(60_000, in_task2));
     let t_silent = r.t + 3_000 * MS;
     r.bots[C].silent_after = Some(t_silent);
     r.run_until(6_000, |_| false);
-    let notes = r.bots[A].core.notes();
+    let notes = r.bots[A].core().notes();
     let (t, n) = notes
         .iter()
         .filter(|(_, n)| n.stop().is_some())
@@ -378,8 +269,11 @@ fn a_joined_robot_is_supervised_its_silence_stops_the_team() {
         "the leader stops for robot 3"
     );
     assert!(*t > t_silent + 150 * MS && *t <= t_silent + 250 * MS, "{t}");
-    assert_eq!(r.bots[B].core.stopped(), Some((m::StopReason::PeerLost, 3)));
-    assert!(r.bots[A].core.finished() && r.bots[B].core.finished());
+    assert_eq!(
+        r.bots[B].core().stopped(),
+        Some((m::StopReason::PeerLost, 3))
+    );
+    assert!(r.bots[A].core().finished() && r.bots[B].core().finished());
 }
 
 #[test]
@@ -389,8 +283,8 @@ fn a_robot_leaves_after_a_task_and_its_silence_stops_no_one() {
     let mine = vec![task(1, &[1, 2]), task(2, &[1, 3])];
     let mut r = Run::new([all.clone(), mine, all]);
     assert!(r.run_until(120_000, Run::all_finished));
-    assert_eq!(r.bots[A].core.roster(), vec![1, 3]);
-    assert_eq!(r.bots[C].core.roster(), vec![1, 3]);
+    assert_eq!(r.bots[A].core().roster(), vec![1, 3]);
+    assert_eq!(r.bots[C].core().roster(), vec![1, 3]);
     assert!(r.notes(A).contains(&Note::Left {
         member: 2,
         task_id: 2
@@ -399,11 +293,11 @@ fn a_robot_leaves_after_a_task_and_its_silence_stops_no_one() {
         member: 2,
         task_id: 2
     }));
-    assert!(!r.bots[B].core.in_task());
+    assert!(!r.bots[B].core().in_task());
     // Robot 2 went quiet (its daemon exited) while task 2 ran: nobody stopped for it.
-    let b_quiet = r.bots[B].finished_at.unwrap() + 1_000 * MS;
+    let b_quiet = r.bots[B].exited_at.unwrap() + 1_000 * MS;
     let last_stop = r.bots[A]
-        .core
+        .core()
         .notes()
         .iter()
         .filter(|(_, n)| n.stop().is_some())
@@ -429,8 +323,9 @@ fn a_robot_leaves_after_a_task_and_its_silence_stops_no_one() {
 fn a_leave_during_a_task_is_deferred_and_the_task_goes_on() {
     let mut r = Run::new(joining_lists());
     r.run_until(5_000, |_| false);
-    r.bots[B].core.request_leave(r.t);
-    r.bots[A].core.request_leave(r.t);
+    let now = r.t;
+    r.bots[B].runtime.core_mut().request_leave(now);
+    r.bots[A].runtime.core_mut().request_leave(now);
     // A Leave on the wire mid-task (as another implementation might send it).
     r.inject
         .push((6_000 * MS, B, 1, m::Message::Leave(m::Leave { member: 2 })));
@@ -447,8 +342,8 @@ fn a_leave_during_a_task_is_deferred_and_the_task_goes_on() {
     assert_eq!(stops(&r.notes(B)), vec![(m::StopReason::TaskComplete, 0)]);
     assert!((r.bots[B].pose.x - 4.0).abs() < 0.1, "{:?}", r.bots[B].pose);
     // It was taken at the task's end: task 2 without robot 2, the leader still leading.
-    assert_eq!(r.bots[A].core.roster(), vec![1, 3]);
-    assert!(r.bots[A].core.is_leader());
+    assert_eq!(r.bots[A].core().roster(), vec![1, 3]);
+    assert!(r.bots[A].core().is_leader());
     assert_eq!(stops(&r.notes(A)), complete());
 }
 
@@ -463,8 +358,8 @@ fn one_task_without_roster_changes_ends_like_before() {
     let mut r = Run::new(lists);
     // Robot 3 never comes up: the two-robot team carries its one task and is done.
     r.bots[C].wakes_at = u64::MAX;
-    assert!(r.run_until(60_000, |r| r.bots[A].core.finished()
-        && r.bots[B].core.finished()));
+    assert!(r.run_until(60_000, |r| r.bots[A].core().finished()
+        && r.bots[B].core().finished()));
     for i in [A, B] {
         assert_eq!(stops(&r.notes(i)), vec![(m::StopReason::TaskComplete, 0)]);
         assert!(
@@ -472,7 +367,7 @@ fn one_task_without_roster_changes_ends_like_before() {
             "{:?}",
             r.notes(i)
         );
-        assert_eq!(r.bots[i].core.epoch(), 1);
+        assert_eq!(r.bots[i].core().epoch(), 1);
     }
     let plain = RobotCore::new(robot_config(1, PlatformKind::Omni), task(1, &[1, 2])).unwrap();
     assert_eq!(plain.bus_audience(), Some(vec![2]));
@@ -490,13 +385,13 @@ fn joins_and_leaves_hold_under_twenty_percent_loss() {
         r.rng ^= seed.wrapping_mul(0xD1B5_4A32_D192_ED03);
         assert!(r.run_until(120_000, Run::all_finished), "seed {seed}");
         assert_eq!(stops(&r.notes(A)), complete(), "seed {seed}");
-        assert_eq!(r.bots[C].core.roster(), vec![1, 3], "seed {seed}");
+        assert_eq!(r.bots[C].core().roster(), vec![1, 3], "seed {seed}");
         assert_eq!(
             stops(&r.notes(C)),
             vec![(m::StopReason::TaskComplete, 0)],
             "seed {seed}"
         );
-        assert!(!r.bots[B].core.in_task(), "seed {seed}");
+        assert!(!r.bots[B].core().in_task(), "seed {seed}");
         assert!((r.bots[C].pose.x - 8.65).abs() < 0.1, "seed {seed}");
     }
 }
@@ -504,16 +399,16 @@ fn joins_and_leaves_hold_under_twenty_percent_loss() {
 #[test]
 fn a_member_gone_without_a_leave_stops_the_next_task_before_it_moves() {
     let mut r = Run::new(joining_lists());
-    let complete1 = |r: &Run| r.bots[B].core.stopped().is_some();
+    let complete1 = |r: &Run| r.bots[B].core().stopped().is_some();
     assert!(r.run_until(60_000, complete1));
     // Robot 2's daemon dies at rest after task 1, without a Leave.
     r.bots[B].silent_after = Some(r.t);
-    assert!(r.run_until(10_000, |r| r.bots[A].core.finished()));
+    assert!(r.run_until(10_000, |r| r.bots[A].core().finished()));
     // The stop takes a bus tick or two to reach robot 3.
     r.run_until(1_000, |_| false);
-    assert_eq!(r.bots[A].core.task_id(), 2);
+    assert_eq!(r.bots[A].core().task_id(), 2);
     assert_eq!(
-        r.bots[A].core.stopped(),
+        r.bots[A].core().stopped(),
         Some((m::StopReason::PeerLost, 2)),
         "{:?}",
         r.notes(A)
@@ -524,7 +419,10 @@ fn a_member_gone_without_a_leave_stops_the_next_task_before_it_moves() {
             .iter()
             .any(|n| matches!(n, Note::TaskStarted { task_id: 2, .. }))
     );
-    assert_eq!(r.bots[C].core.stopped(), Some((m::StopReason::PeerLost, 2)));
+    assert_eq!(
+        r.bots[C].core().stopped(),
+        Some((m::StopReason::PeerLost, 2))
+    );
     // Nobody moved in task 2: robot 3 is still at its place, robot 1 where task 1 ended.
     assert!(
         (r.bots[C].pose.x - 4.65).abs() < 1e-9,
@@ -543,19 +441,19 @@ fn a_join_for_a_task_without_a_place_is_noted_and_the_robot_stays_out() {
     // The leader's task 2 has no place for robot 3 (robot 3's own list thinks it has one).
     let two = vec![task(1, &[1, 2]), task(2, &[1, 2])];
     let mut r = Run::new([two.clone(), two, joining_lists()[2].clone()]);
-    assert!(r.run_until(60_000, |r| r.bots[A].core.finished()));
+    assert!(r.run_until(60_000, |r| r.bots[A].core().finished()));
     assert!(r.notes(A).contains(&Note::NoPlace {
         member: 3,
         task_id: 2
     }));
-    assert_eq!(r.bots[A].core.roster(), vec![1, 2]);
+    assert_eq!(r.bots[A].core().roster(), vec![1, 2]);
     assert_eq!(stops(&r.notes(A)), complete());
     // Robot 3 learnt it from the Task: no later task in its list, so its part is over.
     assert!(r.notes(C).contains(&Note::NoPlace {
         member: 3,
         task_id: 2
     }));
-    assert!(!r.bots[C].core.in_task() && r.bots[C].core.finished());
+    assert!(!r.bots[C].core().in_task() && r.bots[C].core().finished());
     assert!((r.bots[C].pose.x - 4.65).abs() < 1e-9);
 }
 
@@ -566,21 +464,21 @@ fn the_next_task_is_led_by_its_own_initial_leader() {
     let l = vec![task(1, &[1, 2]), second];
     let mut r = Run::new([l.clone(), l.clone(), l]);
     assert!(r.run_until(120_000, Run::all_finished));
-    assert!(!r.bots[A].core.is_leader() && r.bots[B].core.is_leader());
+    assert!(!r.bots[A].core().is_leader() && r.bots[B].core().is_leader());
     for i in [A, B, C] {
-        let core = &r.bots[i].core;
+        let core = r.bots[i].core();
         assert_eq!(core.leader(), 2, "robot {}", i + 1);
         assert_eq!(core.roster(), vec![1, 2, 3]);
         assert_eq!(core.stopped(), Some((m::StopReason::TaskComplete, 0)));
         assert_eq!(core.leader_conflicts(), 0);
     }
     assert_eq!(
-        r.bots[A].core.leaders_seen(),
-        r.bots[B].core.leaders_seen(),
+        r.bots[A].core().leaders_seen(),
+        r.bots[B].core().leaders_seen(),
         "robots 1 and 2 agree who led each epoch"
     );
-    let e2 = r.bots[B].core.epoch();
-    assert_eq!(r.bots[C].core.leaders_seen().get(&e2), Some(&2));
+    let e2 = r.bots[B].core().epoch();
+    assert_eq!(r.bots[C].core().leaders_seen().get(&e2), Some(&2));
     assert!(
         (r.bots[C].pose.x - 8.65).abs() < 0.1,
         "{:?}",

@@ -3,6 +3,8 @@
 
 #![allow(dead_code)] // each test binary uses its own part
 
+pub mod harness;
+
 use palanquin_follower::{FollowerConfig, PlatformKind};
 use palanquin_formation::drive::LookAhead;
 use palanquin_formation::member::Offset;

@@ -7,11 +7,9 @@ use serde::Deserialize;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 
-/// Sender id of the plant on every hardware link (robotd of member `n` is `n`, its arm-fw
-/// `ARM_FW_ID_BASE + n`). Documented in the daemon's `--help`.
-pub const PLANT_ID: u16 = 512;
-/// arm-fw of member `n` sends as `ARM_FW_ID_BASE + n`.
-pub const ARM_FW_ID_BASE: u16 = 256;
+/// The sender ids of every hardware link (proto's one numbering). Documented in the daemon's
+/// `--help`.
+pub use palanquin_proto::ids::{ARM_FW_ID_BASE, PLANT_ID};
 
 /// The daemon's configuration file.
 #[derive(Clone, Debug, Deserialize)]

@@ -37,11 +37,12 @@ use clap::Parser;
 use palanquin_formation::pose::Pose2;
 use palanquin_proto::message as m;
 use palanquin_proto::{Accepted, BROADCAST, BoundedList, Clock, Sealer, Verifier, VerifierConfig};
+use palanquin_robot::RobotCore;
 use palanquin_robot::config::{ARM_FW_ID_BASE, PLANT_ID, RobotdConfig};
 use palanquin_robot::detect::Scan;
+use palanquin_robot::runtime::{Inputs, Odometry, RobotClock, RobotRuntime, Stamped};
 use palanquin_robot::summary::{PeerCounts, Summary};
 use palanquin_robot::telemetry::{self, RobotTelemetry};
-use palanquin_robot::{RobotCore, Sensors};
 use palanquin_rt::{
     Control, Distribution, LatestReader, LoopConfig, RtRequest, TimingReport, latest, spawn_loop,
 };
@@ -51,10 +52,10 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex};
 
+/// How often the summary's plan-to-drive distribution is brought up to date, Hz.
+const SUMMARY_RATE_HZ: f64 = 2.0;
 /// Bus messages queued between the receiver thread and the loop, at most.
 const BUS_QUEUE: usize = 256;
-/// The daemon's clock starts at this many ns plus its offset, so offsets may be negative.
-const CLOCK_BASE_NS: i64 = 1_000_000_000_000_000;
 
 /// The daemon file's layout, for `--help`.
 const ROBOTD_CONFIG_HELP: &str = "\
@@ -131,19 +132,15 @@ struct Args {
     summary: Option<PathBuf>,
 }
 
-/// A monotonic clock shifted and scaled like another machine's.
+/// This machine's CLOCK_MONOTONIC seen through the robot clock (offset and drift).
 #[derive(Clone, Copy, Debug)]
-struct DaemonClock {
-    offset_ns: i64,
-    rate: f64,
-}
+struct DaemonClock(RobotClock);
 
 impl Clock for DaemonClock {
     fn now_ns(&self) -> u64 {
         // The host's CLOCK_MONOTONIC, shared by every daemon on one machine: with no injected
         // offset, send times of other local daemons compare directly (plan-to-drive latency).
-        let t = palanquin_rt::monotonic_now_ns() as f64 * self.rate;
-        (CLOCK_BASE_NS + self.offset_ns + t as i64) as u64
+        self.0.local(palanquin_rt::monotonic_now_ns())
     }
 }
 
@@ -186,10 +183,8 @@ fn run() -> anyhow::Result<bool> {
             )
         })?;
 
-    let clock = DaemonClock {
-        offset_ns: (args.clock_offset_s * 1e9) as i64,
-        rate: 1.0 + args.clock_drift_ppm * 1e-6,
-    };
+    let robot_clock = RobotClock::new(args.clock_offset_s, args.clock_drift_ppm * 1e-6);
+    let clock = DaemonClock(robot_clock);
     let start_ns = clock.now_ns();
     let stop = Arc::new(AtomicBool::new(false));
     let incarnation = palanquin_proto::incarnation::incarnation_from_wall_clock();
@@ -286,7 +281,7 @@ fn run() -> anyhow::Result<bool> {
         },
     )?;
 
-    let shared_clock = args.clock_offset_s == 0.0 && args.clock_drift_ppm == 0.0;
+    let shared_clock = robot_clock.is_shared();
     let summary = Arc::new(Mutex::new(Summary {
         id: cfg.id,
         plan_to_drive_clock: if shared_clock {
@@ -306,7 +301,6 @@ fn run() -> anyhow::Result<bool> {
         ..Summary::default()
     }));
     let period_ns = (1e9 / cfg.control_rate_hz).round() as u64;
-    let bus_every = (cfg.control_rate_hz / cfg.bus.rate_hz).round().max(1.0) as u64;
     let telemetry_every = (cfg.control_rate_hz / cfg.telemetry_rate_hz)
         .round()
         .max(1.0) as u64;
@@ -319,13 +313,13 @@ fn run() -> anyhow::Result<bool> {
         .unwrap_or_default();
     let done = Arc::new(AtomicBool::new(false));
     let mut d = Daemon {
-        core,
+        runtime: RobotRuntime::new(core, cfg.runtime_config()),
         clock,
         start_ns,
         queue: queue_rx,
         odometry: odo_r,
         scans: scan_r,
-        last_scan_seq: 0,
+        scan: None,
         arm: arm_r,
         hw_tx,
         bus_tx,
@@ -339,10 +333,8 @@ fn run() -> anyhow::Result<bool> {
         plan_to_drive: palanquin_rt::stats::time_histogram(),
         peers: cfg.bus.peers.iter().map(|p| (p.id, p.addr)).collect(),
         sent: vec![0; cfg.bus.peers.len()],
-        bus_every,
+        summary_every: (cfg.control_rate_hz / SUMMARY_RATE_HZ).round().max(1.0) as u64,
         cfg: cfg.clone(),
-        last_now: 0,
-        at_rest_since: None,
         task_seen: None,
         summary: summary.clone(),
         done: done.clone(),
@@ -402,15 +394,16 @@ fn run() -> anyhow::Result<bool> {
     Ok(complete)
 }
 
-/// The loop thread's state.
+/// The loop thread's state: the robot runtime between the sockets.
 struct Daemon {
-    core: RobotCore,
+    runtime: RobotRuntime,
     clock: DaemonClock,
     start_ns: u64,
     queue: Receiver<Accepted>,
     odometry: LatestReader<m::Odometry>,
     scans: LatestReader<m::RangeScan>,
-    last_scan_seq: u64,
+    /// The newest scan in the core's units, and the sample it came from.
+    scan: Option<(u64, Scan)>,
     arm: LatestReader<m::ArmState>,
     hw_tx: UdpSocket,
     bus_tx: UdpSocket,
@@ -419,6 +412,8 @@ struct Daemon {
     bus_sealer: Sealer,
     telemetry_sealer: Sealer,
     telemetry_every: u64,
+    /// Ticks between updates of the plan-to-drive distribution in the summary.
+    summary_every: u64,
     /// The desired wrench of the arm set point in force (for telemetry).
     desired: [f64; 3],
     /// Send time of the newest Plan not yet followed by a DriveCmd.
@@ -427,10 +422,7 @@ struct Daemon {
     peers: Vec<(u16, SocketAddr)>,
     /// Datagrams sent to each peer in this tick.
     sent: Vec<u64>,
-    bus_every: u64,
     cfg: RobotdConfig,
-    last_now: u64,
-    at_rest_since: Option<u64>,
     /// (task id, in it) when the summary's roster was last copied.
     task_seen: Option<(u32, bool)>,
     summary: Arc<Mutex<Summary>>,
@@ -439,69 +431,82 @@ struct Daemon {
 
 impl Daemon {
     fn tick(&mut self, index: u64) -> Control {
-        let now = self.clock.now_ns().max(self.last_now);
-        // Bus messages in arrival order; times never go backwards for the core.
+        let now = self.clock.now_ns();
+        // Bus messages in arrival order (the runtime clamps their times into this tick).
+        let mut messages = Vec::new();
         while let Ok(a) = self.queue.try_recv() {
-            let t = a.received_ns.clamp(self.last_now, now);
-            if matches!(a.message, m::Message::Plan(_)) && !self.core.is_leader() {
+            if matches!(a.message, m::Message::Plan(_)) && !self.runtime.core().is_leader() {
                 self.plan_sent = Some(a.header.envelope.sent_ns);
             }
-            self.core.on_message(t, &a);
+            messages.push(a);
         }
-        self.last_now = now;
-        let Some(odo) = self.odometry.latest() else {
+        let odometry = self.odometry.latest().map(|o| Stamped {
+            value: Odometry {
+                pose: Pose2::new(
+                    f64::from(o.value.pose.x),
+                    f64::from(o.value.pose.y),
+                    f64::from(o.value.pose.theta),
+                ),
+                twist: [
+                    f64::from(o.value.twist.vx),
+                    f64::from(o.value.twist.vy),
+                    f64::from(o.value.twist.omega),
+                ],
+            },
+            received_ns: o.stamp_ns,
+            seq: o.seq,
+        });
+        if let Some(s) = self.scans.latest()
+            && self.scan.as_ref().is_none_or(|(seq, _)| *seq != s.seq)
+        {
+            self.scan = Some((
+                s.seq,
+                Scan {
+                    angle_min: f64::from(s.value.angle_min),
+                    angle_step: f64::from(s.value.angle_step),
+                    range_max: f64::from(s.value.range_max),
+                    ranges: s
+                        .value
+                        .ranges
+                        .as_slice()
+                        .iter()
+                        .map(|&r| f64::from(r))
+                        .collect(),
+                },
+            ));
+        }
+        let scan = self.scan.as_ref().map(|(seq, s)| Stamped {
+            value: s,
+            received_ns: now,
+            seq: *seq,
+        });
+        let arm = self.arm.latest().map(|s| Stamped {
+            value: s.value,
+            received_ns: s.stamp_ns,
+            seq: s.seq,
+        });
+        let tick = self.runtime.tick(
+            now,
+            &Inputs {
+                odometry,
+                scan,
+                arm,
+            },
+            messages,
+        );
+        let Some(drive) = tick.drive else {
             self.summary
                 .lock()
                 .unwrap_or_else(|e| e.into_inner())
                 .waiting_ticks += 1;
             return Control::Continue;
         };
-        let odo_fresh = odo.age_ns(now) <= self.cfg.plant.odometry_timeout_ns;
-        let pose = Pose2::new(
-            odo.value.pose.x as f64,
-            odo.value.pose.y as f64,
-            odo.value.pose.theta as f64,
-        );
-        let scan = match self.scans.latest() {
-            Some(s) if self.cfg.detects_obstacles && s.seq != self.last_scan_seq => {
-                self.last_scan_seq = s.seq;
-                Some(Scan {
-                    angle_min: s.value.angle_min as f64,
-                    angle_step: s.value.angle_step as f64,
-                    range_max: s.value.range_max as f64,
-                    ranges: s
-                        .value
-                        .ranges
-                        .as_slice()
-                        .iter()
-                        .map(|&r| r as f64)
-                        .collect(),
-                })
-            }
-            _ => None,
+        let twist = m::Twist2 {
+            vx: drive.vx as f32,
+            vy: drive.vy as f32,
+            omega: drive.omega as f32,
         };
-        let arm = match (&self.cfg.arm_fw, self.arm.latest()) {
-            (Some(link), Some(s)) if s.age_ns(now) <= link.state_timeout_ns => Some(s.value),
-            _ => None,
-        };
-        let actions = self.core.tick(
-            now,
-            &Sensors {
-                odometry: pose,
-                arm,
-                scan,
-            },
-        );
-        let twist = if odo_fresh {
-            m::Twist2 {
-                vx: actions.drive.vx as f32,
-                vy: actions.drive.vy as f32,
-                omega: actions.drive.omega as f32,
-            }
-        } else {
-            m::Twist2::default()
-        };
-        let drive = m::DriveCmd {
+        let cmd = m::DriveCmd {
             twist,
             timeout_ns: self.cfg.plant.drive_timeout_ns,
         };
@@ -510,17 +515,17 @@ impl Daemon {
             &mut self.plant_sealer,
             now,
             PLANT_ID,
-            &drive.into(),
+            &cmd.into(),
             self.cfg.plant.locomotion,
         );
         if let Some(sent) = self.plan_sent.take().filter(|_| drove) {
             let after = self.clock.now_ns();
             let _ = self.plan_to_drive.record(after.saturating_sub(sent).max(1));
         }
-        if let Some(sp) = actions.arm_setpoint {
+        if let Some(sp) = tick.arm_setpoint {
             self.desired = desired_wrench(&sp);
         }
-        if let (Some(link_cfg), Some(sp)) = (&self.cfg.arm_fw, actions.arm_setpoint) {
+        if let (Some(link_cfg), Some(sp)) = (&self.cfg.arm_fw, tick.arm_setpoint) {
             link::send(
                 &self.hw_tx,
                 &mut self.arm_sealer,
@@ -532,56 +537,49 @@ impl Daemon {
         }
         self.sent.iter_mut().for_each(|n| *n = 0);
         let mut sent_total = 0;
-        if index.is_multiple_of(self.bus_every) {
-            self.bus_sealer.set_epoch(self.core.epoch());
-            let audience = self.core.bus_audience();
-            for (dest, msg) in self.core.poll_bus(now, &pose) {
+        if let Some(bus) = &tick.bus {
+            self.bus_sealer.set_epoch(bus.epoch);
+            for send in &bus.sends {
+                // Sealed once; every receiver checks its own replay window.
+                let mut buf = [0u8; palanquin_proto::MAX_DATAGRAM];
+                let Ok(n) = self
+                    .bus_sealer
+                    .seal(now, send.dest, &send.message, &mut buf)
+                else {
+                    continue;
+                };
                 for (k, &(id, addr)) in self.peers.iter().enumerate() {
-                    let reached = match &audience {
-                        _ if dest == id => true,
-                        Some(ids) => dest == BROADCAST && ids.contains(&id),
-                        None => dest == BROADCAST,
-                    };
-                    if reached {
-                        let ok = u64::from(link::send(
-                            &self.bus_tx,
-                            &mut self.bus_sealer,
-                            now,
-                            dest,
-                            &msg,
-                            addr,
-                        ));
-                        sent_total += ok;
-                        self.sent[k] += ok;
+                    if send.to.contains(&id) && self.bus_tx.send_to(&buf[..n], addr).is_ok() {
+                        sent_total += 1;
+                        self.sent[k] += 1;
                     }
                 }
             }
         }
-        let stopped = self.core.stopped();
+        let core = self.runtime.core();
+        let stopped = core.stopped();
+        let pose = self.runtime.pose();
         if let Some(to) = self.cfg.telemetry
             && index.is_multiple_of(self.telemetry_every)
         {
-            let est = self.core.pose_estimate(&pose).unwrap_or(pose);
+            let actions = self.runtime.actions();
+            let est = core.pose_estimate(&pose).unwrap_or(pose);
             let t = RobotTelemetry {
-                leader: self.core.is_leader(),
-                epoch: self.core.epoch(),
-                tracking: self.core.follower().mode() == palanquin_follower::Mode::Tracking,
+                leader: core.is_leader(),
+                epoch: core.epoch(),
+                tracking: core.follower().mode() == palanquin_follower::Mode::Tracking,
                 q_ref: actions.q_ref,
                 estimate: [est.x, est.y, est.theta],
-                cmd: [
-                    f64::from(twist.vx),
-                    f64::from(twist.vy),
-                    f64::from(twist.omega),
-                ],
+                cmd: [drive.vx, drive.vy, drive.omega],
                 ideal: [
                     actions.feed_forward.vx,
                     actions.feed_forward.vy,
                     actions.feed_forward.omega,
                 ],
                 desired: self.desired,
-                notes: self.core.notes().len() as u32,
+                notes: core.notes().len() as u32,
                 stopped: stopped.is_some(),
-                oldest_plan_s: self.core.max_plan_age_ns() as f64 * 1e-9,
+                oldest_plan_s: core.max_plan_age_ns() as f64 * 1e-9,
             };
             if let Ok(values) = BoundedList::from_slice(&t.to_values()) {
                 let msg = m::Telemetry {
@@ -606,46 +604,34 @@ impl Daemon {
             for (p, n) in s.peers.iter_mut().zip(&self.sent) {
                 p.sent += n;
             }
-            // The distribution costs a histogram walk: twice a second, and at the stop.
-            if !self.plan_to_drive.is_empty() && (index.is_multiple_of(50) || stopped.is_some()) {
+            // The distribution costs a histogram walk: at SUMMARY_RATE_HZ, and at the stop.
+            if !self.plan_to_drive.is_empty()
+                && (index.is_multiple_of(self.summary_every) || stopped.is_some())
+            {
                 s.plan_to_drive = Some(Distribution::from_histogram(&self.plan_to_drive, None));
             }
-            s.epoch = self.core.epoch();
-            s.leader = self.core.is_leader();
-            s.oldest_plan_s = self.core.max_plan_age_ns() as f64 * 1e-9;
+            s.epoch = core.epoch();
+            s.leader = core.is_leader();
+            s.oldest_plan_s = core.max_plan_age_ns() as f64 * 1e-9;
             // The current task's stop (none while a later task runs).
             s.stop_reason = stopped.map(|(reason, _)| format!("{reason:?}"));
             s.stop_member = stopped.map(|(_, member)| member);
             // The roster changes only with the task (or on leaving it): copy it then.
-            let task = (self.core.task_id(), self.core.in_task());
+            let task = (core.task_id(), core.in_task());
             if self.task_seen != Some(task) {
                 self.task_seen = Some(task);
                 s.task_id = task.0;
-                s.roster = self.core.roster();
+                s.roster = core.roster();
             }
             // Notes only grow; format the new ones (no allocation on a quiet tick).
-            for (t, n) in self.core.notes().iter().skip(s.notes.len()) {
+            for (t, n) in core.notes().iter().skip(s.notes.len()) {
                 s.notes
                     .push(n.record(t.saturating_sub(self.start_ns) as f64 * 1e-9));
             }
         }
-        // Exit after the last task's stop (or any other stop), once at rest and the Stop has
-        // been repeated for a while.
-        if self.core.finished() && self.cfg.exit_after_stop_s >= 0.0 {
-            let tw = odo.value.twist;
-            // Stale odometry (the plant unreachable) counts as at rest: this daemon already
-            // drives zero and the plant's watchdog brakes well inside exit_after_stop_s.
-            let at_rest =
-                !odo_fresh || (tw.vx.abs() < 1e-3 && tw.vy.abs() < 1e-3 && tw.omega.abs() < 1e-3);
-            if at_rest {
-                let since = *self.at_rest_since.get_or_insert(now);
-                if now.saturating_sub(since) as f64 * 1e-9 >= self.cfg.exit_after_stop_s {
-                    self.done.store(true, Ordering::Relaxed);
-                    return Control::Stop;
-                }
-            } else {
-                self.at_rest_since = None;
-            }
+        if tick.exit {
+            self.done.store(true, Ordering::Relaxed);
+            return Control::Stop;
         }
         Control::Continue
     }
