@@ -15,14 +15,20 @@
 //! - [`summary`]: what robotd writes at exit (read back by `palanquin run`).
 //! - [`telemetry`]: robotd's controller state on the telemetry channel.
 //! - [`wire`]: conversions between the cores' f64 types and the wire's messages.
+//! - [`daemon`] (feature `daemon`, on by default): the `robotd` daemon's body, `run(config,
+//!   key, bound sockets, options, shutdown) -> Summary`; the only module with sockets, threads
+//!   and a clock.
 //! - [`config`]: the `robotd` daemon's configuration file (serde forms of the core's
 //!   parameters and mission; no IO).
 //!
 //! Guarantees: time is passed in; the same inputs give the same outputs; no clock, socket or
-//! sleep anywhere in this library (the `robotd` binary, src/bin/robotd, is the IO shell).
+//! sleep anywhere in this library but [`daemon`] (the IO shell), which is behind the `daemon`
+//! feature: without it the crate depends on no IO crate at all.
 
 pub mod config;
 pub mod core;
+#[cfg(feature = "daemon")]
+pub mod daemon;
 pub mod detect;
 pub mod notes;
 pub mod runtime;

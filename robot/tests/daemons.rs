@@ -1,5 +1,6 @@
-//! robotd as real processes over loopback UDP: three daemons run a sequence of two tasks and
-//! robot 3, on standby through task 1, joins for task 2. The plant is a stand-in in this test
+//! robotd over loopback UDP, as real processes and as the daemon's library body in one process:
+//! three daemons run a sequence of two tasks and robot 3, on standby through task 1, joins for
+//! task 2. The plant is a stand-in in this test
 //! (ideal platforms integrating the DriveCmds and answering with sealed Odometry), so only
 //! robotd and its sockets, clocks and fan-out are under test. Every robot has a stiff arm (no
 //! arm-fw). Timeouts are wide (1.5 s) so a loaded machine cannot make the test flaky; it
@@ -13,6 +14,7 @@ use palanquin_proto::message::{self as m};
 use palanquin_proto::receive::{Inbox, Verifier, VerifierConfig};
 use palanquin_proto::{Sealer, TeamKey};
 use palanquin_robot::config::{BusConfig, MissionFile, PLANT_ID, Peer, PlantLink, RobotdConfig};
+use palanquin_robot::daemon::{self, Options, Sockets};
 use palanquin_robot::{MemberTask, Mission, RobotConfig};
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -150,29 +152,26 @@ fn run_plant(mut platforms: Vec<Platform>, stop: Arc<AtomicBool>, poses: Arc<Mut
     }
 }
 
-#[test]
-fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
-    let dir = std::env::temp_dir().join(format!("palanquin-roster-daemons-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    TeamKey::write_new(dir.join("team.key"), &KEY).unwrap();
-    let key = TeamKey::from_bytes(KEY);
-    let ids = [1u16, 2, 3];
+const IDS: [u16; 3] = [1, 2, 3];
+
+/// The three daemons' files for bus sockets `bus`, hardware sockets `hw` and the stand-in
+/// plant's sockets `plant`, and the stand-in platforms.
+fn team(
+    bus: &[SocketAddr],
+    hw: &[SocketAddr],
+    plant: Vec<UdpSocket>,
+    key: &TeamKey,
+) -> (Vec<RobotdConfig>, Vec<Platform>) {
     let kinds = [PlatformKind::Omni, PlatformKind::Diff, PlatformKind::Omni];
     let starts = [
         Pose2::new(1.3, 0.0, 0.0),
         Pose2::default(),
         Pose2::new(1.65, 0.7, 0.0),
     ];
-    let bus: Vec<SocketAddr> = ids.iter().map(|_| free_addr()).collect();
-    let hw: Vec<SocketAddr> = ids.iter().map(|_| free_addr()).collect();
+    let mut cfgs = Vec::new();
     let mut platforms = Vec::new();
-    let mut children = Vec::new();
-    let rt_leader = palanquin_rt::sys::may_use_fifo();
-    for (i, &id) in ids.iter().enumerate() {
-        let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    for ((i, &id), socket) in IDS.iter().enumerate().zip(plant) {
         socket.set_nonblocking(true).unwrap();
-        let loco = socket.local_addr().unwrap();
         let cfg = RobotdConfig {
             id,
             team: 1,
@@ -180,9 +179,9 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
             control_rate_hz: 100.0,
             bus: BusConfig {
                 bind: bus[i],
-                peers: ids
+                peers: IDS
                     .iter()
-                    .zip(&bus)
+                    .zip(bus)
                     .filter(|(p, _)| **p != id)
                     .map(|(&p, &addr)| Peer { id: p, addr })
                     .collect(),
@@ -190,7 +189,7 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
             },
             plant: PlantLink {
                 bind: hw[i],
-                locomotion: loco,
+                locomotion: socket.local_addr().unwrap(),
                 drive_timeout_ns: 250_000_000,
                 odometry_timeout_ns: 500_000_000,
             },
@@ -203,8 +202,7 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
             mission: MissionFile::from_tasks(&tasks()).unwrap(),
         };
         assert_eq!(cfg.validate(), Ok(()));
-        let file = dir.join(format!("robotd-{id}.toml"));
-        std::fs::write(&file, toml::to_string(&cfg).unwrap()).unwrap();
+        cfgs.push(cfg);
         platforms.push(Platform {
             id,
             socket,
@@ -218,6 +216,178 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
             cmd_at: None,
             cmd_timeout: Duration::ZERO,
         });
+    }
+    (cfgs, platforms)
+}
+
+fn plant_sockets() -> Vec<UdpSocket> {
+    IDS.iter()
+        .map(|_| UdpSocket::bind("127.0.0.1:0").unwrap())
+        .collect()
+}
+
+/// Both tasks completed by every robot, robot 3 joined for the second, and the platforms
+/// carried 1 m per task.
+fn assert_two_tasks_and_a_join(summaries: &[serde_json::Value], poses: &[Pose2]) {
+    for s in summaries {
+        assert_eq!(s["stop_reason"], "TaskComplete", "{s:#}");
+        assert_eq!(s["task_id"], 2, "{s:#}");
+        assert_eq!(s["roster"], serde_json::json!([1, 2, 3]), "{s:#}");
+        let roster_notes = s["notes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|n| n["kind"] == "roster")
+            .count();
+        assert!(roster_notes >= 2, "joined + task started: {s:#}");
+    }
+    let leader_notes: Vec<String> = summaries[0]["notes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n["detail"].as_str().unwrap().to_string())
+        .collect();
+    assert!(
+        leader_notes.contains(&"robot 3 asks to join: taken at the next task".to_string()),
+        "{leader_notes:?}"
+    );
+    // Each task carried the formation 1 m; robot 3 only in the second.
+    assert!((poses[0].x - 3.3).abs() < 0.1, "{poses:?}");
+    assert!((poses[1].x - 2.0).abs() < 0.1, "{poses:?}");
+    assert!(
+        (poses[2].x - 2.65).abs() < 0.1 && (poses[2].y - 0.7).abs() < 0.1,
+        "{poses:?}"
+    );
+}
+
+/// Starts the stand-in plant on its own thread.
+fn start_plant(
+    platforms: Vec<Platform>,
+) -> (
+    Arc<AtomicBool>,
+    Arc<Mutex<Vec<Pose2>>>,
+    std::thread::JoinHandle<()>,
+) {
+    let stop = Arc::new(AtomicBool::new(false));
+    let poses = Arc::new(Mutex::new(Vec::new()));
+    let plant = {
+        let (stop, poses) = (stop.clone(), poses.clone());
+        std::thread::spawn(move || run_plant(platforms, stop, poses))
+    };
+    (stop, poses, plant)
+}
+
+#[test]
+fn three_robotd_in_one_process_run_two_tasks_over_loopback() {
+    // The daemons' library body on sockets bound here (no files, no processes, no port race).
+    let key = TeamKey::from_bytes(KEY);
+    let bind = || UdpSocket::bind("127.0.0.1:0").unwrap();
+    let bus: Vec<UdpSocket> = IDS.iter().map(|_| bind()).collect();
+    let hw: Vec<UdpSocket> = IDS.iter().map(|_| bind()).collect();
+    let addr = |v: &[UdpSocket]| -> Vec<SocketAddr> {
+        v.iter().map(|s| s.local_addr().unwrap()).collect()
+    };
+    let (cfgs, platforms) = team(&addr(&bus), &addr(&hw), plant_sockets(), &key);
+    let (stop, poses, plant) = start_plant(platforms);
+    let shutdown = Arc::new(AtomicBool::new(false));
+    let daemons: Vec<_> = cfgs
+        .into_iter()
+        .zip(bus.into_iter().zip(hw))
+        .map(|(cfg, (bus, hardware))| {
+            let (key, shutdown) = (key.clone(), shutdown.clone());
+            std::thread::spawn(move || {
+                daemon::run(
+                    &cfg,
+                    key,
+                    Sockets { bus, hardware },
+                    Options::default(),
+                    &shutdown,
+                )
+            })
+        })
+        .collect();
+    // Each daemon ends by itself (exit at rest); the shutdown flag is the backstop.
+    let deadline = Instant::now() + Duration::from_secs(90);
+    while daemons.iter().any(|d| !d.is_finished()) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let timed_out = daemons.iter().any(|d| !d.is_finished());
+    shutdown.store(true, Ordering::Relaxed);
+    let summaries: Vec<serde_json::Value> = daemons
+        .into_iter()
+        .map(|d| serde_json::to_value(d.join().unwrap().expect("robotd runs")).unwrap())
+        .collect();
+    stop.store(true, Ordering::Relaxed);
+    plant.join().unwrap();
+    assert!(!timed_out, "every daemon exited at rest: {summaries:#?}");
+    assert_two_tasks_and_a_join(&summaries, &poses.lock().unwrap());
+}
+
+#[test]
+fn a_shutdown_ends_a_robotd_that_has_no_team() {
+    // Robot 2 alone: its peers never answer; the shutdown flag ends it within a poll.
+    let key = TeamKey::from_bytes(KEY);
+    let bind = || UdpSocket::bind("127.0.0.1:0").unwrap();
+    let (bus, hardware) = (bind(), bind());
+    let peers = [
+        bind().local_addr().unwrap(),
+        bus.local_addr().unwrap(),
+        bind().local_addr().unwrap(),
+    ];
+    let (cfgs, _) = team(
+        &peers,
+        &[hardware.local_addr().unwrap(); 3],
+        plant_sockets(),
+        &key,
+    );
+    let cfg = cfgs[1].clone();
+    let shutdown = Arc::new(AtomicBool::new(false));
+    let d = {
+        let shutdown = shutdown.clone();
+        std::thread::spawn(move || {
+            daemon::run(
+                &cfg,
+                key,
+                Sockets { bus, hardware },
+                Options::default(),
+                &shutdown,
+            )
+        })
+    };
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(!d.is_finished(), "it waits for its team");
+    let asked = Instant::now();
+    shutdown.store(true, Ordering::Relaxed);
+    let s = d.join().unwrap().expect("robotd runs");
+    assert!(
+        asked.elapsed() < Duration::from_secs(2),
+        "{:?}",
+        asked.elapsed()
+    );
+    assert_eq!(s.stop_reason, None);
+    assert!(
+        s.waiting_ticks > 10,
+        "no odometry: it only waited ({} ticks)",
+        s.waiting_ticks
+    );
+}
+
+#[test]
+fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
+    let dir = std::env::temp_dir().join(format!("palanquin-roster-daemons-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    TeamKey::write_new(dir.join("team.key"), &KEY).unwrap();
+    let key = TeamKey::from_bytes(KEY);
+    let bus: Vec<SocketAddr> = IDS.iter().map(|_| free_addr()).collect();
+    let hw: Vec<SocketAddr> = IDS.iter().map(|_| free_addr()).collect();
+    let (cfgs, platforms) = team(&bus, &hw, plant_sockets(), &key);
+    let mut children = Vec::new();
+    let rt_leader = palanquin_rt::sys::may_use_fifo();
+    for cfg in &cfgs {
+        let id = cfg.id;
+        let file = dir.join(format!("robotd-{id}.toml"));
+        std::fs::write(&file, toml::to_string(cfg).unwrap()).unwrap();
         // The leader runs under --rt where SCHED_FIFO is allowed (root here).
         let rt: &[&str] = if id == 1 && rt_leader {
             &["--rt", "20"]
@@ -248,12 +418,7 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
     } else {
         eprintln!("robotd without --rt: SCHED_FIFO is not allowed here");
     }
-    let stop = Arc::new(AtomicBool::new(false));
-    let poses = Arc::new(Mutex::new(Vec::new()));
-    let plant = {
-        let (stop, poses) = (stop.clone(), poses.clone());
-        std::thread::spawn(move || run_plant(platforms, stop, poses))
-    };
+    let (stop, poses, plant) = start_plant(platforms);
     let deadline = Instant::now() + Duration::from_secs(90);
     let mut codes = vec![None; children.len()];
     while codes.iter().any(Option::is_none) && Instant::now() < deadline {
@@ -275,7 +440,7 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
     stop.store(true, Ordering::Relaxed);
     plant.join().unwrap();
     let poses = poses.lock().unwrap().clone();
-    let summaries: Vec<serde_json::Value> = ids
+    let summaries: Vec<serde_json::Value> = IDS
         .iter()
         .map(|id| {
             let text = std::fs::read_to_string(dir.join(format!("robotd-{id}.json")))
@@ -288,34 +453,6 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
         vec![Some(Some(0)); 3],
         "exit codes; summaries {summaries:#?}"
     );
-    for s in &summaries {
-        assert_eq!(s["stop_reason"], "TaskComplete", "{s:#}");
-        assert_eq!(s["task_id"], 2, "{s:#}");
-        assert_eq!(s["roster"], serde_json::json!([1, 2, 3]), "{s:#}");
-        let roster_notes = s["notes"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .filter(|n| n["kind"] == "roster")
-            .count();
-        assert!(roster_notes >= 2, "joined + task started: {s:#}");
-    }
-    let leader_notes: Vec<String> = summaries[0]["notes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|n| n["detail"].as_str().unwrap().to_string())
-        .collect();
-    assert!(
-        leader_notes.contains(&"robot 3 asks to join: taken at the next task".to_string()),
-        "{leader_notes:?}"
-    );
-    // Each task carried the formation 1 m; robot 3 only in the second.
-    assert!((poses[0].x - 3.3).abs() < 0.1, "{poses:?}");
-    assert!((poses[1].x - 2.0).abs() < 0.1, "{poses:?}");
-    assert!(
-        (poses[2].x - 2.65).abs() < 0.1 && (poses[2].y - 0.7).abs() < 0.1,
-        "{poses:?}"
-    );
+    assert_two_tasks_and_a_join(&summaries, &poses);
     let _ = std::fs::remove_dir_all(&dir);
 }

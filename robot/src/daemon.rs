@@ -1,0 +1,566 @@
+//! The `robotd` daemon's body, in the manner of mini-redis's `run(listener, shutdown)`:
+//! [`run`] takes the configuration, the team key, the bound sockets and a shutdown flag, runs
+//! the robot runtime on a real-time loop between them, and returns the summary. The `robotd`
+//! binary only parses flags and files, binds and waits for signals; a test can run a whole team
+//! in one process over real loopback sockets.
+//!
+//! A real-time loop (default 100 Hz, palanquin-rt) runs the [`RobotRuntime`] (leader or
+//! follower of the current epoch, handover, stops, peer supervision; what a tick reads, stale
+//! inputs, bus fan-out and exit at rest are the runtime's rules):
+//! - every tick: the bus messages received since the last tick, the newest Odometry, the newest
+//!   RangeScan and the newest ArmState go to the runtime; its DriveCmd goes to the plant's
+//!   locomotion port and its ArmSetpoint to the arm-fw;
+//! - on the runtime's bus ticks: each message sealed once with the runtime's epoch, sent to
+//!   each peer it reaches.
+//!
+//! Receiving runs on one thread per socket (proto's verifier), handing the loop the newest
+//! hardware values and a bounded queue of bus messages (full: the newest are dropped and
+//! counted; at 50 Hz per peer it never fills while the loop runs).
+
+use crate::RobotCore;
+use crate::config::{ARM_FW_ID_BASE, PLANT_ID, RobotdConfig};
+use crate::detect::Scan;
+use crate::runtime::{Inputs, Odometry, RobotClock, RobotRuntime, Stamped};
+use crate::summary::{PeerCounts, Summary};
+use crate::telemetry::{self, RobotTelemetry};
+use anyhow::Context;
+use palanquin_formation::pose::Pose2;
+use palanquin_proto::link::endpoint as link;
+use palanquin_proto::message as m;
+use palanquin_proto::{
+    Accepted, BROADCAST, BoundedList, Clock, Sealer, TeamKey, Verifier, VerifierConfig,
+};
+use palanquin_rt::{
+    Control, Distribution, LatestReader, LoopConfig, RtRequest, TimingReport, latest, spawn_loop,
+};
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// How often a receiver thread looks at the stop flag when nothing arrives.
+const RX_POLL: Duration = Duration::from_millis(50);
+/// How often [`run`] looks at the shutdown flag and the loop.
+const END_POLL: Duration = Duration::from_millis(20);
+
+/// Bus messages queued between the receiver thread and the loop, at most.
+const BUS_QUEUE: usize = 256;
+/// How often the summary's plan-to-drive distribution is brought up to date, Hz.
+const SUMMARY_RATE_HZ: f64 = 2.0;
+
+/// The daemon's bound sockets.
+#[derive(Debug)]
+pub struct Sockets {
+    /// The team bus socket (`bus.bind`).
+    pub bus: UdpSocket,
+    /// The hardware socket (`plant.bind`): Odometry, RangeScan and ArmState in; DriveCmd,
+    /// ArmSetpoint and Telemetry out.
+    pub hardware: UdpSocket,
+}
+
+/// How the daemon runs (the flags of `robotd`).
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    /// This machine's clock as the robot sees it (offset and drift, for tests of the offset
+    /// estimates).
+    pub clock: RobotClock,
+    /// Real-time scheduling for the loop (and one below it for the receivers).
+    pub rt: RtRequest,
+}
+
+/// This machine's CLOCK_MONOTONIC seen through the robot clock (offset and drift).
+#[derive(Clone, Copy, Debug)]
+struct DaemonClock(RobotClock);
+
+impl Clock for DaemonClock {
+    fn now_ns(&self) -> u64 {
+        // The host's CLOCK_MONOTONIC, shared by every daemon on one machine: with no injected
+        // offset, send times of other local daemons compare directly (plan-to-drive latency).
+        self.0.local(palanquin_rt::monotonic_now_ns())
+    }
+}
+
+/// Runs robot `cfg.id` on `sockets` until its runtime says it may exit or `shutdown` is set;
+/// returns its summary (the outcome, notes, counters, loop timing). Errors: a core that is a
+/// member of no task, a verifier or a socket that cannot be set up, a loop that cannot start.
+pub fn run(
+    cfg: &RobotdConfig,
+    key: TeamKey,
+    sockets: Sockets,
+    opts: Options,
+    shutdown: &AtomicBool,
+) -> anyhow::Result<Summary> {
+    let core = RobotCore::with_tasks(cfg.robot_config(), cfg.mission.to_tasks())
+        .ok_or_else(|| anyhow::anyhow!("id {} is a member of no task", cfg.id))?;
+    let robot_clock = opts.clock;
+    let clock = DaemonClock(robot_clock);
+    let start_ns = clock.now_ns();
+    let stop = Arc::new(AtomicBool::new(false));
+    let incarnation = palanquin_proto::incarnation::incarnation_from_wall_clock();
+
+    // Team bus.
+    let (bus_rx, bus_tx) = receiver_pair(sockets.bus, "bus")?;
+    let roster: Vec<u16> = cfg.bus.peers.iter().map(|p| p.id).collect();
+    let bus_verifier = Verifier::new(key.clone(), &VerifierConfig::new(cfg.team, cfg.id, &roster))
+        .context("bus verifier")?;
+    let (queue_tx, queue_rx): (SyncSender<Accepted>, Receiver<Accepted>) = sync_channel(BUS_QUEUE);
+    let dropped = Arc::new(AtomicU64::new(0));
+    let bus_counts = Arc::new(link::RxCounters::default());
+    let offsets: Arc<Mutex<Vec<(u16, i64)>>> = Arc::default();
+    let per_peer: Arc<Vec<(u16, AtomicU64)>> =
+        Arc::new(roster.iter().map(|&id| (id, AtomicU64::new(0))).collect());
+    // Under --rt the receivers run SCHED_FIFO just below the control loop (palanquin-rt).
+    let rt = opts.rt;
+    let bus_thread = {
+        let dropped = dropped.clone();
+        let offsets = offsets.clone();
+        let per_peer = per_peer.clone();
+        let mut estimates =
+            std::collections::BTreeMap::<u16, palanquin_proto::OffsetEstimator>::new();
+        link::spawn_receiver_with(
+            "bus",
+            bus_rx,
+            bus_verifier,
+            clock,
+            stop.clone(),
+            bus_counts.clone(),
+            palanquin_rt::io_thread_setup("robotd", "rx-bus", &rt),
+            move |_, a| {
+                if let Some((_, n)) = per_peer
+                    .iter()
+                    .find(|(id, _)| *id == a.header.envelope.sender)
+                {
+                    n.fetch_add(1, Ordering::Relaxed);
+                }
+                // Offsets of the peers' clocks against ours, from the traffic itself.
+                let e = estimates.entry(a.header.envelope.sender).or_default();
+                e.observe(a.received_ns, a.header.envelope.sent_ns);
+                if let Some(o) = e.offset_ns() {
+                    let mut v = offsets.lock().unwrap_or_else(|p| p.into_inner());
+                    match v.iter_mut().find(|(id, _)| *id == a.header.envelope.sender) {
+                        Some(slot) => slot.1 = o,
+                        None => v.push((a.header.envelope.sender, o)),
+                    }
+                }
+                if let Err(TrySendError::Full(_)) = queue_tx.try_send(*a) {
+                    dropped.fetch_add(1, Ordering::Relaxed);
+                }
+            },
+        )?
+    };
+
+    // Hardware: plant (Odometry, RangeScan) and arm-fw (ArmState) on one socket.
+    let (hw_rx, hw_tx) = receiver_pair(sockets.hardware, "hardware")?;
+    let mut hw_roster = vec![PLANT_ID];
+    if cfg.arm_fw.is_some() {
+        hw_roster.push(ARM_FW_ID_BASE + cfg.id);
+    }
+    let hw_verifier = Verifier::new(
+        key.clone(),
+        &VerifierConfig::new(cfg.team, cfg.id, &hw_roster),
+    )
+    .context("hardware verifier")?;
+    let (mut odo_w, odo_r) = latest::<m::Odometry>();
+    let (mut scan_w, scan_r) = latest::<m::RangeScan>();
+    let (mut arm_w, arm_r) = latest::<m::ArmState>();
+    let hw_counts = Arc::new(link::RxCounters::default());
+    let arm_id = ARM_FW_ID_BASE + cfg.id;
+    let hw_thread = link::spawn_receiver_with(
+        "hw",
+        hw_rx,
+        hw_verifier,
+        clock,
+        stop.clone(),
+        hw_counts.clone(),
+        palanquin_rt::io_thread_setup("robotd", "rx-hw", &rt),
+        move |_, a| {
+            let from = a.header.envelope.sender;
+            match a.message {
+                m::Message::Odometry(o) if from == PLANT_ID => {
+                    odo_w.publish(o, a.received_ns);
+                }
+                m::Message::RangeScan(s) if from == PLANT_ID => {
+                    scan_w.publish(s, a.received_ns);
+                }
+                m::Message::ArmState(s) if from == arm_id => {
+                    arm_w.publish(s, a.received_ns);
+                }
+                _ => {}
+            }
+        },
+    )?;
+
+    let shared_clock = robot_clock.is_shared();
+    let summary = Arc::new(Mutex::new(Summary {
+        id: cfg.id,
+        plan_to_drive_clock: if shared_clock {
+            "shared host clock".into()
+        } else {
+            "not comparable: this daemon's clock was offset or scaled".into()
+        },
+        peers: cfg
+            .bus
+            .peers
+            .iter()
+            .map(|p| PeerCounts {
+                id: p.id,
+                ..PeerCounts::default()
+            })
+            .collect(),
+        ..Summary::default()
+    }));
+    let period_ns = (1e9 / cfg.control_rate_hz).round() as u64;
+    let telemetry_every = (cfg.control_rate_hz / cfg.telemetry_rate_hz)
+        .round()
+        .max(1.0) as u64;
+    let desired = cfg
+        .mission
+        .members
+        .iter()
+        .find(|mb| mb.id == cfg.id)
+        .map(|mb| desired_wrench(&(&mb.arm_setpoint).into()))
+        .unwrap_or_default();
+    let done = Arc::new(AtomicBool::new(false));
+    let mut d = Daemon {
+        runtime: RobotRuntime::new(core, cfg.runtime_config()),
+        clock,
+        start_ns,
+        queue: queue_rx,
+        odometry: odo_r,
+        scans: scan_r,
+        scan: None,
+        arm: arm_r,
+        hw_tx,
+        bus_tx,
+        plant_sealer: Sealer::new(key.clone(), cfg.team, cfg.id, incarnation),
+        arm_sealer: Sealer::new(key.clone(), cfg.team, cfg.id, incarnation),
+        bus_sealer: Sealer::new(key.clone(), cfg.team, cfg.id, incarnation),
+        telemetry_sealer: Sealer::new(key, cfg.team, cfg.id, incarnation),
+        telemetry_every,
+        desired,
+        plan_sent: None,
+        plan_to_drive: palanquin_rt::stats::time_histogram(),
+        peers: cfg.bus.peers.iter().map(|p| (p.id, p.addr)).collect(),
+        sent: vec![0; cfg.bus.peers.len()],
+        summary_every: (cfg.control_rate_hz / SUMMARY_RATE_HZ).round().max(1.0) as u64,
+        cfg: cfg.clone(),
+        task_seen: None,
+        summary: summary.clone(),
+        done: done.clone(),
+    };
+    let handle = spawn_loop(
+        LoopConfig::new("robotd", period_ns).with_rt(rt),
+        move |tick| d.tick(tick.index),
+    )
+    .map_err(|e| anyhow::anyhow!("control loop: {e}"))?;
+    eprintln!("robotd {}: {}", cfg.id, handle.rt_status().summary_line());
+    eprintln!(
+        "robotd {}: control {} Hz, bus {} Hz on {} to {} peers, plant {}, arm-fw {}",
+        cfg.id,
+        cfg.control_rate_hz,
+        cfg.bus.rate_hz,
+        cfg.bus.bind,
+        cfg.bus.peers.len(),
+        cfg.plant.locomotion,
+        cfg.arm_fw
+            .as_ref()
+            .map_or("none".to_string(), |a| a.addr.to_string())
+    );
+    // The end: the loop stopped itself (exit at rest) or the shell asked.
+    while !handle.is_finished() && !shutdown.load(Ordering::Relaxed) {
+        std::thread::sleep(END_POLL);
+    }
+    handle.stop();
+    let timing = handle
+        .join()
+        .ok()
+        .map(|s| TimingReport::from_stats(&s.stats));
+    stop.store(true, Ordering::Relaxed);
+    let _ = bus_thread.join();
+    let _ = hw_thread.join();
+    let mut s = std::mem::take(&mut *summary.lock().unwrap_or_else(|e| e.into_inner()));
+    s.timing = timing;
+    s.bus_accepted = bus_counts.accepted.load(Ordering::Relaxed);
+    s.bus_rejected = bus_counts.rejected.load(Ordering::Relaxed);
+    s.bus_dropped = dropped.load(Ordering::Relaxed);
+    s.hw_accepted = hw_counts.accepted.load(Ordering::Relaxed);
+    s.hw_rejected = hw_counts.rejected.load(Ordering::Relaxed);
+    s.peer_offsets_ns = offsets.lock().unwrap_or_else(|p| p.into_inner()).clone();
+    for p in &mut s.peers {
+        if let Some((_, n)) = per_peer.iter().find(|(id, _)| *id == p.id) {
+            p.accepted = n.load(Ordering::Relaxed);
+        }
+    }
+    eprintln!(
+        "robotd {}: exit: {}",
+        cfg.id,
+        s.stop_reason.as_deref().unwrap_or("not stopped")
+    );
+    Ok(s)
+}
+
+/// A bound socket as the receiving handle (with the poll timeout the receiver thread needs to
+/// see the stop flag) and a clone to send from.
+fn receiver_pair(socket: UdpSocket, role: &str) -> anyhow::Result<(UdpSocket, UdpSocket)> {
+    socket
+        .set_read_timeout(Some(RX_POLL))
+        .with_context(|| format!("{role} socket"))?;
+    let tx = socket
+        .try_clone()
+        .with_context(|| format!("{role} socket"))?;
+    Ok((socket, tx))
+}
+
+/// The loop thread's state: the robot runtime between the sockets.
+struct Daemon {
+    runtime: RobotRuntime,
+    clock: DaemonClock,
+    start_ns: u64,
+    queue: Receiver<Accepted>,
+    odometry: LatestReader<m::Odometry>,
+    scans: LatestReader<m::RangeScan>,
+    /// The newest scan in the core's units, and the sample it came from.
+    scan: Option<(u64, Scan)>,
+    arm: LatestReader<m::ArmState>,
+    hw_tx: UdpSocket,
+    bus_tx: UdpSocket,
+    plant_sealer: Sealer,
+    arm_sealer: Sealer,
+    bus_sealer: Sealer,
+    telemetry_sealer: Sealer,
+    telemetry_every: u64,
+    /// Ticks between updates of the plan-to-drive distribution in the summary.
+    summary_every: u64,
+    /// The desired wrench of the arm set point in force (for telemetry).
+    desired: [f64; 3],
+    /// Send time of the newest Plan not yet followed by a DriveCmd.
+    plan_sent: Option<u64>,
+    plan_to_drive: hdrhistogram::Histogram<u64>,
+    peers: Vec<(u16, SocketAddr)>,
+    /// Datagrams sent to each peer in this tick.
+    sent: Vec<u64>,
+    cfg: RobotdConfig,
+    /// (task id, in it) when the summary's roster was last copied.
+    task_seen: Option<(u32, bool)>,
+    summary: Arc<Mutex<Summary>>,
+    done: Arc<AtomicBool>,
+}
+
+impl Daemon {
+    fn tick(&mut self, index: u64) -> Control {
+        let now = self.clock.now_ns();
+        // Bus messages in arrival order (the runtime clamps their times into this tick).
+        let mut messages = Vec::new();
+        while let Ok(a) = self.queue.try_recv() {
+            if matches!(a.message, m::Message::Plan(_)) && !self.runtime.core().is_leader() {
+                self.plan_sent = Some(a.header.envelope.sent_ns);
+            }
+            messages.push(a);
+        }
+        let odometry = self.odometry.latest().map(|o| Stamped {
+            value: Odometry {
+                pose: Pose2::new(
+                    f64::from(o.value.pose.x),
+                    f64::from(o.value.pose.y),
+                    f64::from(o.value.pose.theta),
+                ),
+                twist: [
+                    f64::from(o.value.twist.vx),
+                    f64::from(o.value.twist.vy),
+                    f64::from(o.value.twist.omega),
+                ],
+            },
+            received_ns: o.stamp_ns,
+            seq: o.seq,
+        });
+        if let Some(s) = self.scans.latest()
+            && self.scan.as_ref().is_none_or(|(seq, _)| *seq != s.seq)
+        {
+            self.scan = Some((
+                s.seq,
+                Scan {
+                    angle_min: f64::from(s.value.angle_min),
+                    angle_step: f64::from(s.value.angle_step),
+                    range_max: f64::from(s.value.range_max),
+                    ranges: s
+                        .value
+                        .ranges
+                        .as_slice()
+                        .iter()
+                        .map(|&r| f64::from(r))
+                        .collect(),
+                },
+            ));
+        }
+        let scan = self.scan.as_ref().map(|(seq, s)| Stamped {
+            value: s,
+            received_ns: now,
+            seq: *seq,
+        });
+        let arm = self.arm.latest().map(|s| Stamped {
+            value: s.value,
+            received_ns: s.stamp_ns,
+            seq: s.seq,
+        });
+        let tick = self.runtime.tick(
+            now,
+            &Inputs {
+                odometry,
+                scan,
+                arm,
+            },
+            messages,
+        );
+        let Some(drive) = tick.drive else {
+            self.summary
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .waiting_ticks += 1;
+            return Control::Continue;
+        };
+        let twist = m::Twist2 {
+            vx: drive.vx as f32,
+            vy: drive.vy as f32,
+            omega: drive.omega as f32,
+        };
+        let cmd = m::DriveCmd {
+            twist,
+            timeout_ns: self.cfg.plant.drive_timeout_ns,
+        };
+        let drove = link::send(
+            &self.hw_tx,
+            &mut self.plant_sealer,
+            now,
+            PLANT_ID,
+            &cmd.into(),
+            self.cfg.plant.locomotion,
+        );
+        if let Some(sent) = self.plan_sent.take().filter(|_| drove) {
+            let after = self.clock.now_ns();
+            let _ = self.plan_to_drive.record(after.saturating_sub(sent).max(1));
+        }
+        if let Some(sp) = tick.arm_setpoint {
+            self.desired = desired_wrench(&sp);
+        }
+        if let (Some(link_cfg), Some(sp)) = (&self.cfg.arm_fw, tick.arm_setpoint) {
+            link::send(
+                &self.hw_tx,
+                &mut self.arm_sealer,
+                now,
+                ARM_FW_ID_BASE + self.cfg.id,
+                &sp.into(),
+                link_cfg.addr,
+            );
+        }
+        self.sent.iter_mut().for_each(|n| *n = 0);
+        let mut sent_total = 0;
+        if let Some(bus) = &tick.bus {
+            self.bus_sealer.set_epoch(bus.epoch);
+            for send in &bus.sends {
+                // Sealed once; every receiver checks its own replay window.
+                let mut buf = [0u8; palanquin_proto::MAX_DATAGRAM];
+                let Ok(n) = self
+                    .bus_sealer
+                    .seal(now, send.dest, &send.message, &mut buf)
+                else {
+                    continue;
+                };
+                for (k, &(id, addr)) in self.peers.iter().enumerate() {
+                    if send.to.contains(&id) && self.bus_tx.send_to(&buf[..n], addr).is_ok() {
+                        sent_total += 1;
+                        self.sent[k] += 1;
+                    }
+                }
+            }
+        }
+        let core = self.runtime.core();
+        let stopped = core.stopped();
+        let pose = self.runtime.pose();
+        if let Some(to) = self.cfg.telemetry
+            && index.is_multiple_of(self.telemetry_every)
+        {
+            let actions = self.runtime.actions();
+            let est = core.pose_estimate(&pose).unwrap_or(pose);
+            let t = RobotTelemetry {
+                leader: core.is_leader(),
+                epoch: core.epoch(),
+                tracking: core.follower().mode() == palanquin_follower::Mode::Tracking,
+                q_ref: actions.q_ref,
+                estimate: [est.x, est.y, est.theta],
+                cmd: [drive.vx, drive.vy, drive.omega],
+                ideal: [
+                    actions.feed_forward.vx,
+                    actions.feed_forward.vy,
+                    actions.feed_forward.omega,
+                ],
+                desired: self.desired,
+                notes: core.notes().len() as u32,
+                stopped: stopped.is_some(),
+                oldest_plan_s: core.max_plan_age_ns() as f64 * 1e-9,
+            };
+            if let Ok(values) = BoundedList::from_slice(&t.to_values()) {
+                let msg = m::Telemetry {
+                    channel: telemetry::CHANNEL,
+                    stamp_ns: now,
+                    values,
+                };
+                link::send(
+                    &self.hw_tx,
+                    &mut self.telemetry_sealer,
+                    now,
+                    BROADCAST,
+                    &msg.into(),
+                    to,
+                );
+            }
+        }
+        {
+            let mut s = self.summary.lock().unwrap_or_else(|e| e.into_inner());
+            s.ticks += 1;
+            s.bus_sent += sent_total;
+            for (p, n) in s.peers.iter_mut().zip(&self.sent) {
+                p.sent += n;
+            }
+            // The distribution costs a histogram walk: at SUMMARY_RATE_HZ, and at the stop.
+            if !self.plan_to_drive.is_empty()
+                && (index.is_multiple_of(self.summary_every) || stopped.is_some())
+            {
+                s.plan_to_drive = Some(Distribution::from_histogram(&self.plan_to_drive, None));
+            }
+            s.epoch = core.epoch();
+            s.leader = core.is_leader();
+            s.oldest_plan_s = core.max_plan_age_ns() as f64 * 1e-9;
+            // The current task's stop (none while a later task runs).
+            s.stop_reason = stopped.map(|(reason, _)| format!("{reason:?}"));
+            s.stop_member = stopped.map(|(_, member)| member);
+            // The roster changes only with the task (or on leaving it): copy it then.
+            let task = (core.task_id(), core.in_task());
+            if self.task_seen != Some(task) {
+                self.task_seen = Some(task);
+                s.task_id = task.0;
+                s.roster = core.roster();
+            }
+            // Notes only grow; format the new ones (no allocation on a quiet tick).
+            for (t, n) in core.notes().iter().skip(s.notes.len()) {
+                s.notes
+                    .push(n.record(t.saturating_sub(self.start_ns) as f64 * 1e-9));
+            }
+        }
+        if tick.exit {
+            self.done.store(true, Ordering::Relaxed);
+            return Control::Stop;
+        }
+        Control::Continue
+    }
+}
+
+/// The wrench an arm set point asks for: f_des in force mode, else the preload.
+fn desired_wrench(sp: &m::ArmSetpoint) -> [f64; 3] {
+    let w = if sp.mode == m::ArmMode::Force {
+        sp.force
+    } else {
+        sp.preload
+    };
+    [f64::from(w.fx), f64::from(w.fy), f64::from(w.mz)]
+}
