@@ -287,6 +287,7 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
             peer_timeout_ns: s_to_ns(scn.task.peer_timeout_s),
             start_delay_ns: s_to_ns(START_DELAY_S),
             event_repeats: 5,
+            bus_rate_hz: scn.sim.bus_rate_hz,
             grant_retry_ns: s_to_ns(0.5),
         };
         RobotCore::new(cfg.clone(), mission.clone())

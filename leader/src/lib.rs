@@ -4,9 +4,13 @@
 //! - [`profile`]: the fastest speed profile along a path within every member's limits.
 //! - [`route`]: waypoints around known obstacles (grid A*), and swept-footprint clearance.
 //! - [`planner`]: the task trajectory: start, replan with continuity, adopt at handover, horizons.
+//! - [`handover`]: the leader's side of a handover: requests, grants, the hand-back rule.
+//! - [`roster`]: who takes part in the next task (the leader decides, between tasks).
 //!
 //! Logic without IO: nothing here reads a clock, opens a socket or sleeps; time is passed in.
+pub mod handover;
 pub mod path;
 pub mod planner;
 pub mod profile;
+pub mod roster;
 pub mod route;

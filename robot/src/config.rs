@@ -525,6 +525,7 @@ impl RobotdConfig {
             peer_timeout_ns: r.peer_timeout_ns,
             start_delay_ns: r.start_delay_ns,
             event_repeats: r.event_repeats,
+            bus_rate_hz: self.bus.rate_hz,
             grant_retry_ns: r.grant_retry_ns,
         }
     }
@@ -803,6 +804,7 @@ mod tests {
             peer_timeout_ns: 300_000_000,
             start_delay_ns: 1_000_000_000,
             event_repeats: 5,
+            bus_rate_hz: 50.0,
             grant_retry_ns: 500_000_000,
         };
         (cfg, mission)

@@ -132,6 +132,7 @@ pub fn robot_config(id: u16, platform: PlatformKind) -> RobotConfig {
         peer_timeout_ns: 200 * MS,
         start_delay_ns: 500 * MS,
         event_repeats: 5,
+        bus_rate_hz: 50.0,
         grant_retry_ns: 500 * MS,
     }
 }

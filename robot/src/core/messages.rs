@@ -1,0 +1,158 @@
+//! Message building: what this robot says at each bus tick (Plan and Task at the leader, a
+//! handover request while asking, Join and Leave, Status, and the repeated events).
+
+use super::*;
+
+impl RobotCore {
+    pub(super) fn send(&mut self, dest: u16, msg: Message) {
+        // A newer event of the same kind for the same destination replaces the older one.
+        self.pending
+            .retain(|p| !(p.dest == dest && p.msg.kind() == msg.kind()));
+        self.pending.push(Pending {
+            dest,
+            msg,
+            left: self.cfg.event_repeats.max(1),
+        });
+    }
+
+    /// The datagrams to send at this bus tick: `(destination, message)`.
+    pub fn poll_bus(&mut self, now: u64, odometry: &Pose2) -> Vec<(u16, Message)> {
+        self.bus_ticks += 1;
+        let mut out = Vec::new();
+        if self.leading && self.started && self.stop.is_none() {
+            let h = self.planner.horizon(now);
+            out.push((
+                BROADCAST,
+                Message::Plan(wire::plan_to_wire(self.planner.plan_id(), &h)),
+            ));
+            let every = (self.cfg.bus_rate_hz * TASK_REPEAT_S).round().max(1.0) as u64;
+            if (self.bus_ticks - 1).is_multiple_of(every) {
+                out.push((BROADCAST, Message::Task(self.task_message())));
+            }
+        }
+        if let Handover::Requesting { obstacle } = self.handover
+            && !self.leading
+            && self
+                .pending
+                .iter()
+                .all(|p| p.msg.kind() != m::Kind::Handover)
+        {
+            // Keep asking until granted.
+            let c = match obstacle {
+                Obstacle::Circle { center, .. } | Obstacle::Box { center, .. } => center,
+            };
+            let leader = self.leader;
+            self.send(
+                leader,
+                Message::Handover(m::Handover::Request {
+                    reason: m::HandoverReason::Obstacle,
+                    obstacle: m::Point2 {
+                        x: c[0] as f32,
+                        y: c[1] as f32,
+                    },
+                }),
+            );
+        }
+        if self.handing_over && self.heard_in_task.contains(&self.leader) {
+            self.handing_over = false;
+        }
+        let announce = (self.leading && self.announcing) || self.handing_over;
+        if announce && self.in_task && self.stop.is_none() {
+            // A later task: announced every tick until every listed member has been heard (by
+            // its leader; by the previous leader until it hears the new one).
+            out.push((BROADCAST, Message::Task(self.task_message())));
+        }
+        if !self.in_task && !self.left && self.later_place().is_some() {
+            out.push((BROADCAST, Message::Join(self.join_message())));
+        }
+        let complete = self.stop == Some((m::StopReason::TaskComplete, 0));
+        if self.in_task
+            && !self.leading
+            && complete
+            && (self.want_leave || self.next_task_without_me())
+        {
+            out.push((
+                self.leader,
+                Message::Leave(m::Leave {
+                    member: self.cfg.id,
+                }),
+            ));
+        }
+        out.push((BROADCAST, Message::Status(self.status(now, odometry))));
+        for p in &mut self.pending {
+            out.push((p.dest, p.msg));
+            p.left -= 1;
+        }
+        self.pending.retain(|p| p.left > 0);
+        out
+    }
+
+    pub(super) fn join_message(&self) -> m::Join {
+        let place = self.later_place().copied().unwrap_or(self.me);
+        m::Join {
+            member: self.cfg.id,
+            platform: place.platform,
+            arm: place.arm,
+        }
+    }
+
+    pub(super) fn task_message(&self) -> m::Task {
+        let mut members = BoundedList::new();
+        for mt in self.mission.members.iter().take(m::MAX_MEMBERS) {
+            let _ = members.push(m::MemberSpec {
+                member: mt.id,
+                platform: mt.platform,
+                arm: mt.arm,
+                formation: m::Pose2 {
+                    x: mt.offset.x as f32,
+                    y: mt.offset.y as f32,
+                    theta: mt.offset.psi as f32,
+                },
+                preload: mt.arm_setpoint.preload,
+                arm_mode: mt.arm_setpoint.mode,
+                stiffness: mt.arm_setpoint.stiffness,
+                force_setpoint: mt.arm_setpoint.force,
+            });
+        }
+        m::Task {
+            task_id: self.mission.task_id,
+            leader: self.leader,
+            members,
+        }
+    }
+
+    pub(super) fn status(&self, now: u64, odometry: &Pose2) -> m::Status {
+        let pose = self.pose_estimate(odometry).unwrap_or(*odometry);
+        let mut flags = m::StatusFlags::empty();
+        if self.stop.is_some() {
+            flags.insert(m::StatusFlags::STOPPING);
+        }
+        let arm = self.last_arm;
+        if arm.as_ref().is_some_and(arm_faulted) {
+            flags.insert(m::StatusFlags::ARM_FAULT);
+        }
+        let age = self
+            .follower
+            .plan()
+            .map_or(0, |p| now.saturating_sub(p.t0_ns));
+        m::Status {
+            pose: wire::pose_to_wire(&pose),
+            twist: m::Twist2::default(),
+            arm: arm.map(|a| a.pose).unwrap_or_default(),
+            wrench: arm.map(|a| a.wrench).unwrap_or_default(),
+            role: if self.leading {
+                m::Role::Leader
+            } else {
+                m::Role::Follower
+            },
+            plan_id: self.follower.plan_id().unwrap_or(0),
+            plan_age_ns: age,
+            flags,
+            health: if self.stop.is_some() {
+                m::Health::Degraded
+            } else {
+                m::Health::Ok
+            },
+        }
+    }
+}

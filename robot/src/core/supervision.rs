@@ -1,0 +1,105 @@
+//! Supervision: the team stops (a Stop broadcast, repeated) when a member falls silent past
+//! the peer timeout, this robot's arm is silent or faulted, the plan cannot be kept, or the
+//! task is complete; progress along the waypoints is tracked for replans.
+
+use super::*;
+
+/// A waypoint counts as passed (later replans start after it) once the formation frame is
+/// this close, m (ours: under the testbed's smallest turn radius).
+const WAYPOINT_REACHED_M: f64 = 0.5;
+
+impl RobotCore {
+    pub(super) fn raise_stop(&mut self, now: u64, reason: m::StopReason, member: u16) {
+        if self.stop.is_some() {
+            return;
+        }
+        self.stop = Some((reason, member));
+        self.follower.stop();
+        self.note(now, Note::Stopped { reason, member });
+        self.send(
+            BROADCAST,
+            Message::Stop(m::Stop {
+                reason,
+                detail: 0,
+                member,
+            }),
+        );
+    }
+
+    /// Leader announcing a later task: a listed member silent for longer than the peer
+    /// timeout (e.g. one that went away without a Leave) stops the team before it moves.
+    pub(super) fn await_members(&mut self, now: u64) {
+        if !(self.leading && self.announcing && self.stop.is_none()) {
+            return;
+        }
+        // Silence counts from the announcement at the earliest, so that the Task (and then
+        // the Stop, in the new epoch) reaches every other member first.
+        if let Some(peer) = self.silent_member(now, Some(self.announced_at)) {
+            self.raise_stop(now, m::StopReason::PeerLost, peer);
+        }
+    }
+
+    /// The first other member of the mission silent for longer than the peer timeout: heard
+    /// last before `since` counts as heard at `since`; without `since`, a member never heard is
+    /// not silent.
+    pub(super) fn silent_member(&self, now: u64, since: Option<u64>) -> Option<u16> {
+        self.mission
+            .members
+            .iter()
+            .filter(|m| m.id != self.cfg.id)
+            .find(|m| {
+                let heard = match (self.last_heard.get(&m.id), since) {
+                    (Some(&t), s) => Some(s.map_or(t, |s| t.max(s))),
+                    (None, s) => s,
+                };
+                heard.is_some_and(|h| now.saturating_sub(h) > self.cfg.peer_timeout_ns)
+            })
+            .map(|m| m.id)
+    }
+
+    pub(super) fn supervise(&mut self, now: u64, s: &Sensors) {
+        if self.stop.is_some() || !self.started || !self.in_task {
+            return;
+        }
+        if let Some(peer) = self.silent_member(now, None) {
+            self.raise_stop(now, m::StopReason::PeerLost, peer);
+            return;
+        }
+        if self.me.arm == m::ArmKind::Active {
+            match s.arm {
+                None => self.raise_stop(now, m::StopReason::LinkDown, self.cfg.id),
+                Some(a) if arm_faulted(&a) => {
+                    self.raise_stop(now, m::StopReason::ArmFault, self.cfg.id);
+                }
+                _ => {}
+            }
+        }
+        // Progress along the mission's waypoints (used by replans).
+        if let Some((_, frame)) = self.follower.nominal(now) {
+            while let Some(w) = self.mission.waypoints.get(self.next_wp) {
+                let d = (w[0] - frame.pose.x).hypot(w[1] - frame.pose.y);
+                let is_last = self.next_wp + 1 == self.mission.waypoints.len();
+                if d < WAYPOINT_REACHED_M && !is_last {
+                    self.next_wp += 1;
+                } else {
+                    break;
+                }
+            }
+        }
+        if self.leading {
+            if let Handover::Granted(g) = self.handover
+                && g.retry_due(now, self.cfg.grant_retry_ns)
+            {
+                self.grant(now, g.to, g.epoch);
+            }
+            if let Handover::Detouring { to, obstacle } = self.handover
+                && self.obstacle_behind(now, &obstacle)
+            {
+                self.grant(now, to, self.epoch + 1);
+            }
+            if self.planner.finished(now) && matches!(self.handover, Handover::Idle) {
+                self.raise_stop(now, m::StopReason::TaskComplete, 0);
+            }
+        }
+    }
+}
