@@ -26,7 +26,15 @@ pub type Pose = [f64; 3];
 pub const LIMBS: usize = 3;
 
 /// The mechanical description of one arm. All lengths in metres, stiffness in N/m, speeds in m/s.
+///
+/// With the `serde` feature it is also the `[geometry]` table of configuration files, keys as
+/// the field names (no mirror type needed).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ArmGeometry {
     /// Base attachment points in the platform (arm) frame.
     pub base: [[f64; 2]; LIMBS],

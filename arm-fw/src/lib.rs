@@ -4,8 +4,16 @@
 //!
 //! `#![no_std]`, no allocation, no clock, no IO: everything is a function of its inputs, and
 //! [`ArmController::step`] takes the elapsed time `dt` as an argument. The same core runs in the
-//! deterministic simulator, in the `arm-fw` daemon (behind the `std` feature, later) and could
-//! run on a microcontroller.
+//! deterministic simulator, in the `arm-fw` daemon and could run on a microcontroller.
+//!
+//! Layers (Cargo features):
+//! - the core (always): the controller, and the firmware's [`runtime`] ([`ArmRuntime`]: its
+//!   safe behaviour when robotd or the plant falls silent, the status it reports), both with
+//!   time passed in;
+//! - `wire`: conversions between the core's types and the wire's messages ([`wire`]);
+//! - `serde`: Serialize / Deserialize on [`ArmGeometry`] and [`ArmCounters`];
+//! - `daemon` (default): the daemon's configuration and `daemon::run` over a bound socket, the
+//!   thin shell the `arm-fw` binary and the in-process tests both run.
 //!
 //! What it guarantees:
 //! - forward kinematics ([`kinematics::forward_kinematics`]) either converges to a finite pose
@@ -50,11 +58,17 @@ extern crate std;
 
 pub mod config;
 pub mod controller;
+#[cfg(feature = "daemon")]
+pub mod daemon;
 pub mod filter;
 pub mod flags;
 pub mod geometry;
+/// The sender ids of the hardware links (proto's one numbering), for the daemon and its tests.
+#[cfg(feature = "wire")]
+pub use palanquin_proto::ids;
 pub mod kinematics;
 pub mod plausibility;
+pub mod runtime;
 pub mod setpoint;
 pub mod statics;
 pub mod sym3;
@@ -70,5 +84,8 @@ pub use flags::ArmFlags;
 pub use geometry::{ArmGeometry, LIMBS, Pose};
 pub use kinematics::{FkConfig, FkError, FkSolution, forward_kinematics, jacobian};
 pub use plausibility::{ArmSensors, SensorFault};
-pub use setpoint::{ArmMode, ArmSetpoint, SetpointError, validate_stiffness};
+pub use runtime::{
+    ArmCounters, ArmInputs, ArmRuntime, ArmRuntimeConfig, ArmStatus, ArmTick, Received, StepDt,
+};
+pub use setpoint::{ArmMode, ArmSetpoint, SetpointError, hold_squeeze, validate_stiffness};
 pub use statics::{StaticsError, limb_forces_from_wrench, wrench_from_limb_forces};

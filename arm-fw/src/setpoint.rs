@@ -163,6 +163,35 @@ impl ArmSetpoint {
     }
 }
 
+/// The set point the arm holds while its robotd is silent: force control at `sp`'s squeeze
+/// (`f_des` of a force set point, the `preload` of a stiffness one), everything else kept.
+///
+/// Why force control: without robotd the platforms brake on their own (the motor watchdog)
+/// and drift apart or together by centimetres; the stiffness law would turn that drift into a
+/// lost or a crushing grip, and releasing the squeeze would drop the object. Holding the
+/// wrench keeps the object squeezed as the team stops. A passive set point stays passive
+/// (there is no squeeze to keep). Applying it twice gives the same set point.
+///
+/// ```
+/// use palanquin_arm_fw::*;
+/// let g = ArmGeometry::testbed();
+/// let k = [[350.0, 0.0, 0.0], [0.0, 525.0, 0.0], [0.0, 0.0, 90.0]];
+/// let held = hold_squeeze(&ArmSetpoint::stiffness(g.home, k, [0.0, 44.0, 0.0]));
+/// assert_eq!((held.mode, held.f_des), (ArmMode::Force, [0.0, 44.0, 0.0]));
+/// ```
+pub fn hold_squeeze(sp: &ArmSetpoint) -> ArmSetpoint {
+    let squeeze = match sp.mode {
+        ArmMode::Force => sp.f_des,
+        ArmMode::Stiffness => sp.preload,
+        ArmMode::Passive => return *sp,
+    };
+    ArmSetpoint {
+        mode: ArmMode::Force,
+        f_des: squeeze,
+        ..*sp
+    }
+}
+
 fn finite3(field: &'static str, v: &[f64; 3]) -> Result<(), SetpointError> {
     match v.iter().position(|x| !x.is_finite()) {
         Some(index) => Err(SetpointError::NotFinite { field, index }),
@@ -421,6 +450,40 @@ mod tests {
 
     fn diag(a: f64, b: f64, c: f64) -> [[f64; 3]; 3] {
         [[a, 0.0, 0.0], [0.0, b, 0.0], [0.0, 0.0, c]]
+    }
+
+    #[test]
+    fn hold_squeeze_keeps_the_squeeze_under_force_control_and_passive_stays_passive() {
+        let g = ArmGeometry::testbed();
+        let cfg = ArmControlConfig::default();
+        // Stiffness: the preload becomes the held force; pose, K and preload are kept.
+        let st = ArmSetpoint::stiffness(
+            [g.home[0] + 0.01, g.home[1], 0.02],
+            diag(350.0, 525.0, 90.0),
+            [3.0, 44.0, -0.5],
+        );
+        let st = ArmSetpoint {
+            f_des: [9.0, 9.0, 9.0], // unused in stiffness mode: must not leak into the hold
+            ..st
+        };
+        let held = hold_squeeze(&st);
+        assert_eq!(held.mode, ArmMode::Force);
+        assert_eq!(held.f_des, [3.0, 44.0, -0.5]);
+        assert_eq!(
+            (held.x0, held.stiffness, held.preload),
+            (st.x0, st.stiffness, st.preload)
+        );
+        held.validate(&g, &cfg).unwrap();
+        // Force: the same wrench, still force control (and holding twice changes nothing).
+        let f = ArmSetpoint {
+            preload: [1.0, 2.0, 0.0], // a stale preload must not replace f_des
+            ..ArmSetpoint::force(&g, [0.0, 30.0, 0.2])
+        };
+        assert_eq!(hold_squeeze(&f), f);
+        assert_eq!(hold_squeeze(&held), held);
+        // Passive: untouched.
+        let p = ArmSetpoint::passive(&g);
+        assert_eq!(hold_squeeze(&p), p);
     }
 
     #[test]

@@ -1,8 +1,9 @@
 //! Conversions between the control core's types (f64, SI) and the wire's messages (proto):
-//! the set point robotd sends and the state report it receives. Shared by the `arm-fw` daemon
-//! and `palanquin sim`, so both speak the same fault mapping.
+//! the set point robotd sends and the state report it receives, the plant's sensors and the
+//! actuator command. Shared by the `arm-fw` daemon and `palanquin sim`, so both speak the same
+//! fault mapping.
 
-use crate::{ArmFlags, ArmMode, ArmReport, ArmSetpoint};
+use crate::{ArmCommand, ArmFlags, ArmMode, ArmReport, ArmSensors, ArmSetpoint, ArmStatus};
 use palanquin_proto::message as m;
 
 /// A palm pose as the wire's `ArmPose`.
@@ -55,5 +56,75 @@ pub fn state_to_wire(r: &ArmReport) -> m::ArmState {
             ArmMode::Passive => m::ArmMode::Passive,
         },
         faults,
+    }
+}
+
+/// The runtime's status as the wire's `ArmState`: the report's state ([`state_to_wire`]), or
+/// passive at home with no faults before the first step; a silent plant adds `SENSOR`, a
+/// timed-out set point `SETPOINT_TIMEOUT`.
+pub fn status_to_wire(s: &ArmStatus) -> m::ArmState {
+    let mut st = s.report.as_ref().map_or(
+        m::ArmState {
+            pose: pose_to_wire(s.home),
+            wrench: m::Wrench::default(),
+            mode: m::ArmMode::Passive,
+            faults: m::ArmFaults::empty(),
+        },
+        state_to_wire,
+    );
+    if s.plant_silent {
+        st.faults.insert(m::ArmFaults::SENSOR);
+    }
+    if s.setpoint_timeout {
+        st.faults.insert(m::ArmFaults::SETPOINT_TIMEOUT);
+    }
+    st
+}
+
+/// The plant's `ArmSensors` as the core's (f32 widened exactly to f64).
+pub fn sensors_from_wire(s: &m::ArmSensors) -> ArmSensors {
+    ArmSensors {
+        actuator_pos: s.positions.map(f64::from),
+        spring_deflection: s.deflections.map(f64::from),
+    }
+}
+
+/// The core's actuator command as the wire's `ArmCmd` (rounded to f32).
+pub fn command_to_wire(c: &ArmCommand) -> m::ArmCmd {
+    m::ArmCmd {
+        positions: c.actuator_pos.map(|v| v as f32),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ArmGeometry;
+
+    #[test]
+    fn status_faults_add_the_runtimes_conditions_to_the_reports() {
+        let g = ArmGeometry::testbed();
+        let before = ArmStatus {
+            report: None,
+            home: g.home,
+            plant_silent: false,
+            setpoint_timeout: false,
+        };
+        let st = status_to_wire(&before);
+        assert_eq!(st.mode, m::ArmMode::Passive);
+        assert_eq!(st.pose, pose_to_wire(g.home));
+        assert_eq!(st.faults, m::ArmFaults::empty());
+        let both = status_to_wire(&ArmStatus {
+            plant_silent: true,
+            setpoint_timeout: true,
+            ..before
+        });
+        assert!(both.faults.contains(m::ArmFaults::SENSOR));
+        assert!(both.faults.contains(m::ArmFaults::SETPOINT_TIMEOUT));
+        let only_timeout = status_to_wire(&ArmStatus {
+            setpoint_timeout: true,
+            ..before
+        });
+        assert!(!only_timeout.faults.contains(m::ArmFaults::SENSOR));
     }
 }

@@ -43,7 +43,7 @@ pub use load::Load;
 pub use options::{BenchOptions, OptionError};
 pub use report::{BenchReport, BusCase, Condition, Host, WakeCase};
 
-use palanquin_rt::{CyclictestError, LoopConfig, RtRequest, RtStatus};
+use palanquin_rt::{CyclictestError, LoopConfig, RtRequest, RtStatus, TimingReport};
 
 /// Adds `note` unless it is already there.
 fn note(notes: &mut Vec<String>, note: String) {
@@ -196,7 +196,7 @@ pub fn run(opts: &BenchOptions, progress: &mut dyn FnMut(&str)) -> anyhow::Resul
         };
         let wake = WakeCase::new(
             round_seconds * rounds as f64,
-            ours.report(),
+            TimingReport::from_stats(&ours),
             status,
             floor,
             command,

@@ -1,6 +1,6 @@
 //! `palanquin sim`: the whole team in one process, lock-step, seeded and deterministic.
 //!
-//! The same cores that the daemons run ([`RobotCore`] per robot, [`ArmController`] per active
+//! The same runtimes that the daemons run ([`RobotRuntime`] per robot, [`ArmRuntime`] per active
 //! arm) are stepped against the plant's [`World`] at its physics rate. The team bus carries real
 //! datagrams: every message is sealed by proto's [`Sealer`] with the robot's own clock, crosses
 //! the seeded [`Bus`] model, and is verified by the receiver's [`Verifier`] (which takes the MAC
@@ -19,7 +19,8 @@ use crate::scenario::Scenario;
 use crate::team;
 use palanquin_arm_fw::wire::{setpoint_from_wire, state_to_wire};
 use palanquin_arm_fw::{
-    ArmControlConfig, ArmController, ArmGeometry, ArmMode, ArmReport, ArmSensors, ArmSetpoint,
+    ArmControlConfig, ArmController, ArmGeometry, ArmInputs, ArmMode, ArmReport, ArmRuntime,
+    ArmRuntimeConfig, ArmSensors, ArmSetpoint, Received, StepDt,
 };
 use palanquin_formation::pose::Pose2;
 use palanquin_plant::WorldConfig;
@@ -64,7 +65,8 @@ struct Robot {
     /// Accepted bus messages since the robot's last tick, in arrival order.
     inbox: Vec<Accepted>,
     clock: RobotClock,
-    arm: Option<(ArmController, ArmSetpoint)>,
+    /// The arm-fw's runtime (as in the daemon) and the set point robotd last sent it.
+    arm: Option<(ArmRuntime, ArmSetpoint)>,
     /// The arm-fw's newest report and when (this robot's clock) it was made.
     arm_report: Option<(ArmReport, u64)>,
     /// The newest range scan in the core's units, and its sample (the plant's scan time, ns).
@@ -105,7 +107,14 @@ pub fn run(
                 let g: ArmGeometry = (&a.geometry).into();
                 let c = ArmController::try_new(g, ArmControlConfig::default())
                     .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?;
-                Some((c, setpoint_from_wire(&task.arm_setpoint)))
+                let fw = ArmRuntime::new(
+                    c,
+                    ArmRuntimeConfig {
+                        period_s: 1.0 / scn.sim.arm_rate_hz,
+                        ..ArmRuntimeConfig::default()
+                    },
+                );
+                Some((fw, setpoint_from_wire(&task.arm_setpoint)))
             }
             _ => None,
         };
@@ -197,16 +206,25 @@ pub fn run(
             // Sensors are sampled (noise drawn) only when a loop reads them.
             let out = world.read_sensors();
             for (i, r) in robots.iter_mut().enumerate() {
-                if let (Some((ctl, sp)), Some(sensors)) =
+                if let (Some((fw, sp)), Some(sensors)) =
                     (r.arm.as_mut(), out.robots[i].arm.as_ref())
                 {
                     let s = ArmSensors {
                         actuator_pos: sensors.actuator_pos,
                         spring_deflection: sensors.spring_deflection,
                     };
-                    let (cmd, rep) = ctl.step(arm_every as f64 * dt, &s, sp);
-                    inputs[i].arm = Some(cmd);
-                    r.arm_report = Some((rep, r.clock.local(t_ns)));
+                    // Both inputs are this tick's own (age 0): the firmware runtime then steps
+                    // its controller with exactly the sim's schedule.
+                    let out = fw.tick(&ArmInputs {
+                        now_ns: t_ns,
+                        dt: StepDt::Given(arm_every as f64 * dt),
+                        sensors: Some(Received::new(s, t_ns)),
+                        setpoint: Some(Received::new(*sp, t_ns)),
+                    });
+                    inputs[i].arm = out.command;
+                    if let Some(rep) = out.report {
+                        r.arm_report = Some((rep, r.clock.local(t_ns)));
+                    }
                 }
             }
         }

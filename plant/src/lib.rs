@@ -23,10 +23,16 @@
 //! with x forward, y left; the arm frame of a platform has **y along the heading and x to the
 //! right**, so an arm-frame point `(xa, ya)` is at world `p + R(theta) (ya, -xa)`.
 //! Units are SI throughout.
+//!
+//! Features: `daemon` (default) adds [`daemon`], the `plant` daemon's configuration and its
+//! `run` over bound sockets (the one place in the crate with sockets and a clock: the world
+//! never does IO), and the `plant` binary. Without it the crate depends on no networking.
 
 pub mod board;
 pub mod config;
 mod contact;
+#[cfg(feature = "daemon")]
+pub mod daemon;
 mod effector;
 pub mod error;
 pub mod failure;

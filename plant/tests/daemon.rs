@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-const PLANT_ID: u16 = 512;
+use palanquin_proto::ids::{PLANT_ID, arm_fw_id};
 
 /// Kills and reaps the child when dropped (also on panic).
 struct Guard(Child);
@@ -213,7 +213,7 @@ fn drive_port_moves_the_platform_and_the_watchdog_stops_it() {
 fn arm_sensors_and_ground_truth_are_published() {
     let s = setup("arm", false);
     let _plant = start(&s.dir);
-    let mut v = Verifier::new(s.key.clone(), &VerifierConfig::new(1, 258, &[PLANT_ID])).unwrap();
+    let mut v = Verifier::new(s.key.clone(), &VerifierConfig::new(1, arm_fw_id(2), &[PLANT_ID])).unwrap();
     let arm = receive(&s.arm_fw_b.0, &mut v, Duration::from_secs(2));
     let sensors: Vec<_> = arm
         .iter()
@@ -341,8 +341,8 @@ fn physics_waits_until_every_robot_drives_and_every_arm_commands() {
     }
     let t = plant_time(&s, &mut tv, Duration::from_millis(300));
     assert_eq!(t, Some(0.0), "B's arm has not commanded: still t = 0");
-    // B's arm-fw commands (as member 2's arm-fw, 258): physics starts.
-    let mut fw = Sealer::new(s.key.clone(), 1, 258, 1);
+    // B's arm-fw commands (as member 2's arm-fw): physics starts.
+    let mut fw = Sealer::new(s.key.clone(), 1, arm_fw_id(2), 1);
     for _ in 0..25 {
         let cmd = m::ArmCmd {
             positions: [0.15; 3],
@@ -364,7 +364,10 @@ fn physics_waits_until_every_robot_drives_and_every_arm_commands() {
 #[test]
 fn under_rt_the_receivers_run_sched_fifo_just_below_the_physics_loop() {
     if !palanquin_rt::sys::may_use_fifo() {
-        eprintln!("skipped: SCHED_FIFO is not allowed here (run as root to test --rt)");
+        palanquin_rt::capability::skip(
+            palanquin_rt::capability::Capability::SchedFifo,
+            "not allowed here (run as root to test --rt)",
+        );
         return;
     }
     let s = setup("rt", false);

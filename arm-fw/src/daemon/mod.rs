@@ -1,0 +1,215 @@
+//! The `arm-fw` daemon as a library: [`run`] drives the [`ArmRuntime`] from a real-time loop
+//! thread over one bound UDP socket until a shutdown flag is set, so a test can run the daemon
+//! in-process over loopback and `main` only parses flags, binds and waits for signals.
+//!
+//! The shell decides nothing: it verifies datagrams (team key, roster: the plant and its own
+//! robotd), keeps the newest ArmSensors and ArmSetpoint with their receive times (latest
+//! values, nothing queues), converts them to the core's types, ticks the runtime with the loop's
+//! wake time as `dt` source ([`StepDt::SinceLastStep`]) and sends what the tick says: ArmCmd to
+//! the plant, ArmState to robotd. The safe behaviour is the runtime's
+//! ([`crate::runtime`]).
+//!
+//! Ids on the hardware links ([`crate::ids`]): the plant is 512, robotd is the member id `n`,
+//! this daemon `256 + n`.
+
+pub mod config;
+
+// The crate is no_std; this module is the daemon's and has std.
+use std::eprintln;
+use std::prelude::rust_2024::*;
+
+pub use config::{ArmFwConfig, load_toml};
+
+use crate::ids::PLANT_ID;
+use crate::runtime::{ArmCounters, ArmInputs, ArmRuntime, Received, StepDt};
+use crate::{ArmControlConfig, ArmController, wire};
+use palanquin_proto::link::endpoint as link;
+use palanquin_proto::message as m;
+use palanquin_proto::{Clock, MonotonicClock, Sealer, TeamKey, Verifier, VerifierConfig};
+use palanquin_rt::{
+    Control, LatestReader, LoopConfig, RtRequest, TimingReport, latest, spawn_loop,
+};
+use serde::Serialize;
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// How often the receiver looks at its stop flag when nothing arrives, and `run` at the
+/// shutdown flag.
+const POLL: Duration = Duration::from_millis(20);
+
+/// What a run did (the daemon writes it as JSON with `--summary`).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Summary {
+    /// The runtime's cycle counters (steps, plant-silent, set-point-timeout, safe-hold).
+    #[serde(flatten)]
+    pub counters: ArmCounters,
+    /// Datagrams accepted.
+    pub accepted: u64,
+    /// Datagrams rejected (bad MAC, replay, wrong sender, ...).
+    pub rejected: u64,
+    /// Loop timing (absent if the loop thread could not be joined).
+    pub timing: Option<TimingReport>,
+}
+
+/// Runs the arm firmware for `cfg` on `socket` (bound by the caller, so `cfg.bind` is not
+/// used here; ArmSensors and ArmSetpoint arrive there, ArmCmd and ArmState leave from it) until
+/// `shutdown` is set or the loop ends, and returns the summary. Returns within a few tens of ms
+/// of `shutdown`: the loop stops after its current tick, the receiver at its next read timeout. `rt` is the control loop's real-time request (the receiver thread runs
+/// one priority below it); refusals are reported on stderr, never fatal.
+///
+/// Errors: an invalid `cfg` ([`ArmFwConfig::check`]), a socket that cannot be cloned or given
+/// a read timeout, or a thread that cannot be started.
+pub fn run(
+    cfg: &ArmFwConfig,
+    key: TeamKey,
+    socket: UdpSocket,
+    rt: RtRequest,
+    shutdown: &AtomicBool,
+) -> anyhow::Result<Summary> {
+    cfg.check()?;
+    let geometry = cfg.geometry();
+    let controller = ArmController::try_new(geometry, ArmControlConfig::default())
+        .map_err(|e| anyhow::anyhow!("geometry: {e}"))?;
+    let me = cfg.sender_id();
+    let member = cfg.member;
+    // The receiver blocks in recv; the timeout lets it see its stop flag.
+    socket.set_read_timeout(Some(POLL))?;
+    let bound = socket.local_addr()?;
+    let tx = socket.try_clone()?;
+    let clock = MonotonicClock::new();
+    let verifier = Verifier::new(
+        key.clone(),
+        &VerifierConfig::new(cfg.team, me, &[PLANT_ID, member]),
+    )
+    .map_err(|e| anyhow::anyhow!("verifier: {e}"))?;
+    let (mut sensors_w, sensors_r) = latest::<m::ArmSensors>();
+    let (mut sp_w, sp_r) = latest::<m::ArmSetpoint>();
+    let counters = Arc::new(link::RxCounters::default());
+    let stop = Arc::new(AtomicBool::new(false));
+    let receiver = link::spawn_receiver_with(
+        "arm-fw",
+        socket,
+        verifier,
+        clock,
+        stop.clone(),
+        counters.clone(),
+        palanquin_rt::io_thread_setup("arm-fw", "rx-arm-fw", &rt),
+        move |_, a| match a.message {
+            m::Message::ArmSensors(s) if a.header.envelope.sender == PLANT_ID => {
+                sensors_w.publish(s, a.received_ns);
+            }
+            m::Message::ArmSetpoint(s) if a.header.envelope.sender == member => {
+                sp_w.publish(s, a.received_ns);
+            }
+            _ => {}
+        },
+    )?;
+    let incarnation = palanquin_proto::incarnation::incarnation_from_wall_clock();
+    let shared = Arc::new(Mutex::new(ArmCounters::default()));
+    let mut shell = Shell {
+        runtime: ArmRuntime::new(controller, cfg.runtime()),
+        sensors: sensors_r,
+        setpoints: sp_r,
+        tx,
+        plant: cfg.plant,
+        robotd: cfg.robotd,
+        plant_sealer: Sealer::new(key.clone(), cfg.team, me, incarnation),
+        robotd_sealer: Sealer::new(key, cfg.team, me, incarnation),
+        member,
+        clock,
+        counters: shared.clone(),
+    };
+    let handle = match spawn_loop(
+        LoopConfig::new("arm-fw", cfg.period_ns()).with_rt(rt),
+        move |tick| shell.tick(tick.woke_ns),
+    ) {
+        Ok(h) => h,
+        Err(e) => {
+            stop.store(true, Ordering::Relaxed);
+            let _ = receiver.join();
+            anyhow::bail!("control loop: {e}");
+        }
+    };
+    eprintln!("arm-fw: {}", handle.rt_status().summary_line());
+    eprintln!(
+        "arm-fw: member {member}, {} Hz, bound {bound}, plant {}, robotd {}",
+        cfg.loop_rate_hz, cfg.plant, cfg.robotd
+    );
+    while !shutdown.load(Ordering::Relaxed) && !handle.is_finished() {
+        std::thread::sleep(POLL);
+    }
+    handle.stop();
+    let timing = handle
+        .join()
+        .ok()
+        .map(|s| TimingReport::from_stats(&s.stats));
+    stop.store(true, Ordering::Relaxed);
+    let _ = receiver.join();
+    let counters_now = *shared.lock().unwrap_or_else(|e| e.into_inner());
+    Ok(Summary {
+        counters: counters_now,
+        accepted: counters.accepted.load(Ordering::Relaxed),
+        rejected: counters.rejected.load(Ordering::Relaxed),
+        timing,
+    })
+}
+
+/// The loop thread's state: the runtime and its IO.
+struct Shell {
+    runtime: ArmRuntime,
+    sensors: LatestReader<m::ArmSensors>,
+    setpoints: LatestReader<m::ArmSetpoint>,
+    tx: UdpSocket,
+    plant: SocketAddr,
+    robotd: SocketAddr,
+    plant_sealer: Sealer,
+    robotd_sealer: Sealer,
+    member: u16,
+    clock: MonotonicClock,
+    counters: Arc<Mutex<ArmCounters>>,
+}
+
+impl Shell {
+    fn tick(&mut self, woke_ns: u64) -> Control {
+        let now = self.clock.now_ns();
+        let inputs = ArmInputs {
+            now_ns: now,
+            dt: StepDt::SinceLastStep(woke_ns),
+            sensors: self
+                .sensors
+                .latest()
+                .map(|s| Received::new(wire::sensors_from_wire(&s.value), s.stamp_ns)),
+            setpoint: self
+                .setpoints
+                .latest()
+                .map(|s| Received::new(wire::setpoint_from_wire(&s.value), s.stamp_ns)),
+        };
+        let out = self.runtime.tick(&inputs);
+        if let Some(cmd) = out.command {
+            let msg = wire::command_to_wire(&cmd).into();
+            link::send(
+                &self.tx,
+                &mut self.plant_sealer,
+                now,
+                PLANT_ID,
+                &msg,
+                self.plant,
+            );
+        }
+        if let Some(status) = out.status {
+            let msg = wire::status_to_wire(&status).into();
+            link::send(
+                &self.tx,
+                &mut self.robotd_sealer,
+                now,
+                self.member,
+                &msg,
+                self.robotd,
+            );
+        }
+        *self.counters.lock().unwrap_or_else(|e| e.into_inner()) = self.runtime.counters();
+        Control::Continue
+    }
+}
