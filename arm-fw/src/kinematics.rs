@@ -18,14 +18,17 @@ use core::fmt;
 use libm::{remainder, sqrt};
 use nalgebra::{Matrix3, Vector3};
 
-/// Wraps an angle to `[-pi, pi]`.
+/// Wraps an angle to `(-pi, pi]`: the workspace's rule (`palanquin_formation::pose::wrap_angle`,
+/// which a no_std firmware cannot depend on), the same bit for bit; plant's tests pin the two
+/// together. In range the angle is returned unchanged; IEEE `remainder` is exact elsewhere.
 pub fn wrap_angle(a: f64) -> f64 {
-    // In range, remainder returns its argument exactly (the quotient rounds to 0; at +-pi
-    // the tie goes to the even 0): skip it in that common case.
-    if a.abs() <= core::f64::consts::PI {
+    use core::f64::consts::{PI, TAU};
+    if a > -PI && a <= PI {
         return a;
     }
-    remainder(a, 2.0 * core::f64::consts::PI)
+    // r = a - n 2 pi with n the nearest integer (ties to even): in [-pi, pi]; -pi is pi.
+    let r = remainder(a, TAU);
+    if r <= -PI { r + TAU } else { r }
 }
 
 /// The Jacobian `J` (rows: `d l_i / d(x, y, theta)`) at palm `pose`.
@@ -581,10 +584,12 @@ mod tests {
         let pi = core::f64::consts::PI;
         assert!((wrap_angle(3.0 * pi / 2.0) + pi / 2.0).abs() < 1e-12);
         assert!((wrap_angle(-0.25) + 0.25).abs() < 1e-15);
+        // The open end: -pi is pi.
+        assert_eq!(wrap_angle(-pi), pi);
+        assert_eq!(wrap_angle(-3.0 * pi), pi);
         // The in-range fast path is bit for bit what remainder gives.
         for a in [
             pi,
-            -pi,
             0.0,
             -0.0,
             1e-300,

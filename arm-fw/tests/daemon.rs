@@ -114,7 +114,10 @@ fn arm_fw_controls_and_holds_safely_when_a_peer_falls_silent() {
 fn under_rt_the_receiver_runs_sched_fifo_just_below_the_loop() {
     // Only where this process may use SCHED_FIFO (root, or CAP_SYS_NICE).
     if !palanquin_rt::sys::may_use_fifo() {
-        eprintln!("skipped: SCHED_FIFO is not allowed here (run as root to test --rt)");
+        palanquin_rt::capability::skip(
+            palanquin_rt::capability::Capability::SchedFifo,
+            "run as root to test --rt",
+        );
         return;
     }
     let (_plant, plant_addr) = socket();

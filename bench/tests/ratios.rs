@@ -4,7 +4,7 @@
 use palanquin_bench::bus::PathSamples;
 use palanquin_bench::wake::measure_loop;
 use palanquin_bench::{BenchOptions, BenchReport, BusCase, Condition, Host, WakeCase};
-use palanquin_rt::{LoopConfig, LoopStats, TickSample};
+use palanquin_rt::{LoopConfig, LoopStats, TickSample, TimingReport};
 
 /// Wake latencies `scale * 1..=1000` ns.
 fn stats(scale: u64) -> LoopStats {
@@ -27,8 +27,8 @@ fn close(actual: f64, expected: f64) -> bool {
 
 fn known_report() -> BenchReport {
     let (_, status) = measure_loop(LoopConfig::new("status", 1_000_000), 1).unwrap();
-    let ours = stats(3_000).report();
-    let mut floor = stats(1_000).report();
+    let ours = TimingReport::from_stats(&stats(3_000));
+    let mut floor = TimingReport::from_stats(&stats(1_000));
     floor.source = palanquin_rt::Source::Cyclictest;
     let wake = WakeCase::new(1.0, ours, status, Ok(floor), Some("cyclictest ...".into()));
     let mut link = PathSamples::default();
@@ -124,7 +124,13 @@ fn table_and_summary_show_the_computed_ratios() {
 #[test]
 fn without_a_baseline_there_is_no_wake_ratio() {
     let (_, status) = measure_loop(LoopConfig::new("status", 1_000_000), 1).unwrap();
-    let w = WakeCase::new(1.0, stats(1).report(), status, Err("missing".into()), None);
+    let w = WakeCase::new(
+        1.0,
+        TimingReport::from_stats(&stats(1)),
+        status,
+        Err("missing".into()),
+        None,
+    );
     assert!(w.ratio.is_none() && w.cyclictest.is_none());
     assert_eq!(w.cyclictest_error.as_deref(), Some("missing"));
 }

@@ -160,8 +160,11 @@ fn cyclictest_baseline_when_installed() {
         None => {
             // Not installed here (or refused): the report must say why.
             let err = w.cyclictest_error.as_deref().unwrap();
-            eprintln!("cyclictest unavailable, baseline not checked: {err}");
             assert!(report.notes.iter().any(|n| n.contains("cyclictest")));
+            palanquin_rt::capability::skip(
+                palanquin_rt::capability::Capability::Cyclictest,
+                format!("the baseline is not checked: {err}"),
+            );
         }
         Some(ct) => {
             assert!(ct.ticks > 0);

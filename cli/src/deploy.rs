@@ -20,11 +20,13 @@
 
 use crate::scenario::Scenario;
 use crate::team::Team;
+use palanquin_arm_fw::daemon::ArmFwConfig;
 use palanquin_netsim::config::{DirectionConfig, Impairment};
 use palanquin_netsim::proxy::config::{
     Directions, LinkConfig as ProxyLink, ProxyConfig, RuleConfig,
 };
 use palanquin_plant::config::EffectorConfig;
+use palanquin_plant::daemon::{PlantDaemonConfig, RobotPorts};
 use palanquin_robot::config::{ArmFwLink, BusConfig, Peer, PlantLink, RobotdConfig};
 use std::fmt::Write as _;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
@@ -245,36 +247,45 @@ pub fn plan(
         .push(("world.toml".into(), toml_text("world.toml", &team.world)?));
 
     // The plant.
-    let mut plant = String::new();
-    let _ = writeln!(
-        plant,
-        "# palanquin plant: the world's hardware ports (deploy.rs)."
-    );
-    let _ = writeln!(plant, "key_file = \"team.key\"");
-    let _ = writeln!(plant, "odometry_rate_hz = {:?}", scn.sim.control_rate_hz);
-    let _ = writeln!(plant, "arm_sensors_rate_hz = {:?}", scn.sim.arm_rate_hz);
-    if let Some(c) = collector {
-        let _ = writeln!(plant, "telemetry = \"{c}\"");
-        let _ = writeln!(plant, "telemetry_rate_hz = {:?}", scn.sim.record_rate_hz);
-    }
-    for (i, rc) in team.world.robots.iter().enumerate() {
-        let _ = writeln!(plant, "\n[[robots]]\nname = \"{}\"", rc.name);
-        let _ = writeln!(
-            plant,
-            "locomotion = \"{}\"",
-            layout.bind(layout.plant_host, loco(i))
-        );
-        let _ = writeln!(plant, "robotd = \"{}\"", layout.at(host(i), hw(i)));
-        if matches!(rc.effector, EffectorConfig::ActiveArm(_)) {
-            let _ = writeln!(
-                plant,
-                "arm = \"{}\"",
-                layout.bind(layout.plant_host, arm_port(i))
+    let robots = team
+        .world
+        .robots
+        .iter()
+        .enumerate()
+        .map(|(i, rc)| {
+            let ports = RobotPorts::new(
+                rc.name.clone(),
+                layout.bind(layout.plant_host, loco(i)),
+                Some(layout.at(host(i), hw(i))),
             );
-            let _ = writeln!(plant, "arm_fw = \"{}\"", layout.at(host(i), fw(i)));
-        }
+            if matches!(rc.effector, EffectorConfig::ActiveArm(_)) {
+                ports.with_arm(
+                    layout.bind(layout.plant_host, arm_port(i)),
+                    Some(layout.at(host(i), fw(i))),
+                )
+            } else {
+                ports
+            }
+        })
+        .collect();
+    let mut plant = PlantDaemonConfig {
+        odometry_rate_hz: scn.sim.control_rate_hz,
+        arm_sensors_rate_hz: scn.sim.arm_rate_hz,
+        ..PlantDaemonConfig::new("team.key".into(), robots)
+    };
+    if let Some(c) = collector {
+        plant.telemetry = Some(c);
+        plant.telemetry_rate_hz = scn.sim.record_rate_hz;
     }
-    d.files.push(("plant.toml".into(), plant));
+    plant.check(&team.world).map_err(|e| DeployError::Invalid {
+        file: "plant.toml".into(),
+        message: format!("{e:#}"),
+    })?;
+    let text = format!(
+        "# palanquin plant: the world's hardware ports (deploy.rs).\n{}",
+        toml_text("plant.toml", &plant)?
+    );
+    d.files.push(("plant.toml".into(), text));
     let mut args: Vec<String> = [
         "--world",
         "world.toml",
@@ -355,28 +366,30 @@ pub fn plan(
         };
         if let Some(a) = active {
             let file = format!("arm-fw-{}.toml", mb.name);
-            let mut t = String::new();
-            let _ = writeln!(t, "# palanquin arm-fw of robot {} (deploy.rs).", mb.name);
-            let _ = writeln!(t, "member = {}", id(i));
-            let _ = writeln!(t, "key_file = \"team.key\"");
-            let _ = writeln!(t, "bind = \"{}\"", layout.bind(host(i), fw(i)));
-            let _ = writeln!(
-                t,
-                "plant = \"{}\"",
-                layout.at(layout.plant_host, arm_port(i))
+            let fw_cfg = ArmFwConfig {
+                loop_rate_hz: scn.sim.arm_rate_hz,
+                // 0.15 s (75 sensor periods): a plant that hiccups for 50 ms on a loaded
+                // machine is not a dead one; the actuators hold meanwhile either way.
+                plant_timeout_s: 0.15,
+                state_rate_hz: scn.sim.control_rate_hz.max(100.0),
+                geometry: Some(a.geometry),
+                ..ArmFwConfig::new(
+                    id(i),
+                    "team.key".into(),
+                    layout.bind(host(i), fw(i)),
+                    layout.at(layout.plant_host, arm_port(i)),
+                    layout.at(host(i), hw(i)),
+                )
+            };
+            fw_cfg.check().map_err(|e| DeployError::Invalid {
+                file: file.clone(),
+                message: format!("{e:#}"),
+            })?;
+            let t = format!(
+                "# palanquin arm-fw of robot {} (deploy.rs).\n{}",
+                mb.name,
+                toml_text(&file, &fw_cfg)?
             );
-            let _ = writeln!(t, "robotd = \"{}\"", layout.at(host(i), hw(i)));
-            let _ = writeln!(t, "loop_rate_hz = {:?}", scn.sim.arm_rate_hz);
-            // 0.15 s (75 sensor periods): a plant that hiccups for 50 ms on a loaded machine is
-            // not a dead one; the actuators hold meanwhile either way.
-            let _ = writeln!(t, "plant_timeout_s = 0.15");
-            let _ = writeln!(
-                t,
-                "state_rate_hz = {:?}",
-                scn.sim.control_rate_hz.max(100.0)
-            );
-            let _ = writeln!(t, "\n[geometry]");
-            t += &toml_text(&file, &a.geometry)?;
             d.files.push((file.clone(), t));
             let mut args = config_args(file, &format!("arm-fw-{}", mb.name));
             rt_args(&mut args);
@@ -458,30 +471,72 @@ pub fn plan(
 
 /// The start script of an exported deployment: `./start.sh GROUP` on each machine.
 ///
+/// Binaries come from the folder `$PALANQUIN_BIN` (a relative one is taken from the
+/// directory the script is called from), else from PATH. Before it starts anything the
+/// script checks that every program of the chosen group(s) is there and executable, and
+/// otherwise says which one is missing on stderr and exits 2 (nothing started).
+///
 /// A robot group ends when its robotd ends (the script then stops the group's arm-fw and exits
 /// with robotd's status: 0 task complete, 1 stopped); the plant and netsim groups run until
 /// SIGINT/SIGTERM, which the script passes on to its daemons before it waits for them.
 pub fn start_script(d: &Deployment) -> String {
     let groups = d.groups();
     let mut s = String::from(
-        "#!/bin/sh\n\
-         # Starts this machine's palanquin daemons (written by `palanquin export`).\n\
-         # Usage: ./start.sh GROUP   (GROUP: plant, netsim or a robot's name; `all` starts every\n\
-         # group here, for a single machine). Binaries come from $PALANQUIN_BIN (default: PATH).\n\
-         # Logs go to NAME.log beside this script; each daemon's summary to NAME.json.\n\
-         # Start the plant first, then the robots (each waits for its peers before it moves).\n\
-         # A robot group ends with its robotd (exit 0: task complete, 1: stopped); Ctrl-C or\n\
-         # SIGTERM stops this machine's daemons.\n\
-         set -eu\n\
-         cd \"$(dirname \"$0\")\"\n\
-         bin=\"${PALANQUIN_BIN:+$PALANQUIN_BIN/}\"\n\
-         pids=\"\"\n\
-         robots=\"\"\n\
-         trap 'kill -TERM $pids 2>/dev/null || :' INT TERM\n\
-         start() { name=$1; shift; prog=$1; shift; \"$bin$prog\" \"$@\" >\"$name.log\" 2>&1 & pids=\"$pids $!\"; [ \"$prog\" != robotd ] || robots=\"$robots $!\"; echo \"started $name (pid $!)\"; }\n\
-         # Waits until process $1 has exited (a trap interrupts wait); its status in $rc.\n\
-         reap() { while :; do rc=0; wait \"$1\" || rc=$?; kill -0 \"$1\" 2>/dev/null || break; done; }\n",
+        r#"#!/bin/sh
+# Starts this machine's palanquin daemons (written by `palanquin export`).
+# Usage: ./start.sh GROUP   (GROUP: plant, netsim or a robot's name; `all` starts every
+# group here, for a single machine). Binaries come from the folder $PALANQUIN_BIN (a relative
+# one is taken from the directory you call this script from; default: PATH); a missing one
+# is named on stderr and nothing starts (exit 2).
+# Logs go to NAME.log beside this script; each daemon's summary to NAME.json.
+# Start the plant first, then the robots (each waits for its peers before it moves).
+# A robot group ends with its robotd (exit 0: task complete, 1: stopped); Ctrl-C or
+# SIGTERM stops this machine's daemons.
+set -eu
+case "${PALANQUIN_BIN:-}" in
+  "") bin="" ;;
+  /*) bin="$PALANQUIN_BIN/" ;;
+  *) bin="$(pwd)/$PALANQUIN_BIN/" ;;
+esac
+if [ -n "$bin" ] && [ ! -d "$bin" ]; then
+    echo "start.sh: PALANQUIN_BIN=$PALANQUIN_BIN: no such folder (${bin%/})" >&2
+    exit 2
+fi
+cd "$(dirname "$0")"
+# Exits 2 naming the first program that cannot run (before anything has started).
+need() {
+    for prog in "$@"; do
+        if [ -n "$bin" ]; then
+            [ -f "$bin$prog" ] && [ -x "$bin$prog" ] || {
+                echo "start.sh: $bin$prog: no executable file (PALANQUIN_BIN=$PALANQUIN_BIN)" >&2
+                exit 2
+            }
+        else
+            command -v "$prog" >/dev/null 2>&1 || {
+                echo "start.sh: $prog is not on PATH; set PALANQUIN_BIN to the folder of the palanquin binaries" >&2
+                exit 2
+            }
+        fi
+    done
+}
+pids=""
+robots=""
+trap 'kill -TERM $pids 2>/dev/null || :' INT TERM
+start() { name=$1; shift; prog=$1; shift; "$bin$prog" "$@" >"$name.log" 2>&1 & pids="$pids $!"; [ "$prog" != robotd ] || robots="$robots $!"; echo "started $name (pid $!)"; }
+# Waits until process $1 has exited (a trap interrupts wait); its status in $rc.
+reap() { while :; do rc=0; wait "$1" || rc=$?; kill -0 "$1" 2>/dev/null || break; done; }
+"#,
     );
+    // The programs of some groups, each once, in start order.
+    let programs = |of: &[&String]| {
+        let mut p: Vec<&str> = Vec::new();
+        for dm in d.daemons.iter().filter(|x| of.contains(&&x.group)) {
+            if !p.contains(&dm.program) {
+                p.push(dm.program);
+            }
+        }
+        p.join(" ")
+    };
     for (k, g) in groups.iter().enumerate() {
         let _ = writeln!(s, "group_{k}() {{ # {g}");
         for dm in d.daemons.iter().filter(|x| &x.group == g) {
@@ -497,10 +552,11 @@ pub fn start_script(d: &Deployment) -> String {
     }
     let _ = writeln!(s, "case \"${{1:-}}\" in");
     for (k, g) in groups.iter().enumerate() {
-        let _ = writeln!(s, "  {g}) group_{k} ;;");
+        let _ = writeln!(s, "  {g}) need {}; group_{k} ;;", programs(&[g]));
     }
     let all: Vec<String> = (0..groups.len()).map(|k| format!("group_{k}")).collect();
-    let _ = writeln!(s, "  all) {} ;;", all.join("; "));
+    let every: Vec<&String> = groups.iter().collect();
+    let _ = writeln!(s, "  all) need {}; {} ;;", programs(&every), all.join("; "));
     let _ = writeln!(
         s,
         "  *) echo \"usage: $0 {{{}|all}}\" >&2; exit 2 ;;\nesac",

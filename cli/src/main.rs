@@ -6,8 +6,11 @@
 //!   real daemons on loopback and writes the same report plus the timing of every loop.
 //! - `palanquin bench [--load N] [--rt]` measures loop wake latency against cyclictest and
 //!   bus latency against bare UDP.
-//! - `palanquin export SCENARIO.toml --out DIR [--host NAME=IP ...]` writes every daemon's
+//! - `palanquin export SCENARIO.toml [--out DIR] [--host NAME=IP ...]` writes every daemon's
 //!   configuration and a start script for separate machines or containers.
+//!
+//! Output folders default to `runs/` (ignored by git): `runs/NAME` (sim), `runs/NAME-run`
+//! (run), `runs/NAME-export` (export), NAME the scenario file's stem.
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
@@ -105,20 +108,22 @@ alternating in rounds. Prints the percentiles and the ratios ours / baseline."
     Bench(palanquin_bench::args::BenchArgs),
     /// Write every daemon's configuration and a start script, for separate machines.
     #[command(
-        long_about = "Writes into --out: world.toml, plant.toml, arm-fw-NAME.toml, \
-robotd-NAME.toml (netsim.toml with --netsim-host), a fresh team.key (mode 0600: copy it to \
-every machine over a secure channel) and start.sh. On each machine run `./start.sh GROUP` \
-(GROUP: plant, netsim, or a robot's name; `all` for one machine), the plant first. Binaries \
-come from $PALANQUIN_BIN or PATH. Ports from --base-port B (default 7000): B telemetry \
-collector; B+100+n plant locomotion of member n; B+110+n plant arm port; B+200+n robotd n \
-team bus; B+210+n robotd n hardware port; B+300+n arm-fw n; B+400+10n+m netsim link n to m."
+        long_about = "Writes into --out (default runs/NAME-export): world.toml, plant.toml, \
+arm-fw-NAME.toml, robotd-NAME.toml (netsim.toml with --netsim-host), a fresh team.key (mode \
+0600: copy it to every machine over a secure channel) and start.sh. On each machine run \
+`./start.sh GROUP` (GROUP: plant, netsim, or a robot's name; `all` for one machine), the \
+plant first. Binaries come from the folder $PALANQUIN_BIN (a relative one from the directory \
+start.sh is called from) or PATH; start.sh names a missing one and exits 2 before it starts \
+anything. Ports from --base-port B (default 7000): B telemetry collector; B+100+n plant \
+locomotion of member n; B+110+n plant arm port; B+200+n robotd n team bus; B+210+n robotd n \
+hardware port; B+300+n arm-fw n; B+400+10n+m netsim link n to m."
     )]
     Export {
         /// The scenario file.
         scenario: PathBuf,
-        /// Output folder.
+        /// Output folder (default: runs/<scenario file stem>-export).
         #[arg(long)]
-        out: PathBuf,
+        out: Option<PathBuf>,
         /// Host of a group: `plant=10.0.0.1`, `A=10.0.0.2` (robot groups by the robot's name);
         /// groups not given run on 127.0.0.1.
         #[arg(long = "host", value_name = "GROUP=IP")]
@@ -201,16 +206,11 @@ fn real_main() -> Result<bool> {
                 base_port,
                 bin_dir,
             };
+            let name = stem(&path);
             let result = run::run(&scn, &opts, &mut |p| {
                 if !quiet {
-                    eprint!(
-                        "\r{} plant time {:6.1} s ({:3.0}%), {} of {} robots stopped ",
-                        stem(&path),
-                        p.plant_s,
-                        p.fraction * 100.0,
-                        p.stopped,
-                        p.robots
-                    );
+                    // Padded so that a shorter line wipes a longer one it overwrites.
+                    eprint!("\r{:<80}", format!("{name} {}", p.line()));
                 }
             })?;
             if !quiet {
@@ -241,6 +241,8 @@ fn real_main() -> Result<bool> {
             rt,
         } => {
             let scn = scenario::load(&path)?;
+            let out = out
+                .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-export", stem(&path))));
             let seed = seed.unwrap_or(scn.sim.seed);
             let team = team::build(&scn, seed)?;
             let mut layout = deploy::Layout::loopback(base_port, team.members.len());

@@ -112,17 +112,60 @@ pub struct RunResult {
     pub file: RunFile,
 }
 
-/// Progress for the caller's display.
-#[derive(Clone, Debug, Default)]
+/// Progress for the caller's display: while the team runs, the plant's time against the
+/// scenario's `duration_s` (the longest a run may take, not how long the task takes: a task
+/// usually completes well before it); once more at the end, with why the run ended.
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Progress {
     /// Plant time, s.
     pub plant_s: f64,
-    /// Fraction of the scenario's duration.
-    pub fraction: f64,
+    /// The scenario's `duration_s`.
+    pub limit_s: f64,
     /// Robots whose telemetry shows the team stopped.
     pub stopped: usize,
     /// Robots.
     pub robots: usize,
+    /// Set on the last call: why the run ended ("robots exited", "signal", "timeout").
+    pub ended_by: Option<String>,
+}
+
+impl Progress {
+    /// Percent done: the plant's time of `limit_s` while running; 100 once every robotd has
+    /// ended by itself (the team finished, whatever the time).
+    pub fn percent(&self) -> f64 {
+        if self.ended_by.as_deref() == Some("robots exited") {
+            100.0
+        } else if self.limit_s > 0.0 {
+            (100.0 * self.plant_s / self.limit_s).clamp(0.0, 100.0)
+        } else {
+            0.0
+        }
+    }
+
+    /// The progress line, e.g. `plant time   12.3 s of the scenario's 60 s limit ( 21 %), 0 of 2
+    /// robots stopped`, or at the end `plant time 25.1 s, done (100 %): robots exited, 2 of 2
+    /// robots stopped`.
+    pub fn line(&self) -> String {
+        let robots = format!("{} of {} robots stopped", self.stopped, self.robots);
+        match &self.ended_by {
+            None => format!(
+                "plant time {:6.1} s of the scenario's {} s limit ({:3.0} %), {robots}",
+                self.plant_s,
+                self.limit_s,
+                self.percent()
+            ),
+            Some(why) => format!(
+                "plant time {:.1} s, {} ({:.0} %): {why}, {robots}",
+                self.plant_s,
+                if why == "robots exited" {
+                    "done"
+                } else {
+                    "ended"
+                },
+                self.percent()
+            ),
+        }
+    }
 }
 
 /// What the collector thread keeps.
@@ -329,7 +372,8 @@ fn rows(daemon: &str, t: &TimingReport) -> Vec<TimingRow> {
     v
 }
 
-/// Runs `scn` as daemons; `progress` is called about twice a second.
+/// Runs `scn` as daemons; `progress` is called about twice a second while the team runs and
+/// once when the run has ended (with [`Progress::ended_by`] set).
 pub fn run(
     scn: &Scenario,
     opts: &RunOptions,
@@ -447,9 +491,10 @@ pub fn run(
             let c = collected.lock().unwrap_or_else(|e| e.into_inner());
             let p = Progress {
                 plant_s: c.plant_s,
-                fraction: (c.plant_s / scn.sim.duration_s).min(1.0),
+                limit_s: scn.sim.duration_s,
                 stopped: c.stopped_at.iter().flatten().count(),
                 robots: n,
+                ended_by: None,
             };
             drop(c);
             (prog.borrow_mut())(&p);
@@ -465,6 +510,18 @@ pub fn run(
     } else {
         "signal"
     };
+    {
+        let c = collected.lock().unwrap_or_else(|e| e.into_inner());
+        let p = Progress {
+            plant_s: c.plant_s,
+            limit_s: scn.sim.duration_s,
+            stopped: c.stopped_at.iter().flatten().count(),
+            robots: n,
+            ended_by: Some(ended_by.into()),
+        };
+        drop(c);
+        (prog.borrow_mut())(&p);
+    }
     let stopped_by_run = stop_all(&mut children);
     drop(load);
     stop.store(true, Ordering::Relaxed);
@@ -679,4 +736,52 @@ pub fn timing_table(rows: &[TimingRow]) -> String {
         );
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Progress;
+
+    fn at(plant_s: f64, ended_by: Option<&str>) -> Progress {
+        Progress {
+            plant_s,
+            limit_s: 60.0,
+            stopped: usize::from(ended_by.is_some()) * 2,
+            robots: 2,
+            ended_by: ended_by.map(String::from),
+        }
+    }
+
+    #[test]
+    fn while_running_the_percentage_is_of_the_scenario_limit_and_says_so() {
+        let p = at(15.0, None);
+        assert_eq!(p.percent(), 25.0);
+        assert_eq!(
+            p.line(),
+            "plant time   15.0 s of the scenario's 60 s limit ( 25 %), 0 of 2 robots stopped"
+        );
+        // Past the limit (the daemons' own limits are wider): never above 100.
+        assert_eq!(at(75.0, None).percent(), 100.0);
+    }
+
+    #[test]
+    fn a_completed_run_ends_at_100_percent_whatever_its_time() {
+        let p = at(23.4, Some("robots exited"));
+        assert_eq!(p.percent(), 100.0);
+        assert_eq!(
+            p.line(),
+            "plant time 23.4 s, done (100 %): robots exited, 2 of 2 robots stopped"
+        );
+    }
+
+    #[test]
+    fn a_run_ended_by_a_signal_or_timeout_keeps_its_percentage() {
+        let p = at(30.0, Some("signal"));
+        assert_eq!(p.percent(), 50.0);
+        assert_eq!(
+            p.line(),
+            "plant time 30.0 s, ended (50 %): signal, 2 of 2 robots stopped"
+        );
+        assert_eq!(at(0.0, None).percent(), 0.0);
+    }
 }

@@ -104,7 +104,7 @@ pub fn run(
         let task = &team.mission.members[i];
         let arm = match &rc.effector {
             EffectorConfig::ActiveArm(a) => {
-                let g: ArmGeometry = (&a.geometry).into();
+                let g: ArmGeometry = a.geometry;
                 let c = ArmController::try_new(g, ArmControlConfig::default())
                     .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?;
                 let fw = ArmRuntime::new(

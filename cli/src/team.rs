@@ -114,7 +114,7 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
         let omni = rc.platform.drive.is_omni();
         let (arm, home, setpoint) = match &rc.effector {
             EffectorConfig::ActiveArm(a) => {
-                let g: ArmGeometry = (&a.geometry).into();
+                let g: ArmGeometry = a.geometry;
                 let mode = ms
                     .and_then(|m| m.arm_mode)
                     .unwrap_or(ArmModeName::Stiffness);

@@ -17,8 +17,9 @@
 //! started is stopped (SIGTERM, then SIGKILL), whatever still runs inside the namespaces is
 //! killed by pid, and the namespaces are deleted (which deletes their veths and the bridge).
 //!
-//! Needs root and `ip netns` (iproute2); CI runs as root. Elsewhere each test prints why it
-//! is skipped and passes.
+//! Needs root and `ip netns` (iproute2); CI runs as root. Elsewhere each test says why it is
+//! skipped (`palanquin_rt::capability::skip`: visible in the normal output) and passes; in CI
+//! (`CI` set) it fails instead.
 //!
 //! Exit statuses: the exported `start.sh` waits for all daemons of its group and exits with
 //! one status for the group, and B's group also holds its arm-fw (which, like firmware, runs
@@ -29,6 +30,7 @@
 
 mod common;
 
+use palanquin_rt::capability::{Capability, skip};
 use std::fs::File;
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -48,8 +50,8 @@ const RUN_LIMIT: Duration = Duration::from_secs(120);
 /// their summaries first; the start script's own daemons stop within a second when idle).
 const STOP_LIMIT: Duration = Duration::from_secs(20);
 
-/// Why these tests cannot run here, if they cannot.
-fn skip_reason() -> Option<String> {
+/// Why these tests cannot run here, if they cannot: the capability missing and the reason.
+fn skip_reason() -> Option<(Capability, String)> {
     let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
     // "Uid: real effective saved fs".
     let euid = status
@@ -58,16 +60,23 @@ fn skip_reason() -> Option<String> {
         .and_then(|l| l.split_whitespace().nth(1))
         .and_then(|u| u.parse::<u32>().ok());
     if euid != Some(0) {
-        return Some(format!(
-            "not root (effective uid {}): network namespaces need root",
-            euid.map_or("unknown".into(), |u| u.to_string())
+        return Some((
+            Capability::Root,
+            format!(
+                "not root (effective uid {}): network namespaces need root",
+                euid.map_or("unknown".into(), |u| u.to_string())
+            ),
         ));
     }
+    let netns = Capability::NetworkNamespaces;
     match Command::new("ip").args(["netns", "list"]).output() {
-        Err(e) => Some(format!("`ip` (iproute2) cannot run: {e}")),
-        Ok(o) if !o.status.success() => Some(format!(
-            "`ip netns list` fails: {}",
-            String::from_utf8_lossy(&o.stderr).trim()
+        Err(e) => Some((netns, format!("`ip` (iproute2) cannot run: {e}"))),
+        Ok(o) if !o.status.success() => Some((
+            netns,
+            format!(
+                "`ip netns list` fails: {}",
+                String::from_utf8_lossy(&o.stderr).trim()
+            ),
         )),
         Ok(_) => None,
     }
@@ -124,10 +133,10 @@ struct Net {
 impl Net {
     /// The namespaces of test `tag` ("a", "b", ...) for this process.
     ///
-    /// `Ok(None)` when namespaces cannot be created here at all (the first `ip netns add`
-    /// fails: e.g. a container without CAP_SYS_ADMIN): the caller skips. Any later failure is
-    /// an error.
-    fn create(tag: &str, slot: u8) -> Result<Option<Net>, String> {
+    /// `Ok(Err(why))` when namespaces cannot be created here at all (the first `ip netns
+    /// add` fails: e.g. a container without CAP_SYS_ADMIN): the caller skips. Any later
+    /// failure is an error.
+    fn create(tag: &str, slot: u8) -> Result<Result<Net, String>, String> {
         let prefix = format!("pq{}{tag}", std::process::id());
         let subnet = free_subnet(slot)?;
         let mut net = Net {
@@ -149,8 +158,7 @@ impl Net {
             }
         }
         if let Err(e) = ip(&["netns", "add", &net.bridge_ns]) {
-            eprintln!("network namespaces unavailable: {e}");
-            return Ok(None);
+            return Ok(Err(e));
         }
         net.created.push(net.bridge_ns.clone());
         let br = net.bridge_ns.clone();
@@ -172,7 +180,7 @@ impl Net {
             ip(&["-n", ns, "addr", "add", &addr, "dev", "eth0"])?;
             ip(&["-n", ns, "link", "set", "eth0", "up"])?;
         }
-        Ok(Some(net))
+        Ok(Ok(net))
     }
 
     /// The namespace of a host group.
@@ -307,15 +315,18 @@ struct Site {
 impl Site {
     /// Namespaces and an exported exp1 for test `tag`; `None` when skipped.
     fn new(tag: &str, slot: u8) -> Option<Site> {
-        if let Some(why) = skip_reason() {
-            eprintln!("multihost test skipped: {why}");
+        if let Some((cap, why)) = skip_reason() {
+            skip(cap, why);
             return None;
         }
         let real = common::bin_dir();
         let net = match Net::create(tag, slot) {
-            Ok(Some(n)) => n,
-            Ok(None) => {
-                eprintln!("multihost test skipped: `ip netns add` is not permitted here");
+            Ok(Ok(n)) => n,
+            Ok(Err(e)) => {
+                skip(
+                    Capability::NetworkNamespaces,
+                    format!("`ip netns add` is not permitted here: {e}"),
+                );
                 return None;
             }
             Err(e) => panic!("setting up the namespaces: {e}"),

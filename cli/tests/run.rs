@@ -14,7 +14,7 @@
 mod common;
 
 use common::{RunDir, base_port, bin_dir, json, logs, turn};
-use palanquin_cli::run::{RunOptions, RunResult, run};
+use palanquin_cli::run::{Progress, RunOptions, RunResult, run};
 use palanquin_cli::scenario::{self, Scenario};
 use std::path::Path;
 
@@ -42,6 +42,16 @@ fn load(name: &str) -> Scenario {
 }
 
 fn run_team(scn: &Scenario, dir: &RunDir, slot: u16, via_netsim: bool) -> RunResult {
+    run_team_with(scn, dir, slot, via_netsim, &mut |_| {})
+}
+
+fn run_team_with(
+    scn: &Scenario,
+    dir: &RunDir,
+    slot: u16,
+    via_netsim: bool,
+    progress: &mut dyn FnMut(&Progress),
+) -> RunResult {
     let opts = RunOptions {
         out: dir.0.clone(),
         seed: scn.sim.seed,
@@ -51,7 +61,7 @@ fn run_team(scn: &Scenario, dir: &RunDir, slot: u16, via_netsim: bool) -> RunRes
         base_port: base_port(slot),
         bin_dir: Some(bin_dir()),
     };
-    run(scn, &opts, &mut |_| {}).unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)))
+    run(scn, &opts, progress).unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)))
 }
 
 fn assert_success(r: &RunResult, dir: &RunDir) {
@@ -93,8 +103,22 @@ fn exp1_runs_as_daemons_with_an_unsynchronised_clock() {
         .expect("exp1 configures B");
     b.clock_offset_s = 7200.0;
     b.clock_drift_ppm = 200.0;
-    let r = run_team(&scn, &dir, 0, false);
+    let mut seen: Vec<Progress> = Vec::new();
+    let r = run_team_with(&scn, &dir, 0, false, &mut |p| seen.push(p.clone()));
     assert_success(&r, &dir);
+    // Progress: plant time against the scenario's limit while running; 100 % at the end of
+    // the completed run, though it took less than the limit.
+    let (last, running) = seen.split_last().expect("progress was reported");
+    assert!(!running.is_empty(), "progress while running: {seen:?}");
+    assert!(
+        running
+            .iter()
+            .all(|p| p.ended_by.is_none() && p.percent() < 100.0)
+    );
+    assert!(running.iter().any(|p| p.percent() > 0.0), "{running:?}");
+    assert_eq!(last.ended_by.as_deref(), Some("robots exited"));
+    assert!(last.plant_s < scn.sim.duration_s, "{last:?}");
+    assert!(last.line().contains("done (100 %)"), "{}", last.line());
     let s = &r.record.summary;
     assert!(
         s.distance_carried_m > 5.5,

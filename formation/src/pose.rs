@@ -54,29 +54,18 @@ pub fn rotate(v: [f64; 2], angle: f64) -> [f64; 2] {
     [c * v[0] - s * v[1], s * v[0] + c * v[1]]
 }
 
-/// Wraps an angle to `(-pi, pi]`. An angle already in range is returned unchanged (bit for
-/// bit), one a turn out is shifted by one `2 pi`; only others pay for the remainder (`fmod`,
-/// which was a visible share of the controllers' cost at the sim's rates).
+/// Wraps an angle to `(-pi, pi]`: the workspace's one rule (the no_std arm firmware keeps the
+/// same rule, bit for bit, in `palanquin_arm_fw::kinematics::wrap_angle`; plant's tests pin
+/// the two together). An angle already in range is returned unchanged (bit for bit); others go
+/// through IEEE `remainder`, which is exact, so a turn or many out land on the same value.
 pub fn wrap_angle(a: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
     if a > -PI && a <= PI {
         return a;
     }
-    let r = if a > PI && a <= PI + TAU {
-        a - TAU
-    } else if a <= -PI && a > -PI - TAU {
-        a + TAU
-    } else {
-        (a + PI).rem_euclid(TAU) - PI
-    };
-    // Rounding of the shift can land on the open end.
-    if r <= -PI {
-        r + TAU
-    } else if r > PI {
-        r - TAU
-    } else {
-        r
-    }
+    // r = a - n 2 pi with n the nearest integer (ties to even): in [-pi, pi]; -pi is pi.
+    let r = libm::remainder(a, TAU);
+    if r <= -PI { r + TAU } else { r }
 }
 
 /// Converts a point of the arm frame of PAPER.md (x to the right, y along the heading) into the

@@ -18,8 +18,9 @@ use palanquin_formation::pose::Pose2;
 use palanquin_formation::trajectory::{Coverage, Sample, State, Trajectory};
 use thiserror::Error;
 
-/// Planner parameters.
-#[derive(Clone, Debug, PartialEq)]
+/// Planner parameters (in a daemon's file as they are here).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PlannerConfig {
     /// Corner rounding (the preferred turn).
     pub turn: TurnSpec,

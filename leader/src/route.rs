@@ -235,7 +235,8 @@ fn intersect(a: [f64; 2], b: [f64; 2], c: [f64; 2], e: [f64; 2]) -> Option<[f64;
 }
 
 /// A circle of a formation's footprint, in the formation frame (x forward, y left).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct FootCircle {
     /// Centre in the formation frame, m.
     pub center: [f64; 2],

@@ -6,17 +6,35 @@ use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_netsim");
 
-fn write(name: &str, text: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("netsim-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
+/// A fresh folder of one test (the tests run in parallel), removed on drop, panics included.
+struct TempDir(std::path::PathBuf);
+
+impl TempDir {
+    fn new(test: &str) -> TempDir {
+        let dir = std::env::temp_dir().join(format!("netsim-cli-{}-{test}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        TempDir(dir)
+    }
+
+    /// Writes `text` to the file `name` in it.
+    fn write(&self, name: &str, text: &str) -> std::path::PathBuf {
+        let p = self.0.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
 
 #[test]
 fn check_names_file_and_key() {
-    let bad = write(
+    let dir = TempDir::new("check");
+    let bad = dir.write(
         "bad.toml",
         "seed = 1\n[[links]]\nname = \"bus\"\nlisten = \"127.0.0.1:0\"\ntarget = \"127.0.0.1:9\"\n\
          [[rules]]\nname = \"r\"\nlink = \"bus\"\n[rules.impairment]\nloss = { model = \"random\", p = -0.1 }\n",
@@ -28,7 +46,7 @@ fn check_names_file_and_key() {
         err.contains("bad.toml") && err.contains("rules[0].impairment.loss.p"),
         "{err}"
     );
-    let good = write("good.toml", "seed = 1\n");
+    let good = dir.write("good.toml", "seed = 1\n");
     let out = Command::new(BIN).arg("check").arg(&good).output().unwrap();
     assert!(
         out.status.success(),
@@ -61,7 +79,8 @@ fn ctl(api: &str, args: &[&str]) -> (bool, String, String) {
 
 #[test]
 fn run_and_control_through_ctl() {
-    let cfg = write(
+    let dir = TempDir::new("ctl");
+    let cfg = dir.write(
         "run.toml",
         "seed = 3\ncontrol = \"127.0.0.1:0\"\n[[links]]\nname = \"bus\"\nlisten = \"127.0.0.1:0\"\n\
          target = \"127.0.0.1:9\"\n",
@@ -87,7 +106,7 @@ fn run_and_control_through_ctl() {
     }
     let api = api.expect("control address printed");
 
-    let rule_file = write(
+    let rule_file = dir.write(
         "rule.toml",
         "name = \"wifi\"\nlink = \"bus\"\n[impairment]\nloss = { model = \"gemodel\", p = 0.01, r = 0.5 }\n",
     );
@@ -133,14 +152,15 @@ fn run_and_control_through_ctl() {
 
 #[test]
 fn table_converts_netem_dist_files() {
-    let f = write("t.dist", "# test table\n -8192 0\n4096 16384\n");
+    let dir = TempDir::new("table");
+    let f = dir.write("t.dist", "# test table\n -8192 0\n4096 16384\n");
     let out = Command::new(BIN).arg("table").arg(&f).output().unwrap();
     assert!(out.status.success());
     assert_eq!(
         String::from_utf8_lossy(&out.stdout).trim(),
         "table = [-1, 0, 0.5, 2]"
     );
-    let bad = write("bad.dist", "1 2\nthree\n");
+    let bad = dir.write("bad.dist", "1 2\nthree\n");
     let out = Command::new(BIN).arg("table").arg(&bad).output().unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);

@@ -379,9 +379,15 @@ fn directions_are_impaired_separately_and_idle_sessions_close() {
 
 #[test]
 fn works_over_ipv6_loopback() {
-    let Ok(echo) = UdpSocket::bind("[::1]:0") else {
-        eprintln!("skipped: this machine has no IPv6 loopback (::1)");
-        return;
+    let echo = match UdpSocket::bind("[::1]:0") {
+        Ok(s) => s,
+        Err(e) => {
+            palanquin_rt::capability::skip(
+                palanquin_rt::capability::Capability::Ipv6Loopback,
+                format!("cannot bind [::1]:0: {e}"),
+            );
+            return;
+        }
     };
     echo.set_read_timeout(Some(Duration::from_millis(500)))
         .unwrap();

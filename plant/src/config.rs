@@ -210,68 +210,18 @@ pub enum EffectorConfig {
     },
 }
 
-/// Mirror of [`ArmGeometry`] for configuration files. Default: [`ArmGeometry::testbed`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ArmGeometryConfig {
-    /// Base attachment points in the arm frame (m).
-    pub base: [[f64; 2]; LIMBS],
-    /// Palm attachment points in the palm frame (m); the palm frame's origin is the centre of
-    /// the palm's contact line and its +y the direction it pushes.
-    pub palm: [[f64; 2]; LIMBS],
-    /// Home pose `(x_a, y_a, theta_a)` (m, m, rad); paper: 254 mm, 568 mm, 0.
-    pub home: Pose,
-    /// Stiffness of each limb's series spring (N/m). Assumption.
-    pub spring_k: f64,
-    /// Limb length beyond the actuator position with the spring relaxed (m). Assumption.
-    pub spring_free_length: f64,
-    /// Actuator stroke `[min, max]` (m). Assumption.
-    pub stroke: [f64; 2],
-    /// Actuator speed limit (m/s). Assumption.
-    pub max_speed: f64,
-}
-
-impl Default for ArmGeometryConfig {
-    fn default() -> Self {
-        ArmGeometry::testbed().into()
-    }
-}
-
-impl From<ArmGeometry> for ArmGeometryConfig {
-    fn from(g: ArmGeometry) -> Self {
-        ArmGeometryConfig {
-            base: g.base,
-            palm: g.palm,
-            home: g.home,
-            spring_k: g.spring_k,
-            spring_free_length: g.spring_free_length,
-            stroke: g.stroke,
-            max_speed: g.max_speed,
-        }
-    }
-}
-
-impl From<&ArmGeometryConfig> for ArmGeometry {
-    fn from(g: &ArmGeometryConfig) -> Self {
-        ArmGeometry {
-            base: g.base,
-            palm: g.palm,
-            home: g.home,
-            spring_k: g.spring_k,
-            spring_free_length: g.spring_free_length,
-            stroke: g.stroke,
-            max_speed: g.max_speed,
-        }
-    }
+/// The arm's geometry when a file gives none: the testbed arm ([`ArmGeometry::testbed`]).
+fn testbed_geometry() -> ArmGeometry {
+    ArmGeometry::testbed()
 }
 
 /// Mechanics of the active arm (robot B). Defaults are assumptions (paper: none given).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ActiveArmConfig {
-    /// Limb geometry, springs, stroke.
-    #[serde(default)]
-    pub geometry: ArmGeometryConfig,
+    /// Limb geometry, springs, stroke (the firmware's own type; default: the testbed arm).
+    #[serde(default = "testbed_geometry")]
+    pub geometry: ArmGeometry,
     /// Closed-loop position bandwidth of each ball-screw actuator (Hz), first order.
     /// Assumption: 10 Hz (a DC-motor ball-screw position loop), rate-limited by `max_speed`;
     /// with the arm-fw controller it gives closed-loop force bandwidths near the paper's
@@ -297,7 +247,7 @@ pub struct ActiveArmConfig {
 impl Default for ActiveArmConfig {
     fn default() -> Self {
         ActiveArmConfig {
-            geometry: ArmGeometryConfig::default(),
+            geometry: ArmGeometry::testbed(),
             actuator_bandwidth_hz: 10.0,
             palm_mass: 0.5,
             palm_inertia: 0.008,
@@ -1098,7 +1048,7 @@ impl ActiveArmConfig {
             self.deflection_noise_std,
         )?;
         // Home must be reachable with the actuators inside their stroke.
-        let geo: ArmGeometry = g.into();
+        let geo: ArmGeometry = *g;
         for (i, l) in geo.limb_lengths(&geo.home).iter().enumerate() {
             let a = l - geo.spring_free_length;
             if a < geo.stroke[0] || a > geo.stroke[1] {

@@ -170,7 +170,7 @@ pub(crate) struct ActiveArm {
 
 impl ActiveArm {
     pub(crate) fn new(cfg: &ActiveArmConfig, platform: &Platform) -> Self {
-        let geo: ArmGeometry = (&cfg.geometry).into();
+        let geo: ArmGeometry = cfg.geometry;
         let mount = Mount::new([0.0; 3]);
         // Start at home with relaxed springs: actuators where the home limb lengths need them.
         let lengths = geo.limb_lengths(&geo.home);

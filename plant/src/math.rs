@@ -87,28 +87,8 @@ pub(crate) fn advance_sc(sc: &mut [f64; 2], age: &mut u32, delta: f64, angle: f6
     }
 }
 
-/// Wrap an angle to `(-pi, pi]`.
-pub fn wrap_angle(a: f64) -> f64 {
-    use core::f64::consts::{PI, TAU};
-    // Fast paths for the common cases (in range, or one turn out); fmod is slow.
-    if a > -PI && a <= PI {
-        return a;
-    }
-    if a > PI && a <= 3.0 * PI {
-        return a - TAU;
-    }
-    if a <= -PI && a > -3.0 * PI {
-        return a + TAU;
-    }
-    let two_pi = TAU;
-    let mut w = a % two_pi;
-    if w > core::f64::consts::PI {
-        w -= two_pi;
-    } else if w <= -core::f64::consts::PI {
-        w += two_pi;
-    }
-    w
-}
+/// Angles wrap to `(-pi, pi]` by the workspace's one rule (the shared geometry crate's).
+pub use palanquin_formation::pose::wrap_angle;
 
 /// Exact integration of a constant body twist `(vx, vy, omega)` over `dt` (the SE(2)
 /// exponential), applied to `pose`. Both the platforms' ground truth and the odometry use it,
@@ -229,10 +209,29 @@ mod tests {
     }
 
     #[test]
+    fn the_firmware_wraps_angles_exactly_as_the_rest_of_the_workspace() {
+        // arm-fw is no_std and keeps its own copy of the rule: the same bits everywhere.
+        let pi = core::f64::consts::PI;
+        let mut cases = vec![pi, -pi, 3.0 * pi, -3.0 * pi, 0.0, -0.0, f64::NAN, 1e9, -1e9];
+        cases.extend((-4000..4000).map(|k| k as f64 * 0.00731 * pi));
+        for a in cases {
+            let (w, fw) = (wrap_angle(a), palanquin_arm_fw::kinematics::wrap_angle(a));
+            assert!(
+                w.to_bits() == fw.to_bits() || (w.is_nan() && fw.is_nan()),
+                "{a}: {w} {fw}"
+            );
+        }
+    }
+
+    #[test]
     fn wrap_angle_stays_in_range() {
-        for k in -20..20 {
+        // Many turns out, where the plant's integrators can drift over a long run.
+        for k in -200..200 {
             let a = wrap_angle(0.1 + k as f64 * 1.7);
-            assert!(a > -core::f64::consts::PI && a <= core::f64::consts::PI);
+            assert!(
+                a > -core::f64::consts::PI && a <= core::f64::consts::PI,
+                "{k}: {a}"
+            );
         }
     }
 }

@@ -213,7 +213,11 @@ fn drive_port_moves_the_platform_and_the_watchdog_stops_it() {
 fn arm_sensors_and_ground_truth_are_published() {
     let s = setup("arm", false);
     let _plant = start(&s.dir);
-    let mut v = Verifier::new(s.key.clone(), &VerifierConfig::new(1, arm_fw_id(2), &[PLANT_ID])).unwrap();
+    let mut v = Verifier::new(
+        s.key.clone(),
+        &VerifierConfig::new(1, arm_fw_id(2), &[PLANT_ID]),
+    )
+    .unwrap();
     let arm = receive(&s.arm_fw_b.0, &mut v, Duration::from_secs(2));
     let sensors: Vec<_> = arm
         .iter()

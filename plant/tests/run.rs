@@ -219,3 +219,47 @@ fn run_refuses_a_bad_configuration_or_mismatched_sockets_before_starting_anythin
     let e = refused(cfg, sockets);
     assert!(e.contains("telemetry"), "{e}");
 }
+
+#[test]
+fn a_late_older_drive_command_never_replaces_a_newer_one() {
+    let (_b_robotd, b_robotd_addr) = socket();
+    let (_b_arm_fw, b_arm_fw_addr) = socket();
+    let cfg = config(b_robotd_addr, b_arm_fw_addr);
+    let sockets = Sockets::bind(&cfg).expect("bind");
+    let loco_a = sockets.robots[0].locomotion.local_addr().unwrap();
+    let shutdown = Arc::new(AtomicBool::new(false));
+    let plant = start(cfg, sockets, &shutdown);
+    let (robotd, _) = socket();
+    let mut sealer = Sealer::new(TeamKey::from_bytes(KEY), TEAM, 1, 1);
+    let mut v = Verifier::new(
+        TeamKey::from_bytes(KEY),
+        &VerifierConfig::new(TEAM, 1, &[PLANT_ID]),
+    )
+    .unwrap();
+    // Stop commands sealed first (older sequence numbers), delivered late: each right after a
+    // newer forward command, as a reordering network would.
+    let stale: Vec<Vec<u8>> = (0..40)
+        .map(|_| {
+            let mut buf = [0u8; MAX_DATAGRAM];
+            let n = sealer
+                .seal(now_ns(), PLANT_ID, &forward(0.0).into(), &mut buf)
+                .unwrap();
+            buf[..n].to_vec()
+        })
+        .collect();
+    let mut seen = Vec::new();
+    for late in stale.iter().rev() {
+        send(&robotd, &mut sealer, forward(0.2), loco_a);
+        robotd.send_to(late, loco_a).unwrap();
+        seen.extend(odometry(&robotd, &mut v, Duration::from_millis(20)));
+    }
+    shutdown.store(true, Ordering::Relaxed);
+    plant.join().unwrap().expect("run ends cleanly");
+    // After the first 0.2 s every sample drives forward: no late stop ever took hold.
+    let driving: Vec<f32> = seen.iter().skip(20).map(|o| o.twist.vx).collect();
+    assert!(driving.len() > 20, "{} samples", driving.len());
+    assert!(
+        driving.iter().all(|&vx| vx > 0.1),
+        "a late stop replaced the newer command: {driving:?}"
+    );
+}

@@ -1,5 +1,7 @@
-//! The main job of palanquin-proto for now: a loopback exchange between two publishers and a
-//! subscriber, with a forged and a replayed datagram injected, and the counters as a table.
+//! The link layer's demo: a loopback exchange between two publishers and a subscriber, with a
+//! forged and a replayed datagram injected, and the counters as a table. (The daemons use the
+//! same verifier and sealer through `link::endpoint`; `palanquin run` is the project's main
+//! job.)
 //!
 //! `cargo run --release -p palanquin-proto --example loopback -- [MESSAGES] [RATE_HZ]`
 //! (defaults: 600 datagrams per publisher at 200 Hz, about 3 s).

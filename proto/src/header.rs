@@ -17,11 +17,17 @@
 //! | 34     | 2    | `payload_len` | bytes of bincode payload that follow                      |
 //!
 //! The payload follows at offset 36 and a 16-byte MAC (see [`mac`](crate::mac)) ends the
-//! datagram, so a datagram is `36 + payload_len + 16` bytes, at most
-//! [`MAX_DATAGRAM`](crate::MAX_DATAGRAM).
+//! datagram, so a datagram is `36 + payload_len + 16` bytes, at most [`MAX_DATAGRAM`].
+//! [`Header::parse`] checks those bounds before anything else.
 
+use crate::mac::MAC_LEN;
 use crate::message::Kind;
 use crate::reject::Reject;
+
+/// Largest datagram (the paper's IPX packet limit), bytes.
+pub const MAX_DATAGRAM: usize = 576;
+/// Largest payload that fits, bytes.
+pub const MAX_PAYLOAD: usize = MAX_DATAGRAM - HEADER_LEN - MAC_LEN;
 
 /// First two bytes of every datagram.
 pub const MAGIC: [u8; 2] = *b"PQ";
@@ -85,11 +91,11 @@ impl Header {
     /// Parses the header of a whole datagram and checks that its length matches
     /// `HEADER_LEN + payload_len + MAC_LEN`. Does not authenticate.
     pub fn parse(datagram: &[u8]) -> Result<Header, Reject> {
-        let min = HEADER_LEN + crate::mac::MAC_LEN;
-        if datagram.len() > crate::MAX_DATAGRAM {
+        let min = HEADER_LEN + MAC_LEN;
+        if datagram.len() > MAX_DATAGRAM {
             return Err(Reject::BadLength {
                 len: datagram.len(),
-                expected: crate::MAX_DATAGRAM,
+                expected: MAX_DATAGRAM,
             });
         }
         let Some(h) = datagram.first_chunk::<HEADER_LEN>() else {
@@ -115,7 +121,7 @@ impl Header {
             u64::from_le_bytes(b)
         };
         let payload_len = u16_at(34);
-        let expected = HEADER_LEN + payload_len as usize + crate::mac::MAC_LEN;
+        let expected = HEADER_LEN + payload_len as usize + MAC_LEN;
         if datagram.len() != expected {
             return Err(Reject::BadLength {
                 len: datagram.len(),

@@ -27,7 +27,6 @@ mod tests {
                 fw > MAX_MEMBER_ID && fw != PLANT_ID,
                 "member {n}: arm-fw id {fw}"
             );
-            assert!(fw < PLANT_ID || fw > PLANT_ID);
         }
         assert!(PLANT_ID > arm_fw_id(MAX_MEMBER_ID));
     }

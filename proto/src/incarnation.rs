@@ -102,10 +102,18 @@ mod tests {
 
     #[test]
     fn counts_up_across_calls_and_rejects_garbage() {
-        let dir = std::env::temp_dir().join(format!("palanquin-inc-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let p = dir.join("boot");
-        let _ = std::fs::remove_file(&p);
+        // Removed on drop, panics included.
+        struct TempDir(std::path::PathBuf);
+        impl Drop for TempDir {
+            fn drop(&mut self) {
+                let _ = std::fs::remove_dir_all(&self.0);
+            }
+        }
+        let dir =
+            TempDir(std::env::temp_dir().join(format!("palanquin-inc-{}", std::process::id())));
+        let _ = std::fs::remove_dir_all(&dir.0);
+        std::fs::create_dir_all(&dir.0).unwrap();
+        let p = dir.0.join("boot");
         assert_eq!(next_incarnation(&p).unwrap(), 1);
         assert_eq!(next_incarnation(&p).unwrap(), 2);
         assert_eq!(next_incarnation(&p).unwrap(), 3);

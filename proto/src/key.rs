@@ -191,17 +191,44 @@ fn hex_val(c: u8) -> u8 {
 mod tests {
     use super::*;
 
-    fn temp_path(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("palanquin-proto-key-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let p = dir.join(name);
-        let _ = std::fs::remove_file(&p);
-        p
+    /// A fresh folder of one test (tests run in parallel), removed on drop, panics included.
+    struct TempDir(PathBuf);
+
+    impl TempDir {
+        fn new(test: &str) -> TempDir {
+            let dir = std::env::temp_dir()
+                .join(format!("palanquin-proto-key-{}-{test}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
+            std::fs::create_dir_all(&dir).unwrap();
+            TempDir(dir)
+        }
+
+        fn path(&self, name: &str) -> PathBuf {
+            self.0.join(name)
+        }
+    }
+
+    impl Drop for TempDir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    #[test]
+    fn the_temp_dir_is_removed_on_drop() {
+        let dir = TempDir::new("drop");
+        let p = dir.path("k");
+        std::fs::write(&p, [0u8; 32]).unwrap();
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o400)).unwrap();
+        let root = dir.0.clone();
+        drop(dir);
+        assert!(!root.exists(), "{} left behind", root.display());
     }
 
     #[test]
     fn written_key_loads_back_and_has_mode_0600() {
-        let p = temp_path("roundtrip.key");
+        let dir = TempDir::new("roundtrip");
+        let p = dir.path("roundtrip.key");
         let bytes: [u8; 32] = core::array::from_fn(|i| (i * 37 + 11) as u8);
         TeamKey::write_new(&p, &bytes).unwrap();
         let mode = std::fs::metadata(&p).unwrap().permissions().mode() & 0o777;
@@ -217,7 +244,8 @@ mod tests {
 
     #[test]
     fn group_or_world_readable_file_is_refused_naming_path_and_mode() {
-        let p = temp_path("open.key");
+        let dir = TempDir::new("open");
+        let p = dir.path("open.key");
         std::fs::write(&p, [1u8; 32]).unwrap();
         for mode in [0o640, 0o604, 0o660, 0o644] {
             std::fs::set_permissions(&p, std::fs::Permissions::from_mode(mode)).unwrap();
@@ -242,13 +270,14 @@ mod tests {
         assert!(parse_key(format!("{hex}\n\n").as_bytes()).is_err());
         assert!(parse_key(&hex.as_bytes()[..63]).is_err());
         assert!(parse_key(&[0u8; 31]).is_err());
-        let p = temp_path("short.key");
+        let dir = TempDir::new("formats");
+        let p = dir.path("short.key");
         std::fs::write(&p, b"abc").unwrap();
         std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o600)).unwrap();
         let err = TeamKey::load(&p).unwrap_err();
         assert!(matches!(err, KeyError::Format { .. }));
         assert!(err.to_string().contains("short.key"));
-        let missing = temp_path("missing.key");
+        let missing = dir.path("missing.key");
         assert!(
             TeamKey::load(&missing)
                 .unwrap_err()

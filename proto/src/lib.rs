@@ -12,9 +12,10 @@
 //! - **Detection of the IEC 61784-3 channel errors** (corruption, repetition, incorrect
 //!   sequence, loss, unacceptable delay, insertion, masquerade, addressing; see [`reject`]) by the
 //!   stateful [`Verifier`], with per-sender counters.
-//! - **Latest-value semantics.** [`LatestStore`] keeps only the newest message per
-//!   (sender, kind); [`link::Publisher`] sends the newest value at a fixed rate and never
-//!   queues.
+//! - **Latest-value semantics.** [`link::Publisher`] sends the newest value at a fixed rate
+//!   and never queues; every [`Accepted`] datagram says whether it is older than one already
+//!   accepted from its sender ([`Order::Reordered`]), which a receiver that keeps the newest
+//!   value drops.
 //! - **Logic without IO.** Codec, verifier, window, offset estimator and the publisher core
 //!   take time as an argument; only [`link`] touches sockets and clocks.
 //!
@@ -64,20 +65,24 @@
 //! | Telemetry   |       576 |     524 | 64 values (`MAX_TELEMETRY_VALUES`) |
 //!
 //! ## Modules
-//! [`header`] layout, [`message`] kinds and payloads (frames and units), [`bounded`] inline
-//! bounded lists, [`codec`] encode/decode, [`mac`], [`key`] team keys, [`seal`] sending
-//! state, [`ids`] the sender ids of every link, [`window`] sequence window, [`receive`]
-//! verifier and latest-value store (order of checks, restarts, epochs, maximum age),
-//! [`reject`] rejection reasons and their IEC 61784-3 mapping, [`clock`] clocks and offset
-//! estimation, [`incarnation`] boot counter, [`link`] UDP sockets, publisher and subscriber, [`loopback`] the end-to-end exchange, [`sizes`] the
-//! largest message of each kind, [`fuzzing`] the body of the fuzz target; a private
-//! `fast_codec` writes and reads the hot Plan and Status payloads without bincode's generic
-//! reader and writer (the same bytes).
+//! [`header`] layout and frame bounds, [`message`] kinds and their types (frames and units),
+//! [`bounded`] inline bounded lists, [`payload`] the payloads' wire form and rules (bincode
+//! configuration, encode/decode, validation, and the fast path of the hot Plan and Status),
+//! [`codec`] whole datagrams (framing and MAC), [`mac`], [`key`] team keys, [`seal`] sending
+//! state, [`memo`] datagrams sealed in-process, [`ids`] the sender ids of every link,
+//! [`window`] sequence window, [`receive`] verifier (order of checks, restarts, epochs,
+//! maximum age), [`reject`] rejection reasons and their IEC 61784-3 mapping, [`clock`] clocks
+//! and offset estimation, [`incarnation`] boot counter, [`link`] UDP sockets, publisher and
+//! subscriber, [`loopback`] the end-to-end exchange, [`sizes`] the largest message of each
+//! kind, [`fuzzing`] the body of the fuzz target.
+//!
+//! Dependencies between these modules run one way (none uses a module that uses it back):
+//! `message` -> `bounded`; `payload` -> `message`, `reject`; `codec` -> `header`, `payload`,
+//! `mac`; `seal` -> `codec`; `receive` -> `codec`, `memo`; `link` -> `receive`, `seal`.
 
 pub mod bounded;
 pub mod clock;
 pub mod codec;
-mod fast_codec;
 pub mod fuzzing;
 pub mod header;
 pub mod ids;
@@ -88,6 +93,7 @@ pub mod loopback;
 pub mod mac;
 pub mod memo;
 pub mod message;
+pub mod payload;
 pub mod receive;
 pub mod reject;
 pub mod seal;
@@ -96,13 +102,14 @@ pub mod window;
 
 pub use bounded::{BoundedList, CapacityError};
 pub use clock::{Clock, ManualClock, MonotonicClock, OffsetEstimator};
-pub use codec::{EncodeError, MAX_DATAGRAM, MAX_PAYLOAD, decode, encode};
-pub use header::{BROADCAST, Envelope, HEADER_LEN, Header, PROTOCOL_VERSION};
+pub use codec::{decode, encode};
+pub use header::{
+    BROADCAST, Envelope, HEADER_LEN, Header, MAX_DATAGRAM, MAX_PAYLOAD, PROTOCOL_VERSION,
+};
 pub use key::{KeyError, TeamKey};
 pub use memo::SealedMemo;
 pub use message::*;
-pub use receive::{
-    Accepted, ConfigError, Inbox, Latest, LatestStore, Order, SenderStats, Verifier, VerifierConfig,
-};
+pub use payload::EncodeError;
+pub use receive::{Accepted, ConfigError, Order, SenderStats, Verifier, VerifierConfig};
 pub use reject::{PayloadError, Reject, RejectCounts, RejectReason};
 pub use seal::Sealer;

@@ -1,5 +1,5 @@
-//! A loopback exchange on 127.0.0.1: two publishers (one on a thread, one on a tokio task)
-//! and one subscriber, with a forged and a replayed datagram injected into the stream.
+//! A loopback exchange on 127.0.0.1: two publishers (each on its own thread) and one
+//! subscriber, with a forged and a replayed datagram injected into the stream.
 //!
 //! This is the crate's end-to-end check and its demo (`cargo run --release -p
 //! palanquin-proto --example loopback`), and the loopback test runs it with exact counters.
@@ -18,7 +18,7 @@ use crate::link::{
     Event, Publisher, PublisherCore, PublisherStats, SendPolicy, SocketBuilder, Subscriber,
 };
 use crate::message::{Kind, Message};
-use crate::receive::{SenderStats, Verifier, VerifierConfig};
+use crate::receive::{Accepted, Order, SenderStats, Verifier, VerifierConfig};
 use crate::reject::{RejectCounts, RejectReason};
 use crate::seal::Sealer;
 use std::net::{SocketAddr, UdpSocket};
@@ -55,13 +55,13 @@ impl Default for LoopbackConfig {
 /// What a run measured.
 #[derive(Clone, Debug)]
 pub struct LoopbackReport {
-    /// Per publisher: id, runner, counters.
-    pub publishers: Vec<(u16, &'static str, PublisherStats)>,
+    /// Per publisher: id, counters.
+    pub publishers: Vec<(u16, PublisherStats)>,
     /// Per sender as the subscriber counted it.
     pub senders: Vec<(u16, SenderStats)>,
     /// Rejections not charged to a member.
     pub unattributed: RejectCounts,
-    /// Newest sequence number held per sender.
+    /// Newest sequence number accepted per sender.
     pub latest_seq: Vec<(u16, u64)>,
     /// Whether the forged and replayed datagrams were sent.
     pub injected: bool,
@@ -77,11 +77,23 @@ pub struct LoopbackReport {
 pub const TEAM: u16 = 42;
 /// Subscriber's member id.
 pub const SUBSCRIBER_ID: u16 = 10;
-/// Publisher ids: 1 runs on a thread, 2 on a tokio task.
+/// Publisher ids; 1 also sends to the tap.
 pub const PUBLISHER_IDS: [u16; 2] = [1, 2];
 
 fn io(what: &'static str) -> impl FnOnce(std::io::Error) -> std::io::Error {
     move |e| std::io::Error::new(e.kind(), format!("loopback {what}: {e}"))
+}
+
+/// Records an accepted datagram's latency and, unless it is older than one already accepted,
+/// its sequence number as its publisher's newest.
+fn take(accepted: &Accepted, latencies: &mut Vec<u64>, newest: &mut [u64; 2]) {
+    let env = accepted.header.envelope;
+    latencies.push(accepted.received_ns.saturating_sub(env.sent_ns));
+    if let Some(i) = PUBLISHER_IDS.iter().position(|&id| id == env.sender)
+        && accepted.order != Order::Reordered
+    {
+        newest[i] = env.seq;
+    }
 }
 
 /// Runs the exchange (see the module docs).
@@ -141,39 +153,29 @@ pub fn run(config: &LoopbackConfig) -> std::io::Result<LoopbackReport> {
         )
     };
 
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()
-        .map_err(io("tokio runtime"))?;
-    let _guard = rt.enter();
     let start = Instant::now();
-    let pub1_socket = SocketBuilder::new(local)
-        .dscp(crate::link::DSCP_EF)
-        .build_std()
-        .map_err(std::io::Error::other)?;
-    let pub2_socket = SocketBuilder::new(local)
-        .dscp(crate::link::DSCP_EF)
-        .build_tokio()
-        .map_err(std::io::Error::other)?;
-    let p1 = Publisher::spawn_thread(
-        pub1_socket,
-        vec![sub_addr, tap_addr],
-        config.rate_hz,
-        core(PUBLISHER_IDS[0]),
-        shared_clock.clone(),
-    )?;
-    p1.set(value(PUBLISHER_IDS[0]));
-    let p2 = Publisher::spawn_tokio(
-        pub2_socket,
-        vec![sub_addr],
-        config.rate_hz,
-        core(PUBLISHER_IDS[1]),
-        shared_clock.clone(),
-    )?;
-    p2.set(value(PUBLISHER_IDS[1]));
+    let publisher = |id: u16, peers: Vec<SocketAddr>| -> std::io::Result<Publisher> {
+        let socket = SocketBuilder::new(local)
+            .dscp(crate::link::DSCP_EF)
+            .build_std()
+            .map_err(std::io::Error::other)?;
+        let p = Publisher::spawn_thread(
+            socket,
+            peers,
+            config.rate_hz,
+            core(id),
+            shared_clock.clone(),
+        )?;
+        p.set(value(id));
+        Ok(p)
+    };
+    let p1 = publisher(PUBLISHER_IDS[0], vec![sub_addr, tap_addr])?;
+    let p2 = publisher(PUBLISHER_IDS[1], vec![sub_addr])?;
 
     let mut latencies = Vec::with_capacity(2 * config.messages_per_publisher as usize);
+    // Newest sequence number accepted per publisher (a reordered datagram is older).
+    let mut newest = [0u64; 2];
+
     let mut injected = false;
     let n = config.messages_per_publisher;
     let received =
@@ -181,14 +183,10 @@ pub fn run(config: &LoopbackConfig) -> std::io::Result<LoopbackReport> {
     let mut complete = false;
     while start.elapsed() < config.timeout {
         if let Some(Event::Accepted { accepted, .. }) = sub.recv()? {
-            let sent = accepted.header.envelope.sent_ns;
-            latencies.push(accepted.received_ns.saturating_sub(sent));
+            take(&accepted, &mut latencies, &mut newest);
         }
         if config.inject && !injected && received(&sub, PUBLISHER_IDS[0]) >= 100 {
-            let newest = sub
-                .latest(PUBLISHER_IDS[0], Kind::Status)
-                .map_or(0, |l| l.header.envelope.seq);
-            let target = newest.saturating_sub(20);
+            let target = newest[0].saturating_sub(20);
             let copy = taped
                 .lock()
                 .unwrap_or_else(|p| p.into_inner())
@@ -218,8 +216,7 @@ pub fn run(config: &LoopbackConfig) -> std::io::Result<LoopbackReport> {
     // Drain anything still in flight (there should be nothing).
     while let Some(ev) = sub.recv()? {
         if let Event::Accepted { accepted, .. } = ev {
-            let sent = accepted.header.envelope.sent_ns;
-            latencies.push(accepted.received_ns.saturating_sub(sent));
+            take(&accepted, &mut latencies, &mut newest);
         }
     }
     let elapsed = start.elapsed();
@@ -229,10 +226,7 @@ pub fn run(config: &LoopbackConfig) -> std::io::Result<LoopbackReport> {
     let _ = tap_thread.join();
     latencies.sort_unstable();
     Ok(LoopbackReport {
-        publishers: vec![
-            (PUBLISHER_IDS[0], "thread", s1),
-            (PUBLISHER_IDS[1], "tokio", s2),
-        ],
+        publishers: vec![(PUBLISHER_IDS[0], s1), (PUBLISHER_IDS[1], s2)],
         senders: PUBLISHER_IDS
             .iter()
             .filter_map(|&id| sub.stats(id).map(|s| (id, *s)))
@@ -240,10 +234,9 @@ pub fn run(config: &LoopbackConfig) -> std::io::Result<LoopbackReport> {
         unattributed: *sub.unattributed(),
         latest_seq: PUBLISHER_IDS
             .iter()
-            .filter_map(|&id| {
-                sub.latest(id, Kind::Status)
-                    .map(|l| (id, l.header.envelope.seq))
-            })
+            .zip(newest)
+            .filter(|&(_, seq)| seq > 0)
+            .map(|(&id, seq)| (id, seq))
             .collect(),
         injected,
         latencies_ns: latencies,
@@ -270,14 +263,14 @@ impl LoopbackReport {
         let _ = writeln!(t, "publishers");
         let _ = writeln!(
             t,
-            "  {:>4} {:<7} {:>7} {:>7} {:>7} {:>11} {:>8}",
-            "id", "runner", "ticks", "sealed", "sent", "send_errors", "missed"
+            "  {:>4} {:>7} {:>7} {:>7} {:>11} {:>8}",
+            "id", "ticks", "sealed", "sent", "send_errors", "missed"
         );
-        for (id, runner, s) in &self.publishers {
+        for (id, s) in &self.publishers {
             let _ = writeln!(
                 t,
-                "  {:>4} {:<7} {:>7} {:>7} {:>7} {:>11} {:>8}",
-                id, runner, s.ticks, s.sealed, s.sent, s.send_errors, s.missed_ticks
+                "  {:>4} {:>7} {:>7} {:>7} {:>11} {:>8}",
+                id, s.ticks, s.sealed, s.sent, s.send_errors, s.missed_ticks
             );
         }
         let _ = writeln!(t, "subscriber, per sender");

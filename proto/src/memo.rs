@@ -14,10 +14,11 @@
 //! The memo holds the newest `capacity` datagrams in a ring; one delivered after it dropped
 //! out (a very long delay) is verified in full, which is slower and gives the same answer.
 
-use crate::codec::{EncodeError, MAX_DATAGRAM};
+use crate::header::MAX_DATAGRAM;
 use crate::key::TeamKey;
 use crate::mac::MAC_LEN;
 use crate::message::Message;
+use crate::payload::EncodeError;
 use crate::seal::Sealer;
 
 /// The newest datagrams sealed through it (see the module docs).
@@ -107,7 +108,8 @@ fn tag_of(datagram: &[u8]) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{BROADCAST, Leave, Reject, Verifier, VerifierConfig};
+    use crate::header::BROADCAST;
+    use crate::message::Leave;
 
     fn sealed(memo: &mut SealedMemo, sealer: &mut Sealer, t: u64) -> Vec<u8> {
         let mut buf = [0u8; MAX_DATAGRAM];
@@ -147,43 +149,4 @@ mod tests {
         let kept: Vec<bool> = all.iter().map(|d| memo.vouches_for(&key, d)).collect();
         assert_eq!(kept, [false, false, true, true, true]);
     }
-
-    #[test]
-    fn a_verifier_with_the_memo_answers_as_one_without() {
-        let key = TeamKey::from_bytes([7; 32]);
-        let mut memo = SealedMemo::new(&key, 2);
-        let mut sealer = Sealer::new(key.clone(), 1, 2, 1);
-        let cfg = VerifierConfig::new(1, 3, &[2]);
-        let mut with = Verifier::new(key.clone(), &cfg).expect("verifier");
-        let mut without = Verifier::new(key.clone(), &cfg).expect("verifier");
-        let d: Vec<Vec<u8>> = (0..4)
-            .map(|t| sealed(&mut memo, &mut sealer, 1_000 * t))
-            .collect();
-        let mut bad = d[2].clone();
-        bad[SEQ_BYTE] ^= 0x10;
-        // d0 is forgotten (verified in full, accepted), d3 twice (a replay), a corrupted
-        // copy of d2 (its MAC is computed and fails), then d2 and d1 late.
-        let order = [&d[0], &d[3], &d[3], &bad, &d[2], &d[1]];
-        let mut answers = Vec::new();
-        for (i, datagram) in order.into_iter().enumerate() {
-            let now = 10_000 + i as u64;
-            let a = with.verify_with(now, datagram, &memo);
-            assert_eq!(a, without.verify(now, datagram), "datagram {i}");
-            answers.push(a.map(|_| ()));
-        }
-        assert_eq!(
-            answers,
-            [
-                Ok(()),
-                Ok(()),
-                Err(Reject::Replayed { seq: 4 }),
-                Err(Reject::BadMac),
-                Ok(()),
-                Ok(())
-            ]
-        );
-    }
-
-    /// A byte inside the header's sequence number.
-    const SEQ_BYTE: usize = 20;
 }

@@ -11,6 +11,12 @@
 //!
 //! Every float must be finite: encode refuses and decode rejects NaN or infinity, so a
 //! controller never receives a NaN set point from the wire.
+//!
+//! This module holds the types and their bincode form (derived, or written out beside the type
+//! for wire enums, flag sets and [`Message`]) and nothing else: it depends only on
+//! [`bounded`](crate::bounded). The bincode configuration, payload encode and decode, and the
+//! rules a payload must satisfy beyond its layout (finite floats, consistent fields) are
+//! [`payload`](crate::payload)'s.
 
 use crate::bounded::BoundedList;
 use bincode::de::Decoder;
@@ -568,155 +574,8 @@ pub struct Telemetry {
     pub values: BoundedList<f64, MAX_TELEMETRY_VALUES>,
 }
 
-/// Finiteness check of every float in a payload; returns the first offending field.
-pub(crate) trait Finite {
-    fn non_finite(&self) -> Option<&'static str>;
-}
-
-fn check(name: &'static str, values: &[f32]) -> Option<&'static str> {
-    values.iter().any(|v| !v.is_finite()).then_some(name)
-}
-
-impl Finite for Pose2 {
-    fn non_finite(&self) -> Option<&'static str> {
-        check("pose", &[self.x, self.y, self.theta])
-    }
-}
-impl Finite for Twist2 {
-    fn non_finite(&self) -> Option<&'static str> {
-        check("twist", &[self.vx, self.vy, self.omega])
-    }
-}
-impl Finite for Wrench {
-    fn non_finite(&self) -> Option<&'static str> {
-        check("wrench", &[self.fx, self.fy, self.mz])
-    }
-}
-impl Finite for ArmPose {
-    fn non_finite(&self) -> Option<&'static str> {
-        check("arm pose", &[self.x_a, self.y_a, self.theta_a])
-    }
-}
-impl Finite for Stiffness {
-    fn non_finite(&self) -> Option<&'static str> {
-        check("stiffness", self.k.as_flattened())
-    }
-}
-
-impl Finite for Plan {
-    fn non_finite(&self) -> Option<&'static str> {
-        self.samples
-            .as_slice()
-            .iter()
-            .find_map(|s| s.pose.non_finite().or(s.twist.non_finite()))
-            .map(|_| "Plan.samples")
-    }
-}
-impl Finite for Task {
-    fn non_finite(&self) -> Option<&'static str> {
-        self.members.as_slice().iter().find_map(|m| {
-            m.formation
-                .non_finite()
-                .map(|_| "Task.members.formation")
-                .or(m.preload.non_finite().map(|_| "Task.members.preload"))
-                .or(m.stiffness.non_finite().map(|_| "Task.members.stiffness"))
-                .or(m
-                    .force_setpoint
-                    .non_finite()
-                    .map(|_| "Task.members.force_setpoint"))
-        })
-    }
-}
-impl Finite for Status {
-    fn non_finite(&self) -> Option<&'static str> {
-        (self.pose.non_finite().map(|_| "Status.pose"))
-            .or(self.twist.non_finite().map(|_| "Status.twist"))
-            .or(self.arm.non_finite().map(|_| "Status.arm"))
-            .or(self.wrench.non_finite().map(|_| "Status.wrench"))
-    }
-}
-impl Finite for Handover {
-    fn non_finite(&self) -> Option<&'static str> {
-        match self {
-            Handover::Request { obstacle, .. } => {
-                check("Handover.obstacle", &[obstacle.x, obstacle.y])
-            }
-            Handover::Grant { .. } | Handover::Confirm { .. } => None,
-        }
-    }
-}
-impl Finite for Stop {
-    fn non_finite(&self) -> Option<&'static str> {
-        None
-    }
-}
-impl Finite for Join {
-    fn non_finite(&self) -> Option<&'static str> {
-        None
-    }
-}
-impl Finite for Leave {
-    fn non_finite(&self) -> Option<&'static str> {
-        None
-    }
-}
-impl Finite for DriveCmd {
-    fn non_finite(&self) -> Option<&'static str> {
-        self.twist.non_finite().map(|_| "DriveCmd.twist")
-    }
-}
-impl Finite for Odometry {
-    fn non_finite(&self) -> Option<&'static str> {
-        (self.pose.non_finite().map(|_| "Odometry.pose"))
-            .or(self.twist.non_finite().map(|_| "Odometry.twist"))
-    }
-}
-impl Finite for RangeScan {
-    fn non_finite(&self) -> Option<&'static str> {
-        check(
-            "RangeScan.angles",
-            &[self.angle_min, self.angle_step, self.range_max],
-        )
-        .or(check("RangeScan.ranges", self.ranges.as_slice()))
-    }
-}
-impl Finite for ArmCmd {
-    fn non_finite(&self) -> Option<&'static str> {
-        check("ArmCmd.positions", &self.positions)
-    }
-}
-impl Finite for ArmSensors {
-    fn non_finite(&self) -> Option<&'static str> {
-        check("ArmSensors.positions", &self.positions)
-            .or(check("ArmSensors.deflections", &self.deflections))
-    }
-}
-impl Finite for ArmState {
-    fn non_finite(&self) -> Option<&'static str> {
-        (self.pose.non_finite().map(|_| "ArmState.pose"))
-            .or(self.wrench.non_finite().map(|_| "ArmState.wrench"))
-    }
-}
-impl Finite for ArmSetpoint {
-    fn non_finite(&self) -> Option<&'static str> {
-        (self.x0.non_finite().map(|_| "ArmSetpoint.x0"))
-            .or(self.stiffness.non_finite().map(|_| "ArmSetpoint.stiffness"))
-            .or(self.preload.non_finite().map(|_| "ArmSetpoint.preload"))
-            .or(self.force.non_finite().map(|_| "ArmSetpoint.force"))
-    }
-}
-impl Finite for Telemetry {
-    fn non_finite(&self) -> Option<&'static str> {
-        self.values
-            .as_slice()
-            .iter()
-            .any(|v| !v.is_finite())
-            .then_some("Telemetry.values")
-    }
-}
-
-/// Defines [`Kind`], [`Message`] and the per-kind dispatch in one place so they cannot
-/// drift apart.
+/// Defines [`Kind`], [`Message`] and the per-kind dispatch of its bincode form in one place so
+/// they cannot drift apart.
 macro_rules! messages {
     ($($(#[$doc:meta])* $kind:ident = $val:expr),+ $(,)?) => {
         wire_enum! {
@@ -735,24 +594,22 @@ macro_rules! messages {
             pub fn kind(&self) -> Kind {
                 match self { $(Message::$kind(_) => Kind::$kind),+ }
             }
+        }
 
-            pub(crate) fn encode_payload(&self, out: &mut [u8]) -> Result<usize, EncodeError> {
-                match self {
-                    $(Message::$kind(m) => bincode::encode_into_slice(m, out, crate::codec::CONFIG)),+
-                }
+        /// Writes the payload of the message it holds (no tag: the kind travels in the
+        /// header), so `encode` and `Decode<Kind>` are each other's inverse.
+        impl Encode for Message {
+            fn encode<E: Encoder>(&self, encoder: &mut E) -> Result<(), EncodeError> {
+                match self { $(Message::$kind(m) => m.encode(encoder)),+ }
             }
+        }
 
-            pub(crate) fn decode_payload(kind: Kind, bytes: &[u8]) -> Result<(Message, usize), DecodeError> {
-                match kind {
-                    $(Kind::$kind => {
-                        let (m, n) = bincode::decode_from_slice::<$kind, _>(bytes, crate::codec::CONFIG)?;
-                        Ok((Message::$kind(m), n))
-                    }),+
+        /// Reads the payload of the kind given as the decoder's context (the header's kind).
+        impl Decode<Kind> for Message {
+            fn decode<D: Decoder<Context = Kind>>(decoder: &mut D) -> Result<Self, DecodeError> {
+                match *decoder.context() {
+                    $(Kind::$kind => $kind::decode(decoder).map(Message::$kind)),+
                 }
-            }
-
-            pub(crate) fn non_finite(&self) -> Option<&'static str> {
-                match self { $(Message::$kind(m) => m.non_finite()),+ }
             }
         }
 

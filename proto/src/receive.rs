@@ -1,6 +1,7 @@
 //! The receiving side without IO: [`Verifier`] (team, MAC, roster, destination, incarnation,
-//! epoch, sequence window, age; per-sender counters), [`LatestStore`] (newest message per
-//! (sender, kind)) and [`Inbox`], which combines them.
+//! epoch, sequence window, age; per-sender counters). Each accepted datagram says how it
+//! relates to its sender's sequence ([`Order`]): a consumer that keeps the newest value per
+//! sender must drop an [`Order::Reordered`] one, which is older than a value it already had.
 //!
 //! Order of checks, and why: framing first (cheap, no key); team before MAC so another
 //! team's traffic is an addressing error rather than "bad MAC"; MAC before anything that
@@ -29,18 +30,18 @@
 //!
 //! # Epochs
 //! The verifier tracks the newest leadership epoch seen on epoch-bound kinds
-//! ([`Kind::epoch_bound`]) and refuses those kinds from older epochs (`StaleEpoch`). All
-//! authenticated members are trusted to raise it; the window is per sender incarnation, not per
-//! epoch, because a sender's sequence counter keeps running across handovers. A
-//! `Handover::Grant`'s `new_epoch` is not applied here: the robot daemon decides when it acts
-//! on a grant and then calls [`Verifier::set_epoch`] and `Sealer::set_epoch`.
+//! ([`Kind::epoch_bound`](crate::Kind::epoch_bound)) and refuses those kinds from older epochs
+//! (`StaleEpoch`). All authenticated members are trusted to raise it; the window is per sender
+//! incarnation, not per epoch, because a sender's sequence counter keeps running across
+//! handovers. A `Handover::Grant`'s `new_epoch` is not applied here: the robot daemon decides
+//! when it acts on a grant and then calls [`Verifier::set_epoch`] and `Sealer::set_epoch`.
 
 use crate::clock::OffsetEstimator;
 use crate::codec;
 use crate::header::{BROADCAST, Header};
 use crate::key::TeamKey;
 use crate::memo::SealedMemo;
-use crate::message::{Kind, Message};
+use crate::message::Message;
 use crate::reject::{Reject, RejectCounts, RejectReason};
 use crate::window::{SeqCheck, SeqWindow};
 
@@ -142,6 +143,15 @@ pub struct Accepted {
     pub sent_local_ns: u64,
     /// Sequence relation.
     pub order: Order,
+}
+
+impl Accepted {
+    /// Whether this is the sender's newest datagram so far: only such a datagram may replace a
+    /// latest value (odometry, sensors, a command); an older one that arrived late must not.
+    /// Events (a Stop, a handover) count even when late: their receiver decides.
+    pub fn is_newest(&self) -> bool {
+        !matches!(self.order, Order::Reordered)
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -427,108 +437,56 @@ impl Verifier {
     }
 }
 
-/// The newest message of one (sender, kind).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Latest {
-    /// Its header.
-    pub header: Header,
-    /// The message.
-    pub message: Message,
-    /// Local receive time, ns.
-    pub received_ns: u64,
-    /// Send time in local time (offset estimate applied), ns.
-    pub sent_local_ns: u64,
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::message::Leave;
+    use crate::seal::Sealer;
 
-impl Latest {
-    /// Age at local time `now_ns`: time since it was sent, above the minimum one-way delay
-    /// (see [`clock`](crate::clock) for why the minimum delay cannot be known).
-    pub fn age_ns(&self, now_ns: u64) -> u64 {
-        now_ns.saturating_sub(self.sent_local_ns)
-    }
-}
+    /// A byte inside the header's sequence number.
+    const SEQ_BYTE: usize = 20;
 
-/// Newest message per (sender, kind). An older datagram (lower incarnation, or same
-/// incarnation and lower sequence number) never replaces a newer one.
-#[derive(Clone, Debug, Default)]
-pub struct LatestStore {
-    entries: Vec<Latest>,
-}
-
-impl LatestStore {
-    /// An empty store.
-    pub fn new() -> Self {
-        Self::default()
+    fn sealed(memo: &mut SealedMemo, sealer: &mut Sealer, t: u64) -> Vec<u8> {
+        let mut buf = [0u8; crate::header::MAX_DATAGRAM];
+        let n = memo
+            .seal(sealer, t, BROADCAST, &Leave { member: 2 }.into(), &mut buf)
+            .expect("seal");
+        buf[..n].to_vec()
     }
 
-    /// Stores `a` if it is newer than what is held for its (sender, kind); returns whether it
-    /// was stored.
-    pub fn offer(&mut self, a: &Accepted) -> bool {
-        let env = a.header.envelope;
-        let latest = Latest {
-            header: a.header,
-            message: a.message,
-            received_ns: a.received_ns,
-            sent_local_ns: a.sent_local_ns,
-        };
-        let key = (env.sender, a.header.kind);
-        match self
-            .entries
-            .iter_mut()
-            .find(|e| (e.header.envelope.sender, e.header.kind) == key)
-        {
-            Some(e) => {
-                let held = e.header.envelope;
-                if (env.incarnation, env.seq) > (held.incarnation, held.seq) {
-                    *e = latest;
-                    true
-                } else {
-                    false
-                }
-            }
-            None => {
-                self.entries.push(latest);
-                true
-            }
+    #[test]
+    fn a_verifier_with_the_memo_answers_as_one_without() {
+        let key = TeamKey::from_bytes([7; 32]);
+        let mut memo = SealedMemo::new(&key, 2);
+        let mut sealer = Sealer::new(key.clone(), 1, 2, 1);
+        let cfg = VerifierConfig::new(1, 3, &[2]);
+        let mut with = Verifier::new(key.clone(), &cfg).expect("verifier");
+        let mut without = Verifier::new(key.clone(), &cfg).expect("verifier");
+        let d: Vec<Vec<u8>> = (0..4)
+            .map(|t| sealed(&mut memo, &mut sealer, 1_000 * t))
+            .collect();
+        let mut bad = d[2].clone();
+        bad[SEQ_BYTE] ^= 0x10;
+        // d0 is forgotten (verified in full, accepted), d3 twice (a replay), a corrupted
+        // copy of d2 (its MAC is computed and fails), then d2 and d1 late.
+        let order = [&d[0], &d[3], &d[3], &bad, &d[2], &d[1]];
+        let mut answers = Vec::new();
+        for (i, datagram) in order.into_iter().enumerate() {
+            let now = 10_000 + i as u64;
+            let a = with.verify_with(now, datagram, &memo);
+            assert_eq!(a, without.verify(now, datagram), "datagram {i}");
+            answers.push(a.map(|_| ()));
         }
-    }
-
-    /// The newest `kind` from `sender`.
-    pub fn get(&self, sender: u16, kind: Kind) -> Option<&Latest> {
-        self.entries
-            .iter()
-            .find(|e| e.header.envelope.sender == sender && e.header.kind == kind)
-    }
-
-    /// Every stored entry.
-    pub fn iter(&self) -> impl Iterator<Item = &Latest> + '_ {
-        self.entries.iter()
-    }
-}
-
-/// [`Verifier`] + [`LatestStore`]: what a subscriber does with each datagram, without IO.
-#[derive(Clone, Debug)]
-pub struct Inbox {
-    /// The verifier (counters live here).
-    pub verifier: Verifier,
-    /// Newest values.
-    pub latest: LatestStore,
-}
-
-impl Inbox {
-    /// An inbox around `verifier`.
-    pub fn new(verifier: Verifier) -> Self {
-        Self {
-            verifier,
-            latest: LatestStore::new(),
-        }
-    }
-
-    /// Verifies `datagram` received at `now_ns` and stores it if it is the newest of its
-    /// (sender, kind).
-    pub fn handle(&mut self, now_ns: u64, datagram: &[u8]) -> Result<Accepted, Reject> {
-        let a = self.verifier.verify(now_ns, datagram)?;
-        self.latest.offer(&a);
-        Ok(a)
+        assert_eq!(
+            answers,
+            [
+                Ok(()),
+                Ok(()),
+                Err(Reject::Replayed { seq: 4 }),
+                Err(Reject::BadMac),
+                Ok(()),
+                Ok(())
+            ]
+        );
     }
 }

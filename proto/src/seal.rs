@@ -1,9 +1,10 @@
 //! `Sealer`: the sending side's per-datagram state (sequence counter, epoch, incarnation).
 
-use crate::codec::{EncodeError, encode};
+use crate::codec::encode;
 use crate::header::Envelope;
 use crate::key::TeamKey;
 use crate::message::Message;
+use crate::payload::EncodeError;
 
 /// Stamps and seals outgoing messages of one sender: every successful [`seal`](Self::seal)
 /// uses the next sequence number (starting at 1 in each incarnation), the current epoch and

@@ -15,7 +15,10 @@ fn key() -> TeamKey {
 }
 
 struct Rig {
-    inbox: Inbox,
+    verifier: Verifier,
+    /// Newest Status accepted per sender, as a latest-value consumer keeps it: a datagram the
+    /// verifier marks `Order::Reordered` is older and does not replace it.
+    newest: [Option<Accepted>; 2],
     senders: [Sealer; 2],
     /// Sender-clock time of sender 1 (sender 2 is the same instant on its own clock).
     t: u64,
@@ -26,7 +29,8 @@ impl Rig {
     fn new() -> Self {
         let v = Verifier::new(key(), &VerifierConfig::new(TEAM, ME, &[1, 2])).unwrap();
         Rig {
-            inbox: Inbox::new(v),
+            verifier: v,
+            newest: [None; 2],
             senders: [
                 Sealer::new(key(), TEAM, 1, 1),
                 Sealer::new(key(), TEAM, 2, 1),
@@ -63,7 +67,20 @@ impl Rig {
     }
 
     fn feed(&mut self, at: u64, d: &[u8]) -> Result<Accepted, Reject> {
-        self.inbox.handle(at, d)
+        let r = self.verifier.verify(at, d);
+        if let Ok(a) = &r
+            && a.header.kind == Kind::Status
+            && a.order != Order::Reordered
+        {
+            self.newest[usize::from(a.header.envelope.sender) - 1] = Some(*a);
+        }
+        r
+    }
+
+    fn newest(&self, id: u16) -> &Accepted {
+        self.newest[usize::from(id) - 1]
+            .as_ref()
+            .expect("a Status accepted")
     }
 
     /// One period of valid traffic from both senders; every datagram must be accepted.
@@ -79,7 +96,7 @@ impl Rig {
     }
 
     fn stats(&self, id: u16) -> SenderStats {
-        *self.inbox.verifier.stats(id).unwrap()
+        *self.verifier.stats(id).unwrap()
     }
 
     /// The valid stream went through untouched: all accepted, no loss, no reorder.
@@ -88,7 +105,7 @@ impl Rig {
             let s = self.stats(who as u16 + 1);
             assert_eq!(s.received, self.accepted[who], "sender {}", who + 1);
             assert_eq!(s.lost, lost, "sender {}", who + 1);
-            let latest = self.inbox.latest.get(who as u16 + 1, Kind::Status).unwrap();
+            let latest = self.newest(who as u16 + 1);
             assert_eq!(latest.header.envelope.seq, self.senders[who].next_seq() - 1);
         }
     }
@@ -114,7 +131,7 @@ fn corruption_is_detected_as_bad_mac() {
     for _ in 0..10 {
         r.period();
     }
-    let u = r.inbox.verifier.unattributed();
+    let u = r.verifier.unattributed();
     assert_eq!(u.get(RejectReason::BadMac), 2);
     assert_eq!(u.get(RejectReason::BadLength), 1);
     // The corrupted datagrams consumed sequence numbers that were never received: lost.
@@ -157,7 +174,7 @@ fn incorrect_sequence_is_accepted_counted_and_never_replaces_newer() {
     let b = r.feed(at + MS, &early).unwrap();
     assert_eq!(b.order, Order::Reordered);
     r.accepted[0] += 2;
-    let held = r.inbox.latest.get(1, Kind::Status).unwrap();
+    let held = r.newest(1);
     assert_eq!(
         held.message, a.message,
         "older datagram replaced the newer value"
@@ -230,14 +247,8 @@ fn unacceptable_delay_is_refused_as_too_old() {
     assert_eq!(r.stats(1).rejected.get(RejectReason::TooOld), 1);
     r.assert_clean_stream([1, 0]);
     // The offset estimates reflect each sender's own clock.
-    assert_eq!(
-        r.inbox.verifier.offset_ns(1),
-        Some((OFFSETS[0] + DELAY) as i64)
-    );
-    assert_eq!(
-        r.inbox.verifier.offset_ns(2),
-        Some((OFFSETS[1] + DELAY) as i64)
-    );
+    assert_eq!(r.verifier.offset_ns(1), Some((OFFSETS[0] + DELAY) as i64));
+    assert_eq!(r.verifier.offset_ns(2), Some((OFFSETS[1] + DELAY) as i64));
 }
 
 #[test]
@@ -290,13 +301,10 @@ fn insertion_from_a_sender_outside_the_roster_is_refused() {
         r.period();
     }
     assert_eq!(
-        r.inbox
-            .verifier
-            .unattributed()
-            .get(RejectReason::UnknownSender),
+        r.verifier.unattributed().get(RejectReason::UnknownSender),
         1
     );
-    assert!(r.inbox.verifier.stats(5).is_none());
+    assert!(r.verifier.stats(5).is_none());
     r.assert_clean_stream([0, 0]);
 }
 
@@ -323,7 +331,7 @@ fn masquerade_with_a_wrong_key_or_a_foreign_id_is_refused() {
     r.assert_clean_stream([0, 0]);
     // Nothing was charged to member 1, whose name the forger used.
     assert_eq!(r.stats(1).rejected.total(), 0);
-    assert_eq!(r.inbox.verifier.unattributed().get(RejectReason::BadMac), 1);
+    assert_eq!(r.verifier.unattributed().get(RejectReason::BadMac), 1);
 }
 
 #[test]
@@ -359,10 +367,7 @@ fn addressing_errors_wrong_team_and_wrong_destination_are_refused() {
     for _ in 0..5 {
         r.period();
     }
-    assert_eq!(
-        r.inbox.verifier.unattributed().get(RejectReason::WrongTeam),
-        1
-    );
+    assert_eq!(r.verifier.unattributed().get(RejectReason::WrongTeam), 1);
     assert_eq!(r.stats(2).rejected.get(RejectReason::WrongDestination), 1);
     // The misaddressed datagram is "lost" to us: its sequence number never arrived.
     r.assert_clean_stream([0, 1]);
@@ -409,7 +414,7 @@ fn restart_opens_a_new_window_without_a_replay_hole() {
     }
     let s = r.stats(1);
     assert_eq!(s.rejected.get(RejectReason::OldIncarnation), 4);
-    let latest = r.inbox.latest.get(1, Kind::Status).unwrap();
+    let latest = r.newest(1);
     assert_eq!(latest.header.envelope.incarnation, 2);
     assert_eq!(latest.header.envelope.seq, 6);
 }
@@ -431,7 +436,7 @@ fn stale_epoch_refuses_a_deposed_leaders_plan_but_not_its_stop() {
         .seal(r.sender_time(1), 0, &plan, &mut buf)
         .unwrap();
     assert!(r.feed(r.arrival(1), &buf[..n]).is_ok());
-    assert_eq!(r.inbox.verifier.epoch(), 1);
+    assert_eq!(r.verifier.epoch(), 1);
     // Sender 1 still believes in epoch 0.
     let n = r.senders[0]
         .seal(r.sender_time(0), 0, &plan, &mut buf)

@@ -1,13 +1,11 @@
-//! Real sockets on 127.0.0.1: two publishers at 200 Hz (thread and tokio runners) and one
+//! Real sockets on 127.0.0.1: two publisher threads at 200 Hz and one
 //! subscriber exchange 1 200 datagrams with exact counters; a forged and a replayed datagram
 //! injected into the stream are refused and counted. Outcomes only, no timing assertions.
 
-use palanquin_proto::link::{
-    AsyncSubscriber, Event, Publisher, PublisherCore, SendPolicy, SocketBuilder, Subscriber,
-};
+use palanquin_proto::link::{Event, SocketBuilder, Subscriber};
 use palanquin_proto::loopback::{self, LoopbackConfig, PUBLISHER_IDS};
 use palanquin_proto::*;
-use std::sync::Arc;
+use palanquin_rt::capability::{Capability, skip};
 use std::time::Duration;
 
 #[test]
@@ -20,8 +18,8 @@ fn two_publishers_at_200_hz_exact_counters_forged_and_replayed_rejected() {
     let table = report.table();
     assert!(report.complete, "run did not complete:\n{table}");
     assert!(report.injected, "{table}");
-    for (id, runner, s) in &report.publishers {
-        assert_eq!(s.sealed, n, "publisher {id} ({runner})\n{table}");
+    for (id, s) in &report.publishers {
+        assert_eq!(s.sealed, n, "publisher {id}\n{table}");
         assert_eq!(s.send_errors, 0, "{table}");
         // Publisher 1 also feeds the tap.
         let peers = if *id == PUBLISHER_IDS[0] { 2 } else { 1 };
@@ -45,60 +43,17 @@ fn two_publishers_at_200_hz_exact_counters_forged_and_replayed_rejected() {
 }
 
 #[test]
-fn async_subscriber_receives_from_a_thread_publisher() {
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap();
-    rt.block_on(async {
-        let key = TeamKey::from_bytes([3; 32]);
-        let rx = SocketBuilder::new("127.0.0.1:0".parse().unwrap())
-            .recv_buffer(1 << 20)
-            .build_tokio()
-            .unwrap();
-        let addr = rx.local_addr().unwrap();
-        let v = Verifier::new(key.clone(), &VerifierConfig::new(5, 2, &[1])).unwrap();
-        let mut sub = AsyncSubscriber::new(rx, v, MonotonicClock::new());
-        let tx = SocketBuilder::new("127.0.0.1:0".parse().unwrap())
-            .build_std()
-            .unwrap();
-        let core = PublisherCore::new(
-            Sealer::new(key, 5, 1, 1),
-            SendPolicy::RepeatLatest,
-            None,
-            Some(50),
-        );
-        let p =
-            Publisher::spawn_thread(tx, vec![addr], 500.0, core, Arc::new(MonotonicClock::new()))
-                .unwrap();
-        p.set(Leave { member: 1 });
-        let mut got = 0;
-        while got < 50 {
-            let ev = tokio::time::timeout(Duration::from_secs(30), sub.recv())
-                .await
-                .expect("datagrams stopped arriving")
-                .unwrap();
-            assert!(matches!(ev, Event::Accepted { .. }), "{ev:?}");
-            got += 1;
-        }
-        let s = sub.stats(1).unwrap();
-        assert_eq!((s.received, s.lost, s.duplicated()), (50, 0, 0));
-        let latest = sub.latest(1, Kind::Leave).unwrap();
-        assert_eq!(latest.header.envelope.seq, 50);
-        assert_eq!(latest.message, Leave { member: 1 }.into());
-        assert!(latest.age_ns(sub.now_ns()) < 60_000_000_000);
-        assert_eq!(p.stop().sealed, 50);
-    });
-}
-
-#[test]
 fn ipv6_loopback_subscriber_accepts_and_counts() {
     let b = SocketBuilder::new("[::1]:0".parse().unwrap())
         .dscp(palanquin_proto::link::DSCP_EF)
         .read_timeout(Some(Duration::from_secs(10)));
-    let (Ok(rx), Ok(tx)) = (b.build_std(), b.build_std()) else {
-        eprintln!("skipping: no IPv6 loopback here");
-        return;
+    let (rx, tx) = match (b.build_std(), b.build_std()) {
+        (Ok(rx), Ok(tx)) => (rx, tx),
+        (rx, tx) => {
+            let why = rx.err().or(tx.err()).map(|e| e.to_string());
+            skip(Capability::Ipv6Loopback, why.unwrap_or_default());
+            return;
+        }
     };
     let key = TeamKey::from_bytes([6; 32]);
     let to = rx.local_addr().unwrap();

@@ -19,7 +19,9 @@ proptest! {
         let key = TeamKey::from_bytes([8; 32]);
         let mut cfg = VerifierConfig::new(1, 9, &[2]);
         cfg.max_age_ns = None;
-        let mut inbox = Inbox::new(Verifier::new(key.clone(), &cfg).unwrap());
+        let mut verifier = Verifier::new(key.clone(), &cfg).unwrap();
+        // What a latest-value consumer holds: the newest accepted that is not `Reordered`.
+        let mut newest = None;
         let msg: Message = Leave { member: 2 }.into();
 
         let mut accepted = BTreeSet::new();
@@ -32,7 +34,10 @@ proptest! {
             };
             let mut buf = [0u8; MAX_DATAGRAM];
             let n = encode(&env, &msg, &key, &mut buf).unwrap();
-            let got = inbox.handle(i as u64, &buf[..n]);
+            let got = verifier.verify(i as u64, &buf[..n]);
+            if let Ok(a) = &got && a.order != Order::Reordered {
+                newest = Some(a.header.envelope.seq);
+            }
             // Model.
             // Below the window nothing can be judged, seen or not: that check comes first.
             let expect = if highest.is_some_and(|h| h >= seq + 128) {
@@ -55,13 +60,13 @@ proptest! {
         }
         let h = highest.unwrap();
         let lost = (first + 1..=h).filter(|s| !accepted.contains(s)).count() as u64;
-        let s = *inbox.verifier.stats(2).unwrap();
+        let s = *verifier.stats(2).unwrap();
         prop_assert_eq!(s.received, accepted.len() as u64);
         prop_assert_eq!(s.duplicated(), dups);
         prop_assert_eq!(s.rejected.get(RejectReason::OutsideWindow), outside);
         prop_assert_eq!(s.reordered, reordered);
         prop_assert_eq!(s.lost, lost);
-        // Latest-value store holds the highest sequence number accepted.
-        prop_assert_eq!(inbox.latest.get(2, Kind::Leave).unwrap().header.envelope.seq, h);
+        // Dropping what the verifier marks reordered keeps the highest sequence number accepted.
+        prop_assert_eq!(newest, Some(h));
     }
 }

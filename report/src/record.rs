@@ -1,4 +1,4 @@
-//! What a run records: the data model shared by `sim` (and later `run`) and the report writer.
+//! What a run records: the data model shared by `sim`, `run` and the report writer.
 //!
 //! A [`RunRecord`] holds the scenario's identity, the metrics ([`Summary`]), fixed-rate time
 //! series per robot and for the object, the planned paths, the obstacles, and the events

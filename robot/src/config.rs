@@ -19,10 +19,7 @@ use palanquin_follower::FollowerConfig;
 use palanquin_formation::member::Offset;
 use palanquin_formation::obstacle::Obstacle;
 use palanquin_formation::pose::Pose2;
-use palanquin_leader::path::TurnSpec;
 use palanquin_leader::planner::PlannerConfig;
-use palanquin_leader::profile::Limits;
-use palanquin_leader::route::FootCircle;
 use palanquin_proto::message as m;
 use serde::{Deserialize, Serialize};
 use std::net::SocketAddr;
@@ -135,7 +132,7 @@ pub struct RobotSettings {
     /// Odometry feedback gain while leading, 1/s.
     pub leader_odom_kp: f64,
     /// The planner (used while leading).
-    pub planner: PlannerFile,
+    pub planner: PlannerConfig,
     /// Obstacle detection.
     #[serde(default)]
     pub detect: DetectConfig,
@@ -147,38 +144,6 @@ pub struct RobotSettings {
     pub event_repeats: u32,
     /// A grant not confirmed within this is re-sent, ns.
     pub grant_retry_ns: u64,
-}
-
-/// [`PlannerConfig`] in a file.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PlannerFile {
-    /// Corner rounding.
-    pub turn: TurnSpec,
-    /// Tightest turn radius, m.
-    pub min_radius: f64,
-    /// Speed limits.
-    pub limits: Limits,
-    /// Footprint circles `{ center = [x, y], radius }` in the formation frame, m.
-    pub footprint: Vec<FootFile>,
-    /// Required clearance, m.
-    pub clearance: f64,
-    /// Splice lead, ns.
-    pub splice_lead_ns: u64,
-    /// Plan sample spacing, ns.
-    pub spacing_ns: u64,
-    /// Samples per horizon.
-    pub samples: usize,
-}
-
-/// A footprint circle.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FootFile {
-    /// Centre, formation frame, m.
-    pub center: [f64; 2],
-    /// Radius, m.
-    pub radius: f64,
 }
 
 /// [`Mission`] in a file.
@@ -429,56 +394,12 @@ impl MissionFile {
     }
 }
 
-impl From<&PlannerConfig> for PlannerFile {
-    fn from(p: &PlannerConfig) -> Self {
-        PlannerFile {
-            turn: p.turn,
-            min_radius: p.min_radius,
-            limits: p.limits.clone(),
-            footprint: p
-                .footprint
-                .iter()
-                .map(|c| FootFile {
-                    center: c.center,
-                    radius: c.radius,
-                })
-                .collect(),
-            clearance: p.clearance,
-            splice_lead_ns: p.splice_lead_ns,
-            spacing_ns: p.spacing_ns,
-            samples: p.samples,
-        }
-    }
-}
-
-impl From<&PlannerFile> for PlannerConfig {
-    fn from(p: &PlannerFile) -> Self {
-        PlannerConfig {
-            turn: p.turn,
-            min_radius: p.min_radius,
-            limits: p.limits.clone(),
-            footprint: p
-                .footprint
-                .iter()
-                .map(|c| FootCircle {
-                    center: c.center,
-                    radius: c.radius,
-                })
-                .collect(),
-            clearance: p.clearance,
-            splice_lead_ns: p.splice_lead_ns,
-            spacing_ns: p.spacing_ns,
-            samples: p.samples,
-        }
-    }
-}
-
 impl From<&RobotConfig> for RobotSettings {
     fn from(c: &RobotConfig) -> Self {
         RobotSettings {
             follower: c.follower.clone(),
             leader_odom_kp: c.leader_odom_kp,
-            planner: (&c.planner).into(),
+            planner: c.planner.clone(),
             detect: c.detect,
             peer_timeout_ns: c.peer_timeout_ns,
             start_delay_ns: c.start_delay_ns,
@@ -520,7 +441,7 @@ impl RobotdConfig {
             id: self.id,
             follower: r.follower.clone(),
             leader_odom_kp: r.leader_odom_kp,
-            planner: (&r.planner).into(),
+            planner: r.planner.clone(),
             detect: r.detect,
             peer_timeout_ns: r.peer_timeout_ns,
             start_delay_ns: r.start_delay_ns,
@@ -702,7 +623,9 @@ mod tests {
     use super::*;
     use palanquin_follower::{DiffReference, PlatformKind};
     use palanquin_formation::drive::LookAhead;
-    use palanquin_leader::profile::MemberLimits;
+    use palanquin_leader::path::TurnSpec;
+    use palanquin_leader::profile::{Limits, MemberLimits};
+    use palanquin_leader::route::FootCircle;
 
     fn sample() -> (RobotConfig, Mission) {
         let sp = m::ArmSetpoint {

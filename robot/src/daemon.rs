@@ -176,6 +176,10 @@ pub fn run(
         palanquin_rt::io_thread_setup("robotd", "rx-hw", &rt),
         move |_, a| {
             let from = a.header.envelope.sender;
+            if !a.is_newest() {
+                // Latest values only: a late, older sample must not replace a newer one.
+                return;
+            }
             match a.message {
                 m::Message::Odometry(o) if from == PLANT_ID => {
                     odo_w.publish(o, a.received_ns);

@@ -11,7 +11,7 @@ use palanquin_formation::member::Offset;
 use palanquin_formation::pose::{Pose2, rotate};
 use palanquin_leader::route::FootCircle;
 use palanquin_proto::message::{self as m};
-use palanquin_proto::receive::{Inbox, Verifier, VerifierConfig};
+use palanquin_proto::receive::{Verifier, VerifierConfig};
 use palanquin_proto::{Sealer, TeamKey};
 use palanquin_robot::config::{BusConfig, MissionFile, PLANT_ID, Peer, PlantLink, RobotdConfig};
 use palanquin_robot::daemon::{self, Options, Sockets};
@@ -96,7 +96,7 @@ struct Platform {
     id: u16,
     socket: UdpSocket,
     robotd_hw: SocketAddr,
-    inbox: Inbox,
+    verifier: Verifier,
     sealer: Sealer,
     pose: Pose2,
     cmd: m::Twist2,
@@ -115,7 +115,7 @@ fn run_plant(mut platforms: Vec<Platform>, stop: Arc<AtomicBool>, poses: Arc<Mut
         let now_ns = t0.elapsed().as_nanos() as u64 + 1_000_000_000;
         for p in &mut platforms {
             while let Ok(n) = p.socket.recv(&mut buf) {
-                if let Ok(a) = p.inbox.handle(now_ns, &buf[..n])
+                if let Ok(a) = p.verifier.verify(now_ns, &buf[..n])
                     && let m::Message::DriveCmd(d) = a.message
                 {
                     p.cmd = d.twist;
@@ -207,9 +207,7 @@ fn team(
             id,
             socket,
             robotd_hw: hw[i],
-            inbox: Inbox::new(
-                Verifier::new(key.clone(), &VerifierConfig::new(1, PLANT_ID, &[id])).unwrap(),
-            ),
+            verifier: Verifier::new(key.clone(), &VerifierConfig::new(1, PLANT_ID, &[id])).unwrap(),
             sealer: Sealer::new(key.clone(), 1, PLANT_ID, 1),
             pose: starts[i],
             cmd: m::Twist2::default(),
@@ -374,9 +372,8 @@ fn a_shutdown_ends_a_robotd_that_has_no_team() {
 
 #[test]
 fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
-    let dir = std::env::temp_dir().join(format!("palanquin-roster-daemons-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = TempDir::new("palanquin-roster-daemons");
+    let dir = dir.path();
     TeamKey::write_new(dir.join("team.key"), &KEY).unwrap();
     let key = TeamKey::from_bytes(KEY);
     let bus: Vec<SocketAddr> = IDS.iter().map(|_| free_addr()).collect();
@@ -416,7 +413,11 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
         assert_eq!(seen("rx-bus", 19), Some(fifo(19)), "bus receiver");
         assert_eq!(seen("rx-hw", 19), Some(fifo(19)), "hardware receiver");
     } else {
-        eprintln!("robotd without --rt: SCHED_FIFO is not allowed here");
+        // The test goes on without --rt; the skip of that part is said (and refused in CI).
+        palanquin_rt::capability::skip(
+            palanquin_rt::capability::Capability::SchedFifo,
+            "the leader runs without --rt (run as root to test it)",
+        );
     }
     let (stop, poses, plant) = start_plant(platforms);
     let deadline = Instant::now() + Duration::from_secs(90);
@@ -454,5 +455,26 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
         "exit codes; summaries {summaries:#?}"
     );
     assert_two_tasks_and_a_join(&summaries, &poses);
-    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A folder removed on drop, also when the test fails.
+struct TempDir(std::path::PathBuf);
+
+impl TempDir {
+    fn new(tag: &str) -> Self {
+        let d = std::env::temp_dir().join(format!("{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        TempDir(d)
+    }
+
+    fn path(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }

@@ -133,7 +133,8 @@ fn main() -> anyhow::Result<()> {
         let _ = l.join();
     }
     let ours = stats
-        .map(|s| s.report())
+        .as_ref()
+        .map(TimingReport::from_stats)
         .ok_or_else(|| anyhow::anyhow!("no loop ran"))?;
     if let Some(e) = failure {
         println!("{}", TimingReport::table(&[&ours]));

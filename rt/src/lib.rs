@@ -17,9 +17,14 @@
 //!   from any thread without ever blocking the loop; summarised as a
 //!   serialisable [`TimingReport`] and compared against Debian's cyclictest
 //!   ([`cyclictest`]).
-//! - **Latest-value handoff** ([`mod@latest`]): a loop and the tokio side exchange
-//!   the newest value with its sequence number and age; no side blocks, nothing
+//! - **Latest-value handoff** ([`mod@latest`]): a loop and the daemon's other
+//!   threads (its socket receivers: std threads from palanquin-proto's
+//!   `link::endpoint`, raised by [`io_thread_setup`] under `--rt`) exchange the
+//!   newest value with its sequence number and age; no side blocks, nothing
 //!   queues.
+//! - **Test capabilities** ([`capability`]): a test that needs root, cyclictest,
+//!   SCHED_FIFO, IPv6 or network namespaces and finds none skips visibly, and
+//!   fails in CI.
 //!
 //! All `unsafe` code (the libc calls) lives in [`sys`].
 //!
@@ -28,10 +33,12 @@
 //! A 1 kHz loop reading the newest command from another thread:
 //!
 //! ```
-//! use palanquin_rt::{Control, LoopConfig, RtRequest, latest, monotonic_now_ns, spawn_loop};
+//! use palanquin_rt::{
+//!     Control, LoopConfig, RtRequest, TimingReport, latest, monotonic_now_ns, spawn_loop,
+//! };
 //!
 //! let (mut cmd_tx, mut cmd_rx) = latest::<[f64; 3]>();
-//! cmd_tx.publish([0.1, 0.0, 0.0], monotonic_now_ns()); // e.g. from a tokio task
+//! cmd_tx.publish([0.1, 0.0, 0.0], monotonic_now_ns()); // e.g. from a receiver thread
 //!
 //! // With `--rt` a daemon would use `.with_rt(RtRequest::fifo(80))`.
 //! let cfg = LoopConfig::new("example", 1_000_000).with_rt(RtRequest::default());
@@ -43,7 +50,7 @@
 //! eprintln!("{}", handle.rt_status()); // what was asked, what was got, why
 //! let summary = handle.join()?;
 //! assert_eq!(summary.stats.ticks, 10);
-//! println!("{}", summary.stats.report());
+//! println!("{}", TimingReport::from_stats(&summary.stats));
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
@@ -53,6 +60,7 @@ compile_error!(
      prctl(PR_SET_TIMERSLACK), SCHED_FIFO and mlockall"
 );
 
+pub mod capability;
 pub mod config;
 pub mod cyclictest;
 pub mod io_thread;

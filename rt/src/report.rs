@@ -4,6 +4,10 @@
 //! loops ([`TimingReport::from_stats`]) or from cyclictest
 //! ([`crate::cyclictest`]), so the two can be compared line by line
 //! ([`Comparison`]).
+//!
+//! Dependencies run one way: this module reads [`LoopStats`], and
+//! [`TimingReport::from_stats`] is the one conversion from it (the
+//! statistics know nothing of reports).
 
 use std::fmt::{self, Write as _};
 

@@ -7,8 +7,6 @@
 
 use hdrhistogram::Histogram;
 
-use crate::report::TimingReport;
-
 /// Highest value the time histograms resolve (60 s); larger samples are
 /// recorded at this value (their exact maximum is kept separately).
 pub const HISTOGRAM_MAX_NS: u64 = 60_000_000_000;
@@ -177,11 +175,6 @@ impl LoopStats {
     pub fn achieved_period_mean_ns(&self) -> Option<f64> {
         (self.woke_intervals > 0)
             .then(|| self.woke_interval_sum_ns as f64 / self.woke_intervals as f64)
-    }
-
-    /// The summary report of these statistics.
-    pub fn report(&self) -> TimingReport {
-        TimingReport::from_stats(self)
     }
 }
 

@@ -1,6 +1,7 @@
 //! Runs the real cyclictest for one second (when installed) and checks the
 //! report is complete and ordered. Outcomes only, no latency bounds.
 
+use palanquin_rt::capability::{Capability, skip};
 use palanquin_rt::{CyclictestConfig, CyclictestError, Source, run_cyclictest};
 
 #[test]
@@ -9,7 +10,7 @@ fn a_one_second_cyclictest_run_gives_a_complete_report() {
     let report = match run_cyclictest(&config) {
         Ok(r) => r,
         Err(e @ CyclictestError::NotInstalled { .. }) => {
-            eprintln!("SKIPPED: {e}");
+            skip(Capability::Cyclictest, e);
             return;
         }
         Err(e) => panic!("cyclictest failed: {e}"),

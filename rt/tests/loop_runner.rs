@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use palanquin_rt::{
     Control, ExitReason, Grant, LoopConfig, LoopError, Policy, RtRequest, SpawnError, Tick,
-    spawn_loop, sys,
+    TimingReport, spawn_loop, sys,
 };
 
 const PERIOD_NS: u64 = 1_000_000;
@@ -68,7 +68,7 @@ fn runs_n_ticks_on_the_grid_and_stops() {
     assert_eq!(summary.stats.missed, missed);
     assert_eq!(summary.stats.first_woke_ns, Some(ticks[0].woke_ns));
     assert_eq!(summary.stats.last_woke_ns, Some(ticks[59].woke_ns));
-    let report = summary.stats.report();
+    let report = TimingReport::from_stats(&summary.stats);
     assert_eq!(report.ticks, 60);
     assert_eq!(report.wake_latency.count, 60);
 }

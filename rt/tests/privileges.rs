@@ -9,6 +9,7 @@ use std::os::unix::fs::PermissionsExt;
 use std::os::unix::process::CommandExt;
 use std::process::Command;
 
+use palanquin_rt::capability::{Capability, skip};
 use palanquin_rt::{Control, Grant, LoopConfig, Policy, RtRequest, spawn_loop, sys};
 
 const CHILD_ENV: &str = "PALANQUIN_RT_UNPRIVILEGED_CHILD";
@@ -101,7 +102,10 @@ fn unprivileged_rt_request_reports_the_refusal_and_keeps_running() {
         Ok(o) => o,
         Err(e) => {
             // e.g. the temp dir is mounted noexec on this machine.
-            eprintln!("SKIPPED: cannot run {exe:?} as uid {NOBODY}: {e}");
+            skip(
+                Capability::Other("a copy of the test run as uid nobody from the temp dir"),
+                format!("cannot run {exe:?} as uid {NOBODY}: {e}"),
+            );
             return;
         }
     };

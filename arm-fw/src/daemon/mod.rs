@@ -96,7 +96,9 @@ pub fn run(
         stop.clone(),
         counters.clone(),
         palanquin_rt::io_thread_setup("arm-fw", "rx-arm-fw", &rt),
+        // Latest values only: a late, older sample must not replace a newer one.
         move |_, a| match a.message {
+            _ if !a.is_newest() => {}
             m::Message::ArmSensors(s) if a.header.envelope.sender == PLANT_ID => {
                 sensors_w.publish(s, a.received_ns);
             }

@@ -236,7 +236,10 @@ pub fn run(
             loco_counts.clone(),
             io_rt(&format!("rx-{}-loco", ports.name)),
             move |from, a| {
-                if let m::Message::DriveCmd(c) = a.message {
+                // Latest values only: a late, older command must not replace a newer one.
+                if let m::Message::DriveCmd(c) = a.message
+                    && a.is_newest()
+                {
                     drive_w.publish(c, a.received_ns);
                     from_w.publish(from, a.received_ns);
                 }
@@ -263,7 +266,9 @@ pub fn run(
                     c,
                     io_rt(&format!("rx-{}-arm", ports.name)),
                     move |from, a| {
-                        if let m::Message::ArmCmd(c) = a.message {
+                        if let m::Message::ArmCmd(c) = a.message
+                            && a.is_newest()
+                        {
                             cmd_w.publish(c, a.received_ns);
                             from_w.publish(from, a.received_ns);
                         }

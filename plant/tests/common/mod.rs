@@ -46,10 +46,9 @@ impl Rig {
             .robots
             .iter()
             .map(|r| match &r.effector {
-                EffectorConfig::ActiveArm(a) => Some(ArmController::new(
-                    (&a.geometry).into(),
-                    ArmControlConfig::default(),
-                )),
+                EffectorConfig::ActiveArm(a) => {
+                    Some(ArmController::new(a.geometry, ArmControlConfig::default()))
+                }
                 _ => None,
             })
             .collect();

@@ -1,12 +1,17 @@
-//! A daemon's socket side (std, no async runtime): one blocking receiver thread per bound port
-//! that verifies every datagram ([`Subscriber`]) and hands accepted ones to a callback (which
-//! publishes the newest value to the control loop's thread); a sender that seals and sends one
-//! datagram. The plant, arm-fw and robotd daemons share it.
+//! A daemon's socket side, on std sockets and threads: one blocking receiver thread per bound
+//! port that verifies every datagram ([`Subscriber`]) and hands accepted ones to a callback
+//! (which publishes the newest value to the control loop's thread); a sender that seals and
+//! sends one datagram. The plant, arm-fw and robotd daemons share it.
 //!
 //! UDP send on a bound socket does not wait for the peer, so the loop thread sends directly
 //! (no queue between the loop and the network); receiving blocks, so it has its own thread.
+//!
+//! tokio has one job here: [`wait_for_end`] builds a current-thread runtime on the caller's
+//! (main) thread to wait for SIGINT or SIGTERM (`tokio::signal`), the `--duration` deadline
+//! and the poll timer at once. No datagram and no control loop ever runs on it.
 
-use super::{Event, SocketBuilder, Subscriber};
+use super::socket::SocketBuilder;
+use super::subscriber::{Event, Subscriber};
 use crate::{Accepted, Clock, MAX_DATAGRAM, Message, Sealer, Verifier};
 use std::io;
 use std::net::{SocketAddr, UdpSocket};
@@ -125,7 +130,9 @@ pub fn send(
 }
 
 /// Blocks until SIGINT, SIGTERM, `duration` seconds, or `finished()` (checked every `poll`):
-/// the daemons' main thread, while their loops run on their own threads.
+/// the daemons' main thread, while their loops run on their own threads. Runs a tokio
+/// current-thread runtime on the calling thread for the signals and timers, and drops it
+/// before returning.
 pub fn wait_for_end(
     poll: Duration,
     duration: Option<f64>,

@@ -1,8 +1,11 @@
-//! UDP link layer (std and tokio): [`SocketBuilder`], the fixed-rate latest-value
-//! [`Publisher`] and the authenticating [`Subscriber`] / [`AsyncSubscriber`].
+//! UDP link layer on std sockets and threads: [`SocketBuilder`], the fixed-rate latest-value
+//! [`Publisher`], the authenticating [`Subscriber`], and the daemons' socket side
+//! ([`endpoint`]).
 //!
-//! Thin shells around the IO-free cores ([`PublisherCore`], [`Inbox`](crate::Inbox)); socket2
-//! is an implementation detail of the builder. Time comes from a [`Clock`](crate::Clock).
+//! ([`SocketBuilder::build_tokio`] also hands a socket to a caller's own tokio runtime.)
+//! Thin shells around the IO-free cores ([`PublisherCore`], [`Verifier`](crate::Verifier));
+//! socket2 is an implementation detail of the builder. Time comes from a
+//! [`Clock`](crate::Clock).
 
 pub mod endpoint;
 mod publisher;
@@ -11,4 +14,4 @@ mod subscriber;
 
 pub use publisher::{Publisher, PublisherCore, PublisherStats, SendPolicy, Tick};
 pub use socket::{DSCP_EF, LinkError, SocketBuilder};
-pub use subscriber::{AsyncSubscriber, Event, Subscriber};
+pub use subscriber::{Event, Subscriber};

@@ -1,5 +1,5 @@
 //! Fixed-rate, latest-value publisher: [`PublisherCore`] decides (no IO), [`Publisher`] runs it
-//! on a thread (absolute deadlines) or a tokio task and sends to its peers.
+//! on a thread that sleeps to absolute deadlines and sends to its peers.
 //!
 //! Latest-value slot: [`Publisher::set`] replaces whatever value was there; at each tick the
 //! core seals the current value with a fresh sequence number and timestamp. Nothing queues, so
@@ -192,15 +192,10 @@ impl Shared {
     }
 }
 
-enum Runner {
-    Thread(std::thread::JoinHandle<()>),
-    Task(tokio::task::JoinHandle<()>),
-}
-
-/// A running publisher (thread or tokio task) and the handle to feed it.
+/// A running publisher thread and the handle to feed it.
 pub struct Publisher {
     shared: Arc<Shared>,
-    runner: Option<Runner>,
+    thread: Option<std::thread::JoinHandle<()>>,
 }
 
 fn period_of(rate_hz: f64) -> std::io::Result<Duration> {
@@ -256,49 +251,7 @@ impl Publisher {
             })?;
         Ok(Self {
             shared,
-            runner: Some(Runner::Thread(thread)),
-        })
-    }
-
-    /// Runs `core` at `rate_hz` as a tokio task (timer granularity 1 ms; missed ticks are
-    /// skipped). Must be called inside a tokio runtime.
-    pub fn spawn_tokio(
-        socket: tokio::net::UdpSocket,
-        peers: Vec<SocketAddr>,
-        rate_hz: f64,
-        core: PublisherCore,
-        clock: Arc<dyn Clock>,
-    ) -> std::io::Result<Self> {
-        let period = period_of(rate_hz)?;
-        let shared = Arc::new(Shared {
-            core: Mutex::new(core),
-            stop: AtomicBool::new(false),
-            clock,
-        });
-        let s = shared.clone();
-        let task = tokio::spawn(async move {
-            let mut interval = tokio::time::interval(period);
-            interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-            let mut buf = [0u8; crate::MAX_DATAGRAM];
-            while !s.stop.load(Ordering::Relaxed) {
-                interval.tick().await;
-                let now = s.clock.now_ns();
-                let tick = s.core().tick(now, &mut buf);
-                match tick {
-                    Tick::Send(n) => {
-                        for p in &peers {
-                            let ok = socket.send_to(&buf[..n], p).await.is_ok();
-                            s.core().record_send(ok);
-                        }
-                    }
-                    Tick::Done => break,
-                    Tick::NoValue | Tick::Stale | Tick::EncodeError => {}
-                }
-            }
-        });
-        Ok(Self {
-            shared,
-            runner: Some(Runner::Task(task)),
+            thread: Some(thread),
         })
     }
 
@@ -341,12 +294,8 @@ impl Publisher {
 
     fn halt(&mut self) {
         self.shared.stop.store(true, Ordering::Relaxed);
-        match self.runner.take() {
-            Some(Runner::Thread(t)) => {
-                let _ = t.join();
-            }
-            Some(Runner::Task(t)) => t.abort(),
-            None => {}
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
         }
     }
 }
@@ -357,7 +306,7 @@ impl Drop for Publisher {
     }
 }
 
-/// One tick of the thread runner; returns false when the limit is reached.
+/// One tick of the runner; returns false when the limit is reached.
 fn run_tick(
     s: &Shared,
     buf: &mut [u8; crate::MAX_DATAGRAM],

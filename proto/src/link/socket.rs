@@ -229,6 +229,7 @@ impl SocketBuilder {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use palanquin_rt::capability::{Capability, skip};
 
     #[test]
     fn sets_dscp_buffers_and_reports_failures_with_context() {
@@ -297,13 +298,19 @@ mod tests {
             let (rx, tx) = match (rx, tx) {
                 (Ok(rx), Ok(tx)) => (rx, tx),
                 (rx, tx) => {
-                    eprintln!("skipping {group}: {:?} {:?}", rx.err(), tx.err());
+                    skip(
+                        Capability::Other("multicast on lo"),
+                        format!("{group}: {:?} {:?}", rx.err(), tx.err()),
+                    );
                     continue;
                 }
             };
             let port = rx.local_addr().unwrap().port();
             if let Err(e) = tx.send_to(b"hello", SocketAddr::new(group, port)) {
-                eprintln!("skipping {group}: send: {e}");
+                skip(
+                    Capability::Other("multicast on lo"),
+                    format!("{group}: send: {e}"),
+                );
                 continue;
             }
             let mut buf = [0u8; 16];

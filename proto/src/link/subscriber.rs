@@ -1,9 +1,9 @@
-//! Authenticating subscribers: receive datagrams, run them through an [`Inbox`] (verifier +
-//! latest-value store) with the clock's receive time, report what happened.
+//! The authenticating subscriber: receives datagrams on a std socket, runs each through a
+//! [`Verifier`] with the clock's receive time, and reports what happened.
 
 use crate::clock::Clock;
-use crate::message::Kind;
-use crate::receive::{Accepted, Inbox, Latest, SenderStats, Verifier};
+use crate::header::MAX_DATAGRAM;
+use crate::receive::{Accepted, SenderStats, Verifier};
 use crate::reject::{Reject, RejectCounts};
 use std::net::SocketAddr;
 
@@ -29,54 +29,13 @@ pub enum Event {
 
 /// One byte more than the largest datagram, so an oversize one is seen as oversize rather
 /// than silently truncated to a plausible length.
-const RECV_BUF: usize = crate::MAX_DATAGRAM + 1;
-
-fn process(inbox: &mut Inbox, now_ns: u64, bytes: &[u8], from: SocketAddr) -> Event {
-    match inbox.handle(now_ns, bytes) {
-        Ok(accepted) => Event::Accepted { from, accepted },
-        Err(reject) => Event::Rejected { from, reject },
-    }
-}
-
-macro_rules! accessors {
-    () => {
-        /// Newest `kind` from `sender`.
-        pub fn latest(&self, sender: u16, kind: Kind) -> Option<&Latest> {
-            self.inbox.latest.get(sender, kind)
-        }
-
-        /// Counters of `sender`.
-        pub fn stats(&self, sender: u16) -> Option<&SenderStats> {
-            self.inbox.verifier.stats(sender)
-        }
-
-        /// Rejections not charged to a member.
-        pub fn unattributed(&self) -> &RejectCounts {
-            self.inbox.verifier.unattributed()
-        }
-
-        /// The inbox (verifier and store).
-        pub fn inbox(&self) -> &Inbox {
-            &self.inbox
-        }
-
-        /// The inbox, mutably (roster and epoch changes).
-        pub fn inbox_mut(&mut self) -> &mut Inbox {
-            &mut self.inbox
-        }
-
-        /// Current time of the subscriber's clock.
-        pub fn now_ns(&self) -> u64 {
-            self.clock.now_ns()
-        }
-    };
-}
+const RECV_BUF: usize = MAX_DATAGRAM + 1;
 
 /// Blocking subscriber on a std socket (set a read timeout with
 /// [`SocketBuilder::read_timeout`](crate::link::SocketBuilder::read_timeout) to poll).
 pub struct Subscriber<C: Clock> {
     socket: std::net::UdpSocket,
-    inbox: Inbox,
+    verifier: Verifier,
     clock: C,
     buf: [u8; RECV_BUF],
 }
@@ -86,18 +45,21 @@ impl<C: Clock> Subscriber<C> {
     pub fn new(socket: std::net::UdpSocket, verifier: Verifier, clock: C) -> Self {
         Self {
             socket,
-            inbox: Inbox::new(verifier),
+            verifier,
             clock,
             buf: [0; RECV_BUF],
         }
     }
 
-    /// Receives and handles one datagram; `Ok(None)` if the read timed out.
+    /// Receives and verifies one datagram; `Ok(None)` if the read timed out.
     pub fn recv(&mut self) -> std::io::Result<Option<Event>> {
         match self.socket.recv_from(&mut self.buf) {
             Ok((n, from)) => {
                 let now = self.clock.now_ns();
-                Ok(Some(process(&mut self.inbox, now, &self.buf[..n], from)))
+                Ok(Some(match self.verifier.verify(now, &self.buf[..n]) {
+                    Ok(accepted) => Event::Accepted { from, accepted },
+                    Err(reject) => Event::Rejected { from, reject },
+                }))
             }
             Err(e)
                 if matches!(
@@ -116,39 +78,28 @@ impl<C: Clock> Subscriber<C> {
         self.socket.local_addr()
     }
 
-    accessors!();
-}
-
-/// Subscriber on a tokio socket.
-pub struct AsyncSubscriber<C: Clock> {
-    socket: tokio::net::UdpSocket,
-    inbox: Inbox,
-    clock: C,
-    buf: [u8; RECV_BUF],
-}
-
-impl<C: Clock> AsyncSubscriber<C> {
-    /// A subscriber reading `socket`, verifying with `verifier`, timing with `clock`.
-    pub fn new(socket: tokio::net::UdpSocket, verifier: Verifier, clock: C) -> Self {
-        Self {
-            socket,
-            inbox: Inbox::new(verifier),
-            clock,
-            buf: [0; RECV_BUF],
-        }
+    /// Counters of `sender`.
+    pub fn stats(&self, sender: u16) -> Option<&SenderStats> {
+        self.verifier.stats(sender)
     }
 
-    /// Receives and handles one datagram.
-    pub async fn recv(&mut self) -> std::io::Result<Event> {
-        let (n, from) = self.socket.recv_from(&mut self.buf).await?;
-        let now = self.clock.now_ns();
-        Ok(process(&mut self.inbox, now, &self.buf[..n], from))
+    /// Rejections not charged to a member.
+    pub fn unattributed(&self) -> &RejectCounts {
+        self.verifier.unattributed()
     }
 
-    /// The socket's local address.
-    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
-        self.socket.local_addr()
+    /// The verifier.
+    pub fn verifier(&self) -> &Verifier {
+        &self.verifier
     }
 
-    accessors!();
+    /// The verifier, mutably (roster and epoch changes).
+    pub fn verifier_mut(&mut self) -> &mut Verifier {
+        &mut self.verifier
+    }
+
+    /// Current time of the subscriber's clock.
+    pub fn now_ns(&self) -> u64 {
+        self.clock.now_ns()
+    }
 }
