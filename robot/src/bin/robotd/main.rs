@@ -57,7 +57,7 @@ Daemon file (--config), palanquin_robot::config::RobotdConfig:
   [[mission.then]]              # optional further tasks, same keys; members = that task's places.
                                 # No place in the current task but one later: standby, Join;
                                 # no place in the next task: Leave after the current one.
-RobotdConfig implements From for the core types: robot/tests/daemons.rs writes complete files.";
+RobotdConfig implements From for the core types: tests/tests/robotd.rs writes complete files.";
 
 #[derive(Parser, Debug)]
 #[command(

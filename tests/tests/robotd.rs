@@ -21,6 +21,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+/// The robot tests' fixtures (member configurations), shared with robot/tests.
+#[path = "../../robot/tests/common/mod.rs"]
 mod common;
 
 use common::MS;
@@ -391,7 +393,7 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
         } else {
             &[]
         };
-        let child = std::process::Command::new(env!("CARGO_BIN_EXE_robotd"))
+        let child = std::process::Command::new(palanquin_tests::bin("robotd"))
             .arg("--config")
             .arg(&file)
             .arg("--summary")

@@ -7,20 +7,15 @@
 //! datagram (run.json: the collector hears every robotd's telemetry at 50 Hz, so each time is
 //! known to 20 ms; the bound asserted is the 300 ms plus those 2 x 20 ms).
 
-mod common;
-
-use common::{RunDir, base_port, bin_dir, json, logs, turn};
 use palanquin_cli::run::{RunOptions, RunResult, run};
 use palanquin_cli::scenario::{self, Scenario};
+use palanquin_tests::{RunDir, base_port, bin_dir, json, logs, scenario_path, turn};
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
 fn load(name: &str) -> Scenario {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../scenarios")
-        .join(name);
-    scenario::load(&p).expect("scenario loads")
+    scenario::load(&scenario_path(name)).expect("scenario loads")
 }
 
 fn pid_of(dir: &Path, daemon: &str) -> u32 {
@@ -182,14 +177,14 @@ fn a_bus_partition_longer_than_the_plan_horizon_is_a_controlled_stop() {
 fn sigterm_to_palanquin_run_stops_every_daemon_and_still_writes_the_report() {
     let _t = turn();
     let dir = RunDir::new("fault-sigterm");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_palanquin"))
+    let mut child = Command::new(palanquin_tests::bin("palanquin"))
         .args(["run", "--quiet", "--base-port"])
         .arg(base_port(3).to_string())
         .arg("--bin-dir")
         .arg(bin_dir())
         .arg("--out")
         .arg(&dir.0)
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/exp1.toml"))
+        .arg(scenario_path("exp1.toml"))
         .stdout(std::process::Stdio::null())
         .spawn()
         .expect("palanquin runs");

@@ -11,12 +11,9 @@
 //! machine): each robotd estimates the other's offset from the bus traffic.
 //! The tests assert outcomes only (success, stop reasons, files), never timing.
 
-mod common;
-
-use common::{RunDir, base_port, bin_dir, json, logs, turn};
 use palanquin_cli::run::{Progress, RunOptions, RunResult, run};
 use palanquin_cli::scenario::{self, Scenario};
-use std::path::Path;
+use palanquin_tests::{RunDir, base_port, bin_dir, json, logs, scenario_path, turn};
 
 /// 20 % loss in bursts on every link between `names`, both ways.
 fn bursty_loss(names: &[&str]) -> palanquin_netsim::NetworkConfig {
@@ -35,10 +32,7 @@ fn bursty_loss(names: &[&str]) -> palanquin_netsim::NetworkConfig {
 }
 
 fn load(name: &str) -> Scenario {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../scenarios")
-        .join(name);
-    scenario::load(&p).expect("scenario loads")
+    scenario::load(&scenario_path(name)).expect("scenario loads")
 }
 
 fn run_team(scn: &Scenario, dir: &RunDir, slot: u16, via_netsim: bool) -> RunResult {

@@ -24,11 +24,9 @@
 //! Exit statuses: the exported `start.sh` waits for all daemons of its group and exits with
 //! one status for the group, and B's group also holds its arm-fw (which, like firmware, runs
 //! until it is stopped). To observe each robotd's own exit status the tests point
-//! `PALANQUIN_BIN` at a folder of the real binaries (symlinks into [`common::bin_dir`]) where
+//! `PALANQUIN_BIN` at a folder of the real binaries (symlinks into [`palanquin_tests::bin_dir`]) where
 //! `robotd` is a small shim: it runs the real robotd, forwards SIGINT/SIGTERM to it and writes
 //! its exit status to `robotd-NAME.exit` beside its summary.
-
-mod common;
 
 use palanquin_rt::capability::{Capability, skip};
 use std::fs::File;
@@ -309,7 +307,7 @@ struct Site {
     team: PathBuf,
     bin: PathBuf,
     /// Dropped last: the run's files (kept with PALANQUIN_KEEP_RUN).
-    dir: common::RunDir,
+    dir: palanquin_tests::RunDir,
 }
 
 impl Site {
@@ -319,7 +317,7 @@ impl Site {
             skip(cap, why);
             return None;
         }
-        let real = common::bin_dir();
+        let real = palanquin_tests::bin_dir();
         let net = match Net::create(tag, slot) {
             Ok(Ok(n)) => n,
             Ok(Err(e)) => {
@@ -331,7 +329,7 @@ impl Site {
             }
             Err(e) => panic!("setting up the namespaces: {e}"),
         };
-        let dir = common::RunDir::new(&format!("multihost-{tag}"));
+        let dir = palanquin_tests::RunDir::new(&format!("multihost-{tag}"));
         let team = dir.0.join("team");
         let bin = dir.0.join("bin");
         std::fs::create_dir_all(&bin).expect("bin folder");
@@ -344,8 +342,8 @@ impl Site {
         std::os::unix::fs::PermissionsExt::set_mode(&mut perm, 0o755);
         std::fs::set_permissions(&shim, perm).expect("shim mode");
 
-        let scenario = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/exp1.toml");
-        let mut export = Command::new(env!("CARGO_BIN_EXE_palanquin"));
+        let scenario = palanquin_tests::scenario_path("exp1.toml");
+        let mut export = Command::new(palanquin_tests::bin("palanquin"));
         export.arg("export").arg(&scenario).arg("--out").arg(&team);
         for (g, _) in HOSTS {
             export.arg("--host").arg(format!("{g}={}", net.addr(g)));
@@ -465,11 +463,11 @@ impl Site {
     }
 
     fn json(&self, name: &str) -> serde_json::Value {
-        common::json(&self.team, name)
+        palanquin_tests::json(&self.team, name)
     }
 
     fn logs(&self) -> String {
-        common::logs(&self.team) + &common::logs(&self.dir.0)
+        palanquin_tests::logs(&self.team) + &palanquin_tests::logs(&self.dir.0)
     }
 
     /// Waits until `done` holds or `limit` passes; false on timeout.
@@ -541,7 +539,7 @@ fn secs(d: Duration) -> String {
 
 #[test]
 fn exp1_across_three_network_namespaces_completes_the_task() {
-    let _turn = common::turn();
+    let _turn = palanquin_tests::turn();
     let Some(mut site) = Site::new("a", 0) else {
         return;
     };
@@ -611,7 +609,7 @@ fn exp1_across_three_network_namespaces_completes_the_task() {
 
 #[test]
 fn robot_b_s_link_down_mid_run_stops_the_team() {
-    let _turn = common::turn();
+    let _turn = palanquin_tests::turn();
     let Some(mut site) = Site::new("b", 1) else {
         return;
     };

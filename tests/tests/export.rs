@@ -2,22 +2,20 @@
 //! daemons (small shell scripts that record their command line), so no real team starts:
 //! `PALANQUIN_BIN` relative to the caller's directory, a missing or non-executable binary
 //! refused before anything starts, and the default output folder under `runs/`.
-//! (cli/tests/multihost.rs runs the real daemons from start.sh across network namespaces.)
+//! (multihost.rs runs the real daemons from start.sh across network namespaces.)
 
-mod common;
-
-use common::RunDir;
+use palanquin_tests::RunDir;
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn exp1() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/exp1.toml")
+    palanquin_tests::scenario_path("exp1.toml")
 }
 
 /// `palanquin export exp1 [--out OUT]` run in `cwd`.
 fn export(cwd: &Path, out: Option<&str>) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_palanquin"));
+    let mut cmd = Command::new(palanquin_tests::bin("palanquin"));
     cmd.arg("export").arg(exp1()).current_dir(cwd);
     if let Some(o) = out {
         cmd.args(["--out", o]);
