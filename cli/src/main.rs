@@ -2,6 +2,8 @@
 //!
 //! - `palanquin sim SCENARIO.toml [--seed N] [--seeds N] [--out DIR]` runs a scenario of the
 //!   paper in simulation and writes `summary.json`, CSV series and `report.html`.
+//! - `palanquin results SCENARIO.toml... [--seeds N]` prints README's results table (medians
+//!   over the seeds).
 //! - `palanquin run SCENARIO.toml [--out DIR] [--via-netsim] [--rt] [--load N]` runs it as
 //!   real daemons on loopback and writes the same report plus the timing of every loop.
 //! - `palanquin bench [--load N] [--rt]` measures loop wake latency against cyclictest and
@@ -49,6 +51,17 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+    },
+    /// Run scenarios in simulation over many seeds and print the results table (Markdown, as
+    /// in README: success, distance carried, the active arm's deviation from home and its
+    /// squeeze error, medians over the seeds). Writes no files.
+    Results {
+        /// The scenario files.
+        #[arg(required = true)]
+        scenarios: Vec<PathBuf>,
+        /// Seeds per scenario (its `sim.seed`, +1, ...).
+        #[arg(long, default_value_t = 20)]
+        seeds: u64,
     },
     /// Run a scenario as real daemons (plant, arm-fw, robotd, netsim) on loopback.
     #[command(
@@ -292,6 +305,23 @@ fn real_main() -> Result<bool> {
                 out.display(),
                 d.groups().join("|")
             );
+            Ok(true)
+        }
+        Command::Results { scenarios, seeds } => {
+            if seeds == 0 {
+                bail!("--seeds must be at least 1");
+            }
+            let mut table = report::results_header();
+            for path in &scenarios {
+                let scn = scenario::load(path)?;
+                let runs = (scn.sim.seed..scn.sim.seed + seeds)
+                    .map(|s| sim::run(&scn, s, &mut |_| {}).map(|r| r.summary))
+                    .collect::<Result<Vec<_>, _>>()
+                    .with_context(|| path.display().to_string())?;
+                table += &report::results_row(&stem(path), &runs);
+                table.push('\n');
+            }
+            print!("{table}");
             Ok(true)
         }
         Command::Sim {

@@ -185,7 +185,7 @@ pub struct MemberSection {
     pub name: String,
     /// Arm mode of an active arm: stiffness, force or passive.
     #[serde(default)]
-    pub arm_mode: Option<ArmModeName>,
+    pub arm_mode: Option<palanquin_proto::message::ArmMode>,
     /// Desired Cartesian stiffness K of eq. (1), rows over (x, y, theta).
     #[serde(default)]
     pub stiffness: Option<[[f64; 3]; 3]>,
@@ -221,18 +221,6 @@ pub struct MemberSection {
     /// This robot's clock drift, parts per million.
     #[serde(default)]
     pub clock_drift_ppm: f64,
-}
-
-/// Arm modes by name.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ArmModeName {
-    /// Stiffness law, eq. (1).
-    Stiffness,
-    /// Force control.
-    Force,
-    /// Passive (monitor only).
-    Passive,
 }
 
 /// `[success]`: the definition of a successful run.

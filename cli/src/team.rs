@@ -5,7 +5,7 @@
 //! write them into the daemons' files. Every choice that is ours rather than the paper's is
 //! commented where it is made.
 
-use crate::scenario::{self, ArmModeName, Scenario};
+use crate::scenario::{self, Scenario};
 use palanquin_arm_fw::ArmGeometry;
 use palanquin_follower::{DiffReference, FollowerConfig, PlatformKind};
 use palanquin_formation::drive::LookAhead;
@@ -117,7 +117,7 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
                 let g: ArmGeometry = a.geometry;
                 let mode = ms
                     .and_then(|m| m.arm_mode)
-                    .unwrap_or(ArmModeName::Stiffness);
+                    .unwrap_or(m::ArmMode::Stiffness);
                 let k = ms.and_then(|m| m.stiffness).unwrap_or([
                     [350.0, 0.0, 0.0],
                     [0.0, 525.0, 0.0],
@@ -131,11 +131,7 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
                     mz: w[2] as f32,
                 };
                 let sp = m::ArmSetpoint {
-                    mode: match mode {
-                        ArmModeName::Stiffness => m::ArmMode::Stiffness,
-                        ArmModeName::Force => m::ArmMode::Force,
-                        ArmModeName::Passive => m::ArmMode::Passive,
-                    },
+                    mode,
                     x0: m::ArmPose {
                         x_a: g.home[0] as f32,
                         y_a: g.home[1] as f32,

@@ -41,6 +41,8 @@ macro_rules! wire_enum {
     ($(#[$m:meta])* pub enum $name:ident { $($(#[$vm:meta])* $var:ident = $val:expr),+ $(,)? }) => {
         $(#[$m])*
         #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        #[derive(serde::Serialize, serde::Deserialize)]
+        #[serde(rename_all = "snake_case")]
         #[repr(u8)]
         pub enum $name { $($(#[$vm])* $var = $val),+ }
 
@@ -160,7 +162,10 @@ pub struct Point2 {
 }
 
 /// A planar wrench in the arm frame: forces in N, moment in N m.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Encode, Decode, serde::Serialize, serde::Deserialize,
+)]
+#[serde(deny_unknown_fields)]
 pub struct Wrench {
     /// Force along the arm frame's x (the platform's right), N.
     pub fx: f32,
@@ -171,7 +176,10 @@ pub struct Wrench {
 }
 
 /// The arm effector's pose in the arm frame (PAPER.md eq. 4-5).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Encode, Decode, serde::Serialize, serde::Deserialize,
+)]
+#[serde(deny_unknown_fields)]
 pub struct ArmPose {
     /// To the platform's right, m.
     pub x_a: f32,
@@ -185,7 +193,10 @@ pub struct ArmPose {
 /// translational block, N/rad (= N m/m) in the coupling terms, N m/rad for theta-theta.
 /// Not required to be symmetric or definite on the wire: the paper's passive matrices are
 /// indefinite, and judging them is the receiver's job.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Encode, Decode, serde::Serialize, serde::Deserialize,
+)]
+#[serde(deny_unknown_fields)]
 pub struct Stiffness {
     /// Rows of `K`.
     pub k: [[f32; 3]; 3],
@@ -547,7 +558,8 @@ pub struct ArmState {
 }
 
 /// Set point from robotd to its arm firmware.
-#[derive(Clone, Copy, Debug, PartialEq, Encode, Decode)]
+#[derive(Clone, Copy, Debug, PartialEq, Encode, Decode, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ArmSetpoint {
     /// Mode.
     pub mode: ArmMode,

@@ -9,7 +9,8 @@
 //!   anything) with a metrics table, inline SVG plots in the spirit of the paper's figures 6-14
 //!   and the events.
 //!
-//! [`terminal_table`] and [`seeds_table`] format a run's or many seeds' metrics as aligned plain
+//! [`results_header`] and [`results_row`] make README's results table (Markdown, medians over
+//! seeds). [`terminal_table`] and [`seeds_table`] format a run's or many seeds' metrics as aligned plain
 //! text. Nothing here reads a clock; the only IO is writing the files.
 
 mod csv_out;
@@ -25,7 +26,7 @@ use std::path::{Path, PathBuf};
 
 use crate::record::RunRecord;
 
-pub use tables::{Spread, seeds_table, terminal_table};
+pub use tables::{Spread, results_header, results_row, seeds_table, terminal_table};
 
 /// The files [`write_run`] wrote, in the order written.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]

@@ -16,7 +16,6 @@ use crate::core::{MemberTask, Mission, RobotConfig};
 use crate::detect::DetectConfig;
 use crate::runtime::RuntimeConfig;
 use palanquin_follower::FollowerConfig;
-use palanquin_formation::member::Offset;
 use palanquin_formation::obstacle::Obstacle;
 use palanquin_formation::pose::Pose2;
 use palanquin_leader::planner::PlannerConfig;
@@ -155,7 +154,7 @@ pub struct MissionFile {
     /// Member leading at the start.
     pub initial_leader: u16,
     /// Every member.
-    pub members: Vec<MemberFile>,
+    pub members: Vec<MemberTask>,
     /// Start pose of the formation frame.
     pub start: Pose2,
     /// Waypoints, the goal last.
@@ -172,72 +171,6 @@ pub struct MissionFile {
     /// it is in the roster, else by itself. Absent: one task, as before.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub then: Vec<MissionFile>,
-}
-
-/// [`MemberTask`] in a file.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct MemberFile {
-    /// Member id.
-    pub id: u16,
-    /// Platform kind.
-    pub platform: PlatformName,
-    /// Arm kind.
-    pub arm: ArmName,
-    /// Nominal pose in the formation frame.
-    pub offset: Offset,
-    /// The arm's set point.
-    pub arm_setpoint: SetpointFile,
-}
-
-/// Platform kinds by name.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PlatformName {
-    /// Differential drive.
-    Diff,
-    /// Omnidirectional.
-    Omni,
-}
-
-/// Arm kinds by name.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ArmName {
-    /// The actively controlled compliant arm.
-    Active,
-    /// A passive revolute joint.
-    PassiveRevolute,
-    /// A stiff fork-lift.
-    Fork,
-}
-
-/// Arm modes by name.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ModeName {
-    /// Stiffness control, eq. (1).
-    Stiffness,
-    /// Force control.
-    Force,
-    /// Passive.
-    Passive,
-}
-
-/// An arm set point (m, rad, N/m, N, N m).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SetpointFile {
-    /// Mode.
-    pub mode: ModeName,
-    /// Desired palm pose x0 (x_a, y_a, theta_a).
-    pub x0: [f32; 3],
-    /// Stiffness K, row-major.
-    pub stiffness: [[f32; 3]; 3],
-    /// Preload (fx, fy, mz).
-    pub preload: [f32; 3],
-    /// Force-mode wrench (fx, fy, mz).
-    pub force: [f32; 3],
 }
 
 fn default_team() -> u16 {
@@ -265,97 +198,12 @@ fn default_arm_timeout() -> u64 {
     crate::runtime::DEFAULT_ARM_STATE_TIMEOUT_NS
 }
 
-fn wrench(w: [f32; 3]) -> m::Wrench {
-    m::Wrench {
-        fx: w[0],
-        fy: w[1],
-        mz: w[2],
-    }
-}
-fn unwrench(w: &m::Wrench) -> [f32; 3] {
-    [w.fx, w.fy, w.mz]
-}
-
-impl From<&m::ArmSetpoint> for SetpointFile {
-    fn from(s: &m::ArmSetpoint) -> Self {
-        SetpointFile {
-            mode: match s.mode {
-                m::ArmMode::Stiffness => ModeName::Stiffness,
-                m::ArmMode::Force => ModeName::Force,
-                m::ArmMode::Passive => ModeName::Passive,
-            },
-            x0: [s.x0.x_a, s.x0.y_a, s.x0.theta_a],
-            stiffness: s.stiffness.k,
-            preload: unwrench(&s.preload),
-            force: unwrench(&s.force),
-        }
-    }
-}
-
-impl From<&SetpointFile> for m::ArmSetpoint {
-    fn from(s: &SetpointFile) -> Self {
-        m::ArmSetpoint {
-            mode: match s.mode {
-                ModeName::Stiffness => m::ArmMode::Stiffness,
-                ModeName::Force => m::ArmMode::Force,
-                ModeName::Passive => m::ArmMode::Passive,
-            },
-            x0: m::ArmPose {
-                x_a: s.x0[0],
-                y_a: s.x0[1],
-                theta_a: s.x0[2],
-            },
-            stiffness: m::Stiffness { k: s.stiffness },
-            preload: wrench(s.preload),
-            force: wrench(s.force),
-        }
-    }
-}
-
-impl From<&MemberTask> for MemberFile {
-    fn from(t: &MemberTask) -> Self {
-        MemberFile {
-            id: t.id,
-            platform: match t.platform {
-                m::PlatformKind::Diff => PlatformName::Diff,
-                m::PlatformKind::Omni => PlatformName::Omni,
-            },
-            arm: match t.arm {
-                m::ArmKind::Active => ArmName::Active,
-                m::ArmKind::PassiveRevolute => ArmName::PassiveRevolute,
-                m::ArmKind::Fork => ArmName::Fork,
-            },
-            offset: t.offset,
-            arm_setpoint: (&t.arm_setpoint).into(),
-        }
-    }
-}
-
-impl From<&MemberFile> for MemberTask {
-    fn from(f: &MemberFile) -> Self {
-        MemberTask {
-            id: f.id,
-            platform: match f.platform {
-                PlatformName::Diff => m::PlatformKind::Diff,
-                PlatformName::Omni => m::PlatformKind::Omni,
-            },
-            arm: match f.arm {
-                ArmName::Active => m::ArmKind::Active,
-                ArmName::PassiveRevolute => m::ArmKind::PassiveRevolute,
-                ArmName::Fork => m::ArmKind::Fork,
-            },
-            offset: f.offset,
-            arm_setpoint: (&f.arm_setpoint).into(),
-        }
-    }
-}
-
 impl From<&Mission> for MissionFile {
     fn from(ms: &Mission) -> Self {
         MissionFile {
             task_id: ms.task_id,
             initial_leader: ms.initial_leader,
-            members: ms.members.iter().map(MemberFile::from).collect(),
+            members: ms.members.clone(),
             start: ms.start,
             waypoints: ms.waypoints.clone(),
             known_obstacles: ms.known_obstacles.clone(),
@@ -386,7 +234,7 @@ impl MissionFile {
         Mission {
             task_id: self.task_id,
             initial_leader: self.initial_leader,
-            members: self.members.iter().map(MemberTask::from).collect(),
+            members: self.members.clone(),
             start: self.start,
             waypoints: self.waypoints.clone(),
             known_obstacles: self.known_obstacles.clone(),
@@ -509,7 +357,7 @@ impl RobotdConfig {
                         .map(|(i, t)| (format!("mission.then[{i}]"), t)),
                 )
                 .collect();
-        let mut me: Option<(&str, &MemberFile)> = None;
+        let mut me: Option<(&str, &MemberTask)> = None;
         for (k, (key, ms)) in tasks.iter().enumerate() {
             if k > 0 && !ms.then.is_empty() {
                 return Err(problem(
@@ -603,13 +451,13 @@ impl RobotdConfig {
             }
         }
         match (me.arm, &self.arm_fw) {
-            (ArmName::Active, None) => {
+            (m::ArmKind::Active, None) => {
                 return Err(problem(
                     "arm_fw",
                     "this member has the active arm: give its arm-fw",
                 ));
             }
-            (ArmName::PassiveRevolute | ArmName::Fork, Some(_)) => {
+            (m::ArmKind::PassiveRevolute | m::ArmKind::Fork, Some(_)) => {
                 return Err(problem("arm_fw", "this member has no active arm"));
             }
             _ => {}
@@ -623,6 +471,7 @@ mod tests {
     use super::*;
     use palanquin_follower::{DiffReference, PlatformKind};
     use palanquin_formation::drive::LookAhead;
+    use palanquin_formation::member::Offset;
     use palanquin_leader::path::TurnSpec;
     use palanquin_leader::profile::{Limits, MemberLimits};
     use palanquin_leader::route::FootCircle;
@@ -896,7 +745,7 @@ mod tests {
         g.mission.then[0].then.push(nested);
         assert_eq!(g.validate().unwrap_err().key, "mission.then[0].then");
         let mut g = f.clone();
-        g.mission.then[0].members[1].arm = ArmName::Fork;
+        g.mission.then[0].members[1].arm = m::ArmKind::Fork;
         let e = g.validate().unwrap_err();
         assert_eq!(e.key, "mission.then[0].members");
         assert!(

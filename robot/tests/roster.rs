@@ -5,53 +5,18 @@
 //! 8 m has places for robots 1, 2 and 3.
 
 use palanquin_follower::PlatformKind;
-use palanquin_formation::member::Offset;
 use palanquin_formation::pose::Pose2;
 use palanquin_proto::message::{self as m};
-use palanquin_robot::{MemberTask, Mission, Note, RobotCore};
+use palanquin_robot::{Mission, Note, RobotCore};
 
 mod common;
 
 use common::harness::Team;
-use common::{MS, robot_config, setpoint};
+use common::{MS, member, robot_config};
 
 const A: usize = 0;
 const B: usize = 1;
 const C: usize = 2;
-
-fn member(id: u16) -> MemberTask {
-    match id {
-        1 => MemberTask {
-            id: 1,
-            platform: m::PlatformKind::Omni,
-            arm: m::ArmKind::Fork,
-            offset: Offset {
-                x: 1.3,
-                y: 0.0,
-                psi: 0.0,
-            },
-            arm_setpoint: setpoint(),
-        },
-        2 => MemberTask {
-            id: 2,
-            platform: m::PlatformKind::Diff,
-            arm: m::ArmKind::Active,
-            offset: Offset::default(),
-            arm_setpoint: setpoint(),
-        },
-        _ => MemberTask {
-            id,
-            platform: m::PlatformKind::Omni,
-            arm: m::ArmKind::Fork,
-            offset: Offset {
-                x: 0.65,
-                y: 0.7,
-                psi: 0.0,
-            },
-            arm_setpoint: setpoint(),
-        },
-    }
-}
 
 /// Task `task_id` with places for `ids`: task 1 carries from x = 0 to 4 m, task 2 from 4 to
 /// 8 m (the formation frame's origin is robot 2's place).

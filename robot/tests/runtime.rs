@@ -3,50 +3,23 @@
 //! times clamped into the tick, exit at rest.
 
 use palanquin_follower::PlatformKind;
-use palanquin_formation::member::Offset;
 use palanquin_formation::pose::Pose2;
 use palanquin_proto::message::{self as m};
 use palanquin_robot::runtime::{
     DEFAULT_ARM_STATE_TIMEOUT_NS, DEFAULT_ODOMETRY_TIMEOUT_NS, Inputs, Odometry, RobotRuntime,
     RuntimeConfig, Stamped,
 };
-use palanquin_robot::{MemberTask, Mission, Note, RobotCore};
+use palanquin_robot::{Mission, Note, RobotCore};
 
 mod common;
 
 use common::harness::{TICK, Team};
-use common::{MS, TEAM, arm_state, key, robot_config, setpoint};
+use common::{MS, TEAM, arm_state, key, robot_config, two_robot_mission};
 use palanquin_proto::receive::{Verifier, VerifierConfig};
 use palanquin_proto::{BROADCAST, Sealer};
 
 fn mission() -> Mission {
-    Mission {
-        task_id: 1,
-        initial_leader: 1,
-        members: vec![
-            MemberTask {
-                id: 1,
-                platform: m::PlatformKind::Omni,
-                arm: m::ArmKind::Fork,
-                offset: Offset {
-                    x: 1.3,
-                    y: 0.0,
-                    psi: 0.0,
-                },
-                arm_setpoint: setpoint(),
-            },
-            MemberTask {
-                id: 2,
-                platform: m::PlatformKind::Diff,
-                arm: m::ArmKind::Active,
-                offset: Offset::default(),
-                arm_setpoint: setpoint(),
-            },
-        ],
-        start: Pose2::default(),
-        waypoints: vec![[10.0, 0.0]],
-        known_obstacles: Vec::new(),
-    }
+    two_robot_mission(1, Vec::new())
 }
 
 fn config(peers: Vec<u16>) -> RuntimeConfig {

@@ -5,48 +5,15 @@
 //! handover around an obstacle and back, stops on silence, and behaviour under loss.
 
 use palanquin_follower::PlatformKind;
-use palanquin_formation::member::Offset;
 use palanquin_formation::obstacle::Obstacle;
 use palanquin_formation::pose::Pose2;
 use palanquin_proto::message::{self as m};
-use palanquin_robot::{MemberTask, Mission, Note, RobotCore};
+use palanquin_robot::{Note, RobotCore};
 
 mod common;
 
 use common::harness::{Bot, TICK, Team};
-use common::{MS, robot_config, setpoint};
-
-/// Robot 2 (differential drive, at the formation origin) and robot 1 (omnidirectional,
-/// 1.3 m ahead), as in the paper's experiment 3 where the rear robot leads first.
-fn mission(leader: u16, obstacles: Vec<Obstacle>) -> Mission {
-    Mission {
-        task_id: 1,
-        initial_leader: leader,
-        members: vec![
-            MemberTask {
-                id: 1,
-                platform: m::PlatformKind::Omni,
-                arm: m::ArmKind::Fork,
-                offset: Offset {
-                    x: 1.3,
-                    y: 0.0,
-                    psi: 0.0,
-                },
-                arm_setpoint: setpoint(),
-            },
-            MemberTask {
-                id: 2,
-                platform: m::PlatformKind::Diff,
-                arm: m::ArmKind::Active,
-                offset: Offset::default(),
-                arm_setpoint: setpoint(),
-            },
-        ],
-        start: Pose2::default(),
-        waypoints: vec![[10.0, 0.0]],
-        known_obstacles: obstacles,
-    }
-}
+use common::{MS, robot_config, two_robot_mission};
 
 struct Run {
     team: Team,
@@ -58,7 +25,9 @@ struct Run {
 
 impl Run {
     fn new(leader: u16, obstacles_known: Vec<Obstacle>, hidden: Vec<Obstacle>, loss: f64) -> Run {
-        let ms = mission(leader, obstacles_known);
+        // Robot 2 (differential drive, at the formation origin) and robot 1 (omnidirectional,
+        // 1.3 m ahead), as in the paper's experiment 3 where the rear robot leads first.
+        let ms = two_robot_mission(leader, obstacles_known);
         let mut team = Team::new(
             [
                 (1u16, PlatformKind::Omni, Pose2::new(1.3, 0.0, 0.0)),

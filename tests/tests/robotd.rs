@@ -374,8 +374,8 @@ fn a_shutdown_ends_a_robotd_that_has_no_team() {
 
 #[test]
 fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
-    let dir = TempDir::new("palanquin-roster-daemons");
-    let dir = dir.path();
+    let run_dir = palanquin_tests::RunDir::new("roster-daemons");
+    let dir = run_dir.path();
     TeamKey::write_new(dir.join("team.key"), &KEY).unwrap();
     let key = TeamKey::from_bytes(KEY);
     let bus: Vec<SocketAddr> = IDS.iter().map(|_| free_addr()).collect();
@@ -457,26 +457,4 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
         "exit codes; summaries {summaries:#?}"
     );
     assert_two_tasks_and_a_join(&summaries, &poses);
-}
-
-/// A folder removed on drop, also when the test fails.
-struct TempDir(std::path::PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        let d = std::env::temp_dir().join(format!("{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        TempDir(d)
-    }
-
-    fn path(&self) -> &std::path::Path {
-        &self.0
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
 }

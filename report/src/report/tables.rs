@@ -289,6 +289,64 @@ fn collect(runs: &[Summary]) -> Columns {
     c
 }
 
+/// The header of [`results_row`]'s Markdown table, with the line under it.
+pub fn results_header() -> String {
+    "| scenario | success | carried (median) | active arm's deviation from home, max (median over \
+     seeds: x_a / y_a / theta_a) | squeeze error RMS (median over seeds, normal force f_y) |\n\
+     |---|---|---|---|---|\n"
+        .to_string()
+}
+
+/// One scenario's row of the results table over `runs` (its seeds): the success count (and
+/// the most frequent failure when some failed), the distance carried, and, over the
+/// successful runs, the active arm's largest deviation from home per component and its
+/// squeeze error (RMS of the normal component f_y), each the median over the seeds. With
+/// several active arms, each seed counts its worst. Blank where no run has the value.
+pub fn results_row(name: &str, runs: &[Summary]) -> String {
+    let n = runs.len();
+    let ok: Vec<&Summary> = runs.iter().filter(|s| s.success).collect();
+    let mut success = format!("{} of {n}", ok.len());
+    let mut reasons: BTreeMap<&str, usize> = BTreeMap::new();
+    for s in runs.iter().filter(|s| !s.success) {
+        *reasons
+            .entry(s.failure.as_deref().unwrap_or("no reason recorded"))
+            .or_default() += 1;
+    }
+    if let Some((reason, _)) = reasons
+        .iter()
+        .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0)))
+    {
+        let _ = write!(success, " ({reason})");
+    }
+    let median = |v: Vec<f64>| Spread::of(&v).map(|sp| sp.median);
+    let carried = median(runs.iter().map(|s| s.distance_carried_m).collect());
+    let worst = |f: &dyn Fn(&crate::record::RobotMetrics) -> Option<f64>| -> Option<f64> {
+        median(
+            ok.iter()
+                .filter_map(|s| s.robots.iter().filter_map(f).reduce(f64::max))
+                .collect(),
+        )
+    };
+    let dev: Vec<Option<f64>> = (0..3)
+        .map(|k| worst(&|r| r.arm_dev.as_ref().map(|a| a[k].max)))
+        .collect();
+    let squeeze = worst(&|r| r.force_err.as_ref().map(|f| f[1].rms));
+    let dev_text = match (dev[0], dev[1], dev[2]) {
+        (Some(x), Some(y), Some(t)) => format!(
+            "{} mm / {} mm / {} deg",
+            num(x * 1000.0, 1),
+            num(y * 1000.0, 1),
+            num(t.to_degrees(), 1)
+        ),
+        _ => String::new(),
+    };
+    format!(
+        "| {name} | {success} | {} | {dev_text} | {} |",
+        carried.map_or(String::new(), |c| format!("{} m", num(c, 2))),
+        squeeze.map_or(String::new(), |f| format!("{} N", num(f, 2)))
+    )
+}
+
 /// A multi-seed summary: the success rate (k of n, %), the failure reasons counted, and for
 /// each metric its min / median / max / mean over the seeds. A metric missing from some runs
 /// (no obstacles, a robot without an active arm) shows how many runs it covers in column n.
@@ -352,6 +410,61 @@ pub fn seeds_table(runs: &[Summary]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::record::RobotMetrics;
+
+    fn run(ok: bool, carried: f64, arms: &[(f64, f64)]) -> Summary {
+        // arms: (y_a deviation max, f_y error RMS) of each active arm.
+        let stat = |v: f64| Stat {
+            max: v,
+            rms: v / 2.0,
+        };
+        Summary {
+            success: ok,
+            failure: (!ok).then(|| "dropped".to_string()),
+            distance_carried_m: carried,
+            robots: std::iter::once(RobotMetrics::default())
+                .chain(arms.iter().map(|&(y, f)| RobotMetrics {
+                    arm_dev: Some([stat(0.001), stat(y), stat(0.01)]),
+                    force_err: Some([stat(9.0), Stat { max: 9.0, rms: f }, stat(9.0)]),
+                    ..RobotMetrics::default()
+                }))
+                .collect(),
+            ..Summary::default()
+        }
+    }
+
+    #[test]
+    fn a_results_row_takes_medians_over_the_successful_seeds_and_each_seeds_worst_arm() {
+        let runs = [
+            run(true, 6.0, &[(0.002, 0.5), (0.004, 0.1)]),
+            run(true, 6.2, &[(0.003, 0.2), (0.001, 0.3)]),
+            run(true, 6.4, &[(0.009, 0.9)]),
+            // A failed seed counts for success and distance, not for the arm's figures.
+            run(false, 1.0, &[(0.5, 50.0)]),
+        ];
+        let row = results_row("exp", &runs);
+        // Worst y_a per good seed: 4, 3, 9 mm (median 4); f_y RMS: 0.5, 0.3, 0.9 (median 0.5).
+        assert_eq!(
+            row,
+            "| exp | 3 of 4 (dropped) | 6.10 m | 1.0 mm / 4.0 mm / 0.6 deg | 0.50 N |"
+        );
+        assert_eq!(results_header().lines().count(), 2);
+        assert_eq!(
+            results_header()
+                .lines()
+                .next()
+                .unwrap()
+                .matches('|')
+                .count(),
+            row.matches('|').count()
+        );
+    }
+
+    #[test]
+    fn a_results_row_without_arms_or_successes_leaves_those_cells_blank() {
+        let row = results_row("nola", &[run(false, 0.9, &[]), run(false, 1.1, &[])]);
+        assert_eq!(row, "| nola | 0 of 2 (dropped) | 1.00 m |  |  |");
+    }
 
     #[test]
     fn spread_of_odd_even_and_non_finite() {

@@ -178,21 +178,36 @@ impl RobotCore {
             self.replan(now);
         } else if matches!(self.handover, Handover::Idle) {
             self.handover = Handover::Requesting { obstacle: threat };
-            let c = match threat {
-                Obstacle::Circle { center, .. } | Obstacle::Box { center, .. } => center,
-            };
-            self.note(now, Note::Requested { at: c });
-            let leader = self.leader;
-            self.send(
-                leader,
-                Message::Handover(m::Handover::Request {
-                    reason: m::HandoverReason::Obstacle,
-                    obstacle: m::Point2 {
-                        x: c[0] as f32,
-                        y: c[1] as f32,
-                    },
-                }),
+            self.note(
+                now,
+                Note::Requested {
+                    at: center(&threat),
+                },
             );
+            self.request_lead(&threat);
         }
+    }
+
+    /// Asks the leader for the lead because of `obstacle` (sent until granted).
+    pub(super) fn request_lead(&mut self, obstacle: &Obstacle) {
+        let c = center(obstacle);
+        let leader = self.leader;
+        self.send(
+            leader,
+            Message::Handover(m::Handover::Request {
+                reason: m::HandoverReason::Obstacle,
+                obstacle: m::Point2 {
+                    x: c[0] as f32,
+                    y: c[1] as f32,
+                },
+            }),
+        );
+    }
+}
+
+/// An obstacle's centre (plan frame).
+fn center(o: &Obstacle) -> [f64; 2] {
+    match *o {
+        Obstacle::Circle { center, .. } | Obstacle::Box { center, .. } => center,
     }
 }

@@ -38,20 +38,7 @@ impl RobotCore {
                 .all(|p| p.msg.kind() != m::Kind::Handover)
         {
             // Keep asking until granted.
-            let c = match obstacle {
-                Obstacle::Circle { center, .. } | Obstacle::Box { center, .. } => center,
-            };
-            let leader = self.leader;
-            self.send(
-                leader,
-                Message::Handover(m::Handover::Request {
-                    reason: m::HandoverReason::Obstacle,
-                    obstacle: m::Point2 {
-                        x: c[0] as f32,
-                        y: c[1] as f32,
-                    },
-                }),
-            );
+            self.request_lead(&obstacle);
         }
         if self.handing_over && self.heard_in_task.contains(&self.leader) {
             self.handing_over = false;

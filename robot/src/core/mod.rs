@@ -66,8 +66,10 @@ use std::collections::{BTreeMap, BTreeSet};
 /// at the start, or restarted, learns its part within a second).
 pub const TASK_REPEAT_S: f64 = 1.0;
 
-/// One member's part in the task (what the leader's `Task` carries, plus the footprint).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// One member's part in the task (what the leader's `Task` carries, plus the footprint); in a
+/// daemon's file as it is here.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MemberTask {
     /// Member id.
     pub id: u16,

@@ -8,14 +8,16 @@ pub mod harness;
 use palanquin_follower::{FollowerConfig, PlatformKind};
 use palanquin_formation::drive::LookAhead;
 use palanquin_formation::member::Offset;
+use palanquin_formation::obstacle::Obstacle;
+use palanquin_formation::pose::Pose2;
 use palanquin_leader::path::TurnSpec;
 use palanquin_leader::planner::PlannerConfig;
 use palanquin_leader::profile::{Limits, MemberLimits};
 use palanquin_leader::route::FootCircle;
 use palanquin_proto::TeamKey;
 use palanquin_proto::message as m;
-use palanquin_robot::RobotConfig;
 use palanquin_robot::detect::DetectConfig;
+use palanquin_robot::{MemberTask, Mission, RobotConfig};
 
 /// One millisecond, ns.
 pub const MS: u64 = 1_000_000;
@@ -134,6 +136,36 @@ pub fn robot_config(id: u16, platform: PlatformKind) -> RobotConfig {
         event_repeats: 5,
         bus_rate_hz: 50.0,
         grant_retry_ns: 500 * MS,
+    }
+}
+
+/// Member `id`'s place: 1 is omnidirectional with a fork 1.3 m ahead of the formation origin,
+/// 2 differential with the active arm at the origin (experiment 3's robots), any other
+/// omnidirectional with a fork beside them (0.65 m ahead, 0.7 m left).
+pub fn member(id: u16) -> MemberTask {
+    let (platform, arm, [x, y]) = match id {
+        1 => (m::PlatformKind::Omni, m::ArmKind::Fork, [1.3, 0.0]),
+        2 => (m::PlatformKind::Diff, m::ArmKind::Active, [0.0, 0.0]),
+        _ => (m::PlatformKind::Omni, m::ArmKind::Fork, [0.65, 0.7]),
+    };
+    MemberTask {
+        id,
+        platform,
+        arm,
+        offset: Offset { x, y, psi: 0.0 },
+        arm_setpoint: setpoint(),
+    }
+}
+
+/// Robots 1 and 2 ([`member`]) carrying 10 m along x, led by `leader`, knowing `known`.
+pub fn two_robot_mission(leader: u16, known: Vec<Obstacle>) -> Mission {
+    Mission {
+        task_id: 1,
+        initial_leader: leader,
+        members: vec![member(1), member(2)],
+        start: Pose2::default(),
+        waypoints: vec![[10.0, 0.0]],
+        known_obstacles: known,
     }
 }
 
