@@ -7,7 +7,7 @@
 
 use crate::scenario::{self, Scenario};
 use palanquin_arm_fw::ArmGeometry;
-use palanquin_follower::{DiffReference, FollowerConfig, PlatformKind};
+use palanquin_follower::{DEFAULT_STOP_DURATION_S, DiffReference, FollowerConfig, PlatformKind};
 use palanquin_formation::drive::LookAhead;
 use palanquin_formation::member::Offset;
 use palanquin_formation::obstacle::Obstacle;
@@ -115,9 +115,7 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
         let (arm, home, setpoint) = match &rc.effector {
             EffectorConfig::ActiveArm(a) => {
                 let g: ArmGeometry = a.geometry;
-                let mode = ms
-                    .and_then(|m| m.arm_mode)
-                    .unwrap_or(m::ArmMode::Stiffness);
+                let mode = ms.and_then(|m| m.arm_mode).unwrap_or(m::ArmMode::Stiffness);
                 let k = ms.and_then(|m| m.stiffness).unwrap_or([
                     [350.0, 0.0, 0.0],
                     [0.0, 525.0, 0.0],
@@ -234,6 +232,34 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
         samples: scn.task.plan_samples,
     };
     let bus_period = s_to_ns(1.0 / scn.sim.bus_rate_hz);
+    // The team's one stop duration T (every member comes to rest along its path with the
+    // same time-scaling): the shortest that keeps each member within 0.8 of its linear and
+    // yaw deceleration limits from its highest allowed speed, at least the default. Braking
+    // at the limit itself needs more friction at the grasp than a frozen arm leaves (tried:
+    // the box slipped after an arm-fw was killed).
+    let stop_duration_s = wcfg
+        .robots
+        .iter()
+        .flat_map(|rc| {
+            let p = &rc.platform;
+            [
+                p.max_speed * margin / (0.8 * p.max_accel),
+                p.max_yaw_rate * margin / (0.8 * p.max_yaw_accel),
+            ]
+        })
+        .fold(DEFAULT_STOP_DURATION_S, f64::max);
+    // A stop needs T / 2 of plan ahead: the horizon must hold it, with room to ride through.
+    let horizon_s = scn.task.plan_spacing_s * scn.task.plan_samples.saturating_sub(1) as f64;
+    if stop_duration_s / 2.0 >= horizon_s {
+        return Err(BuildError::Robot(
+            scn.task.leader.clone(),
+            format!(
+                "task.plan_samples x task.plan_spacing_s: a {horizon_s:.2} s plan horizon \
+                 cannot hold the team's {stop_duration_s:.2} s stop (it needs more than half \
+                 the stop's duration)"
+            ),
+        ));
+    }
     let mut team_members = Vec::new();
     for (i, rc) in wcfg.robots.iter().enumerate() {
         let ms = scn.member(&rc.name);
@@ -267,11 +293,7 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
                 odom_kp: 0.0,
                 v_max: rc.platform.max_speed,
                 omega_max: rc.platform.max_yaw_rate,
-                // A stop ramps down at 0.8 of the platform's limits: braking at the limit
-                // itself needs more friction at the grasp than a frozen arm leaves (tried:
-                // the box slipped after an arm-fw was killed).
-                stop_decel: 0.8 * rc.platform.max_accel,
-                stop_alpha: 0.8 * rc.platform.max_yaw_accel,
+                stop_duration_s,
                 stale_after_ns: 3 * bus_period,
                 velocity_lag_s: rc.platform.lag_time_constant,
             },

@@ -61,10 +61,12 @@ pub struct FollowerConfig {
     pub v_max: f64,
     /// Angular velocity limit, rad/s.
     pub omega_max: f64,
-    /// Deceleration of a controlled stop, m/s^2.
-    pub stop_decel: f64,
-    /// Angular deceleration of a controlled stop, rad/s^2.
-    pub stop_alpha: f64,
+    /// Duration of the team's controlled stop, s: every member comes to rest along its own
+    /// path with the one time-scaling s(t) = 1 - t / T (see [`Follower::stop_at`]). The same
+    /// for every member of a team (it is the team's, not the platform's), and long enough for
+    /// every member's deceleration limits at its highest speed.
+    #[serde(default = "default_stop_duration")]
+    pub stop_duration_s: f64,
     /// A plan older than this is flagged stale, ns.
     pub stale_after_ns: u64,
     /// Time constant of the platform's velocity loop, s: the drive reaches a commanded
@@ -73,6 +75,19 @@ pub struct FollowerConfig {
     /// Positions are still compared at the present.
     #[serde(default)]
     pub velocity_lag_s: f64,
+}
+
+/// The team's stop duration unless configured: 2 s (ours: the testbed's 0.3 m/s formation
+/// speed at 0.15 m/s^2, well inside every platform's limits; measured on exp1 and exp6).
+pub const DEFAULT_STOP_DURATION_S: f64 = 2.0;
+
+/// How far back a stop under way moves to an earlier start heard from another member, at most,
+/// ns (ours: ten bus periods at 50 Hz; the reference then steps back by at most
+/// 0.2^2 / (2 T) = 10 mm along the path at T = 2 s, which the compliant arm absorbs).
+pub const MAX_STOP_ALIGN_NS: u64 = 200_000_000;
+
+fn default_stop_duration() -> f64 {
+    DEFAULT_STOP_DURATION_S
 }
 
 /// Measurements for one step.
@@ -93,7 +108,8 @@ pub enum Mode {
     Waiting,
     /// Tracking a plan that covers the present.
     Tracking,
-    /// Braking to a stop (horizon exhausted or told to stop).
+    /// Coming to rest along the plan with the team's common time-scaling (horizon about to
+    /// run out, or told to stop).
     Stopping,
     /// At rest after a stop.
     Stopped,
@@ -102,7 +118,8 @@ pub enum Mode {
 /// Something the robot shell must act on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Event {
-    /// The plan horizon ran out: the follower is stopping and the team must be told.
+    /// The plan horizon has only a stop left: the follower is stopping and the team must be
+    /// told.
     HorizonExhausted,
 }
 
@@ -145,7 +162,37 @@ pub struct Follower {
     /// Plan frame <- odometry frame, fixed when the first plan is taken.
     odom_to_plan: Option<Pose2>,
     last: BodyTwist,
-    last_t: Option<u64>,
+    stop: Option<StopState>,
+}
+
+/// A stop under way: its start (this robot's clock) and the command when it began (the
+/// fallback where no plan covers the stop).
+#[derive(Clone, Copy, Debug)]
+struct StopState {
+    start_ns: u64,
+    cmd: BodyTwist,
+}
+
+/// The common time-scaling of a stop of duration `t_stop` s, `e` s after its start: the speed
+/// factor s = 1 - e / T, and the plan time reached, tau - start = e - e^2 / (2 T) (the integral
+/// of s), both held at the end (tau = start + T / 2).
+fn stop_scaling(e: f64, t_stop: f64) -> (f64, f64) {
+    let e = e.clamp(0.0, t_stop);
+    (1.0 - e / t_stop, e - e * e / (2.0 * t_stop))
+}
+
+/// `st` seen through a time-scaling with speed factor `s` that falls at `1 / t_stop` per second:
+/// velocities scale by s, accelerations by s^2 plus the slowing of the scaling itself.
+fn scaled(st: State, s: f64, t_stop: f64) -> State {
+    State {
+        pose: st.pose,
+        vel: [st.vel[0] * s, st.vel[1] * s],
+        omega: st.omega * s,
+        acc: [
+            st.acc[0] * s * s - st.vel[0] / t_stop,
+            st.acc[1] * s * s - st.vel[1] / t_stop,
+        ],
+    }
 }
 
 impl Follower {
@@ -157,7 +204,7 @@ impl Follower {
             mode: Mode::Waiting,
             odom_to_plan: None,
             last: BodyTwist::default(),
-            last_t: None,
+            stop: None,
         }
     }
 
@@ -230,11 +277,55 @@ impl Follower {
         }
     }
 
-    /// Stop on the team's request (a `Stop` from anyone): brake to rest and stay there.
-    pub fn stop(&mut self) {
-        if self.mode != Mode::Stopped {
-            self.mode = Mode::Stopping;
+    /// Stop from `start_ns` (this robot's clock; a `Stop` from anyone, or this robot's own
+    /// reason): come to rest along the plan with the team's time-scaling and stay there. The
+    /// reference follows the plan at plan time tau(t) = start + (t - start) - (t - start)^2 /
+    /// (2 T), so its speed falls as s(t) = 1 - (t - start) / T and it reaches rest at start + T,
+    /// T / 2 of plan time after the start. Every member holding the same plan and the same
+    /// start comes to rest on its own path in the same way: the rigid formation is kept through
+    /// the stop, in a turn as on a straight. An earlier start, learned later (a member that
+    /// heard of the stop late), moves the start back; the reference then steps back by
+    /// (late by)^2 / (2 T) along the path, 0.1 mm for 20 ms. Without a plan that covers the
+    /// stop, the command at the stop's start is scaled by s(t) instead (the same curvature).
+    pub fn stop_at(&mut self, start_ns: u64) {
+        match self.mode {
+            Mode::Stopped => {}
+            Mode::Waiting => self.mode = Mode::Stopped,
+            Mode::Stopping => {
+                // Aligning with a start a little earlier keeps the team's scaling common; one
+                // much earlier (heard after a long silence) would jump the reference: ignored.
+                if let Some(st) = &mut self.stop
+                    && start_ns < st.start_ns
+                    && st.start_ns - start_ns <= MAX_STOP_ALIGN_NS
+                {
+                    st.start_ns = start_ns;
+                }
+            }
+            Mode::Tracking => {
+                self.mode = Mode::Stopping;
+                self.stop = Some(StopState {
+                    start_ns,
+                    cmd: self.last,
+                });
+            }
         }
+    }
+
+    /// When the stop under way began, if one is.
+    pub fn stop_start(&self) -> Option<u64> {
+        self.stop.map(|s| s.start_ns)
+    }
+
+    /// Whether the held plan leaves room for a stop started at `now_ns`: it covers the stop's
+    /// T / 2 of plan time, or it ends at rest anyway.
+    fn stop_fits(&self, plan: &Trajectory, now_ns: u64) -> bool {
+        let half = (self.config.stop_duration_s * 0.5 * 1e9) as u64;
+        let end = plan.t0_ns + plan.dt_ns * (plan.samples.len().max(1) as u64 - 1);
+        let at_rest = plan
+            .samples
+            .last()
+            .is_some_and(|s| s.vel[0].hypot(s.vel[1]) < 1e-3 && s.omega.abs() < 1e-3);
+        at_rest || now_ns + half <= end
     }
 
     /// The member's nominal pose in the plan frame at `t` per the held plan.
@@ -246,10 +337,6 @@ impl Follower {
 
     /// One control step at `now_ns`.
     pub fn step(&mut self, now_ns: u64, input: &FollowerInput) -> FollowerOutput {
-        let dt = self
-            .last_t
-            .map_or(0.0, |t| now_ns.saturating_sub(t) as f64 * 1e-9);
-        self.last_t = Some(now_ns);
         let mut out = FollowerOutput::default();
         if let Some((_, _, received)) = &self.plan {
             out.plan_age_ns = now_ns.saturating_sub(*received);
@@ -262,7 +349,7 @@ impl Follower {
                 return out;
             }
             Mode::Stopping => {
-                out.drive = self.brake(dt);
+                self.stopping(now_ns, input, &mut out);
                 return out;
             }
             Mode::Tracking => {}
@@ -273,17 +360,72 @@ impl Follower {
         let Some((frame, coverage)) = plan.at(now_ns) else {
             return out;
         };
-        if coverage == Coverage::After {
-            self.mode = Mode::Stopping;
+        if coverage == Coverage::After || !self.stop_fits(plan, now_ns) {
+            // Ride-through ends here: what is left of the horizon is the stop.
             out.event = Some(Event::HorizonExhausted);
-            out.drive = self.brake(dt);
+            self.stop_at(now_ns);
+            self.stopping(now_ns, input, &mut out);
             return out;
         }
-        let c = &self.config;
         // The reference a velocity lag ahead, for the feed-forward velocities.
         let ahead = plan
-            .at(now_ns + (c.velocity_lag_s.max(0.0) * 1e9) as u64)
+            .at(now_ns + (self.config.velocity_lag_s.max(0.0) * 1e9) as u64)
             .map_or(frame, |(f, _)| f);
+        self.track(&frame, &ahead, input, &mut out);
+        out
+    }
+
+    /// A step of the stop under way (see [`Follower::stop_at`]).
+    fn stopping(&mut self, now_ns: u64, input: &FollowerInput, out: &mut FollowerOutput) {
+        let Some(st) = self.stop else {
+            self.mode = Mode::Stopped;
+            self.last = BodyTwist::default();
+            out.drive = self.last;
+            return;
+        };
+        let t_stop = self.config.stop_duration_s.max(1e-3);
+        let e = now_ns.saturating_sub(st.start_ns) as f64 * 1e-9;
+        if e >= t_stop {
+            self.mode = Mode::Stopped;
+            self.last = BodyTwist::default();
+            out.drive = self.last;
+            return;
+        }
+        let (s, advanced) = stop_scaling(e, t_stop);
+        let tau = st.start_ns + (advanced * 1e9) as u64;
+        let lag = self.config.velocity_lag_s.max(0.0);
+        let (s_ahead, advanced_ahead) = stop_scaling(e + lag, t_stop);
+        let tau_ahead = st.start_ns + (advanced_ahead * 1e9) as u64;
+        let along_plan = self.odom_to_plan.is_some()
+            && self.plan.as_ref().is_some_and(|(p, _, _)| {
+                matches!(p.at(tau), Some((_, Coverage::Inside | Coverage::Before)))
+            });
+        if along_plan && let Some((plan, _, _)) = &self.plan {
+            let frame = plan.at(tau).map(|(f, _)| f).unwrap_or_default();
+            let ahead = plan.at(tau_ahead).map_or(frame, |(f, _)| f);
+            let (frame, ahead) = (scaled(frame, s, t_stop), scaled(ahead, s_ahead, t_stop));
+            self.track(&frame, &ahead, input, out);
+        } else {
+            self.last = BodyTwist {
+                vx: st.cmd.vx * s,
+                vy: st.cmd.vy * s,
+                omega: st.cmd.omega * s,
+            };
+            out.drive = self.last;
+        }
+    }
+
+    /// Tracks the formation frame's state `frame` (and `ahead`, a velocity lag later, for the
+    /// feed-forward): the member's command into `out`.
+    fn track(
+        &mut self,
+        frame: &State,
+        ahead: &State,
+        input: &FollowerInput,
+        out: &mut FollowerOutput,
+    ) {
+        let (frame, ahead) = (*frame, *ahead);
+        let c = &self.config;
         // Align the odometry frame with the plan frame the first time: the member starts at
         // its nominal place in the formation.
         let (nominal, _, _) = member_state(&frame, &c.offset);
@@ -367,29 +509,6 @@ impl Follower {
         out.feed_forward = ff;
         self.last = cmd.saturate(c.v_max, c.omega_max);
         out.drive = self.last;
-        out
-    }
-
-    /// Decelerates the last command toward rest; switches to `Stopped` at rest.
-    fn brake(&mut self, dt: f64) -> BodyTwist {
-        let c = &self.config;
-        let v = self.last.vx.hypot(self.last.vy);
-        let k = if v > 0.0 {
-            ((v - c.stop_decel * dt).max(0.0)) / v
-        } else {
-            0.0
-        };
-        let w = self.last.omega;
-        let w_new = w.signum() * (w.abs() - c.stop_alpha * dt).max(0.0);
-        self.last = BodyTwist {
-            vx: self.last.vx * k,
-            vy: self.last.vy * k,
-            omega: w_new,
-        };
-        if self.last.vx == 0.0 && self.last.vy == 0.0 && self.last.omega == 0.0 {
-            self.mode = Mode::Stopped;
-        }
-        self.last
     }
 
     /// Heading difference between the platform and its nominal pose, rad (diagnostics).
@@ -447,8 +566,7 @@ mod tests {
             odom_kp: 0.0,
             v_max: 1.0,
             omega_max: 1.5,
-            stop_decel: 0.5,
-            stop_alpha: 1.0,
+            stop_duration_s: 2.0,
             stale_after_ns: S / 5,
             velocity_lag_s: 0.0,
         }
@@ -548,38 +666,167 @@ mod tests {
     }
 
     #[test]
-    fn rides_the_horizon_then_stops_and_says_so() {
-        let mut f = Follower::new(config(PlatformKind::Diff));
-        let plan = circle_plan(0, 10, 3.0, 0.3); // 0.9 s of horizon
-        f.on_plan(0, plan, 7);
-        let mut pose = Pose2::new(-1.3, 0.0, 0.0);
+    fn rides_the_horizon_then_stops_along_the_plan_and_says_so() {
+        let mut f = Follower::new(config(PlatformKind::Omni));
+        let plan = circle_plan(0, 30, 3.0, 0.3); // 2.9 s of horizon
+        f.on_plan(0, plan.clone(), 7);
+        let (frame0, _) = plan.at(0).unwrap();
+        let mut pose = member_state(&frame0, &f.config().offset).0;
         let mut events = Vec::new();
+        let mut speeds = Vec::new();
         let mut t = 0;
-        while t < 3 * S {
+        while t < 5 * S {
             let out = f.step(
                 t,
                 &FollowerInput {
                     odometry: pose,
-                    arm: Some([0.254, 0.568, 0.0]),
+                    arm: None,
                 },
             );
             if let Some(e) = out.event {
                 events.push((t, e));
             }
-            if t < 9 * S / 10 {
+            // Ride-through while the horizon still holds a whole stop (T / 2 = 1 s of plan).
+            if t < 19 * S / 10 {
                 assert_eq!(f.mode(), Mode::Tracking, "at {t}");
-                assert!(out.drive.vx > 0.2);
+                assert!(out.drive.vx.hypot(out.drive.vy) > 0.25, "at {t}");
             }
-            assert_eq!(out.plan_stale, t > S / 5);
-            pose.x += out.drive.vx * 0.01;
+            if f.mode() == Mode::Stopping {
+                speeds.push(out.drive.vx.hypot(out.drive.vy));
+            }
+            let d = rotate([out.drive.vx, out.drive.vy], pose.theta);
+            pose = Pose2::new(
+                pose.x + d[0] * 0.01,
+                pose.y + d[1] * 0.01,
+                pose.theta + out.drive.omega * 0.01,
+            );
             t += S / 100;
         }
-        assert_eq!(events.len(), 1);
-        assert!(events[0].0 > 9 * S / 10 && events[0].0 <= S, "{events:?}");
+        assert_eq!(events.len(), 1, "{events:?}");
+        let started = events[0].0;
+        assert!(started >= 19 * S / 10 && started <= 2 * S, "{events:?}");
         assert_eq!(f.mode(), Mode::Stopped);
-        // Braked at the configured deceleration: 0.3 m/s at 0.5 m/s^2 takes 0.6 s.
+        // The speed falls with the common scaling: about 0.3 s(t), monotonically, in T = 2 s.
+        assert!(
+            speeds.len() >= 195 && speeds.len() <= 201,
+            "{}",
+            speeds.len()
+        );
+        for (k, w) in speeds.windows(2).enumerate() {
+            assert!(w[1] <= w[0] + 2e-3, "speed rose at {k}: {w:?}");
+        }
+        let mid = speeds[speeds.len() / 2];
+        assert!((mid - 0.15).abs() < 0.03, "half way: {mid}");
+        // At rest on its own path: at the plan's pose T / 2 after the stop began.
+        let end = member_state(&plan.at(started + S).unwrap().0, &f.config().offset).0;
+        assert!(
+            (pose.x - end.x).hypot(pose.y - end.y) < 0.01,
+            "rest at {pose:?}, the path's point {end:?}"
+        );
         let out = f.step(t, &FollowerInput::default());
         assert_eq!(out.drive, BodyTwist::default());
+    }
+
+    #[test]
+    fn members_stopped_in_a_turn_keep_their_places_in_the_formation() {
+        // Two members of one formation on a 3 m turn, the stop heard 20 ms apart: both come
+        // to rest at their places of one and the same formation pose.
+        let plan = circle_plan(0, 60, 3.0, 0.3);
+        let offsets = [
+            Offset {
+                x: -1.3,
+                y: 0.0,
+                psi: 0.0,
+            },
+            Offset {
+                x: 0.0,
+                y: 0.8,
+                psi: 0.0,
+            },
+        ];
+        let mut rest = Vec::new();
+        for (i, offset) in offsets.iter().enumerate() {
+            let mut cfg = config(PlatformKind::Omni);
+            cfg.offset = *offset;
+            let mut f = Follower::new(cfg);
+            f.on_plan(0, plan.clone(), 1);
+            let (frame0, _) = plan.at(0).unwrap();
+            let mut pose = member_state(&frame0, offset).0;
+            let heard = 2 * S + i as u64 * S / 50;
+            let mut t = 0;
+            while t < 6 * S {
+                if t == heard {
+                    // Member 1 learns of the stop 20 ms late, with its start.
+                    f.stop_at(2 * S);
+                }
+                let out = f.step(
+                    t,
+                    &FollowerInput {
+                        odometry: pose,
+                        arm: None,
+                    },
+                );
+                let d = rotate([out.drive.vx, out.drive.vy], pose.theta);
+                pose = Pose2::new(
+                    pose.x + d[0] * 0.01,
+                    pose.y + d[1] * 0.01,
+                    pose.theta + out.drive.omega * 0.01,
+                );
+                t += S / 100;
+            }
+            assert_eq!(f.mode(), Mode::Stopped);
+            assert_eq!(f.stop_start(), Some(2 * S));
+            rest.push(pose);
+        }
+        // Where the formation frame is T / 2 = 1 s of plan after the stop's start.
+        let frame = plan.at(3 * S).unwrap().0;
+        for (pose, offset) in rest.iter().zip(&offsets) {
+            let place = member_state(&frame, offset).0;
+            let err = (pose.x - place.x).hypot(pose.y - place.y);
+            assert!(err < 0.01, "off its place by {err}: {pose:?} vs {place:?}");
+        }
+    }
+
+    #[test]
+    fn a_much_earlier_start_heard_late_does_not_jump_the_reference() {
+        let mut f = Follower::new(config(PlatformKind::Omni));
+        f.on_plan(0, circle_plan(0, 60, 3.0, 0.3), 1);
+        let input = FollowerInput {
+            odometry: Pose2::new(-1.3, 0.0, 0.0),
+            arm: None,
+        };
+        f.step(0, &input);
+        f.stop_at(2 * S);
+        f.stop_at(2 * S - MAX_STOP_ALIGN_NS - 1);
+        assert_eq!(f.stop_start(), Some(2 * S), "too far back: kept");
+        f.stop_at(2 * S - MAX_STOP_ALIGN_NS);
+        assert_eq!(f.stop_start(), Some(2 * S - MAX_STOP_ALIGN_NS));
+        f.stop_at(3 * S);
+        assert_eq!(
+            f.stop_start(),
+            Some(2 * S - MAX_STOP_ALIGN_NS),
+            "a later one never"
+        );
+    }
+
+    #[test]
+    fn a_plan_ending_at_rest_is_ridden_to_its_end() {
+        // The task's last horizon ends at the goal at rest: no stop is due before it.
+        let mut f = Follower::new(config(PlatformKind::Omni));
+        let mut plan = circle_plan(0, 10, 3.0, 0.3);
+        let last = plan.samples.last_mut().unwrap();
+        last.vel = [0.0, 0.0];
+        last.omega = 0.0;
+        f.on_plan(0, plan, 1);
+        let input = FollowerInput {
+            odometry: Pose2::new(-1.3, 0.0, 0.0),
+            arm: None,
+        };
+        for k in 0..85 {
+            let out = f.step(k * S / 100, &input);
+            assert_eq!(out.event, None, "{k}");
+            assert_eq!(f.mode(), Mode::Tracking, "{k}");
+        }
     }
 
     #[test]

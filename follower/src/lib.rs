@@ -7,8 +7,11 @@
 //! [`palanquin_formation::drive`]).
 //!
 //! Plan-loss policy: the newest plan is followed while it covers the present; when packets are
-//! lost the follower rides the horizon it already has; when that runs out it makes a controlled
-//! stop at its deceleration limit and asks the team to stop ([`Event::HorizonExhausted`]).
+//! lost the follower rides the horizon it already has; when only a stop is left of it, it stops
+//! and asks the team to stop ([`Event::HorizonExhausted`]). Every stop is the team's controlled,
+//! path-maintaining stop (IEC 60204-1 category 1): the reference slows along the plan with one
+//! common time-scaling s(t) = 1 - t / T ([`Follower::stop_at`]), so the formation stays rigid
+//! through the stop, in a turn as on a straight.
 //!
 //! Logic without IO: [`Follower::step`] takes the time and the measurements and returns the drive
 //! command; it never reads a clock, opens a socket or sleeps.
@@ -16,6 +19,6 @@
 pub mod follower;
 
 pub use follower::{
-    DiffReference, Event, Follower, FollowerConfig, FollowerInput, FollowerOutput, Mode,
-    PlatformKind,
+    DEFAULT_STOP_DURATION_S, DiffReference, Event, Follower, FollowerConfig, FollowerInput,
+    FollowerOutput, Mode, PlatformKind,
 };

@@ -10,11 +10,25 @@ const WAYPOINT_REACHED_M: f64 = 0.5;
 
 impl RobotCore {
     pub(super) fn raise_stop(&mut self, now: u64, reason: m::StopReason, member: u16) {
+        self.raise_stop_from(now, now, reason, member);
+    }
+
+    /// The team stops, the stop having started at `start` (this robot's clock; a received
+    /// Stop's send time): every member comes to rest along its path with the team's
+    /// time-scaling from (nearly) the same start, so the formation is kept through the stop.
+    pub(super) fn raise_stop_from(
+        &mut self,
+        now: u64,
+        start: u64,
+        reason: m::StopReason,
+        member: u16,
+    ) {
+        // Also when already stopping: a slightly earlier start aligns this robot's scaling.
+        self.follower.stop_at(start.min(now));
         if self.stop.is_some() {
             return;
         }
         self.stop = Some((reason, member));
-        self.follower.stop();
         self.note(now, Note::Stopped { reason, member });
         self.send(
             BROADCAST,

@@ -1,0 +1,87 @@
+//! Stops that keep the formation (issue 12), in `palanquin sim` over the whole run: a 3 s cut of
+//! every team-bus link starting at every 0.5 s of experiment 1 and of experiment 6, 5 seeds
+//! each. Every member then stops on its own (the peer falls silent) or on a peer's Stop, along
+//! its own path with the team's one time-scaling; the object must never be dropped, whether the
+//! cut starts on a straight or in the tightest part of a turn. (Before the common time-scaling
+//! every cut in a turn dropped the object: exp1 48 of 111 runs, exp6 120 of 207.)
+
+use palanquin_cli::scenario::{self, Scenario};
+use palanquin_cli::sim;
+use std::path::PathBuf;
+
+const SEEDS: u64 = 5;
+const CUT_S: f64 = 3.0;
+
+fn scenario_text(name: &str) -> (PathBuf, String) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(format!("{name}.toml"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{e}"));
+    (path, text)
+}
+
+/// `name` with every link between `robots` cut (partitioned both ways) for `CUT_S` from `at`.
+fn with_cut(name: &str, robots: &[&str], at: f64) -> Scenario {
+    let (path, mut text) = scenario_text(name);
+    assert!(!text.contains("[network]"), "{name} has its own [network]");
+    text += "\n[network]\nseed = 3\n";
+    for (i, a) in robots.iter().enumerate() {
+        for b in &robots[i + 1..] {
+            text += &format!(
+                "[[network.links]]\nname = \"{a}-{b}\"\na = \"{a}\"\nb = \"{b}\"\n\
+                 [[network.links.both.timeline]]\nat_s = {at}\nduration_s = {CUT_S}\n\
+                 partition = true\n"
+            );
+        }
+    }
+    scenario::parse(&text, &path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Cut starts from 0 to `until` s every 0.5 s, `SEEDS` seeds each: (start, seed, outcome) of
+/// every run whose object was dropped, and how many runs stopped with it held.
+fn sweep(name: &str, robots: &[&str], until: f64) -> (Vec<String>, usize, usize) {
+    let mut dropped = Vec::new();
+    let (mut held, mut runs) = (0, 0);
+    for k in 0..=((until / 0.5) as u32) {
+        let at = f64::from(k) * 0.5;
+        let scn = with_cut(name, robots, at);
+        for seed in 1..=SEEDS {
+            let rec = sim::run(&scn, seed, &mut |_| {}).unwrap_or_else(|e| panic!("{e}"));
+            runs += 1;
+            let drop = rec.events.iter().find(|e| e.kind == "failure");
+            match drop {
+                Some(e) => dropped.push(format!(
+                    "cut at {at} s, seed {seed}: {} at {:.2} s",
+                    e.detail, e.t
+                )),
+                None if !rec.summary.success => held += 1,
+                None => {}
+            }
+        }
+    }
+    (dropped, held, runs)
+}
+
+#[test]
+fn a_three_second_bus_cut_at_any_instant_of_exp1_never_drops_the_box() {
+    // The task takes about 22 s; a cut from 21.5 s on still finds the team moving.
+    let (dropped, held, runs) = sweep("exp1", &["A", "B"], 21.5);
+    assert!(
+        dropped.is_empty(),
+        "{} of {runs}: {dropped:#?}",
+        dropped.len()
+    );
+    // The cut stops the team (no resume yet): nearly every run ends held, not completed.
+    assert!(held * 10 >= runs * 9, "{held} of {runs} stopped held");
+}
+
+#[test]
+fn a_three_second_bus_cut_at_any_instant_of_exp6_never_drops_the_board() {
+    let (dropped, held, runs) = sweep("exp6", &["A", "B", "C"], 36.5);
+    assert!(
+        dropped.is_empty(),
+        "{} of {runs}: {dropped:#?}",
+        dropped.len()
+    );
+    assert!(held * 10 >= runs * 9, "{held} of {runs} stopped held");
+}
