@@ -704,7 +704,7 @@ mod tests {
         }
         assert_eq!(events.len(), 1, "{events:?}");
         let started = events[0].0;
-        assert!(started >= 19 * S / 10 && started <= 2 * S, "{events:?}");
+        assert!((19 * S / 10..=2 * S).contains(&started), "{events:?}");
         assert_eq!(f.mode(), Mode::Stopped);
         // The speed falls with the common scaling: about 0.3 s(t), monotonically, in T = 2 s.
         assert!(
