@@ -320,6 +320,11 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
             clock_drift: ms.map_or(0.0, |m| m.clock_drift_ppm * 1e-6),
         });
     }
+    // The motor controllers stop a platform whose computer died with the team's scaling.
+    let mut wcfg = wcfg;
+    for rc in &mut wcfg.robots {
+        rc.platform.watchdog_stop_s = stop_duration_s;
+    }
     Ok(Team {
         world: wcfg,
         leader: li,

@@ -127,11 +127,21 @@ pub struct PlatformConfig {
     pub lag_time_constant: f64,
     /// A command older than this (s) is stale: the motor watchdog brakes to a stop.
     pub watchdog_timeout: f64,
+    /// Duration of the watchdog's stop (s): the motor controller scales the last command by
+    /// the team's time-scaling s(t) = 1 - t / T, keeping its curvature, as the team's own stop
+    /// does (a platform whose computer died stops like the others). Default 2 s, the team's
+    /// default stop duration (ours); `palanquin` sets it to the team's.
+    #[serde(default = "default_watchdog_stop")]
+    pub watchdog_stop_s: f64,
     /// Radius of the circle that bounds the platform's footprint, for collisions (m).
     pub footprint_radius: f64,
     /// Wheel encoders and their errors.
     #[serde(default)]
     pub encoders: EncoderConfig,
+}
+
+fn default_watchdog_stop() -> f64 {
+    2.0
 }
 
 impl PlatformConfig {
@@ -149,6 +159,7 @@ impl PlatformConfig {
             max_yaw_accel: 1.5,
             lag_time_constant: 0.1,
             watchdog_timeout: 0.25,
+            watchdog_stop_s: default_watchdog_stop(),
             footprint_radius: 0.45,
             encoders: EncoderConfig::default(),
         }

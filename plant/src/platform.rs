@@ -1,7 +1,9 @@
 //! Velocity-controlled mobile platforms: differential drive (TRC Labmate) and omnidirectional
 //! (Nomad XR4000), with speed and acceleration limits, a first-order lag of the velocity loop,
-//! and a motor watchdog that brakes to a stop at the deceleration limit when the newest command
-//! is older than the timeout.
+//! and a motor watchdog that stops the platform when the newest command is older than the
+//! timeout: the last command scaled by the team's time-scaling s(t) = 1 - t / T
+//! (`watchdog_stop_s`), keeping its curvature, so a platform whose computer died comes to rest
+//! on its path as the team's own stop does.
 //!
 //! A platform is kinematic: its drive's velocity loop is assumed to reject the arm's reaction
 //! forces (a 100+ kg base against tens of newtons), so the arm does not push it around.
@@ -42,6 +44,8 @@ pub(crate) struct Platform {
     accel_limit: [f64; 3],
     lag: f64,
     timeout: f64,
+    /// The watchdog's stop duration, s (see [`PlatformConfig::watchdog_stop_s`]).
+    stop_s: f64,
     pub(crate) pose: [f64; 3],
     /// Body twist the velocity loop realises on the wheel encoders (limited, lagged command).
     pub(crate) drive_twist: [f64; 3],
@@ -74,6 +78,7 @@ impl Platform {
             ],
             lag: cfg.lag_time_constant,
             timeout: cfg.watchdog_timeout,
+            stop_s: cfg.watchdog_stop_s,
             pose,
             drive_twist: [0.0; 3],
             twist: [0.0; 3],
@@ -99,6 +104,16 @@ impl Platform {
     pub(crate) fn step<R: Rng>(&mut self, now: f64, dt: f64, rng: &mut R) -> [f64; 3] {
         let fresh = self.last.filter(|c| now - c.issued_at <= self.timeout);
         self.braking = fresh.is_none();
+        // Stale: the last command scaled by the team's time-scaling from the moment it went
+        // stale (its curvature kept), through the same lag and limits as a command.
+        let scaled = match (fresh, self.last) {
+            (None, Some(c)) if self.stop_s > 0.0 => {
+                let e = now - c.issued_at - self.timeout;
+                let s = (1.0 - e / self.stop_s).clamp(0.0, 1.0);
+                Some(c.velocity.map(|v| v * s))
+            }
+            _ => None,
+        };
         // Fraction of the remaining error a first-order lag removes in dt (exact for a step).
         if self.alpha.0 != dt {
             self.alpha = (
@@ -115,13 +130,16 @@ impl Platform {
             let lim = self.speed_limit[k];
             let dv_max = self.accel_limit[k] * dt;
             let v = self.drive_twist[k];
-            let change = match fresh {
-                Some(c) => {
+            let change = match (fresh, scaled) {
+                (Some(c), _) => {
                     let target = c.velocity[k].clamp(-lim, lim);
                     ((target - v) * alpha).clamp(-dv_max, dv_max)
                 }
-                // Watchdog: brake at the deceleration limit, never overshooting zero.
-                None => (-v).clamp(-dv_max, dv_max),
+                (None, Some(target)) => {
+                    ((target[k].clamp(-lim, lim) - v) * alpha).clamp(-dv_max, dv_max)
+                }
+                // Never commanded: hold still (brake at the limit, never overshooting zero).
+                (None, None) => (-v).clamp(-dv_max, dv_max),
             };
             self.drive_twist[k] = (v + change).clamp(-lim, lim);
         }
@@ -170,7 +188,7 @@ mod tests {
     }
 
     #[test]
-    fn reaches_the_commanded_speed_and_the_watchdog_brakes_at_the_limit() {
+    fn reaches_the_commanded_speed_and_the_watchdog_stops_with_the_common_scaling() {
         let cfg = PlatformConfig::labmate();
         let mut p = Platform::new(&cfg, [0.0; 3]);
         let mut r = rng();
@@ -186,26 +204,41 @@ mod tests {
             "{:?}",
             p.twist
         );
-        // Stop sending: after the timeout the watchdog brakes at max_accel.
+        // Stop sending: after the timeout the watchdog scales the last command by
+        // s = 1 - t / T: the curvature (omega / v) stays the command's, the speed falls at
+        // 0.4 / T, within the limits, and the platform is at rest T (plus the lag) later.
         let stale_from = t;
-        let mut stopped_at = None;
+        let mut at_rest = None;
         let mut prev = p.twist[0];
-        for _ in 0..3000 {
+        for _ in 0..4000 {
             t += dt;
             p.step(t, dt, &mut r);
-            if t - stale_from > cfg.watchdog_timeout + dt {
+            let e = t - stale_from;
+            if e > cfg.watchdog_timeout + dt {
                 assert!(p.braking);
                 let decel = (prev - p.twist[0]) / dt;
                 assert!(decel <= cfg.max_accel * (1.0 + 1e-9), "decel {decel}");
+                if p.twist[0] > 0.02 {
+                    let curvature = p.twist[2] / p.twist[0];
+                    assert!(
+                        (curvature - 0.5).abs() < 0.02,
+                        "curvature {curvature} at {e}"
+                    );
+                }
+            }
+            if e > cfg.watchdog_timeout + 0.3 && e < cfg.watchdog_timeout + 1.5 {
+                // Half way through the 2 s stop the speed is near half (the lag trails 0.1 s).
+                let s = 1.0 - (e - cfg.watchdog_timeout) / cfg.watchdog_stop_s;
+                assert!((p.twist[0] - 0.4 * s).abs() < 0.03, "{} at {e}", p.twist[0]);
             }
             prev = p.twist[0];
-            if stopped_at.is_none() && p.twist == [0.0; 3] {
-                stopped_at = Some(t - stale_from);
+            if at_rest.is_none() && p.twist.iter().all(|v| v.abs() < 1e-3) {
+                at_rest = Some(e);
             }
         }
-        // 0.4 m/s at 0.5 m/s^2 takes 0.8 s after the 0.25 s timeout (and the lag phase).
-        let s = stopped_at.expect("watchdog never stopped the platform");
-        assert!(s > 0.25 + 0.7 && s < 0.25 + 0.9, "stopped after {s} s");
+        let s = at_rest.expect("the watchdog never stopped the platform");
+        let end = cfg.watchdog_timeout + cfg.watchdog_stop_s;
+        assert!(s > end - 0.1 && s < end + 0.6, "at rest after {s} s");
     }
 
     #[test]
