@@ -19,6 +19,7 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use palanquin_cli::{deploy, run, scenario, sim, team};
 use palanquin_report::report;
+use std::io::IsTerminal as _;
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -162,6 +163,9 @@ hardware port; B+300+n arm-fw n; B+400+10n+m netsim link n to m."
     },
 }
 
+/// Progress written to a file or pipe: a line at most this often, s.
+const PROGRESS_LINE_S: f64 = 2.0;
+
 fn main() {
     match real_main() {
         Ok(true) => {}
@@ -220,14 +224,34 @@ fn real_main() -> Result<bool> {
                 bin_dir,
             };
             let name = stem(&path);
+            // On a terminal one line rewritten in place; into a file or pipe, plain lines at
+            // most every PROGRESS_LINE_S, and the last one.
+            let terminal = std::io::stderr().is_terminal();
+            let mut printed_at: Option<std::time::Instant> = None;
+            let mut pending: Option<String> = None;
             let result = run::run(&scn, &opts, &mut |p| {
-                if !quiet {
+                if quiet {
+                    return;
+                }
+                let line = format!("{name} {}", p.line());
+                if terminal {
                     // Padded so that a shorter line wipes a longer one it overwrites.
-                    eprint!("\r{:<80}", format!("{name} {}", p.line()));
+                    eprint!("\r{line:<80}");
+                } else if printed_at.is_none_or(|at| at.elapsed().as_secs_f64() >= PROGRESS_LINE_S)
+                {
+                    eprintln!("{line}");
+                    printed_at = Some(std::time::Instant::now());
+                    pending = None;
+                } else {
+                    pending = Some(line);
                 }
             })?;
             if !quiet {
-                eprintln!();
+                if terminal {
+                    eprintln!();
+                } else if let Some(line) = pending {
+                    eprintln!("{line}");
+                }
             }
             let rec = &result.record;
             report::write_run(&out, rec)
@@ -381,7 +405,8 @@ fn real_main() -> Result<bool> {
                 println!("{}", report::seeds_table(&summaries));
                 println!("reports: {}/seed-*/report.html", out.display());
             }
-            Ok(true)
+            // As `run`: 1 unless every run succeeded (2 is left for errors).
+            Ok(summaries.iter().all(|s| s.success))
         }
     }
 }

@@ -15,6 +15,7 @@ use palanquin_formation::pose::Pose2;
 use palanquin_plant::config::{
     EncoderConfig, ObjectConfig, ObstacleConfig, RangeSensorConfig, WorldConfig,
 };
+use palanquin_proto::config_file;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -285,7 +286,7 @@ fn yes() -> bool {
 #[derive(Debug, Error)]
 pub enum ScenarioError {
     /// The file could not be read.
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read")]
     Io {
         /// File.
         path: PathBuf,
@@ -323,9 +324,21 @@ pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
 
 /// Parses and validates scenario text (`path` names it in errors).
 pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
-    let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
-        path: path.to_path_buf(),
-        message: e.to_string(),
+    // Also refuses a non-finite number anywhere (a `nan` waypoint), naming its key.
+    let s: Scenario = config_file::parse_toml(text, path).map_err(|e| match e {
+        config_file::ConfigError::NotFinite { key, value, .. } => ScenarioError::Invalid {
+            path: path.to_path_buf(),
+            key,
+            message: format!("{value} is not a finite number"),
+        },
+        config_file::ConfigError::Parse { message, .. } => ScenarioError::Parse {
+            path: path.to_path_buf(),
+            message,
+        },
+        config_file::ConfigError::Io { source, .. } => ScenarioError::Io {
+            path: path.to_path_buf(),
+            source,
+        },
     })?;
     let bad = |key: &str, message: String| ScenarioError::Invalid {
         path: path.to_path_buf(),

@@ -65,7 +65,8 @@
 //! | Telemetry   |       576 |     524 | 64 values (`MAX_TELEMETRY_VALUES`) |
 //!
 //! ## Modules
-//! [`header`] layout and frame bounds, [`message`] kinds and their types (frames and units),
+//! [`config_file`] the one TOML loader of every configuration file, [`header`] layout and frame
+//! bounds, [`message`] kinds and their types (frames and units),
 //! [`bounded`] inline bounded lists, [`payload`] the payloads' wire form and rules (bincode
 //! configuration, encode/decode, validation, and the fast path of the hot Plan and Status),
 //! [`codec`] whole datagrams (framing and MAC), [`mac`], [`key`] team keys, [`seal`] sending
@@ -83,6 +84,7 @@
 pub mod bounded;
 pub mod clock;
 pub mod codec;
+pub mod config_file;
 pub mod fuzzing;
 pub mod header;
 pub mod ids;

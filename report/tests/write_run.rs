@@ -360,20 +360,26 @@ fn run(success: bool, failure: Option<&str>, distance: f64, b_track_max: f64) ->
 
 #[test]
 fn seeds_table_counts_success_and_computes_the_spread() {
-    let runs = [
+    let mut runs = [
         run(true, None, 6.0, 0.004),
-        run(false, Some("box dropped"), 1.0, 0.010),
+        run(false, Some("box dropped, slipped 20.1 mm"), 1.0, 0.010),
         run(true, None, 2.0, 0.001),
         run(false, Some("arm left its workspace"), 3.0, 0.002),
-        run(false, Some("box dropped"), 10.0, 0.003),
+        run(false, Some("box dropped, slipped 20.3 mm"), 10.0, 0.003),
     ];
+    for (seed, r) in runs.iter_mut().enumerate() {
+        r.seed = seed as u64 + 1;
+    }
     let t = seeds_table(&runs);
     assert!(
         t.starts_with("exp1  5 seeds  success 2 of 5 (40.0 %)\n"),
         "{t}"
     );
     assert!(
-        t.contains("\nfailures:\n     2 x box dropped\n     1 x arm left its workspace\n"),
+        // Grouped by the kind of failure (up to its figures), with the seeds of each.
+        t.contains(
+            "\nfailures:\n     2 x box dropped (seeds 2, 5)\n     1 x arm left its workspace (seeds 4)\n"
+        ),
         "{t}"
     );
     let cols = |name: &str| -> Vec<String> {

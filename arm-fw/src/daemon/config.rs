@@ -69,12 +69,9 @@ fn default_setpoint_timeout() -> f64 {
     0.1
 }
 
-/// Reads a TOML file into `T`; errors name the file, and the key and line (from toml).
-pub fn load_toml<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
-    toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
-}
+/// The one TOML loader of every configuration file (proto's): errors name the file and the
+/// key, and a non-finite number anywhere is refused.
+pub use palanquin_proto::config_file::load_toml;
 
 impl ArmFwConfig {
     /// A configuration with every optional key at its default.

@@ -86,12 +86,9 @@ fn default_telemetry_rate() -> f64 {
     50.0
 }
 
-/// Reads a TOML file into `T`; errors name the file, and the key and line (from toml).
-pub fn load_toml<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
-    toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
-}
+/// The one TOML loader of every configuration file (proto's): errors name the file and the
+/// key, and a non-finite number anywhere is refused.
+pub use palanquin_proto::config_file::load_toml;
 
 /// Checks that the world fits the daemon's wire (a range scan carries at most
 /// [`MAX_RANGES`] beams); errors name the world's key. The world's own rules are

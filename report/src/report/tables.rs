@@ -289,6 +289,16 @@ fn collect(runs: &[Summary]) -> Columns {
     c
 }
 
+/// What kind of failure `reason` is, for counting seeds together: the reason up to its first
+/// comma (the figures of each run, forces and distances, follow it).
+fn failure_kind(reason: Option<&str>) -> &str {
+    reason
+        .map_or("(no reason recorded)", |r| {
+            r.split(", ").next().unwrap_or(r)
+        })
+        .trim()
+}
+
 /// The header of [`results_row`]'s Markdown table, with the line under it.
 pub fn results_header() -> String {
     "| scenario | success | carried (median) | active arm's deviation from home, max (median over \
@@ -309,7 +319,7 @@ pub fn results_row(name: &str, runs: &[Summary]) -> String {
     let mut reasons: BTreeMap<&str, usize> = BTreeMap::new();
     for s in runs.iter().filter(|s| !s.success) {
         *reasons
-            .entry(s.failure.as_deref().unwrap_or("no reason recorded"))
+            .entry(failure_kind(s.failure.as_deref()))
             .or_default() += 1;
     }
     if let Some((reason, _)) = reasons
@@ -364,18 +374,25 @@ pub fn seeds_table(runs: &[Summary]) -> String {
         "{scenario}  {n} seeds  success {ok} of {n} ({} %)",
         num(100.0 * ok as f64 / n as f64, 1)
     );
-    let mut reasons: BTreeMap<&str, usize> = BTreeMap::new();
+    let mut reasons: BTreeMap<&str, Vec<u64>> = BTreeMap::new();
     for s in runs.iter().filter(|s| !s.success) {
-        *reasons
-            .entry(s.failure.as_deref().unwrap_or("(no reason recorded)"))
-            .or_default() += 1;
+        reasons
+            .entry(failure_kind(s.failure.as_deref()))
+            .or_default()
+            .push(s.seed);
     }
     if !reasons.is_empty() {
-        let mut counted: Vec<(&str, usize)> = reasons.into_iter().collect();
-        counted.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
+        let mut counted: Vec<(&str, Vec<u64>)> = reasons.into_iter().collect();
+        counted.sort_by(|a, b| b.1.len().cmp(&a.1.len()).then(a.0.cmp(b.0)));
         out.push_str("failures:\n");
-        for (reason, k) in counted {
-            let _ = writeln!(out, "  {k:>4} x {reason}");
+        for (reason, seeds) in counted {
+            let list: Vec<String> = seeds.iter().map(u64::to_string).collect();
+            let _ = writeln!(
+                out,
+                "  {:>4} x {reason} (seeds {})",
+                seeds.len(),
+                list.join(", ")
+            );
         }
     }
     let cols = collect(runs);
