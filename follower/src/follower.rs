@@ -8,15 +8,10 @@ use palanquin_formation::pose::{Pose2, arm_to_body, rotate, wrap_angle};
 use palanquin_formation::trajectory::{Coverage, State, Trajectory};
 use serde::{Deserialize, Serialize};
 
-/// How the member's platform moves.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PlatformKind {
-    /// Differential drive: tracks its arm's home point (off-axle point).
-    Diff,
-    /// Omnidirectional: tracks its nominal pose.
-    Omni,
-}
+/// How the member's platform moves: the wire's kind (one type for the Task, the files and the
+/// tracker). Differential drive: tracks its arm's home point (off-axle point);
+/// omnidirectional: tracks its nominal pose.
+pub use palanquin_proto::message::PlatformKind;
 
 /// What a differential drive's reference is.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
