@@ -111,7 +111,7 @@ fn arm_fw_controls_and_holds_safely_when_a_peer_falls_silent() {
 }
 
 #[test]
-fn under_rt_the_receiver_runs_sched_fifo_just_below_the_loop() {
+fn under_rt_the_io_threads_run_sched_fifo_just_below_the_loop() {
     // Only where this process may use SCHED_FIFO (root, or CAP_SYS_NICE).
     if !palanquin_rt::sys::may_use_fifo() {
         palanquin_rt::capability::skip(
@@ -120,13 +120,37 @@ fn under_rt_the_receiver_runs_sched_fifo_just_below_the_loop() {
         );
         return;
     }
-    let (_plant, plant_addr) = socket();
-    let (_robotd, robotd_addr) = socket();
-    let (guard, _) = start("rt", plant_addr, robotd_addr, &["--rt", "20"]);
-    let pid = guard.0.id();
     let fifo = |p| (palanquin_rt::Policy::Fifo, p);
     let wait = Duration::from_secs(10);
-    let seen = |name, p| palanquin_rt::sys::await_thread_scheduling(pid, name, fifo(p), wait);
-    assert_eq!(seen("arm-fw", 20), Some(fifo(20)), "control loop");
-    assert_eq!(seen("rx-arm-fw", 19), Some(fifo(19)), "receiver");
+    for (tag, io, receiver) in [("rt", None, true), ("rt-tasks", Some("tasks"), false)] {
+        let (_plant, plant_addr) = socket();
+        let (_robotd, robotd_addr) = socket();
+        let mut flags = vec!["--rt", "20"];
+        flags.extend(io.map(|shape| ["--io", shape]).into_iter().flatten());
+        let (guard, _) = start(tag, plant_addr, robotd_addr, &flags);
+        let pid = guard.0.id();
+        let seen = |name, p| palanquin_rt::sys::await_thread_scheduling(pid, name, fifo(p), wait);
+        assert_eq!(
+            seen("arm-fw", 20),
+            Some(fifo(20)),
+            "{flags:?}: control loop"
+        );
+        // The IO thread (signals; with --io tasks the receiver too) and, by default, the
+        // receiver's own thread.
+        assert_eq!(
+            seen("arm-fw-io", 19),
+            Some(fifo(19)),
+            "{flags:?}: IO thread"
+        );
+        if receiver {
+            assert_eq!(seen("rx-arm-fw", 19), Some(fifo(19)), "{flags:?}: receiver");
+        } else {
+            let names: Vec<String> = palanquin_rt::sys::process_threads(pid)
+                .expect("threads")
+                .into_iter()
+                .map(|t| t.0)
+                .collect();
+            assert!(!names.iter().any(|n| n.starts_with("rx-")), "{names:?}");
+        }
+    }
 }

@@ -7,6 +7,7 @@ mod common;
 use common::{KEY, MEMBER, Peers, home_sensors, socket, stiffness_setpoint};
 use palanquin_arm_fw::daemon::{self, ArmFwConfig};
 use palanquin_proto::TeamKey;
+use palanquin_proto::link::Receivers;
 use palanquin_proto::message as m;
 use palanquin_rt::RtRequest;
 use std::net::UdpSocket;
@@ -23,6 +24,16 @@ fn squeezes(c: &m::ArmCmd, home: &m::ArmSensors) -> bool {
 
 #[test]
 fn run_in_process_holds_the_squeeze_and_the_actuators_over_the_wire_and_stops_on_shutdown() {
+    holds_and_stops(Receivers::Threads);
+}
+
+#[test]
+fn the_same_with_the_receiver_as_an_io_runtime_task() {
+    holds_and_stops(Receivers::Tasks);
+}
+
+/// The daemon in-process, its receiver as `shape` says (`run` has the default shape).
+fn holds_and_stops(shape: Receivers) {
     let (plant, plant_addr) = socket();
     let (robotd, robotd_addr) = socket();
     let fw_socket = UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -32,13 +43,14 @@ fn run_in_process_holds_the_squeeze_and_the_actuators_over_the_wire_and_stops_on
     let fw_thread = {
         let shutdown = shutdown.clone();
         std::thread::spawn(move || {
-            daemon::run(
-                &cfg,
-                TeamKey::from_bytes(KEY),
-                fw_socket,
-                RtRequest::default(),
-                &shutdown,
-            )
+            let (key, rt) = (TeamKey::from_bytes(KEY), RtRequest::default());
+            if shape == Receivers::default() {
+                daemon::run(&cfg, key, fw_socket, rt, &shutdown)
+            } else {
+                let io = daemon::io_runtime(&rt, shape)?;
+                assert_eq!(io.receivers(), shape);
+                daemon::run_on(io, &cfg, key, fw_socket, rt, &shutdown)
+            }
         })
     };
     let mut p = Peers::new(plant, robotd, fw);

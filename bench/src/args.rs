@@ -25,8 +25,9 @@ pub struct BenchArgs {
     /// Hold /dev/cpu_dma_latency at 0 µs during the runs (root; both sides).
     #[arg(long)]
     pub pm_qos: bool,
-    /// Run the bus receiver threads SCHED_FIFO at this priority (default:
-    /// SCHED_OTHER, as the daemons' receivers run).
+    /// Run the bus receivers SCHED_FIFO at this priority (default:
+    /// SCHED_OTHER, as a daemon's IO thread without --rt; under --rt N a
+    /// daemon runs it at N-1).
     #[arg(long)]
     pub bus_rx_priority: Option<u8>,
     /// Round trips per bus case (one per period).

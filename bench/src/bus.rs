@@ -1,29 +1,34 @@
 //! Team bus one-way latency: a ping-pong over loopback through proto's link
 //! layer, against a bare `std::net::UdpSocket` ping-pong of the same size.
 //!
-//! Both paths have the same shape as a daemon's bus: the pinger sends from a
+//! Every path has the same shape as a daemon's bus: the pinger sends from a
 //! palanquin-rt loop thread (one ping per period, the loop's real-time request
-//! applied), and each side receives on its own blocking receiver thread.
-//! - **link**: the pinger seals a Plan with a [`Sealer`] and sends it with
-//!   [`endpoint::send`]; the echo's receiver is [`endpoint::spawn_receiver`]
-//!   (receive, verify the MAC, replay window, roster and age with the
-//!   [`Verifier`], decode) and replies the same way (seal, send); the pinger's
-//!   own receiver verifies and decodes the pong. These are the functions the
-//!   daemons call, with the daemons' default [`VerifierConfig`] (100 ms age
-//!   limit).
+//! applied), and each side has an IO runtime of its own, as a daemon does.
+//! - **link** ([`Receivers::Threads`], the daemons' default): the pinger seals
+//!   a Plan with a [`Sealer`] and sends it with [`endpoint::send`]; the echo's
+//!   [`IoRuntime`] receives on a thread of its own (receive, verify the MAC,
+//!   replay window, roster and age with the [`Verifier`], decode) and replies
+//!   the same way (seal, send); the pinger's own IO runtime verifies and
+//!   decodes the pong. These are the functions the daemons call, with the
+//!   daemons' default [`VerifierConfig`] (100 ms age limit).
+//! - **link, IO tasks** ([`Receivers::Tasks`], the daemons' `--io tasks`): the
+//!   same, each receiver a task of its side's tokio runtime.
 //! - **bare**: the same threads with `send_to` / `recv_from` of raw bytes of
 //!   exactly the sealed datagram's size, nothing else.
 //!
 //! One-way latency is half the round trip, measured on the pinger's clock
 //! from just before sealing (bare: before `send_to`) to just after the pong
 //! is decoded (bare: after `recv_from`). It assumes both directions cost the
-//! same, which holds on loopback: both sides run the same code.
+//! same, which holds on loopback: both sides run the same code. Each path also
+//! reports the pinger loop's own wake latency, measured while that path's
+//! receivers run beside it (as a daemon's loop runs beside its IO).
 //!
-//! The receiver threads run SCHED_OTHER whatever the loop's request, as the
-//! daemons' receivers do (`spawn_receiver` sets no priority); under load their
-//! wake-up is what dominates the tail, on both paths alike. [`with_policy`]
-//! runs a case from a SCHED_FIFO thread instead, so that the receivers it
-//! starts inherit that policy (Linux threads inherit their creator's).
+//! The receivers run SCHED_OTHER whatever the loop's request (a daemon's IO
+//! thread without `--rt`); under load their wake-up is what dominates the
+//! tail, on every path alike. [`with_policy`] runs a case from a SCHED_FIFO
+//! thread instead, so that the receivers it starts inherit that policy (Linux
+//! threads inherit their creator's), as a daemon's IO thread under `--rt` runs
+//! SCHED_FIFO.
 
 use std::net::{Ipv4Addr, SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -33,13 +38,13 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use hdrhistogram::Histogram;
-use palanquin_proto::link::{SocketBuilder, endpoint};
+use palanquin_proto::link::{IoRuntime, Receivers, SocketBuilder, endpoint};
 use palanquin_proto::{
-    BoundedList, Clock, Kind, MAX_DATAGRAM, Message, MonotonicClock, Plan, Sealer, TeamKey,
-    Verifier, VerifierConfig, sizes,
+    Accepted, BoundedList, Clock, Kind, MAX_DATAGRAM, Message, MonotonicClock, Plan, Sealer,
+    TeamKey, Verifier, VerifierConfig, sizes,
 };
 use palanquin_rt::stats::time_histogram;
-use palanquin_rt::{Control, Distribution, LoopConfig, RtStatus, spawn_loop};
+use palanquin_rt::{Control, Distribution, LoopConfig, LoopStats, RtStatus, spawn_loop};
 use serde::{Deserialize, Serialize};
 
 /// Team id of the bench's two members.
@@ -51,9 +56,9 @@ const ECHO_ID: u16 = 2;
 /// The bench's team key. The MAC's cost does not depend on the key's value,
 /// and nothing outside this process ever sees these datagrams.
 const KEY: [u8; 32] = [0x5a; 32];
-/// How often the bare receiver threads look at the stop flag (the same
-/// 50 ms poll as proto's `spawn_receiver`).
-const POLL: Duration = Duration::from_millis(50);
+/// How often the bare receiver threads look at the stop flag (the poll of
+/// proto's receiver threads).
+const POLL: Duration = palanquin_proto::link::RX_POLL;
 /// How long to wait for the last pongs after the last ping.
 const DRAIN: Duration = Duration::from_millis(500);
 /// Bytes of the bare datagram that carry the ping's index and send time.
@@ -74,6 +79,9 @@ pub struct BusPath {
     pub lost: u64,
     /// One-way latency (round trip / 2) of each answered ping, ns.
     pub one_way: Distribution,
+    /// Wake latency of the pinger's loop while this path's receivers ran
+    /// beside it, ns (empty for the in-process codec cost).
+    pub loop_wake: Distribution,
 }
 
 /// The Plan whose sealed datagram is the largest not above `max_bytes`, and
@@ -177,6 +185,10 @@ pub struct PathSamples {
     pub one_way_ns: Histogram<u64>,
     /// Exact largest one-way latency, ns.
     pub max_ns: u64,
+    /// Wake latency of the pinger's loop, ns.
+    pub loop_wake_ns: Histogram<u64>,
+    /// Exact largest wake latency of the pinger's loop, ns.
+    pub loop_wake_max_ns: u64,
 }
 
 impl Default for PathSamples {
@@ -187,6 +199,8 @@ impl Default for PathSamples {
             rejected: 0,
             one_way_ns: time_histogram(),
             max_ns: 0,
+            loop_wake_ns: time_histogram(),
+            loop_wake_max_ns: 0,
         }
     }
 }
@@ -200,6 +214,13 @@ impl PathSamples {
         self.received += 1;
     }
 
+    /// Records the pinger loop's wake latencies of one round.
+    pub fn record_loop(&mut self, stats: &LoopStats) {
+        // Same bounds (palanquin-rt's time histogram), saturated values: cannot fail.
+        let _ = self.loop_wake_ns.add(&stats.wake_latency_ns);
+        self.loop_wake_max_ns = self.loop_wake_max_ns.max(stats.wake_latency_max_ns);
+    }
+
     /// Adds another round of the same path.
     pub fn merge(&mut self, other: &PathSamples) {
         self.sent += other.sent;
@@ -208,6 +229,8 @@ impl PathSamples {
         // Same bounds, saturated values: cannot fail.
         let _ = self.one_way_ns.add(&other.one_way_ns);
         self.max_ns = self.max_ns.max(other.max_ns);
+        let _ = self.loop_wake_ns.add(&other.loop_wake_ns);
+        self.loop_wake_max_ns = self.loop_wake_max_ns.max(other.loop_wake_max_ns);
     }
 
     /// The summary, for datagrams of `datagram_bytes`.
@@ -219,6 +242,10 @@ impl PathSamples {
             rejected: self.rejected,
             lost: self.sent.saturating_sub(self.received),
             one_way: Distribution::from_histogram(&self.one_way_ns, Some(self.max_ns)),
+            loop_wake: Distribution::from_histogram(
+                &self.loop_wake_ns,
+                Some(self.loop_wake_max_ns),
+            ),
         }
     }
 }
@@ -228,12 +255,13 @@ fn lock(s: &Mutex<PathSamples>) -> MutexGuard<'_, PathSamples> {
 }
 
 /// Runs the pinger loop: `send(k)` once per period for k in 0..round_trips;
-/// returns the number of successful sends and the loop's real-time status.
+/// returns the number of successful sends, the loop's statistics and its
+/// real-time status.
 fn ping_loop<F>(
     config: LoopConfig,
     round_trips: u64,
     mut send: F,
-) -> anyhow::Result<(u64, RtStatus)>
+) -> anyhow::Result<(u64, LoopStats, RtStatus)>
 where
     F: FnMut(u64) -> bool + Send + 'static,
 {
@@ -253,7 +281,7 @@ where
     })
     .context("starting the bus pinger loop")?;
     let summary = handle.join().context("bus pinger loop")?;
-    Ok((sent.load(Ordering::Relaxed), summary.status))
+    Ok((sent.load(Ordering::Relaxed), summary.stats, summary.status))
 }
 
 /// Waits until `answered()` reaches `sent` or [`DRAIN`] has passed.
@@ -276,34 +304,71 @@ fn join_all(threads: Vec<JoinHandle<()>>) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The IO runtimes of one link case, one per side.
+struct Sides {
+    receivers: Receivers,
+    runtimes: Vec<IoRuntime>,
+}
+
+impl Sides {
+    /// Receives on `socket` as one side (`name`) of the case, on an IO
+    /// runtime of its own (thread `{name}-io`; receiver thread `rx-{name}`
+    /// unless the receivers are tasks), as a daemon does.
+    fn spawn<F>(
+        &mut self,
+        name: &str,
+        socket: UdpSocket,
+        verifier: Verifier,
+        counters: Arc<endpoint::RxCounters>,
+        on_accept: F,
+    ) -> anyhow::Result<()>
+    where
+        F: FnMut(SocketAddr, &Accepted) + Send + 'static,
+    {
+        let io = IoRuntime::start(&format!("{name}-io"), self.receivers, || {})
+            .with_context(|| format!("IO runtime {name}"))?;
+        io.receive(
+            name,
+            socket,
+            verifier,
+            MonotonicClock::new(),
+            counters,
+            on_accept,
+        )?;
+        self.runtimes.push(io);
+        Ok(())
+    }
+}
+
 /// The link-layer ping-pong: `round_trips` Plans of `plan`'s size, one per
-/// period of `config`.
+/// period of `config`, each side's receiver running as `receivers` says.
 pub fn ping_pong_link(
     config: LoopConfig,
     plan: Plan,
     round_trips: u64,
+    receivers: Receivers,
 ) -> anyhow::Result<(PathSamples, RtStatus)> {
     let key = TeamKey::from_bytes(KEY);
     let clock = MonotonicClock::new();
-    let stop = Arc::new(AtomicBool::new(false));
     let samples = Arc::new(Mutex::new(PathSamples::default()));
 
     let (echo_rx, echo_tx) = endpoint::bind("bench echo", loopback())?;
     let echo_addr = echo_rx.local_addr()?;
     let (ping_rx, ping_tx) = endpoint::bind("bench ping", loopback())?;
     let incarnation = 1;
-    let mut threads = Vec::new();
+    let mut sides = Sides {
+        receivers,
+        runtimes: Vec::new(),
+    };
 
     let echo_counts = Arc::new(endpoint::RxCounters::default());
     let echo_verifier = Verifier::new(key.clone(), &VerifierConfig::new(TEAM, ECHO_ID, &[PING_ID]))
         .context("echo verifier")?;
     let mut echo_sealer = Sealer::new(key.clone(), TEAM, ECHO_ID, incarnation);
-    threads.push(endpoint::spawn_receiver(
+    sides.spawn(
         "bench-echo",
         echo_rx,
         echo_verifier,
-        clock,
-        Arc::clone(&stop),
         Arc::clone(&echo_counts),
         move |from, accepted| {
             // Reply the way a daemon sends: seal the newest value, send it.
@@ -316,19 +381,17 @@ pub fn ping_pong_link(
                 from,
             );
         },
-    )?);
+    )?;
 
     let ping_counts = Arc::new(endpoint::RxCounters::default());
     let ping_verifier = Verifier::new(key.clone(), &VerifierConfig::new(TEAM, PING_ID, &[ECHO_ID]))
         .context("pinger verifier")?;
     {
         let samples = Arc::clone(&samples);
-        threads.push(endpoint::spawn_receiver(
+        sides.spawn(
             "bench-pong",
             ping_rx,
             ping_verifier,
-            clock,
-            Arc::clone(&stop),
             Arc::clone(&ping_counts),
             move |_, accepted| {
                 // Read the clock after verify and decode: they are part of
@@ -338,7 +401,7 @@ pub fn ping_pong_link(
                     lock(&samples).record_round_trip(now.saturating_sub(p.t0_ns));
                 }
             },
-        )?);
+        )?;
     }
 
     let mut sealer = Sealer::new(key, TEAM, PING_ID, incarnation);
@@ -362,20 +425,20 @@ pub fn ping_pong_link(
     let rejected = || {
         echo_counts.rejected.load(Ordering::Relaxed) + ping_counts.rejected.load(Ordering::Relaxed)
     };
-    if let Ok((sent, _)) = &run {
+    if let Ok((sent, _, _)) = &run {
         drain(*sent, || lock(&samples).received + rejected());
     }
-    stop.store(true, Ordering::Relaxed);
-    join_all(threads)?;
-    let (sent, status) = run?;
+    sides.runtimes.into_iter().for_each(IoRuntime::stop);
+    let (sent, stats, status) = run?;
     let mut s = lock(&samples).clone();
     s.sent = sent;
     s.rejected = rejected();
+    s.record_loop(&stats);
     Ok((s, status))
 }
 
-/// A std socket on loopback with the receivers' poll timeout, plus a clone to
-/// send from (as `endpoint::bind` gives).
+/// A std socket on loopback with the bare receivers' poll timeout, plus a
+/// clone to send from (the pair `endpoint::bind` gives, with the timeout).
 fn bare_socket(role: &str) -> anyhow::Result<(UdpSocket, UdpSocket)> {
     let rx = SocketBuilder::new(loopback())
         .read_timeout(Some(POLL))
@@ -460,14 +523,15 @@ pub fn ping_pong_bare(
         buf[8..BARE_HEADER].copy_from_slice(&t0.to_le_bytes());
         ping_tx.send_to(&buf, echo_addr).is_ok()
     });
-    if let Ok((sent, _)) = &run {
+    if let Ok((sent, _, _)) = &run {
         drain(*sent, || lock(&samples).received);
     }
     stop.store(true, Ordering::Relaxed);
     join_all(threads)?;
-    let (sent, status) = run?;
+    let (sent, stats, status) = run?;
     let mut s = lock(&samples).clone();
     s.sent = sent;
+    s.record_loop(&stats);
     Ok((s, status))
 }
 

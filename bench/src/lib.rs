@@ -10,7 +10,10 @@
 //!    policy and priority ([`wake`]).
 //! 2. **Team bus one-way latency**: a ping-pong over loopback through proto's
 //!    link layer (seal, send, receive, verify, decode, reply) against a bare
-//!    UDP ping-pong of the same datagram size ([`bus`]).
+//!    UDP ping-pong of the same datagram size ([`bus`]); the link twice, with
+//!    its receivers on std threads (the daemons' default) and as tasks of the
+//!    IO runtime (`--io tasks`), compared in the same run: one-way latency and
+//!    the wake latency of the pinger's loop running beside those receivers.
 //!
 //! Guarantees: every number in a [`BenchReport`] is measured in that run
 //! (ratios are computed from the measured distributions, [`compare`]); a
@@ -43,6 +46,7 @@ pub use load::Load;
 pub use options::{BenchOptions, OptionError};
 pub use report::{BenchReport, BusCase, Condition, Host, WakeCase};
 
+use palanquin_proto::link::Receivers;
 use palanquin_rt::{CyclictestError, LoopConfig, RtRequest, RtStatus, TimingReport};
 
 /// Adds `note` unless it is already there.
@@ -102,7 +106,7 @@ fn merge_into<T>(acc: &mut Option<T>, more: T, merge: impl FnOnce(&mut T, &T)) {
 
 /// Runs every case of `opts`, calling `progress` with a line before each
 /// measurement. Blocks for about `(1 + (load > 0)) * (2 * wake seconds +
-/// 2 * round_trips * period)`.
+/// 3 * round_trips * period)`.
 pub fn run(opts: &BenchOptions, progress: &mut dyn FnMut(&str)) -> anyhow::Result<BenchReport> {
     opts.validate()?;
     let (plan, datagram_bytes) = bus::plan_for_datagram(opts.datagram_bytes)?;
@@ -202,21 +206,38 @@ pub fn run(opts: &BenchOptions, progress: &mut dyn FnMut(&str)) -> anyhow::Resul
             command,
         );
 
-        // Bus: link and bare alternately, `rounds` times.
+        // Bus: the link with each receiver kind, and bare, alternately,
+        // `rounds` times; the two receiver kinds swap order every round so
+        // neither always runs first.
         let mut link = bus::PathSamples::default();
+        let mut link_tasks = bus::PathSamples::default();
         let mut bare = bus::PathSamples::default();
         for round in 0..rounds {
             let n = opts.round_trips_in(round);
-            progress(&format!(
-                "{label}: team bus, round {}/{rounds}: link layer, {n} round trips of {datagram_bytes} B",
-                round + 1
-            ));
-            let ((l, s), refused) = bus::with_policy(opts.bus_rx_priority, || {
-                bus::ping_pong_link(ping_config.clone(), plan, n)
-            })?;
-            note_denials(&mut notes, &s);
-            note_rx_refusal(&mut notes, refused);
-            link.merge(&l);
+            let kinds = if round % 2 == 0 {
+                [Receivers::Threads, Receivers::Tasks]
+            } else {
+                [Receivers::Tasks, Receivers::Threads]
+            };
+            for kind in kinds {
+                let what = match kind {
+                    Receivers::Threads => "link layer, receivers on std threads",
+                    Receivers::Tasks => "link layer, receivers as IO-runtime tasks",
+                };
+                progress(&format!(
+                    "{label}: team bus, round {}/{rounds}: {what}, {n} round trips of {datagram_bytes} B",
+                    round + 1
+                ));
+                let ((l, s), refused) = bus::with_policy(opts.bus_rx_priority, || {
+                    bus::ping_pong_link(ping_config.clone(), plan, n, kind)
+                })?;
+                note_denials(&mut notes, &s);
+                note_rx_refusal(&mut notes, refused);
+                match kind {
+                    Receivers::Threads => link.merge(&l),
+                    Receivers::Tasks => link_tasks.merge(&l),
+                }
+            }
             progress(&format!(
                 "{label}: team bus, round {}/{rounds}: bare UDP, {n} round trips of {datagram_bytes} B",
                 round + 1
@@ -228,8 +249,16 @@ pub fn run(opts: &BenchOptions, progress: &mut dyn FnMut(&str)) -> anyhow::Resul
             note_rx_refusal(&mut notes, refused);
             bare.merge(&b);
         }
-        let (link, bare) = (link.path(datagram_bytes), bare.path(datagram_bytes));
-        for (path, p) in [("link", &link), ("bare UDP", &bare)] {
+        let (link, link_tasks, bare) = (
+            link.path(datagram_bytes),
+            link_tasks.path(datagram_bytes),
+            bare.path(datagram_bytes),
+        );
+        for (path, p) in [
+            ("link (receiver threads)", &link),
+            ("link (IO-runtime tasks)", &link_tasks),
+            ("bare UDP", &bare),
+        ] {
             if p.lost > 0 {
                 note(
                     &mut notes,
@@ -249,6 +278,7 @@ pub fn run(opts: &BenchOptions, progress: &mut dyn FnMut(&str)) -> anyhow::Resul
             plan.samples.len(),
             opts.period_us,
             link,
+            link_tasks,
             bare,
             codec.one_way,
         );

@@ -40,10 +40,10 @@ pub struct BenchOptions {
     /// Hold `/dev/cpu_dma_latency` at this many µs during the wake cases (both
     /// sides; root only; system-wide). `None` leaves the system as it is.
     pub cpu_dma_latency_us: Option<u32>,
-    /// SCHED_FIFO priority for the bus cases' receiver threads (both paths).
-    /// `None` (default) runs them SCHED_OTHER, as the daemons' receivers run
-    /// today; set it to see what real-time receivers would change. (The
-    /// pinger loop inherits it too unless `rt_priority` sets its own.)
+    /// SCHED_FIFO priority for the bus cases' receivers (every path).
+    /// `None` (default) runs them SCHED_OTHER, as a daemon's IO thread runs
+    /// without `--rt`; a daemon under `--rt N` runs it at N-1. (The pinger
+    /// loop inherits it too unless `rt_priority` sets its own.)
     pub bus_rx_priority: Option<u8>,
     /// Requested bus datagram size, bytes: the largest Plan (header + payload +
     /// MAC) not above it is sent, and the bare UDP ping-pong uses exactly that

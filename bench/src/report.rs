@@ -72,19 +72,31 @@ impl WakeCase {
     }
 }
 
-/// Team bus one-way latency through the link layer and over bare UDP.
+/// Team bus one-way latency through the link layer (receivers on std threads,
+/// and as tasks of the IO runtime) and over bare UDP.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BusCase {
     /// Samples in each Plan sent.
     pub plan_samples: usize,
     /// Time between two pings, µs.
     pub ping_period_us: u64,
-    /// Sealed, sent, received, verified and decoded by proto's link layer.
+    /// Sealed, sent, received, verified and decoded by proto's link layer,
+    /// each side's receiver a std thread beside its IO runtime (the daemons'
+    /// default).
     pub link: BusPath,
+    /// The same with each side's receiver a task of its IO runtime (the
+    /// daemons' `--io tasks`).
+    pub link_io_tasks: BusPath,
     /// `send_to` / `recv_from` of raw bytes of the same size.
     pub bare: BusPath,
     /// `link / bare` one-way latency per percentile.
     pub ratio: Ratios,
+    /// `link_io_tasks / link` one-way latency per percentile: receivers as
+    /// tasks against receiver threads (above 1: tasks are slower).
+    pub io_ratio: Ratios,
+    /// `link_io_tasks / link` wake latency of the pinger's loop, which ran
+    /// beside those receivers, per percentile.
+    pub io_wake_ratio: Ratios,
     /// CPU cost of one seal + verify of the same Plan in-process (no IO), ns:
     /// what the link adds to a one-way trip by computing.
     pub codec: Distribution,
@@ -96,16 +108,22 @@ impl BusCase {
         plan_samples: usize,
         ping_period_us: u64,
         link: BusPath,
+        link_io_tasks: BusPath,
         bare: BusPath,
         codec: Distribution,
     ) -> Self {
         let ratio = Ratios::of(&link.one_way, &bare.one_way);
+        let io_ratio = Ratios::of(&link_io_tasks.one_way, &link.one_way);
+        let io_wake_ratio = Ratios::of(&link_io_tasks.loop_wake, &link.loop_wake);
         Self {
             plan_samples,
             ping_period_us,
             link,
+            link_io_tasks,
             bare,
             ratio,
+            io_ratio,
+            io_wake_ratio,
             codec,
         }
     }
@@ -203,14 +221,22 @@ impl BenchReport {
                     ),
                     None => "wake latency: no cyclictest baseline".into(),
                 };
-                let r = &c.bus.ratio;
+                let (r, io, w) = (&c.bus.ratio, &c.bus.io_ratio, &c.bus.io_wake_ratio);
                 format!(
-                    "{}, {}: {wake}; bus one-way vs bare UDP p50 {} p99 {} p99.9 {}",
+                    "{}, {}: {wake}; bus one-way vs bare UDP p50 {} p99 {} p99.9 {}; \
+                     receivers as IO tasks vs threads: bus one-way p50 {} p99 {} p99.9 {}, \
+                     loop wake beside them p50 {} p99 {} p99.9 {}",
                     c.label(),
                     self.policy(),
                     times(r.p50),
                     times(r.p99),
-                    times(r.p999)
+                    times(r.p999),
+                    times(io.p50),
+                    times(io.p99),
+                    times(io.p999),
+                    times(w.p50),
+                    times(w.p99),
+                    times(w.p999)
                 )
             })
             .collect()
@@ -303,7 +329,11 @@ impl BenchReport {
         );
         for c in &self.conditions {
             let label = c.label();
-            for (path, p) in [("link (sealed)", &c.bus.link), ("bare UDP", &c.bus.bare)] {
+            for (path, p) in [
+                ("link, rx thr", &c.bus.link),
+                ("link, IO task", &c.bus.link_io_tasks),
+                ("bare UDP", &c.bus.bare),
+            ] {
                 let [a, b, d, m] = dist_cells(&p.one_way);
                 let _ = writeln!(
                     out,
@@ -311,12 +341,14 @@ impl BenchReport {
                     p.received, p.lost
                 );
             }
-            let [a, b, d, m] = c.bus.ratio.as_array().map(times);
-            let _ = writeln!(
-                out,
-                "{label:<10} {:<14} {:>8} {a:>8} {b:>8} {d:>8} {m:>9}",
-                "ratio", ""
-            );
+            for (what, r) in [("ratio", &c.bus.ratio), ("tasks/threads", &c.bus.io_ratio)] {
+                let [a, b, d, m] = r.as_array().map(times);
+                let _ = writeln!(
+                    out,
+                    "{label:<10} {what:<14} {:>8} {a:>8} {b:>8} {d:>8} {m:>9}",
+                    ""
+                );
+            }
             let [a, b, d, m] = dist_cells(&c.bus.codec);
             let _ = writeln!(
                 out,
@@ -327,7 +359,38 @@ impl BenchReport {
         let _ = writeln!(out);
         let _ = writeln!(
             out,
+            "Pinger loop wake latency during the bus case (the loop beside its receivers), µs"
+        );
+        let _ = writeln!(
+            out,
+            "{:<10} {:<14} {:>8} {:>8} {:>8} {:>8} {:>9}",
+            "condition", "receivers", "ticks", HEAD[0], HEAD[1], HEAD[2], HEAD[3]
+        );
+        for c in &self.conditions {
+            let label = c.label();
+            for (path, p) in [("threads", &c.bus.link), ("IO tasks", &c.bus.link_io_tasks)] {
+                let [a, b, d, m] = dist_cells(&p.loop_wake);
+                let _ = writeln!(
+                    out,
+                    "{label:<10} {path:<14} {:>8} {a:>8} {b:>8} {d:>8} {m:>9}",
+                    p.loop_wake.count
+                );
+            }
+            let [a, b, d, m] = c.bus.io_wake_ratio.as_array().map(times);
+            let _ = writeln!(
+                out,
+                "{label:<10} {:<14} {:>8} {a:>8} {b:>8} {d:>8} {m:>9}",
+                "tasks/threads", ""
+            );
+        }
+        let _ = writeln!(out);
+        let _ = writeln!(
+            out,
             "ratio = ours / baseline (above 1: slower than the floor). cyclictest truncates to whole µs."
+        );
+        let _ = writeln!(
+            out,
+            "tasks/threads = receivers as IO-runtime tasks (--io tasks) / on std threads (the daemons' default), same run."
         );
         let _ = writeln!(
             out,

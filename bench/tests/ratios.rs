@@ -32,16 +32,28 @@ fn known_report() -> BenchReport {
     floor.source = palanquin_rt::Source::Cyclictest;
     let wake = WakeCase::new(1.0, ours, status, Ok(floor), Some("cyclictest ...".into()));
     let mut link = PathSamples::default();
+    let mut link_tasks = PathSamples::default();
     let mut bare = PathSamples::default();
     for i in 1..=100u64 {
         link.sent += 1;
+        link_tasks.sent += 1;
         bare.sent += 1;
         link.record_round_trip(2 * 5_000 * i); // one-way 5 µs * i
+        link_tasks.record_round_trip(2 * 6_250 * i); // one-way 6.25 µs * i
         bare.record_round_trip(2 * 2_000 * i); // one-way 2 µs * i
     }
     link.sent += 1; // one ping lost on the link path
+    link.record_loop(&stats(4)); // the pinger's wake beside each receiver shape
+    link_tasks.record_loop(&stats(6));
     let codec = bare.path(574).one_way;
-    let bus = BusCase::new(21, 1_000, link.path(574), bare.path(574), codec);
+    let bus = BusCase::new(
+        21,
+        1_000,
+        link.path(574),
+        link_tasks.path(574),
+        bare.path(574),
+        codec,
+    );
     BenchReport {
         options: BenchOptions::default(),
         host: Host {
@@ -106,6 +118,24 @@ fn bus_ratio_is_link_over_bare_per_percentile() {
 }
 
 #[test]
+fn io_ratios_are_tasks_over_threads_per_percentile() {
+    let r = known_report();
+    let b = &r.conditions[0].bus;
+    for got in b.io_ratio.as_array() {
+        assert!(close(got.unwrap(), 1.25), "{:?}", b.io_ratio);
+    }
+    assert_eq!(b.io_ratio.max, Some(1.25), "exact maxima: 625 µs / 500 µs");
+    for got in b.io_wake_ratio.as_array() {
+        assert!(close(got.unwrap(), 1.5), "{:?}", b.io_wake_ratio);
+    }
+    assert_eq!(b.link.loop_wake.count, 1000);
+    assert_eq!(b.link.loop_wake.max_ns, 4_000);
+    assert_eq!(b.link_io_tasks.loop_wake.max_ns, 6_000);
+    // The bare path ran no loop statistics in: nothing to compare.
+    assert_eq!(b.bare.loop_wake.count, 0);
+}
+
+#[test]
 fn table_and_summary_show_the_computed_ratios() {
     let r = known_report();
     let t = r.table();
@@ -117,8 +147,14 @@ fn table_and_summary_show_the_computed_ratios() {
     assert!(t.contains("2.50x"), "{t}");
     assert!(t.contains("574-byte datagrams"), "{t}");
     assert!(t.contains("note: a note"), "{t}");
+    assert!(t.contains("1.25x") && t.contains("1.50x"), "{t}");
     let s = &r.summary_lines()[0];
     assert!(s.contains("p50 3.00x") && s.contains("p50 2.50x"), "{s}");
+    assert!(
+        s.contains("IO tasks vs threads: bus one-way p50 1.25x"),
+        "{s}"
+    );
+    assert!(s.contains("loop wake beside them p50 1.50x"), "{s}");
 }
 
 #[test]

@@ -32,12 +32,19 @@ fn tiny(load: usize) -> BenchOptions {
 
 fn check_bus(report: &BenchReport, round_trips: u64) {
     for c in &report.conditions {
-        for (what, p) in [("link", &c.bus.link), ("bare", &c.bus.bare)] {
+        for (what, p) in [
+            ("link", &c.bus.link),
+            ("link io tasks", &c.bus.link_io_tasks),
+            ("bare", &c.bus.bare),
+        ] {
             assert_eq!(p.sent, round_trips, "{what} {}", c.label());
             assert_eq!(p.received + p.lost, p.sent, "{what}");
             assert_eq!(p.one_way.count, p.received, "{what}");
             assert_eq!(p.datagram_bytes, c.bus.link.datagram_bytes);
             assert_ordered_positive(what, &p.one_way);
+            // The pinger loop ran one tick per ping, beside the receivers.
+            assert_eq!(p.loop_wake.count, round_trips, "{what}");
+            assert_ordered_positive(what, &p.loop_wake);
         }
         assert_eq!(c.bus.bare.rejected, 0);
         assert_eq!(
@@ -53,6 +60,14 @@ fn check_bus(report: &BenchReport, round_trips: u64) {
             c.bus.ratio.p50,
             Some(c.bus.link.one_way.p50_ns as f64 / c.bus.bare.one_way.p50_ns as f64)
         );
+        assert_eq!(
+            c.bus.io_ratio,
+            Ratios::of(&c.bus.link_io_tasks.one_way, &c.bus.link.one_way)
+        );
+        assert_eq!(
+            c.bus.io_wake_ratio,
+            Ratios::of(&c.bus.link_io_tasks.loop_wake, &c.bus.link.loop_wake)
+        );
     }
 }
 
@@ -66,8 +81,19 @@ fn idle_and_loaded_run_without_cyclictest() {
     assert_eq!(report.conditions[1].load, 1);
     assert_eq!(report.conditions[1].label(), "load 1");
     // Progress before each measurement: 2 conditions x (2 rounds x (1 wake +
-    // 2 bus) + 1 codec cost).
-    assert_eq!(lines.len(), 2 * (2 * 3 + 1), "{lines:#?}");
+    // 3 bus) + 1 codec cost).
+    assert_eq!(lines.len(), 2 * (2 * 4 + 1), "{lines:#?}");
+    // Both receiver shapes ran in each round, the first of them swapping.
+    let tasks: Vec<bool> = lines
+        .iter()
+        .filter(|l| l.contains("link layer"))
+        .map(|l| l.contains("IO-runtime tasks"))
+        .collect();
+    assert_eq!(
+        tasks,
+        [false, true, true, false, false, true, true, false],
+        "{lines:#?}"
+    );
     let ticks = opts.rounds as u64 * opts.wake_round_ticks();
     assert_eq!(ticks, 100);
     for c in &report.conditions {
@@ -108,12 +134,15 @@ fn idle_and_loaded_run_without_cyclictest() {
     let v: serde_json::Value = serde_json::from_str(&report.to_json()).unwrap();
     assert_eq!(v["conditions"][1]["load"], 1);
     assert!(v["conditions"][0]["bus"]["ratio"]["p99"].is_number());
+    assert!(v["conditions"][0]["bus"]["io_ratio"]["p99"].is_number());
+    assert!(v["conditions"][0]["bus"]["io_wake_ratio"]["p50"].is_number());
     assert!(v["conditions"][0]["wake"]["ratio"].is_null());
-    // The table has one wake row and one ratio row per condition and path.
+    // Per condition: wake (ours, cyclictest), bus (three paths, two ratios,
+    // seal+verify), the pinger's wake (two receiver kinds, one ratio).
     let table = report.table();
     assert_eq!(
         table.lines().filter(|l| l.starts_with("load 1")).count(),
-        2 + 3 + 1,
+        2 + 6 + 3,
         "{table}"
     );
     assert!(table.contains("(none: not run)"), "{table}");

@@ -26,6 +26,7 @@ use palanquin_plant::telemetry::{
     OBJECT_CHANNEL, ObjectTelemetry, ROBOT_CHANNEL_BASE, RobotTruthTelemetry,
 };
 use palanquin_proto::link::endpoint as link;
+use palanquin_proto::link::{IoRuntime, Receivers};
 use palanquin_proto::message as m;
 use palanquin_proto::{MonotonicClock, TeamKey, Verifier, VerifierConfig};
 use palanquin_report::record::{Event, LinkStats, ObjectSample, RunRecord, TimingRow};
@@ -37,7 +38,7 @@ use serde::{Deserialize, Serialize};
 use std::net::{IpAddr, Ipv4Addr};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -426,16 +427,17 @@ pub fn run(
         plant_s: 0.0,
         anchor: None,
     }));
-    let stop = Arc::new(AtomicBool::new(false));
     let counts = Arc::new(link::RxCounters::default());
-    let rx_thread = {
+    // The collector receives as the daemons do, on an IO runtime of its own.
+    let io = IoRuntime::start("palanquin-io", Receivers::default(), || {})
+        .context("telemetry IO runtime")?;
+    {
         let collected = collected.clone();
-        link::spawn_receiver(
+        io.receive(
             "telemetry",
             rx,
             verifier,
             MonotonicClock::new(),
-            stop.clone(),
             counts.clone(),
             move |_, a| {
                 if let m::Message::Telemetry(t) = &a.message {
@@ -445,8 +447,8 @@ pub fn run(
                         .on_telemetry(a.header.envelope.sender, t, Instant::now());
                 }
             },
-        )?
-    };
+        )?;
+    }
 
     let load = palanquin_bench::Load::start(opts.load).context("load workers")?;
 
@@ -524,12 +526,11 @@ pub fn run(
     }
     let stopped_by_run = stop_all(&mut children);
     drop(load);
-    stop.store(true, Ordering::Relaxed);
-    let _ = rx_thread.join();
+    io.stop();
 
     // Summaries.
     let c = Arc::try_unwrap(collected)
-        .map_err(|_| anyhow::anyhow!("the collector thread still holds its state"))?
+        .map_err(|_| anyhow::anyhow!("the collector still holds its state"))?
         .into_inner()
         .unwrap_or_else(|e| e.into_inner());
     let start = wall;

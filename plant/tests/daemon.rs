@@ -199,12 +199,21 @@ fn drive_port_moves_the_platform_and_the_watchdog_stops_it() {
         "A moved forward: x {x_start} -> {}",
         last.pose.x
     );
-    // Commands stop: the platform's watchdog (0.25 s) brakes it to rest.
-    let after = odometry(&receive(&s.robotd_a.0, &mut v, Duration::from_millis(1500)));
+    // Commands stop: after the watchdog's 0.25 s the last command is scaled down to rest
+    // over the team's stop duration (2 s), so the platform is still moving 1 s after the last
+    // command and at rest 3 s after it.
+    let after = odometry(&receive(&s.robotd_a.0, &mut v, Duration::from_millis(3000)));
+    let at = |t_s: f64| after[((t_s * 100.0) as usize).min(after.len() - 1)];
+    assert!(after.len() > 200, "odometry at 100 Hz: {}", after.len());
+    assert!(
+        at(1.0).twist.vx > 0.03,
+        "the stop ramps down, not braking at once: vx = {} 1 s after the last command",
+        at(1.0).twist.vx
+    );
     let rest = after.last().expect("odometry after commands stop");
     assert!(
         rest.twist.vx.abs() < 1e-3,
-        "watchdog: vx = {} 1.5 s after the last command",
+        "watchdog: vx = {} 3 s after the last command",
         rest.twist.vx
     );
 }
@@ -366,7 +375,7 @@ fn physics_waits_until_every_robot_drives_and_every_arm_commands() {
 }
 
 #[test]
-fn under_rt_the_receivers_run_sched_fifo_just_below_the_physics_loop() {
+fn under_rt_the_io_threads_run_sched_fifo_just_below_the_physics_loop() {
     if !palanquin_rt::sys::may_use_fifo() {
         palanquin_rt::capability::skip(
             palanquin_rt::capability::Capability::SchedFifo,
@@ -374,14 +383,36 @@ fn under_rt_the_receivers_run_sched_fifo_just_below_the_physics_loop() {
         );
         return;
     }
-    let s = setup("rt", false);
-    let plant = start_with(&s.dir, &["--rt", "30"]);
-    let pid = plant.0.id();
     let fifo = |p| (palanquin_rt::Policy::Fifo, p);
     let wait = Duration::from_secs(10);
-    let seen = |name, p| palanquin_rt::sys::await_thread_scheduling(pid, name, fifo(p), wait);
-    assert_eq!(seen("plant-physics", 30), Some(fifo(30)), "physics loop");
-    for rx in ["rx-A-loco", "rx-B-loco", "rx-B-arm"] {
-        assert_eq!(seen(rx, 29), Some(fifo(29)), "{rx}");
+    for (tag, io) in [("rt", None), ("rt-tasks", Some("tasks"))] {
+        let s = setup(tag, false);
+        let mut flags = vec!["--rt", "30"];
+        flags.extend(io.map(|shape| ["--io", shape]).into_iter().flatten());
+        let plant = start_with(&s.dir, &flags);
+        let pid = plant.0.id();
+        let seen = |name, p| palanquin_rt::sys::await_thread_scheduling(pid, name, fifo(p), wait);
+        assert_eq!(seen("plant-physics", 30), Some(fifo(30)), "physics loop");
+        assert_eq!(seen("plant-io", 29), Some(fifo(29)), "{flags:?}: IO thread");
+        let receivers = ["rx-A-loco", "rx-B-loco", "rx-B-arm"];
+        if io.is_none() {
+            // By default each port has its receiver thread.
+            for rx in receivers {
+                assert_eq!(seen(rx, 29), Some(fifo(29)), "{rx}");
+            }
+        } else {
+            // With --io tasks the three ports are tasks of the one IO thread.
+            let names: Vec<String> = palanquin_rt::sys::process_threads(pid)
+                .expect("threads")
+                .into_iter()
+                .map(|t| t.0)
+                .collect();
+            assert_eq!(
+                names.iter().filter(|n| *n == "plant-io").count(),
+                1,
+                "{names:?}"
+            );
+            assert!(!names.iter().any(|n| n.starts_with("rx-")), "{names:?}");
+        }
     }
 }

@@ -6,6 +6,7 @@
 use palanquin_plant::daemon::{self, PlantDaemonConfig, RobotPorts, Sockets, Summary};
 use palanquin_plant::setups;
 use palanquin_proto::ids::{PLANT_ID, arm_fw_id};
+use palanquin_proto::link::Receivers;
 use palanquin_proto::message as m;
 use palanquin_proto::{MAX_DATAGRAM, Message, Sealer, TeamKey, Verifier, VerifierConfig};
 use palanquin_rt::RtRequest;
@@ -93,28 +94,51 @@ fn start(
     sockets: Sockets,
     shutdown: &Arc<AtomicBool>,
 ) -> JoinHandle<anyhow::Result<Summary>> {
+    start_with(Receivers::default(), cfg, sockets, shutdown)
+}
+
+/// The plant in-process, its receivers as `shape` says (`run` has the default shape).
+fn start_with(
+    shape: Receivers,
+    cfg: PlantDaemonConfig,
+    sockets: Sockets,
+    shutdown: &Arc<AtomicBool>,
+) -> JoinHandle<anyhow::Result<Summary>> {
     let shutdown = shutdown.clone();
     std::thread::spawn(move || {
-        daemon::run(
-            &cfg,
+        let (world, key, rt) = (
             setups::exp1(3),
             TeamKey::from_bytes(KEY),
-            sockets,
             RtRequest::default(),
-            &shutdown,
-        )
+        );
+        if shape == Receivers::default() {
+            daemon::run(&cfg, world, key, sockets, rt, &shutdown)
+        } else {
+            let io = daemon::io_runtime(&rt, shape)?;
+            assert_eq!(io.receivers(), shape);
+            daemon::run_on(io, &cfg, world, key, sockets, rt, &shutdown)
+        }
     })
 }
 
 #[test]
 fn run_in_process_answers_drive_commands_with_odometry_and_stops_on_shutdown() {
+    answers_and_stops(Receivers::Threads);
+}
+
+#[test]
+fn the_same_with_the_receivers_as_io_runtime_tasks() {
+    answers_and_stops(Receivers::Tasks);
+}
+
+fn answers_and_stops(shape: Receivers) {
     let (_b_robotd, b_robotd_addr) = socket();
     let (_b_arm_fw, b_arm_fw_addr) = socket();
     let cfg = config(b_robotd_addr, b_arm_fw_addr);
     let sockets = Sockets::bind(&cfg).expect("bind");
     let loco_a = sockets.robots[0].locomotion.local_addr().unwrap();
     let shutdown = Arc::new(AtomicBool::new(false));
-    let plant = start(cfg, sockets, &shutdown);
+    let plant = start_with(shape, cfg, sockets, &shutdown);
 
     // Robot A's robotd: member 1, driving and listening on one socket.
     let (robotd, _) = socket();

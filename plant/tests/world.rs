@@ -257,10 +257,16 @@ fn range_sensor_sees_the_obstacle_and_driving_into_it_is_a_collision() {
 
 #[test]
 fn the_watchdog_stops_a_platform_whose_commands_stop() {
-    let mut w = World::new(exp1(1)).unwrap();
+    let cfg = exp1(1);
+    let (timeout, stop_s) = (
+        cfg.robots[0].platform.watchdog_timeout,
+        cfg.robots[0].platform.watchdog_stop_s,
+    );
+    let mut w = World::new(cfg).unwrap();
     let dt = w.dt();
+    let v = 0.3;
     let d = Some(DriveCommand {
-        velocity: [0.3, 0.0, 0.0],
+        velocity: [v, 0.0, 0.0],
         issued_at: 0.0,
     });
     w.step(
@@ -274,13 +280,22 @@ fn the_watchdog_stops_a_platform_whose_commands_stop() {
         ],
     )
     .unwrap();
-    for _ in 0..3000 {
+    // Past the timeout and the whole scaled stop, with a second for the velocity loop's lag.
+    let steps = ((timeout + stop_s + 1.0) / dt).ceil() as usize;
+    for _ in 0..steps {
         w.step(dt, &[RobotInput::default(); 2]).unwrap();
     }
     let p = w.output().truth.platforms[0];
-    assert!(p.braking && p.twist == [0.0; 3], "{p:?}");
-    // It moved a little (until the 0.25 s timeout) and then stopped.
-    assert!(p.pose[0] > 1.3 + 0.005 && p.pose[0] < 1.3 + 0.1, "{p:?}");
+    assert!(p.braking, "{p:?}");
+    assert!(p.twist.iter().all(|c| c.abs() < 1e-3), "not at rest: {p:?}");
+    // It drove on until the timeout and then ran down along s(t) = 1 - t / T: at most
+    // v (timeout + T / 2), less the lag and the acceleration ramp, never a braking at the limit.
+    let moved = p.pose[0] - 1.3;
+    let scaled = v * (timeout + stop_s / 2.0);
+    assert!(
+        moved > 0.6 * scaled && moved < scaled + 0.01,
+        "moved {moved} m, scaled stop {scaled} m: {p:?}"
+    );
 }
 
 #[test]

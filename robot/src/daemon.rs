@@ -13,9 +13,13 @@
 //! - on the runtime's bus ticks: each message sealed once with the runtime's epoch, sent to
 //!   each peer it reaches.
 //!
-//! Receiving runs on one thread per socket (proto's verifier), handing the loop the newest
-//! hardware values and a bounded queue of bus messages (full: the newest are dropped and
-//! counted; at 50 Hz per peer it never fills while the loop runs).
+//! Receiving runs on the daemon's IO runtime (proto's [`IoRuntime`]: the IO thread
+//! [`IO_THREAD`] with a tokio current-thread runtime, and the receivers `rx-bus` and `rx-hw`
+//! beside it, or with `--io tasks` as tasks on it; verifying with proto's verifier; under `--rt`
+//! SCHED_FIFO one below the loop), handing the loop the newest hardware values and a bounded
+//! queue of bus messages (full: the newest are dropped and counted; at 50 Hz per peer it never
+//! fills while the loop runs). The binary also waits for its signals on that runtime
+//! ([`run_on`]).
 
 use crate::RobotCore;
 use crate::config::{ARM_FW_ID_BASE, PLANT_ID, RobotdConfig};
@@ -26,6 +30,7 @@ use crate::telemetry::{self, RobotTelemetry};
 use anyhow::Context;
 use palanquin_formation::pose::Pose2;
 use palanquin_proto::link::endpoint as link;
+use palanquin_proto::link::{IoRuntime, Receivers};
 use palanquin_proto::message as m;
 use palanquin_proto::{
     Accepted, BROADCAST, BoundedList, Clock, Sealer, TeamKey, Verifier, VerifierConfig,
@@ -39,12 +44,12 @@ use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-/// How often a receiver thread looks at the stop flag when nothing arrives.
-const RX_POLL: Duration = Duration::from_millis(50);
+/// The name of robotd's IO thread (its receivers and, in the binary, its signals).
+pub const IO_THREAD: &str = "robotd-io";
 /// How often [`run`] looks at the shutdown flag and the loop.
 const END_POLL: Duration = Duration::from_millis(20);
 
-/// Bus messages queued between the receiver thread and the loop, at most.
+/// Bus messages queued between the bus receiver and the loop, at most.
 const BUS_QUEUE: usize = 256;
 /// How often the summary's plan-to-drive distribution is brought up to date, Hz.
 const SUMMARY_RATE_HZ: f64 = 2.0;
@@ -65,7 +70,7 @@ pub struct Options {
     /// This machine's clock as the robot sees it (offset and drift, for tests of the offset
     /// estimates).
     pub clock: RobotClock,
-    /// Real-time scheduling for the loop (and one below it for the receivers).
+    /// Real-time scheduling for the loop (and one below it for the IO thread).
     pub rt: RtRequest,
 }
 
@@ -83,8 +88,30 @@ impl Clock for DaemonClock {
 
 /// Runs robot `cfg.id` on `sockets` until its runtime says it may exit or `shutdown` is set;
 /// returns its summary (the outcome, notes, counters, loop timing). Errors: a core that is a
-/// member of no task, a verifier or a socket that cannot be set up, a loop that cannot start.
+/// member of no task, a verifier or a socket that cannot be set up, an IO runtime or a loop
+/// that cannot start.
 pub fn run(
+    cfg: &RobotdConfig,
+    key: TeamKey,
+    sockets: Sockets,
+    opts: Options,
+    shutdown: &AtomicBool,
+) -> anyhow::Result<Summary> {
+    let io = io_runtime(&opts, Receivers::default())?;
+    run_on(io, cfg, key, sockets, opts, shutdown)
+}
+
+/// robotd's IO runtime: the thread [`IO_THREAD`], its receivers as `receivers` says, all under
+/// `opts.rt`'s SCHED_FIFO one priority below the loop (a refusal is said on stderr, never fatal).
+pub fn io_runtime(opts: &Options, receivers: Receivers) -> anyhow::Result<IoRuntime> {
+    let setup = palanquin_rt::io_thread_setup("robotd", IO_THREAD, &opts.rt);
+    IoRuntime::start(IO_THREAD, receivers, setup).context("IO runtime")
+}
+
+/// [`run`] with its receivers on `io` (from [`io_runtime`]), which the binary also waits for
+/// its signals on; `io` is stopped once the loop has ended, before the counters are read.
+pub fn run_on(
+    io: IoRuntime,
     cfg: &RobotdConfig,
     key: TeamKey,
     sockets: Sockets,
@@ -96,11 +123,10 @@ pub fn run(
     let robot_clock = opts.clock;
     let clock = DaemonClock(robot_clock);
     let start_ns = clock.now_ns();
-    let stop = Arc::new(AtomicBool::new(false));
     let incarnation = palanquin_proto::incarnation::incarnation_from_wall_clock();
 
     // Team bus.
-    let (bus_rx, bus_tx) = receiver_pair(sockets.bus, "bus")?;
+    let bus_tx = sockets.bus.try_clone().context("bus socket")?;
     let roster: Vec<u16> = cfg.bus.peers.iter().map(|p| p.id).collect();
     let bus_verifier = Verifier::new(key.clone(), &VerifierConfig::new(cfg.team, cfg.id, &roster))
         .context("bus verifier")?;
@@ -110,22 +136,19 @@ pub fn run(
     let offsets: Arc<Mutex<Vec<(u16, i64)>>> = Arc::default();
     let per_peer: Arc<Vec<(u16, AtomicU64)>> =
         Arc::new(roster.iter().map(|&id| (id, AtomicU64::new(0))).collect());
-    // Under --rt the receivers run SCHED_FIFO just below the control loop (palanquin-rt).
     let rt = opts.rt;
-    let bus_thread = {
+    {
         let dropped = dropped.clone();
         let offsets = offsets.clone();
         let per_peer = per_peer.clone();
         let mut estimates =
             std::collections::BTreeMap::<u16, palanquin_proto::OffsetEstimator>::new();
-        link::spawn_receiver_with(
+        io.receive(
             "bus",
-            bus_rx,
+            sockets.bus,
             bus_verifier,
             clock,
-            stop.clone(),
             bus_counts.clone(),
-            palanquin_rt::io_thread_setup("robotd", "rx-bus", &rt),
             move |_, a| {
                 if let Some((_, n)) = per_peer
                     .iter()
@@ -147,11 +170,11 @@ pub fn run(
                     dropped.fetch_add(1, Ordering::Relaxed);
                 }
             },
-        )?
-    };
+        )?;
+    }
 
     // Hardware: plant (Odometry, RangeScan) and arm-fw (ArmState) on one socket.
-    let (hw_rx, hw_tx) = receiver_pair(sockets.hardware, "hardware")?;
+    let hw_tx = sockets.hardware.try_clone().context("hardware socket")?;
     let mut hw_roster = vec![PLANT_ID];
     if cfg.arm_fw.is_some() {
         hw_roster.push(ARM_FW_ID_BASE + cfg.id);
@@ -166,14 +189,12 @@ pub fn run(
     let (mut arm_w, arm_r) = latest::<m::ArmState>();
     let hw_counts = Arc::new(link::RxCounters::default());
     let arm_id = ARM_FW_ID_BASE + cfg.id;
-    let hw_thread = link::spawn_receiver_with(
+    io.receive(
         "hw",
-        hw_rx,
+        sockets.hardware,
         hw_verifier,
         clock,
-        stop.clone(),
         hw_counts.clone(),
-        palanquin_rt::io_thread_setup("robotd", "rx-hw", &rt),
         move |_, a| {
             let from = a.header.envelope.sender;
             if !a.is_newest() {
@@ -223,7 +244,7 @@ pub fn run(
         .members
         .iter()
         .find(|mb| mb.id == cfg.id)
-        .map(|mb| desired_wrench(&(&mb.arm_setpoint).into()))
+        .map(|mb| desired_wrench(&mb.arm_setpoint))
         .unwrap_or_default();
     let done = Arc::new(AtomicBool::new(false));
     let mut d = Daemon {
@@ -280,9 +301,7 @@ pub fn run(
         .join()
         .ok()
         .map(|s| TimingReport::from_stats(&s.stats));
-    stop.store(true, Ordering::Relaxed);
-    let _ = bus_thread.join();
-    let _ = hw_thread.join();
+    io.stop();
     let mut s = std::mem::take(&mut *summary.lock().unwrap_or_else(|e| e.into_inner()));
     s.timing = timing;
     s.bus_accepted = bus_counts.accepted.load(Ordering::Relaxed);
@@ -302,18 +321,6 @@ pub fn run(
         s.stop_reason.as_deref().unwrap_or("not stopped")
     );
     Ok(s)
-}
-
-/// A bound socket as the receiving handle (with the poll timeout the receiver thread needs to
-/// see the stop flag) and a clone to send from.
-fn receiver_pair(socket: UdpSocket, role: &str) -> anyhow::Result<(UdpSocket, UdpSocket)> {
-    socket
-        .set_read_timeout(Some(RX_POLL))
-        .with_context(|| format!("{role} socket"))?;
-    let tx = socket
-        .try_clone()
-        .with_context(|| format!("{role} socket"))?;
-    Ok((socket, tx))
 }
 
 /// The loop thread's state: the robot runtime between the sockets.

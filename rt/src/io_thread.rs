@@ -1,4 +1,5 @@
-//! Real-time scheduling of a daemon's IO threads: the socket receivers that feed its loop.
+//! Real-time scheduling of a daemon's IO thread: the one that runs the socket receivers feeding
+//! its loop (palanquin-proto's `link::IoRuntime`).
 //!
 //! A receiver left at SCHED_OTHER while its loop runs SCHED_FIFO waits behind every normal
 //! task on a busy machine: `palanquin bench` measured the bus's one-way p99 under two load
@@ -29,13 +30,14 @@ pub fn apply_io(name: &str, loop_request: &RtRequest) -> Option<RtStatus> {
     Some(apply(name, &request).0)
 }
 
-/// The start hook of an IO thread (`palanquin_proto::link::endpoint::spawn_receiver_with`):
-/// [`apply_io`], printing `"{daemon}: {status}"` on stderr when something was refused.
+/// The start hook of a daemon's IO threads (`palanquin_proto::link::IoRuntime::start` runs it
+/// first on each of them): [`apply_io`], printing `"{daemon}: {status}"` on stderr when something
+/// was refused.
 pub fn io_thread_setup(
     daemon: &str,
     thread: &str,
     loop_request: &RtRequest,
-) -> impl FnOnce() + Send + use<> {
+) -> impl Fn() + Send + Sync + use<> {
     let (daemon, thread, request) = (daemon.to_string(), thread.to_string(), loop_request.clone());
     move || {
         if let Some(status) = apply_io(&thread, &request)

@@ -18,10 +18,10 @@
 //!   serialisable [`TimingReport`] and compared against Debian's cyclictest
 //!   ([`cyclictest`]).
 //! - **Latest-value handoff** ([`mod@latest`]): a loop and the daemon's other
-//!   threads (its socket receivers: std threads from palanquin-proto's
-//!   `link::endpoint`, raised by [`io_thread_setup`] under `--rt`) exchange the
-//!   newest value with its sequence number and age; no side blocks, nothing
-//!   queues.
+//!   threads (its IO thread: palanquin-proto's `link::IoRuntime`, whose
+//!   socket receivers publish, raised by [`io_thread_setup`] under `--rt`)
+//!   exchange the newest value with its sequence number and age; no side
+//!   blocks, nothing queues.
 //! - **Test capabilities** ([`capability`]): a test that needs root, cyclictest,
 //!   SCHED_FIFO, IPv6 or network namespaces and finds none skips visibly, and
 //!   fails in CI.

@@ -414,6 +414,7 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
         assert_eq!(seen("robotd", 20), Some(fifo(20)), "control loop");
         assert_eq!(seen("rx-bus", 19), Some(fifo(19)), "bus receiver");
         assert_eq!(seen("rx-hw", 19), Some(fifo(19)), "hardware receiver");
+        assert_eq!(seen("robotd-io", 19), Some(fifo(19)), "IO runtime");
     } else {
         // The test goes on without --rt; the skip of that part is said (and refused in CI).
         palanquin_rt::capability::skip(

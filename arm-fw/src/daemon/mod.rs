@@ -2,6 +2,11 @@
 //! thread over one bound UDP socket until a shutdown flag is set, so a test can run the daemon
 //! in-process over loopback and `main` only parses flags, binds and waits for signals.
 //!
+//! Threads: the loop (`arm-fw`, palanquin-rt), and the daemon's IO runtime (proto's
+//! [`IoRuntime`]): the IO thread [`IO_THREAD`] (a tokio current-thread runtime; in the binary the
+//! signals) and the socket's receiver `rx-arm-fw` beside it, or with `--io tasks` a task on it;
+//! under `--rt` SCHED_FIFO one below the loop. They share latest values only.
+//!
 //! The shell decides nothing: it verifies datagrams (team key, roster: the plant and its own
 //! robotd), keeps the newest ArmSensors and ArmSetpoint with their receive times (latest
 //! values, nothing queues), converts them to the core's types, ticks the runtime with the loop's
@@ -24,6 +29,7 @@ use crate::ids::PLANT_ID;
 use crate::runtime::{ArmCounters, ArmInputs, ArmRuntime, Received, StepDt};
 use crate::{ArmControlConfig, ArmController, wire};
 use palanquin_proto::link::endpoint as link;
+use palanquin_proto::link::{IoRuntime, Receivers};
 use palanquin_proto::message as m;
 use palanquin_proto::{Clock, MonotonicClock, Sealer, TeamKey, Verifier, VerifierConfig};
 use palanquin_rt::{
@@ -35,9 +41,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-/// How often the receiver looks at its stop flag when nothing arrives, and `run` at the
-/// shutdown flag.
+/// How often `run` looks at the shutdown flag.
 const POLL: Duration = Duration::from_millis(20);
+/// The name of the daemon's IO thread (its receiver and, in the binary, its signals).
+pub const IO_THREAD: &str = "arm-fw-io";
 
 /// What a run did (the daemon writes it as JSON with `--summary`).
 #[derive(Clone, Debug, Default, Serialize)]
@@ -56,12 +63,40 @@ pub struct Summary {
 /// Runs the arm firmware for `cfg` on `socket` (bound by the caller, so `cfg.bind` is not
 /// used here; ArmSensors and ArmSetpoint arrive there, ArmCmd and ArmState leave from it) until
 /// `shutdown` is set or the loop ends, and returns the summary. Returns within a few tens of ms
-/// of `shutdown`: the loop stops after its current tick, the receiver at its next read timeout. `rt` is the control loop's real-time request (the receiver thread runs
-/// one priority below it); refusals are reported on stderr, never fatal.
+/// of `shutdown`: the loop stops after its current tick, the receiver within its read timeout.
+/// `rt` is the control loop's real-time request (the IO threads run one priority below it);
+/// refusals are reported on stderr, never fatal.
 ///
-/// Errors: an invalid `cfg` ([`ArmFwConfig::check`]), a socket that cannot be cloned or given
-/// a read timeout, or a thread that cannot be started.
+/// Errors: an invalid `cfg` ([`ArmFwConfig::check`]), a socket that cannot be cloned or
+/// registered with the IO runtime, or a thread that cannot be started.
 pub fn run(
+    cfg: &ArmFwConfig,
+    key: TeamKey,
+    socket: UdpSocket,
+    rt: RtRequest,
+    shutdown: &AtomicBool,
+) -> anyhow::Result<Summary> {
+    run_on(
+        io_runtime(&rt, Receivers::default())?,
+        cfg,
+        key,
+        socket,
+        rt,
+        shutdown,
+    )
+}
+
+/// The daemon's IO runtime: the thread [`IO_THREAD`], its receiver as `receivers` says, under
+/// `rt`'s SCHED_FIFO one priority below the loop (a refusal is said on stderr, never fatal).
+pub fn io_runtime(rt: &RtRequest, receivers: Receivers) -> anyhow::Result<IoRuntime> {
+    let setup = palanquin_rt::io_thread_setup("arm-fw", IO_THREAD, rt);
+    IoRuntime::start(IO_THREAD, receivers, setup).map_err(|e| anyhow::anyhow!("IO runtime: {e}"))
+}
+
+/// [`run`] with the receiver on `io` (from [`io_runtime`]), which the binary also waits for its
+/// signals on; `io` is stopped once the loop has ended, before the counters are read.
+pub fn run_on(
+    io: IoRuntime,
     cfg: &ArmFwConfig,
     key: TeamKey,
     socket: UdpSocket,
@@ -74,8 +109,6 @@ pub fn run(
         .map_err(|e| anyhow::anyhow!("geometry: {e}"))?;
     let me = cfg.sender_id();
     let member = cfg.member;
-    // The receiver blocks in recv; the timeout lets it see its stop flag.
-    socket.set_read_timeout(Some(POLL))?;
     let bound = socket.local_addr()?;
     let tx = socket.try_clone()?;
     let clock = MonotonicClock::new();
@@ -87,15 +120,12 @@ pub fn run(
     let (mut sensors_w, sensors_r) = latest::<m::ArmSensors>();
     let (mut sp_w, sp_r) = latest::<m::ArmSetpoint>();
     let counters = Arc::new(link::RxCounters::default());
-    let stop = Arc::new(AtomicBool::new(false));
-    let receiver = link::spawn_receiver_with(
+    io.receive(
         "arm-fw",
         socket,
         verifier,
         clock,
-        stop.clone(),
         counters.clone(),
-        palanquin_rt::io_thread_setup("arm-fw", "rx-arm-fw", &rt),
         // Latest values only: a late, older sample must not replace a newer one.
         move |_, a| match a.message {
             _ if !a.is_newest() => {}
@@ -123,17 +153,12 @@ pub fn run(
         clock,
         counters: shared.clone(),
     };
-    let handle = match spawn_loop(
+    // On an error `io` is dropped, which stops it.
+    let handle = spawn_loop(
         LoopConfig::new("arm-fw", cfg.period_ns()).with_rt(rt),
         move |tick| shell.tick(tick.woke_ns),
-    ) {
-        Ok(h) => h,
-        Err(e) => {
-            stop.store(true, Ordering::Relaxed);
-            let _ = receiver.join();
-            anyhow::bail!("control loop: {e}");
-        }
-    };
+    )
+    .map_err(|e| anyhow::anyhow!("control loop: {e}"))?;
     eprintln!("arm-fw: {}", handle.rt_status().summary_line());
     eprintln!(
         "arm-fw: member {member}, {} Hz, bound {bound}, plant {}, robotd {}",
@@ -147,8 +172,7 @@ pub fn run(
         .join()
         .ok()
         .map(|s| TimingReport::from_stats(&s.stats));
-    stop.store(true, Ordering::Relaxed);
-    let _ = receiver.join();
+    io.stop();
     let counters_now = *shared.lock().unwrap_or_else(|e| e.into_inner());
     Ok(Summary {
         counters: counters_now,

@@ -12,7 +12,10 @@
 //! - every datagram is sealed and verified with the team key; a port accepts only its own
 //!   sender (robotd of member n on robot n's locomotion port, that member's arm-fw on its arm
 //!   port; ids from [`palanquin_proto::ids`]); receivers keep the newest command only, nothing
-//!   queues;
+//!   queues; the receivers belong to the daemon's IO runtime (proto's [`IoRuntime`]: the IO
+//!   thread [`IO_THREAD`], which in the binary waits for the signals, and a receiver thread per
+//!   port, `rx-{robot}-loco` / `rx-{robot}-arm`, or with `--io tasks` a task per port on it;
+//!   under `--rt` SCHED_FIFO one below the physics loop);
 //! - with `wait_for_team` physics holds at plant time 0 until every robot has driven and every
 //!   arm has commanded, sensors flowing meanwhile;
 //! - a late loop wake-up steps the world over the missed periods too (one period at a time, at
@@ -37,6 +40,7 @@ use anyhow::Context;
 use palanquin_arm_fw::ArmCommand;
 use palanquin_proto::ids::{PLANT_ID, arm_fw_id};
 use palanquin_proto::link::endpoint as link;
+use palanquin_proto::link::{IoRuntime, Receivers};
 use palanquin_proto::message as m;
 use palanquin_proto::{
     BROADCAST, BoundedList, Clock, MonotonicClock, Sealer, TeamKey, Verifier, VerifierConfig,
@@ -48,16 +52,16 @@ use serde::{Deserialize, Serialize};
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
-use std::thread::JoinHandle;
 use std::time::Duration;
 
 /// At most this many physics steps per loop tick: a stall longer than that (0.2 s at 1 kHz)
 /// loses the rest of its time instead of stepping the world in a burst.
 pub const MAX_CATCH_UP: u64 = 200;
 
-/// How often the receivers look at their stop flag when nothing arrives (as
-/// [`link::bind`]'s sockets do), and [`run`] at the shutdown flag.
+/// How often [`run`] looks at the shutdown flag.
 const POLL: Duration = Duration::from_millis(50);
+/// The name of the daemon's IO thread (its receivers and, in the binary, its signals).
+pub const IO_THREAD: &str = "plant-io";
 
 /// What a run did (the daemon writes it as JSON with `--summary`; `palanquin run` reads its
 /// `failures` and `timing`).
@@ -94,9 +98,9 @@ pub struct LinkCounts {
     pub arm_rejected: u64,
 }
 
-/// The plant's bound sockets, one per port of its configuration. Each receives on its own
-/// thread and the physics loop sends from a clone, so a port answers from the address it was
-/// bound to.
+/// The plant's bound sockets, one per port of its configuration. Each receives on the IO
+/// runtime (a thread of its own, or a task) and the physics loop sends from a clone, so a port
+/// answers from the address it was bound to.
 #[derive(Debug)]
 pub struct Sockets {
     /// Per robot, in the configuration's order.
@@ -183,14 +187,38 @@ impl Sockets {
 
 /// Runs the plant for `cfg` and `world` over `sockets` (bound, one per port of `cfg`:
 /// [`Sockets::bind`]) until `shutdown` is set or the physics stops, and returns the summary.
-/// `rt` is the physics loop's real-time request (the receiver threads run one priority below
-/// it); refusals are reported on stderr, never fatal.
+/// `rt` is the physics loop's real-time request (the IO threads run one priority below it);
+/// refusals are reported on stderr, never fatal.
 ///
 /// Errors, before anything starts: an invalid `cfg` ([`PlantDaemonConfig::check`]) or `world`
 /// ([`WorldConfig::validate`], [`check_world`]), sockets that do not match `cfg`, a socket
-/// that cannot be cloned or given a read timeout, or a thread that cannot be started. A physics
-/// error is not an `Err`: it ends the run and is in [`Summary::error`].
+/// that cannot be cloned or registered with the IO runtime, or a thread that cannot be
+/// started. A physics error is not an `Err`: it ends the run and is in [`Summary::error`].
 pub fn run(
+    cfg: &PlantDaemonConfig,
+    world: WorldConfig,
+    key: TeamKey,
+    sockets: Sockets,
+    rt: RtRequest,
+    shutdown: &AtomicBool,
+) -> anyhow::Result<Summary> {
+    let io = io_runtime(&rt, Receivers::default())?;
+    run_on(io, cfg, world, key, sockets, rt, shutdown)
+}
+
+/// The daemon's IO runtime: the thread [`IO_THREAD`], its receivers as `receivers` says, under
+/// `rt`'s SCHED_FIFO one priority below the physics loop (a refusal is said on stderr, never
+/// fatal).
+pub fn io_runtime(rt: &RtRequest, receivers: Receivers) -> anyhow::Result<IoRuntime> {
+    let setup = palanquin_rt::io_thread_setup("plant", IO_THREAD, rt);
+    IoRuntime::start(IO_THREAD, receivers, setup).context("IO runtime")
+}
+
+/// [`run`] with the receivers on `io` (from [`io_runtime`]), which the binary also waits for
+/// its signals on; `io` is stopped once the physics loop has ended, before the counters are
+/// read, and on every error return (dropped).
+pub fn run_on(
+    io: IoRuntime,
     cfg: &PlantDaemonConfig,
     world: WorldConfig,
     key: TeamKey,
@@ -206,10 +234,6 @@ pub fn run(
 
     let clock = MonotonicClock::new();
     let incarnation = palanquin_proto::incarnation::incarnation_from_wall_clock();
-    // Under --rt the receivers run SCHED_FIFO just below the physics loop (palanquin-rt).
-    let io_rt = |name: &str| palanquin_rt::io_thread_setup("plant", name, &rt);
-    // Dropped on every return: stops and joins the receivers started so far.
-    let mut receivers = Receivers::default();
     let mut counters = Vec::new();
     let mut ios = Vec::new();
     let Sockets {
@@ -218,7 +242,11 @@ pub fn run(
     } = sockets;
     for (i, (ports, socks)) in cfg.robots.iter().zip(robot_sockets).enumerate() {
         let member = (i + 1) as u16;
-        let (rx, tx) = split(socks.locomotion, &format!("{} locomotion", ports.name))?;
+        let role = format!("{}-loco", ports.name);
+        let tx = socks
+            .locomotion
+            .try_clone()
+            .with_context(|| format!("{role} port: clone"))?;
         let verifier = Verifier::new(
             key.clone(),
             &VerifierConfig::new(cfg.team, PLANT_ID, &[member]),
@@ -227,14 +255,12 @@ pub fn run(
         let (mut drive_w, drive_r) = latest::<m::DriveCmd>();
         let (mut from_w, from_r) = latest::<SocketAddr>();
         let loco_counts = Arc::new(link::RxCounters::default());
-        receivers.handles.push(link::spawn_receiver_with(
-            &format!("{}-loco", ports.name),
-            rx,
+        io.receive(
+            &role,
+            socks.locomotion,
             verifier,
             clock,
-            receivers.stop.clone(),
             loco_counts.clone(),
-            io_rt(&format!("rx-{}-loco", ports.name)),
             move |from, a| {
                 // Latest values only: a late, older command must not replace a newer one.
                 if let m::Message::DriveCmd(c) = a.message
@@ -244,11 +270,14 @@ pub fn run(
                     from_w.publish(from, a.received_ns);
                 }
             },
-        )?);
+        )?;
         let mut arm_counts = None;
         let arm = match socks.arm {
             Some(socket) => {
-                let (rx, tx) = split(socket, &format!("{} arm", ports.name))?;
+                let role = format!("{}-arm", ports.name);
+                let tx = socket
+                    .try_clone()
+                    .with_context(|| format!("{role} port: clone"))?;
                 let fw = arm_fw_id(member);
                 let verifier =
                     Verifier::new(key.clone(), &VerifierConfig::new(cfg.team, PLANT_ID, &[fw]))
@@ -257,23 +286,14 @@ pub fn run(
                 let (mut from_w, from_r) = latest::<SocketAddr>();
                 let c = Arc::new(link::RxCounters::default());
                 arm_counts = Some(c.clone());
-                receivers.handles.push(link::spawn_receiver_with(
-                    &format!("{}-arm", ports.name),
-                    rx,
-                    verifier,
-                    clock,
-                    receivers.stop.clone(),
-                    c,
-                    io_rt(&format!("rx-{}-arm", ports.name)),
-                    move |from, a| {
-                        if let m::Message::ArmCmd(c) = a.message
-                            && a.is_newest()
-                        {
-                            cmd_w.publish(c, a.received_ns);
-                            from_w.publish(from, a.received_ns);
-                        }
-                    },
-                )?);
+                io.receive(&role, socket, verifier, clock, c, move |from, a| {
+                    if let m::Message::ArmCmd(c) = a.message
+                        && a.is_newest()
+                    {
+                        cmd_w.publish(c, a.received_ns);
+                        from_w.publish(from, a.received_ns);
+                    }
+                })?;
                 Some(ArmIo {
                     tx,
                     sealer: Sealer::new(key.clone(), cfg.team, PLANT_ID, incarnation),
@@ -359,7 +379,7 @@ pub fn run(
         .join()
         .ok()
         .map(|s| TimingReport::from_stats(&s.stats));
-    receivers.stop_and_join();
+    io.stop();
     let mut s = std::mem::take(&mut *summary.lock().unwrap_or_else(|e| e.into_inner()));
     s.timing = timing;
     s.links = counters
@@ -379,44 +399,9 @@ pub fn run(
     Ok(s)
 }
 
-/// A port's receiving socket (with the receivers' read timeout, so its thread sees its stop
-/// flag whoever bound it) and a clone to send from.
-fn split(socket: UdpSocket, role: &str) -> anyhow::Result<(UdpSocket, UdpSocket)> {
-    socket
-        .set_read_timeout(Some(POLL))
-        .with_context(|| format!("{role} port: read timeout"))?;
-    let tx = socket
-        .try_clone()
-        .with_context(|| format!("{role} port: clone"))?;
-    Ok((socket, tx))
-}
-
 fn local(s: &UdpSocket) -> String {
     s.local_addr()
         .map_or_else(|e| format!("? ({e})"), |a| a.to_string())
-}
-
-/// The receiver threads and their stop flag; dropping it stops and joins them, so no error
-/// path of [`run`] leaves a thread behind.
-#[derive(Default)]
-struct Receivers {
-    stop: Arc<AtomicBool>,
-    handles: Vec<JoinHandle<()>>,
-}
-
-impl Receivers {
-    fn stop_and_join(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        for r in self.handles.drain(..) {
-            let _ = r.join();
-        }
-    }
-}
-
-impl Drop for Receivers {
-    fn drop(&mut self) {
-        self.stop_and_join();
-    }
 }
 
 /// The sending side of one robot, owned by the loop thread.

@@ -1,34 +1,28 @@
-//! A daemon's socket side, on std sockets and threads: one blocking receiver thread per bound
-//! port that verifies every datagram ([`Subscriber`]) and hands accepted ones to a callback
-//! (which publishes the newest value to the control loop's thread); a sender that seals and
-//! sends one datagram. The plant, arm-fw and robotd daemons share it.
+//! A daemon's socket side around its [`IoRuntime`](super::IoRuntime): binding its ports
+//! ([`bind`]), the counters its receivers keep ([`RxCounters`]), and the send the loop thread
+//! makes ([`send`]: seal one datagram, send it). The plant, arm-fw and robotd daemons share it.
 //!
-//! UDP send on a bound socket does not wait for the peer, so the loop thread sends directly
-//! (no queue between the loop and the network); receiving blocks, so it has its own thread.
+//! UDP send on a bound socket does not wait for the peer, so the loop thread sends directly (no
+//! queue between the loop and the network); receiving waits, so it is a task on the daemon's
+//! IO runtime ([`IoRuntime::receive`](super::IoRuntime::receive)), which feeds the loop with
+//! latest values.
 //!
-//! tokio has one job here: [`wait_for_end`] builds a current-thread runtime on the caller's
-//! (main) thread to wait for SIGINT or SIGTERM (`tokio::signal`), the `--duration` deadline
-//! and the poll timer at once. No datagram and no control loop ever runs on it.
+//! Also here: the checks of the daemons' common flags ([`check_duration`], [`team_key`]), and
+//! [`wait_for_end`], the wait of `palanquin run`'s launcher (signals, a time limit and a poll
+//! of its children, on the calling thread).
 
 use super::socket::SocketBuilder;
-use super::subscriber::{Event, Subscriber};
-use crate::{Accepted, Clock, MAX_DATAGRAM, Message, Sealer, Verifier};
+use crate::{MAX_DATAGRAM, Message, Sealer};
 use std::io;
 use std::net::{SocketAddr, UdpSocket};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::thread::JoinHandle;
+use std::sync::atomic::AtomicU64;
 use std::time::Duration;
-
-/// How often a receiver thread looks at the stop flag when nothing arrives.
-const POLL: Duration = Duration::from_millis(50);
 
 /// Binds `addr` (errors name the port's role); returns the receiving socket and a clone to
 /// send from.
 pub fn bind(role: &str, addr: SocketAddr) -> io::Result<(UdpSocket, UdpSocket)> {
     let named = |e: &dyn std::fmt::Display| io::Error::other(format!("{role} port {addr}: {e}"));
     let rx = SocketBuilder::new(addr)
-        .read_timeout(Some(POLL))
         .build_std()
         .map_err(|e| named(&e))?;
     let tx = rx.try_clone().map_err(|e| named(&e))?;
@@ -44,76 +38,10 @@ pub struct RxCounters {
     pub rejected: AtomicU64,
 }
 
-/// Starts a receiver thread on `socket` until `stop` is set.
-pub fn spawn_receiver<C, F>(
-    name: &str,
-    socket: UdpSocket,
-    verifier: Verifier,
-    clock: C,
-    stop: Arc<AtomicBool>,
-    counters: Arc<RxCounters>,
-    on_accept: F,
-) -> io::Result<JoinHandle<()>>
-where
-    C: Clock + Send + 'static,
-    F: FnMut(SocketAddr, &Accepted) + Send + 'static,
-{
-    spawn_receiver_with(
-        name,
-        socket,
-        verifier,
-        clock,
-        stop,
-        counters,
-        || {},
-        on_accept,
-    )
-}
-
-/// [`spawn_receiver`], running `on_start` first on the new thread (a daemon under `--rt`
-/// raises the thread's scheduling there: palanquin-rt's `io_thread_setup`).
-#[allow(clippy::too_many_arguments)]
-pub fn spawn_receiver_with<C, S, F>(
-    name: &str,
-    socket: UdpSocket,
-    verifier: Verifier,
-    clock: C,
-    stop: Arc<AtomicBool>,
-    counters: Arc<RxCounters>,
-    on_start: S,
-    mut on_accept: F,
-) -> io::Result<JoinHandle<()>>
-where
-    C: Clock + Send + 'static,
-    S: FnOnce() + Send + 'static,
-    F: FnMut(SocketAddr, &Accepted) + Send + 'static,
-{
-    let mut sub = Subscriber::new(socket, verifier, clock);
-    let thread_name = format!("rx-{name}");
-    std::thread::Builder::new()
-        .name(thread_name.chars().take(15).collect())
-        .spawn(move || {
-            on_start();
-            while !stop.load(Ordering::Relaxed) {
-                match sub.recv() {
-                    Ok(Some(Event::Accepted { from, accepted })) => {
-                        counters.accepted.fetch_add(1, Ordering::Relaxed);
-                        on_accept(from, &accepted);
-                    }
-                    Ok(Some(Event::Rejected { .. })) => {
-                        counters.rejected.fetch_add(1, Ordering::Relaxed);
-                    }
-                    Ok(None) => {}
-                    // ICMP port-unreachable from an earlier send and the like: keep serving.
-                    Err(_) => std::thread::sleep(POLL),
-                }
-            }
-        })
-        .map_err(|e| io::Error::other(format!("receiver thread {name}: {e}")))
-}
-
 /// Seals `msg` for `dest_id` at `now_ns` and sends it to `to`; false if it could not be sent
-/// (the peer not listening yet is normal at start-up; the next period sends the newest value).
+/// (the peer not listening yet is normal at start-up; a socket whose clone receives on an
+/// [`IoRuntime`](super::IoRuntime) is non-blocking, so a full send buffer is a `false` too, not
+/// a wait; the next period sends the newest value).
 pub fn send(
     socket: &UdpSocket,
     sealer: &mut Sealer,
@@ -130,9 +58,11 @@ pub fn send(
 }
 
 /// Blocks until SIGINT, SIGTERM, `duration` seconds, or `finished()` (checked every `poll`):
-/// the daemons' main thread, while their loops run on their own threads. Runs a tokio
-/// current-thread runtime on the calling thread for the signals and timers, and drops it
-/// before returning.
+/// `palanquin run`'s launcher, whose `finished` looks at its child processes from the calling
+/// thread. Runs a tokio current-thread runtime on the calling thread for the signals and
+/// timers, and drops it before returning. (The daemons end through
+/// [`IoRuntime::shutdown_on_signals`](super::IoRuntime::shutdown_on_signals) on their IO
+/// runtime instead.)
 pub fn wait_for_end(
     poll: Duration,
     duration: Option<f64>,

@@ -1,17 +1,19 @@
-//! UDP link layer on std sockets and threads: [`SocketBuilder`], the fixed-rate latest-value
-//! [`Publisher`], the authenticating [`Subscriber`], and the daemons' socket side
-//! ([`endpoint`]).
+//! UDP link layer: [`SocketBuilder`], the fixed-rate latest-value [`Publisher`], the blocking
+//! authenticating [`Subscriber`] on std sockets, and the daemons' side: the [`IoRuntime`] (one
+//! tokio current-thread runtime on one IO thread per daemon, its receivers std threads beside
+//! it or tasks on it: [`Receivers`]) and [`endpoint`] (bind, send, counters).
 //!
-//! ([`SocketBuilder::build_tokio`] also hands a socket to a caller's own tokio runtime.)
 //! Thin shells around the IO-free cores ([`PublisherCore`], [`Verifier`](crate::Verifier));
-//! socket2 is an implementation detail of the builder. Time comes from a
-//! [`Clock`](crate::Clock).
+//! socket2 and tokio are implementation details: no tokio type is in this API. Time comes from
+//! a [`Clock`](crate::Clock).
 
 pub mod endpoint;
+mod io;
 mod publisher;
 mod socket;
 mod subscriber;
 
+pub use io::{ERROR_BACKOFF, IoRuntime, RX_POLL, Receivers};
 pub use publisher::{Publisher, PublisherCore, PublisherStats, SendPolicy, Tick};
 pub use socket::{DSCP_EF, LinkError, SocketBuilder};
 pub use subscriber::{Event, Subscriber};

@@ -125,13 +125,14 @@ impl SocketBuilder {
         self
     }
 
-    /// Read timeout of the std socket (`None` blocks). Ignored for tokio sockets.
+    /// Read timeout of the socket (`None` blocks): a [`Subscriber`](super::Subscriber) polls
+    /// with it. (An [`IoRuntime`](super::IoRuntime) receiver makes its socket non-blocking.)
     pub fn read_timeout(mut self, timeout: Option<Duration>) -> Self {
         self.read_timeout = timeout;
         self
     }
 
-    fn build(&self, nonblocking: bool) -> Result<Socket, LinkError> {
+    fn build(&self) -> Result<Socket, LinkError> {
         let addr = self.bind;
         let err = |what| move |source| LinkError { what, addr, source };
         let domain = Domain::for_address(addr);
@@ -202,27 +203,14 @@ impl SocketBuilder {
                     .map_err(err("IPV6_JOIN_GROUP"))?,
             }
         }
-        s.set_nonblocking(nonblocking).map_err(err("O_NONBLOCK"))?;
-        if !nonblocking {
-            s.set_read_timeout(self.read_timeout)
-                .map_err(err("SO_RCVTIMEO"))?;
-        }
+        s.set_read_timeout(self.read_timeout)
+            .map_err(err("SO_RCVTIMEO"))?;
         Ok(s)
     }
 
     /// A blocking std socket.
     pub fn build_std(&self) -> Result<std::net::UdpSocket, LinkError> {
-        Ok(self.build(false)?.into())
-    }
-
-    /// A tokio socket; must be called inside a tokio runtime.
-    pub fn build_tokio(&self) -> Result<tokio::net::UdpSocket, LinkError> {
-        let s: std::net::UdpSocket = self.build(true)?.into();
-        tokio::net::UdpSocket::from_std(s).map_err(|source| LinkError {
-            what: "register with tokio",
-            addr: self.bind,
-            source,
-        })
+        Ok(self.build()?.into())
     }
 }
 
@@ -238,7 +226,7 @@ mod tests {
             .recv_buffer(1 << 18)
             .send_buffer(1 << 17)
             .reuse_address(true)
-            .build(false)
+            .build()
             .unwrap();
         assert_eq!(s.tos_v4().unwrap(), 46 << 2);
         // Linux reports double the request (bounded by rmem_max); it is at least not tiny.
@@ -246,7 +234,7 @@ mod tests {
         let s6 = SocketBuilder::new("[::1]:0".parse().unwrap())
             .dscp(DSCP_EF)
             .only_v6(true)
-            .build(false);
+            .build();
         if let Ok(s6) = s6 {
             assert_eq!(s6.tclass_v6().unwrap(), 46 << 2);
         }

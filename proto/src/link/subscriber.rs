@@ -29,7 +29,21 @@ pub enum Event {
 
 /// One byte more than the largest datagram, so an oversize one is seen as oversize rather
 /// than silently truncated to a plausible length.
-const RECV_BUF: usize = MAX_DATAGRAM + 1;
+pub(crate) const RECV_BUF: usize = MAX_DATAGRAM + 1;
+
+/// What `datagram` from `from`, received at `now_ns`, is to `verifier`: the one rule both
+/// receivers (this blocking one and the daemons' IO runtime) apply.
+pub(crate) fn verify_datagram(
+    verifier: &mut Verifier,
+    now_ns: u64,
+    from: SocketAddr,
+    datagram: &[u8],
+) -> Event {
+    match verifier.verify(now_ns, datagram) {
+        Ok(accepted) => Event::Accepted { from, accepted },
+        Err(reject) => Event::Rejected { from, reject },
+    }
+}
 
 /// Blocking subscriber on a std socket (set a read timeout with
 /// [`SocketBuilder::read_timeout`](crate::link::SocketBuilder::read_timeout) to poll).
@@ -56,10 +70,12 @@ impl<C: Clock> Subscriber<C> {
         match self.socket.recv_from(&mut self.buf) {
             Ok((n, from)) => {
                 let now = self.clock.now_ns();
-                Ok(Some(match self.verifier.verify(now, &self.buf[..n]) {
-                    Ok(accepted) => Event::Accepted { from, accepted },
-                    Err(reject) => Event::Rejected { from, reject },
-                }))
+                Ok(Some(verify_datagram(
+                    &mut self.verifier,
+                    now,
+                    from,
+                    &self.buf[..n],
+                )))
             }
             Err(e)
                 if matches!(

@@ -12,21 +12,23 @@
 //! ArmState carries SENSOR; the core itself holds on bad sensors, FK failure or singularity.
 //!
 //! The decisions live in the library ([`palanquin_arm_fw::runtime`]), the socket shell in
-//! [`palanquin_arm_fw::daemon::run`]; this binary parses flags and the file, binds, waits for
-//! SIGINT / SIGTERM / `--duration` and writes the summary.
+//! [`palanquin_arm_fw::daemon::run_on`]; this binary parses flags and the file, binds, waits for
+//! SIGINT / SIGTERM / `--duration` on the daemon's IO runtime (thread `arm-fw-io`, its receiver
+//! `rx-arm-fw` beside it or with `--io tasks` a task on it; setting the daemon's shutdown flag)
+//! and writes the summary.
 //!
 //! Ids on the hardware links: the plant is 512, robotd is the member id `n`, this daemon
 //! `256 + n` ([`palanquin_arm_fw::ids`]).
 
 use palanquin_arm_fw::daemon::{self, ArmFwConfig, load_toml};
+use palanquin_proto::link::Receivers;
 use palanquin_proto::link::endpoint as link;
 
 use clap::Parser;
 use palanquin_rt::RtRequest;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::sync::atomic::AtomicBool;
 
 /// The daemon file's keys, for `--help`.
 const ARM_FW_CONFIG_HELP: &str = "\
@@ -75,6 +77,10 @@ struct Args {
     /// are reported, never fatal).
     #[arg(long, value_name = "PRIO", num_args = 0..=1, default_missing_value = "85")]
     rt: Option<u8>,
+    /// Where the socket's receiver runs: `threads` (a std thread of its own) or `tasks` (a task
+    /// of the IO runtime; `palanquin bench` compares them).
+    #[arg(long, value_name = "SHAPE", default_value_t = Receivers::Threads)]
+    io: Receivers,
     /// Write a JSON summary (loop timing, counters, faults seen) here on exit.
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
@@ -97,27 +103,9 @@ fn run() -> anyhow::Result<()> {
     let (socket, _) = link::bind("arm-fw", cfg.bind)?;
     let rt = args.rt.map_or(RtRequest::default(), RtRequest::fifo);
     let shutdown = Arc::new(AtomicBool::new(false));
-    let waiter = {
-        let shutdown = shutdown.clone();
-        let duration = args.duration;
-        std::thread::Builder::new()
-            .name("arm-fw-signals".into())
-            .spawn(move || {
-                // Also returns once `run` has ended on its own (it sets the flag below).
-                let end = link::wait_for_end(Duration::from_millis(50), duration, || {
-                    shutdown.load(Ordering::Relaxed)
-                });
-                shutdown.store(true, Ordering::Relaxed);
-                end
-            })?
-    };
-    let summary = daemon::run(&cfg, key, socket, rt, &shutdown);
-    shutdown.store(true, Ordering::Relaxed);
-    let waited = waiter
-        .join()
-        .map_err(|_| anyhow::anyhow!("signal thread panicked"))?;
-    let s = summary?;
-    waited?;
+    let io = daemon::io_runtime(&rt, args.io)?;
+    io.shutdown_on_signals(args.duration, shutdown.clone())?;
+    let s = daemon::run_on(io, &cfg, key, socket, rt, &shutdown)?;
     let c = &s.counters;
     eprintln!(
         "arm-fw: stopped after {} steps ({} plant-silent, {} set-point-timeout cycles)",

@@ -5,12 +5,15 @@
 //! `--rt` for SCHED_FIFO) and serves each robot's hardware ports: locomotion (DriveCmd in;
 //! Odometry and RangeScan out), arm (ArmCmd in; ArmSensors out), ground truth as Telemetry.
 //!
-//! What a run does and guarantees lives in the library, [`palanquin_plant::daemon::run`], so
-//! in-process tests reach it; this binary parses flags and the two files, binds the ports,
-//! waits for SIGINT / SIGTERM / `--duration` and writes `--summary` (JSON: plant time,
-//! failures, loop timing). A physics error exits with code 2 after writing the summary.
+//! What a run does and guarantees lives in the library, [`palanquin_plant::daemon::run_on`],
+//! so in-process tests reach it; this binary parses flags and the two files, binds the ports,
+//! waits for SIGINT / SIGTERM / `--duration` on the daemon's IO runtime (thread `plant-io`, its
+//! receivers `rx-{robot}-loco` / `rx-{robot}-arm` beside it, or with `--io tasks` tasks on it;
+//! setting the daemon's shutdown flag) and writes `--summary` (JSON: plant time, failures, loop
+//! timing). A physics error exits with code 2 after writing the summary.
 
 use palanquin_plant::daemon::{self, PlantDaemonConfig, Sockets, check_world, load_toml};
+use palanquin_proto::link::Receivers;
 use palanquin_proto::link::endpoint as link;
 
 use clap::Parser;
@@ -19,8 +22,7 @@ use palanquin_rt::RtRequest;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::sync::atomic::AtomicBool;
 
 /// The daemon file's keys, for `--help`.
 const PLANT_CONFIG_HELP: &str = "\
@@ -73,6 +75,10 @@ struct Args {
     /// are reported, never fatal).
     #[arg(long, value_name = "PRIO", num_args = 0..=1, default_missing_value = "80")]
     rt: Option<u8>,
+    /// Where the ports' receivers run: `threads` (one std thread per port) or `tasks` (tasks of
+    /// the IO runtime; `palanquin bench` compares them).
+    #[arg(long, value_name = "SHAPE", default_value_t = Receivers::Threads)]
+    io: Receivers,
     /// Write a JSON summary (plant time, failures, loop timing) here on exit.
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
@@ -101,27 +107,9 @@ fn run() -> anyhow::Result<()> {
     let sockets = Sockets::bind(&cfg)?;
     let rt = args.rt.map_or(RtRequest::default(), RtRequest::fifo);
     let shutdown = Arc::new(AtomicBool::new(false));
-    let waiter = {
-        let shutdown = shutdown.clone();
-        let duration = args.duration;
-        std::thread::Builder::new()
-            .name("plant-signals".into())
-            .spawn(move || {
-                // Also returns once `run` has ended on its own (it sets the flag below).
-                let end = link::wait_for_end(Duration::from_millis(50), duration, || {
-                    shutdown.load(Ordering::Relaxed)
-                });
-                shutdown.store(true, Ordering::Relaxed);
-                end
-            })?
-    };
-    let summary = daemon::run(&cfg, world, key, sockets, rt, &shutdown);
-    shutdown.store(true, Ordering::Relaxed);
-    let waited = waiter
-        .join()
-        .map_err(|_| anyhow::anyhow!("signal thread panicked"))?;
-    let s = summary?;
-    waited?;
+    let io = daemon::io_runtime(&rt, args.io)?;
+    io.shutdown_on_signals(args.duration, shutdown.clone())?;
+    let s = daemon::run_on(io, &cfg, world, key, sockets, rt, &shutdown)?;
     eprintln!(
         "plant: stopped at t = {:.2} s; failures: {}",
         s.plant_time_s,

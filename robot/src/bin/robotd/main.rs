@@ -1,8 +1,10 @@
 //! `robotd`: one robot's locomotion computer as a daemon.
 //!
-//! The daemon's body is [`palanquin_robot::daemon::run`] (the robot runtime on a real-time
+//! The daemon's body is [`palanquin_robot::daemon::run_on`] (the robot runtime on a real-time
 //! loop between the sockets); this binary parses the flags and the file, binds the sockets,
-//! and waits for SIGINT / SIGTERM or `--duration`.
+//! and waits for SIGINT / SIGTERM or `--duration` on the daemon's IO runtime (thread
+//! `robotd-io`; its receivers `rx-bus` and `rx-hw` beside it, or with `--io tasks` tasks on it),
+//! which set the daemon's shutdown flag.
 //!
 //! Tasks: the file's `mission`, then each `[[mission.then]]` in order. The leader starts the
 //! next task once the team is at rest after `TaskComplete`; a robot whose file gives it a
@@ -21,6 +23,7 @@
 //! SIGINT/SIGTERM stop it (exit 1 unless its last task completed).
 
 use clap::Parser;
+use palanquin_proto::link::Receivers;
 use palanquin_proto::link::endpoint as link;
 use palanquin_robot::config::RobotdConfig;
 use palanquin_robot::daemon::{self, Options, Sockets};
@@ -28,8 +31,7 @@ use palanquin_robot::runtime::RobotClock;
 use palanquin_rt::RtRequest;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::sync::atomic::AtomicBool;
 
 /// The daemon file's layout, for `--help`.
 const ROBOTD_CONFIG_HELP: &str = "\
@@ -101,6 +103,10 @@ struct Args {
         allow_negative_numbers = true
     )]
     clock_drift_ppm: f64,
+    /// Where the sockets' receivers run: `threads` (one std thread per socket) or `tasks` (tasks
+    /// of the IO runtime; `palanquin bench` compares them).
+    #[arg(long, value_name = "SHAPE", default_value_t = Receivers::Threads)]
+    io: Receivers,
     /// Write a JSON summary (outcome, notes, counters, loop timing) here on exit.
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
@@ -119,10 +125,7 @@ fn main() {
 
 fn run() -> anyhow::Result<bool> {
     let args = Args::parse();
-    let text = std::fs::read_to_string(&args.config)
-        .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", args.config.display()))?;
-    let cfg: RobotdConfig =
-        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
+    let cfg: RobotdConfig = palanquin_proto::config_file::load_toml(&args.config)?;
     cfg.validate()
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
     for (flag, v) in [
@@ -143,22 +146,10 @@ fn run() -> anyhow::Result<bool> {
         rt: args.rt.map_or(RtRequest::default(), RtRequest::fifo),
     };
     let shutdown = Arc::new(AtomicBool::new(false));
-    let daemon = {
-        let shutdown = shutdown.clone();
-        std::thread::Builder::new()
-            .name("robotd".into())
-            .spawn(move || {
-                daemon::run(&cfg, key, Sockets { bus, hardware }, opts, &shutdown)
-                    .map_err(|e| anyhow::anyhow!("{}: {e:#}", args.config.display()))
-            })?
-    };
-    link::wait_for_end(Duration::from_millis(20), args.duration, || {
-        daemon.is_finished()
-    })?;
-    shutdown.store(true, Ordering::Relaxed);
-    let s = daemon
-        .join()
-        .map_err(|_| anyhow::anyhow!("the daemon thread panicked"))??;
+    let io = daemon::io_runtime(&opts, args.io)?;
+    io.shutdown_on_signals(args.duration, shutdown.clone())?;
+    let s = daemon::run_on(io, &cfg, key, Sockets { bus, hardware }, opts, &shutdown)
+        .map_err(|e| anyhow::anyhow!("{}: {e:#}", args.config.display()))?;
     if let Some(path) = &args.summary {
         std::fs::write(path, serde_json::to_string_pretty(&s)?)
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
