@@ -142,13 +142,18 @@ pub struct TaskSection {
     /// Required clearance between the formation's footprint and any obstacle, m.
     #[serde(default = "clearance")]
     pub clearance_m: f64,
-    /// Spacing of plan samples, s.
+    /// Spacing of plan samples, s (default 0.2, ours: 21 samples then span a 4 s horizon, so a
+    /// member rides a silence of up to 4 - T / 2 - 0.2 = 2.8 s with the default 2 s stop; the
+    /// samples carry velocities and are interpolated as cubic Hermite curves, 6 cm apart at
+    /// 0.3 m/s).
     #[serde(default = "spacing")]
     pub plan_spacing_s: f64,
     /// Samples per plan (at most 21: the wire's limit).
     #[serde(default = "samples")]
     pub plan_samples: usize,
-    /// A peer silent this long stops the team, s.
+    /// A member silent this long while the team is at rest between tasks (a later task's
+    /// announcement) stops the team, s. In motion a silence is ridden through on the plan
+    /// horizon instead (robot/src/core/supervision.rs).
     #[serde(default = "peer_timeout")]
     pub peer_timeout_s: f64,
 }
@@ -267,7 +272,7 @@ fn clearance() -> f64 {
     0.2
 }
 fn spacing() -> f64 {
-    0.1
+    0.2
 }
 fn samples() -> usize {
     21

@@ -293,6 +293,7 @@ pub fn run(
                     inputs[i].drive = Some(DriveCommand {
                         velocity: [d.vx, d.vy, d.omega],
                         issued_at: t,
+                        timeout: tick.drive_watchdog_ns.map(|ns| ns as f64 * 1e-9),
                     });
                 }
                 if let Some(bus_out) = tick.bus {

@@ -260,8 +260,6 @@ loss = { model = "gemodel", p = 0.125, r = 0.5, one_minus_h = 1.0, one_minus_k =
     )
     .unwrap();
     s.network = Some(net);
-    // A burst of 25 lost datagrams in a row (0.5 s) is a silent peer; shorter ones are not.
-    s.task.peer_timeout_s = 0.5;
     let runs = seeds(&s);
     assert!(failures(&runs).is_empty(), "{:#?}", failures(&runs));
     let rate = loss_rate(&runs);

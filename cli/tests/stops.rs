@@ -1,6 +1,7 @@
 //! Stops that keep the formation (issue 12), in `palanquin sim` over the whole run: a 3 s cut of
 //! every team-bus link starting at every 0.5 s of experiment 1 and of experiment 6, 5 seeds
-//! each. Every member then stops on its own (the peer falls silent) or on a peer's Stop, along
+//! each. The cut outlasts the ride-through (2.8 s with the default 4 s horizon and 2 s stop):
+//! every member then stops when its horizon has only the stop left, or on a peer's Stop, along
 //! its own path with the team's one time-scaling; the object must never be dropped, whether the
 //! cut starts on a straight or in the tightest part of a turn. (Before the common time-scaling
 //! every cut in a turn dropped the object: exp1 48 of 111 runs, exp6 120 of 207.)
@@ -59,6 +60,10 @@ fn sweep(name: &str, robots: &[&str], until: f64) -> (Vec<String>, usize, usize)
             }
         }
     }
+    eprintln!(
+        "{name}: {runs} runs, {held} stopped with the object held, {} dropped",
+        dropped.len()
+    );
     (dropped, held, runs)
 }
 
@@ -71,8 +76,9 @@ fn a_three_second_bus_cut_at_any_instant_of_exp1_never_drops_the_box() {
         "{} of {runs}: {dropped:#?}",
         dropped.len()
     );
-    // The cut stops the team (no resume yet): nearly every run ends held, not completed.
-    assert!(held * 10 >= runs * 9, "{held} of {runs} stopped held");
+    // A 3 s cut outlasts the 2.8 s ride-through: the team stops (no resume yet) unless the cut
+    // falls before the start or at the end (measured: 175 of 220 held, the rest completed).
+    assert!(held * 10 >= runs * 7, "{held} of {runs} stopped held");
 }
 
 #[test]
@@ -83,5 +89,6 @@ fn a_three_second_bus_cut_at_any_instant_of_exp6_never_drops_the_board() {
         "{} of {runs}: {dropped:#?}",
         dropped.len()
     );
-    assert!(held * 10 >= runs * 9, "{held} of {runs} stopped held");
+    // Measured: 330 of 370 held, the rest completed.
+    assert!(held * 10 >= runs * 7, "{held} of {runs} stopped held");
 }

@@ -314,13 +314,18 @@ impl Follower {
     /// Whether the held plan leaves room for a stop started at `now_ns`: it covers the stop's
     /// T / 2 of plan time, or it ends at rest anyway.
     fn stop_fits(&self, plan: &Trajectory, now_ns: u64) -> bool {
-        let half = (self.config.stop_duration_s * 0.5 * 1e9) as u64;
-        let end = plan.t0_ns + plan.dt_ns * (plan.samples.len().max(1) as u64 - 1);
-        let at_rest = plan
-            .samples
-            .last()
-            .is_some_and(|s| s.vel[0].hypot(s.vel[1]) < 1e-3 && s.omega.abs() < 1e-3);
-        at_rest || now_ns + half <= end
+        ride_through_end(plan, self.config.stop_duration_s).is_none_or(|end| now_ns <= end)
+    }
+
+    /// The last instant (this robot's clock) at which the held plan still leaves room for the
+    /// team's stop, while tracking: a member that hears nothing more rides the silence until
+    /// then and stops then. `None`: not tracking, or the plan ends at rest (no stop is due).
+    pub fn ride_through_end(&self) -> Option<u64> {
+        if self.mode != Mode::Tracking {
+            return None;
+        }
+        let (plan, _, _) = self.plan.as_ref()?;
+        ride_through_end(plan, self.config.stop_duration_s)
     }
 
     /// The member's nominal pose in the plan frame at `t` per the held plan.
@@ -512,6 +517,21 @@ impl Follower {
         let est = self.odom_to_plan?.compose(odometry);
         Some(wrap_angle(est.theta - nominal.theta))
     }
+}
+
+/// The last instant at which `plan` still holds the T / 2 of plan time that a stop of
+/// `stop_duration_s` started then covers (T = `stop_duration_s`): its end less T / 2. `None` if
+/// the plan ends at rest (the frame comes to rest on it anyway: no stop is ever due). The one
+/// rule every member applies to its own plan, and a leader to the plan each follower says it
+/// holds.
+pub fn ride_through_end(plan: &Trajectory, stop_duration_s: f64) -> Option<u64> {
+    let half = (stop_duration_s * 0.5 * 1e9) as u64;
+    let end = plan.t0_ns + plan.dt_ns * (plan.samples.len().max(1) as u64 - 1);
+    let at_rest = plan
+        .samples
+        .last()
+        .is_some_and(|s| s.vel[0].hypot(s.vel[1]) < 1e-3 && s.omega.abs() < 1e-3);
+    (!at_rest).then(|| end.saturating_sub(half))
 }
 
 #[cfg(test)]

@@ -23,6 +23,7 @@ fn bench(c: &mut Criterion) {
             drive: Some(DriveCommand {
                 velocity: [0.2, 0.0, 0.0],
                 issued_at: 0.0,
+                timeout: None,
             }),
             arm: (i == 1).then_some(squeeze),
             lift: None,

@@ -35,6 +35,7 @@ fn main() {
             i.drive = Some(DriveCommand {
                 velocity: [0.2, 0.0, 0.0],
                 issued_at: t,
+                timeout: None,
             });
         }
         world.step(dt, &inp).expect("step");

@@ -35,6 +35,11 @@ pub struct DriveCommand {
     pub velocity: [f64; 3],
     /// Time the command was issued, on the plant's clock (s).
     pub issued_at: f64,
+    /// How long the motor controller executes it before its watchdog stops the platform, s
+    /// (the sender's ride-through: until the instant the team would stop if this platform's
+    /// computer said nothing more), never shorter than the platform's `watchdog_timeout`;
+    /// `None`: that timeout.
+    pub timeout: Option<f64>,
 }
 
 /// Runtime state of one platform.
@@ -102,13 +107,14 @@ impl Platform {
     /// Advance by `dt` at plant time `now` (the end of the step); `rng` draws the wheel slip.
     /// Returns the drive twist (what the wheel encoders see).
     pub(crate) fn step<R: Rng>(&mut self, now: f64, dt: f64, rng: &mut R) -> [f64; 3] {
-        let fresh = self.last.filter(|c| now - c.issued_at <= self.timeout);
+        let timeout = |c: &DriveCommand| c.timeout.map_or(self.timeout, |t| t.max(self.timeout));
+        let fresh = self.last.filter(|c| now - c.issued_at <= timeout(c));
         self.braking = fresh.is_none();
         // Stale: the last command scaled by the team's time-scaling from the moment it went
         // stale (its curvature kept), through the same lag and limits as a command.
         let scaled = match (fresh, self.last) {
             (None, Some(c)) if self.stop_s > 0.0 => {
-                let e = now - c.issued_at - self.timeout;
+                let e = now - c.issued_at - timeout(&c);
                 let s = (1.0 - e / self.stop_s).clamp(0.0, 1.0);
                 Some(c.velocity.map(|v| v * s))
             }
@@ -184,6 +190,7 @@ mod tests {
         DriveCommand {
             velocity: v,
             issued_at: t,
+            timeout: None,
         }
     }
 
@@ -239,6 +246,42 @@ mod tests {
         let s = at_rest.expect("the watchdog never stopped the platform");
         let end = cfg.watchdog_timeout + cfg.watchdog_stop_s;
         assert!(s > end - 0.1 && s < end + 0.6, "at rest after {s} s");
+    }
+
+    #[test]
+    fn a_command_carries_its_own_watchdog_time_never_shorter_than_the_platforms() {
+        let cfg = PlatformConfig::labmate();
+        let dt = 1e-3;
+        // When the scaled stop begins after the last command at t = 0, for a command timeout.
+        let stop_begins = |timeout: Option<f64>| {
+            let mut p = Platform::new(&cfg, [0.0; 3]);
+            let mut r = rng();
+            let mut t = -2.0;
+            while t < 0.0 {
+                t += dt;
+                p.command(DriveCommand {
+                    velocity: [0.3, 0.0, 0.0],
+                    issued_at: t,
+                    timeout,
+                });
+                p.step(t, dt, &mut r);
+            }
+            let last = t;
+            while !p.braking {
+                t += dt;
+                p.step(t, dt, &mut r);
+                assert!(t < 10.0, "never braked");
+            }
+            // Still at full speed when its watchdog fires: it drove on the command until then.
+            assert!((p.twist[0] - 0.3).abs() < 1e-3, "{:?}", p.twist);
+            t - last
+        };
+        let own = stop_begins(None);
+        assert!((own - cfg.watchdog_timeout).abs() < 2.0 * dt, "{own}");
+        let ride = stop_begins(Some(1.7));
+        assert!((ride - 1.7).abs() < 2.0 * dt, "{ride}");
+        let short = stop_begins(Some(0.01));
+        assert!((short - cfg.watchdog_timeout).abs() < 2.0 * dt, "{short}");
     }
 
     #[test]

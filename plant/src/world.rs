@@ -1108,6 +1108,7 @@ mod tests {
                 r.drive = Some(DriveCommand {
                     velocity: [0.2, 0.0, 0.0],
                     issued_at: w.time(),
+                    timeout: None,
                 });
                 r.arm = (i == 1).then_some(ArmCommand {
                     actuator_pos: [a[0] + 0.001, a[1] + 0.001, a[2]],
@@ -1136,6 +1137,7 @@ mod tests {
                 r.drive = Some(DriveCommand {
                     velocity: [0.2, 0.0, 0.0],
                     issued_at: w.time(),
+                    timeout: None,
                 });
                 r.arm = (i == 1).then_some(ArmCommand {
                     actuator_pos: [a[0] + 0.001, a[1] + 0.001, a[2]],

@@ -41,6 +41,7 @@ fn drive(w: &mut World, seconds: f64, cmd: impl Fn(f64) -> [f64; 3]) -> ([f64; 3
             drive: Some(DriveCommand {
                 velocity: cmd(t),
                 issued_at: t,
+                timeout: None,
             }),
             ..Default::default()
         }];
@@ -241,6 +242,7 @@ fn trajectory_fingerprint(platform: PlatformConfig) -> u64 {
             drive: Some(DriveCommand {
                 velocity: wiggle(t),
                 issued_at: t,
+                timeout: None,
             }),
             ..Default::default()
         }];

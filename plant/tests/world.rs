@@ -211,6 +211,7 @@ fn range_sensor_sees_the_obstacle_and_driving_into_it_is_a_collision() {
         let d = Some(DriveCommand {
             velocity: [0.5, 0.0, 0.0],
             issued_at: t,
+            timeout: None,
         });
         let inp = [
             RobotInput {
@@ -268,6 +269,7 @@ fn the_watchdog_stops_a_platform_whose_commands_stop() {
     let d = Some(DriveCommand {
         velocity: [v, 0.0, 0.0],
         issued_at: 0.0,
+        timeout: None,
     });
     w.step(
         dt,
@@ -454,7 +456,7 @@ mod prop {
             for (vx, vy, om, a0, a1, a2, lift) in cmds {
                 for _ in 0..50 {
                     let t = w.time();
-                    let d = Some(DriveCommand { velocity: [vx, vy, om], issued_at: t });
+                    let d = Some(DriveCommand { velocity: [vx, vy, om], issued_at: t, timeout: None });
                     let inp = [
                         RobotInput { drive: d, ..Default::default() },
                         RobotInput { drive: d, arm: Some(ArmCommand { actuator_pos: [a0, a1, a2] }), ..Default::default() },

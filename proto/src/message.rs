@@ -498,7 +498,9 @@ pub struct Leave {
 pub struct DriveCmd {
     /// Commanded body velocity (vy = 0 for a differential drive).
     pub twist: Twist2,
-    /// Watchdog timeout, ns.
+    /// How long the motor controller executes this command before its watchdog stops the
+    /// platform (its last command scaled down with the team's time-scaling), ns; 0: the
+    /// platform's own timeout.
     pub timeout_ns: u32,
 }
 

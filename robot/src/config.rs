@@ -101,7 +101,8 @@ pub struct PlantLink {
     pub bind: SocketAddr,
     /// The plant's locomotion port for this robot (DriveCmd goes there).
     pub locomotion: SocketAddr,
-    /// Watchdog timeout carried in every DriveCmd, ns (default 250 ms).
+    /// The shortest watchdog time a DriveCmd carries, ns (default 250 ms): while tracking a
+    /// DriveCmd carries the robot's ride-through end instead when that is later.
     #[serde(default = "default_drive_timeout")]
     pub drive_timeout_ns: u32,
     /// Odometry older than this means the platform link is silent: the drive command is zero

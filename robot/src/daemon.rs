@@ -437,7 +437,14 @@ impl Daemon {
         };
         let cmd = m::DriveCmd {
             twist,
-            timeout_ns: self.cfg.plant.drive_timeout_ns,
+            timeout_ns: tick
+                .drive_watchdog_ns
+                .map_or(self.cfg.plant.drive_timeout_ns, |ns| {
+                    ns.clamp(
+                        u64::from(self.cfg.plant.drive_timeout_ns),
+                        u64::from(u32::MAX),
+                    ) as u32
+                }),
         };
         let drove = link::send(
             &self.hw_tx,

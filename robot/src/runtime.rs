@@ -187,6 +187,11 @@ pub struct Tick {
     pub drive: Option<BodyTwist>,
     /// Whether the odometry was fresh (false also before the first one).
     pub odometry_fresh: bool,
+    /// How long the motor controller is to execute `drive` if nothing follows, ns: while
+    /// tracking, until this robot's ride-through end (the instant it would stop itself), so a
+    /// platform whose computer died stops when the team does; `None` otherwise (the
+    /// controller's own timeout).
+    pub drive_watchdog_ns: Option<u64>,
     /// The arm set point to send, if the core gave one.
     pub arm_setpoint: Option<m::ArmSetpoint>,
     /// The bus messages of this tick, on bus ticks.
@@ -310,9 +315,16 @@ impl RobotRuntime {
         let bus = index
             .is_multiple_of(self.bus_every)
             .then(|| self.poll_bus(now, &pose));
+        let drive_watchdog_ns = self
+            .core
+            .follower()
+            .ride_through_end()
+            .filter(|_| odometry_fresh)
+            .map(|end| end.saturating_sub(now));
         Tick {
             drive: Some(drive),
             odometry_fresh,
+            drive_watchdog_ns,
             arm_setpoint: actions.arm_setpoint,
             bus,
             exit: self.exit_due(now, &odo.value, odometry_fresh),

@@ -233,7 +233,19 @@ fn a_joined_robot_is_supervised_its_silence_stops_the_team() {
         Some((m::StopReason::PeerLost, 3)),
         "the leader stops for robot 3"
     );
-    assert!(*t > t_silent + 150 * MS && *t <= t_silent + 250 * MS, "{t}");
+    // The leader rides robot 3's silence on the horizon robot 3 last said it holds, and stops
+    // the team when only the stop is left of it: horizon - T / 2 after that horizon's start,
+    // which is at most one plan spacing and one bus period before the silence.
+    let cfg = robot_config(3, PlatformKind::Omni);
+    let span = cfg.planner.spacing_ns * (cfg.planner.samples as u64 - 1);
+    let ride = span - (cfg.follower.stop_duration_s * 0.5e9) as u64;
+    let early = cfg.planner.spacing_ns + 2 * 20 * MS;
+    assert!(
+        *t > t_silent + ride - early && *t <= t_silent + ride + 20 * MS,
+        "stopped {} ms after the silence, ride-through {} ms",
+        (*t - t_silent) / MS,
+        ride / MS
+    );
     assert_eq!(
         r.bots[B].core().stopped(),
         Some((m::StopReason::PeerLost, 3))

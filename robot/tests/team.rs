@@ -171,7 +171,7 @@ fn a_hidden_obstacle_passes_the_lead_to_the_robot_that_sees_it_and_back() {
 }
 
 #[test]
-fn a_silent_peer_stops_the_team_within_the_timeout() {
+fn a_silent_peer_stops_the_team_when_its_horizon_has_only_the_stop_left() {
     let mut r = Run::new(1, vec![], vec![], 0.0);
     r.team.bots[1].silent_after = Some(5_000 * MS);
     r.run(6_000);
@@ -187,8 +187,65 @@ fn a_silent_peer_stops_the_team_within_the_timeout() {
             member: 2
         }
     );
-    // Last datagram at 4.98 s (received 4.981 s); timeout 200 ms; a 10 ms tick.
-    assert!(*t > 5_100 * MS && *t <= 5_200 * MS, "stopped at {t}");
+    // Last datagram at 4.98 s: its Status names the horizon it holds (started at most one
+    // spacing earlier); the leader stops when that horizon has only the stop left, as the
+    // silent member itself does.
+    let cfg = robot_config(2, PlatformKind::Diff);
+    let span = cfg.planner.spacing_ns * (cfg.planner.samples as u64 - 1);
+    let ride = span - (cfg.follower.stop_duration_s * 0.5e9) as u64;
+    let early = cfg.planner.spacing_ns + 2 * 20 * MS;
+    let silent = 5_000 * MS;
+    assert!(
+        *t > silent + ride - early && *t <= silent + ride + 20 * MS,
+        "stopped at {t}, ride-through {ride}"
+    );
+}
+
+#[test]
+fn a_stop_is_repeated_until_every_member_shows_it() {
+    // The follower (robot 2) hears nothing for 0.6 s, far longer than the 5 repeats (0.1 s) an
+    // event gets; a Stop raised by the leader in that time must still reach it.
+    let mut r = Run::new(1, vec![], vec![], 0.0);
+    r.team.bots[1].deaf = Some((5_000 * MS, 5_600 * MS));
+    // The operator's Stop reaches the leader alone (sent as if by robot 2, whose own core does
+    // not hear it).
+    let stop = m::Stop {
+        reason: m::StopReason::Operator,
+        detail: 0,
+        member: 2,
+    };
+    r.team
+        .inject
+        .push((5_050 * MS, 1, 1, m::Message::Stop(stop)));
+    let mut last_repeat = 0;
+    while r.team.t < 8_000 * MS {
+        r.run(r.team.t / MS + 1);
+        for (i, send) in &r.team.sent {
+            if *i == 0 && matches!(send.message, m::Message::Stop(_)) {
+                last_repeat = r.team.t;
+            }
+        }
+    }
+    let leader = r.bots()[0].core().stopped();
+    let follower = r.bots()[1].core().stopped();
+    assert_eq!(leader, Some((m::StopReason::Operator, 2)));
+    assert_eq!(follower, leader, "the deaf member learnt of the stop");
+    let heard = r.bots()[1]
+        .core()
+        .notes()
+        .iter()
+        .find(|(_, n)| matches!(n, Note::Stopped { .. }))
+        .map(|(t, _)| *t)
+        .unwrap();
+    assert!(
+        (5_600 * MS..5_700 * MS).contains(&heard),
+        "heard at {heard}"
+    );
+    // Once its Status shows the stop, the repeats end.
+    assert!(
+        last_repeat > 5_600 * MS && last_repeat < 5_800 * MS,
+        "last Stop from the leader at {last_repeat}"
+    );
 }
 
 #[test]

@@ -171,7 +171,6 @@ fn exp1_runs_with_bursty_loss_on_the_bus() {
     let dir = RunDir::new("run-exp1-loss");
     let mut scn = load("exp1.toml");
     scn.network = Some(bursty_loss(&["A", "B"]));
-    scn.task.peer_timeout_s = 0.5;
     let r = run_team(&scn, &dir, 1, true);
     assert_success(&r, &dir);
     let links = &r.record.summary.links;
@@ -202,7 +201,6 @@ fn exp3_hands_over_on_the_real_bus_also_with_bursty_loss() {
         let mut scn = load("exp3.toml");
         if lossy {
             scn.network = Some(bursty_loss(&["A", "B"]));
-            scn.task.peer_timeout_s = 0.5;
         }
         let r = run_team(&scn, &dir, slot, lossy);
         assert_success(&r, &dir);
@@ -227,7 +225,6 @@ fn exp6_carries_the_board_with_three_daemons_also_with_bursty_loss() {
         let mut scn = load("exp6.toml");
         if lossy {
             scn.network = Some(bursty_loss(&["A", "B", "C"]));
-            scn.task.peer_timeout_s = 0.5;
         }
         let r = run_team(&scn, &dir, slot, lossy);
         assert_success(&r, &dir);

@@ -24,12 +24,16 @@ fn pid_of(dir: &Path, daemon: &str) -> u32 {
         .unwrap_or_else(|| panic!("{daemon} in pids.json")) as u32
 }
 
-/// Runs `scn`, sending SIGKILL to `victim` once plant time passes 6 s.
+/// Plant time of experiment 1's tightest point: mid-way through its 1.5 m arc, s.
+const EXP1_MID_TURN_S: f64 = 10.0;
+
+/// Runs `scn`, sending SIGKILL to `victim` once plant time passes `kill_at` s.
 fn run_and_kill(
     scn: &Scenario,
     dir: &RunDir,
     slot: u16,
     victim: Option<&str>,
+    kill_at: f64,
     netsim: bool,
 ) -> RunResult {
     let opts = RunOptions {
@@ -46,7 +50,7 @@ fn run_and_kill(
     run(scn, &opts, &mut |p| {
         if let Some(v) = victim
             && !killed
-            && p.plant_s > 6.0
+            && p.plant_s > kill_at
         {
             let pid = pid_of(&out, v);
             let _ = Command::new("kill")
@@ -91,11 +95,11 @@ fn assert_team_stopped(r: &RunResult, dir: &Path, reasons: &[&str], ctx: &str) {
 }
 
 #[test]
-fn killing_a_followers_robotd_stops_the_team_within_300_ms_and_holds_the_object() {
+fn killing_a_followers_robotd_mid_turn_stops_the_team_with_it_and_holds_the_object() {
     let _t = turn();
     let dir = RunDir::new("fault-robotd");
     let scn = load("exp1.toml");
-    let r = run_and_kill(&scn, &dir, 0, Some("robotd-B"), false);
+    let r = run_and_kill(&scn, &dir, 0, Some("robotd-B"), EXP1_MID_TURN_S, false);
     let ctx = logs(&dir.0);
     let s = &r.record.summary;
     assert!(!s.success, "the task cannot complete without B");
@@ -124,9 +128,17 @@ fn killing_a_followers_robotd_stops_the_team_within_300_ms_and_holds_the_object(
     let stop_a = r.file.stopped_s[0].expect("A stopped");
     let after = stop_a - last_b;
     eprintln!("A stopped {:.0} ms after B's last datagram", after * 1e3);
+    // A rides B's silence on the horizon B last said it holds and stops when only the stop is
+    // left of it; B's motor controller, its last command carrying that same instant as its
+    // watchdog time, drove on along its arc and stopped then too, with the same scaling.
+    let team = palanquin_cli::team::build(&scn, scn.sim.seed).expect("the team builds");
+    let cfg = &team.members[0].config;
+    let spacing = cfg.planner.spacing_ns as f64 * 1e-9;
+    let span = spacing * (cfg.planner.samples - 1) as f64;
+    let ride = span - cfg.follower.stop_duration_s / 2.0;
     assert!(
-        (0.0..0.34).contains(&after),
-        "A stopped {after:.3} s after B's last datagram\n{ctx}"
+        after > ride - spacing - 0.15 && after < ride + 0.15,
+        "A stopped {after:.3} s after B's last datagram, ride-through {ride:.2} s\n{ctx}"
     );
     assert_held(&dir.0, &ctx);
 }
@@ -136,7 +148,7 @@ fn killing_an_arm_firmware_makes_its_robotd_stop_the_team() {
     let _t = turn();
     let dir = RunDir::new("fault-armfw");
     let scn = load("exp1.toml");
-    let r = run_and_kill(&scn, &dir, 1, Some("arm-fw-B"), false);
+    let r = run_and_kill(&scn, &dir, 1, Some("arm-fw-B"), EXP1_MID_TURN_S, false);
     let ctx = logs(&dir.0);
     assert_team_stopped(&r, &dir.0, &["LinkDown"], &ctx);
     for name in ["A", "B"] {
@@ -159,15 +171,15 @@ fn a_bus_partition_longer_than_the_plan_horizon_is_a_controlled_stop() {
     let _t = turn();
     let dir = RunDir::new("fault-partition");
     let mut scn = load("exp1.toml");
-    // 3 s without a datagram either way, from 6 s: longer than the plan's 2 s horizon.
+    // 4 s without a datagram either way, from 6 s: longer than the 2.8 s ride-through.
     scn.network = Some(
         palanquin_netsim::NetworkConfig::from_toml_str(
             "[network]\nseed = 3\n[[network.links]]\nname = \"A-B\"\na = \"A\"\nb = \"B\"\n\
-             [[network.links.both.timeline]]\nat_s = 6.0\nduration_s = 3.0\npartition = true\n",
+             [[network.links.both.timeline]]\nat_s = 6.0\nduration_s = 4.0\npartition = true\n",
         )
         .expect("a valid network"),
     );
-    let r = run_and_kill(&scn, &dir, 2, None, true);
+    let r = run_and_kill(&scn, &dir, 2, None, 0.0, true);
     let ctx = logs(&dir.0);
     assert_team_stopped(&r, &dir.0, &["PeerLost", "PlanHorizonExhausted"], &ctx);
     assert_held(&dir.0, &ctx);

@@ -458,6 +458,8 @@ impl Physics {
                 input.drive = Some(DriveCommand {
                     velocity: [tw.vx as f64, tw.vy as f64, tw.omega as f64],
                     issued_at: t,
+                    // The sender's watchdog time (0: the platform's own).
+                    timeout: (s.value.timeout_ns > 0).then(|| f64::from(s.value.timeout_ns) * 1e-9),
                 });
             }
             if let Some(arm) = &mut io.arm

@@ -75,6 +75,7 @@ impl Rig {
                 drive: self.drive[i].map(|v| DriveCommand {
                     velocity: v,
                     issued_at: t,
+                    timeout: None,
                 }),
                 lift: self.lift[i],
                 ..Default::default()

@@ -36,6 +36,8 @@ impl RobotCore {
         let Some(plan) = self.follower.plan().cloned() else {
             return;
         };
+        // Members not yet heard with a plan count from the plan adopted.
+        self.started_at = plan.t0_ns;
         self.planner
             .adopt(plan, self.follower.plan_id().unwrap_or(0));
         // Bumpless transfer: from now on this robot tracks the plan by odometry.

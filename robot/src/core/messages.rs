@@ -12,6 +12,7 @@ impl RobotCore {
             dest,
             msg,
             left: self.cfg.event_repeats.max(1),
+            until_stopped: matches!(msg, Message::Stop(_)),
         });
     }
 
@@ -66,12 +67,24 @@ impl RobotCore {
             ));
         }
         out.push((BROADCAST, Message::Status(self.status(now, odometry))));
+        let all_stopping = self.all_seen_stopping();
         for p in &mut self.pending {
             out.push((p.dest, p.msg));
-            p.left -= 1;
+            p.left = p.left.saturating_sub(1);
         }
-        self.pending.retain(|p| p.left > 0);
+        // A Stop goes on until every member has shown that it stops (a member that missed a
+        // burst of them still learns it), at least `event_repeats` times.
+        self.pending
+            .retain(|p| p.left > 0 || (p.until_stopped && !all_stopping));
         out
+    }
+
+    /// Whether every other member of the task has shown a stop in its Status.
+    pub(super) fn all_seen_stopping(&self) -> bool {
+        self.mission
+            .members
+            .iter()
+            .all(|m| m.id == self.cfg.id || self.seen_stopping.contains(&m.id))
     }
 
     pub(super) fn join_message(&self) -> m::Join {

@@ -249,6 +249,8 @@ struct Pending {
     dest: u16,
     msg: Message,
     left: u32,
+    /// Repeated every bus tick until every other member's Status shows a stop (a Stop).
+    until_stopped: bool,
 }
 
 /// The role state machine of one robot.
@@ -267,6 +269,13 @@ pub struct RobotCore {
     follower: Follower,
     started: bool,
     last_heard: BTreeMap<u16, u64>,
+    /// Each member's plan as its last Status gave it: the held horizon's start, this robot's
+    /// clock (its ride-through end follows from it).
+    held_plans: BTreeMap<u16, u64>,
+    /// When this robot, leading, started the task's motion plan (this robot's clock).
+    started_at: u64,
+    /// Members whose Status has shown a stop in the current task.
+    seen_stopping: BTreeSet<u16>,
     handover: Handover,
     stop: Option<(m::StopReason, u16)>,
     known: Vec<Obstacle>,
@@ -353,6 +362,9 @@ impl RobotCore {
             conflicts: 0,
             started: false,
             last_heard: BTreeMap::new(),
+            held_plans: BTreeMap::new(),
+            started_at: 0,
+            seen_stopping: BTreeSet::new(),
             handover: Handover::Idle,
             stop: None,
             known,
@@ -524,6 +536,16 @@ impl RobotCore {
                     self.follower.set_offset(self.me.offset);
                 }
             }
+            Message::Status(st) if self.in_task && env.epoch >= self.task_epoch => {
+                if st.plan_id != 0 {
+                    let t0 = a.sent_local_ns.saturating_sub(st.plan_age_ns);
+                    let held = self.held_plans.entry(from).or_insert(t0);
+                    *held = (*held).max(t0);
+                }
+                if st.flags.contains(m::StatusFlags::STOPPING) {
+                    self.seen_stopping.insert(from);
+                }
+            }
             Message::Handover(h) if self.in_task => self.on_handover(now, from, env.epoch, h),
             // Relay the stop as well: a member that missed the original hears it from us. A
             // stop from an earlier task's epochs (a late repeat) concerns no one now.
@@ -572,7 +594,10 @@ impl RobotCore {
                     &self.mission.waypoints,
                     &self.known,
                 ) {
-                    Ok(()) => self.started = true,
+                    Ok(()) => {
+                        self.started = true;
+                        self.started_at = now;
+                    }
                     Err(_) => {
                         self.note(now, Note::PlanFailed);
                         self.raise_stop(now, m::StopReason::Obstacle, self.cfg.id);

@@ -142,6 +142,8 @@ impl RobotCore {
         self.task_index = index;
         self.task_epoch = epoch;
         self.heard_in_task.clear();
+        self.held_plans.clear();
+        self.seen_stopping.clear();
         self.in_task = true;
         self.rest_since = None;
         self.announcing = self.leading;
@@ -336,6 +338,8 @@ impl RobotCore {
             self.leading = false;
             self.started = false;
             self.pending.clear();
+            self.held_plans.clear();
+            self.seen_stopping.clear();
             let mut fcfg = self.cfg.follower.clone();
             fcfg.offset = self.me.offset;
             self.follower = Follower::new(fcfg);

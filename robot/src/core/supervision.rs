@@ -1,6 +1,18 @@
-//! Supervision: the team stops (a Stop broadcast, repeated) when a member falls silent past
-//! the peer timeout, this robot's arm is silent or faulted, the plan cannot be kept, or the
-//! task is complete; progress along the waypoints is tracked for replans.
+//! Supervision: the team stops (a Stop broadcast, repeated until every member shows it) when a
+//! member's plan has run out of ride-through, this robot's arm is silent or faulted, the plan
+//! cannot be kept, or the task is complete; progress along the waypoints is tracked for
+//! replans.
+//!
+//! Ride-through, the one rule for silence in motion: a member that hears nothing drives on the
+//! horizon it holds until only the team's stop is left of it (its ride-through end, the
+//! horizon's end less T / 2; [`palanquin_follower::ride_through_end`]) and stops then, along
+//! its path. The leader applies the same rule to each follower, with the horizon that
+//! follower's last Status says it holds: at that instant a silent follower stops by itself (or,
+//! its computer dead, its motor controller does: its watchdog runs to the same instant), so the
+//! leader stops the team then, not earlier. A silence is therefore ridden through for up to
+//! horizon - T / 2 - one plan spacing (0.9 s with the default 2 s horizon and 2 s stop), and a
+//! member that loses its arm stops at once. `peer_timeout_ns` now only bounds a member's
+//! silence while the team is at rest (a later task's announcement).
 
 use super::*;
 
@@ -71,11 +83,37 @@ impl RobotCore {
             .map(|m| m.id)
     }
 
+    /// Leader: the first other member whose held horizon (as its last Status gave it; before
+    /// any, the first horizon of the task) has no ride-through left at `now`.
+    fn member_past_ride_through(&self, now: u64) -> Option<u16> {
+        let span = self.cfg.planner.spacing_ns * (self.cfg.planner.samples.max(1) as u64 - 1);
+        let t_end = self.planner.t_end_ns();
+        let half = (self.cfg.follower.stop_duration_s * 0.5 * 1e9) as u64;
+        self.mission
+            .members
+            .iter()
+            .filter(|m| m.id != self.cfg.id)
+            .find(|m| {
+                let t0 = self
+                    .held_plans
+                    .get(&m.id)
+                    .copied()
+                    .unwrap_or(self.started_at);
+                let end = t0 + span;
+                // A horizon that reaches the goal ends at rest: no stop is ever due on it.
+                let at_rest = t_end.is_some_and(|te| end >= te);
+                !at_rest && now > end.saturating_sub(half)
+            })
+            .map(|m| m.id)
+    }
+
     pub(super) fn supervise(&mut self, now: u64, s: &Sensors) {
         if self.stop.is_some() || !self.started || !self.in_task {
             return;
         }
-        if let Some(peer) = self.silent_member(now, None) {
+        if self.leading
+            && let Some(peer) = self.member_past_ride_through(now)
+        {
             self.raise_stop(now, m::StopReason::PeerLost, peer);
             return;
         }

@@ -35,6 +35,8 @@ pub struct Bot {
     pub wakes_at: u64,
     /// Sends nothing from this time on (a cut cable).
     pub silent_after: Option<u64>,
+    /// Receives nothing in `[from, until)` (a burst of loss on every link to it).
+    pub deaf: Option<(u64, u64)>,
     /// When its runtime said it may exit (a daemon then exits: no ticks, no datagrams).
     pub exited_at: Option<u64>,
     /// Obstacles its range sensor sees (a 61-beam forward scanner, every 100 ms).
@@ -100,6 +102,7 @@ impl Team {
                     inbox: Vec::new(),
                     wakes_at: 0,
                     silent_after: None,
+                    deaf: None,
                     exited_at: None,
                     sees: Vec::new(),
                     scan: None,
@@ -149,7 +152,11 @@ impl Team {
         self.wire = later;
         for (at, j, bytes) in due {
             let b = &mut self.bots[j];
+            let deaf = b
+                .deaf
+                .is_some_and(|(from, until)| (from..until).contains(&at));
             if b.alive(at)
+                && !deaf
                 && let Ok(a) = b.verifier.verify(at, &bytes)
             {
                 b.inbox.push(a);

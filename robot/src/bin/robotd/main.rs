@@ -49,7 +49,7 @@ Daemon file (--config), palanquin_robot::config::RobotdConfig:
   [plant]
   bind = \"0.0.0.0:7212\"         # hardware socket: Odometry, RangeScan, ArmState in
   locomotion = \"192.0.2.9:7102\"  # the plant's locomotion port: DriveCmd out
-  drive_timeout_ns = 250000000  # carried in DriveCmd
+  drive_timeout_ns = 250000000  # shortest DriveCmd watchdog time
   odometry_timeout_ns = 200000000   # older odometry: drive zero
   [arm_fw]                      # only for the member with the active arm
   addr = \"127.0.0.1:7301\"       # ArmSetpoint out
