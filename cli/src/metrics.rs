@@ -16,8 +16,12 @@ use palanquin_formation::pose::{Pose2, arm_to_body};
 use palanquin_plant::config::EffectorConfig;
 use palanquin_report::record::{
     Event, LinkStats, ObjectSample, ObstacleShape, RobotInfo, RobotMetrics, RobotSample, RunRecord,
-    Stat, Summary,
+    Stat, StopMetrics, Summary,
 };
+
+/// A platform slower than this (m/s, and rad/s in yaw), measured between two samples of its
+/// true pose, is at rest (for the stop metrics).
+const REST_SPEED: f64 = 2e-3;
 
 /// Accumulates max and RMS.
 #[derive(Clone, Copy, Debug, Default)]
@@ -78,6 +82,10 @@ pub struct ControlSample {
     pub desired: [f64; 3],
     /// Leads now.
     pub leader: bool,
+    /// The arm pose the controller used (the arm-fw's ArmState), arm frame.
+    pub arm_est: [f64; 3],
+    /// The follower's mode ([`palanquin_follower::Mode::code`]).
+    pub mode: u8,
 }
 
 /// What a member is, for the metrics.
@@ -98,6 +106,7 @@ struct PerRobot {
     arm_dev: [Acc; 3],
     force_err: [Acc; 3],
     tracking: Acc,
+    estimate: Acc,
     series: Vec<RobotSample>,
 }
 
@@ -130,6 +139,8 @@ pub struct Recorder {
     robots: Vec<PerRobot>,
     frame: usize,
     formation: Acc,
+    /// The formation error of each sample (largest over the members), m.
+    formation_at: Vec<f64>,
     object: Vec<ObjectSample>,
     distance: f64,
     last_object: Option<[f64; 3]>,
@@ -185,12 +196,14 @@ impl Recorder {
                     arm_dev: [Acc::default(); 3],
                     force_err: [Acc::default(); 3],
                     tracking: Acc::default(),
+                    estimate: Acc::default(),
                     series: Vec::new(),
                 })
                 .collect(),
             members,
             frame: team.frame,
             formation: Acc::default(),
+            formation_at: Vec::new(),
             object: Vec::new(),
             distance: 0.0,
             last_object: None,
@@ -216,6 +229,7 @@ impl Recorder {
     ) {
         let lp = truth[self.frame].pose;
         let frame = Pose2::new(lp[0], lp[1], lp[2]);
+        let mut formation_now: f64 = 0.0;
         for (i, (mv, r)) in self.members.iter().zip(&mut self.robots).enumerate() {
             let tr = &truth[i];
             let c = &control[i];
@@ -233,21 +247,24 @@ impl Recorder {
             let q = c.q_ref;
             let est = Pose2::new(c.estimate[0], c.estimate[1], c.estimate[2]);
             if c.tracking {
-                // What each controller steers by: the look-ahead robot its arm (P against Q on
-                // its platform, world frame), the others their estimate against the reference
-                // (plan frame).
+                // Against ground truth (the plan frame is the world frame: the mission's start
+                // and waypoints are world coordinates). The look-ahead robot steers by its arm:
+                // P against Q on its platform; the others: their tracked point's true position
+                // against its reference. The estimate's own error is kept apart.
+                let (point, point_est) = if mv.diff {
+                    (pose.transform_point(h), est.transform_point(h))
+                } else {
+                    ([pose.x, pose.y], [est.x, est.y])
+                };
                 let err = if mv.active && mv.look_ahead {
                     let qh = pose.transform_point(h);
                     (p_actual[0] - qh[0]).hypot(p_actual[1] - qh[1])
                 } else {
-                    let pe = if mv.diff {
-                        est.transform_point(h)
-                    } else {
-                        [est.x, est.y]
-                    };
-                    (pe[0] - q[0]).hypot(pe[1] - q[1])
+                    (point[0] - q[0]).hypot(point[1] - q[1])
                 };
                 r.tracking.add(err);
+                r.estimate
+                    .add((point_est[0] - point[0]).hypot(point_est[1] - point[1]));
             }
             let desired = if mv.active { c.desired } else { [0.0; 3] };
             if mv.active && t >= START_DELAY_S {
@@ -273,8 +290,9 @@ impl Recorder {
                 } else {
                     [mv.offset.x, mv.offset.y]
                 };
-                self.formation
-                    .add((rel[0] - nominal[0]).hypot(rel[1] - nominal[1]));
+                let err = (rel[0] - nominal[0]).hypot(rel[1] - nominal[1]);
+                self.formation.add(err);
+                formation_now = formation_now.max(err);
             }
             r.series.push(RobotSample {
                 t,
@@ -288,8 +306,11 @@ impl Recorder {
                 cmd: c.cmd,
                 ideal: c.ideal,
                 leader: u8::from(c.leader),
+                arm_est: if mv.active { c.arm_est } else { [0.0; 3] },
+                mode: c.mode,
             });
         }
+        self.formation_at.push(formation_now);
         if let Some(p) = self.last_object {
             self.distance += (object.pose[0] - p[0]).hypot(object.pose[1] - p[1]);
         }
@@ -301,6 +322,82 @@ impl Recorder {
                 self.min_clear = self.min_clear.min(c - r);
             }
         }
+    }
+
+    /// Whether every platform was at rest at sample `k` (its motion since sample `k - 1`).
+    fn at_rest(&self, k: usize) -> bool {
+        k > 0
+            && self.robots.iter().all(|r| {
+                let (a, b) = (&r.series[k - 1], &r.series[k]);
+                let dt = (b.t - a.t).max(1e-9);
+                let v = (b.pose[0] - a.pose[0]).hypot(b.pose[1] - a.pose[1]) / dt;
+                let w = palanquin_formation::pose::wrap_angle(b.pose[2] - a.pose[2]).abs() / dt;
+                v < REST_SPEED && w < REST_SPEED
+            })
+    }
+
+    /// Every stop of the team from the stop events (sorted): one starts at a member's stop
+    /// while the team moves and lasts until every platform is at rest; the members' later
+    /// stops in that time belong to it.
+    fn stops(&self, events: &[Event]) -> Vec<StopMetrics> {
+        let times: Vec<f64> = self
+            .robots
+            .first()
+            .map(|r| r.series.iter().map(|s| s.t).collect())
+            .unwrap_or_default();
+        let mut out: Vec<StopMetrics> = Vec::new();
+        let mut rest_t = f64::NEG_INFINITY;
+        for e in events.iter().filter(|e| e.kind == "stop") {
+            if let Some(last) = out.last_mut()
+                && last.duration_s.is_none_or(|d| e.t <= last.t + d)
+            {
+                last.spread_s = last.spread_s.max(e.t - last.t);
+                continue;
+            }
+            if e.t <= rest_t {
+                continue;
+            }
+            let first = times.partition_point(|&t| t < e.t);
+            let rest = (first.max(1)..times.len()).find(|&k| self.at_rest(k));
+            let end = rest.unwrap_or(times.len().saturating_sub(1));
+            rest_t = rest.map_or(f64::INFINITY, |k| times[k]);
+            let window = first..=end.max(first).min(times.len().saturating_sub(1));
+            let formation_err_max_m = self
+                .formation_at
+                .get(window.clone())
+                .map_or(0.0, |w| w.iter().copied().fold(0.0, f64::max));
+            let arm_dev_max = self
+                .members
+                .iter()
+                .zip(&self.robots)
+                .filter(|(mv, _)| mv.active)
+                .map(|(mv, r)| {
+                    let mut m = [0.0f64; 3];
+                    for s in r.series.get(window.clone()).unwrap_or_default() {
+                        let home = [mv.home[0], mv.home[1], 0.0];
+                        for k in 0..3 {
+                            m[k] = m[k].max((s.arm[k] - home[k]).abs());
+                        }
+                    }
+                    (mv.id, m)
+                })
+                .collect();
+            out.push(StopMetrics {
+                t: e.t,
+                robot: e.robot,
+                // The detail is "<name> stops: <reason> (member <m>)".
+                cause: e
+                    .detail
+                    .split_once("stops: ")
+                    .map_or(e.detail.as_str(), |(_, c)| c)
+                    .to_string(),
+                spread_s: 0.0,
+                duration_s: rest.map(|k| times[k] - e.t),
+                formation_err_max_m,
+                arm_dev_max,
+            });
+        }
+        out
     }
 
     /// The record of the run: metrics, outcome, series, events.
@@ -349,9 +446,11 @@ impl Recorder {
                 arm_dev: mv.active.then(|| r.arm_dev.map(|a| a.stat())),
                 force_err: mv.active.then(|| r.force_err.map(|a| a.stat())),
                 tracking_err: r.tracking.stat(),
+                estimate_err: r.estimate.stat(),
                 oldest_plan_s: outcome.oldest_plan_s.get(i).copied().unwrap_or(0.0),
             })
             .collect();
+        let stops = self.stops(&events);
         let summary = Summary {
             scenario: scn.title.clone(),
             seed,
@@ -365,6 +464,7 @@ impl Recorder {
             min_clearance_m: (!self.obstacles.is_empty()).then_some(self.min_clear),
             handovers_s: outcome.handovers,
             robots: robot_metrics,
+            stops,
             links: outcome.links,
             wall_s: outcome.wall_s,
         };

@@ -28,13 +28,14 @@ use palanquin_plant::telemetry::{
 use palanquin_proto::link::endpoint as link;
 use palanquin_proto::link::{IoRuntime, Receivers};
 use palanquin_proto::message as m;
-use palanquin_proto::{MonotonicClock, TeamKey, Verifier, VerifierConfig};
+use palanquin_proto::{MonotonicClock, RejectReport, TeamKey, Verifier, VerifierConfig};
 use palanquin_report::record::{Event, LinkStats, ObjectSample, RunRecord, TimingRow};
 use palanquin_robot::config::PLANT_ID;
 use palanquin_robot::summary::Summary as RobotdSummary;
 use palanquin_robot::telemetry::{self as robot_tel, RobotTelemetry};
 use palanquin_rt::{Distribution, TimingReport};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::net::{IpAddr, Ipv4Addr};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -101,8 +102,36 @@ pub struct RunFile {
     pub telemetry_rejected: u64,
     /// Every loop's timing, and the plan-to-drive latency.
     pub timing: Vec<TimingRow>,
+    /// Every daemon socket's rejections by reason, source address and charged sender (from
+    /// the daemons' summaries; sockets that refused nothing included, with zeros).
+    #[serde(default)]
+    pub rejects: Vec<SocketRejects>,
     /// Load workers that ran beside the team.
     pub load: usize,
+}
+
+/// The rejections of one socket of one daemon, in `run.json`.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct SocketRejects {
+    /// The daemon ("robotd-B", "plant", "arm-fw-B").
+    pub daemon: String,
+    /// Its socket ("bus", "hw", "B-drive", ...).
+    pub socket: String,
+    /// What it refused.
+    #[serde(flatten)]
+    pub report: RejectReport,
+}
+
+/// One row per socket of `rejects` (a daemon's summary), in socket order.
+fn socket_rejects(daemon: &str, rejects: &BTreeMap<String, RejectReport>) -> Vec<SocketRejects> {
+    rejects
+        .iter()
+        .map(|(socket, report)| SocketRejects {
+            daemon: daemon.into(),
+            socket: socket.clone(),
+            report: report.clone(),
+        })
+        .collect()
 }
 
 /// What a run produced.
@@ -243,6 +272,8 @@ impl Collected {
             c.ideal = r.ideal;
             c.desired = r.desired;
             c.leader = r.leader;
+            c.arm_est = r.arm_est;
+            c.mode = r.mode;
         }
     }
 
@@ -347,6 +378,8 @@ struct DaemonSummary {
     failures: Vec<String>,
     #[serde(default)]
     timing: Option<TimingReport>,
+    #[serde(default)]
+    rejects: BTreeMap<String, RejectReport>,
 }
 
 fn read_json<T: serde::de::DeserializeOwned + Default>(path: &Path) -> Option<T> {
@@ -524,7 +557,13 @@ pub fn run(
         drop(c);
         (prog.borrow_mut())(&p);
     }
-    let stopped_by_run = stop_all(&mut children);
+    // Every robotd stops the team first (its stop's duration, and a margin to come to rest).
+    let stop_s = team
+        .members
+        .iter()
+        .map(|m| m.config.follower.stop_duration_s)
+        .fold(0.0, f64::max);
+    let stopped_by_run = stop_all(&mut children, Duration::from_secs_f64(stop_s + 3.0));
     drop(load);
     io.stop();
 
@@ -594,6 +633,7 @@ pub fn run(
         stops[i] = s.stop_reason.clone().zip(s.stop_member);
         oldest[i] = s.oldest_plan_s;
         let name = format!("robotd-{}", mb.name);
+        file.rejects.extend(socket_rejects(&name, &s.rejects));
         if let Some(t) = &s.timing {
             file.timing.extend(rows(&name, t));
         }
@@ -616,12 +656,28 @@ pub fn run(
     if let Some(t) = &plant.timing {
         file.timing.extend(rows("plant", t));
     }
+    file.rejects.extend(socket_rejects("plant", &plant.rejects));
     for spec in deployment.daemons.iter().filter(|d| d.program == "arm-fw") {
         let s: DaemonSummary =
             read_json(&dir.join(format!("{}.json", spec.name))).unwrap_or_default();
         if let Some(t) = &s.timing {
             file.timing.extend(rows(&spec.name, t));
         }
+        file.rejects.extend(socket_rejects(&spec.name, &s.rejects));
+    }
+    // Every socket that refused anything, as an event of the report (reasons and counts).
+    for r in file.rejects.iter().filter(|r| r.report.total > 0) {
+        let robot = team
+            .members
+            .iter()
+            .position(|mb| r.daemon.ends_with(&format!("-{}", mb.name)))
+            .map_or(0, |i| (i + 1) as u16);
+        events.push(Event {
+            t: c.plant_s,
+            robot,
+            kind: "rejects".into(),
+            detail: format!("{} {} rejected {}", r.daemon, r.socket, r.report.line()),
+        });
     }
     let failure = plant.failures.first().map(|f| {
         (
@@ -642,18 +698,33 @@ pub fn run(
         for (j, sj) in summaries.iter().enumerate().filter(|&(j, _)| j != i) {
             let (from, to) = ((i + 1) as u16, (j + 1) as u16);
             let sent = si.peers.iter().find(|p| p.id == to).map_or(0, |p| p.sent);
-            let accepted = sj
+            let (accepted, rejected) = sj
                 .peers
                 .iter()
                 .find(|p| p.id == from)
-                .map_or(0, |p| p.accepted);
+                .map_or((0, 0), |p| (p.accepted, p.rejected));
             links.push(LinkStats {
                 from,
                 to,
                 sent,
-                lost: sent.saturating_sub(accepted),
+                lost: sent.saturating_sub(accepted + rejected),
                 accepted,
-                rejected: 0,
+                rejected,
+            });
+        }
+    }
+    // What robot j's bus refused that no member can be charged with (bad MAC, other teams,
+    // garbage, unknown senders): one row from "any source" (id 0) per robot.
+    for (j, sj) in summaries.iter().enumerate() {
+        let bus = sj.rejects.get("bus").cloned().unwrap_or_default();
+        let charged: u64 = sj.peers.iter().map(|p| p.rejected).sum();
+        let unattributed = bus.total.saturating_sub(charged);
+        if unattributed > 0 {
+            links.push(LinkStats {
+                from: 0,
+                to: (j + 1) as u16,
+                rejected: unattributed,
+                ..LinkStats::default()
             });
         }
     }
@@ -681,31 +752,35 @@ pub fn run(
     Ok(RunResult { record, file })
 }
 
-/// SIGTERM to every running child, SIGKILL to those still running after [`GRACE`]; returns
-/// the names of the children it stopped.
-fn stop_all(children: &mut Children) -> Vec<String> {
+/// Ends every running child in two steps: SIGTERM first to every robotd, which stops the team
+/// along its path (the operator's Stop) and exits once at rest, waiting up to `robotd_grace`
+/// while the plant and the arm-fws still run; then SIGTERM to the rest. A child still running
+/// after [`GRACE`] gets SIGKILL. Returns the names of those this ended.
+fn stop_all(children: &mut Children, robotd_grace: Duration) -> Vec<String> {
     let mut stopped = Vec::new();
-    for (spec, c, st) in &mut children.0 {
-        if st.is_none() {
-            signal_child(c.id(), libc::SIGTERM);
-            stopped.push(spec.name.clone());
-        }
-    }
-    let deadline = Instant::now() + GRACE;
-    loop {
-        let mut running = 0;
-        for (_, c, st) in &mut children.0 {
-            if st.is_none() {
-                match c.try_wait() {
-                    Ok(Some(s)) => *st = Some(s),
-                    _ => running += 1,
-                }
+    for robotds in [true, false] {
+        for (spec, c, st) in &mut children.0 {
+            if st.is_none() && spec.name.starts_with("robotd") == robotds {
+                signal_child(c.id(), libc::SIGTERM);
+                stopped.push(spec.name.clone());
             }
         }
-        if running == 0 || Instant::now() >= deadline {
-            break;
+        let deadline = Instant::now() + if robotds { robotd_grace } else { GRACE };
+        loop {
+            let mut running = 0;
+            for (spec, c, st) in &mut children.0 {
+                if st.is_none() && (!robotds || spec.name.starts_with("robotd")) {
+                    match c.try_wait() {
+                        Ok(Some(s)) => *st = Some(s),
+                        _ => running += 1,
+                    }
+                }
+            }
+            if running == 0 || Instant::now() >= deadline {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(50));
         }
-        std::thread::sleep(Duration::from_millis(50));
     }
     for (_, c, st) in &mut children.0 {
         if st.is_none() {

@@ -466,6 +466,14 @@ fn sample(rec: &mut Recorder, robots: &[Robot], out: &StepOutput, t: f64, wcfg: 
                     }
                 }),
                 leader: r.core().is_leader(),
+                arm_est: r.core().arm_state().map_or([0.0; 3], |s| {
+                    [
+                        f64::from(s.pose.x_a),
+                        f64::from(s.pose.y_a),
+                        f64::from(s.pose.theta_a),
+                    ]
+                }),
+                mode: r.core().follower().mode().code(),
             }
         })
         .collect();

@@ -40,9 +40,11 @@ fn with_cut(name: &str, robots: &[&str], at: f64) -> Scenario {
 
 /// Cut starts from 0 to `until` s every 0.5 s, `SEEDS` seeds each: (start, seed, outcome) of
 /// every run whose object was dropped, and how many runs stopped with it held.
-fn sweep(name: &str, robots: &[&str], until: f64) -> (Vec<String>, usize, usize) {
+fn sweep(name: &str, robots: &[&str], until: f64, formation_m: f64) -> (Vec<String>, usize, usize) {
     let mut dropped = Vec::new();
     let (mut held, mut runs) = (0, 0);
+    // Worst over the stops: spread s, time to rest s, formation error m, arm deviation m.
+    let mut worst = [0.0f64; 4];
     for k in 0..=((until / 0.5) as u32) {
         let at = f64::from(k) * 0.5;
         let scn = with_cut(name, robots, at);
@@ -55,22 +57,64 @@ fn sweep(name: &str, robots: &[&str], until: f64) -> (Vec<String>, usize, usize)
                     "cut at {at} s, seed {seed}: {} at {:.2} s",
                     e.detail, e.t
                 )),
-                None if !rec.summary.success => held += 1,
+                None if !rec.summary.success => {
+                    held += 1;
+                    let ctx = format!("{name}, cut at {at} s, seed {seed}");
+                    check_stop(&rec.summary, formation_m, &ctx);
+                    let st = &rec.summary.stops[0];
+                    worst[0] = worst[0].max(st.spread_s);
+                    worst[1] = worst[1].max(st.duration_s.unwrap_or(0.0));
+                    worst[2] = worst[2].max(st.formation_err_max_m);
+                    for (_, d) in &st.arm_dev_max {
+                        worst[3] = worst[3].max(d[0].max(d[1]));
+                    }
+                }
                 None => {}
             }
         }
     }
     eprintln!(
-        "{name}: {runs} runs, {held} stopped with the object held, {} dropped",
-        dropped.len()
+        "{name}: {runs} runs, {held} stopped with the object held, {} dropped; worst stop: \
+         spread {:.0} ms, to rest {:.2} s, formation error {:.1} mm, arm deviation {:.1} mm",
+        dropped.len(),
+        worst[0] * 1e3,
+        worst[1],
+        worst[2] * 1e3,
+        worst[3] * 1e3
     );
     (dropped, held, runs)
+}
+
+/// The metrics of a stop caused by the cut: it names the silence, the members stopped
+/// together (one Stop apart at most), the team came to rest in about T = 2 s (plus the velocity
+/// loop's lag), the formation error stayed under `formation_m` (the scenario's own in an
+/// undisturbed run, plus a margin: 9 mm in exp1; 0.18 m in exp6, whose flexible board and
+/// passive joint let C's platform wander) and the active arm within 4 cm of home (measured
+/// worst: 4 mm in exp1, 30 mm in exp6).
+fn check_stop(s: &palanquin_report::record::Summary, formation_m: f64, ctx: &str) {
+    let stop = s
+        .stops
+        .first()
+        .unwrap_or_else(|| panic!("{ctx}: no stop recorded"));
+    assert!(
+        stop.cause.starts_with("PeerLost") || stop.cause.starts_with("PlanHorizonExhausted"),
+        "{ctx}: {stop:?}"
+    );
+    assert!(stop.spread_s <= 0.25, "{ctx}: {stop:?}");
+    let d = stop
+        .duration_s
+        .unwrap_or_else(|| panic!("{ctx}: never at rest: {stop:?}"));
+    assert!((1.5..3.0).contains(&d), "{ctx}: {stop:?}");
+    assert!(stop.formation_err_max_m < formation_m, "{ctx}: {stop:?}");
+    for (_, dev) in &stop.arm_dev_max {
+        assert!(dev[0] < 0.04 && dev[1] < 0.04, "{ctx}: {stop:?}");
+    }
 }
 
 #[test]
 fn a_three_second_bus_cut_at_any_instant_of_exp1_never_drops_the_box() {
     // The task takes about 22 s; a cut from 21.5 s on still finds the team moving.
-    let (dropped, held, runs) = sweep("exp1", &["A", "B"], 21.5);
+    let (dropped, held, runs) = sweep("exp1", &["A", "B"], 21.5, 0.03);
     assert!(
         dropped.is_empty(),
         "{} of {runs}: {dropped:#?}",
@@ -83,7 +127,7 @@ fn a_three_second_bus_cut_at_any_instant_of_exp1_never_drops_the_box() {
 
 #[test]
 fn a_three_second_bus_cut_at_any_instant_of_exp6_never_drops_the_board() {
-    let (dropped, held, runs) = sweep("exp6", &["A", "B", "C"], 36.5);
+    let (dropped, held, runs) = sweep("exp6", &["A", "B", "C"], 36.5, 0.25);
     assert!(
         dropped.is_empty(),
         "{} of {runs}: {dropped:#?}",

@@ -110,6 +110,19 @@ pub enum Mode {
     Stopped,
 }
 
+impl Mode {
+    /// The mode as a number for records and telemetry: 0 waiting, 1 tracking, 2 stopping,
+    /// 3 stopped.
+    pub fn code(self) -> u8 {
+        match self {
+            Mode::Waiting => 0,
+            Mode::Tracking => 1,
+            Mode::Stopping => 2,
+            Mode::Stopped => 3,
+        }
+    }
+}
+
 /// Something the robot shell must act on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Event {

@@ -73,7 +73,10 @@
 //! state, [`memo`] datagrams sealed in-process, [`ids`] the sender ids of every link,
 //! [`window`] sequence window, [`receive`] verifier (order of checks, restarts, epochs,
 //! maximum age), [`reject`] rejection reasons and their IEC 61784-3 mapping, [`clock`] clocks
-//! and offset estimation, [`incarnation`] boot counter, [`link`] UDP sockets, publisher and
+//! and offset estimation, [`incarnation`] boot counter, [`floors`] the newest incarnation
+//! accepted per sender, kept across a receiver's restarts, [`tally`] one socket's rejections by
+//! reason, source and sender, [`diagnose`] what they say about a silent sender, [`link`] UDP
+//! sockets, publisher and
 //! subscriber, [`loopback`] the end-to-end exchange, [`sizes`] the largest message of each
 //! kind, [`fuzzing`] the body of the fuzz target.
 //!
@@ -85,6 +88,8 @@ pub mod bounded;
 pub mod clock;
 pub mod codec;
 pub mod config_file;
+pub mod diagnose;
+pub mod floors;
 pub mod fuzzing;
 pub mod header;
 pub mod ids;
@@ -100,6 +105,7 @@ pub mod receive;
 pub mod reject;
 pub mod seal;
 pub mod sizes;
+pub mod tally;
 pub mod window;
 
 pub use bounded::{BoundedList, CapacityError};
@@ -115,3 +121,4 @@ pub use payload::EncodeError;
 pub use receive::{Accepted, ConfigError, Order, SenderStats, Verifier, VerifierConfig};
 pub use reject::{PayloadError, Reject, RejectCounts, RejectReason};
 pub use seal::Sealer;
+pub use tally::{RejectReport, RejectTally};

@@ -23,10 +23,15 @@
 //! The verifier keeps the newest incarnation per sender: a datagram from an older one is
 //! refused (`OldIncarnation`), so recorded traffic of a previous boot cannot be replayed after
 //! the restart; a newer one starts a fresh window and offset estimate (counted as a restart).
-//! Limit: a *receiver* that restarts has no memory; the first datagram it sees of a sender's
-//! current incarnation is accepted whatever its sequence number. Replays within the current
-//! incarnation then show up as `TooOld` once live traffic has set the offset baseline, and
-//! as `Replayed` for everything after it.
+//! A *receiver* that restarts has no memory of its own, so it is given one: each sender's
+//! **incarnation floor** ([`VerifierConfig::floors`], [`Verifier::set_floor`]; kept across
+//! restarts by [`floors`](crate::floors)), the newest incarnation it accepted before. A
+//! datagram whose incarnation is at or below its sender's floor is refused as
+//! `OldIncarnation`, so a capture of an earlier run cannot drive a freshly booted receiver
+//! even while the real sender is down. Without a floor, the first datagram it sees of a
+//! sender is accepted whatever its incarnation and sequence number; replays within that
+//! incarnation then show up as `TooOld` once live traffic has set the offset baseline, and as
+//! `Replayed` for everything after it.
 //!
 //! # Epochs
 //! The verifier tracks the newest leadership epoch seen on epoch-bound kinds
@@ -60,6 +65,9 @@ pub struct VerifierConfig {
     pub offset_bucket_ns: u64,
     /// Epoch to start from.
     pub initial_epoch: u32,
+    /// Per sender, the newest incarnation accepted before this verifier existed: that one and
+    /// older ones are refused (`OldIncarnation`).
+    pub floors: Vec<(u16, u32)>,
 }
 
 impl VerifierConfig {
@@ -75,6 +83,7 @@ impl VerifierConfig {
             max_age_ns: Some(Self::DEFAULT_MAX_AGE_NS),
             offset_bucket_ns: OffsetEstimator::DEFAULT_BUCKET_NS,
             initial_epoch: 0,
+            floors: Vec::new(),
         }
     }
 }
@@ -158,6 +167,8 @@ impl Accepted {
 struct SenderState {
     id: u16,
     member: bool,
+    /// Incarnations up to this one are refused (accepted before a restart of ours).
+    floor: Option<u32>,
     incarnation: Option<u32>,
     first_seq: u64,
     window: SeqWindow,
@@ -197,6 +208,9 @@ impl Verifier {
         for &id in &config.roster {
             v.add_member(id)?;
         }
+        for &(id, incarnation) in &config.floors {
+            v.set_floor(id, incarnation);
+        }
         Ok(v)
     }
 
@@ -213,6 +227,7 @@ impl Verifier {
             None => self.senders.push(SenderState {
                 id,
                 member: true,
+                floor: None,
                 incarnation: None,
                 first_seq: 0,
                 window: SeqWindow::new(),
@@ -228,6 +243,41 @@ impl Verifier {
         if let Some(s) = self.senders.iter_mut().find(|s| s.id == id) {
             s.member = false;
         }
+    }
+
+    /// Refuses incarnations of `sender` up to `incarnation` from now on (one accepted before
+    /// a restart of this receiver); a lower floor than one already set is ignored. A sender
+    /// not in the roster keeps it for when it is added.
+    pub fn set_floor(&mut self, sender: u16, incarnation: u32) {
+        if sender == self.own_id || sender == 0 {
+            return;
+        }
+        let bucket = self.offset_bucket_ns;
+        let state = match self.senders.iter_mut().position(|s| s.id == sender) {
+            Some(i) => &mut self.senders[i],
+            None => {
+                self.senders.push(SenderState {
+                    id: sender,
+                    member: false,
+                    floor: None,
+                    incarnation: None,
+                    first_seq: 0,
+                    window: SeqWindow::new(),
+                    offset: OffsetEstimator::new(bucket),
+                    stats: SenderStats::default(),
+                });
+                self.senders.last_mut().expect("just pushed")
+            }
+        };
+        state.floor = Some(state.floor.map_or(incarnation, |f| f.max(incarnation)));
+    }
+
+    /// The incarnation floor of `sender`, if one is set.
+    pub fn floor(&self, sender: u16) -> Option<u32> {
+        self.senders
+            .iter()
+            .find(|s| s.id == sender)
+            .and_then(|s| s.floor)
     }
 
     /// Newest epoch seen (or set).
@@ -341,6 +391,14 @@ impl Verifier {
         let epoch = self.epoch;
         let max_age = self.max_age_ns;
         let state = &mut self.senders[idx];
+        if let Some(floor) = state.floor
+            && env.incarnation <= floor
+        {
+            return Err(Reject::OldIncarnation {
+                incarnation: env.incarnation,
+                current: floor,
+            });
+        }
         let restart = match state.incarnation {
             None => false,
             Some(current) if env.incarnation < current => {
@@ -488,5 +546,54 @@ mod tests {
                 Ok(())
             ]
         );
+    }
+    #[test]
+    fn a_fresh_verifier_with_floors_refuses_a_capture_of_an_earlier_session() {
+        let key = TeamKey::from_bytes([7; 32]);
+        let mut memo = SealedMemo::new(&key, 2);
+        // Session 1: member 2 in incarnation 5; member 3 accepts and its floor becomes 5.
+        let mut old = Sealer::new(key.clone(), 1, 2, 5);
+        let capture: Vec<Vec<u8>> = (0..20)
+            .map(|t| sealed(&mut memo, &mut old, 1_000 * t))
+            .collect();
+        let mut first = Verifier::new(key.clone(), &VerifierConfig::new(1, 3, &[2])).unwrap();
+        assert!(first.verify(10, &capture[0]).is_ok());
+        // Without a floor a rebooted receiver takes the capture whole.
+        let mut amnesiac = Verifier::new(key.clone(), &VerifierConfig::new(1, 3, &[2])).unwrap();
+        assert!(capture.iter().all(|d| amnesiac.verify(50_000, d).is_ok()));
+        // With the floor kept across its reboot, every datagram is refused and counted.
+        let mut cfg = VerifierConfig::new(1, 3, &[2]);
+        cfg.floors = vec![(2, 5)];
+        let mut fresh = Verifier::new(key.clone(), &cfg).unwrap();
+        for d in &capture {
+            assert_eq!(
+                fresh.verify(50_000, d),
+                Err(Reject::OldIncarnation {
+                    incarnation: 5,
+                    current: 5
+                })
+            );
+        }
+        let stats = *fresh.stats(2).unwrap();
+        assert_eq!(stats.rejected.get(RejectReason::OldIncarnation), 20);
+        assert_eq!(stats.received, 0);
+        // The peer's next boot is accepted; a lower floor set later does not lower it.
+        fresh.set_floor(2, 1);
+        assert_eq!(fresh.floor(2), Some(5));
+        let mut new = Sealer::new(key.clone(), 1, 2, 6);
+        let d = sealed(&mut memo, &mut new, 60_000);
+        assert_eq!(fresh.verify(60_000, &d).map(|a| a.order), Ok(Order::First));
+        // A floor for a sender not yet in the roster waits for it.
+        let mut later = Verifier::new(key, &VerifierConfig::new(1, 3, &[])).unwrap();
+        later.set_floor(2, 5);
+        assert!(matches!(
+            later.verify(10, &capture[1]),
+            Err(Reject::UnknownSender { sender: 2 })
+        ));
+        later.add_member(2).unwrap();
+        assert!(matches!(
+            later.verify(10, &capture[1]),
+            Err(Reject::OldIncarnation { .. })
+        ));
     }
 }

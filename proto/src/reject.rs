@@ -113,12 +113,14 @@ pub enum Reject {
         /// Destination id found.
         found: u16,
     },
-    /// From a previous boot of the sender (replay across a restart).
-    #[error("incarnation {incarnation} older than the sender's current {current}")]
+    /// From a previous boot of the sender (replay across a restart of the sender, or of this
+    /// receiver when it keeps incarnation floors).
+    #[error("incarnation {incarnation} of a previous boot of the sender (newest known {current})")]
     OldIncarnation {
         /// Incarnation found.
         incarnation: u32,
-        /// Newest incarnation seen from this sender.
+        /// Newest incarnation seen from this sender, or its floor (the newest accepted before
+        /// this receiver restarted; that one is refused too).
         current: u32,
     },
     /// An epoch-bound kind from an older leadership epoch.
@@ -216,6 +218,28 @@ reasons! {
     TooOld => "too_old",
 }
 
+impl RejectReason {
+    /// Whether a rejection of this class is charged to an authentic member: it is found only
+    /// after the MAC and the roster checks passed, so the header's sender id is genuine.
+    pub fn charged_to_sender(self) -> bool {
+        matches!(
+            self,
+            RejectReason::WrongDestination
+                | RejectReason::BadPayload
+                | RejectReason::OldIncarnation
+                | RejectReason::StaleEpoch
+                | RejectReason::Replayed
+                | RejectReason::OutsideWindow
+                | RejectReason::TooOld
+        )
+    }
+
+    /// The reason whose [`label`](Self::label) is `label`.
+    pub fn from_label(label: &str) -> Option<RejectReason> {
+        Self::ALL.iter().copied().find(|r| r.label() == label)
+    }
+}
+
 impl core::fmt::Display for RejectReason {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(self.label())
@@ -240,6 +264,20 @@ impl RejectCounts {
     /// Sum over all reasons.
     pub fn total(&self) -> u64 {
         self.0.iter().sum()
+    }
+
+    /// Adds every counter of `other`.
+    pub fn add(&mut self, other: &RejectCounts) {
+        for (a, b) in self.0.iter_mut().zip(other.0) {
+            *a += b;
+        }
+    }
+
+    /// The non-zero counters by [`label`](RejectReason::label) (for JSON summaries).
+    pub fn to_map(&self) -> std::collections::BTreeMap<String, u64> {
+        self.iter_nonzero()
+            .map(|(r, n)| (r.label().to_string(), n))
+            .collect()
     }
 
     /// Non-zero counters.

@@ -33,6 +33,13 @@ pub struct RobotSample {
     pub ideal: [f64; 3],
     /// 1 while this robot leads, else 0.
     pub leader: u8,
+    /// The arm pose the controller used (the arm-fw's estimate from its ArmState: x_a, y_a,
+    /// theta_a); zeros without an active arm or before the first state.
+    #[serde(default)]
+    pub arm_est: [f64; 3],
+    /// The follower's mode: 0 waiting, 1 tracking, 2 stopping, 3 stopped.
+    #[serde(default)]
+    pub mode: u8,
 }
 
 /// The object's sample at one instant.
@@ -128,6 +135,27 @@ pub struct Stat {
     pub rms: f64,
 }
 
+/// One stop of the team: from the first member's stop until every platform is at rest.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StopMetrics {
+    /// When the first member stopped, s.
+    pub t: f64,
+    /// The member that stopped first.
+    pub robot: u16,
+    /// Its cause as that member gives it, e.g. "PeerLost (member 2)".
+    pub cause: String,
+    /// From the first member's stop to the last one's, s (how together the team stopped).
+    pub spread_s: f64,
+    /// From the first member's stop until every platform was at rest, s (`None`: still moving
+    /// when the run ended).
+    pub duration_s: Option<f64>,
+    /// Largest formation error during the stop, m (as [`Summary::formation_err`]).
+    pub formation_err_max_m: f64,
+    /// Per robot with the active arm: its largest deviation from home during the stop
+    /// (|x_a| m, |y_a| m, |theta_a| rad).
+    pub arm_dev_max: Vec<(u16, [f64; 3])>,
+}
+
 /// Per-robot metrics.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RobotMetrics {
@@ -139,8 +167,13 @@ pub struct RobotMetrics {
     pub arm_dev: Option<[Stat; 3]>,
     /// Internal-force error |f - f_desired| per component (N, N, N m). Active arm only.
     pub force_err: Option<[Stat; 3]>,
-    /// Distance between the tracked point and its reference, m.
+    /// Distance between the tracked point's true position (ground truth) and its reference,
+    /// m, while tracking a plan (the look-ahead robot: its palm P against Q on its platform).
     pub tracking_err: Stat,
+    /// Distance between the robot's own estimate of its tracked point (odometry aligned to
+    /// the plan) and the point's true position, m, while tracking a plan.
+    #[serde(default)]
+    pub estimate_err: Stat,
     /// Oldest plan this robot had to use, s.
     pub oldest_plan_s: f64,
 }
@@ -174,6 +207,9 @@ pub struct Summary {
     pub handovers_s: Vec<f64>,
     /// Per-robot metrics.
     pub robots: Vec<RobotMetrics>,
+    /// Every stop of the team, in order (the task's end included).
+    #[serde(default)]
+    pub stops: Vec<StopMetrics>,
     /// Per-link datagram counts.
     pub links: Vec<LinkStats>,
     /// Wall-clock time of the simulation, s (excluded from determinism checks).
@@ -230,7 +266,29 @@ impl Summary {
             }
             found = found
                 .or_else(|| stat(&format!("{base}.tracking_err"), &r.tracking_err))
+                .or_else(|| stat(&format!("{base}.estimate_err"), &r.estimate_err))
                 .or_else(|| value(&format!("{base}.oldest_plan_s"), r.oldest_plan_s));
+        }
+        for (i, s) in self.stops.iter().enumerate() {
+            let base = format!("stops[{i}]");
+            found = found
+                .or_else(|| value(&format!("{base}.t"), s.t))
+                .or_else(|| value(&format!("{base}.spread_s"), s.spread_s))
+                .or_else(|| {
+                    s.duration_s
+                        .and_then(|d| value(&format!("{base}.duration_s"), d))
+                })
+                .or_else(|| {
+                    value(
+                        &format!("{base}.formation_err_max_m"),
+                        s.formation_err_max_m,
+                    )
+                });
+            for (j, (_, d)) in s.arm_dev_max.iter().enumerate() {
+                for (k, v) in d.iter().enumerate() {
+                    found = found.or_else(|| value(&format!("{base}.arm_dev_max[{j}][{k}]"), *v));
+                }
+            }
         }
         found
     }

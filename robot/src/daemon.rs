@@ -29,11 +29,13 @@ use crate::summary::{PeerCounts, Summary};
 use crate::telemetry::{self, RobotTelemetry};
 use anyhow::Context;
 use palanquin_formation::pose::Pose2;
+use palanquin_proto::diagnose::{self, Awaited};
+use palanquin_proto::floors::FloorFile;
 use palanquin_proto::link::endpoint as link;
 use palanquin_proto::link::{IoRuntime, Receivers};
 use palanquin_proto::message as m;
 use palanquin_proto::{
-    Accepted, BROADCAST, BoundedList, Clock, Sealer, TeamKey, Verifier, VerifierConfig,
+    Accepted, BROADCAST, BoundedList, Clock, Order, Sealer, TeamKey, Verifier, VerifierConfig,
 };
 use palanquin_rt::{
     Control, Distribution, LatestReader, LoopConfig, RtRequest, TimingReport, latest, spawn_loop,
@@ -46,6 +48,8 @@ use std::time::Duration;
 
 /// The name of robotd's IO thread (its receivers and, in the binary, its signals).
 pub const IO_THREAD: &str = "robotd-io";
+/// After a shutdown's Stop the loop runs at most the stop's duration and this long.
+const SHUTDOWN_MARGIN: Duration = Duration::from_millis(1500);
 /// How often [`run`] looks at the shutdown flag and the loop.
 const END_POLL: Duration = Duration::from_millis(20);
 
@@ -72,7 +76,21 @@ pub struct Options {
     pub clock: RobotClock,
     /// Real-time scheduling for the loop (and one below it for the IO thread).
     pub rt: RtRequest,
+    /// If every awaited sender (the task's other members, the plant, the arm-fw) has not been
+    /// heard validly within this time of the start, end with `StartDeadline` and the reason in
+    /// the summary's `start_failure`. None: wait as long as it takes.
+    pub start_deadline: Option<Duration>,
+    /// While waiting, say who is silent and what the sockets refused this often on stderr
+    /// (zero: [`WAIT_REPORT`]).
+    pub wait_report: Duration,
+    /// The incarnation floors file (proto's [`FloorFile`]): the newest incarnation accepted
+    /// from each sender, kept across restarts, so that a capture of an earlier run is refused
+    /// after this daemon reboots. None: no memory across restarts.
+    pub floors: Option<std::path::PathBuf>,
 }
+
+/// Default interval of the messages while waiting for the team.
+pub const WAIT_REPORT: Duration = Duration::from_secs(3);
 
 /// This machine's CLOCK_MONOTONIC seen through the robot clock (offset and drift).
 #[derive(Clone, Copy, Debug)]
@@ -124,12 +142,25 @@ pub fn run_on(
     let clock = DaemonClock(robot_clock);
     let start_ns = clock.now_ns();
     let incarnation = palanquin_proto::incarnation::incarnation_from_wall_clock();
+    let floors = match &opts.floors {
+        Some(path) => Some(Arc::new(FloorFile::open(path)?)),
+        None => None,
+    };
+    let floor_list = floors
+        .as_ref()
+        .map(|f| f.floors().to_vec())
+        .unwrap_or_default();
+    let verifier_config = |roster: &[u16]| {
+        let mut c = VerifierConfig::new(cfg.team, cfg.id, roster);
+        c.floors = floor_list.clone();
+        c
+    };
 
     // Team bus.
     let bus_tx = sockets.bus.try_clone().context("bus socket")?;
     let roster: Vec<u16> = cfg.bus.peers.iter().map(|p| p.id).collect();
-    let bus_verifier = Verifier::new(key.clone(), &VerifierConfig::new(cfg.team, cfg.id, &roster))
-        .context("bus verifier")?;
+    let bus_verifier =
+        Verifier::new(key.clone(), &verifier_config(&roster)).context("bus verifier")?;
     let (queue_tx, queue_rx): (SyncSender<Accepted>, Receiver<Accepted>) = sync_channel(BUS_QUEUE);
     let dropped = Arc::new(AtomicU64::new(0));
     let bus_counts = Arc::new(link::RxCounters::default());
@@ -141,6 +172,7 @@ pub fn run_on(
         let dropped = dropped.clone();
         let offsets = offsets.clone();
         let per_peer = per_peer.clone();
+        let mut keep = floor_keeper(cfg.id, floors.clone());
         let mut estimates =
             std::collections::BTreeMap::<u16, palanquin_proto::OffsetEstimator>::new();
         io.receive(
@@ -150,6 +182,7 @@ pub fn run_on(
             clock,
             bus_counts.clone(),
             move |_, a| {
+                keep(a);
                 if let Some((_, n)) = per_peer
                     .iter()
                     .find(|(id, _)| *id == a.header.envelope.sender)
@@ -179,16 +212,21 @@ pub fn run_on(
     if cfg.arm_fw.is_some() {
         hw_roster.push(ARM_FW_ID_BASE + cfg.id);
     }
-    let hw_verifier = Verifier::new(
-        key.clone(),
-        &VerifierConfig::new(cfg.team, cfg.id, &hw_roster),
-    )
-    .context("hardware verifier")?;
+    let hw_verifier =
+        Verifier::new(key.clone(), &verifier_config(&hw_roster)).context("hardware verifier")?;
     let (mut odo_w, odo_r) = latest::<m::Odometry>();
     let (mut scan_w, scan_r) = latest::<m::RangeScan>();
     let (mut arm_w, arm_r) = latest::<m::ArmState>();
     let hw_counts = Arc::new(link::RxCounters::default());
     let arm_id = ARM_FW_ID_BASE + cfg.id;
+    let hw_heard: Arc<Vec<(u16, AtomicU64)>> = Arc::new(
+        hw_roster
+            .iter()
+            .map(|&id| (id, AtomicU64::new(0)))
+            .collect(),
+    );
+    let mut keep = floor_keeper(cfg.id, floors.clone());
+    let heard = hw_heard.clone();
     io.receive(
         "hw",
         sockets.hardware,
@@ -196,7 +234,11 @@ pub fn run_on(
         clock,
         hw_counts.clone(),
         move |_, a| {
+            keep(a);
             let from = a.header.envelope.sender;
+            if let Some((_, n)) = heard.iter().find(|(id, _)| *id == from) {
+                n.fetch_add(1, Ordering::Relaxed);
+            }
             if !a.is_newest() {
                 // Latest values only: a late, older sample must not replace a newer one.
                 return;
@@ -247,8 +289,12 @@ pub fn run_on(
         .map(|mb| desired_wrench(&mb.arm_setpoint))
         .unwrap_or_default();
     let done = Arc::new(AtomicBool::new(false));
+    let stop_request = Arc::new(AtomicBool::new(false));
+    let moving = Arc::new(AtomicBool::new(false));
     let mut d = Daemon {
         runtime: RobotRuntime::new(core, cfg.runtime_config()),
+        stop_request: stop_request.clone(),
+        moving: moving.clone(),
         clock,
         start_ns,
         queue: queue_rx,
@@ -292,9 +338,104 @@ pub fn run_on(
             .as_ref()
             .map_or("none".to_string(), |a| a.addr.to_string())
     );
-    // The end: the loop stopped itself (exit at rest) or the shell asked.
-    while !handle.is_finished() && !shutdown.load(Ordering::Relaxed) {
+    // Who the start waits for: the first task's other members (its leader, for a robot on
+    // standby), the plant, the arm-fw.
+    let mut awaited: Vec<(String, &str, u16, Option<SocketAddr>)> = Vec::new();
+    let first_task: Vec<u16> = if cfg.mission.members.iter().any(|mb| mb.id == cfg.id) {
+        cfg.mission.members.iter().map(|mb| mb.id).collect()
+    } else {
+        vec![cfg.mission.initial_leader]
+    };
+    for p in cfg.bus.peers.iter().filter(|p| first_task.contains(&p.id)) {
+        awaited.push((format!("member {}", p.id), "bus", p.id, Some(p.addr)));
+    }
+    awaited.push(("plant".into(), "hw", PLANT_ID, Some(cfg.plant.locomotion)));
+    if cfg.arm_fw.is_some() {
+        let addr = cfg.arm_fw.as_ref().map(|a| a.addr);
+        awaited.push(("arm-fw".into(), "hw", ARM_FW_ID_BASE + cfg.id, addr));
+    }
+    let heard = |link: &str, id: u16| {
+        let list = if link == "bus" { &per_peer } else { &hw_heard };
+        list.iter()
+            .find(|(p, _)| *p == id)
+            .is_some_and(|(_, n)| n.load(Ordering::Relaxed) > 0)
+    };
+    let silent = || -> Vec<String> {
+        let (bus_tally, hw_tally) = (bus_counts.tally(), hw_counts.tally());
+        awaited
+            .iter()
+            .filter(|(_, link, id, _)| !heard(link, *id))
+            .map(|(name, link, id, addr)| {
+                let who = Awaited {
+                    id: *id,
+                    name,
+                    addr: *addr,
+                };
+                let tally = if *link == "bus" {
+                    &bus_tally
+                } else {
+                    &hw_tally
+                };
+                diagnose::silence(link, &who, tally)
+            })
+            .collect()
+    };
+    let started_at = std::time::Instant::now();
+    let report_every = if opts.wait_report.is_zero() {
+        WAIT_REPORT
+    } else {
+        opts.wait_report
+    };
+    let mut next_report = started_at + report_every;
+    let mut waiting = true;
+    let mut start_failure = None;
+    // The end: the loop stopped itself (exit at rest), the shell asked, or the start deadline.
+    // Asked while the platform moves, the team first stops along its path (the operator's
+    // Stop), and the loop ends once at rest or after the stop's duration and a margin.
+    let stop_for =
+        Duration::from_secs_f64(cfg.robot.follower.stop_duration_s.max(0.0)) + SHUTDOWN_MARGIN;
+    let mut stopping_until: Option<std::time::Instant> = None;
+    while !handle.is_finished() {
+        if shutdown.load(Ordering::Relaxed) {
+            let now = std::time::Instant::now();
+            match stopping_until {
+                None if moving.load(Ordering::Relaxed) => {
+                    stop_request.store(true, Ordering::Relaxed);
+                    stopping_until = Some(now + stop_for);
+                    eprintln!("robotd {}: shutdown: stopping the team first", cfg.id);
+                }
+                None => break,
+                Some(until) if now >= until || !moving.load(Ordering::Relaxed) => break,
+                Some(_) => {}
+            }
+        }
         std::thread::sleep(END_POLL);
+        if !waiting || shutdown.load(Ordering::Relaxed) {
+            continue;
+        }
+        let now = std::time::Instant::now();
+        let deadline = opts
+            .start_deadline
+            .is_some_and(|d| now.duration_since(started_at) >= d);
+        if now < next_report && !deadline {
+            continue;
+        }
+        next_report = now + report_every;
+        let lines = silent();
+        waiting = !lines.is_empty();
+        for l in &lines {
+            eprintln!("robotd {}: waiting for the team: {l}", cfg.id);
+        }
+        if waiting && deadline {
+            let d = opts.start_deadline.unwrap_or_default().as_secs_f64();
+            let why = format!(
+                "no team within the start deadline of {d} s: {}",
+                lines.join(" | ")
+            );
+            eprintln!("robotd {}: {why}", cfg.id);
+            start_failure = Some(why);
+            break;
+        }
     }
     handle.stop();
     let timing = handle
@@ -309,10 +450,28 @@ pub fn run_on(
     s.bus_dropped = dropped.load(Ordering::Relaxed);
     s.hw_accepted = hw_counts.accepted.load(Ordering::Relaxed);
     s.hw_rejected = hw_counts.rejected.load(Ordering::Relaxed);
+    let bus_tally = bus_counts.tally();
+    s.rejects = [
+        ("bus", bus_tally.report()),
+        ("hw", hw_counts.tally().report()),
+    ]
+    .into_iter()
+    .map(|(k, r)| (k.to_string(), r))
+    .collect();
+    if start_failure.is_some() {
+        s.stop_reason = Some("StartDeadline".into());
+        s.start_failure = start_failure;
+    }
     s.peer_offsets_ns = offsets.lock().unwrap_or_else(|p| p.into_inner()).clone();
     for p in &mut s.peers {
         if let Some((_, n)) = per_peer.iter().find(|(id, _)| *id == p.id) {
             p.accepted = n.load(Ordering::Relaxed);
+        }
+        p.rejected = bus_tally.sender(p.id).total();
+    }
+    for (link, r) in &s.rejects {
+        if r.total > 0 {
+            eprintln!("robotd {}: {link} rejected {}", cfg.id, r.line());
         }
     }
     eprintln!(
@@ -323,9 +482,34 @@ pub fn run_on(
     Ok(s)
 }
 
+/// A receiver's hook that raises the floors file's entry of each sender at the first datagram
+/// of each of its incarnations (once per sender boot: a write and an fsync, never per
+/// datagram); without a file it does nothing. A write error is said once on stderr and the
+/// datagram still counts: the floors protect the next boot, not this one.
+fn floor_keeper(id: u16, floors: Option<Arc<FloorFile>>) -> impl FnMut(&Accepted) + Send {
+    let mut said = false;
+    move |a: &Accepted| {
+        let Some(f) = &floors else { return };
+        if !matches!(a.order, Order::First | Order::Restarted) {
+            return;
+        }
+        let env = a.header.envelope;
+        if let Err(e) = f.accepted(env.sender, env.incarnation)
+            && !said
+        {
+            said = true;
+            eprintln!("robotd {id}: {e} (the next boot will not know this sender's incarnation)");
+        }
+    }
+}
+
 /// The loop thread's state: the robot runtime between the sockets.
 struct Daemon {
     runtime: RobotRuntime,
+    /// Set by the shell on shutdown: the operator's Stop, applied at the next tick.
+    stop_request: Arc<AtomicBool>,
+    /// Whether the platform still moves (tracking or stopping, or not yet at rest).
+    moving: Arc<AtomicBool>,
     clock: DaemonClock,
     start_ns: u64,
     queue: Receiver<Accepted>,
@@ -414,6 +598,15 @@ impl Daemon {
             received_ns: s.stamp_ns,
             seq: s.seq,
         });
+        if self.stop_request.swap(false, Ordering::Relaxed) {
+            self.runtime.core_mut().operator_stop(now);
+        }
+        let at_rest = odometry.as_ref().is_none_or(|o| {
+            o.value
+                .twist
+                .iter()
+                .all(|v| v.abs() < crate::runtime::AT_REST_SPEED)
+        });
         let tick = self.runtime.tick(
             now,
             &Inputs {
@@ -423,6 +616,12 @@ impl Daemon {
             },
             messages,
         );
+        let mode = self.runtime.core().follower().mode();
+        let moving = matches!(
+            mode,
+            palanquin_follower::Mode::Tracking | palanquin_follower::Mode::Stopping
+        ) || (!at_rest && tick.odometry_fresh);
+        self.moving.store(moving, Ordering::Relaxed);
         let Some(drive) = tick.drive else {
             self.summary
                 .lock()
@@ -516,6 +715,14 @@ impl Daemon {
                 notes: core.notes().len() as u32,
                 stopped: stopped.is_some(),
                 oldest_plan_s: core.max_plan_age_ns() as f64 * 1e-9,
+                arm_est: core.arm_state().map_or([0.0; 3], |s| {
+                    [
+                        f64::from(s.pose.x_a),
+                        f64::from(s.pose.y_a),
+                        f64::from(s.pose.theta_a),
+                    ]
+                }),
+                mode: core.follower().mode().code(),
             };
             if let Ok(values) = BoundedList::from_slice(&t.to_values()) {
                 let msg = m::Telemetry {

@@ -2,8 +2,10 @@
 //! `palanquin run`, which reads it back to build the run's report.
 
 use crate::notes::NoteRecord;
+use palanquin_proto::RejectReport;
 use palanquin_rt::{Distribution, TimingReport};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// What robotd writes to `--summary` at exit.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -36,6 +38,12 @@ pub struct Summary {
     /// Hardware datagrams accepted / rejected.
     pub hw_accepted: u64,
     pub hw_rejected: u64,
+    /// Every rejection per socket (`bus`, `hw`): by reason, source address and the member it
+    /// is charged to (`bus_rejected` and `hw_rejected` are their totals).
+    pub rejects: BTreeMap<String, RejectReport>,
+    /// Why the team never started, when the start deadline ended the wait (`stop_reason` is
+    /// then `StartDeadline`): who was never heard and what their sockets refused.
+    pub start_failure: Option<String>,
     /// Estimated clock offset of each peer, ns: our clock minus the peer's plus the minimum
     /// one-way delay (proto's OffsetEstimator over the bus traffic).
     pub peer_offsets_ns: Vec<(u16, i64)>,
@@ -60,4 +68,7 @@ pub struct PeerCounts {
     pub sent: u64,
     /// Accepted from it.
     pub accepted: u64,
+    /// Its authentic datagrams refused (replayed, stale epoch, too old, old incarnation, ...);
+    /// datagrams that fail the MAC cannot be charged to a sender (see `rejects.bus`).
+    pub rejected: u64,
 }

@@ -8,9 +8,9 @@
 /// Telemetry channel of a robotd's controller state.
 pub const CHANNEL: u16 = 32;
 /// Layout version (the first value).
-pub const VERSION: f64 = 1.0;
+pub const VERSION: f64 = 2.0;
 /// Values in the layout.
-pub const LEN: usize = 21;
+pub const LEN: usize = 25;
 
 /// One robotd's controller state at one tick.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -37,6 +37,10 @@ pub struct RobotTelemetry {
     pub stopped: bool,
     /// Oldest plan used so far, s.
     pub oldest_plan_s: f64,
+    /// The arm pose the controller used (the arm-fw's ArmState: x_a m, y_a m, theta_a rad).
+    pub arm_est: [f64; 3],
+    /// The follower's mode (`palanquin_follower::Mode::code`).
+    pub mode: u8,
 }
 
 impl RobotTelemetry {
@@ -65,6 +69,10 @@ impl RobotTelemetry {
             f64::from(self.notes),
             b(self.stopped),
             self.oldest_plan_s,
+            self.arm_est[0],
+            self.arm_est[1],
+            self.arm_est[2],
+            f64::from(self.mode),
         ]
     }
 
@@ -86,6 +94,8 @@ impl RobotTelemetry {
             notes: v[18] as u32,
             stopped: v[19] != 0.0,
             oldest_plan_s: v[20],
+            arm_est: a3(21),
+            mode: v[24] as u8,
         })
     }
 }
@@ -108,11 +118,13 @@ mod tests {
             notes: 4,
             stopped: false,
             oldest_plan_s: 0.06,
+            arm_est: [0.001, -0.002, 0.01],
+            mode: 1,
         };
         let v = t.to_values();
         assert_eq!(RobotTelemetry::from_values(&v), Some(t));
         let mut other = v;
-        other[0] = 2.0;
+        other[0] = 1.0;
         assert_eq!(RobotTelemetry::from_values(&other), None);
         assert_eq!(RobotTelemetry::from_values(&v[..LEN - 1]), None);
     }

@@ -44,6 +44,10 @@ const RT_PRIORITY: &str = "80";
 /// The whole run's limit: the task takes about 25 s of real time.
 const RUN_LIMIT: Duration = Duration::from_secs(120);
 
+/// Plant time of exp1's tightest point, in its 1.5 m arc (tests/run_faults.rs), s; the plant
+/// runs in real time from "physics starts".
+const EXP1_MID_TURN_S: f64 = 10.0;
+
 /// How long a start.sh may take to stop its daemons after SIGTERM (robotd and plant write
 /// their summaries first; the start script's own daemons stop within a second when idle).
 const STOP_LIMIT: Duration = Duration::from_secs(20);
@@ -608,7 +612,7 @@ fn exp1_across_three_network_namespaces_completes_the_task() {
 }
 
 #[test]
-fn robot_b_s_link_down_mid_run_stops_the_team() {
+fn robot_b_s_link_down_mid_turn_stops_the_team() {
     let _turn = palanquin_tests::turn();
     let Some(mut site) = Site::new("b", 1) else {
         return;
@@ -625,7 +629,7 @@ fn robot_b_s_link_down_mid_run_stops_the_team() {
         "b: physics started {} after the start",
         secs(t_physics - t0)
     );
-    std::thread::sleep(Duration::from_secs(6));
+    std::thread::sleep(Duration::from_secs_f64(EXP1_MID_TURN_S));
     assert!(
         site.robotd_exit("A").is_none() && site.robotd_exit("B").is_none(),
         "a robotd exited before the link went down\n{}",
@@ -697,9 +701,11 @@ fn robot_b_s_link_down_mid_run_stops_the_team() {
     site.terminate("plant");
     let plant = site.json("plant.json");
     assert!(plant["error"].is_null(), "plant error: {}", plant["error"]);
-    // Not asserted: with B's arm cut off from the plant its actuators only hold (no force
-    // control), and the stop needs about 12.5 N of friction at B's palm, more than the frozen
-    // arm leaves in most runs (the issue asks for a safe stop here, which is asserted).
+    // Not asserted: the object is lost in 6 of 6 runs with the cable pulled at 10 s (crushed
+    // at A and B, 150 N, 4.4 s after the cut, near the end of the stop, in 5; slipped at B's
+    // palm 2.4 s after the cut in 1). Cut off from the plant, B's arm actuators only hold their last set point (no
+    // force control, no compliance), and B's platform drives open loop on its last command to
+    // the watchdog time: the formation error of those 4.8 s goes into the squeeze.
     println!(
         "b: plant time {} s; failures during the stop (not asserted): {}",
         plant["plant_time_s"], plant["failures"]

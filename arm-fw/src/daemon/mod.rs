@@ -56,6 +56,8 @@ pub struct Summary {
     pub accepted: u64,
     /// Datagrams rejected (bad MAC, replay, wrong sender, ...).
     pub rejected: u64,
+    /// The rejections of its one socket (`arm-fw`) by reason, source address and sender.
+    pub rejects: std::collections::BTreeMap<String, palanquin_proto::RejectReport>,
     /// Loop timing (absent if the loop thread could not be joined).
     pub timing: Option<TimingReport>,
 }
@@ -178,6 +180,7 @@ pub fn run_on(
         counters: counters_now,
         accepted: counters.accepted.load(Ordering::Relaxed),
         rejected: counters.rejected.load(Ordering::Relaxed),
+        rejects: [("arm-fw".to_string(), counters.tally().report())].into(),
         timing,
     })
 }

@@ -75,6 +75,9 @@ pub struct Summary {
     pub object_pose: [f64; 3],
     /// Per robot: datagrams accepted / rejected on the locomotion and arm ports.
     pub links: Vec<LinkCounts>,
+    /// Every port's rejections (`NAME-drive`, `NAME-arm`) by reason, source address and sender.
+    #[serde(default)]
+    pub rejects: std::collections::BTreeMap<String, palanquin_proto::RejectReport>,
     /// Timing of the physics loop (absent if the loop thread could not be joined).
     pub timing: Option<TimingReport>,
     /// Error that stopped the physics, if any.
@@ -382,6 +385,13 @@ pub fn run_on(
     io.stop();
     let mut s = std::mem::take(&mut *summary.lock().unwrap_or_else(|e| e.into_inner()));
     s.timing = timing;
+    for (name, loco, arm) in &counters {
+        s.rejects
+            .insert(format!("{name}-drive"), loco.tally().report());
+        if let Some(a) = arm {
+            s.rejects.insert(format!("{name}-arm"), a.tally().report());
+        }
+    }
     s.links = counters
         .iter()
         .map(|(name, loco, arm)| LinkCounts {

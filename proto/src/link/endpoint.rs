@@ -1,5 +1,6 @@
 //! A daemon's socket side around its [`IoRuntime`](super::IoRuntime): binding its ports
-//! ([`bind`]), the counters its receivers keep ([`RxCounters`]), and the send the loop thread
+//! ([`bind`]), the counters its receivers keep ([`RxCounters`]: accepted, rejected, and every
+//! rejection by reason, source and sender), and the send the loop thread
 //! makes ([`send`]: seal one datagram, send it). The plant, arm-fw and robotd daemons share it.
 //!
 //! UDP send on a bound socket does not wait for the peer, so the loop thread sends directly (no
@@ -12,10 +13,12 @@
 //! of its children, on the calling thread).
 
 use super::socket::SocketBuilder;
-use crate::{MAX_DATAGRAM, Message, Sealer};
+use crate::tally::RejectTally;
+use crate::{MAX_DATAGRAM, Message, Reject, Sealer};
 use std::io;
 use std::net::{SocketAddr, UdpSocket};
-use std::sync::atomic::AtomicU64;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 /// Binds `addr` (errors name the port's role); returns the receiving socket and a clone to
@@ -34,8 +37,26 @@ pub fn bind(role: &str, addr: SocketAddr) -> io::Result<(UdpSocket, UdpSocket)> 
 pub struct RxCounters {
     /// Datagrams accepted.
     pub accepted: AtomicU64,
-    /// Datagrams rejected (bad MAC, replay, wrong sender, ...).
+    /// Datagrams rejected (bad MAC, replay, wrong sender, ...); by reason, source and sender
+    /// in [`RxCounters::tally`].
     pub rejected: AtomicU64,
+    tally: Mutex<RejectTally>,
+}
+
+impl RxCounters {
+    /// Counts one rejection of a datagram from `from` (`sender`: the member it is charged to).
+    pub fn record_reject(&self, from: SocketAddr, sender: Option<u16>, reject: &Reject) {
+        self.rejected.fetch_add(1, Ordering::Relaxed);
+        self.tally
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .record(from, sender, reject.reason());
+    }
+
+    /// A copy of the rejections so far by reason, source address and sender.
+    pub fn tally(&self) -> RejectTally {
+        self.tally.lock().unwrap_or_else(|p| p.into_inner()).clone()
+    }
 }
 
 /// Seals `msg` for `dest_id` at `now_ns` and sends it to `to`; false if it could not be sent

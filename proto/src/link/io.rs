@@ -20,7 +20,7 @@
 //!   nothing here uses its blocking pool (no `spawn_blocking`, no file or DNS IO).
 //! - **One receive rule in both shapes.** [`IoRuntime::receive`] serves a bound socket: each
 //!   datagram is timed with the receiver's clock just after it is read, verified by the
-//!   [`Verifier`], counted in [`RxCounters`] (accepted or rejected), and an accepted one is
+//!   [`Verifier`], counted in [`RxCounters`] (accepted, or rejected by reason and source), and an accepted one is
 //!   handed to the handler in arrival order (on the socket's own thread, or on the IO thread). A
 //!   receive error is not counted: the receiver pauses [`ERROR_BACKOFF`] and serves on.
 //! - **Stop.** [`IoRuntime::stop`] (or dropping the runtime) wakes the IO thread through a
@@ -228,9 +228,11 @@ impl IoRuntime {
                             counters.accepted.fetch_add(1, Ordering::Relaxed);
                             on_accept(from, &accepted);
                         }
-                        Ok(Some(Event::Rejected { .. })) => {
-                            counters.rejected.fetch_add(1, Ordering::Relaxed);
-                        }
+                        Ok(Some(Event::Rejected {
+                            from,
+                            sender,
+                            reject,
+                        })) => counters.record_reject(from, sender, &reject),
                         Ok(None) => {}
                         Err(_) => std::thread::sleep(ERROR_BACKOFF),
                     }
@@ -276,9 +278,11 @@ impl IoRuntime {
                                 counters.accepted.fetch_add(1, Ordering::Relaxed);
                                 on_accept(from, &accepted);
                             }
-                            Event::Rejected { .. } => {
-                                counters.rejected.fetch_add(1, Ordering::Relaxed);
-                            }
+                            Event::Rejected {
+                                from,
+                                sender,
+                                reject,
+                            } => counters.record_reject(from, sender, &reject),
                         }
                     }
                     Err(_) => tokio::time::sleep(ERROR_BACKOFF).await,
@@ -380,7 +384,7 @@ impl Drop for IoRuntime {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Message, Sealer, TeamKey, VerifierConfig, message as m};
+    use crate::{Message, RejectReason, Sealer, TeamKey, VerifierConfig, message as m};
     use palanquin_rt::capability::{Capability, skip};
     use std::sync::mpsc;
     use std::time::Instant;
@@ -497,6 +501,25 @@ mod tests {
             assert_eq!(counts_a.accepted.load(Ordering::Relaxed), 2);
             assert_eq!(counts_b.accepted.load(Ordering::Relaxed), 1);
             assert_eq!(counts_b.rejected.load(Ordering::Relaxed), 0);
+            // By reason and source; only the replay is charged to the (authentic) peer.
+            let tally = counts_a.tally();
+            let out_addr = out.local_addr().unwrap();
+            for (reason, n) in [
+                (RejectReason::Replayed, 1),
+                (RejectReason::BadLength, 1),
+                (RejectReason::BadMac, 1),
+                (RejectReason::UnknownSender, 1),
+            ] {
+                assert_eq!(tally.by_reason().get(reason), n, "{shape}: {reason}");
+            }
+            assert_eq!(
+                tally.sources().collect::<Vec<_>>(),
+                [(out_addr, tally.by_reason())],
+                "{shape}"
+            );
+            assert_eq!(tally.sender(PEER).total(), 1, "{shape}");
+            assert_eq!(tally.sender(9).total(), 0, "{shape}");
+            assert_eq!(counts_b.tally().by_reason().total(), 0);
 
             // The stop reaches idle receivers (tasks at once, threads within their poll); by
             // its return every handler is dropped.

@@ -2,7 +2,7 @@
 //! [`Verifier`] with the clock's receive time, and reports what happened.
 
 use crate::clock::Clock;
-use crate::header::MAX_DATAGRAM;
+use crate::header::{Header, MAX_DATAGRAM};
 use crate::receive::{Accepted, SenderStats, Verifier};
 use crate::reject::{Reject, RejectCounts};
 use std::net::SocketAddr;
@@ -22,6 +22,9 @@ pub enum Event {
     Rejected {
         /// Source address.
         from: SocketAddr,
+        /// The authentic member it is charged to, for a reason found after the MAC and roster
+        /// checks ([`RejectReason::charged_to_sender`](crate::RejectReason::charged_to_sender)).
+        sender: Option<u16>,
         /// Why.
         reject: Reject,
     },
@@ -41,7 +44,15 @@ pub(crate) fn verify_datagram(
 ) -> Event {
     match verifier.verify(now_ns, datagram) {
         Ok(accepted) => Event::Accepted { from, accepted },
-        Err(reject) => Event::Rejected { from, reject },
+        Err(reject) => Event::Rejected {
+            from,
+            sender: reject
+                .reason()
+                .charged_to_sender()
+                .then(|| Header::parse(datagram).ok().map(|h| h.envelope.sender))
+                .flatten(),
+            reject,
+        },
     }
 }
 

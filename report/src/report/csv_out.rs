@@ -13,7 +13,8 @@ use crate::record::{RobotSample, RunRecord};
 pub(crate) const ROBOT_HEADER: &str = "t_s,x_m,y_m,theta_rad,est_x_m,est_y_m,est_theta_rad,\
 q_ref_x_m,q_ref_y_m,p_x_m,p_y_m,arm_x_m,arm_y_m,arm_theta_rad,fx_n,fy_n,mz_nm,\
 fx_des_n,fy_des_n,mz_des_nm,cmd_vx_mps,cmd_vy_mps,cmd_omega_radps,\
-ideal_vx_mps,ideal_vy_mps,ideal_omega_radps,leader";
+ideal_vx_mps,ideal_vy_mps,ideal_omega_radps,leader,arm_est_x_m,arm_est_y_m,arm_est_theta_rad,\
+mode";
 
 /// Writes one robot's series.
 pub(crate) fn robot(w: &mut impl Write, samples: &[RobotSample]) -> io::Result<()> {
@@ -35,7 +36,11 @@ pub(crate) fn robot(w: &mut impl Write, samples: &[RobotSample]) -> io::Result<(
                 write!(w, ",{v}")?;
             }
         }
-        writeln!(w, ",{}", s.leader)?;
+        write!(w, ",{}", s.leader)?;
+        for v in &s.arm_est {
+            write!(w, ",{v}")?;
+        }
+        writeln!(w, ",{}", s.mode)?;
     }
     Ok(())
 }
@@ -96,6 +101,7 @@ mod tests {
         let s = RobotSample {
             t: 0.25,
             leader: 1,
+            mode: 2,
             ..Default::default()
         };
         let mut out = Vec::new();
@@ -104,10 +110,11 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 3);
         let n = lines[0].split(',').count();
-        assert_eq!(n, 27);
+        assert_eq!(n, 31);
         assert!(lines[1..].iter().all(|l| l.split(',').count() == n));
         assert!(lines[1].starts_with("0.25,"));
-        assert!(lines[1].ends_with(",1"));
+        // ..., leader, the arm estimate (3), mode.
+        assert!(lines[1].ends_with(",1,0,0,0,2"), "{}", lines[1]);
     }
 
     #[test]

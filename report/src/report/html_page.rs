@@ -139,6 +139,7 @@ pub(crate) fn render(rec: &RunRecord) -> Result<String, ReportError> {
     );
 
     out.push_str("<section id=\"events\">\n<h2>Events</h2>\n");
+    stops(&mut out, rec);
     events(&mut out, rec);
     out.push_str("</section>\n</body>\n</html>\n");
     Ok(out)
@@ -272,7 +273,8 @@ fn cells3(out: &mut String, v: Option<[Stat; 3]>, scale: [f64; 3], decimals: usi
     }
 }
 
-/// Per-robot metrics: arm deviation, force error, tracking error, oldest plan.
+/// Per-robot metrics: arm deviation, force error, tracking error (against ground truth) and the
+/// estimate's error, oldest plan.
 fn robot_metrics(out: &mut String, s: &Summary) {
     if s.robots.is_empty() {
         return;
@@ -281,8 +283,10 @@ fn robot_metrics(out: &mut String, s: &Summary) {
         "<table>\n<tr><th rowspan=\"2\">robot</th>\
          <th colspan=\"2\">arm deviation from home x_a / y_a / theta_a [mm / mm / deg]</th>\
          <th colspan=\"2\">internal-force error Fx / Fy / Mz [N / N / N m]</th>\
-         <th colspan=\"2\">tracking error [mm]</th><th rowspan=\"2\">oldest plan [s]</th></tr>\n\
-         <tr><th>max</th><th>RMS</th><th>max</th><th>RMS</th><th>max</th><th>RMS</th></tr>\n",
+         <th colspan=\"2\">tracking error, true [mm]</th>\
+         <th colspan=\"2\">estimate error [mm]</th><th rowspan=\"2\">oldest plan [s]</th></tr>\n\
+         <tr><th>max</th><th>RMS</th><th>max</th><th>RMS</th><th>max</th><th>RMS</th>\
+         <th>max</th><th>RMS</th></tr>\n",
     );
     let deg = 180.0 / std::f64::consts::PI;
     for r in &s.robots {
@@ -291,13 +295,27 @@ fn robot_metrics(out: &mut String, s: &Summary) {
         cells3(out, r.force_err, [1.0, 1.0, 1.0], 2);
         let _ = writeln!(
             out,
-            "<td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td></tr>",
+            "<td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td>\
+             <td class=\"n\">{}</td><td class=\"n\">{}</td></tr>",
             num(r.tracking_err.max * 1000.0, 1),
             num(r.tracking_err.rms * 1000.0, 1),
+            num(r.estimate_err.max * 1000.0, 1),
+            num(r.estimate_err.rms * 1000.0, 1),
             num(r.oldest_plan_s, 3)
         );
     }
     out.push_str("</table>\n");
+}
+
+/// A link's sender: a robot, or for id 0 every source whose datagrams the receiver could not
+/// charge to a member (bad MAC, another team, garbage, an unknown sender; `palanquin run`'s
+/// `run.json` and the "rejects" events give them by reason).
+fn link_source(rec: &RunRecord, from: u16) -> String {
+    if from == 0 {
+        "any (unauthenticated)".into()
+    } else {
+        robot_name(&rec.robots, from)
+    }
 }
 
 /// Per-link datagram counts.
@@ -320,12 +338,54 @@ fn links(out: &mut String, rec: &RunRecord) {
             out,
             "<tr><td>{} &rarr; {}</td><td class=\"n\">{}</td><td class=\"n\">{}</td>\
              <td class=\"n\">{pct}</td><td class=\"n\">{}</td><td class=\"n\">{}</td></tr>",
-            html(&robot_name(&rec.robots, l.from)),
+            html(&link_source(rec, l.from)),
             html(&robot_name(&rec.robots, l.to)),
             l.sent,
             l.lost,
             l.accepted,
             l.rejected
+        );
+    }
+    out.push_str("</table>\n");
+}
+
+/// The stops table: each stop's cause, how together and how long, and what the formation and
+/// the arms went through during it.
+fn stops(out: &mut String, rec: &RunRecord) {
+    let stops = &rec.summary.stops;
+    if stops.is_empty() {
+        return;
+    }
+    out.push_str(
+        "<h3>Stops</h3>\n<table>\n<tr><th>t [s]</th><th>first</th><th>cause</th>\
+         <th>spread [ms]</th><th>to rest [s]</th><th>formation error max [mm]</th>\
+         <th>arm deviation max (x_a / y_a mm, theta_a deg)</th></tr>\n",
+    );
+    for s in stops {
+        let arms: Vec<String> = s
+            .arm_dev_max
+            .iter()
+            .map(|(id, d)| {
+                format!(
+                    "{}: {} / {} / {}",
+                    robot_name(&rec.robots, *id),
+                    num(d[0] * 1e3, 1),
+                    num(d[1] * 1e3, 1),
+                    num(d[2].to_degrees(), 2)
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            out,
+            "<tr><td class=\"n\">{}</td><td>{}</td><td>{}</td><td class=\"n\">{}</td>\
+             <td class=\"n\">{}</td><td class=\"n\">{}</td><td>{}</td></tr>",
+            num(s.t, 3),
+            html(&robot_name(&rec.robots, s.robot)),
+            html(&s.cause),
+            num(s.spread_s * 1e3, 0),
+            s.duration_s.map_or("still moving".into(), |d| num(d, 2)),
+            num(s.formation_err_max_m * 1e3, 1),
+            html(&arms.join("; "))
         );
     }
     out.push_str("</table>\n");

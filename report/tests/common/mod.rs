@@ -7,7 +7,7 @@
 
 use palanquin_report::record::{
     Event, LinkStats, ObjectSample, ObstacleShape, RobotInfo, RobotMetrics, RobotSample, RunRecord,
-    Stat, Summary, TimingRow,
+    Stat, StopMetrics, Summary, TimingRow,
 };
 
 /// Distance between the two platforms along the path, m (the paper's r12).
@@ -74,6 +74,8 @@ pub fn record(n: usize) -> RunRecord {
             cmd: [ideal_a[0], 0.01 * wobble, ideal_a[2]],
             ideal: ideal_a,
             leader: u8::from(t < 8.0),
+            arm_est: [0.0; 3],
+            mode: 1,
         });
         let (sb, cb) = pb[2].sin_cos();
         // The arm's home point in the world, in front of and to the right of the platform.
@@ -102,6 +104,8 @@ pub fn record(n: usize) -> RunRecord {
             cmd: [ideal_b[0] + 0.02 * wobble, 0.0, ideal_b[2] - 0.01 * wobble],
             ideal: ideal_b,
             leader: u8::from(t >= 8.0),
+            arm_est: [arm[0] + 0.0005, arm[1], arm[2]],
+            mode: 1,
         });
         object.push(ObjectSample {
             t,
@@ -171,6 +175,7 @@ pub fn record(n: usize) -> RunRecord {
                 arm_dev: None,
                 force_err: None,
                 tracking_err: st(0.001, 0.0007),
+                estimate_err: st(0.0021, 0.0011),
                 oldest_plan_s: 0.0,
             },
             RobotMetrics {
@@ -179,9 +184,19 @@ pub fn record(n: usize) -> RunRecord {
                 arm_dev: Some([st(0.004, 0.0028), st(0.003, 0.0021), st(0.02, 0.014)]),
                 force_err: Some([st(1.4, 0.99), st(1.575, 1.11), st(1.8, 1.27)]),
                 tracking_err: st(0.005, 0.0035),
+                estimate_err: st(0.0042, 0.0019),
                 oldest_plan_s: 0.06,
             },
         ],
+        stops: vec![StopMetrics {
+            t: duration - 2.0,
+            robot: 1,
+            cause: "TaskComplete (member 0)".into(),
+            spread_s: 0.02,
+            duration_s: Some(1.9),
+            formation_err_max_m: 0.0043,
+            arm_dev_max: vec![(2, [0.0031, 0.0022, 0.011])],
+        }],
         links: vec![
             LinkStats {
                 from: 1,

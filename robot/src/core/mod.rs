@@ -440,6 +440,19 @@ impl RobotCore {
         self.conflicts
     }
 
+    /// The operator's Stop (a SIGTERM to robotd): while the task runs, the team stops as for
+    /// any other cause, along its path, and this robot says so; otherwise nothing.
+    pub fn operator_stop(&mut self, now: u64) {
+        if self.in_task && self.started && self.stop.is_none() {
+            self.raise_stop(now, m::StopReason::Operator, self.cfg.id);
+        }
+    }
+
+    /// The newest arm state the core used (the arm-fw's estimate of its arm), if any.
+    pub fn arm_state(&self) -> Option<m::ArmState> {
+        self.last_arm
+    }
+
     /// The oldest plan this robot had to use, ns.
     pub fn max_plan_age_ns(&self) -> u64 {
         self.max_plan_age_ns

@@ -18,6 +18,12 @@
 //! Clocks: `--clock-offset-s` and `--clock-drift-ppm` shift this daemon's clock as a machine
 //! booted at another time with a drifting oscillator would (for tests of the offset estimates).
 //!
+//! Start: while the task's other members, the plant or the arm-fw are silent, stderr says who
+//! and what the sockets refused every few seconds ("bus: no valid datagram from member 1
+//! (127.0.0.1:7201) yet; 999 datagrams from 127.0.0.1:7201 failed the MAC: wrong team key?");
+//! `--start-deadline-s` ends the wait (exit 1). `--floors` keeps the newest incarnation of
+//! each sender across restarts, so a replay of an earlier run is refused after a reboot.
+//!
 //! Exit (after `exit_after_stop_s` at rest): when this robot's last task completed (exit 0),
 //! or when the team stopped for another reason (1); 2 on a configuration or start-up error;
 //! SIGINT/SIGTERM stop it (exit 1 unless its last task completed).
@@ -107,9 +113,23 @@ struct Args {
     /// of the IO runtime; `palanquin bench` compares them).
     #[arg(long, value_name = "SHAPE", default_value_t = Receivers::Threads)]
     io: Receivers,
-    /// Write a JSON summary (outcome, notes, counters, loop timing) here on exit.
+    /// Write a JSON summary (outcome, notes, counters, rejections per socket by reason and
+    /// source, loop timing) here on exit.
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
+    /// Give up (exit 1, stop_reason `StartDeadline`, the reason in the summary's
+    /// `start_failure`) if the task's other members, the plant and the arm-fw have not all been
+    /// heard validly within this many seconds. Default: wait as long as it takes. Either way,
+    /// who is silent and what the sockets refused (e.g. a wrong team key) is said on stderr
+    /// every few seconds while waiting.
+    #[arg(long, value_name = "S")]
+    start_deadline_s: Option<f64>,
+    /// Incarnation floors file (created if missing): the newest incarnation accepted from each
+    /// sender, kept across restarts of this daemon, so that a replayed capture of an earlier run
+    /// is refused (old_incarnation) after a reboot. Its price: after a restart of this daemon
+    /// alone, a peer that kept running is refused until it restarts too.
+    #[arg(long, value_name = "FILE")]
+    floors: Option<PathBuf>,
 }
 
 fn main() {
@@ -137,6 +157,8 @@ fn run() -> anyhow::Result<bool> {
         }
     }
     link::check_duration(args.duration).map_err(anyhow::Error::msg)?;
+    link::check_duration(args.start_deadline_s)
+        .map_err(|e| anyhow::anyhow!("{}", e.replace("--duration", "--start-deadline-s")))?;
     let key = link::team_key(&args.config, &cfg.key_file, args.key.as_deref())
         .map_err(anyhow::Error::msg)?;
     let (bus, _) = link::bind("bus", cfg.bus.bind)?;
@@ -144,6 +166,11 @@ fn run() -> anyhow::Result<bool> {
     let opts = Options {
         clock: RobotClock::new(args.clock_offset_s, args.clock_drift_ppm * 1e-6),
         rt: args.rt.map_or(RtRequest::default(), RtRequest::fifo),
+        start_deadline: args
+            .start_deadline_s
+            .map(std::time::Duration::from_secs_f64),
+        floors: args.floors.clone(),
+        ..Options::default()
     };
     let shutdown = Arc::new(AtomicBool::new(false));
     let io = daemon::io_runtime(&opts, args.io)?;
