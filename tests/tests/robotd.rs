@@ -6,67 +6,19 @@
 //! arm-fw). Timeouts are wide (1.5 s) so a loaded machine cannot make the test flaky; it
 //! takes about 12 s of wall time.
 
+mod fixtures;
+
+use fixtures::{KEY, Plant, Platform, addr, bind, place, robotd_config, spawn};
 use palanquin_follower::PlatformKind;
-use palanquin_formation::member::Offset;
-use palanquin_formation::pose::{Pose2, rotate};
-use palanquin_leader::route::FootCircle;
-use palanquin_proto::message::{self as m};
-use palanquin_proto::receive::{Verifier, VerifierConfig};
-use palanquin_proto::{Sealer, TeamKey};
-use palanquin_robot::config::{BusConfig, MissionFile, PLANT_ID, Peer, PlantLink, RobotdConfig};
-use palanquin_robot::daemon::{self, Options, Sockets};
-use palanquin_robot::{MemberTask, Mission, RobotConfig};
+use palanquin_formation::pose::Pose2;
+use palanquin_proto::TeamKey;
+use palanquin_robot::Mission;
+use palanquin_robot::config::{Peer, RobotdConfig};
+use palanquin_robot::daemon::Options;
 use std::net::{SocketAddr, UdpSocket};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-
-/// The robot tests' fixtures (member configurations), shared with robot/tests.
-#[path = "../../robot/tests/common/mod.rs"]
-mod common;
-
-use common::MS;
-const KEY: [u8; 32] = [0x5a; 32];
-
-/// The in-memory tests' member, as real processes need it: wide timeouts, stiff arms (no
-/// look-ahead), one footprint circle round the whole formation.
-fn robot_config(id: u16, platform: PlatformKind) -> RobotConfig {
-    let mut c = common::robot_config(id, platform);
-    c.follower.look_ahead.enabled = false;
-    c.follower.stale_after_ns = 500 * MS;
-    c.planner.limits.members.truncate(1);
-    c.planner.footprint = vec![FootCircle {
-        center: [0.65, 0.0],
-        radius: 0.9,
-    }];
-    c.peer_timeout_ns = 1_500 * MS;
-    c
-}
-
-fn place(id: u16) -> MemberTask {
-    let (platform, offset) = match id {
-        1 => (m::PlatformKind::Omni, [1.3, 0.0]),
-        2 => (m::PlatformKind::Diff, [0.0, 0.0]),
-        _ => (m::PlatformKind::Omni, [0.65, 0.7]),
-    };
-    MemberTask {
-        id,
-        platform,
-        arm: m::ArmKind::Fork,
-        offset: Offset {
-            x: offset[0],
-            y: offset[1],
-            psi: 0.0,
-        },
-        arm_setpoint: m::ArmSetpoint {
-            mode: m::ArmMode::Passive,
-            x0: m::ArmPose::default(),
-            stiffness: m::Stiffness::default(),
-            preload: m::Wrench::default(),
-            force: m::Wrench::default(),
-        },
-    }
-}
 
 /// Task 1 carries 1 m from x = 0 with robots 1 and 2; task 2 the next metre with 1, 2, 3.
 fn tasks() -> Vec<Mission> {
@@ -93,67 +45,6 @@ fn free_addr() -> SocketAddr {
         .expect("a free loopback port")
 }
 
-/// One robot's platform in the stand-in plant.
-struct Platform {
-    id: u16,
-    socket: UdpSocket,
-    robotd_hw: SocketAddr,
-    verifier: Verifier,
-    sealer: Sealer,
-    pose: Pose2,
-    cmd: m::Twist2,
-    cmd_at: Option<Instant>,
-    cmd_timeout: Duration,
-}
-
-/// Ideal platforms at 100 Hz: integrate the newest DriveCmd (zero once it is older than its
-/// watchdog), send Odometry (pose and body twist) to the robot's hardware socket.
-fn run_plant(mut platforms: Vec<Platform>, stop: Arc<AtomicBool>, poses: Arc<Mutex<Vec<Pose2>>>) {
-    let t0 = Instant::now();
-    let mut next = t0;
-    let mut buf = [0u8; 1024];
-    while !stop.load(Ordering::Relaxed) {
-        next += Duration::from_millis(10);
-        let now_ns = t0.elapsed().as_nanos() as u64 + 1_000_000_000;
-        for p in &mut platforms {
-            while let Ok(n) = p.socket.recv(&mut buf) {
-                if let Ok(a) = p.verifier.verify(now_ns, &buf[..n])
-                    && let m::Message::DriveCmd(d) = a.message
-                {
-                    p.cmd = d.twist;
-                    p.cmd_at = Some(Instant::now());
-                    p.cmd_timeout = Duration::from_nanos(d.timeout_ns as u64);
-                }
-            }
-            let fresh = p.cmd_at.is_some_and(|t| t.elapsed() <= p.cmd_timeout);
-            let tw = if fresh { p.cmd } else { m::Twist2::default() };
-            let d = rotate([tw.vx as f64, tw.vy as f64], p.pose.theta);
-            p.pose = Pose2::new(
-                p.pose.x + d[0] * 0.01,
-                p.pose.y + d[1] * 0.01,
-                p.pose.theta + tw.omega as f64 * 0.01,
-            );
-            let odo = m::Odometry {
-                pose: m::Pose2 {
-                    x: p.pose.x as f32,
-                    y: p.pose.y as f32,
-                    theta: p.pose.theta as f32,
-                },
-                twist: tw,
-                ticks: [0; 4],
-            };
-            let mut out = [0u8; 576];
-            if let Ok(n) = p.sealer.seal(now_ns, p.id, &odo.into(), &mut out) {
-                let _ = p.socket.send_to(&out[..n], p.robotd_hw);
-            }
-        }
-        *poses.lock().unwrap() = platforms.iter().map(|p| p.pose).collect();
-        if let Some(d) = next.checked_duration_since(Instant::now()) {
-            std::thread::sleep(d);
-        }
-    }
-}
-
 const IDS: [u16; 3] = [1, 2, 3];
 
 /// The three daemons' files for bus sockets `bus`, hardware sockets `hw` and the stand-in
@@ -162,7 +53,6 @@ fn team(
     bus: &[SocketAddr],
     hw: &[SocketAddr],
     plant: Vec<UdpSocket>,
-    key: &TeamKey,
 ) -> (Vec<RobotdConfig>, Vec<Platform>) {
     let kinds = [PlatformKind::Omni, PlatformKind::Diff, PlatformKind::Omni];
     let starts = [
@@ -173,57 +63,22 @@ fn team(
     let mut cfgs = Vec::new();
     let mut platforms = Vec::new();
     for ((i, &id), socket) in IDS.iter().enumerate().zip(plant) {
-        socket.set_nonblocking(true).unwrap();
-        let cfg = RobotdConfig {
-            id,
-            team: 1,
-            key_file: "team.key".into(),
-            control_rate_hz: 100.0,
-            bus: BusConfig {
-                bind: bus[i],
-                peers: IDS
-                    .iter()
-                    .zip(bus)
-                    .filter(|(p, _)| **p != id)
-                    .map(|(&p, &addr)| Peer { id: p, addr })
-                    .collect(),
-                rate_hz: 50.0,
-            },
-            plant: PlantLink {
-                bind: hw[i],
-                locomotion: socket.local_addr().unwrap(),
-                drive_timeout_ns: 250_000_000,
-                odometry_timeout_ns: 500_000_000,
-            },
-            arm_fw: None,
-            detects_obstacles: false,
-            exit_after_stop_s: 0.5,
-            telemetry: None,
-            telemetry_rate_hz: 50.0,
-            robot: (&robot_config(id, kinds[i])).into(),
-            mission: MissionFile::from_tasks(&tasks()).unwrap(),
-        };
-        assert_eq!(cfg.validate(), Ok(()));
+        let peers = IDS
+            .iter()
+            .zip(bus)
+            .filter(|(p, _)| **p != id)
+            .map(|(&p, &addr)| Peer { id: p, addr })
+            .collect();
+        let (bus, plant) = (bus[i], addr(&socket));
+        let cfg = robotd_config(id, kinds[i], bus, peers, hw[i], plant, &tasks());
         cfgs.push(cfg);
-        platforms.push(Platform {
-            id,
-            socket,
-            robotd_hw: hw[i],
-            verifier: Verifier::new(key.clone(), &VerifierConfig::new(1, PLANT_ID, &[id])).unwrap(),
-            sealer: Sealer::new(key.clone(), 1, PLANT_ID, 1),
-            pose: starts[i],
-            cmd: m::Twist2::default(),
-            cmd_at: None,
-            cmd_timeout: Duration::ZERO,
-        });
+        platforms.push(Platform::new(id, socket, hw[i], starts[i], 1));
     }
     (cfgs, platforms)
 }
 
 fn plant_sockets() -> Vec<UdpSocket> {
-    IDS.iter()
-        .map(|_| UdpSocket::bind("127.0.0.1:0").unwrap())
-        .collect()
+    IDS.iter().map(|_| bind()).collect()
 }
 
 /// Both tasks completed by every robot, robot 3 joined for the second, and the platforms
@@ -260,51 +115,19 @@ fn assert_two_tasks_and_a_join(summaries: &[serde_json::Value], poses: &[Pose2])
     );
 }
 
-/// Starts the stand-in plant on its own thread.
-fn start_plant(
-    platforms: Vec<Platform>,
-) -> (
-    Arc<AtomicBool>,
-    Arc<Mutex<Vec<Pose2>>>,
-    std::thread::JoinHandle<()>,
-) {
-    let stop = Arc::new(AtomicBool::new(false));
-    let poses = Arc::new(Mutex::new(Vec::new()));
-    let plant = {
-        let (stop, poses) = (stop.clone(), poses.clone());
-        std::thread::spawn(move || run_plant(platforms, stop, poses))
-    };
-    (stop, poses, plant)
-}
-
 #[test]
 fn three_robotd_in_one_process_run_two_tasks_over_loopback() {
     // The daemons' library body on sockets bound here (no files, no processes, no port race).
-    let key = TeamKey::from_bytes(KEY);
-    let bind = || UdpSocket::bind("127.0.0.1:0").unwrap();
     let bus: Vec<UdpSocket> = IDS.iter().map(|_| bind()).collect();
     let hw: Vec<UdpSocket> = IDS.iter().map(|_| bind()).collect();
-    let addr = |v: &[UdpSocket]| -> Vec<SocketAddr> {
-        v.iter().map(|s| s.local_addr().unwrap()).collect()
-    };
-    let (cfgs, platforms) = team(&addr(&bus), &addr(&hw), plant_sockets(), &key);
-    let (stop, poses, plant) = start_plant(platforms);
+    let addrs = |v: &[UdpSocket]| -> Vec<SocketAddr> { v.iter().map(addr).collect() };
+    let (cfgs, platforms) = team(&addrs(&bus), &addrs(&hw), plant_sockets());
+    let plant = Plant::start(platforms);
     let shutdown = Arc::new(AtomicBool::new(false));
     let daemons: Vec<_> = cfgs
         .into_iter()
         .zip(bus.into_iter().zip(hw))
-        .map(|(cfg, (bus, hardware))| {
-            let (key, shutdown) = (key.clone(), shutdown.clone());
-            std::thread::spawn(move || {
-                daemon::run(
-                    &cfg,
-                    key,
-                    Sockets { bus, hardware },
-                    Options::default(),
-                    &shutdown,
-                )
-            })
-        })
+        .map(|(cfg, (bus, hw))| spawn(cfg, bus, hw, Options::default(), shutdown.clone()))
         .collect();
     // Each daemon ends by itself (exit at rest); the shutdown flag is the backstop.
     let deadline = Instant::now() + Duration::from_secs(90);
@@ -317,43 +140,20 @@ fn three_robotd_in_one_process_run_two_tasks_over_loopback() {
         .into_iter()
         .map(|d| serde_json::to_value(d.join().unwrap().expect("robotd runs")).unwrap())
         .collect();
-    stop.store(true, Ordering::Relaxed);
-    plant.join().unwrap();
+    let poses = plant.stop();
     assert!(!timed_out, "every daemon exited at rest: {summaries:#?}");
-    assert_two_tasks_and_a_join(&summaries, &poses.lock().unwrap());
+    assert_two_tasks_and_a_join(&summaries, &poses);
 }
 
 #[test]
 fn a_shutdown_ends_a_robotd_that_has_no_team() {
     // Robot 2 alone: its peers never answer; the shutdown flag ends it within a poll.
-    let key = TeamKey::from_bytes(KEY);
-    let bind = || UdpSocket::bind("127.0.0.1:0").unwrap();
     let (bus, hardware) = (bind(), bind());
-    let peers = [
-        bind().local_addr().unwrap(),
-        bus.local_addr().unwrap(),
-        bind().local_addr().unwrap(),
-    ];
-    let (cfgs, _) = team(
-        &peers,
-        &[hardware.local_addr().unwrap(); 3],
-        plant_sockets(),
-        &key,
-    );
+    let peers = [addr(&bind()), addr(&bus), addr(&bind())];
+    let (cfgs, _) = team(&peers, &[addr(&hardware); 3], plant_sockets());
     let cfg = cfgs[1].clone();
     let shutdown = Arc::new(AtomicBool::new(false));
-    let d = {
-        let shutdown = shutdown.clone();
-        std::thread::spawn(move || {
-            daemon::run(
-                &cfg,
-                key,
-                Sockets { bus, hardware },
-                Options::default(),
-                &shutdown,
-            )
-        })
-    };
+    let d = spawn(cfg, bus, hardware, Options::default(), shutdown.clone());
     std::thread::sleep(Duration::from_millis(300));
     assert!(!d.is_finished(), "it waits for its team");
     let asked = Instant::now();
@@ -377,10 +177,9 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
     let run_dir = palanquin_tests::RunDir::new("roster-daemons");
     let dir = run_dir.path();
     TeamKey::write_new(dir.join("team.key"), &KEY).unwrap();
-    let key = TeamKey::from_bytes(KEY);
     let bus: Vec<SocketAddr> = IDS.iter().map(|_| free_addr()).collect();
     let hw: Vec<SocketAddr> = IDS.iter().map(|_| free_addr()).collect();
-    let (cfgs, platforms) = team(&bus, &hw, plant_sockets(), &key);
+    let (cfgs, platforms) = team(&bus, &hw, plant_sockets());
     let mut children = Vec::new();
     let rt_leader = palanquin_rt::sys::may_use_fifo();
     for cfg in &cfgs {
@@ -422,7 +221,7 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
             "the leader runs without --rt (run as root to test it)",
         );
     }
-    let (stop, poses, plant) = start_plant(platforms);
+    let plant = Plant::start(platforms);
     let deadline = Instant::now() + Duration::from_secs(90);
     let mut codes = vec![None; children.len()];
     while codes.iter().any(Option::is_none) && Instant::now() < deadline {
@@ -441,9 +240,7 @@ fn robotd_runs_two_tasks_and_a_standby_robot_joins_the_second() {
             let _ = c.wait();
         }
     }
-    stop.store(true, Ordering::Relaxed);
-    plant.join().unwrap();
-    let poses = poses.lock().unwrap().clone();
+    let poses = plant.stop();
     let summaries: Vec<serde_json::Value> = IDS
         .iter()
         .map(|id| {

@@ -10,66 +10,21 @@
 //!   is refused and counted (`old_incarnation`) when robotd keeps its incarnation floors, and
 //!   accepted without them (the hole this closes).
 
+mod fixtures;
+
+use fixtures::{KEY, Plant, Platform, TEAM, addr, bind, place, robotd_config, spawn};
 use palanquin_follower::PlatformKind;
-use palanquin_formation::member::Offset;
-use palanquin_formation::pose::{Pose2, rotate};
-use palanquin_leader::route::FootCircle;
+use palanquin_formation::pose::Pose2;
 use palanquin_proto::message::{self as m};
-use palanquin_proto::receive::{Verifier, VerifierConfig};
 use palanquin_proto::{MAX_DATAGRAM, Sealer, TeamKey};
-use palanquin_robot::config::{BusConfig, MissionFile, PLANT_ID, Peer, PlantLink, RobotdConfig};
-use palanquin_robot::daemon::{self, Options, Sockets};
+use palanquin_robot::Mission;
+use palanquin_robot::config::{Peer, RobotdConfig};
+use palanquin_robot::daemon::Options;
 use palanquin_robot::summary::Summary;
-use palanquin_robot::{MemberTask, Mission, RobotConfig};
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
-
-#[path = "../../robot/tests/common/mod.rs"]
-mod common;
-
-use common::MS;
-const KEY: [u8; 32] = [0x5a; 32];
-const TEAM: u16 = 1;
-
-fn robot_config(id: u16, platform: PlatformKind) -> RobotConfig {
-    let mut c = common::robot_config(id, platform);
-    c.follower.look_ahead.enabled = false;
-    c.follower.stale_after_ns = 500 * MS;
-    c.planner.limits.members.truncate(1);
-    c.planner.footprint = vec![FootCircle {
-        center: [0.65, 0.0],
-        radius: 0.9,
-    }];
-    c.peer_timeout_ns = 1_500 * MS;
-    c
-}
-
-fn place(id: u16) -> MemberTask {
-    let (platform, x) = match id {
-        1 => (m::PlatformKind::Omni, 1.3),
-        _ => (m::PlatformKind::Diff, 0.0),
-    };
-    MemberTask {
-        id,
-        platform,
-        arm: m::ArmKind::Fork,
-        offset: Offset {
-            x,
-            y: 0.0,
-            psi: 0.0,
-        },
-        arm_setpoint: m::ArmSetpoint {
-            mode: m::ArmMode::Passive,
-            x0: m::ArmPose::default(),
-            stiffness: m::Stiffness::default(),
-            preload: m::Wrench::default(),
-            force: m::Wrench::default(),
-        },
-    }
-}
 
 /// Robots 1 (leader) and 2 carry 5 m along x.
 fn mission() -> Mission {
@@ -81,14 +36,6 @@ fn mission() -> Mission {
         waypoints: vec![[5.0, 0.0]],
         known_obstacles: Vec::new(),
     }
-}
-
-fn bind() -> UdpSocket {
-    UdpSocket::bind("127.0.0.1:0").unwrap()
-}
-
-fn addr(s: &UdpSocket) -> SocketAddr {
-    s.local_addr().unwrap()
 }
 
 /// Robot `id`'s file: its bus peer (the other robot) at `peer`, its DriveCmds to `plant`.
@@ -104,166 +51,11 @@ fn config(
     } else {
         PlatformKind::Diff
     };
-    let cfg = RobotdConfig {
-        id,
-        team: TEAM,
-        key_file: "team.key".into(),
-        control_rate_hz: 100.0,
-        bus: BusConfig {
-            bind: bus,
-            peers: vec![Peer {
-                id: 3 - id,
-                addr: peer,
-            }],
-            rate_hz: 50.0,
-        },
-        plant: PlantLink {
-            bind: hw,
-            locomotion: plant,
-            drive_timeout_ns: 250_000_000,
-            odometry_timeout_ns: 500_000_000,
-        },
-        arm_fw: None,
-        detects_obstacles: false,
-        exit_after_stop_s: 0.5,
-        telemetry: None,
-        telemetry_rate_hz: 50.0,
-        robot: (&robot_config(id, kind)).into(),
-        mission: MissionFile::from_tasks(&[mission()]).unwrap(),
-    };
-    assert_eq!(cfg.validate(), Ok(()));
-    cfg
-}
-
-/// One ideal platform of the stand-in plant.
-struct Platform {
-    id: u16,
-    socket: UdpSocket,
-    robotd_hw: SocketAddr,
-    verifier: Verifier,
-    sealer: Sealer,
-    pose: Pose2,
-    cmd: m::Twist2,
-    cmd_at: Option<Instant>,
-    cmd_timeout: Duration,
-}
-
-impl Platform {
-    /// Platform of robot `id` whose robotd listens at `robotd_hw`; sealed in `incarnation`
-    /// (a plant's boot).
-    fn new(
-        id: u16,
-        socket: UdpSocket,
-        robotd_hw: SocketAddr,
-        start: Pose2,
-        incarnation: u32,
-    ) -> Self {
-        socket.set_nonblocking(true).unwrap();
-        let key = TeamKey::from_bytes(KEY);
-        Platform {
-            id,
-            socket,
-            robotd_hw,
-            verifier: Verifier::new(key.clone(), &VerifierConfig::new(TEAM, PLANT_ID, &[id]))
-                .unwrap(),
-            sealer: Sealer::new(key, TEAM, PLANT_ID, incarnation),
-            pose: start,
-            cmd: m::Twist2::default(),
-            cmd_at: None,
-            cmd_timeout: Duration::ZERO,
-        }
-    }
-}
-
-/// The stand-in plant at 100 Hz on its own thread; the poses are readable while it runs.
-struct Plant {
-    stop: Arc<AtomicBool>,
-    poses: Arc<Mutex<Vec<Pose2>>>,
-    thread: JoinHandle<()>,
-}
-
-impl Plant {
-    fn start(mut platforms: Vec<Platform>) -> Plant {
-        let stop = Arc::new(AtomicBool::new(false));
-        let poses = Arc::new(Mutex::new(platforms.iter().map(|p| p.pose).collect()));
-        let (s, ps) = (stop.clone(), poses.clone());
-        let thread = std::thread::spawn(move || {
-            let t0 = Instant::now();
-            let mut buf = [0u8; 1024];
-            while !s.load(Ordering::Relaxed) {
-                let now_ns = t0.elapsed().as_nanos() as u64 + 1_000_000_000;
-                for p in &mut platforms {
-                    while let Ok(n) = p.socket.recv(&mut buf) {
-                        if let Ok(a) = p.verifier.verify(now_ns, &buf[..n])
-                            && let m::Message::DriveCmd(d) = a.message
-                        {
-                            p.cmd = d.twist;
-                            p.cmd_at = Some(Instant::now());
-                            p.cmd_timeout = Duration::from_nanos(d.timeout_ns as u64);
-                        }
-                    }
-                    let fresh = p.cmd_at.is_some_and(|t| t.elapsed() <= p.cmd_timeout);
-                    let tw = if fresh { p.cmd } else { m::Twist2::default() };
-                    let d = rotate([tw.vx as f64, tw.vy as f64], p.pose.theta);
-                    p.pose = Pose2::new(
-                        p.pose.x + d[0] * 0.01,
-                        p.pose.y + d[1] * 0.01,
-                        p.pose.theta + tw.omega as f64 * 0.01,
-                    );
-                    let odo = m::Odometry {
-                        pose: m::Pose2 {
-                            x: p.pose.x as f32,
-                            y: p.pose.y as f32,
-                            theta: p.pose.theta as f32,
-                        },
-                        twist: tw,
-                        ticks: [0; 4],
-                    };
-                    let mut out = [0u8; MAX_DATAGRAM];
-                    if let Ok(n) = p.sealer.seal(now_ns, p.id, &odo.into(), &mut out) {
-                        let _ = p.socket.send_to(&out[..n], p.robotd_hw);
-                    }
-                }
-                *ps.lock().unwrap() = platforms.iter().map(|p| p.pose).collect();
-                std::thread::sleep(Duration::from_millis(10));
-            }
-        });
-        Plant {
-            stop,
-            poses,
-            thread,
-        }
-    }
-
-    fn poses(&self) -> Vec<Pose2> {
-        self.poses.lock().unwrap().clone()
-    }
-
-    fn stop(self) -> Vec<Pose2> {
-        self.stop.store(true, Ordering::Relaxed);
-        self.thread.join().unwrap();
-        self.poses.lock().unwrap().clone()
-    }
-}
-
-/// robotd `cfg` on its own thread.
-fn spawn(
-    cfg: RobotdConfig,
-    bus: UdpSocket,
-    hardware: UdpSocket,
-    opts: Options,
-    shutdown: Arc<AtomicBool>,
-) -> JoinHandle<Result<Summary, String>> {
-    std::thread::spawn(move || {
-        daemon::run(
-            &cfg,
-            TeamKey::from_bytes(KEY),
-            Sockets { bus, hardware },
-            opts,
-            &shutdown,
-        )
-        .map_err(|e| format!("{e:#}"))
-    })
+    let peers = vec![Peer {
+        id: 3 - id,
+        addr: peer,
+    }];
+    robotd_config(id, kind, bus, peers, hw, plant, &[mission()])
 }
 
 /// Sends `datagrams` to `to` from `from`, a few at a time, so the receiver's socket buffer
@@ -317,11 +109,11 @@ fn a_spray_of_bad_datagrams_is_counted_by_reason_and_robotd_lives_on() {
     let mut outsider = Sealer::new(key.clone(), TEAM, 77, 1);
     let mut peer_sealer = Sealer::new(key.clone(), TEAM, 1, 1);
     let sprayer = bind();
-    let bad_mac = spray(
-        &sprayer,
-        bus_addr,
-        (0..3000).map(|t| sealed(&mut stranger, t, &leave)),
-    );
+    // `n` Leaves sealed by `sealer` at times 0..n, sprayed at `to`.
+    let spray_leaves = |sealer: &mut Sealer, n: u64, to: SocketAddr| {
+        spray(&sprayer, to, (0..n).map(|t| sealed(sealer, t, &leave)))
+    };
+    let bad_mac = spray_leaves(&mut stranger, 3000, bus_addr);
     let garbage = spray(
         &sprayer,
         bus_addr,
@@ -336,25 +128,13 @@ fn a_spray_of_bad_datagrams_is_counted_by_reason_and_robotd_lives_on() {
         bus_addr,
         (0..500).map(|_| vec![0u8; MAX_DATAGRAM + 1]),
     );
-    let wrong_team = spray(
-        &sprayer,
-        bus_addr,
-        (0..1000).map(|t| sealed(&mut other_team, t, &leave)),
-    );
-    let unknown = spray(
-        &sprayer,
-        bus_addr,
-        (0..1000).map(|t| sealed(&mut outsider, t, &leave)),
-    );
+    let wrong_team = spray_leaves(&mut other_team, 1000, bus_addr);
+    let unknown = spray_leaves(&mut outsider, 1000, bus_addr);
     // One authentic datagram of member 1, then 1000 copies of it.
     let now = palanquin_rt::monotonic_now_ns();
     let genuine = sealed(&mut peer_sealer, now, &leave);
     let copies = spray(&sprayer, bus_addr, std::iter::repeat_n(genuine, 1001)) - 1;
-    let hw_bad = spray(
-        &sprayer,
-        hw_addr,
-        (0..1000).map(|t| sealed(&mut stranger, t, &leave)),
-    );
+    let hw_bad = spray_leaves(&mut stranger, 1000, hw_addr);
     std::thread::sleep(Duration::from_millis(500));
     assert!(!d.is_finished(), "robotd lives through the spray");
     shutdown.store(true, Ordering::Relaxed);
