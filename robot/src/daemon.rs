@@ -38,7 +38,7 @@ use palanquin_proto::{
     Accepted, BROADCAST, BoundedList, Clock, Order, Sealer, TeamKey, Verifier, VerifierConfig,
 };
 use palanquin_rt::{
-    Control, Distribution, LatestReader, LoopConfig, RtRequest, TimingReport, latest, spawn_loop,
+    Control, Distribution, LatestReader, LoopConfig, RtRequest, latest, spawn_loop,
 };
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -437,11 +437,7 @@ pub fn run_on(
             break;
         }
     }
-    handle.stop();
-    let timing = handle
-        .join()
-        .ok()
-        .map(|s| TimingReport::from_stats(&s.stats));
+    let timing = handle.finish();
     io.stop();
     let mut s = std::mem::take(&mut *summary.lock().unwrap_or_else(|e| e.into_inner()));
     s.timing = timing;

@@ -175,6 +175,15 @@ impl LoopHandle {
             stats: lock(&self.shared).clone(),
         })
     }
+
+    /// Stops the loop, waits for it and reports its timing (`None` if its thread was lost):
+    /// how every daemon ends its loop.
+    pub fn finish(self) -> Option<crate::TimingReport> {
+        self.stop();
+        self.join()
+            .ok()
+            .map(|s| crate::TimingReport::from_stats(&s.stats))
+    }
 }
 
 impl Drop for LoopHandle {

@@ -169,11 +169,7 @@ pub fn run_on(
     while !shutdown.load(Ordering::Relaxed) && !handle.is_finished() {
         std::thread::sleep(POLL);
     }
-    handle.stop();
-    let timing = handle
-        .join()
-        .ok()
-        .map(|s| TimingReport::from_stats(&s.stats));
+    let timing = handle.finish();
     io.stop();
     let counters_now = *shared.lock().unwrap_or_else(|e| e.into_inner());
     Ok(Summary {
