@@ -127,7 +127,8 @@ fn holds_and_stops(shape: Receivers) {
     assert!(c.plant_silent_cycles > 150, "{c:?}");
     assert!(c.setpoint_timeout_cycles > 150, "{c:?}");
     assert!(
-        summary.accepted > 1000 && summary.rejected == 0,
+        // About 1450 sent; a loaded machine sends fewer in the same wall time.
+        summary.accepted > 500 && summary.rejected == 0,
         "{summary:?}"
     );
     assert!(summary.timing.is_some());

@@ -424,6 +424,14 @@ impl Recorder {
             {
                 failure_reason = Some(format!("team stopped: {reason} (member {member})"));
                 failure_time = events.iter().find(|e| e.kind == "stop").map(|e| e.t);
+            } else if let Some(death) = events
+                .iter()
+                .find(|e| e.kind == "process")
+                .filter(|_| !complete)
+            {
+                // A daemon died and the rest finished without it (its platform drove its plan).
+                failure_reason = Some(format!("{} at {:.2} s", death.detail, death.t));
+                failure_time = Some(death.t);
             } else if scn.success.require_complete && !complete {
                 failure_reason = Some("timeout: the task did not complete".into());
                 failure_time = Some(duration);

@@ -49,6 +49,37 @@ pub struct Scenario {
     /// What counts as success.
     #[serde(default)]
     pub success: SuccessSection,
+    /// Process faults `palanquin sim` injects (`[[faults]]`); `palanquin run`'s daemons are
+    /// real processes, killed from outside (the fault tests do).
+    #[serde(default)]
+    pub faults: Vec<FaultSection>,
+}
+
+/// `[[faults]]`: a daemon of a robot dies (as by kill -9) at `at_s` of simulated time and
+/// stays dead. A dead robotd sends nothing more: its platform's motor controller plays the last
+/// DriveCmd's schedule, its arm-fw holds the squeeze once the set point is stale, its peers
+/// hear silence. A dead arm-fw commands nothing more: the arm's actuator drives fall back to
+/// their compliant hold, and robotd sees its arm go silent.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FaultSection {
+    /// Simulated time of the kill, s.
+    pub at_s: f64,
+    /// The robot, by name.
+    pub robot: String,
+    /// Which of its daemons dies.
+    pub process: FaultProcess,
+}
+
+/// The daemon a `[[faults]]` entry kills.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+pub enum FaultProcess {
+    /// The robot's computer: robotd.
+    #[serde(rename = "robotd")]
+    Robotd,
+    /// The arm's firmware (robots with an active arm only).
+    #[serde(rename = "arm-fw")]
+    ArmFw,
 }
 
 /// `[sim]`.
@@ -455,6 +486,20 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
             }
         }
     }
+    for (i, f) in s.faults.iter().enumerate() {
+        if f.at_s < 0.0 {
+            return Err(bad(
+                &format!("faults[{i}].at_s"),
+                format!("must be >= 0, got {}", f.at_s),
+            ));
+        }
+        if !names.contains(&f.robot.as_str()) {
+            return Err(bad(
+                &format!("faults[{i}].robot"),
+                format!("no robot `{}` (robots: {})", f.robot, names.join(", ")),
+            ));
+        }
+    }
     for &h in &s.task.hidden_obstacles {
         if h >= s.world.obstacles.len() {
             return Err(bad(
@@ -626,6 +671,36 @@ alpha_max = 0.5
         .unwrap_err()
         .to_string();
         assert!(e.contains("members[0].name"), "{e}");
+    }
+
+    #[test]
+    fn faults_name_a_robot_a_process_and_a_time() {
+        let fault =
+            |body: &str| parse(&format!("{MIN}\n[[faults]]\n{body}\n"), Path::new("k.toml"));
+        let s = fault("at_s = 8.5\nrobot = \"B\"\nprocess = \"arm-fw\"").unwrap();
+        assert_eq!(
+            s.faults,
+            vec![FaultSection {
+                at_s: 8.5,
+                robot: "B".into(),
+                process: FaultProcess::ArmFw
+            }]
+        );
+        let e = fault("at_s = 1.0\nrobot = \"Q\"\nprocess = \"robotd\"")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("k.toml") && e.contains("faults[0].robot") && e.contains("`Q`"),
+            "{e}"
+        );
+        let e = fault("at_s = -1.0\nrobot = \"A\"\nprocess = \"robotd\"")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("faults[0].at_s"), "{e}");
+        let e = fault("at_s = 1.0\nrobot = \"A\"\nprocess = \"plant\"")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("k.toml") && e.contains("plant"), "{e}");
     }
 
     #[test]

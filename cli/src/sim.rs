@@ -15,7 +15,7 @@
 
 use crate::bus::{Bus, LinkModel};
 use crate::metrics::{ControlSample, Outcome, Recorder, TruthRobot};
-use crate::scenario::Scenario;
+use crate::scenario::{FaultProcess, Scenario};
 use crate::team;
 use palanquin_arm_fw::wire::{setpoint_from_wire, state_to_wire};
 use palanquin_arm_fw::{
@@ -25,7 +25,7 @@ use palanquin_arm_fw::{
 use palanquin_formation::pose::Pose2;
 use palanquin_plant::WorldConfig;
 use palanquin_plant::config::EffectorConfig;
-use palanquin_plant::platform::DriveCommand;
+use palanquin_plant::platform::{DriveCommand, DriveSchedule};
 use palanquin_plant::world::{RobotInput, StepOutput, World};
 use palanquin_proto::Accepted;
 use palanquin_proto::receive::{Verifier, VerifierConfig};
@@ -65,8 +65,12 @@ struct Robot {
     /// Accepted bus messages since the robot's last tick, in arrival order.
     inbox: Vec<Accepted>,
     clock: RobotClock,
-    /// The arm-fw's runtime (as in the daemon) and the set point robotd last sent it.
-    arm: Option<(ArmRuntime, ArmSetpoint)>,
+    /// The arm-fw's runtime (as in the daemon), the set point robotd last sent it and when
+    /// (the sim's time, ns).
+    arm: Option<(ArmRuntime, ArmSetpoint, u64)>,
+    /// Simulated times (ns) from which robotd and the arm-fw are dead (`[[faults]]`).
+    robotd_dies_ns: Option<u64>,
+    arm_fw_dies_ns: Option<u64>,
     /// The arm-fw's newest report and when (this robot's clock) it was made.
     arm_report: Option<(ArmReport, u64)>,
     /// The newest range scan in the core's units, and its sample (the plant's scan time, ns).
@@ -114,10 +118,24 @@ pub fn run(
                         ..ArmRuntimeConfig::default()
                     },
                 );
-                Some((fw, setpoint_from_wire(&task.arm_setpoint)))
+                Some((fw, setpoint_from_wire(&task.arm_setpoint), 0))
             }
             _ => None,
         };
+        let dies = |process: FaultProcess| {
+            scn.faults
+                .iter()
+                .filter(|f| f.robot == rc.name && f.process == process)
+                .map(|f| (f.at_s * 1e9).round() as u64)
+                .min()
+        };
+        let arm_fw_dies_ns = dies(FaultProcess::ArmFw);
+        if arm_fw_dies_ns.is_some() && arm.is_none() {
+            return Err(SimError::Robot(
+                rc.name.clone(),
+                "faults: an arm-fw is killed but this robot has no active arm".into(),
+            ));
+        }
         let rcfg = RuntimeConfig {
             control_rate_hz: scn.sim.control_rate_hz,
             bus_rate_hz: scn.sim.bus_rate_hz,
@@ -142,6 +160,8 @@ pub fn run(
                 rate: 1.0 + mb.clock_drift,
             },
             arm,
+            robotd_dies_ns: dies(FaultProcess::Robotd),
+            arm_fw_dies_ns,
             arm_report: None,
             scan: None,
             range_max: rc.range_sensor.as_ref().map_or(0.0, |r| r.max_range),
@@ -206,20 +226,25 @@ pub fn run(
             // Sensors are sampled (noise drawn) only when a loop reads them.
             let out = world.read_sensors();
             for (i, r) in robots.iter_mut().enumerate() {
-                if let (Some((fw, sp)), Some(sensors)) =
+                if r.arm_fw_dies_ns.is_some_and(|d| t_ns >= d) {
+                    // Dead: no command, no report (the plant's drives hold, robotd sees silence).
+                    continue;
+                }
+                if let (Some((fw, sp, sp_at)), Some(sensors)) =
                     (r.arm.as_mut(), out.robots[i].arm.as_ref())
                 {
                     let s = ArmSensors {
                         actuator_pos: sensors.actuator_pos,
                         spring_deflection: sensors.spring_deflection,
                     };
-                    // Both inputs are this tick's own (age 0): the firmware runtime then steps
-                    // its controller with exactly the sim's schedule.
+                    // The sensors are this tick's own (age 0) and the set point is robotd's
+                    // newest (fresh while robotd lives): the firmware runtime then steps its
+                    // controller with exactly the sim's schedule.
                     let out = fw.tick(&ArmInputs {
                         now_ns: t_ns,
                         dt: StepDt::Given(arm_every as f64 * dt),
                         sensors: Some(Received::new(s, t_ns)),
-                        setpoint: Some(Received::new(*sp, t_ns)),
+                        setpoint: Some(Received::new(*sp, *sp_at)),
                     });
                     inputs[i].arm = out.command;
                     if let Some(rep) = out.report {
@@ -232,6 +257,12 @@ pub fn run(
         if k.is_multiple_of(ctl_every) {
             let out = world.read_sensors();
             for (i, r) in robots.iter_mut().enumerate() {
+                if r.robotd_dies_ns.is_some_and(|d| t_ns >= d) {
+                    // Dead: it hears and says nothing; the motor and arm controllers' own
+                    // timeouts take over.
+                    r.inbox.clear();
+                    continue;
+                }
                 let o = &out.robots[i];
                 let local = r.clock.local(t_ns);
                 let odometry = Stamped {
@@ -286,14 +317,16 @@ pub fn run(
                     },
                     r.inbox.drain(..),
                 );
-                if let (Some((_, sp)), Some(new)) = (r.arm.as_mut(), tick.arm_setpoint) {
+                if let (Some((_, sp, sp_at)), Some(new)) = (r.arm.as_mut(), tick.arm_setpoint) {
                     *sp = setpoint_from_wire(&new);
+                    *sp_at = t_ns;
                 }
                 if let Some(d) = tick.drive {
                     inputs[i].drive = Some(DriveCommand {
                         velocity: [d.vx, d.vy, d.omega],
                         issued_at: t,
                         timeout: tick.drive_watchdog_ns.map(|ns| ns as f64 * 1e-9),
+                        schedule: drive_schedule(&tick.drive_ahead),
                     });
                 }
                 if let Some(bus_out) = tick.bus {
@@ -349,7 +382,9 @@ pub fn run(
         // The end: everyone stopped and at rest.
         if end_at.is_none()
             && k.is_multiple_of(ctl_every)
-            && robots.iter().all(|r| r.core().stopped().is_some())
+            && robots.iter().all(|r| {
+                r.core().stopped().is_some() || r.robotd_dies_ns.is_some_and(|d| t_ns >= d)
+            })
         {
             let at_rest = world
                 .read_truth()
@@ -368,6 +403,22 @@ pub fn run(
     }
     let duration = k as f64 * dt;
 
+    // The kills, as `run` reports a daemon that died of a signal.
+    for f in scn.faults.iter().filter(|f| f.at_s <= duration) {
+        let process = match f.process {
+            FaultProcess::Robotd => "robotd",
+            FaultProcess::ArmFw => "arm-fw",
+        };
+        events.push(Event {
+            t: f.at_s,
+            robot: names
+                .iter()
+                .position(|n| *n == f.robot)
+                .map_or(0, |i| i as u16 + 1),
+            kind: "process".into(),
+            detail: format!("{process}-{} ended by signal 9", f.robot),
+        });
+    }
     // Events from the cores.
     let mut handovers = Vec::new();
     let mut stop_reason = None;
@@ -455,10 +506,12 @@ fn sample(rec: &mut Recorder, robots: &[Robot], out: &StepOutput, t: f64, wcfg: 
             ControlSample {
                 estimate: [est.x, est.y, est.theta],
                 q_ref: a.q_ref,
-                tracking: r.core().follower().mode() == palanquin_follower::Mode::Tracking,
+                // A dead robotd tracks nothing (its frozen core is no reference for its platform).
+                tracking: r.core().follower().mode() == palanquin_follower::Mode::Tracking
+                    && r.robotd_dies_ns.is_none_or(|d| ((t * 1e9) as u64) < d),
                 cmd: [a.drive.vx, a.drive.vy, a.drive.omega],
                 ideal: [a.feed_forward.vx, a.feed_forward.vy, a.feed_forward.omega],
-                desired: r.arm.as_ref().map_or([0.0; 3], |(_, sp)| {
+                desired: r.arm.as_ref().map_or([0.0; 3], |(_, sp, _)| {
                     if sp.mode == ArmMode::Force {
                         sp.f_des
                     } else {
@@ -489,6 +542,19 @@ fn sample(rec: &mut Recorder, robots: &[Robot], out: &StepOutput, t: f64, wcfg: 
     };
     rec.sample(t, &truth, &control, object);
 }
+/// A tick's drive schedule as the plant's motor controller takes it (as the plant daemon
+/// converts a DriveCmd's).
+fn drive_schedule(a: &runtime::DriveAhead) -> DriveSchedule {
+    DriveSchedule::new(
+        f64::from(a.t0_ns) * 1e-9,
+        f64::from(a.dt_ns) * 1e-9,
+        a.twists
+            .as_slice()
+            .iter()
+            .map(|t| [f64::from(t.vx), f64::from(t.vy), f64::from(t.omega)]),
+    )
+}
+
 /// The team key of a simulated run (derived from the seed; a simulation has no secrets).
 fn blake3_key(seed: u64) -> [u8; 32] {
     let mut k = [0u8; 32];

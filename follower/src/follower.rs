@@ -171,6 +171,9 @@ pub struct Follower {
     odom_to_plan: Option<Pose2>,
     last: BodyTwist,
     stop: Option<StopState>,
+    /// The platform heading (plan frame) the last tracking step's feed-forward used; None for
+    /// an axle-tangent member (whose feed-forward needs none) and before the first step.
+    heading: Option<f64>,
 }
 
 /// A stop under way: its start (this robot's clock) and the command when it began (the
@@ -190,7 +193,8 @@ fn stop_scaling(e: f64, t_stop: f64) -> (f64, f64) {
 }
 
 /// `st` seen through a time-scaling with speed factor `s` that falls at `1 / t_stop` per second:
-/// velocities scale by s, accelerations by s^2 plus the slowing of the scaling itself.
+/// velocities scale by s, accelerations (linear and angular) by s^2 plus the slowing of the
+/// scaling itself.
 fn scaled(st: State, s: f64, t_stop: f64) -> State {
     State {
         pose: st.pose,
@@ -200,6 +204,7 @@ fn scaled(st: State, s: f64, t_stop: f64) -> State {
             st.acc[0] * s * s - st.vel[0] / t_stop,
             st.acc[1] * s * s - st.vel[1] / t_stop,
         ],
+        alpha: st.alpha * s * s - st.omega / t_stop,
     }
 }
 
@@ -213,6 +218,7 @@ impl Follower {
             odom_to_plan: None,
             last: BodyTwist::default(),
             stop: None,
+            heading: None,
         }
     }
 
@@ -341,6 +347,112 @@ impl Follower {
         ride_through_end(plan, self.config.stop_duration_s)
     }
 
+    /// The drives this member would command at `from_ns + k dt_ns`, `k < n` (this robot's
+    /// clock, from now on) if it heard and measured nothing more: the feed-forward along the
+    /// held plan to its ride-through end, then the team's stop from there (or the rest of the
+    /// stop under way), zero at rest. The platform's heading is predicted from the heading the
+    /// last step used, turned by these very drives (the unicycle the motor controller will
+    /// drive open loop), not taken from the plan: a differential drive's heading is not rigid
+    /// in the formation, and a feed-forward for the wrong heading walks its point off the
+    /// path. A DriveCmd hands these to the motor controller, so a platform whose computer died
+    /// drives the path the team keeps, with the team's time-scaling.
+    pub fn planned_drives(&self, from_ns: u64, dt_ns: u64, n: usize) -> Vec<BodyTwist> {
+        // Heading integration steps per sample (Euler; 0.05 s at the default spacing).
+        const SUB: u64 = 4;
+        let mut heading = self.heading;
+        let mut out = Vec::with_capacity(n);
+        for k in 0..n as u64 {
+            let t = from_ns + k * dt_ns;
+            for j in 0..SUB {
+                let d = self.planned_drive(t + j * dt_ns / SUB, heading);
+                if j == 0 {
+                    out.push(d);
+                }
+                if let Some(h) = heading.as_mut() {
+                    *h += d.omega * (dt_ns / SUB) as f64 * 1e-9;
+                }
+            }
+        }
+        out
+    }
+
+    /// The planned drive at `t_ns` with the platform's heading `heading` (plan frame; None:
+    /// the nominal one).
+    fn planned_drive(&self, t_ns: u64, heading: Option<f64>) -> BodyTwist {
+        let zero = BodyTwist::default();
+        let Some((plan, _, _)) = &self.plan else {
+            return zero;
+        };
+        let c = &self.config;
+        let t_stop = c.stop_duration_s.max(1e-3);
+        let lag_ns = (c.velocity_lag_s.max(0.0) * 1e9) as u64;
+        let start = match (self.mode, self.stop) {
+            (Mode::Tracking, _) => ride_through_end(plan, c.stop_duration_s),
+            (Mode::Stopping, Some(st)) => Some(st.start_ns),
+            _ => return zero,
+        };
+        let (frame, ahead) = match start {
+            Some(start) if t_ns >= start => {
+                let e = (t_ns - start) as f64 * 1e-9;
+                if e >= t_stop {
+                    return zero;
+                }
+                let (s, advanced) = stop_scaling(e, t_stop);
+                let (s_ahead, advanced_ahead) = stop_scaling(e + lag_ns as f64 * 1e-9, t_stop);
+                let at = |adv: f64| plan.at(start + (adv * 1e9) as u64);
+                match at(advanced) {
+                    Some((f, Coverage::Inside | Coverage::Before)) => {
+                        let a = at(advanced_ahead).map_or(f, |(a, _)| a);
+                        (scaled(f, s, t_stop), scaled(a, s_ahead, t_stop))
+                    }
+                    // No plan under the stop: the command at its start, scaled (as stepping).
+                    _ => {
+                        let cmd = self.stop.map_or(self.last, |st| st.cmd);
+                        return BodyTwist {
+                            vx: cmd.vx * s,
+                            vy: cmd.vy * s,
+                            omega: cmd.omega * s,
+                        };
+                    }
+                }
+            }
+            _ => {
+                let Some((f, _)) = plan.at(t_ns) else {
+                    return zero;
+                };
+                (f, plan.at(t_ns + lag_ns).map_or(f, |(a, _)| a))
+            }
+        };
+        self.feed_forward(&frame, &ahead, heading)
+            .saturate(c.v_max, c.omega_max)
+    }
+
+    /// The feed-forward body twist for the formation frame's state `frame` (`ahead` a velocity
+    /// lag later), with the platform's heading `heading` (None: the nominal one).
+    fn feed_forward(&self, frame: &State, ahead: &State, heading: Option<f64>) -> BodyTwist {
+        let c = &self.config;
+        match c.platform {
+            PlatformKind::Omni => {
+                let (pose, _, _) = member_state(frame, &c.offset);
+                let (_, motion, omega) = member_state(ahead, &c.offset);
+                let est = Pose2 {
+                    theta: heading.unwrap_or(pose.theta),
+                    ..pose
+                };
+                omni_track(&est, &est, motion.vel, omega, 0.0, 0.0)
+            }
+            PlatformKind::Diff if c.diff_reference == DiffReference::AxleTangent => {
+                axle_tangent(frame, ahead, c).1
+            }
+            PlatformKind::Diff => {
+                let h = arm_to_body(c.look_ahead.home[0], c.look_ahead.home[1]);
+                let heading = heading.unwrap_or_else(|| member_state(ahead, &c.offset).0.theta);
+                let u_ff = rotate(member_point(ahead, &c.offset, h).vel, -heading);
+                diff_drive_body(u_ff, h).unwrap_or_default()
+            }
+        }
+    }
+
     /// The member's nominal pose in the plan frame at `t` per the held plan.
     pub fn nominal(&self, t_ns: u64) -> Option<(Pose2, State)> {
         let (plan, _, _) = self.plan.as_ref()?;
@@ -451,30 +563,16 @@ impl Follower {
                 let (pose, motion, _) = member_state(&frame, &c.offset);
                 let (_, ff_motion, omega) = member_state(&ahead, &c.offset);
                 out.q_ref = motion.pos;
-                let ff = omni_track(&est, &est, ff_motion.vel, omega, 0.0, 0.0);
+                self.heading = Some(est.theta);
                 (
-                    ff,
+                    self.feed_forward(&frame, &ahead, Some(est.theta)),
                     omni_track(&est, &pose, ff_motion.vel, omega, c.omni_kp, c.omni_ktheta),
                 )
             }
             PlatformKind::Diff if c.diff_reference == DiffReference::AxleTangent => {
                 let h = arm_to_body(c.look_ahead.home[0], c.look_ahead.home[1]);
-                let nominal_heading = member_state(&frame, &c.offset).0.theta;
-                let (axle, axle_ahead) = (
-                    member_point(&frame, &c.offset, [0.0, 0.0]),
-                    member_point(&ahead, &c.offset, [0.0, 0.0]),
-                );
-                let (th, _) = tangent(&axle, nominal_heading);
-                let (th_a, thdot_a) = tangent(&axle_ahead, nominal_heading);
-                let hq = rotate(h, th);
-                out.q_ref = [axle.pos[0] + hq[0], axle.pos[1] + hq[1]];
-                let ha = rotate(h, th_a);
-                let q_vel = [
-                    axle_ahead.vel[0] - thdot_a * ha[1],
-                    axle_ahead.vel[1] + thdot_a * ha[0],
-                ];
-                let u_ff = rotate(q_vel, -th_a);
-                let ff = diff_drive_body(u_ff, h).unwrap_or_default();
+                let (u_ff, ff, q_ref) = axle_tangent(&frame, &ahead, c);
+                out.q_ref = q_ref;
                 let q_est = est.transform_point(h);
                 let fb = rotate(
                     [
@@ -502,6 +600,7 @@ impl Follower {
                     Some(a) => member_state(&ahead, &c.offset).0.theta - a[2],
                     None => est.theta,
                 };
+                self.heading = Some(heading);
                 let u_ff = rotate(member_point(&ahead, &c.offset, h).vel, -heading);
                 let ff = diff_drive_body(u_ff, h).unwrap_or_default();
                 let q_est = est.transform_point(h);
@@ -530,6 +629,34 @@ impl Follower {
         let est = self.odom_to_plan?.compose(odometry);
         Some(wrap_angle(est.theta - nominal.theta))
     }
+}
+
+/// An axle-tangent member's reference: its tracked point's feed-forward velocity in the body
+/// frame of the reference heading, the feed-forward twist, and the tracked point's reference
+/// position (plan frame). The axle centre follows its rigid formation point with the heading of
+/// that point's velocity.
+fn axle_tangent(
+    frame: &State,
+    ahead: &State,
+    c: &FollowerConfig,
+) -> ([f64; 2], BodyTwist, [f64; 2]) {
+    let h = arm_to_body(c.look_ahead.home[0], c.look_ahead.home[1]);
+    let nominal_heading = member_state(frame, &c.offset).0.theta;
+    let (axle, axle_ahead) = (
+        member_point(frame, &c.offset, [0.0, 0.0]),
+        member_point(ahead, &c.offset, [0.0, 0.0]),
+    );
+    let (th, _) = tangent(&axle, nominal_heading);
+    let (th_a, thdot_a) = tangent(&axle_ahead, nominal_heading);
+    let hq = rotate(h, th);
+    let q_ref = [axle.pos[0] + hq[0], axle.pos[1] + hq[1]];
+    let ha = rotate(h, th_a);
+    let q_vel = [
+        axle_ahead.vel[0] - thdot_a * ha[1],
+        axle_ahead.vel[1] + thdot_a * ha[0],
+    ];
+    let u_ff = rotate(q_vel, -th_a);
+    (u_ff, diff_drive_body(u_ff, h).unwrap_or_default(), q_ref)
 }
 
 /// The last instant at which `plan` still holds the T / 2 of plan time that a stop of

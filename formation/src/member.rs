@@ -46,7 +46,11 @@ pub fn rigid_point(frame: &State, d: [f64; 2]) -> PointMotion {
     PointMotion {
         pos: [frame.pose.x + rd[0], frame.pose.y + rd[1]],
         vel: [frame.vel[0] - w * rd[1], frame.vel[1] + w * rd[0]],
-        acc: [frame.acc[0] - w * w * rd[0], frame.acc[1] - w * w * rd[1]],
+        // Centripetal, and tangential from the angular acceleration.
+        acc: [
+            frame.acc[0] - w * w * rd[0] - frame.alpha * rd[1],
+            frame.acc[1] - w * w * rd[1] + frame.alpha * rd[0],
+        ],
     }
 }
 
@@ -75,11 +79,28 @@ mod tests {
             vel: [1.0, 0.0],
             omega: 0.5,
             acc: [0.0, 0.5],
+            alpha: 0.0,
         };
         let m = rigid_point(&f, [-1.3, 0.0]);
         assert_eq!(m.pos, [-1.3, 0.0]);
         // omega x r: the tail swings to the right (negative y).
         assert!((m.vel[0] - 1.0).abs() < 1e-12 && (m.vel[1] + 0.65).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_point_ahead_of_a_frame_that_turns_ever_faster_is_swung_round() {
+        // At rest at the origin heading +x, starting to turn left at 0.1 rad/s^2: a point 2 m
+        // ahead accelerates to the left at alpha r, which a clothoid's entry asks of a far member.
+        let f = State {
+            alpha: 0.1,
+            ..State::default()
+        };
+        let m = rigid_point(&f, [2.0, 0.0]);
+        assert!(
+            m.acc[0].abs() < 1e-12 && (m.acc[1] - 0.2).abs() < 1e-12,
+            "{:?}",
+            m.acc
+        );
     }
 
     #[test]

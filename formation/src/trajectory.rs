@@ -31,6 +31,9 @@ pub struct State {
     pub omega: f64,
     /// World-frame acceleration, m/s^2 (from the Hermite polynomial; piecewise continuous).
     pub acc: [f64; 2],
+    /// Angular acceleration, rad/s^2 (likewise): a point away from the frame's origin feels it
+    /// as a tangential acceleration (a clothoid's entry swings a far member round).
+    pub alpha: f64,
 }
 
 /// Where a query time falls relative to the trajectory.
@@ -74,6 +77,7 @@ impl Trajectory {
             vel: s.vel,
             omega: s.omega,
             acc: [0.0; 2],
+            alpha: 0.0,
         };
         if t_ns < self.t0_ns {
             return Some((hold(first), Coverage::Before));
@@ -130,12 +134,13 @@ fn hermite(a: &Sample, b: &Sample, h: f64, u: f64) -> State {
     };
     let (x, vx, ax) = p(a.pose.x, a.vel[0], b.pose.x, b.vel[0]);
     let (y, vy, ay) = p(a.pose.y, a.vel[1], b.pose.y, b.vel[1]);
-    let (th, om, _) = p(a.pose.theta, a.omega, th_b, b.omega);
+    let (th, om, alpha) = p(a.pose.theta, a.omega, th_b, b.omega);
     State {
         pose: Pose2::new(x, y, wrap_angle(th)),
         vel: [vx, vy],
         omega: om,
         acc: [ax, ay],
+        alpha,
     }
 }
 
@@ -177,6 +182,36 @@ mod tests {
             assert!((s.vel[0] - r * w * th.cos()).abs() < 1e-3);
             let a = (s.acc[0].powi(2) + s.acc[1].powi(2)).sqrt();
             assert!((a - r * w * w).abs() < 0.02, "centripetal {a}");
+        }
+    }
+
+    #[test]
+    fn the_angular_acceleration_of_a_turn_that_tightens_is_interpolated() {
+        // theta = c t^3 / 3: omega = c t^2, alpha = 2 c t, sampled every 0.2 s.
+        let c = 0.05;
+        let samples = (0..20)
+            .map(|k| {
+                let t = k as f64 * 0.2;
+                Sample {
+                    pose: Pose2::new(0.0, 0.0, c * t * t * t / 3.0),
+                    vel: [0.0; 2],
+                    omega: c * t * t,
+                }
+            })
+            .collect();
+        let tr = Trajectory {
+            t0_ns: 0,
+            dt_ns: 200_000_000,
+            samples,
+        };
+        for k in 1..300 {
+            let t = k as f64 * 0.0123;
+            let (s, _) = tr.at((t * 1e9) as u64).unwrap();
+            assert!(
+                (s.alpha - 2.0 * c * t).abs() < 0.01,
+                "alpha at {t}: {}",
+                s.alpha
+            );
         }
     }
 

@@ -94,6 +94,7 @@ impl Segment {
                     vel: [0.0; 2],
                     omega: 0.0,
                     acc: [0.0; 2],
+                    alpha: 0.0,
                     ..s
                 },
                 Some((s, _)) => s,

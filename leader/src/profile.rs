@@ -191,11 +191,20 @@ impl Profile {
         let p = self.path.at(s);
         let (sn, cs) = p.pose.theta.sin_cos();
         let (at, an) = (a, speed * speed * p.kappa);
+        // d(kappa v)/dt = kappa' v^2 + kappa a, kappa' = dkappa/ds over a millimetre of path.
+        let ds_k = 1e-3;
+        let dkappa = (self.path.at(s + ds_k).kappa - self.path.at((s - ds_k).max(0.0)).kappa)
+            / (s + ds_k - (s - ds_k).max(0.0));
         State {
             pose: p.pose,
             vel: [speed * cs, speed * sn],
             omega: p.kappa * speed,
             acc: [at * cs - an * sn, at * sn + an * cs],
+            alpha: if speed > 0.0 {
+                dkappa * speed * speed + p.kappa * a
+            } else {
+                0.0
+            },
         }
     }
 

@@ -24,6 +24,7 @@ fn bench(c: &mut Criterion) {
                 velocity: [0.2, 0.0, 0.0],
                 issued_at: 0.0,
                 timeout: None,
+                schedule: Default::default(),
             }),
             arm: (i == 1).then_some(squeeze),
             lift: None,

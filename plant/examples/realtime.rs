@@ -36,6 +36,7 @@ fn main() {
                 velocity: [0.2, 0.0, 0.0],
                 issued_at: t,
                 timeout: None,
+                schedule: Default::default(),
             });
         }
         world.step(dt, &inp).expect("step");

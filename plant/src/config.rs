@@ -253,6 +253,28 @@ pub struct ActiveArmConfig {
     pub actuator_noise_std: f64,
     /// Standard deviation of the spring deflection sensors (m). Assumption: 2e-5 (LVDT).
     pub deflection_noise_std: f64,
+    /// The drives' fallback when the arm-fw falls silent (no ArmCmd for this long, s): each
+    /// actuator's drive, a series-elastic actuator's local force loop on its own position and
+    /// spring-deflection sensors, holds the limb force it had (plus `fallback_stiffness` times
+    /// the limb's change of length), so the arm keeps the squeeze and stays compliant through
+    /// the team's stop rather than freezing stiff on its springs: per limb what the arm-fw's
+    /// own hold of the squeeze does when robotd falls silent. Assumption: 0.02 (ten arm-fw
+    /// periods at 500 Hz).
+    #[serde(default = "default_command_timeout")]
+    pub command_timeout: f64,
+    /// Stiffness of each limb under the fallback (N/m). Assumption: 0, a pure force hold: any
+    /// stiffness turns the platform's open-loop drift under a dead computer (centimetres over
+    /// a ride-through) into a change of squeeze, and exp. 6 squeezes with only 4.45 N.
+    #[serde(default = "default_fallback_stiffness")]
+    pub fallback_stiffness: f64,
+}
+
+fn default_command_timeout() -> f64 {
+    0.02
+}
+
+fn default_fallback_stiffness() -> f64 {
+    0.0
 }
 
 impl Default for ActiveArmConfig {
@@ -266,6 +288,8 @@ impl Default for ActiveArmConfig {
             contact_length: 0.25,
             actuator_noise_std: 2e-5,
             deflection_noise_std: 2e-5,
+            command_timeout: default_command_timeout(),
+            fallback_stiffness: default_fallback_stiffness(),
         }
     }
 }
@@ -1058,6 +1082,8 @@ impl ActiveArmConfig {
             &format!("{p}.deflection_noise_std"),
             self.deflection_noise_std,
         )?;
+        pos(&format!("{p}.command_timeout"), self.command_timeout)?;
+        nonneg(&format!("{p}.fallback_stiffness"), self.fallback_stiffness)?;
         // Home must be reachable with the actuators inside their stroke.
         let geo: ArmGeometry = *g;
         for (i, l) in geo.limb_lengths(&geo.home).iter().enumerate() {

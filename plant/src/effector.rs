@@ -166,6 +166,12 @@ pub(crate) struct ActiveArm {
     pub(crate) at_end: [Option<StrokeEnd>; LIMBS],
     pub(crate) actuator_noise: f64,
     pub(crate) deflection_noise: f64,
+    /// World time of the newest ArmCmd (None: never commanded, the actuators hold).
+    commanded_at: Option<f64>,
+    command_timeout: f64,
+    fallback_stiffness: f64,
+    /// Under the drives' fallback: each limb's spring deflection and length when it began.
+    hold: Option<[(f64, f64); LIMBS]>,
 }
 
 impl ActiveArm {
@@ -203,6 +209,51 @@ impl ActiveArm {
             at_end: [None; LIMBS],
             actuator_noise: cfg.actuator_noise_std,
             deflection_noise: cfg.deflection_noise_std,
+            commanded_at: None,
+            command_timeout: cfg.command_timeout,
+            fallback_stiffness: cfg.fallback_stiffness,
+            hold: None,
+        }
+    }
+
+    /// An ArmCmd at world time `t`: the actuators' new position targets.
+    pub(crate) fn command(&mut self, t: f64, actuator_pos: [f64; LIMBS]) {
+        self.command = actuator_pos;
+        self.commanded_at = Some(t);
+        self.hold = None;
+    }
+
+    /// Whether the drives are in their fallback hold (the arm-fw silent).
+    pub(crate) fn holding(&self) -> bool {
+        self.hold.is_some()
+    }
+
+    /// The drives' fallback at world time `t` (see
+    /// [`ActiveArmConfig::command_timeout`](crate::config::ActiveArmConfig::command_timeout)):
+    /// with the arm-fw silent, each drive moves its actuator so that its spring's deflection
+    /// is the one it had plus `fallback_stiffness / spring_k` times the limb's change of length
+    /// (both from its own sensors: length = actuator + free length + deflection).
+    pub(crate) fn fallback(&mut self, t: f64) {
+        if self
+            .commanded_at
+            .is_none_or(|c| t - c <= self.command_timeout)
+        {
+            return;
+        }
+        let l0 = self.geo.spring_free_length;
+        let length = |i: usize, a: &Self| a.actuator[i] + l0 + a.deflection[i];
+        let hold = match self.hold {
+            Some(h) => h,
+            None => {
+                let h = core::array::from_fn(|i| (self.deflection[i], length(i, self)));
+                self.hold = Some(h);
+                h
+            }
+        };
+        let ratio = self.fallback_stiffness / self.geo.spring_k;
+        for (i, (defl_hold, len_hold)) in hold.into_iter().enumerate() {
+            let want = defl_hold + ratio * (length(i, self) - len_hold);
+            self.command[i] = self.actuator[i] + self.deflection[i] - want;
         }
     }
 
@@ -272,6 +323,7 @@ impl ActiveArm {
         for v in self.actuator.iter().chain(self.command.iter()) {
             h.update(&v.to_bits().to_le_bytes());
         }
+        h.update(&[u8::from(self.hold.is_some())]);
         self.palm.hash_into(h);
     }
 }

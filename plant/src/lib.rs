@@ -52,7 +52,7 @@ pub use config::WorldConfig;
 pub use error::{ConfigError, StepError};
 pub use failure::{BoardBreak, Body, DropCause, Failure, FailureEvent, StrokeEnd};
 pub use odometry::Odometry;
-pub use platform::DriveCommand;
+pub use platform::{DriveCommand, DriveSchedule};
 pub use range::RangeScan;
 pub use world::{
     ContactTruth, EffectorTruth, GroundTruth, JointSensors, ObjectTruth, PlatformTruth, RobotInput,

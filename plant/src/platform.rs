@@ -1,9 +1,14 @@
 //! Velocity-controlled mobile platforms: differential drive (TRC Labmate) and omnidirectional
 //! (Nomad XR4000), with speed and acceleration limits, a first-order lag of the velocity loop,
-//! and a motor watchdog that stops the platform when the newest command is older than the
-//! timeout: the last command scaled by the team's time-scaling s(t) = 1 - t / T
-//! (`watchdog_stop_s`), keeping its curvature, so a platform whose computer died comes to rest
-//! on its path as the team's own stop does.
+//! and a motor controller that plays the sender's drive schedule between commands and stops
+//! the platform when the newest command is older than its watchdog time: a command carries
+//! the body twists its computer plans along its path (through the ride-through and the team's
+//! stop, [`DriveSchedule`]); the motor controller follows them, plus the command's own feedback
+//! until its own watchdog timeout, faded out over as long again (nobody measures the errors it
+//! corrects any more). A command's watchdog time starts the team's time-scaling s(t) = 1 - t / T
+//! (`watchdog_stop_s`). So a platform whose computer died drives on along its planned path and comes to rest
+//! on it as the team's own stop does. A command without a schedule is held, then scaled by
+//! s(t), its curvature kept.
 //!
 //! A platform is kinematic: its drive's velocity loop is assumed to reject the arm's reaction
 //! forces (a 100+ kg base against tens of newtons), so the arm does not push it around.
@@ -28,6 +33,71 @@ use crate::config::PlatformConfig;
 use crate::math::{advance_sc, integrate_twist_sc};
 use crate::wheels::Wheels;
 
+/// Samples a drive schedule holds at most (the wire's `MAX_DRIVE_AHEAD`).
+pub const DRIVE_SCHEDULE_LEN: usize = 32;
+
+/// What the platform's computer plans to command next, should it fall silent: body twists
+/// `(vx, vy, omega)` at `t0 + k dt` after the command's issue (linear between samples), the
+/// path it is on through its ride-through and the team's stop to rest.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DriveSchedule {
+    /// Time of `twists[0]` after the command's issue, s (at most 0).
+    pub t0: f64,
+    /// Spacing, s (> 0).
+    pub dt: f64,
+    /// Samples in use.
+    pub len: usize,
+    /// The samples.
+    pub twists: [[f64; 3]; DRIVE_SCHEDULE_LEN],
+}
+
+impl DriveSchedule {
+    /// No schedule: the command alone (held, then scaled to rest, its curvature kept).
+    pub const NONE: DriveSchedule = DriveSchedule {
+        t0: 0.0,
+        dt: 1.0,
+        len: 0,
+        twists: [[0.0; 3]; DRIVE_SCHEDULE_LEN],
+    };
+
+    /// From samples (at most [`DRIVE_SCHEDULE_LEN`] are kept) `t0` and `dt` s apart.
+    pub fn new(t0: f64, dt: f64, samples: impl IntoIterator<Item = [f64; 3]>) -> Self {
+        let mut s = DriveSchedule {
+            t0,
+            dt,
+            ..DriveSchedule::NONE
+        };
+        for (slot, v) in s.twists.iter_mut().zip(samples) {
+            *slot = v;
+            s.len += 1;
+        }
+        s
+    }
+
+    /// The planned twist `e` s after the command, with the watchdog's speed factor `sigma`
+    /// (1 until the watchdog time): interpolated inside the schedule, the last sample scaled
+    /// by `sigma` after it, zero without one.
+    fn at(&self, e: f64, sigma: f64) -> [f64; 3] {
+        if self.len == 0 || self.dt.is_nan() || self.dt <= 0.0 {
+            return [0.0; 3];
+        }
+        let u = ((e - self.t0) / self.dt).max(0.0);
+        let j = u.floor() as usize;
+        if j + 1 >= self.len {
+            return self.twists[self.len - 1].map(|v| v * sigma);
+        }
+        let f = u - j as f64;
+        let (a, b) = (self.twists[j], self.twists[j + 1]);
+        [0, 1, 2].map(|k| a[k] + (b[k] - a[k]) * f)
+    }
+}
+
+impl Default for DriveSchedule {
+    fn default() -> Self {
+        DriveSchedule::NONE
+    }
+}
+
 /// A drive command: body-frame velocities and the plant time it was issued (for the watchdog).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DriveCommand {
@@ -40,6 +110,29 @@ pub struct DriveCommand {
     /// computer said nothing more), never shorter than the platform's `watchdog_timeout`;
     /// `None`: that timeout.
     pub timeout: Option<f64>,
+    /// The sender's plan should no newer command arrive ([`DriveSchedule::NONE`]: none).
+    pub schedule: DriveSchedule,
+}
+
+impl DriveCommand {
+    /// The target twist `e` s after issue, at watchdog speed factor `sigma` (1 until the
+    /// watchdog time), on a platform whose own watchdog timeout is `own` s. Without a schedule:
+    /// the command times `sigma`, exactly. With one: the schedule, plus what the command adds
+    /// to it now (its feedback on errors nobody measures any more once its computer is silent),
+    /// faded out linearly over the `own` s after the platform's own timeout.
+    fn target(&self, e: f64, sigma: f64, own: f64) -> [f64; 3] {
+        if self.schedule.len == 0 {
+            return self.velocity.map(|v| v * sigma);
+        }
+        let fade = if e <= own {
+            1.0
+        } else {
+            (1.0 - (e - own) / own.max(1e-3)).clamp(0.0, 1.0)
+        };
+        let now = self.schedule.at(e, sigma);
+        let base = self.schedule.at(0.0, 1.0);
+        [0, 1, 2].map(|k| now[k] + (self.velocity[k] - base[k]) * fade.min(sigma))
+    }
 }
 
 /// Runtime state of one platform.
@@ -108,18 +201,22 @@ impl Platform {
     /// Returns the drive twist (what the wheel encoders see).
     pub(crate) fn step<R: Rng>(&mut self, now: f64, dt: f64, rng: &mut R) -> [f64; 3] {
         let timeout = |c: &DriveCommand| c.timeout.map_or(self.timeout, |t| t.max(self.timeout));
-        let fresh = self.last.filter(|c| now - c.issued_at <= timeout(c));
-        self.braking = fresh.is_none();
-        // Stale: the last command scaled by the team's time-scaling from the moment it went
-        // stale (its curvature kept), through the same lag and limits as a command.
-        let scaled = match (fresh, self.last) {
-            (None, Some(c)) if self.stop_s > 0.0 => {
-                let e = now - c.issued_at - timeout(&c);
-                let s = (1.0 - e / self.stop_s).clamp(0.0, 1.0);
-                Some(c.velocity.map(|v| v * s))
-            }
-            _ => None,
-        };
+        // Past its watchdog time the command fades with the team's time-scaling from then,
+        // sigma = 1 - (e - timeout) / T, and its schedule (if any) carries the path and the
+        // team's stop; a platform without a stop duration brakes at its limits.
+        let target = self.last.and_then(|c| {
+            let e = now - c.issued_at;
+            let over = e - timeout(&c);
+            let sigma = if over <= 0.0 {
+                1.0
+            } else if self.stop_s > 0.0 {
+                (1.0 - over / self.stop_s).clamp(0.0, 1.0)
+            } else {
+                return None;
+            };
+            Some(c.target(e, sigma, self.timeout))
+        });
+        self.braking = self.last.is_none_or(|c| now - c.issued_at > timeout(&c));
         // Fraction of the remaining error a first-order lag removes in dt (exact for a step).
         if self.alpha.0 != dt {
             self.alpha = (
@@ -136,16 +233,11 @@ impl Platform {
             let lim = self.speed_limit[k];
             let dv_max = self.accel_limit[k] * dt;
             let v = self.drive_twist[k];
-            let change = match (fresh, scaled) {
-                (Some(c), _) => {
-                    let target = c.velocity[k].clamp(-lim, lim);
-                    ((target - v) * alpha).clamp(-dv_max, dv_max)
-                }
-                (None, Some(target)) => {
-                    ((target[k].clamp(-lim, lim) - v) * alpha).clamp(-dv_max, dv_max)
-                }
-                // Never commanded: hold still (brake at the limit, never overshooting zero).
-                (None, None) => (-v).clamp(-dv_max, dv_max),
+            let change = match target {
+                Some(target) => ((target[k].clamp(-lim, lim) - v) * alpha).clamp(-dv_max, dv_max),
+                // Never commanded, or stale without a stop duration: brake at the limit,
+                // never overshooting zero.
+                None => (-v).clamp(-dv_max, dv_max),
             };
             self.drive_twist[k] = (v + change).clamp(-lim, lim);
         }
@@ -191,6 +283,7 @@ mod tests {
             velocity: v,
             issued_at: t,
             timeout: None,
+            schedule: Default::default(),
         }
     }
 
@@ -263,6 +356,7 @@ mod tests {
                     velocity: [0.3, 0.0, 0.0],
                     issued_at: t,
                     timeout,
+                    schedule: DriveSchedule::NONE,
                 });
                 p.step(t, dt, &mut r);
             }

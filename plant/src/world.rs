@@ -113,6 +113,8 @@ pub struct EffectorTruth {
     pub actuators: [f64; LIMBS],
     /// Active arm: true spring deflections (m); zero otherwise.
     pub deflections: [f64; LIMBS],
+    /// Active arm: its drives hold the limbs in their fallback (the arm-fw silent).
+    pub drives_holding: bool,
 }
 
 /// A contact's true state.
@@ -496,7 +498,11 @@ impl World {
         }
         for (i, inp) in inputs.iter().enumerate() {
             if let Some(d) = inp.drive
-                && !(d.velocity.iter().all(|v| v.is_finite()) && d.issued_at.is_finite())
+                && !(d.velocity.iter().all(|v| v.is_finite())
+                    && d.issued_at.is_finite()
+                    && d.schedule.t0.is_finite()
+                    && d.schedule.dt.is_finite()
+                    && d.schedule.twists.iter().flatten().all(|v| v.is_finite()))
             {
                 return Err(StepError::NotFinite {
                     robot: i,
@@ -527,7 +533,7 @@ impl World {
             match &mut self.effectors[i] {
                 Effector::Active(a) => {
                     if let Some(c) = inp.arm {
-                        a.command = c.actuator_pos;
+                        a.command(self.time, c.actuator_pos);
                     }
                 }
                 Effector::Stiff(s) => {
@@ -566,6 +572,7 @@ impl World {
             let p = &self.platforms[i];
             match &mut self.effectors[i] {
                 Effector::Active(a) => {
+                    a.fallback(t);
                     a.step_actuators(h);
                     a.apply_limb_forces(p);
                 }
@@ -860,6 +867,7 @@ impl World {
                     et.palm_pose = a.palm.relative_pose(&f);
                     et.actuators = a.actuator;
                     et.deflections = a.deflection;
+                    et.drives_holding = a.holding();
                     et.wrench = wrench_in(c.force_on_object, c.moment, &f);
                 }
                 Effector::Stiff(s) => {
@@ -1109,6 +1117,7 @@ mod tests {
                     velocity: [0.2, 0.0, 0.0],
                     issued_at: w.time(),
                     timeout: None,
+                    schedule: Default::default(),
                 });
                 r.arm = (i == 1).then_some(ArmCommand {
                     actuator_pos: [a[0] + 0.001, a[1] + 0.001, a[2]],
@@ -1138,6 +1147,7 @@ mod tests {
                     velocity: [0.2, 0.0, 0.0],
                     issued_at: w.time(),
                     timeout: None,
+                    schedule: Default::default(),
                 });
                 r.arm = (i == 1).then_some(ArmCommand {
                     actuator_pos: [a[0] + 0.001, a[1] + 0.001, a[2]],

@@ -178,6 +178,7 @@ fn drive_port_moves_the_platform_and_the_watchdog_stops_it() {
                 omega: 0.0,
             },
             timeout_ns: 250_000_000,
+            ..Default::default()
         };
         let mut buf = [0u8; MAX_DATAGRAM];
         let n = sealer
@@ -335,6 +336,7 @@ fn physics_waits_until_every_robot_drives_and_every_arm_commands() {
         let cmd = m::DriveCmd {
             twist: m::Twist2::default(),
             timeout_ns: 250_000_000,
+            ..Default::default()
         };
         let mut buf = [0u8; MAX_DATAGRAM];
         let n = sealer

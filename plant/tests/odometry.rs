@@ -42,6 +42,7 @@ fn drive(w: &mut World, seconds: f64, cmd: impl Fn(f64) -> [f64; 3]) -> ([f64; 3
                 velocity: cmd(t),
                 issued_at: t,
                 timeout: None,
+                schedule: Default::default(),
             }),
             ..Default::default()
         }];
@@ -243,6 +244,7 @@ fn trajectory_fingerprint(platform: PlatformConfig) -> u64 {
                 velocity: wiggle(t),
                 issued_at: t,
                 timeout: None,
+                schedule: Default::default(),
             }),
             ..Default::default()
         }];

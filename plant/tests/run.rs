@@ -70,6 +70,7 @@ fn forward(vx: f32) -> m::DriveCmd {
             omega: 0.0,
         },
         timeout_ns: 250_000_000,
+        ..Default::default()
     }
 }
 

@@ -1,13 +1,14 @@
 //! World-level behaviour: determinism, energy in an unforced damped world, config and step
-//! validation, obstacles / range / collisions, the watchdog, stroke ends and crushing.
+//! validation, obstacles / range / collisions, the watchdog and the drive schedule, the arm
+//! drives' fallback, stroke ends and crushing.
 
 mod common;
 
 use common::{Rig, stiffness_setpoint};
 use palanquin_arm_fw::ArmCommand;
-use palanquin_plant::config::{ObstacleConfig, WorldConfig};
+use palanquin_plant::config::{EffectorConfig, ObstacleConfig, WorldConfig};
 use palanquin_plant::setups::{EXP1_ARM_STIFFNESS, EXP6_ARM_STIFFNESS, exp1, exp6};
-use palanquin_plant::{Body, DriveCommand, Failure, RobotInput, StepError, World};
+use palanquin_plant::{Body, DriveCommand, DriveSchedule, Failure, RobotInput, StepError, World};
 
 fn noisy_exp6(seed: u64) -> WorldConfig {
     let mut c = exp6(seed);
@@ -212,6 +213,7 @@ fn range_sensor_sees_the_obstacle_and_driving_into_it_is_a_collision() {
             velocity: [0.5, 0.0, 0.0],
             issued_at: t,
             timeout: None,
+            schedule: Default::default(),
         });
         let inp = [
             RobotInput {
@@ -270,6 +272,7 @@ fn the_watchdog_stops_a_platform_whose_commands_stop() {
         velocity: [v, 0.0, 0.0],
         issued_at: 0.0,
         timeout: None,
+        schedule: Default::default(),
     });
     w.step(
         dt,
@@ -297,6 +300,120 @@ fn the_watchdog_stops_a_platform_whose_commands_stop() {
     assert!(
         moved > 0.6 * scaled && moved < scaled + 0.01,
         "moved {moved} m, scaled stop {scaled} m: {p:?}"
+    );
+}
+
+#[test]
+fn a_silent_computer_s_platform_drives_its_schedule_to_rest() {
+    // One command whose schedule turns left ever harder and then slows to rest (the team's
+    // stop), then silence: the motor controller follows the schedule, not the last curvature.
+    let cfg = exp1(1);
+    let timeout = cfg.robots[0].platform.watchdog_timeout;
+    let mut w = World::new(cfg).unwrap();
+    let dt = w.dt();
+    let (v, sdt, n) = (0.2, 0.2, 26);
+    // Turn rate 0.01 k rad/s up to 2.8 s, then the stop: speed and turn rate fall as 1 - e / 2.
+    let planned = |k: usize| {
+        let t = k as f64 * sdt;
+        let s = if t < 2.8 {
+            1.0
+        } else {
+            (1.0 - (t - 2.8) / 2.0).max(0.0)
+        };
+        [v * s, 0.0, 0.05 * t.min(2.8) * s]
+    };
+    let schedule = DriveSchedule::new(0.0, sdt, (0..n).map(planned));
+    let cmd = DriveCommand {
+        velocity: planned(0),
+        issued_at: 0.0,
+        timeout: Some(2.8),
+        schedule,
+    };
+    w.step(
+        dt,
+        &[
+            RobotInput {
+                drive: Some(cmd),
+                ..Default::default()
+            },
+            RobotInput::default(),
+        ],
+    )
+    .unwrap();
+    let start = w.output().truth.platforms[0].pose;
+    let mut turned_at = Vec::new();
+    for k in 1..((n as f64 * sdt + 1.0) / dt) as usize {
+        w.step(dt, &[RobotInput::default(); 2]).unwrap();
+        let t = k as f64 * dt;
+        let p = w.output().truth.platforms[0];
+        for probe in [1.0, 2.0, 2.6] {
+            if (t - probe).abs() < dt / 2.0 {
+                turned_at.push((probe, p.twist[2]));
+            }
+        }
+    }
+    eprintln!("turn rates (t, rad/s): {turned_at:?}");
+    // The turn rate grew as planned (behind by the velocity loop's lag), past the platform's
+    // own timeout too: the last command alone would have held 0 rad/s.
+    for (t, omega) in &turned_at {
+        let want = 0.05 * t;
+        assert!(
+            (omega - want).abs() < 0.02 && *t > timeout,
+            "at {t} s turning at {omega} rad/s, planned {want}"
+        );
+    }
+    let p = w.output().truth.platforms[0];
+    assert!(p.twist.iter().all(|c| c.abs() < 1e-3), "at rest: {p:?}");
+    // The distance is the schedule's: v 2.8 s on the turn, then v T / 2 in the stop.
+    let moved = (p.pose[0] - start[0]).hypot(p.pose[1] - start[1]);
+    assert!(
+        moved > 0.2 * 3.2 && moved < 0.2 * 3.8 + 0.01,
+        "moved {moved} m"
+    );
+}
+
+/// Robot B's squeeze (normal force at its palm) in exp1 after its arm-fw falls silent and its
+/// platform then pushes 15 mm into the box: (before the push, after it).
+fn squeeze_after_a_push(fallback: bool) -> (f64, f64) {
+    let mut cfg = exp1(1);
+    if !fallback && let EffectorConfig::ActiveArm(a) = &mut cfg.robots[1].effector {
+        // Never falls back: the actuators freeze where the last command put them.
+        a.command_timeout = 1e9;
+    }
+    let mut rig = Rig::new(
+        cfg,
+        stiffness_setpoint(EXP1_ARM_STIFFNESS, [0.0, 44.0, 0.0]),
+    );
+    rig.run(2.0);
+    rig.arm_alive[1] = false;
+    rig.run(0.5);
+    let before = rig.world.output().truth.contacts[1].normal;
+    // B's arm pushes along its forward axis: drive forward 15 mm in 1 s.
+    rig.drive[1] = Some([0.015, 0.0, 0.0]);
+    rig.run(1.0);
+    rig.drive[1] = Some([0.0; 3]);
+    rig.run(0.5);
+    (before, rig.world.output().truth.contacts[1].normal)
+}
+
+#[test]
+fn a_silent_arm_firmware_s_drives_hold_the_squeeze_softly() {
+    let (before, after) = squeeze_after_a_push(true);
+    let (frozen_before, frozen_after) = squeeze_after_a_push(false);
+    // Both keep the squeeze they had when the firmware fell silent.
+    for b in [before, frozen_before] {
+        assert!((b - 44.0).abs() < 6.0, "squeeze {b} N");
+    }
+    // 15 mm into the box: frozen, the limb springs take it (tens of newtons more); under the
+    // drives' fallback the limbs hold their forces (a few newtons of transient at most).
+    let (soft, stiff) = (after - before, frozen_after - frozen_before);
+    eprintln!(
+        "15 mm push: fallback {before:.1} -> {after:.1} N, frozen {frozen_before:.1} -> {frozen_after:.1} N"
+    );
+    assert!(stiff > 20.0, "frozen: {frozen_before} -> {frozen_after} N");
+    assert!(
+        soft.abs() < stiff / 4.0,
+        "fallback: {before} -> {after} N, frozen {stiff} N"
     );
 }
 
@@ -456,7 +573,7 @@ mod prop {
             for (vx, vy, om, a0, a1, a2, lift) in cmds {
                 for _ in 0..50 {
                     let t = w.time();
-                    let d = Some(DriveCommand { velocity: [vx, vy, om], issued_at: t, timeout: None });
+                    let d = Some(DriveCommand { velocity: [vx, vy, om], issued_at: t, timeout: None, schedule: Default::default() });
                     let inp = [
                         RobotInput { drive: d, ..Default::default() },
                         RobotInput { drive: d, arm: Some(ArmCommand { actuator_pos: [a0, a1, a2] }), ..Default::default() },

@@ -55,7 +55,7 @@
 //! | Stop        |        59 |       7 | fixed size                         |
 //! | Join        |        56 |       4 | fixed size                         |
 //! | Leave       |        54 |       2 | fixed size                         |
-//! | DriveCmd    |        68 |      16 | fixed size                         |
+//! | DriveCmd    |       462 |     410 | 32 twists (`MAX_DRIVE_AHEAD`)      |
 //! | Odometry    |        92 |      40 | fixed size                         |
 //! | RangeScan   |       546 |     494 | 120 ranges (`MAX_RANGES`)          |
 //! | ArmCmd      |        64 |      12 | fixed size                         |

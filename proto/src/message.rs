@@ -32,6 +32,9 @@ pub const MAX_PLAN_SAMPLES: usize = 21;
 pub const MAX_MEMBERS: usize = 6;
 /// Ranges in one [`RangeScan`] (120 = one every 3 degrees over a full turn).
 pub const MAX_RANGES: usize = 120;
+/// Samples of a DriveCmd's drive schedule (6.2 s at the default 0.2 s spacing: a fresh plan's
+/// ride-through and the team's stop).
+pub const MAX_DRIVE_AHEAD: usize = 32;
 /// Values in one [`Telemetry`] record.
 pub const MAX_TELEMETRY_VALUES: usize = 64;
 
@@ -492,16 +495,26 @@ pub struct Leave {
     pub member: u16,
 }
 
-/// Velocity command to a platform, body frame. The platform must stop if no newer command
-/// arrives within `timeout_ns` of this one (its watchdog).
+/// Velocity command to a platform, body frame, with what the platform is to do if no newer
+/// command arrives: the sender's drive schedule (`ahead`: the body twists it plans along its
+/// path, through its ride-through and the team's stop to rest) and when its watchdog starts
+/// the stop (`timeout_ns`). A platform whose computer died then drives that path with the
+/// team's time-scaling, as the team does, rather than its last curvature.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
 pub struct DriveCmd {
     /// Commanded body velocity (vy = 0 for a differential drive).
     pub twist: Twist2,
     /// How long the motor controller executes this command before its watchdog stops the
-    /// platform (its last command scaled down with the team's time-scaling), ns; 0: the
-    /// platform's own timeout.
+    /// platform (what the command adds to the schedule scaled down with the team's
+    /// time-scaling), ns; 0: the platform's own timeout.
     pub timeout_ns: u32,
+    /// Time of `ahead[0]` relative to this command, ns (`-ahead_dt_ns < t0 <= 0`).
+    pub ahead_t0_ns: i32,
+    /// Spacing of `ahead`, ns (> 0 when `ahead` is not empty).
+    pub ahead_dt_ns: u32,
+    /// The planned body twists at `ahead_t0_ns + k * ahead_dt_ns` (the feed-forward alone,
+    /// linear between samples; the last one holds, scaled as the command is); empty: none.
+    pub ahead: BoundedList<Twist2, MAX_DRIVE_AHEAD>,
 }
 
 /// Platform odometry.

@@ -112,6 +112,9 @@ pub fn largest_candidates(kind: Kind) -> Vec<Message> {
             DriveCmd {
                 twist,
                 timeout_ns: 50_000_000,
+                ahead_t0_ns: -100_000_000,
+                ahead_dt_ns: 200_000_000,
+                ahead: BoundedList::full(twist),
             }
             .into(),
         ],
@@ -206,6 +209,7 @@ pub fn bound_note(kind: Kind) -> String {
         Kind::Plan => format!("{MAX_PLAN_SAMPLES} samples (`MAX_PLAN_SAMPLES`)"),
         Kind::Task => format!("{MAX_MEMBERS} members (`MAX_MEMBERS`)"),
         Kind::RangeScan => format!("{MAX_RANGES} ranges (`MAX_RANGES`)"),
+        Kind::DriveCmd => format!("{MAX_DRIVE_AHEAD} twists (`MAX_DRIVE_AHEAD`)"),
         Kind::Telemetry => format!("{MAX_TELEMETRY_VALUES} values (`MAX_TELEMETRY_VALUES`)"),
         Kind::Handover => "largest variant (`Request`)".to_string(),
         _ => "fixed size".to_string(),

@@ -551,8 +551,14 @@ fn payload_errors_are_typed_and_charged_to_the_sender() {
         })
     );
     let mut d = sealed(Kind::Leave, &[3, 0]);
-    d[2] = 2;
-    assert_eq!(decode(&d, &k), Err(Reject::BadVersion { found: 2 }));
+    // An earlier version's datagram (version 1: the DriveCmd before its drive schedule).
+    d[2] = PROTOCOL_VERSION - 1;
+    assert_eq!(
+        decode(&d, &k),
+        Err(Reject::BadVersion {
+            found: PROTOCOL_VERSION - 1
+        })
+    );
     let mut d = sealed(Kind::Leave, &[3, 0]);
     d[3] = 99;
     assert_eq!(decode(&d, &k), Err(Reject::BadKind { found: 99 }));

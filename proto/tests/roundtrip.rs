@@ -150,8 +150,23 @@ fn message() -> impl Strategy<Value = Message> {
             })
         ),
         any::<u16>().prop_map(|member| Message::Leave(Leave { member })),
-        (twist(), any::<u32>())
-            .prop_map(|(twist, timeout_ns)| Message::DriveCmd(DriveCmd { twist, timeout_ns })),
+        (
+            twist(),
+            any::<u32>(),
+            1u32..=u32::MAX,
+            any::<u32>(),
+            list::<_, MAX_DRIVE_AHEAD>(twist())
+        )
+            .prop_map(|(twist, timeout_ns, ahead_dt_ns, back, ahead)| {
+                Message::DriveCmd(DriveCmd {
+                    twist,
+                    timeout_ns,
+                    // Within one spacing before the command, as the rules ask.
+                    ahead_t0_ns: -((back % ahead_dt_ns).min(i32::MAX as u32) as i32),
+                    ahead_dt_ns,
+                    ahead,
+                })
+            }),
         (pose(), twist(), any::<[i32; 4]>())
             .prop_map(|(pose, twist, ticks)| Message::Odometry(Odometry { pose, twist, ticks })),
         (real(), real(), real(), list::<_, MAX_RANGES>(real())).prop_map(

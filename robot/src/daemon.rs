@@ -640,6 +640,9 @@ impl Daemon {
                         u64::from(u32::MAX),
                     ) as u32
                 }),
+            ahead_t0_ns: tick.drive_ahead.t0_ns,
+            ahead_dt_ns: tick.drive_ahead.dt_ns,
+            ahead: tick.drive_ahead.twists,
         };
         let drove = link::send(
             &self.hw_tx,

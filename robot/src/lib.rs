@@ -25,6 +25,7 @@
 //! sleep anywhere in this library but [`daemon`] (the IO shell), which is behind the `daemon`
 //! feature: without it the crate depends on no IO crate at all.
 
+pub mod ahead;
 pub mod config;
 pub mod core;
 #[cfg(feature = "daemon")]

@@ -28,6 +28,8 @@
 //!
 //! Logic without IO: time and inputs are passed in, outputs returned; no clock, socket or sleep.
 
+use crate::ahead::Ahead;
+pub use crate::ahead::DriveAhead;
 use crate::core::{Actions, RobotCore, Sensors};
 use crate::detect::Scan;
 use palanquin_formation::drive::BodyTwist;
@@ -192,6 +194,10 @@ pub struct Tick {
     /// platform whose computer died stops when the team does; `None` otherwise (the
     /// controller's own timeout).
     pub drive_watchdog_ns: Option<u64>,
+    /// What the motor controller is to drive if nothing follows: this robot's planned path
+    /// through its ride-through and the team's stop ([`crate::ahead`]); empty while
+    /// odometry is stale (the watchdog then brakes the zero command).
+    pub drive_ahead: DriveAhead,
     /// The arm set point to send, if the core gave one.
     pub arm_setpoint: Option<m::ArmSetpoint>,
     /// The bus messages of this tick, on bus ticks.
@@ -212,6 +218,7 @@ pub struct RobotRuntime {
     at_rest_since: Option<u64>,
     actions: Actions,
     pose: Pose2,
+    ahead: Ahead,
 }
 
 impl RobotRuntime {
@@ -227,6 +234,7 @@ impl RobotRuntime {
             at_rest_since: None,
             actions: Actions::default(),
             pose: Pose2::default(),
+            ahead: Ahead::default(),
         }
     }
 
@@ -321,10 +329,16 @@ impl RobotRuntime {
             .ride_through_end()
             .filter(|_| odometry_fresh)
             .map(|end| end.saturating_sub(now));
+        let drive_ahead = if odometry_fresh {
+            self.ahead.at(now, self.core.follower())
+        } else {
+            DriveAhead::default()
+        };
         Tick {
             drive: Some(drive),
             odometry_fresh,
             drive_watchdog_ns,
+            drive_ahead,
             arm_setpoint: actions.arm_setpoint,
             bus,
             exit: self.exit_due(now, &odo.value, odometry_fresh),

@@ -701,13 +701,19 @@ fn robot_b_s_link_down_mid_turn_stops_the_team() {
     site.terminate("plant");
     let plant = site.json("plant.json");
     assert!(plant["error"].is_null(), "plant error: {}", plant["error"]);
-    // Not asserted: the object is lost in 6 of 6 runs with the cable pulled at 10 s (crushed
-    // at A and B, 150 N, 4.4 s after the cut, near the end of the stop, in 5; slipped at B's
-    // palm 2.4 s after the cut in 1). Cut off from the plant, B's arm actuators only hold their last set point (no
-    // force control, no compliance), and B's platform drives open loop on its last command to
-    // the watchdog time: the formation error of those 4.8 s goes into the squeeze.
+    // Cut off from the plant, B's platform drives the schedule of B's last DriveCmd (its path
+    // through the ride-through and the team's stop) and B's arm drives hold their limb
+    // forces: the object is held. (With the last command's curvature and frozen actuators it
+    // was lost in 6 of 6 runs: crushed at A and B in 5, slipped at B's palm in 1.)
     println!(
-        "b: plant time {} s; failures during the stop (not asserted): {}",
+        "b: plant time {} s; failures: {}",
         plant["plant_time_s"], plant["failures"]
+    );
+    assert_eq!(
+        plant["failures"].as_array().map(Vec::len),
+        Some(0),
+        "the object was held: {}\n{}",
+        plant["failures"],
+        site.logs()
     );
 }

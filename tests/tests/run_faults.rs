@@ -279,15 +279,13 @@ fn exp6_killing_the_leader_c_s_robotd_at_the_tightest_point_stops_the_team() {
     let _t = turn();
     let scn = load("exp6.toml");
     assert_eq!(scn.task.leader, "C", "exp6's leader");
-    let (_, _, _, failures) = kill_robotd(&scn, "fault-exp6-c", 5, "C", EXP6_TIGHTEST_S);
-    // Not asserted (the board slips at C in 7 of 7 runs, about 0.2 s into the stop: "dropped
-    // at robot 0 (C): friction cone violated, slipped 20 mm (friction needed 0.41 N > capacity
-    // mu*N = 0.07 N)"). C, 2.3 m ahead of the frame, is leaving its own tightest bend then:
-    // its curvature grows from 0.15 to 0.26 1/m during the ride-through, while its motor
-    // controller keeps the last command's curvature to the watchdog time, so C drifts off the
-    // formation the others keep. Killed at 19 s, where C's curvature is constant, the board is
-    // held.
-    eprintln!("plant failures after C's kill: {failures:?}");
+    let (_, dir, _, failures) = kill_robotd(&scn, "fault-exp6-c", 5, "C", EXP6_TIGHTEST_S);
+    // C, 2.3 m ahead of the frame, is leaving its own tightest bend then: its curvature grows
+    // from 0.15 to 0.26 1/m during the ride-through. Its motor controller drives the schedule
+    // of C's last DriveCmd (that growing curvature, then the team's stop), not the last
+    // command's curvature, which let the board slip at C in 7 of 7 runs.
+    assert!(failures.is_empty(), "plant failures: {failures:?}");
+    drop(dir);
 }
 
 #[test]
@@ -320,14 +318,10 @@ fn killing_an_arm_firmware_makes_its_robotd_stop_the_team() {
             2
         );
     }
-    // Not asserted (the issue asks for the stop): with the arm-fw dead its actuators freeze
-    // and nobody renders the stiffness law; the box slips at B's palm in 3 of 9 runs, 1.5
-    // to 2 s after the kill ("friction cone violated, slipped 20 mm (friction needed 15.8 N
-    // > capacity mu*N = 15.4 N)").
-    eprintln!(
-        "plant failures after the arm-fw's kill: {}",
-        json(&dir.0, "plant.json")["failures"]
-    );
+    // With the arm-fw dead its actuator drives hold their limb forces (the plant's fallback):
+    // the squeeze is kept and the arm stays compliant through the stop. Frozen actuators let
+    // the box slip at B's palm in 3 of 9 runs.
+    assert_held(&dir.0, &ctx);
 }
 
 #[test]

@@ -33,7 +33,7 @@ pub use config::{PlantDaemonConfig, RobotPorts, check_world, load_toml};
 
 use crate::WorldConfig;
 use crate::config::ObjectConfig;
-use crate::platform::DriveCommand;
+use crate::platform::{DriveCommand, DriveSchedule};
 use crate::telemetry::{self, ObjectTelemetry, RobotTruthTelemetry};
 use crate::world::{RobotInput, World};
 use anyhow::Context;
@@ -452,6 +452,20 @@ struct Physics {
     waiting: bool,
 }
 
+/// The drive schedule a DriveCmd carries, in the plant's units (the wire's rules guarantee a
+/// positive spacing whenever it is not empty).
+fn schedule_of(cmd: &m::DriveCmd) -> DriveSchedule {
+    const _: () = assert!(crate::platform::DRIVE_SCHEDULE_LEN >= m::MAX_DRIVE_AHEAD);
+    DriveSchedule::new(
+        f64::from(cmd.ahead_t0_ns) * 1e-9,
+        f64::from(cmd.ahead_dt_ns) * 1e-9,
+        cmd.ahead
+            .as_slice()
+            .iter()
+            .map(|t| [f64::from(t.vx), f64::from(t.vy), f64::from(t.omega)]),
+    )
+}
+
 impl Physics {
     fn tick(&mut self, missed: u64) -> Control {
         let t = self.world.time();
@@ -466,6 +480,7 @@ impl Physics {
                     issued_at: t,
                     // The sender's watchdog time (0: the platform's own).
                     timeout: (s.value.timeout_ns > 0).then(|| f64::from(s.value.timeout_ns) * 1e-9),
+                    schedule: schedule_of(&s.value),
                 });
             }
             if let Some(arm) = &mut io.arm

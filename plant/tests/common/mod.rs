@@ -15,6 +15,8 @@ pub struct Rig {
     pub drive: Vec<Option<[f64; 3]>>,
     pub lift: Vec<Option<f64>>,
     pub reports: Vec<Option<ArmReport>>,
+    /// Whether each arm's firmware runs (false: it sends nothing, as when killed).
+    pub arm_alive: Vec<bool>,
     steps: u64,
 }
 
@@ -60,6 +62,7 @@ impl Rig {
             drive: vec![None; n],
             lift: vec![None; n],
             reports: vec![None; n],
+            arm_alive: vec![true; n],
             steps: 0,
         }
     }
@@ -76,11 +79,15 @@ impl Rig {
                     velocity: v,
                     issued_at: t,
                     timeout: None,
+                    schedule: Default::default(),
                 }),
                 lift: self.lift[i],
                 ..Default::default()
             };
-            if run_arm && let Some(c) = &mut self.arms[i] {
+            if run_arm
+                && self.arm_alive[i]
+                && let Some(c) = &mut self.arms[i]
+            {
                 let sensors = self.world.output().robots[i].arm.expect("arm sensors");
                 let (cmd, rep) = c.step(2.0 * dt, &sensors, &self.setpoints[i]);
                 inp.arm = Some(cmd);

@@ -1,5 +1,6 @@
 //! The rules a payload must satisfy beyond its layout, each written once: every float is
-//! finite, and a [`Plan`] of two or more samples has a non-zero spacing.
+//! finite, a [`Plan`] of two or more samples has a non-zero spacing, and a [`DriveCmd`]'s
+//! schedule has a non-zero spacing and starts within one spacing before the command.
 //!
 //! [`validate`] is the only place they are checked: the payload encoder applies it before it
 //! writes a byte, the decoder to whatever it read (by either path), so a message refused on
@@ -19,6 +20,16 @@ pub fn validate(msg: &Message) -> Result<(), PayloadError> {
     {
         return Err(PayloadError::Invalid(
             "Plan.spacing_ns must be > 0 with two or more samples",
+        ));
+    }
+    if let Message::DriveCmd(d) = msg
+        && !d.ahead.is_empty()
+        && (d.ahead_dt_ns == 0
+            || d.ahead_t0_ns > 0
+            || d.ahead_t0_ns.unsigned_abs() >= d.ahead_dt_ns)
+    {
+        return Err(PayloadError::Invalid(
+            "DriveCmd.ahead needs ahead_dt_ns > 0 and -ahead_dt_ns < ahead_t0_ns <= 0",
         ));
     }
     Ok(())
@@ -123,7 +134,13 @@ impl Finite for Handover {
 }
 impl Finite for DriveCmd {
     fn non_finite(&self) -> Option<&'static str> {
-        self.twist.non_finite().map(|_| "DriveCmd.twist")
+        (self.twist.non_finite().map(|_| "DriveCmd.twist")).or_else(|| {
+            self.ahead
+                .as_slice()
+                .iter()
+                .any(|t| t.non_finite().is_some())
+                .then_some("DriveCmd.ahead")
+        })
     }
 }
 impl Finite for Odometry {

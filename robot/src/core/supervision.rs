@@ -8,11 +8,14 @@
 //! horizon's end less T / 2; [`palanquin_follower::ride_through_end`]) and stops then, along
 //! its path. The leader applies the same rule to each follower, with the horizon that
 //! follower's last Status says it holds: at that instant a silent follower stops by itself (or,
-//! its computer dead, its motor controller does: its watchdog runs to the same instant), so the
-//! leader stops the team then, not earlier. A silence is therefore ridden through for up to
-//! horizon - T / 2 - one plan spacing (0.9 s with the default 2 s horizon and 2 s stop), and a
-//! member that loses its arm stops at once. `peer_timeout_ns` now only bounds a member's
-//! silence while the team is at rest (a later task's announcement).
+//! its computer dead, its motor controller does: its last DriveCmd's watchdog time is that
+//! instant and its schedule the path to it and the stop, [`crate::ahead`]), so the leader stops
+//! the team then, not earlier. A silence is therefore ridden through for up to horizon - T / 2 -
+//! one plan spacing (2.8 s with the default 4 s horizon and 2 s stop), and a member that loses
+//! its arm stops at once. The two instants differ only when the follower took a newer plan
+//! (one every plan spacing) whose every Status was lost before the silence: one plan spacing,
+//! v times that out of place (README, "Stops keep the formation"). `peer_timeout_ns` now only
+//! bounds a member's silence while the team is at rest (a later task's announcement).
 
 use super::*;
 

@@ -41,7 +41,7 @@ Daemon file (--config), every key:
   robotd = \"192.0.2.1:7201\"      # Odometry/RangeScan out (omit: reply to the last DriveCmd's source)
   arm = \"0.0.0.0:7102\"          # bind: ArmCmd in (active arm only)
   arm_fw = \"192.0.2.2:7301\"      # ArmSensors out (active arm only)
-Motor watchdog: the world's platform.watchdog_timeout (a DriveCmd's timeout_ns is not used).
+Motor controller: between DriveCmds it follows the command's drive schedule (the twists its robotd plans ahead); a command older than its timeout_ns (never less than the world's platform.watchdog_timeout) fades with the team's time-scaling over platform.watchdog_stop_s.
 A physics error stops the daemon with exit code 2; physical failures (drops, crushing) are
 logged and listed in --summary, and the world keeps running.";
 
