@@ -1,5 +1,5 @@
 //! Faults in `palanquin run` at the tightest point of the turn: a follower's and the leader's
-//! robotd killed (-9), every robotd of exp6 killed, an arm-fw killed, a team-bus partition
+//! robotd killed (-9), every robotd of exp6 killed, an arm-fw of exp1 and of exp6 killed, a team-bus partition
 //! longer than the plan horizon, and SIGTERM to `palanquin run` itself.
 //!
 //! Each kill is injected from the run's progress callback once plant time passes the instant
@@ -321,6 +321,27 @@ fn killing_an_arm_firmware_makes_its_robotd_stop_the_team() {
     // With the arm-fw dead its actuator drives hold their limb forces (the plant's fallback):
     // the squeeze is kept and the arm stays compliant through the stop. Frozen actuators let
     // the box slip at B's palm in 3 of 9 runs.
+    assert_held(&dir.0, &ctx);
+}
+
+#[test]
+fn exp6_killing_b_s_arm_firmware_at_the_tightest_point_stops_the_team_and_holds_the_board() {
+    let _t = turn();
+    let dir = RunDir::new("fault-exp6-armfw");
+    let scn = load("exp6.toml");
+    let r = run_and_kill(&scn, &dir, 1, Some("arm-fw-B"), EXP6_TIGHTEST_S, false);
+    let ctx = logs(&dir.0);
+    let names = members(&scn);
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    assert_stopped(&r, &dir.0, &names, &["LinkDown"], &ctx);
+    for name in &names {
+        // Every member names B (member 2) as the one whose arm went silent.
+        assert_eq!(
+            json(&dir.0, &format!("robotd-{name}.json"))["stop_member"],
+            2,
+            "{name}\n{ctx}"
+        );
+    }
     assert_held(&dir.0, &ctx);
 }
 
