@@ -545,13 +545,10 @@ fn sample(rec: &mut Recorder, robots: &[Robot], out: &StepOutput, t: f64, wcfg: 
 /// A tick's drive schedule as the plant's motor controller takes it (as the plant daemon
 /// converts a DriveCmd's).
 fn drive_schedule(a: &runtime::DriveAhead) -> DriveSchedule {
-    DriveSchedule::new(
-        f64::from(a.t0_ns) * 1e-9,
-        f64::from(a.dt_ns) * 1e-9,
-        a.twists
-            .as_slice()
-            .iter()
-            .map(|t| [f64::from(t.vx), f64::from(t.vy), f64::from(t.omega)]),
+    DriveSchedule::from_wire(
+        a.t0_ns,
+        a.dt_ns,
+        a.twists.as_slice().iter().map(|t| [t.vx, t.vy, t.omega]),
     )
 }
 

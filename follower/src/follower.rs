@@ -208,6 +208,37 @@ fn scaled(st: State, s: f64, t_stop: f64) -> State {
     }
 }
 
+/// The frame's states a stop started at `start_ns` reaches `e` s in (and a velocity lag `lag` s
+/// later), seen through the team's time-scaling: `Ok` where `plan` covers the stop's plan time;
+/// else `Err(s)`, the speed factor by which to scale the command the stop began with.
+fn along_stop(
+    plan: &Trajectory,
+    start_ns: u64,
+    e: f64,
+    lag: f64,
+    t_stop: f64,
+) -> Result<(State, State), f64> {
+    let (s, advanced) = stop_scaling(e, t_stop);
+    let (s_ahead, advanced_ahead) = stop_scaling(e + lag, t_stop);
+    let at = |adv: f64| plan.at(start_ns + (adv * 1e9) as u64);
+    match at(advanced) {
+        Some((f, Coverage::Inside | Coverage::Before)) => {
+            let a = at(advanced_ahead).map_or(f, |(a, _)| a);
+            Ok((scaled(f, s, t_stop), scaled(a, s_ahead, t_stop)))
+        }
+        _ => Err(s),
+    }
+}
+
+/// `c` scaled by `s` (its curvature kept).
+fn times(c: BodyTwist, s: f64) -> BodyTwist {
+    BodyTwist {
+        vx: c.vx * s,
+        vy: c.vy * s,
+        omega: c.omega * s,
+    }
+}
+
 impl Follower {
     /// A follower waiting for its first plan.
     pub fn new(config: FollowerConfig) -> Self {
@@ -397,23 +428,10 @@ impl Follower {
                 if e >= t_stop {
                     return zero;
                 }
-                let (s, advanced) = stop_scaling(e, t_stop);
-                let (s_ahead, advanced_ahead) = stop_scaling(e + lag_ns as f64 * 1e-9, t_stop);
-                let at = |adv: f64| plan.at(start + (adv * 1e9) as u64);
-                match at(advanced) {
-                    Some((f, Coverage::Inside | Coverage::Before)) => {
-                        let a = at(advanced_ahead).map_or(f, |(a, _)| a);
-                        (scaled(f, s, t_stop), scaled(a, s_ahead, t_stop))
-                    }
+                match along_stop(plan, start, e, c.velocity_lag_s.max(0.0), t_stop) {
+                    Ok(frames) => frames,
                     // No plan under the stop: the command at its start, scaled (as stepping).
-                    _ => {
-                        let cmd = self.stop.map_or(self.last, |st| st.cmd);
-                        return BodyTwist {
-                            vx: cmd.vx * s,
-                            vy: cmd.vy * s,
-                            omega: cmd.omega * s,
-                        };
-                    }
+                    Err(s) => return times(self.stop.map_or(self.last, |st| st.cmd), s),
                 }
             }
             _ => {
@@ -516,27 +534,17 @@ impl Follower {
             out.drive = self.last;
             return;
         }
-        let (s, advanced) = stop_scaling(e, t_stop);
-        let tau = st.start_ns + (advanced * 1e9) as u64;
         let lag = self.config.velocity_lag_s.max(0.0);
-        let (s_ahead, advanced_ahead) = stop_scaling(e + lag, t_stop);
-        let tau_ahead = st.start_ns + (advanced_ahead * 1e9) as u64;
-        let along_plan = self.odom_to_plan.is_some()
-            && self.plan.as_ref().is_some_and(|(p, _, _)| {
-                matches!(p.at(tau), Some((_, Coverage::Inside | Coverage::Before)))
-            });
-        if along_plan && let Some((plan, _, _)) = &self.plan {
-            let frame = plan.at(tau).map(|(f, _)| f).unwrap_or_default();
-            let ahead = plan.at(tau_ahead).map_or(frame, |(f, _)| f);
-            let (frame, ahead) = (scaled(frame, s, t_stop), scaled(ahead, s_ahead, t_stop));
-            self.track(&frame, &ahead, input, out);
-        } else {
-            self.last = BodyTwist {
-                vx: st.cmd.vx * s,
-                vy: st.cmd.vy * s,
-                omega: st.cmd.omega * s,
-            };
-            out.drive = self.last;
+        let along = match (&self.plan, self.odom_to_plan) {
+            (Some((plan, _, _)), Some(_)) => along_stop(plan, st.start_ns, e, lag, t_stop),
+            _ => Err(stop_scaling(e, t_stop).0),
+        };
+        match along {
+            Ok((frame, ahead)) => self.track(&frame, &ahead, input, out),
+            Err(s) => {
+                self.last = times(st.cmd, s);
+                out.drive = self.last;
+            }
         }
     }
 

@@ -74,6 +74,15 @@ impl DriveSchedule {
         s
     }
 
+    /// From the wire's units: `t0_ns` and `dt_ns` in ns, twists in f32 (a DriveCmd's `ahead`).
+    pub fn from_wire(t0_ns: i32, dt_ns: u32, twists: impl IntoIterator<Item = [f32; 3]>) -> Self {
+        DriveSchedule::new(
+            f64::from(t0_ns) * 1e-9,
+            f64::from(dt_ns) * 1e-9,
+            twists.into_iter().map(|t| t.map(f64::from)),
+        )
+    }
+
     /// The planned twist `e` s after the command, with the watchdog's speed factor `sigma`
     /// (1 until the watchdog time): interpolated inside the schedule, the last sample scaled
     /// by `sigma` after it, zero without one.

@@ -87,8 +87,10 @@ fn about(got: u64, sent: u64, what: &str) {
     );
 }
 
-#[test]
-fn a_spray_of_bad_datagrams_is_counted_by_reason_and_robotd_lives_on() {
+/// Member 2 alone, its peer (member 1) a socket of the test's: robotd's configuration, its bus
+/// and hardware sockets, the peer's socket, and a plant serving its platform at the origin
+/// under `plant_incarnation`.
+fn member_two(plant_incarnation: u32) -> (RobotdConfig, UdpSocket, UdpSocket, UdpSocket, Plant) {
     let (bus, hw, plant_sock, peer) = (bind(), bind(), bind(), bind());
     let cfg = config(2, addr(&bus), addr(&peer), addr(&hw), addr(&plant_sock));
     let plant = Plant::start(vec![Platform::new(
@@ -96,8 +98,14 @@ fn a_spray_of_bad_datagrams_is_counted_by_reason_and_robotd_lives_on() {
         plant_sock,
         addr(&hw),
         Pose2::default(),
-        1,
+        plant_incarnation,
     )]);
+    (cfg, bus, hw, peer, plant)
+}
+
+#[test]
+fn a_spray_of_bad_datagrams_is_counted_by_reason_and_robotd_lives_on() {
+    let (cfg, bus, hw, _peer, plant) = member_two(1);
     let (bus_addr, hw_addr) = (addr(&bus), addr(&hw));
     let shutdown = Arc::new(AtomicBool::new(false));
     let d = spawn(cfg, bus, hw, Options::default(), shutdown.clone());
@@ -175,16 +183,8 @@ fn a_spray_of_bad_datagrams_is_counted_by_reason_and_robotd_lives_on() {
 
 #[test]
 fn a_member_with_the_wrong_key_is_named_and_the_start_deadline_ends_the_wait() {
-    let (bus, hw, plant_sock, peer) = (bind(), bind(), bind(), bind());
+    let (cfg, bus, hw, peer, plant) = member_two(1);
     let peer_addr = addr(&peer);
-    let cfg = config(2, addr(&bus), peer_addr, addr(&hw), addr(&plant_sock));
-    let plant = Plant::start(vec![Platform::new(
-        2,
-        plant_sock,
-        addr(&hw),
-        Pose2::default(),
-        1,
-    )]);
     let bus_addr = addr(&bus);
     let shutdown = Arc::new(AtomicBool::new(false));
     let opts = Options {
@@ -296,15 +296,7 @@ fn replay_at_fresh_robot(
     floors: Option<&std::path::Path>,
     plant_incarnation: u32,
 ) -> (Summary, f64) {
-    let (bus, hw, plant_sock, peer) = (bind(), bind(), bind(), bind());
-    let cfg = config(2, addr(&bus), addr(&peer), addr(&hw), addr(&plant_sock));
-    let plant = Plant::start(vec![Platform::new(
-        2,
-        plant_sock,
-        addr(&hw),
-        Pose2::default(),
-        plant_incarnation,
-    )]);
+    let (cfg, bus, hw, _peer, plant) = member_two(plant_incarnation);
     let bus_addr = addr(&bus);
     let shutdown = Arc::new(AtomicBool::new(false));
     let opts = Options {

@@ -456,13 +456,10 @@ struct Physics {
 /// positive spacing whenever it is not empty).
 fn schedule_of(cmd: &m::DriveCmd) -> DriveSchedule {
     const _: () = assert!(crate::platform::DRIVE_SCHEDULE_LEN >= m::MAX_DRIVE_AHEAD);
-    DriveSchedule::new(
-        f64::from(cmd.ahead_t0_ns) * 1e-9,
-        f64::from(cmd.ahead_dt_ns) * 1e-9,
-        cmd.ahead
-            .as_slice()
-            .iter()
-            .map(|t| [f64::from(t.vx), f64::from(t.vy), f64::from(t.omega)]),
+    DriveSchedule::from_wire(
+        cmd.ahead_t0_ns,
+        cmd.ahead_dt_ns,
+        cmd.ahead.as_slice().iter().map(|t| [t.vx, t.vy, t.omega]),
     )
 }
 
