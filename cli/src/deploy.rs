@@ -6,17 +6,20 @@
 //! starts every daemon on loopback; `palanquin export` writes it with a start script for
 //! separate machines or containers. The key file is written by the caller.
 //!
-//! Ports, from the layout's `base_port` (default 7000), member `n` = 1, 2, ...:
+//! Ports ([`Ports`]), from the layout's `base_port` (default 7000), member `n` = 1, 2, ...,
+//! N, with the stride `S` = 10 (N / 10 + 1) (10 up to 9 members, 70 for 64, 260 for 254):
 //!
 //! | port            | who binds it  | what arrives                                   |
 //! |-----------------|---------------|------------------------------------------------|
 //! | base            | collector     | Telemetry (plant truth, robotd state)          |
-//! | base + 100 + n  | plant         | DriveCmd of member n (its locomotion port)     |
-//! | base + 110 + n  | plant         | ArmCmd of member n (its arm port)              |
-//! | base + 200 + n  | robotd n      | team bus                                       |
-//! | base + 210 + n  | robotd n      | Odometry, RangeScan, ArmState (hardware port)  |
-//! | base + 300 + n  | arm-fw n      | ArmSensors, ArmSetpoint                        |
-//! | base + 400 + 10 n + m | netsim  | team bus datagrams of n for m (with netsim)    |
+//! | base + S + n    | plant         | DriveCmd of member n (its locomotion port)     |
+//! | base + 2 S + n  | plant         | ArmCmd of member n (its arm port)              |
+//! | base + 3 S + n  | robotd n      | team bus                                       |
+//! | base + 4 S + n  | robotd n      | Odometry, RangeScan, ArmState (hardware port)  |
+//! | base + 5 S + n  | arm-fw n      | ArmSensors, ArmSetpoint                        |
+//! | base + 6 S + n  | netsim        | team bus datagrams for n (with netsim), from any member: netsim tells the sender by its source port |
+//!
+//! The block is 7 S ports: 70 for up to 9 members, 490 for 64, 1820 for 254.
 
 use crate::scenario::Scenario;
 use crate::team::Team;
@@ -97,6 +100,70 @@ impl Layout {
             host
         };
         self.at(h, offset)
+    }
+}
+
+/// The port layout of a team (module docs): offsets from the base port.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Ports {
+    stride: u16,
+}
+
+/// What a port of [`Ports`] receives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PortKind {
+    /// The plant's DriveCmd port of a member.
+    Drive = 1,
+    /// The plant's ArmCmd port of a member.
+    Arm = 2,
+    /// A robotd's team bus.
+    Bus = 3,
+    /// A robotd's hardware port (Odometry, RangeScan, ArmState).
+    Hardware = 4,
+    /// An arm-fw's port (ArmSensors, ArmSetpoint).
+    ArmFw = 5,
+    /// netsim's port for the bus datagrams to a member.
+    Netsim = 6,
+}
+
+impl PortKind {
+    /// Every kind.
+    pub const ALL: [PortKind; 6] = [
+        PortKind::Drive,
+        PortKind::Arm,
+        PortKind::Bus,
+        PortKind::Hardware,
+        PortKind::ArmFw,
+        PortKind::Netsim,
+    ];
+}
+
+impl Ports {
+    /// The most members a layout serves: member ids are 1..=254, arm-fw's sender ids
+    /// 256 + n stay below the plant's 512.
+    pub const MAX_MEMBERS: usize = 254;
+
+    /// The layout of a team of `members`.
+    pub fn for_team(members: usize) -> Result<Self, DeployError> {
+        if members == 0 || members > Self::MAX_MEMBERS {
+            return Err(DeployError::Layout(format!(
+                "{members} robots: the port layout serves 1 to {}",
+                Self::MAX_MEMBERS
+            )));
+        }
+        Ok(Ports {
+            stride: 10 * (members as u16 / 10 + 1),
+        })
+    }
+
+    /// Ports the block spans from the base (the collector's port included).
+    pub fn block(&self) -> u32 {
+        7 * u32::from(self.stride)
+    }
+
+    /// The offset of member `n`'s (1-based) port of `kind`.
+    pub fn offset(&self, kind: PortKind, n: u16) -> u16 {
+        kind as u16 * self.stride + n
     }
 }
 
@@ -207,31 +274,28 @@ pub fn plan(
     layout: &Layout,
 ) -> Result<Deployment, DeployError> {
     let n = team.members.len();
-    if n == 0 || n > 9 {
-        return Err(DeployError::Layout(format!(
-            "{n} robots: the port layout serves 1 to 9"
-        )));
-    }
+    let ports = Ports::for_team(n)?;
     if layout.robot_hosts.len() != n {
         return Err(DeployError::Layout(format!(
             "{} robot hosts for {n} robots",
             layout.robot_hosts.len()
         )));
     }
-    if u32::from(layout.base_port) + 500 > u32::from(u16::MAX) {
+    if u32::from(layout.base_port) + ports.block() > u32::from(u16::MAX) + 1 {
         return Err(DeployError::Layout(format!(
-            "base port {}: the block needs 500 ports below 65536",
-            layout.base_port
+            "base port {}: {n} robots need a block of {} ports below 65536",
+            layout.base_port,
+            ports.block()
         )));
     }
     let id = |i: usize| (i + 1) as u16;
     let host = |i: usize| layout.robot_hosts[i];
-    let loco = |i: usize| 100 + id(i);
-    let arm_port = |i: usize| 110 + id(i);
-    let bus = |i: usize| 200 + id(i);
-    let hw = |i: usize| 210 + id(i);
-    let fw = |i: usize| 300 + id(i);
-    let via = |from: usize, to: usize| 400 + 10 * id(from) + id(to);
+    let loco = |i: usize| ports.offset(PortKind::Drive, id(i));
+    let arm_port = |i: usize| ports.offset(PortKind::Arm, id(i));
+    let bus = |i: usize| ports.offset(PortKind::Bus, id(i));
+    let hw = |i: usize| ports.offset(PortKind::Hardware, id(i));
+    let fw = |i: usize| ports.offset(PortKind::ArmFw, id(i));
+    let via = |to: usize| ports.offset(PortKind::Netsim, id(to));
     let collector = layout.collector_host.map(|h| layout.at(h, 0));
     let rt_args = |v: &mut Vec<String>| {
         if let Some(p) = layout.rt {
@@ -305,25 +369,27 @@ pub fn plan(
         member: None,
     });
 
-    // netsim on the team bus: one listener per directed pair.
+    // netsim on the team bus: one listener per receiving member; a rule per directed pair
+    // tells the sender by its bus port (unique in the layout, whatever NAT does to its host).
     if let Some(nh) = layout.netsim_host {
         let mut links = Vec::new();
         let mut rules = Vec::new();
-        for i in 0..n {
-            for j in (0..n).filter(|&j| j != i) {
-                let (a, b) = (&team.members[i].name, &team.members[j].name);
-                let name = format!("{a}>{b}");
-                links.push(ProxyLink {
-                    name: name.clone(),
-                    listen: layout.bind(nh, via(i, j)),
-                    target: layout.at(host(j), bus(j)),
-                });
+        for j in 0..n {
+            let b = &team.members[j].name;
+            let link = format!("to {b}");
+            links.push(ProxyLink {
+                name: link.clone(),
+                listen: layout.bind(nh, via(j)),
+                target: layout.at(host(j), bus(j)),
+            });
+            for i in (0..n).filter(|&i| i != j) {
+                let a = &team.members[i].name;
                 let dir = direction_rules(scn, a, b)?;
                 rules.push(RuleConfig {
-                    name: format!("bus {name}"),
-                    link: name,
+                    name: format!("bus {a}>{b}"),
+                    link: link.clone(),
                     direction: Directions::Upstream,
-                    src: None,
+                    src: Some(format!("*:{}", layout.base_port + bus(i))),
                     dst: None,
                     impairment: dir.impairment,
                     timeline: dir.timeline,
@@ -339,7 +405,8 @@ pub fn plan(
             // spinning release thread would take a core from the control loops.
             spin_us: 0,
             session_idle_s: 60.0,
-            max_sessions: 16,
+            // One session per sender.
+            max_sessions: n.max(2),
             links,
             rules,
         };
@@ -406,7 +473,7 @@ pub fn plan(
             .map(|j| Peer {
                 id: id(j),
                 addr: match layout.netsim_host {
-                    Some(nh) => layout.at(nh, via(i, j)),
+                    Some(nh) => layout.at(nh, via(j)),
                     None => layout.at(host(j), bus(j)),
                 },
             })
@@ -603,4 +670,88 @@ pub fn fresh_key() -> [u8; 32] {
         k = *h.finalize().as_bytes();
     }
     k
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeSet;
+
+    #[test]
+    fn the_port_layout_has_no_collision_up_to_254_members() {
+        for n in 1..=Ports::MAX_MEMBERS {
+            let p = Ports::for_team(n).unwrap();
+            let mut seen = BTreeSet::from([0u16]); // the collector
+            for kind in PortKind::ALL {
+                for m in 1..=n as u16 {
+                    let o = p.offset(kind, m);
+                    assert!(u32::from(o) < p.block(), "n {n}: {kind:?} {m} at {o}");
+                    assert!(seen.insert(o), "n {n}: {kind:?} of {m} at {o} collides");
+                }
+            }
+        }
+        // Up to 9 members the block is 70 ports, 64 fit in 490, 254 in 1820.
+        assert_eq!(Ports::for_team(9).unwrap().block(), 70);
+        assert_eq!(Ports::for_team(64).unwrap().block(), 490);
+        assert_eq!(Ports::for_team(254).unwrap().block(), 1820);
+        for n in [0, 255] {
+            let e = Ports::for_team(n).unwrap_err().to_string();
+            assert!(e.contains("1 to 254"), "{e}");
+        }
+    }
+
+    #[test]
+    fn netsim_listens_per_receiver_and_tells_senders_by_their_bus_port() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/exp6.toml");
+        let scn = crate::scenario::load(&path).unwrap();
+        let team = crate::team::build(&scn, 1).unwrap();
+        let mut layout = Layout::loopback(30_000, 3);
+        layout.netsim_host = Some(IpAddr::V4(Ipv4Addr::LOCALHOST));
+        let d = plan(&scn, &team, 1, &layout).unwrap();
+        let file = |name: &str| {
+            &d.files
+                .iter()
+                .find(|(f, _)| f == name)
+                .unwrap_or_else(|| panic!("no {name}"))
+                .1
+        };
+        let net: ProxyConfig = toml::from_str(file("netsim.toml")).unwrap();
+        assert_eq!(net.links.len(), 3);
+        assert_eq!(net.rules.len(), 6);
+        let ports = Ports::for_team(3).unwrap();
+        let mut bound = BTreeSet::new();
+        for (j, m) in team.members.iter().enumerate() {
+            let robotd: RobotdConfig =
+                toml::from_str(file(&format!("robotd-{}.toml", m.name))).unwrap();
+            assert_eq!(
+                robotd.bus.bind.port(),
+                30_000 + ports.offset(PortKind::Bus, j as u16 + 1)
+            );
+            assert!(bound.insert(robotd.bus.bind));
+            assert!(bound.insert(robotd.plant.bind));
+            // Every peer is reached through netsim's listener for that peer.
+            for peer in &robotd.bus.peers {
+                let link = net
+                    .links
+                    .iter()
+                    .find(|l| l.listen == peer.addr)
+                    .expect("a peer address is a netsim listener");
+                let k = usize::from(peer.id - 1);
+                assert_eq!(link.name, format!("to {}", team.members[k].name));
+                // And this member's datagrams on it match the rule of this pair.
+                let rule = net
+                    .rules
+                    .iter()
+                    .find(|r| {
+                        r.link == link.name
+                            && r.name == format!("bus {}>{}", m.name, team.members[k].name)
+                    })
+                    .expect("a rule per directed pair");
+                assert_eq!(rule.src, Some(format!("*:{}", robotd.bus.bind.port())));
+            }
+        }
+        for l in &net.links {
+            assert!(bound.insert(l.listen), "{} collides", l.listen);
+        }
+    }
 }

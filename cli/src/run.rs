@@ -292,10 +292,11 @@ impl Collected {
                 _ => return,
             }
         }
-        let mut normal = [0.0; 4];
-        for (n, r) in normal.iter_mut().zip(self.truth.iter().flatten()) {
-            *n = r.normal;
-        }
+        let normal = self
+            .truth
+            .iter()
+            .map(|r| r.as_ref().map_or(0.0, |r| r.normal))
+            .collect();
         let object = ObjectSample {
             t: o.t,
             pose: o.pose,

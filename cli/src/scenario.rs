@@ -1,7 +1,7 @@
 //! Scenario files: what a run simulates, in TOML.
 //!
-//! A scenario names a physical set-up of the paper (`[world] preset`), changes what it needs
-//! (encoder errors, obstacles), says what the team must do (`[task]`: leader, waypoints,
+//! A scenario names its world file (`[world] file`: robots, object, start poses, obstacles;
+//! scenarios/worlds/README.md), changes what it needs (encoder errors, obstacles), says what the team must do (`[task]`: leader, waypoints,
 //! limits) and how each member is configured (`[[members]]`: arm mode and stiffness,
 //! look-ahead, sensing, formation estimate errors, clock offsets), and what the bus does
 //! (`[bus]`). Every number has a unit in its key name or its doc, and every assumption that is
@@ -15,6 +15,7 @@ use palanquin_formation::pose::Pose2;
 use palanquin_plant::config::{
     EncoderConfig, ObjectConfig, ObstacleConfig, RangeSensorConfig, WorldConfig,
 };
+use palanquin_plant::world_file::WorldSpec;
 use palanquin_proto::config_file;
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -105,32 +106,24 @@ pub struct SimSection {
     pub record_rate_hz: f64,
 }
 
-/// `[world]`.
+/// `[world]`: a world file, and what this scenario changes in it.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WorldSection {
-    /// The paper's set-up: `exp1` (A omni + fork in front, B diff + active arm behind, box) or
-    /// `exp6` (C leads with the passive arm, B active arm, A's fork under the board's centre).
-    pub preset: Preset,
-    /// Static obstacles (plant format), added to the preset's.
+    /// The world file (scenarios/worlds/README.md), relative to this scenario's folder.
+    pub file: PathBuf,
+    /// Static obstacles (plant format), added to the world file's.
     #[serde(default)]
     pub obstacles: Vec<ObstacleConfig>,
     /// Encoder / odometry errors by robot name.
     #[serde(default)]
     pub encoders: BTreeMap<String, EncoderConfig>,
-    /// Range sensors by robot name, replacing the preset's.
+    /// Range sensors by robot name, replacing the world file's.
     #[serde(default)]
     pub range_sensors: BTreeMap<String, RangeSensorConfig>,
-}
-
-/// A physical set-up of the paper.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Preset {
-    /// Experiments 1-5: two robots and the box.
-    Exp1,
-    /// Experiment 6: three robots and the flexible board.
-    Exp6,
+    /// The world file as read (set by [`parse`]).
+    #[serde(skip)]
+    spec: Option<WorldSpec>,
 }
 
 /// `[task]`.
@@ -361,21 +354,7 @@ pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
 /// Parses and validates scenario text (`path` names it in errors).
 pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
     // Also refuses a non-finite number anywhere (a `nan` waypoint), naming its key.
-    let s: Scenario = config_file::parse_toml(text, path).map_err(|e| match e {
-        config_file::ConfigError::NotFinite { key, value, .. } => ScenarioError::Invalid {
-            path: path.to_path_buf(),
-            key,
-            message: format!("{value} is not a finite number"),
-        },
-        config_file::ConfigError::Parse { message, .. } => ScenarioError::Parse {
-            path: path.to_path_buf(),
-            message,
-        },
-        config_file::ConfigError::Io { source, .. } => ScenarioError::Io {
-            path: path.to_path_buf(),
-            source,
-        },
-    })?;
+    let s: Scenario = config_file::parse_toml(text, path).map_err(from_config)?;
     let bad = |key: &str, message: String| ScenarioError::Invalid {
         path: path.to_path_buf(),
         key: key.into(),
@@ -433,7 +412,15 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         n.validate()
             .map_err(|e| bad(&format!("network.{}", e.path), e.message))?;
     }
-    let names = robot_names(s.world.preset);
+    let mut s = s;
+    let file = path.parent().unwrap_or(Path::new("")).join(&s.world.file);
+    let spec = load_world(&file)?;
+    // Resolving at one seed checks the world: the seed varies only its random parts.
+    spec.resolve(s.sim.seed)
+        .map_err(|e| world_error(&file, e))?;
+    let names: Vec<String> = spec.names().into_iter().map(String::from).collect();
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    s.world.spec = Some(spec);
     if let Some(n) = &s.network {
         for (i, l) in n.links.iter().enumerate() {
             for (k, e) in [("a", &l.a), ("b", &l.b)] {
@@ -450,9 +437,9 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         return Err(bad(
             "task.leader",
             format!(
-                "no robot `{}` in preset {:?} (robots: {})",
+                "no robot `{}` in {} (robots: {})",
                 s.task.leader,
-                s.world.preset,
+                s.world.file.display(),
                 names.join(", ")
             ),
         ));
@@ -511,21 +498,54 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
     Ok(s)
 }
 
-/// Robot names of a preset, in plant order.
-pub fn robot_names(p: Preset) -> &'static [&'static str] {
-    match p {
-        Preset::Exp1 => &["A", "B"],
-        Preset::Exp6 => &["C", "B", "A"],
+/// Reads a world file; errors name it.
+fn load_world(file: &Path) -> Result<WorldSpec, ScenarioError> {
+    config_file::load_toml::<WorldSpec>(file).map_err(from_config)
+}
+
+/// A file's read or parse error; a non-finite number names its key.
+fn from_config(e: config_file::ConfigError) -> ScenarioError {
+    match e {
+        config_file::ConfigError::NotFinite { path, key, value } => ScenarioError::Invalid {
+            path,
+            key,
+            message: format!("{value} is not a finite number"),
+        },
+        config_file::ConfigError::Parse { path, message } => ScenarioError::Parse { path, message },
+        config_file::ConfigError::Io { path, source } => ScenarioError::Io { path, source },
+    }
+}
+
+/// A world file's resolution error, naming the file and the key.
+fn world_error(file: &Path, e: palanquin_plant::ConfigError) -> ScenarioError {
+    let palanquin_plant::ConfigError::Invalid { path, reason } = e;
+    ScenarioError::Invalid {
+        path: file.to_path_buf(),
+        key: path,
+        message: reason,
     }
 }
 
 impl Scenario {
+    /// The world file as read.
+    pub fn world_spec(&self) -> &WorldSpec {
+        self.world
+            .spec
+            .as_ref()
+            .expect("scenario::parse reads the world file")
+    }
+
+    /// The robots' names, in member order.
+    pub fn robot_names(&self) -> Vec<&str> {
+        self.world_spec().names()
+    }
+
     /// The plant's world for `seed`.
     pub fn world(&self, seed: u64) -> WorldConfig {
-        let mut w = match self.world.preset {
-            Preset::Exp1 => palanquin_plant::setups::exp1(seed),
-            Preset::Exp6 => palanquin_plant::setups::exp6(seed),
-        };
+        let mut w = self
+            .world_spec()
+            .resolve(seed)
+            .expect("scenario::parse resolved the world");
         w.obstacles.extend(self.world.obstacles.iter().cloned());
         for r in &mut w.robots {
             if let Some(e) = self.world.encoders.get(&r.name) {
@@ -545,14 +565,14 @@ impl Scenario {
 
     /// The obstacles as the planners model them, with whether the initial leader knows each.
     pub fn obstacles(&self, world: &WorldConfig) -> Vec<(Obstacle, bool)> {
-        let preset_count = world.obstacles.len() - self.world.obstacles.len();
+        let file_count = world.obstacles.len() - self.world.obstacles.len();
         world
             .obstacles
             .iter()
             .enumerate()
             .map(|(i, o)| {
                 let known =
-                    i < preset_count || !self.task.hidden_obstacles.contains(&(i - preset_count));
+                    i < file_count || !self.task.hidden_obstacles.contains(&(i - file_count));
                 (to_planner_obstacle(o), known)
             })
             .collect()
@@ -619,7 +639,7 @@ title = "t"
 [sim]
 duration_s = 10
 [world]
-preset = "exp1"
+file = "../scenarios/worlds/exp1.toml"
 [task]
 leader = "A"
 waypoints = [[5.0, 0.0]]

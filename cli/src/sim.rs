@@ -530,10 +530,7 @@ fn sample(rec: &mut Recorder, robots: &[Robot], out: &StepOutput, t: f64, wcfg: 
             }
         })
         .collect();
-    let mut normal = [0.0; 4];
-    for (n, c) in normal.iter_mut().zip(&out.truth.contacts) {
-        *n = c.normal;
-    }
+    let normal = out.truth.contacts.iter().map(|c| c.normal).collect();
     let object = ObjectSample {
         t,
         pose: out.truth.object.pose,

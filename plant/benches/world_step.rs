@@ -9,10 +9,10 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use palanquin_arm_fw::ArmCommand;
-use palanquin_plant::{DriveCommand, RobotInput, World, setups};
+use palanquin_plant::{DriveCommand, RobotInput, World, paper};
 
 fn bench(c: &mut Criterion) {
-    let mut world = World::new(setups::exp6(7)).expect("exp6 config");
+    let mut world = World::new(paper::exp6(7)).expect("exp6 config");
     let dt = world.dt();
     let a = world.output().truth.effectors[1].actuators;
     let squeeze = ArmCommand {

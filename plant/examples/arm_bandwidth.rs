@@ -21,7 +21,7 @@ use palanquin_plant::config::{
     ActiveArmConfig, EffectorConfig, Face, Grasp, ObjectConfig, PlatformConfig, RobotConfig,
     WallConfig, WorldConfig,
 };
-use palanquin_plant::setups::{EXP1_ARM_STIFFNESS, exp1};
+use palanquin_plant::paper::{EXP1_ARM_STIFFNESS, exp1};
 
 fn wall_world() -> WorldConfig {
     let home = ArmGeometry::testbed().home;

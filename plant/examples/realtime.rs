@@ -7,14 +7,14 @@
 use std::time::Instant;
 
 use palanquin_arm_fw::ArmCommand;
-use palanquin_plant::{DriveCommand, RobotInput, World, setups};
+use palanquin_plant::{DriveCommand, RobotInput, World, paper};
 
 fn main() {
     let seconds: f64 = std::env::args()
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(200.0);
-    let mut world = World::new(setups::exp6(7)).expect("exp6 config");
+    let mut world = World::new(paper::exp6(7)).expect("exp6 config");
     let dt = world.dt();
     let a = world.output().truth.effectors[1].actuators;
     let squeeze = ArmCommand {

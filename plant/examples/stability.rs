@@ -1,12 +1,12 @@
 //! Prints the substep stability estimate (see `palanquin_plant::world`) of the paper's set-ups.
 //! Run: `cargo run -p palanquin-plant --example stability`
 
-use palanquin_plant::{World, setups};
+use palanquin_plant::{World, paper};
 
 fn main() {
     for (name, cfg) in [
-        ("exp1 (box)", setups::exp1(0)),
-        ("exp6 (board)", setups::exp6(0)),
+        ("exp1 (box)", paper::exp1(0)),
+        ("exp6 (board)", paper::exp6(0)),
     ] {
         let s = World::new(cfg).expect("valid setup").stability();
         println!(

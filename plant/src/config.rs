@@ -11,6 +11,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::ConfigError;
 
+/// The most robots a world holds: the team's member ids are 1..=254 (the port layout and the
+/// sender ids: an arm-fw's 256 + n stays below the plant's 512).
+pub const MAX_ROBOTS: usize = 254;
+
 /// Standard gravity (m/s^2).
 pub const STANDARD_GRAVITY: f64 = 9.81;
 
@@ -33,7 +37,7 @@ pub struct WorldConfig {
     /// Gravity (m/s^2), acting out of plane on the object's weight share at each contact.
     #[serde(default = "default_gravity")]
     pub gravity: f64,
-    /// The robots, 1..=4 of them. Index = robot id in inputs and outputs.
+    /// The robots, 1..=[`MAX_ROBOTS`] of them. Index = robot id in inputs and outputs.
     pub robots: Vec<RobotConfig>,
     /// The carried object (or a fixed wall for arm tests).
     pub object: ObjectConfig,
@@ -742,10 +746,10 @@ impl WorldConfig {
             );
         }
         pos("gravity", self.gravity)?;
-        if self.robots.is_empty() || self.robots.len() > 4 {
+        if self.robots.is_empty() || self.robots.len() > MAX_ROBOTS {
             return bad(
                 "robots".into(),
-                format!("need 1..=4 robots, got {}", self.robots.len()),
+                format!("need 1..={MAX_ROBOTS} robots, got {}", self.robots.len()),
             );
         }
         self.contact.validate()?;

@@ -40,12 +40,13 @@ pub mod math;
 mod object;
 pub mod obstacle;
 pub mod odometry;
+pub mod paper;
 pub mod platform;
 pub mod range;
-pub mod setups;
 pub mod telemetry;
 mod wheels;
 pub mod world;
+pub mod world_file;
 
 pub use board::BoardState;
 pub use config::WorldConfig;

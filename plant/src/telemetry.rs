@@ -12,7 +12,7 @@ use crate::world::{GroundTruth, StepOutput};
 /// Channel of the object's truth.
 pub const OBJECT_CHANNEL: u16 = 1;
 /// Channel of robot `i`'s truth is this plus `i` (0-based, the world's order).
-pub const ROBOT_CHANNEL_BASE: u16 = 16;
+pub const ROBOT_CHANNEL_BASE: u16 = 256;
 /// Layout version (the first value of each message).
 pub const VERSION: f64 = 1.0;
 const OBJECT_LEN: usize = 8;
@@ -188,7 +188,7 @@ mod tests {
 
     #[test]
     fn the_boards_bending_ratio_is_zero_for_a_box_and_positive_when_loaded() {
-        let mut w = crate::World::new(crate::setups::exp6(1)).expect("exp6 world");
+        let mut w = crate::World::new(crate::paper::exp6(1)).expect("exp6 world");
         let none = vec![crate::world::RobotInput::default(); 3];
         for _ in 0..200 {
             w.step(1e-3, &none).expect("steps");
@@ -199,7 +199,7 @@ mod tests {
             ratio > 0.0 && ratio < 1.0,
             "board under its own weight: {ratio}"
         );
-        let b = crate::World::new(crate::setups::exp1(1)).expect("exp1 world");
+        let b = crate::World::new(crate::paper::exp1(1)).expect("exp1 world");
         assert_eq!(bending_ratio(&b.output().truth, &b.config().object), 0.0);
     }
 }

@@ -20,7 +20,7 @@
 //! `omega^2` and `c` are upper estimates per body (every spring's stiffness / damping over the
 //! body's mass, and its stiffness times squared lever over its inertia, whichever is larger),
 //! summed over each pair of bodies joined by a contact. [`World::stability`] reports them.
-//! With the defaults and the paper's setups `n = 1` at 1 kHz.
+//! With the defaults and the paper's set-ups `n = 1` at 1 kHz.
 
 use palanquin_arm_fw::{ArmCommand, ArmSensors, LIMBS, Pose};
 use rand::SeedableRng;
@@ -1077,7 +1077,7 @@ fn wrench_in(f: V2, m: f64, frame: &crate::effector::Frame) -> [f64; 3] {
 #[allow(unsafe_code)]
 mod tests {
     use super::*;
-    use crate::setups;
+    use crate::paper;
     use std::alloc::{GlobalAlloc, Layout, System};
     use std::cell::Cell;
 
@@ -1134,7 +1134,7 @@ mod tests {
 
     #[test]
     fn stepping_and_reading_never_allocate() {
-        let mut w = World::new(setups::exp6(3)).expect("exp6");
+        let mut w = World::new(paper::exp6(3)).expect("exp6");
         // Warm up (the first reads size the output buffers).
         drive(&mut w, 50, 1);
         let a = w.output().truth.effectors[1].actuators;
@@ -1169,7 +1169,7 @@ mod tests {
     #[test]
     fn physics_does_not_depend_on_when_sensors_are_read() {
         let run = |read_every| {
-            let mut w = World::new(setups::exp6(5)).expect("exp6");
+            let mut w = World::new(paper::exp6(5)).expect("exp6");
             let poses = drive(&mut w, 800, read_every);
             (poses, w.output().truth.platforms.clone())
         };
@@ -1191,7 +1191,7 @@ mod tests {
 
     #[test]
     fn sensors_are_sampled_once_per_time_and_go_stale_after_a_physics_step() {
-        let mut w = World::new(setups::exp6(9)).expect("exp6");
+        let mut w = World::new(paper::exp6(9)).expect("exp6");
         let inp = [RobotInput::default(); 3];
         w.step_physics(w.dt(), &inp).expect("step");
         assert!(w.output().sensors_time < w.time());

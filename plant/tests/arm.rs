@@ -9,7 +9,7 @@ use palanquin_plant::config::{
     ActiveArmConfig, EffectorConfig, Face, Grasp, ObjectConfig, PlatformConfig, RobotConfig,
     WallConfig, WorldConfig,
 };
-use palanquin_plant::setups::EXP1_ARM_STIFFNESS;
+use palanquin_plant::paper::EXP1_ARM_STIFFNESS;
 
 /// Robot B at the origin facing +x; a wall whose face is `dx` short of the palm's home line.
 fn wall_world(dx: f64) -> WorldConfig {

@@ -5,7 +5,7 @@
 mod common;
 
 use common::{Rig, stiffness_setpoint};
-use palanquin_plant::setups::{EXP6_ARM_STIFFNESS, exp6};
+use palanquin_plant::paper::{EXP6_ARM_STIFFNESS, exp6};
 use palanquin_plant::{BoardBreak, Failure};
 
 #[test]

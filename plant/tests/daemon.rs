@@ -2,7 +2,7 @@
 //! the motor watchdog seen from outside, ground truth on the telemetry address, and errors
 //! for bad files that name the file and the key.
 
-use palanquin_plant::setups;
+use palanquin_plant::paper;
 use palanquin_plant::telemetry::{ObjectTelemetry, ROBOT_CHANNEL_BASE, RobotTruthTelemetry};
 use palanquin_proto::message as m;
 use palanquin_proto::{MAX_DATAGRAM, Message, Sealer, TeamKey, Verifier, VerifierConfig};
@@ -87,7 +87,7 @@ fn setup(tag: &str, wait: bool) -> Setup {
     let dir = temp_dir(tag);
     let bytes = [0x33; 32];
     TeamKey::write_new(dir.join("team.key"), &bytes).expect("key");
-    let world = setups::exp1(3);
+    let world = paper::exp1(3);
     std::fs::write(
         dir.join("world.toml"),
         toml::to_string(&world).expect("toml"),
@@ -266,8 +266,8 @@ fn arm_sensors_and_ground_truth_are_published() {
             _ => None,
         })
         .collect();
-    let a = robot_a.last().expect("robot A's truth on channel 16");
-    let world = setups::exp1(3);
+    let a = robot_a.last().expect("robot A's truth on channel 256");
+    let world = paper::exp1(3);
     // A is where the world put it (nothing drives it).
     assert!(
         (a.pose[0] - world.robots[0].initial_pose[0]).abs() < 0.05,

@@ -6,7 +6,7 @@ mod common;
 
 use common::{Rig, stiffness_setpoint};
 use palanquin_plant::config::ObjectConfig;
-use palanquin_plant::setups::{EXP1_ARM_STIFFNESS, exp1};
+use palanquin_plant::paper::{EXP1_ARM_STIFFNESS, exp1};
 use palanquin_plant::{DropCause, Failure};
 
 fn mu() -> f64 {

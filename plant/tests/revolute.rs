@@ -6,7 +6,7 @@ mod common;
 
 use common::{Rig, stiffness_setpoint};
 use palanquin_plant::config::{EffectorConfig, WorldConfig};
-use palanquin_plant::setups::{EXP6_ARM_STIFFNESS, exp6};
+use palanquin_plant::paper::{EXP6_ARM_STIFFNESS, exp6};
 
 #[test]
 fn c_yaws_40_degrees_under_the_held_board_and_the_joint_sensor_follows() {

@@ -4,7 +4,7 @@
 //! ends the run with its summary. The process-level tests of the binary are tests/daemon.rs.
 
 use palanquin_plant::daemon::{self, PlantDaemonConfig, RobotPorts, Sockets, Summary};
-use palanquin_plant::setups;
+use palanquin_plant::paper;
 use palanquin_proto::ids::{PLANT_ID, arm_fw_id};
 use palanquin_proto::link::Receivers;
 use palanquin_proto::message as m;
@@ -108,7 +108,7 @@ fn start_with(
     let shutdown = shutdown.clone();
     std::thread::spawn(move || {
         let (world, key, rt) = (
-            setups::exp1(3),
+            paper::exp1(3),
             TeamKey::from_bytes(KEY),
             RtRequest::default(),
         );

@@ -7,7 +7,7 @@ mod common;
 use common::{Rig, stiffness_setpoint};
 use palanquin_arm_fw::ArmCommand;
 use palanquin_plant::config::{EffectorConfig, ObstacleConfig, WorldConfig};
-use palanquin_plant::setups::{EXP1_ARM_STIFFNESS, EXP6_ARM_STIFFNESS, exp1, exp6};
+use palanquin_plant::paper::{EXP1_ARM_STIFFNESS, EXP6_ARM_STIFFNESS, exp1, exp6};
 use palanquin_plant::{Body, DriveCommand, DriveSchedule, Failure, RobotInput, StepError, World};
 
 fn noisy_exp6(seed: u64) -> WorldConfig {
@@ -121,7 +121,7 @@ fn configs_round_trip_through_toml_and_bad_ones_are_named() {
     if let palanquin_plant::config::EffectorConfig::ForkLift { arm, .. } =
         &mut bad.robots[0].effector
     {
-        arm.stiffness = palanquin_plant::setups::EXP1_PASSIVE_PRINTED;
+        arm.stiffness = palanquin_plant::paper::EXP1_PASSIVE_PRINTED;
     }
     let e = World::new(bad).unwrap_err().to_string();
     assert!(
@@ -151,7 +151,7 @@ fn configs_round_trip_through_toml_and_bad_ones_are_named() {
         World::new(bad)
             .unwrap_err()
             .to_string()
-            .contains("1..=4 robots")
+            .contains("1..=254 robots")
     );
 }
 

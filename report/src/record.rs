@@ -43,14 +43,14 @@ pub struct RobotSample {
 }
 
 /// The object's sample at one instant.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ObjectSample {
     /// Simulated time, s.
     pub t: f64,
     /// Pose of the object's centre (x, y, phi).
     pub pose: [f64; 3],
-    /// Normal force at each robot's contact, N (up to 4 robots; unused entries 0).
-    pub normal: [f64; 4],
+    /// Normal force at each robot's contact, N, in the world's order.
+    pub normal: Vec<f64>,
     /// Board: largest bending stress as a fraction of the break limit (0 for a box).
     pub bending_ratio: f64,
 }

@@ -207,7 +207,7 @@ impl RobotPorts {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::setups;
+    use crate::paper;
 
     /// What `palanquin export` (cli/src/deploy.rs) writes for Exp. 1 today.
     const EXPORTED: &str = "\
@@ -253,7 +253,7 @@ arm_fw = \"127.0.0.1:7302\"
     fn the_exported_file_parses_and_serialising_reads_back_the_same() {
         let cfg: PlantDaemonConfig = toml::from_str(EXPORTED).unwrap();
         assert_eq!(cfg, exported());
-        cfg.check(&setups::exp1(3)).unwrap();
+        cfg.check(&paper::exp1(3)).unwrap();
         let minimal = PlantDaemonConfig::new(
             "/etc/palanquin/team.key".into(),
             vec![RobotPorts::new("A", addr("[::1]:7101"), None)],
@@ -273,7 +273,7 @@ arm_fw = \"127.0.0.1:7302\"
 
     #[test]
     fn bad_values_are_refused_naming_the_file_and_the_key() {
-        let world = setups::exp1(3);
+        let world = paper::exp1(3);
         let ok = exported();
         let file = Path::new("/etc/plant.toml");
         let with_robots = |f: &dyn Fn(&mut Vec<RobotPorts>)| {
@@ -322,7 +322,7 @@ arm_fw = \"127.0.0.1:7302\"
 
     #[test]
     fn a_world_whose_scan_does_not_fit_the_wire_is_refused_naming_the_beams() {
-        let mut world = setups::exp1(3);
+        let mut world = paper::exp1(3);
         check_world(&world).unwrap();
         let rs = world.robots[0].range_sensor.as_mut().expect("A scans");
         rs.beams = MAX_RANGES as u32 + 1;
@@ -334,7 +334,7 @@ arm_fw = \"127.0.0.1:7302\"
     fn load_names_the_file_that_cannot_be_read_or_parsed() {
         let dir = std::env::temp_dir().join(format!("palanquin-plant-cfg-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let world = setups::exp1(3);
+        let world = paper::exp1(3);
         let path = dir.join("plant.toml");
         let e = PlantDaemonConfig::load(&path, &world)
             .unwrap_err()

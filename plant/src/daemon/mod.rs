@@ -7,7 +7,7 @@
 //!   at `odometry_rate_hz` and RangeScan whenever the world's range sensor has a fresh scan,
 //!   out) and, with the active arm, arm (ArmCmd in; ArmSensors at `arm_sensors_rate_hz` out);
 //!   ground truth as Telemetry ([`crate::telemetry`]: the object on channel 1, robot i on
-//!   channel 16 + i) at `telemetry_rate_hz` to the optional telemetry address. Rates are
+//!   channel 256 + i) at `telemetry_rate_hz` to the optional telemetry address. Rates are
 //!   decimations of the physics rate, so they are exact in plant time;
 //! - every datagram is sealed and verified with the team key; a port accepts only its own
 //!   sender (robotd of member n on robot n's locomotion port, that member's arm-fw on its arm

@@ -46,9 +46,9 @@ pub(crate) fn robot(w: &mut impl Write, samples: &[RobotSample]) -> io::Result<(
 }
 
 /// Writes `object.csv`: the object's pose, the normal force at each robot's contact (one column
-/// per robot, named after it; at most the 4 the record holds) and the bending ratio.
+/// per robot, named after it) and the bending ratio.
 pub(crate) fn object(w: &mut impl Write, rec: &RunRecord) -> io::Result<()> {
-    let contacts = rec.robots.len().min(4);
+    let contacts = rec.robots.len();
     write!(w, "t_s,x_m,y_m,phi_rad")?;
     for r in &rec.robots[..contacts] {
         write!(w, ",normal_{}_n", r.name)?;
@@ -56,7 +56,7 @@ pub(crate) fn object(w: &mut impl Write, rec: &RunRecord) -> io::Result<()> {
     writeln!(w, ",bending_ratio")?;
     for o in &rec.object {
         write!(w, "{},{},{},{}", o.t, o.pose[0], o.pose[1], o.pose[2])?;
-        for n in &o.normal[..contacts] {
+        for n in o.normal.iter().chain(std::iter::repeat(&0.0)).take(contacts) {
             write!(w, ",{n}")?;
         }
         writeln!(w, ",{}", o.bending_ratio)?;

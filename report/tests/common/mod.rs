@@ -110,7 +110,7 @@ pub fn record(n: usize) -> RunRecord {
         object.push(ObjectSample {
             t,
             pose: curve(s + R12 / 2.0),
-            normal: [44.0 - 2.0 * wobble, 44.0 + 2.0 * wobble, 0.0, 0.0],
+            normal: vec![44.0 - 2.0 * wobble, 44.0 + 2.0 * wobble],
             bending_ratio: 0.1 + 0.05 * wobble.abs(),
         });
     }

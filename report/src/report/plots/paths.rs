@@ -304,10 +304,8 @@ fn draw(
     }
 
     if rec.object.len() >= 2 {
-        let pts: Vec<(f64, f64)> = decimate::stride(&rec.object, MAX_LINE_POINTS)
-            .iter()
-            .map(|o| (o.pose[0], o.pose[1]))
-            .collect();
+        let centre: Vec<(f64, f64)> = rec.object.iter().map(|o| (o.pose[0], o.pose[1])).collect();
+        let pts = decimate::stride(&centre, MAX_LINE_POINTS);
         draw_line(
             &mut chart,
             &Line {

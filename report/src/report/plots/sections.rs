@@ -278,10 +278,15 @@ pub(crate) fn object(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, R
     if rec.object.is_empty() {
         return Ok(None);
     }
-    let contacts = rec.robots.len().min(4);
+    // One line per robot reads up to about eight; a larger team shows its first eight.
+    let contacts = rec.robots.len().min(8);
     let normal = (0..contacts)
         .map(|k| {
-            let pts: Vec<(f64, f64)> = rec.object.iter().map(|o| (o.t, o.normal[k])).collect();
+            let pts: Vec<(f64, f64)> = rec
+                .object
+                .iter()
+                .map(|o| (o.t, o.normal.get(k).copied().unwrap_or(0.0)))
+                .collect();
             Line::actual(
                 format!("{} normal force", rec.robots[k].name),
                 robot_color(k),

@@ -1,0 +1,823 @@
+//! World files: a world as a person describes it, resolved into the [`WorldConfig`] the
+//! physics runs.
+//!
+//! A world file names its hardware once (`[platforms.NAME]`, `[effectors.NAME]`,
+//! `[range_sensors.NAME]`), places the object (`[object]`: its kind, dimensions, mass,
+//! friction and strength, and either its pose or the robot whose arm at home places it) and
+//! each robot (`[[robots]]`: start pose, hardware by name, and the point of the object it
+//! holds: a face, a point of the boundary, or a point it supports from below). What the
+//! physics needs but a person should not compute is derived here: a stiff effector's rest pose
+//! on its platform is where its palm meets its grasp point, pushing along the face's inward
+//! normal; the object's pose can follow from an active arm's palm at its home.
+//!
+//! Resolving checks what makes a world unusable before any physics runs, each error naming the
+//! key: duplicate robot names, start poses whose footprints overlap, a grasp point off the
+//! object's boundary or beside the faces its kind can be held by, an active arm whose palm at
+//! home is not at its grasp point, a name that no table defines, and an object nobody can hold
+//! (a board needs both ends; a box needs two opposite faces to squeeze it). The resolved world
+//! is then checked by [`WorldConfig::validate`].
+//!
+//! The format, with every key, is in `scenarios/worlds/README.md`; the paper's set-ups are
+//! `scenarios/worlds/exp1.toml` and `exp6.toml`.
+
+use std::collections::BTreeMap;
+
+use serde::Deserialize;
+
+use crate::config::{
+    ActiveArmConfig, BoardConfig, BoxConfig, ContactConfig, EffectorConfig, Face, Grasp,
+    LiftConfig, ObjectConfig, ObstacleConfig, PASSIVE_COUPLING_CORRELATION, PlatformConfig,
+    RangeSensorConfig, RobotConfig, StiffEffectorConfig, WorldConfig, make_positive_definite,
+};
+use crate::error::ConfigError;
+use crate::math::{arm_to_world, world_to_arm, wrap_angle};
+
+/// How far (m) a grasp point given as coordinates may lie from the object's boundary.
+pub const BOUNDARY_TOLERANCE: f64 = 1e-3;
+/// How far (m) an active arm's palm at home may be from its grasp point: the arm's
+/// controller closes a gap of this size when it takes up the squeeze (ours: 2 cm of the
+/// testbed arm's +-75 mm stroke).
+pub const HOME_TOLERANCE: f64 = 0.02;
+
+/// A world file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldSpec {
+    /// Fixed physics rate, Hz (default 1000, DESIGN.md).
+    #[serde(default = "default_rate")]
+    pub physics_rate_hz: f64,
+    /// Gravity, m/s^2 (default 9.81).
+    #[serde(default = "default_gravity")]
+    pub gravity: f64,
+    /// Penalty contact and grasp-failure parameters (default: [`ContactConfig::default`]).
+    #[serde(default)]
+    pub contact: ContactConfig,
+    /// Platform models by name.
+    #[serde(default)]
+    pub platforms: BTreeMap<String, PlatformConfig>,
+    /// Effector models by name.
+    #[serde(default)]
+    pub effectors: BTreeMap<String, EffectorSpec>,
+    /// Range sensor models by name.
+    #[serde(default)]
+    pub range_sensors: BTreeMap<String, RangeSensorConfig>,
+    /// The carried object.
+    pub object: ObjectSpec,
+    /// The robots, in member order (member id = index + 1).
+    pub robots: Vec<RobotSpec>,
+    /// Static obstacles.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleConfig>,
+}
+
+fn default_rate() -> f64 {
+    1000.0
+}
+fn default_gravity() -> f64 {
+    crate::config::STANDARD_GRAVITY
+}
+
+/// `[object]`: the carried object, by `kind`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ObjectSpec {
+    /// A rigid box (any rectangular rigid body: the paper's box, a long rigid beam).
+    Box(BoxSpec),
+    /// The flexible board: a beam along its length, held at both ends, optionally supported.
+    Board(BoardSpec),
+}
+
+/// A rigid box: [`BoxConfig`]'s fields and a placement.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxSpec {
+    /// Footprint `(length x, width y)` and height, m.
+    pub size: [f64; 3],
+    /// Weight, N.
+    pub weight: f64,
+    /// Friction coefficient palm-box.
+    pub friction: f64,
+    /// Normal force above which a contact crushes the box, N.
+    pub crush_limit: f64,
+    /// The centre's pose `(x m, y m, theta rad)` (or `placed_by`).
+    #[serde(default)]
+    pub pose: Option<[f64; 3]>,
+    /// The robot whose active arm at home places the box (or `pose`).
+    #[serde(default)]
+    pub placed_by: Option<String>,
+}
+
+/// The flexible board: [`BoardConfig`]'s fields and a placement.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoardSpec {
+    /// Length along x between the end contacts, m.
+    pub length: f64,
+    /// Width, m.
+    pub width: f64,
+    /// Thickness, m.
+    pub thickness: f64,
+    /// Weight, N.
+    pub weight: f64,
+    /// Equivalent Young's modulus, Pa.
+    pub youngs_modulus: f64,
+    /// Equivalent outer-fibre bending strength, Pa.
+    pub flexural_strength: f64,
+    /// Friction coefficient palm-board edge.
+    pub friction: f64,
+    /// Normal force above which an end contact crushes the board's edge, N.
+    pub crush_limit: f64,
+    /// The centre's pose `(x m, y m, theta rad)` (or `placed_by`).
+    #[serde(default)]
+    pub pose: Option<[f64; 3]>,
+    /// The robot whose active arm at home places the board (or `pose`).
+    #[serde(default)]
+    pub placed_by: Option<String>,
+}
+
+/// `[effectors.NAME]`: an effector model, by `kind`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum EffectorSpec {
+    /// The actively controlled compliant 3-limb arm (robot B's), [`ActiveArmConfig`]'s fields.
+    ActiveArm(ActiveArmConfig),
+    /// A stiff fork-lift with a vertical lift joint (robot A's); needs `lift`.
+    ForkLift(StiffSpec),
+    /// A passive stiff arm with one revolute joint (robot C's).
+    PassiveRevolute(StiffSpec),
+}
+
+/// A stiff effector's palm and compliance; its rest pose follows from the grasp.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StiffSpec {
+    /// Symmetric positive definite in-plane stiffness (x along the contact line, y normal,
+    /// theta) (N/m, N/m, N m); or `stiffness_printed`.
+    #[serde(default)]
+    pub stiffness: Option<[[f64; 3]; 3]>,
+    /// A stiffness as the paper prints it (indefinite): made positive definite by
+    /// [`make_positive_definite`] with [`PASSIVE_COUPLING_CORRELATION`].
+    #[serde(default)]
+    pub stiffness_printed: Option<[[f64; 3]; 3]>,
+    /// Viscous damping of `(x, y, theta)` (N s/m, N s/m, N m s); or `damping_ratio`.
+    #[serde(default)]
+    pub damping: Option<[f64; 3]>,
+    /// Damping as a ratio of critical per axis, with the palm's mass and inertia.
+    #[serde(default)]
+    pub damping_ratio: Option<f64>,
+    /// Effective moving mass of the palm, kg.
+    pub palm_mass: f64,
+    /// Effective yaw inertia of the palm, kg m^2.
+    pub palm_inertia: f64,
+    /// Length of the palm's contact line, m.
+    pub contact_length: f64,
+    /// Standard deviation of the joint sensor (rad for the revolute joint, m for the lift).
+    pub joint_noise_std: f64,
+    /// Passive revolute arm: the joint's position in the arm frame, m (default `[0, 0]`).
+    #[serde(default)]
+    pub joint: Option<[f64; 2]>,
+    /// Passive revolute arm: the link's yaw inertia about the joint, kg m^2.
+    #[serde(default)]
+    pub link_inertia: Option<f64>,
+    /// Passive revolute arm: viscous friction of the joint, N m s/rad.
+    #[serde(default)]
+    pub joint_friction: Option<f64>,
+    /// Passive revolute arm: spring back to the joint's zero, N m/rad.
+    #[serde(default)]
+    pub joint_stiffness: Option<f64>,
+    /// Fork-lift: the vertical lift joint.
+    #[serde(default)]
+    pub lift: Option<LiftConfig>,
+}
+
+/// `[[robots]]`: one mobile manipulator.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// Unique name (the paper's letters; any text without spaces).
+    pub name: String,
+    /// Start pose of the platform's reference point `(x m, y m, heading rad)`.
+    pub pose: [f64; 3],
+    /// A `[platforms.NAME]` of this file.
+    pub platform: String,
+    /// An `[effectors.NAME]` of this file.
+    pub effector: String,
+    /// What of the object it holds.
+    pub grasp: GraspSpec,
+    /// A `[range_sensors.NAME]` of this file, if it has one.
+    #[serde(default)]
+    pub range_sensor: Option<String>,
+}
+
+/// A robot's grasp: exactly one of `face` (with `along`), `at` or `support`.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraspSpec {
+    /// The face it presses on, at its centre shifted by `along`.
+    #[serde(default)]
+    pub face: Option<Face>,
+    /// Offset along the face from its centre, m (object frame: y on the x faces, x on the y
+    /// faces).
+    #[serde(default)]
+    pub along: Option<f64>,
+    /// A point of the object's boundary, object frame, m.
+    #[serde(default)]
+    pub at: Option<[f64; 2]>,
+    /// A point under the object it supports from below (fork-lift and board), object frame, m.
+    #[serde(default)]
+    pub support: Option<[f64; 2]>,
+}
+
+impl WorldSpec {
+    /// Parses a world file's text (errors carry toml's line and column).
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|e| ConfigError::Invalid {
+            path: String::new(),
+            reason: e.to_string(),
+        })
+    }
+
+    /// The robots' names, in member order.
+    pub fn names(&self) -> Vec<&str> {
+        self.robots.iter().map(|r| r.name.as_str()).collect()
+    }
+
+    /// The world for `seed`, checked. Errors name the key (`robots[2].grasp.at`).
+    pub fn resolve(&self, seed: u64) -> Result<WorldConfig, ConfigError> {
+        let bad = |path: String, reason: String| ConfigError::Invalid { path, reason };
+        self.check_team()?;
+        let shape = Shape::of(&self.object);
+        let grasps = self
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(i, r)| resolve_grasp(&r.grasp, &shape, &format!("robots[{i}].grasp")))
+            .collect::<Result<Vec<_>, _>>()?;
+        check_holdable(&shape, &grasps)?;
+
+        let effector = |i: usize| -> Result<&EffectorSpec, ConfigError> {
+            let r = &self.robots[i];
+            self.effectors.get(&r.effector).ok_or_else(|| {
+                bad(
+                    format!("robots[{i}].effector"),
+                    format!(
+                        "no [effectors.{}] in this file (defined: {})",
+                        r.effector,
+                        list(self.effectors.keys())
+                    ),
+                )
+            })
+        };
+        let object_pose = match (shape.placement.pose, &shape.placement.placed_by) {
+            (Some(p), None) => p,
+            (None, Some(by)) => {
+                let i = self
+                    .robots
+                    .iter()
+                    .position(|r| &r.name == by)
+                    .ok_or_else(|| {
+                        bad(
+                            "object.placed_by".into(),
+                            format!("no robot `{by}` (robots: {})", self.names().join(", ")),
+                        )
+                    })?;
+                let EffectorSpec::ActiveArm(arm) = effector(i)? else {
+                    return Err(bad(
+                        "object.placed_by".into(),
+                        format!("`{by}` has no active arm: only an arm's home places the object"),
+                    ));
+                };
+                let g = &grasps[i];
+                let r = &self.robots[i];
+                let home = arm.geometry.home;
+                let palm = arm_to_world(r.pose, [home[0], home[1]]);
+                let push = r.pose[2] + home[2];
+                let theta = wrap_angle(push - g.push);
+                let (s, c) = theta.sin_cos();
+                let gp = [c * g.at[0] - s * g.at[1], s * g.at[0] + c * g.at[1]];
+                [palm[0] - gp[0], palm[1] - gp[1], theta]
+            }
+            _ => {
+                return Err(bad(
+                    "object".into(),
+                    "give exactly one of `pose` and `placed_by`".into(),
+                ));
+            }
+        };
+        let to_world = |g: &ResolvedGrasp| {
+            let (s, c) = object_pose[2].sin_cos();
+            (
+                [
+                    object_pose[0] + c * g.at[0] - s * g.at[1],
+                    object_pose[1] + s * g.at[0] + c * g.at[1],
+                ],
+                wrap_angle(object_pose[2] + g.push),
+            )
+        };
+
+        let mut robots = Vec::with_capacity(self.robots.len());
+        for (i, (r, g)) in self.robots.iter().zip(&grasps).enumerate() {
+            let key = |k: &str| format!("robots[{i}].{k}");
+            let platform = self.platforms.get(&r.platform).ok_or_else(|| {
+                bad(
+                    key("platform"),
+                    format!(
+                        "no [platforms.{}] in this file (defined: {})",
+                        r.platform,
+                        list(self.platforms.keys())
+                    ),
+                )
+            })?;
+            let range_sensor = match &r.range_sensor {
+                None => None,
+                Some(n) => Some(self.range_sensors.get(n).cloned().ok_or_else(|| {
+                    bad(
+                        key("range_sensor"),
+                        format!(
+                            "no [range_sensors.{n}] in this file (defined: {})",
+                            list(self.range_sensors.keys())
+                        ),
+                    )
+                })?),
+            };
+            let (p, push) = to_world(g);
+            let fx = format!("effectors.{}", r.effector);
+            let effector = match effector(i)? {
+                EffectorSpec::ActiveArm(a) => {
+                    if g.support {
+                        return Err(bad(
+                            key("grasp.support"),
+                            "an active arm holds a face; only a fork-lift supports".into(),
+                        ));
+                    }
+                    let home = a.geometry.home;
+                    let palm = arm_to_world(r.pose, [home[0], home[1]]);
+                    let gap = (palm[0] - p[0]).hypot(palm[1] - p[1]);
+                    if gap > HOME_TOLERANCE {
+                        return Err(bad(
+                            key("pose"),
+                            format!(
+                                "the arm's palm at home is {:.0} mm from its grasp point \
+                                 (world [{:.3}, {:.3}]); it must be within {:.0} mm",
+                                gap * 1e3,
+                                p[0],
+                                p[1],
+                                HOME_TOLERANCE * 1e3
+                            ),
+                        ));
+                    }
+                    let tilt = wrap_angle(r.pose[2] + home[2] - push).abs();
+                    if tilt > self.contact.max_tilt {
+                        return Err(bad(
+                            key("pose"),
+                            format!(
+                                "the arm's palm at home is {:.1} deg off the face's normal \
+                                 (contact.max_tilt: {:.1} deg)",
+                                tilt.to_degrees(),
+                                self.contact.max_tilt.to_degrees()
+                            ),
+                        ));
+                    }
+                    EffectorConfig::ActiveArm(a.clone())
+                }
+                EffectorSpec::ForkLift(s) => {
+                    let lift = s.lift.clone().ok_or_else(|| {
+                        bad(format!("{fx}.lift"), "a fork-lift needs its lift".into())
+                    })?;
+                    if s.has_joint_fields() {
+                        return Err(bad(
+                            fx.clone(),
+                            "joint, link_inertia, joint_friction and joint_stiffness belong to \
+                             a passive_revolute arm"
+                                .into(),
+                        ));
+                    }
+                    EffectorConfig::ForkLift {
+                        arm: s.at(mount_at(r.pose, p, push), &fx)?,
+                        lift,
+                    }
+                }
+                EffectorSpec::PassiveRevolute(s) => {
+                    if s.lift.is_some() {
+                        return Err(bad(
+                            format!("{fx}.lift"),
+                            "only a fork-lift has a lift".into(),
+                        ));
+                    }
+                    if g.support {
+                        return Err(bad(
+                            key("grasp.support"),
+                            "a revolute arm holds a face; only a fork-lift supports".into(),
+                        ));
+                    }
+                    let mut c = s.at(mount_at(r.pose, p, push), &fx)?;
+                    c.joint = Some(s.joint.unwrap_or([0.0, 0.0]));
+                    c.link_inertia = s.link_inertia;
+                    c.joint_friction = s.joint_friction;
+                    c.joint_stiffness = s.joint_stiffness;
+                    EffectorConfig::PassiveRevolute(c)
+                }
+            };
+            robots.push(RobotConfig {
+                name: r.name.clone(),
+                initial_pose: r.pose,
+                platform: platform.clone(),
+                effector,
+                grasp: match g.face {
+                    Some(f) => Grasp::Face(f),
+                    None => Grasp::Support,
+                },
+                range_sensor,
+            });
+        }
+        let object = match &self.object {
+            ObjectSpec::Box(b) => ObjectConfig::Box(BoxConfig {
+                size: b.size,
+                weight: b.weight,
+                friction: b.friction,
+                crush_limit: b.crush_limit,
+                initial_pose: object_pose,
+            }),
+            ObjectSpec::Board(b) => ObjectConfig::Board(BoardConfig {
+                length: b.length,
+                width: b.width,
+                thickness: b.thickness,
+                weight: b.weight,
+                youngs_modulus: b.youngs_modulus,
+                flexural_strength: b.flexural_strength,
+                friction: b.friction,
+                crush_limit: b.crush_limit,
+                initial_pose: object_pose,
+            }),
+        };
+        let w = WorldConfig {
+            seed,
+            physics_rate_hz: self.physics_rate_hz,
+            gravity: self.gravity,
+            robots,
+            object,
+            contact: self.contact.clone(),
+            obstacles: self.obstacles.clone(),
+        };
+        w.validate()?;
+        Ok(w)
+    }
+
+    /// Names unique and present, start footprints apart.
+    fn check_team(&self) -> Result<(), ConfigError> {
+        let bad = |path: String, reason: String| Err(ConfigError::Invalid { path, reason });
+        if self.robots.is_empty() {
+            return bad("robots".into(), "a world needs at least one robot".into());
+        }
+        for (i, r) in self.robots.iter().enumerate() {
+            if r.name.is_empty() || r.name.chars().any(char::is_whitespace) {
+                return bad(
+                    format!("robots[{i}].name"),
+                    format!("`{}`: a name is non-empty text without spaces", r.name),
+                );
+            }
+            if let Some(j) = self.robots[..i].iter().position(|o| o.name == r.name) {
+                return bad(
+                    format!("robots[{i}].name"),
+                    format!("`{}` is already the name of robots[{j}]", r.name),
+                );
+            }
+            if r.pose.iter().any(|v| !v.is_finite()) {
+                return bad(format!("robots[{i}].pose"), "must be finite".into());
+            }
+        }
+        let radius = |r: &RobotSpec| self.platforms.get(&r.platform).map(|p| p.footprint_radius);
+        for (i, a) in self.robots.iter().enumerate() {
+            for (j, b) in self.robots.iter().enumerate().skip(i + 1) {
+                let (Some(ra), Some(rb)) = (radius(a), radius(b)) else {
+                    continue;
+                };
+                let d = (a.pose[0] - b.pose[0]).hypot(a.pose[1] - b.pose[1]);
+                if d < ra + rb {
+                    return bad(
+                        format!("robots[{j}].pose"),
+                        format!(
+                            "`{}` starts {:.3} m from `{}`: their footprints ({:.2} m and {:.2} m \
+                             radius) overlap",
+                            b.name, d, a.name, rb, ra
+                        ),
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl StiffSpec {
+    fn has_joint_fields(&self) -> bool {
+        self.joint.is_some()
+            || self.link_inertia.is_some()
+            || self.joint_friction.is_some()
+            || self.joint_stiffness.is_some()
+    }
+
+    /// The effector with its rest pose at `mount` (arm frame).
+    fn at(&self, mount: [f64; 3], key: &str) -> Result<StiffEffectorConfig, ConfigError> {
+        let bad = |k: &str, reason: &str| ConfigError::Invalid {
+            path: format!("{key}.{k}"),
+            reason: reason.into(),
+        };
+        let stiffness = match (self.stiffness, self.stiffness_printed) {
+            (Some(k), None) => k,
+            (None, Some(k)) => make_positive_definite(k, PASSIVE_COUPLING_CORRELATION),
+            _ => {
+                return Err(bad(
+                    "stiffness",
+                    "give exactly one of `stiffness` and `stiffness_printed`",
+                ));
+            }
+        };
+        let damping = match (self.damping, self.damping_ratio) {
+            (Some(d), None) => d,
+            (None, Some(zeta)) => [
+                2.0 * zeta * (stiffness[0][0] * self.palm_mass).sqrt(),
+                2.0 * zeta * (stiffness[1][1] * self.palm_mass).sqrt(),
+                2.0 * zeta * (stiffness[2][2] * self.palm_inertia).sqrt(),
+            ],
+            _ => {
+                return Err(bad(
+                    "damping",
+                    "give exactly one of `damping` and `damping_ratio`",
+                ));
+            }
+        };
+        Ok(StiffEffectorConfig {
+            mount,
+            stiffness,
+            damping,
+            palm_mass: self.palm_mass,
+            palm_inertia: self.palm_inertia,
+            contact_length: self.contact_length,
+            joint_noise_std: self.joint_noise_std,
+            joint: None,
+            link_inertia: None,
+            joint_friction: None,
+            joint_stiffness: None,
+        })
+    }
+}
+
+/// Rest pose (arm frame) of a palm at world point `p` pushing along world angle `push`, on a
+/// platform at `pose`.
+pub fn mount_at(pose: [f64; 3], p: [f64; 2], push: f64) -> [f64; 3] {
+    let a = world_to_arm(pose, p);
+    [a[0], a[1], wrap_angle(push - pose[2])]
+}
+
+/// Where the object starts: its pose, or the robot whose active arm at home places it.
+struct Placement {
+    pose: Option<[f64; 3]>,
+    placed_by: Option<String>,
+}
+
+/// The object's outline, as the grasps see it.
+struct Shape {
+    kind: &'static str,
+    half: [f64; 2],
+    /// Faces a palm may press on.
+    faces: &'static [Face],
+    placement: Placement,
+}
+
+impl Shape {
+    fn of(o: &ObjectSpec) -> Self {
+        match o {
+            ObjectSpec::Box(b) => Shape {
+                kind: "box",
+                half: [0.5 * b.size[0], 0.5 * b.size[1]],
+                faces: &[Face::PlusX, Face::MinusX, Face::PlusY, Face::MinusY],
+                placement: Placement {
+                    pose: b.pose,
+                    placed_by: b.placed_by.clone(),
+                },
+            },
+            ObjectSpec::Board(b) => Shape {
+                kind: "board",
+                half: [0.5 * b.length, 0.5 * b.width],
+                faces: &[Face::PlusX, Face::MinusX],
+                placement: Placement {
+                    pose: b.pose,
+                    placed_by: b.placed_by.clone(),
+                },
+            },
+        }
+    }
+}
+
+/// A grasp in the object's frame.
+struct ResolvedGrasp {
+    /// Contact point, object frame, m.
+    at: [f64; 2],
+    /// The direction the palm pushes, object frame, rad (the face's inward normal).
+    push: f64,
+    /// The face, or `None` for a support from below.
+    face: Option<Face>,
+    support: bool,
+}
+
+fn inward(f: Face) -> f64 {
+    use core::f64::consts::{FRAC_PI_2, PI};
+    match f {
+        Face::PlusX => PI,
+        Face::MinusX => 0.0,
+        Face::PlusY => -FRAC_PI_2,
+        Face::MinusY => FRAC_PI_2,
+    }
+}
+
+fn resolve_grasp(g: &GraspSpec, s: &Shape, key: &str) -> Result<ResolvedGrasp, ConfigError> {
+    let bad = |k: &str, reason: String| ConfigError::Invalid {
+        path: if k.is_empty() {
+            key.into()
+        } else {
+            format!("{key}.{k}")
+        },
+        reason,
+    };
+    let [hx, hy] = s.half;
+    let held = |f: Face| s.faces.contains(&f);
+    let faces_named = || {
+        s.faces
+            .iter()
+            .map(|f| format!("{f:?}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match (g.face, g.at, g.support) {
+        (Some(f), None, None) => {
+            if !held(f) {
+                return Err(bad(
+                    "face",
+                    format!("a {} is held only on {}", s.kind, faces_named()),
+                ));
+            }
+            let along = g.along.unwrap_or(0.0);
+            let (at, extent) = match f {
+                Face::PlusX => ([hx, along], hy),
+                Face::MinusX => ([-hx, along], hy),
+                Face::PlusY => ([along, hy], hx),
+                Face::MinusY => ([along, -hy], hx),
+            };
+            if !(along.is_finite() && along.abs() <= extent) {
+                return Err(bad(
+                    "along",
+                    format!(
+                        "{along} m is off the {f:?} face (it spans +-{extent:.3} m of the {})",
+                        s.kind
+                    ),
+                ));
+            }
+            Ok(ResolvedGrasp {
+                at,
+                push: inward(f),
+                face: Some(f),
+                support: false,
+            })
+        }
+        (None, Some(at), None) => {
+            if g.along.is_some() {
+                return Err(bad("along", "belongs to `face`, not to `at`".into()));
+            }
+            let [u, v] = at;
+            let on_x = (u.abs() - hx).abs() <= BOUNDARY_TOLERANCE && v.abs() <= hy;
+            let on_y = (v.abs() - hy).abs() <= BOUNDARY_TOLERANCE && u.abs() <= hx;
+            let face = match (on_x, on_y) {
+                (true, false) => {
+                    if u > 0.0 {
+                        Face::PlusX
+                    } else {
+                        Face::MinusX
+                    }
+                }
+                (false, true) => {
+                    if v > 0.0 {
+                        Face::PlusY
+                    } else {
+                        Face::MinusY
+                    }
+                }
+                (true, true) => {
+                    return Err(bad(
+                        "at",
+                        format!(
+                            "[{u}, {v}] is a corner of the {}: a palm holds a face",
+                            s.kind
+                        ),
+                    ));
+                }
+                (false, false) => {
+                    // Distance to the rectangle's outline, inside or out.
+                    let dx = u.abs() - hx;
+                    let dy = v.abs() - hy;
+                    let d = if dx <= 0.0 && dy <= 0.0 {
+                        -dx.max(dy)
+                    } else {
+                        dx.max(0.0).hypot(dy.max(0.0))
+                    };
+                    return Err(bad(
+                        "at",
+                        format!(
+                            "[{u}, {v}] is not on the {}'s boundary: {:.0} mm from it (its faces \
+                             are at x = +-{hx:.3} m, y = +-{hy:.3} m of its frame)",
+                            s.kind,
+                            d * 1e3
+                        ),
+                    ));
+                }
+            };
+            if !held(face) {
+                return Err(bad(
+                    "at",
+                    format!(
+                        "[{u}, {v}] is on the {face:?} face; a {} is held only on {}",
+                        s.kind,
+                        faces_named()
+                    ),
+                ));
+            }
+            let at = match face {
+                Face::PlusX => [hx, v],
+                Face::MinusX => [-hx, v],
+                Face::PlusY => [u, hy],
+                Face::MinusY => [u, -hy],
+            };
+            Ok(ResolvedGrasp {
+                at,
+                push: inward(face),
+                face: Some(face),
+                support: false,
+            })
+        }
+        (None, None, Some(at)) => {
+            if s.kind != "board" {
+                return Err(bad(
+                    "support",
+                    format!("only a board is supported from below, not a {}", s.kind),
+                ));
+            }
+            if !(at[0].abs() < hx && at[1].abs() < hy) {
+                return Err(bad(
+                    "support",
+                    format!("[{}, {}] is not under the {}", at[0], at[1], s.kind),
+                ));
+            }
+            Ok(ResolvedGrasp {
+                at,
+                push: 0.0,
+                face: None,
+                support: true,
+            })
+        }
+        _ => Err(bad(
+            "",
+            "give exactly one of `face`, `at` and `support`".into(),
+        )),
+    }
+}
+
+/// Whether the grasps can hold the object at all.
+fn check_holdable(s: &Shape, grasps: &[ResolvedGrasp]) -> Result<(), ConfigError> {
+    let faces: Vec<Face> = grasps.iter().filter_map(|g| g.face).collect();
+    let has = |f: Face| faces.contains(&f);
+    let squeezed =
+        (has(Face::PlusX) && has(Face::MinusX)) || (has(Face::PlusY) && has(Face::MinusY));
+    let ok = match s.kind {
+        "board" => has(Face::PlusX) && has(Face::MinusX),
+        _ => squeezed,
+    };
+    if ok {
+        return Ok(());
+    }
+    Err(ConfigError::Invalid {
+        path: "robots".into(),
+        reason: format!(
+            "nobody can hold the {}: held on [{}], but {}",
+            s.kind,
+            faces
+                .iter()
+                .map(|f| format!("{f:?}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            if s.kind == "board" {
+                "a board needs both ends (PlusX and MinusX) held"
+            } else {
+                "friction holds a box only squeezed between two opposite faces"
+            }
+        ),
+    })
+}
+
+fn list<'a>(keys: impl Iterator<Item = &'a String>) -> String {
+    let v: Vec<&str> = keys.map(String::as_str).collect();
+    if v.is_empty() {
+        "none".into()
+    } else {
+        v.join(", ")
+    }
+}

@@ -1,0 +1,254 @@
+//! World files: the paper's set-ups as the repository's files, and every error a world file
+//! can have, each naming its key.
+
+use palanquin_plant::config::{EffectorConfig, Face, Grasp, ObjectConfig};
+use palanquin_plant::paper::{self, EXP1_WORLD, EXP6_R, EXP6_WORLD};
+use palanquin_plant::world_file::WorldSpec;
+
+fn resolve(text: &str) -> Result<palanquin_plant::WorldConfig, String> {
+    WorldSpec::from_toml(text)
+        .and_then(|s| s.resolve(1))
+        .map_err(|e| e.to_string())
+}
+
+fn error(text: &str) -> String {
+    resolve(text).expect_err("the world should be refused")
+}
+
+#[test]
+fn exp6_distances_match_the_paper() {
+    let c = paper::exp6(1);
+    let p: Vec<[f64; 3]> = c.robots.iter().map(|r| r.initial_pose).collect();
+    let d = |a: [f64; 3], b: [f64; 3]| (a[0] - b[0]).hypot(a[1] - b[1]);
+    let [r12, r13, r23] = EXP6_R;
+    assert!((d(p[0], p[1]) - r12).abs() < 1e-9);
+    assert!((d(p[0], p[2]) - r13).abs() < 1e-9);
+    assert!((d(p[1], p[2]) - r23).abs() < 1e-9);
+    // PAPER.md: about 1133 mm behind C along the C-B line and 662 mm to its side (right).
+    let u = [(p[0][0] - p[1][0]) / r12, (p[0][1] - p[1][1]) / r12];
+    let ca = [p[0][0] - p[2][0], p[0][1] - p[2][1]];
+    let behind = ca[0] * u[0] + ca[1] * u[1];
+    let right = ca[0] * u[1] - ca[1] * u[0];
+    assert!(
+        (behind - 1.133).abs() < 2e-3 && (right + 0.662).abs() < 2e-3,
+        "{behind} {right}"
+    );
+    // C's revolute joint (its platform centre) is on the board's centre line, and the board
+    // starts where B's palm is at its home.
+    let ObjectConfig::Board(board) = &c.object else {
+        panic!("exp6 carries the board")
+    };
+    assert!((p[0][1] - board.initial_pose[1]).abs() < 1e-12);
+    let EffectorConfig::ActiveArm(arm) = &c.robots[1].effector else {
+        panic!("B has the active arm")
+    };
+    let home = arm.geometry.home;
+    let palm = palanquin_plant::math::arm_to_world(p[1], [home[0], home[1]]);
+    assert!((palm[0] + 0.5 * board.length - board.initial_pose[0]).abs() < 1e-12);
+    assert!((palm[1] - board.initial_pose[1]).abs() < 1e-12);
+    assert_eq!(c.robots[2].grasp, Grasp::Support);
+}
+
+#[test]
+fn exp1_places_the_box_between_the_palms() {
+    let w = paper::exp1(1);
+    assert_eq!(w.robots[0].name, "A");
+    assert!(
+        (w.robots[0].initial_pose[0] - 1.3).abs() < 1e-12,
+        "paper: r12"
+    );
+    let ObjectConfig::Box(b) = &w.object else {
+        panic!("exp1 carries the box")
+    };
+    // A's fork rests at the box's front face, pushing back (its rest pose is derived).
+    let EffectorConfig::ForkLift { arm, .. } = &w.robots[0].effector else {
+        panic!("A has the fork")
+    };
+    let palm =
+        palanquin_plant::math::arm_to_world(w.robots[0].initial_pose, [arm.mount[0], arm.mount[1]]);
+    assert!((palm[0] - (b.initial_pose[0] + 0.5 * b.size[0])).abs() < 1e-12);
+    assert!((arm.mount[2].abs() - core::f64::consts::PI).abs() < 1e-12);
+    assert_eq!(w.robots[0].grasp, Grasp::Face(Face::PlusX));
+    // The same file at another seed differs only in the seed.
+    let mut other = paper::exp1(2);
+    other.seed = 1;
+    assert_eq!(other, w);
+}
+
+/// exp1.toml with `from` replaced by `to` (the replaced text must be in the file).
+fn exp1_with(from: &str, to: &str) -> String {
+    assert!(EXP1_WORLD.contains(from), "exp1.toml has no `{from}`");
+    EXP1_WORLD.replacen(from, to, 1)
+}
+
+#[test]
+fn a_duplicate_name_is_refused() {
+    let e = error(&exp1_with("name = \"A\"", "name = \"B\""));
+    assert!(e.contains("robots[1].name") && e.contains("already"), "{e}");
+}
+
+#[test]
+fn overlapping_start_poses_are_refused() {
+    let e = error(&exp1_with(
+        "pose = [1.3, 0.0, 0.0]",
+        "pose = [0.5, 0.2, 0.0]",
+    ));
+    assert!(
+        e.contains("robots[1].pose") && e.contains("overlap") && e.contains("`A`"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_grasp_point_off_the_boundary_is_refused() {
+    // 85 mm inside the front face.
+    let e = error(&exp1_with(
+        "grasp = { face = \"plus_x\" }",
+        "grasp = { at = [0.2, 0.0] }",
+    ));
+    assert!(
+        e.contains("robots[0].grasp.at") && e.contains("not on the box's boundary"),
+        "{e}"
+    );
+    assert!(e.contains("85 mm"), "{e}");
+    // On the boundary it is accepted, and it is the face it lies on.
+    let w = resolve(&exp1_with(
+        "grasp = { face = \"plus_x\" }",
+        "grasp = { at = [0.285, 0.05] }",
+    ))
+    .unwrap();
+    assert_eq!(w.robots[0].grasp, Grasp::Face(Face::PlusX));
+    // Past the face's end.
+    let e = error(&exp1_with(
+        "grasp = { face = \"plus_x\" }",
+        "grasp = { face = \"plus_x\", along = 0.4 }",
+    ));
+    assert!(e.contains("robots[0].grasp.along"), "{e}");
+    // A corner is no face.
+    let e = error(&exp1_with(
+        "grasp = { face = \"plus_x\" }",
+        "grasp = { at = [0.285, 0.25] }",
+    ));
+    assert!(e.contains("corner"), "{e}");
+    // A board is held at its ends only.
+    let e = error(&EXP6_WORLD.replacen(
+        "grasp = { face = \"plus_x\" }",
+        "grasp = { face = \"plus_y\" }",
+        1,
+    ));
+    assert!(
+        e.contains("robots[0].grasp.face") && e.contains("board"),
+        "{e}"
+    );
+    // No form, or two.
+    let e = error(&exp1_with(
+        "grasp = { face = \"plus_x\" }",
+        "grasp = { face = \"plus_x\", support = [0.0, 0.0] }",
+    ));
+    assert!(
+        e.contains("robots[0].grasp") && e.contains("exactly one"),
+        "{e}"
+    );
+}
+
+#[test]
+fn an_object_nobody_can_hold_is_refused() {
+    // Both on the rear face is refused by the plant (one face, one palm); front and side
+    // squeeze nothing.
+    let e = error(&exp1_with(
+        "grasp = { face = \"plus_x\" }",
+        "grasp = { face = \"plus_y\" }",
+    ));
+    assert!(e.contains("nobody can hold the box"), "{e}");
+    // A board held at one end only.
+    let text = EXP6_WORLD.replacen(
+        "grasp = { face = \"plus_x\" }",
+        "grasp = { support = [0.5, 0.0] }",
+        1,
+    );
+    let e = error(&text);
+    assert!(e.contains("nobody can hold the board"), "{e}");
+}
+
+#[test]
+fn an_active_arm_must_reach_its_grasp_at_home() {
+    // B 10 cm back: its palm at home is 100 mm short of the box's rear face.
+    let text = exp1_with("pose = [0.0, 0.0, 0.0]", "pose = [-0.1, 0.0, 0.0]").replacen(
+        "placed_by = \"B\"",
+        "pose = [0.853, -0.254, 0.0]",
+        1,
+    );
+    let e = error(&text);
+    assert!(
+        e.contains("robots[1].pose") && e.contains("100 mm from its grasp point"),
+        "{e}"
+    );
+    // Only an active arm's home places the object.
+    let e = error(&exp1_with("placed_by = \"B\"", "placed_by = \"A\""));
+    assert!(
+        e.contains("object.placed_by") && e.contains("no active arm"),
+        "{e}"
+    );
+    let e = error(&exp1_with("placed_by = \"B\"", "placed_by = \"Q\""));
+    assert!(e.contains("object.placed_by") && e.contains("`Q`"), "{e}");
+}
+
+#[test]
+fn unknown_hardware_names_are_refused_with_what_is_defined() {
+    let e = error(&exp1_with("platform = \"xr4000\"", "platform = \"xr5000\""));
+    assert!(
+        e.contains("robots[0].platform") && e.contains("labmate, xr4000"),
+        "{e}"
+    );
+    let e = error(&exp1_with("effector = \"fork\"", "effector = \"spoon\""));
+    assert!(
+        e.contains("robots[0].effector") && e.contains("spoon"),
+        "{e}"
+    );
+    let e = error(&exp1_with(
+        "range_sensor = \"sonar\"",
+        "range_sensor = \"lidar\"",
+    ));
+    assert!(e.contains("robots[0].range_sensor"), "{e}");
+    // A fork-lift without its lift.
+    let e = error(&exp1_with(
+        "lift = { range = [0.2, 1.0], rest_height = 0.7, bandwidth_hz = 5.0, max_speed = 0.1 }",
+        "",
+    ));
+    assert!(e.contains("effectors.fork.lift"), "{e}");
+    // A typo is a parse error with its line.
+    let e = error(&exp1_with("palm_mass = 2.0", "palm_mas = 2.0"));
+    assert!(e.contains("palm_mas") && e.contains("line"), "{e}");
+}
+
+#[test]
+fn a_placed_object_can_move_with_its_team() {
+    // The whole exp1 world shifted by (2, 1): the box given by its pose instead of B's arm.
+    let w = paper::exp1(1);
+    let ObjectConfig::Box(b) = &w.object else {
+        panic!("box")
+    };
+    let text = exp1_with("pose = [1.3, 0.0, 0.0]", "pose = [3.3, 1.0, 0.0]")
+        .replacen("pose = [0.0, 0.0, 0.0]", "pose = [2.0, 1.0, 0.0]", 1)
+        .replacen(
+            "placed_by = \"B\"",
+            &format!(
+                "pose = [{:?}, {:?}, 0.0]",
+                b.initial_pose[0] + 2.0,
+                b.initial_pose[1] + 1.0
+            ),
+            1,
+        );
+    let moved = resolve(&text).unwrap();
+    for (a, m) in w.robots.iter().zip(&moved.robots) {
+        assert!((m.initial_pose[0] - a.initial_pose[0] - 2.0).abs() < 1e-12);
+        let (EffectorConfig::ForkLift { arm: x, .. }, EffectorConfig::ForkLift { arm: y, .. }) =
+            (&a.effector, &m.effector)
+        else {
+            continue;
+        };
+        for k in 0..3 {
+            assert!((x.mount[k] - y.mount[k]).abs() < 1e-9, "{k}");
+        }
+    }
+}
