@@ -49,7 +49,7 @@
 //! | kind        |  datagram | payload | bound                              |
 //! |-------------|----------:|--------:|------------------------------------|
 //! | Plan        |       574 |     522 | 21 samples (`MAX_PLAN_SAMPLES`)    |
-//! | Task        |       522 |     470 | 6 members (`MAX_MEMBERS`)          |
+//! | Task        |       529 |     477 | 6 members (`MAX_MEMBERS`)          |
 //! | Status      |       116 |      64 | fixed size                         |
 //! | Handover    |        65 |      13 | largest variant (`Request`)        |
 //! | Stop        |        59 |       7 | fixed size                         |
@@ -106,6 +106,7 @@ pub mod reject;
 pub mod seal;
 pub mod sizes;
 pub mod tally;
+pub mod task_parts;
 pub mod window;
 
 pub use bounded::{BoundedList, CapacityError};

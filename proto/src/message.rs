@@ -408,14 +408,22 @@ impl Default for MemberSpec {
     }
 }
 
-/// The task description: formation geometry and grasp for every member.
+/// The task description: formation geometry and grasp for every member, or one part of it: a
+/// team of more than [`MAX_MEMBERS`] goes as several Task datagrams ([`crate::task_parts`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
 pub struct Task {
     /// Task id.
     pub task_id: u32,
     /// The member that leads at the start of the task.
     pub leader: u16,
-    /// Members, leader included.
+    /// Members in the whole task (every part), leader included.
+    pub team_size: u16,
+    /// This part's index: it holds members `part * MAX_MEMBERS ..` of the task's list.
+    pub part: u8,
+    /// [`crate::task_parts::digest`] of the whole member list: parts of two versions of a
+    /// task never mix.
+    pub digest: u32,
+    /// This part's members.
     pub members: BoundedList<MemberSpec, MAX_MEMBERS>,
 }
 

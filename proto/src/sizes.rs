@@ -47,6 +47,9 @@ pub fn largest_candidates(kind: Kind) -> Vec<Message> {
             Task {
                 task_id: 3,
                 leader: 1,
+                team_size: 64,
+                part: 0,
+                digest: 0xdead_beef,
                 members: BoundedList::full(MemberSpec {
                     member: 2,
                     platform: PlatformKind::Diff,

@@ -93,13 +93,25 @@ fn message() -> impl Strategy<Value = Message> {
         (
             any::<u32>(),
             any::<u16>(),
-            list::<_, MAX_MEMBERS>(member_spec())
+            1u16..=255,
+            any::<u32>(),
+            any::<prop::sample::Index>(),
         )
-            .prop_map(|(task_id, leader, members)| Message::Task(Task {
-                task_id,
-                leader,
-                members
-            })),
+            .prop_flat_map(|(task_id, leader, team_size, digest, part)| {
+                // A valid part: its index within the part count, its length what they say.
+                let part = part.index(task_parts::parts_of(usize::from(team_size)));
+                let len = task_parts::part_len(usize::from(team_size), part);
+                proptest::collection::vec(member_spec(), len).prop_map(move |m| {
+                    Message::Task(Task {
+                        task_id,
+                        leader,
+                        team_size,
+                        part: part as u8,
+                        digest,
+                        members: BoundedList::from_slice(&m).unwrap(),
+                    })
+                })
+            }),
         (
             (pose(), twist(), arm_pose(), wrench()),
             pick(Role::ALL),

@@ -380,13 +380,13 @@ impl RobotdConfig {
                     ));
                 }
             }
-            if ms.members.len() > m::MAX_MEMBERS {
+            if ms.members.len() > usize::from(palanquin_proto::ids::MAX_MEMBER_ID) {
                 return Err(problem(
                     format!("{key}.members"),
                     format!(
-                        "{} members: a Task carries at most {}",
+                        "{} members: a team has at most {}",
                         ms.members.len(),
-                        m::MAX_MEMBERS
+                        palanquin_proto::ids::MAX_MEMBER_ID
                     ),
                 ));
             }

@@ -36,6 +36,8 @@ fn task(task_id: u32, ids: &[u16]) -> Mission {
 struct Run {
     team: Team,
     task1_rosters: Vec<Vec<u16>>,
+    /// Every Task part sent: (task id, part, team size).
+    task_parts: std::collections::BTreeSet<(u32, u8, u16)>,
 }
 
 impl std::ops::Deref for Run {
@@ -55,17 +57,24 @@ impl Run {
     /// Robots 1 (leader), 2 and 3 with the task lists `lists[i]`; robot 3 starts at its place
     /// in task 2.
     fn new(lists: [Vec<Mission>; 3]) -> Run {
-        let start = [
-            (PlatformKind::Omni, Pose2::new(1.3, 0.0, 0.0)),
-            (PlatformKind::Diff, Pose2::default()),
-            (PlatformKind::Omni, Pose2::new(4.65, 0.7, 0.0)),
-        ];
+        Run::with(lists.into_iter().collect(), 3)
+    }
+
+    /// Robots 1 ..= `lists.len()` with the task lists `lists[i]`: 1 and 2 at their task-1
+    /// places, every other one at its place in task 2.
+    fn with(lists: Vec<Vec<Mission>>, n: usize) -> Run {
+        assert_eq!(lists.len(), n);
+        let start = |i: usize| match i {
+            0 => (PlatformKind::Omni, Pose2::new(1.3, 0.0, 0.0)),
+            1 => (PlatformKind::Diff, Pose2::default()),
+            _ => (PlatformKind::Omni, Pose2::new(4.65, 0.7, 0.0)),
+        };
         let cores = lists
             .into_iter()
-            .zip(start)
             .enumerate()
-            .map(|(i, (tasks, (kind, pose)))| {
+            .map(|(i, tasks)| {
                 let id = i as u16 + 1;
+                let (kind, pose) = start(i);
                 (
                     RobotCore::with_tasks(robot_config(id, kind), tasks).unwrap(),
                     pose,
@@ -75,6 +84,7 @@ impl Run {
         Run {
             team: Team::new(cores),
             task1_rosters: Vec::new(),
+            task_parts: Default::default(),
         }
     }
 
@@ -87,6 +97,9 @@ impl Run {
             }
             self.team.step();
             for (_, send) in &self.team.sent {
+                if let m::Message::Task(tk) = &send.message {
+                    self.task_parts.insert((tk.task_id, tk.part, tk.team_size));
+                }
                 if let m::Message::Task(tk) = &send.message
                     && tk.task_id == 1
                 {
@@ -180,6 +193,38 @@ fn a_robot_joins_between_tasks_and_the_next_task_lists_it() {
             .sum::<u64>(),
         0
     );
+}
+
+#[test]
+fn a_later_task_of_more_members_than_one_task_datagram_holds_reaches_every_joiner() {
+    // Task 2 lists nine members: its Task goes as two parts (six and three members), one per
+    // bus tick while the leader announces it; robots 3 to 9 adopt its roster only whole.
+    let ids: Vec<u16> = (1..=9).collect();
+    let l = vec![task(1, &[1, 2]), task(2, &ids)];
+    let mut r = Run::with(vec![l; 9], 9);
+    let done = r.run_until(150_000, |r| {
+        r.bots
+            .iter()
+            .all(|b| b.core().task_id() == 2 && b.core().finished())
+    });
+    assert!(done, "the sequence ends");
+    for (i, b) in r.bots.iter().enumerate() {
+        assert_eq!(b.core().roster(), ids, "robot {}", i + 1);
+        assert_eq!(
+            b.core().stopped(),
+            Some((m::StopReason::TaskComplete, 0)),
+            "robot {}",
+            i + 1
+        );
+    }
+    assert!(r.notes(A).contains(&Note::Joined {
+        member: 9,
+        task_id: 2
+    }));
+    // Task 1 went as one part of two members, task 2 as two of nine.
+    assert!(r.task1_rosters.iter().all(|ids| ids == &[1, 2]));
+    let parts: Vec<_> = r.task_parts.iter().copied().collect();
+    assert_eq!(parts, vec![(1, 0, 2), (2, 0, 9), (2, 1, 9)]);
 }
 
 #[test]

@@ -1,6 +1,7 @@
 //! The rules a payload must satisfy beyond its layout, each written once: every float is
-//! finite, a [`Plan`] of two or more samples has a non-zero spacing, and a [`DriveCmd`]'s
-//! schedule has a non-zero spacing and starts within one spacing before the command.
+//! finite, a [`Plan`] of two or more samples has a non-zero spacing, a [`Task`] part holds the
+//! members its index and the team's size say, and a [`DriveCmd`]'s schedule has a non-zero
+//! spacing and starts within one spacing before the command.
 //!
 //! [`validate`] is the only place they are checked: the payload encoder applies it before it
 //! writes a byte, the decoder to whatever it read (by either path), so a message refused on
@@ -21,6 +22,20 @@ pub fn validate(msg: &Message) -> Result<(), PayloadError> {
         return Err(PayloadError::Invalid(
             "Plan.spacing_ns must be > 0 with two or more samples",
         ));
+    }
+    if let Message::Task(t) = msg {
+        let size = usize::from(t.team_size);
+        let part = usize::from(t.part);
+        if size == 0
+            || size > usize::from(crate::ids::MAX_MEMBER_ID)
+            || part >= crate::task_parts::parts_of(size)
+            || t.members.len() != crate::task_parts::part_len(size, part)
+        {
+            return Err(PayloadError::Invalid(
+                "Task needs 1 <= team_size <= 255, part < its part count, and the part's members \
+                 (MAX_MEMBERS each, the rest in the last)",
+            ));
+        }
     }
     if let Message::DriveCmd(d) = msg
         && !d.ahead.is_empty()

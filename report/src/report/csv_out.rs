@@ -56,7 +56,12 @@ pub(crate) fn object(w: &mut impl Write, rec: &RunRecord) -> io::Result<()> {
     writeln!(w, ",bending_ratio")?;
     for o in &rec.object {
         write!(w, "{},{},{},{}", o.t, o.pose[0], o.pose[1], o.pose[2])?;
-        for n in o.normal.iter().chain(std::iter::repeat(&0.0)).take(contacts) {
+        for n in o
+            .normal
+            .iter()
+            .chain(std::iter::repeat(&0.0))
+            .take(contacts)
+        {
             write!(w, ",{n}")?;
         }
         writeln!(w, ",{}", o.bending_ratio)?;

@@ -28,7 +28,11 @@ impl RobotCore {
             ));
             let every = (self.cfg.bus_rate_hz * TASK_REPEAT_S).round().max(1.0) as u64;
             if (self.bus_ticks - 1).is_multiple_of(every) {
-                out.push((BROADCAST, Message::Task(self.task_message())));
+                out.extend(
+                    self.task_parts()
+                        .into_iter()
+                        .map(|t| (BROADCAST, Message::Task(t))),
+                );
             }
         }
         if let Handover::Requesting { obstacle } = self.handover
@@ -47,8 +51,13 @@ impl RobotCore {
         let announce = (self.leading && self.announcing) || self.handing_over;
         if announce && self.in_task && self.stop.is_none() {
             // A later task: announced every tick until every listed member has been heard (by
-            // its leader; by the previous leader until it hears the new one).
-            out.push((BROADCAST, Message::Task(self.task_message())));
+            // its leader; by the previous leader until it hears the new one), one part per
+            // tick: a team of N hears the whole task every N / MAX_MEMBERS ticks.
+            let parts = self.task_parts();
+            let k = (self.bus_ticks as usize) % parts.len().max(1);
+            if let Some(t) = parts.into_iter().nth(k) {
+                out.push((BROADCAST, Message::Task(t)));
+            }
         }
         if !self.in_task && !self.left && self.later_place().is_some() {
             out.push((BROADCAST, Message::Join(self.join_message())));
@@ -96,10 +105,11 @@ impl RobotCore {
         }
     }
 
-    pub(super) fn task_message(&self) -> m::Task {
-        let mut members = BoundedList::new();
-        for mt in self.mission.members.iter().take(m::MAX_MEMBERS) {
-            let _ = members.push(m::MemberSpec {
+    /// The task's Task datagrams ([`task_parts::split`]).
+    pub(super) fn task_parts(&self) -> Vec<m::Task> {
+        let mut members = Vec::with_capacity(self.mission.members.len());
+        for mt in &self.mission.members {
+            members.push(m::MemberSpec {
                 member: mt.id,
                 platform: mt.platform,
                 arm: mt.arm,
@@ -114,11 +124,8 @@ impl RobotCore {
                 force_setpoint: mt.arm_setpoint.force,
             });
         }
-        m::Task {
-            task_id: self.mission.task_id,
-            leader: self.leader,
-            members,
-        }
+        // The mission's size is checked against the wire's limit when it is configured.
+        task_parts::split(self.mission.task_id, self.leader, &members).unwrap_or_default()
     }
 
     pub(super) fn status(&self, now: u64, odometry: &Pose2) -> m::Status {

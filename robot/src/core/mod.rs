@@ -56,10 +56,10 @@ use palanquin_formation::member::Offset;
 use palanquin_formation::obstacle::Obstacle;
 use palanquin_formation::pose::Pose2;
 use palanquin_leader::planner::{FormationPlanner, PlannerConfig};
-use palanquin_proto::bounded::BoundedList;
 use palanquin_proto::header::BROADCAST;
 use palanquin_proto::message::{self as m, Message};
 use palanquin_proto::receive::Accepted;
+use palanquin_proto::task_parts;
 use std::collections::{BTreeMap, BTreeSet};
 
 /// The leader repeats the current task's Task this often, s (ours: a member that missed it
@@ -276,6 +276,8 @@ pub struct RobotCore {
     started_at: u64,
     /// Members whose Status has shown a stop in the current task.
     seen_stopping: BTreeSet<u16>,
+    /// Parts of later tasks' Task datagrams, put together ([`task_parts`]).
+    task_assembler: task_parts::TaskAssembler,
     handover: Handover,
     stop: Option<(m::StopReason, u16)>,
     known: Vec<Obstacle>,
@@ -365,6 +367,7 @@ impl RobotCore {
             held_plans: BTreeMap::new(),
             started_at: 0,
             seen_stopping: BTreeSet::new(),
+            task_assembler: task_parts::TaskAssembler::new(),
             handover: Handover::Idle,
             stop: None,
             known,
@@ -511,7 +514,11 @@ impl RobotCore {
                 }
             }
             Message::Task(t) if t.task_id != self.mission.task_id || !self.in_task => {
-                // A later task of the sequence: adopt its roster (or learn that we are out).
+                // A later task of the sequence: adopt its roster (or learn that we are out)
+                // once every part of it is here.
+                let Some(t) = self.task_assembler.offer(&t) else {
+                    return;
+                };
                 let later = self
                     .tasks
                     .iter()

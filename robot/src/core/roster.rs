@@ -243,7 +243,13 @@ impl RobotCore {
     }
 
     /// A Task of a later task (index `index` in this robot's list) from its leader.
-    pub(super) fn on_next_task(&mut self, now: u64, index: usize, epoch: u32, t: &m::Task) {
+    pub(super) fn on_next_task(
+        &mut self,
+        now: u64,
+        index: usize,
+        epoch: u32,
+        t: &task_parts::WholeTask,
+    ) {
         let task_id = t.task_id;
         let places = &self.tasks[index];
         let x0_of = |id: u16, fallback: m::ArmPose| {
@@ -255,7 +261,6 @@ impl RobotCore {
         };
         let members: Vec<MemberTask> = t
             .members
-            .as_slice()
             .iter()
             .map(|s| MemberTask {
                 id: s.member,
