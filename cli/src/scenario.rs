@@ -195,6 +195,10 @@ pub struct BusSection {
     /// Independent (Bernoulli) loss probability per datagram and receiver.
     #[serde(default)]
     pub loss: f64,
+    /// The most datagrams per second (sent plus received) any one member may handle; a team
+    /// whose steady traffic ([`palanquin_robot::traffic`]) needs more is refused.
+    #[serde(default)]
+    pub budget_datagrams_per_s: Option<f64>,
 }
 
 impl Default for BusSection {
@@ -203,6 +207,7 @@ impl Default for BusSection {
             latency_ms: latency(),
             jitter_ms: 0.0,
             loss: 0.0,
+            budget_datagrams_per_s: None,
         }
     }
 }
@@ -421,6 +426,27 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
     let names: Vec<String> = spec.names().into_iter().map(String::from).collect();
     let names: Vec<&str> = names.iter().map(String::as_str).collect();
     s.world.spec = Some(spec);
+    if let Some(budget) = s.bus.budget_datagrams_per_s {
+        positive("bus.budget_datagrams_per_s", budget)?;
+        let t = palanquin_robot::traffic::Traffic::steady(names.len(), s.sim.bus_rate_hz);
+        if t.busiest() > budget {
+            return Err(bad(
+                "bus.budget_datagrams_per_s",
+                format!(
+                    "{} members at {} Hz: the leader sends {:.0} and receives {:.0} datagrams/s, \
+                     a follower {:.0} and {:.0}; the busiest needs {:.0} /s, over the budget of \
+                     {budget} /s",
+                    names.len(),
+                    s.sim.bus_rate_hz,
+                    t.leader.sent,
+                    t.leader.received,
+                    t.follower.sent,
+                    t.follower.received,
+                    t.busiest()
+                ),
+            ));
+        }
+    }
     if let Some(n) = &s.network {
         for (i, l) in n.links.iter().enumerate() {
             for (k, e) in [("a", &l.a), ("b", &l.b)] {
@@ -721,6 +747,27 @@ alpha_max = 0.5
             .unwrap_err()
             .to_string();
         assert!(e.contains("k.toml") && e.contains("plant"), "{e}");
+    }
+
+    #[test]
+    fn a_team_over_its_datagram_budget_is_refused() {
+        // exp1: two members at 50 Hz, the leader 101 sent + 50 received.
+        let with = |budget: &str| {
+            parse(
+                &MIN.replace(
+                    "[task]",
+                    &format!("[bus]\nbudget_datagrams_per_s = {budget}\n[task]"),
+                ),
+                Path::new("b.toml"),
+            )
+        };
+        assert!(with("151").is_ok());
+        let e = with("150").unwrap_err().to_string();
+        assert!(
+            e.contains("b.toml") && e.contains("bus.budget_datagrams_per_s") && e.contains("151"),
+            "{e}"
+        );
+        assert!(with("0").is_err());
     }
 
     #[test]

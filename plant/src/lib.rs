@@ -10,6 +10,10 @@
 //! board held by palm-like line contacts with friction that carries their weight, obstacles,
 //! range sensors and the failures of a carrying task.
 //!
+//! Worlds are files: [`world_file`] reads a world as a person writes it (hardware by name,
+//! start poses, the point of the object each robot holds) and resolves it into a checked
+//! [`WorldConfig`]; [`paper`] gives the repository's files of the paper's set-ups.
+//!
 //! What it guarantees:
 //! - the same config (seed included) and inputs give bit-identical trajectories
 //!   ([`World::state_hash`]);

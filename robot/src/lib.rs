@@ -35,6 +35,7 @@ pub mod notes;
 pub mod runtime;
 pub mod summary;
 pub mod telemetry;
+pub mod traffic;
 pub mod wire;
 
 pub use core::{Actions, MemberTask, Mission, Note, RobotConfig, RobotCore, Sensors};
