@@ -231,6 +231,7 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
         spacing_ns: s_to_ns(scn.task.plan_spacing_s),
         samples: scn.task.plan_samples,
     };
+    follows_tightest_turn(scn, &mission, &planner, &wcfg)?;
     let bus_period = s_to_ns(1.0 / scn.sim.bus_rate_hz);
     // The team's one stop duration T (every member comes to rest along its path with the
     // same time-scaling): the shortest that keeps each member within 0.8 of its linear and
@@ -333,4 +334,63 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
         members: team_members,
         obstacles,
     })
+}
+
+/// Every member can follow the path through the waypoints at its tightest turn (each way).
+///
+/// The profile slows the formation for every member's speed, acceleration and turn-rate
+/// limits, so those are always kept; what slowing cannot help is geometry. A member's tracked
+/// point at `(d_x, d_y)` in the frame moves along `(1 - kappa d_y, kappa d_x)`: on the inside
+/// of a turn tighter than its lateral offset (`kappa d_y >= 1`) its direction of travel turns
+/// more than 90 degrees from the formation's heading. A differential drive cannot drive
+/// sideways and tracks a point ahead of it: it would have to turn its back on the object
+/// (ours: refused for a differential drive; an omnidirectional platform follows any point).
+/// Checked on the path the leader plans from the start when nothing unexpected is in the way;
+/// a detour around a hidden obstacle is the planner's own (its `min_radius`).
+fn follows_tightest_turn(
+    scn: &Scenario,
+    mission: &Mission,
+    planner: &PlannerConfig,
+    wcfg: &WorldConfig,
+) -> Result<(), BuildError> {
+    use palanquin_leader::path::Path as Route;
+    let Ok(path) = Route::through(mission.start, 0.0, &mission.waypoints, &planner.turn) else {
+        // The planner reports a path it cannot make when it starts (the team stops at once).
+        return Ok(());
+    };
+    let pts = path.points();
+    let left = pts.iter().map(|p| p.kappa).fold(0.0, f64::max);
+    let right = pts.iter().map(|p| p.kappa).fold(0.0, f64::min);
+    for ((rc, lim), mt) in wcfg
+        .robots
+        .iter()
+        .zip(&planner.limits.members)
+        .zip(&mission.members)
+    {
+        if mt.platform != m::PlatformKind::Diff {
+            continue;
+        }
+        let [dx, dy] = lim.point;
+        for (kappa, side) in [(left, "left"), (right, "right")] {
+            if kappa * dy >= 1.0 {
+                let turn = 1.0 / kappa.abs();
+                let course = (kappa * dx).atan2(1.0 - kappa * dy).to_degrees().abs();
+                return Err(BuildError::Robot(
+                    rc.name.clone(),
+                    format!(
+                        "{}: task.turn_radius_m = {}: the path's tightest turn to the {side} \
+                         has a {turn:.2} m radius, but this differential drive's tracked point \
+                         is {:.2} m to that side of the formation frame (at [{dx:.2}, \
+                         {dy:.2}] m): inside the turn's centre it would travel {course:.0} \
+                         degrees off the formation's heading, backwards under the object; \
+                         widen the turn or bring the member nearer the frame",
+                        scn.world.file.display(),
+                        scn.task.turn_radius_m,
+                        dy.abs(),
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }

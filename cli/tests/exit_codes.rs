@@ -12,7 +12,10 @@ fn scenario(name: &str) -> PathBuf {
 }
 
 fn sim(args: &[&std::ffi::OsStr]) -> Output {
-    let out = std::env::temp_dir().join(format!("palanquin-exit-codes-{}", std::process::id()));
+    // One folder per call: the tests run at once, and each removes its own.
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let k = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let out = std::env::temp_dir().join(format!("palanquin-exit-codes-{}-{k}", std::process::id()));
     let o = Command::new(env!("CARGO_BIN_EXE_palanquin"))
         .arg("sim")
         .args(args)
@@ -83,5 +86,56 @@ fn a_non_finite_number_in_a_scenario_is_refused_naming_its_key() {
             "{t}"
         );
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_formation_a_differential_drive_cannot_follow_through_the_tightest_turn_is_refused() {
+    // exp1 turned right instead of left, through a 0.2 m radius: B (differential drive, its
+    // arm's home 0.254 m to its right) would be inside the turn's centre. Turned left through
+    // the same radius it is outside and the scenario is accepted.
+    let src = std::fs::read_to_string(scenario("exp1.toml")).unwrap();
+    let world = scenario("worlds/exp1.toml");
+    let dir = std::env::temp_dir().join(format!("palanquin-turn-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let set = |waypoints: &str| {
+        src.lines()
+            .map(|l| {
+                let k = l.trim_start();
+                if k.starts_with("waypoints") {
+                    format!("waypoints = {waypoints}")
+                } else if k.starts_with("turn_radius_m") {
+                    "turn_radius_m = 0.2\nmin_turn_radius_m = 0.1".into()
+                } else if k.starts_with("clothoid_length_m") {
+                    "clothoid_length_m = 0.1".into()
+                } else if k.starts_with("file = ") {
+                    format!("file = {:?}", world.display().to_string())
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    let right = dir.join("right.toml");
+    std::fs::write(&right, set("[[3.4, 0.0], [3.4, -3.0]]")).unwrap();
+    let o = sim(&[right.as_os_str()]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{t}");
+    for part in [
+        "robot B",
+        "exp1.toml",
+        "task.turn_radius_m = 0.2",
+        "tightest turn to the right",
+        "differential drive",
+    ] {
+        assert!(t.contains(part), "`{part}` missing from: {t}");
+    }
+    let left = dir.join("left.toml");
+    std::fs::write(&left, set("[[3.4, 0.0], [3.4, 3.0]]")).unwrap();
+    let o = sim(&[left.as_os_str(), "--seeds".as_ref(), "1".as_ref()]);
+    let t = text(&o);
+    assert!(!t.contains("tightest turn"), "{t}");
+    assert_ne!(o.status.code(), Some(2), "{t}");
     let _ = std::fs::remove_dir_all(&dir);
 }

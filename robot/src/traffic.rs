@@ -1,14 +1,16 @@
 //! The team bus's steady traffic, as a model of what [`crate::core::RobotCore::poll_bus`]
-//! sends while a task runs: every member's Status and the leader's Plan go to every other
-//! member at the bus rate (unicast fan-out: a broadcast is one datagram per peer), and the
-//! leader repeats the task's Task parts every [`TASK_REPEAT_S`]. Events (a Stop, a handover, a
-//! Join) are short bursts on top and are left out.
+//! sends while a task runs: the leader's Plan and Status go to every other member at the bus
+//! rate (unicast fan-out: a broadcast is one datagram per peer), each follower's Status goes
+//! to the leader only, and the leader repeats one of the task's Task parts, in turn, every
+//! [`TASK_REPEAT_S`].
+//! A follower's rates therefore do not depend on the team's size; only the leader's grow
+//! with it (linearly). Events (a Stop, a handover, a Join) are short bursts on top and are
+//! left out.
 //!
 //! It states the cost of a team of N before it runs (a scenario's datagram budget is checked
 //! against it) and is checked against the datagrams `palanquin sim` counts.
 
 use crate::core::TASK_REPEAT_S;
-use palanquin_proto::task_parts::parts_of;
 
 /// Datagrams per second of one member, by role.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,7 +43,7 @@ impl Traffic {
     /// The traffic of `members` at `bus_rate_hz`.
     pub fn steady(members: usize, bus_rate_hz: f64) -> Self {
         let peers = members.saturating_sub(1) as f64;
-        let task = parts_of(members) as f64 / TASK_REPEAT_S;
+        let task = 1.0 / TASK_REPEAT_S;
         Traffic {
             members,
             // Its Status and Plan to every peer, the Task parts to every peer; a Status from
@@ -50,10 +52,14 @@ impl Traffic {
                 sent: (2.0 * bus_rate_hz + task) * peers,
                 received: bus_rate_hz * peers,
             },
-            // Its Status to every peer; every peer's Status, the leader's Plan and Task parts.
+            // Its Status to the leader; the leader's Plan, Status and Task parts.
             follower: Rates {
-                sent: bus_rate_hz * peers,
-                received: bus_rate_hz * peers + bus_rate_hz + task,
+                sent: if peers > 0.0 { bus_rate_hz } else { 0.0 },
+                received: if peers > 0.0 {
+                    2.0 * bus_rate_hz + task
+                } else {
+                    0.0
+                },
             },
         }
     }
@@ -84,6 +90,10 @@ mod tests {
         assert_eq!(t.follower.sent, 50.0);
         assert_eq!(t.follower.received, 101.0);
         assert_eq!(t.total(), 151.0);
+        // A follower's rates are the same in a team of 64.
+        let big = Traffic::steady(64, 50.0);
+        assert_eq!(big.follower, t.follower);
+        assert_eq!(big.leader.received, 50.0 * 63.0);
         // Sent and received balance over the team.
         for n in [2, 3, 8, 64] {
             let t = Traffic::steady(n, 50.0);

@@ -28,11 +28,13 @@ impl RobotCore {
             ));
             let every = (self.cfg.bus_rate_hz * TASK_REPEAT_S).round().max(1.0) as u64;
             if (self.bus_ticks - 1).is_multiple_of(every) {
-                out.extend(
-                    self.task_parts()
-                        .into_iter()
-                        .map(|t| (BROADCAST, Message::Task(t))),
-                );
+                // One part per repeat, in turn: what a follower receives does not grow with
+                // the team (a team of N repeats its whole task every N / MAX_MEMBERS repeats).
+                let parts = self.task_parts();
+                let k = ((self.bus_ticks - 1) / every) as usize % parts.len().max(1);
+                if let Some(t) = parts.into_iter().nth(k) {
+                    out.push((BROADCAST, Message::Task(t)));
+                }
             }
         }
         if let Handover::Requesting { obstacle } = self.handover
@@ -75,7 +77,12 @@ impl RobotCore {
                 }),
             ));
         }
-        out.push((BROADCAST, Message::Status(self.status(now, odometry))));
+        // A follower's Status goes to its leader only (the leader alone supervises the team;
+        // its Stop carries a member's loss to every member), so that what a follower sends and
+        // receives does not grow with the team. The leader's goes to every member: it shows
+        // each follower the stop has reached the leader.
+        let status_to = if self.leading { BROADCAST } else { self.leader };
+        out.push((status_to, Message::Status(self.status(now, odometry))));
         let all_stopping = self.all_seen_stopping();
         for p in &mut self.pending {
             out.push((p.dest, p.msg));
@@ -88,8 +95,13 @@ impl RobotCore {
         out
     }
 
-    /// Whether every other member of the task has shown a stop in its Status.
+    /// Whether the stop is known to have reached everyone this robot answers for: at the
+    /// leader, every other member of the task has shown a stop in its Status; at a follower,
+    /// the leader has (the leader then repeats it until every member shows it).
     pub(super) fn all_seen_stopping(&self) -> bool {
+        if !self.leading {
+            return self.seen_stopping.contains(&self.leader);
+        }
         self.mission
             .members
             .iter()

@@ -567,10 +567,11 @@ impl RobotCore {
                 }
             }
             Message::Handover(h) if self.in_task => self.on_handover(now, from, env.epoch, h),
-            // Relay the stop as well: a member that missed the original hears it from us. A
-            // stop from an earlier task's epochs (a late repeat) concerns no one now.
+            // Relay the stop as well (the leader to every member, a follower to its leader): a
+            // member that missed the original hears it from the leader. A stop from an earlier
+            // task's epochs (a late repeat) concerns no one now.
             Message::Stop(s) if self.in_task && env.epoch >= self.task_epoch => {
-                self.raise_stop_from(now, a.sent_local_ns, s.reason, s.member)
+                self.raise_stop_from(now, a.sent_local_ns, s.reason, s.member, true)
             }
             Message::Join(j) if self.leading && self.in_task => {
                 // A robot speaks only for itself (the MAC authenticates the sender id).

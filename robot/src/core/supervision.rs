@@ -25,18 +25,24 @@ const WAYPOINT_REACHED_M: f64 = 0.5;
 
 impl RobotCore {
     pub(super) fn raise_stop(&mut self, now: u64, reason: m::StopReason, member: u16) {
-        self.raise_stop_from(now, now, reason, member);
+        self.raise_stop_from(now, now, reason, member, false);
     }
 
     /// The team stops, the stop having started at `start` (this robot's clock; a received
     /// Stop's send time): every member comes to rest along its path with the team's
     /// time-scaling from (nearly) the same start, so the formation is kept through the stop.
+    ///
+    /// Who is told: a stop this robot raises goes to every member; a stop it heard (`relayed`)
+    /// goes on to every member from the leader (which repeats it until every member's Status
+    /// shows it) and only to the leader from a follower, so that a stop costs each follower
+    /// one datagram per tick whatever the team's size.
     pub(super) fn raise_stop_from(
         &mut self,
         now: u64,
         start: u64,
         reason: m::StopReason,
         member: u16,
+        relayed: bool,
     ) {
         // Also when already stopping: a slightly earlier start aligns this robot's scaling.
         self.follower.stop_at(start.min(now));
@@ -45,8 +51,13 @@ impl RobotCore {
         }
         self.stop = Some((reason, member));
         self.note(now, Note::Stopped { reason, member });
+        let dest = if relayed && !self.leading {
+            self.leader
+        } else {
+            BROADCAST
+        };
         self.send(
-            BROADCAST,
+            dest,
             Message::Stop(m::Stop {
                 reason,
                 detail: 0,
