@@ -30,7 +30,7 @@ use palanquin_netsim::proxy::config::{
 };
 use palanquin_plant::config::EffectorConfig;
 use palanquin_plant::daemon::{PlantDaemonConfig, RobotPorts};
-use palanquin_robot::config::{ArmFwLink, BusConfig, Peer, PlantLink, RobotdConfig};
+use palanquin_robot::config::{ArmFwLink, BusConfig, Multicast, Peer, PlantLink, RobotdConfig};
 use std::fmt::Write as _;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::path::{Path, PathBuf};
@@ -71,6 +71,9 @@ pub struct Layout {
     pub robotd_duration_s: Option<f64>,
     /// Real-time priority for every loop (`--rt`).
     pub rt: Option<u8>,
+    /// The team bus's multicast group, if broadcasts go to one (`--multicast`; each robot
+    /// joins it on its host's address).
+    pub multicast: Option<std::net::SocketAddrV4>,
 }
 
 impl Layout {
@@ -86,6 +89,7 @@ impl Layout {
             bind_any: false,
             robotd_duration_s: None,
             rt: None,
+            multicast: None,
         }
     }
 
@@ -288,6 +292,20 @@ pub fn plan(
             ports.block()
         )));
     }
+    if layout.multicast.is_some() && layout.netsim_host.is_some() {
+        return Err(DeployError::Layout(
+            "--multicast with netsim on the bus: a group's datagrams do not pass netsim's \
+             per-receiver ports (impair a multicast bus with `tc netem` on the interface)"
+                .into(),
+        ));
+    }
+    if layout.multicast.is_some()
+        && let Some(h) = layout.robot_hosts.iter().find(|h| !h.is_ipv4())
+    {
+        return Err(DeployError::Layout(format!(
+            "--multicast: robot host {h} is not IPv4 (the group is an IPv4 one)"
+        )));
+    }
     let id = |i: usize| (i + 1) as u16;
     let host = |i: usize| layout.robot_hosts[i];
     let loco = |i: usize| ports.offset(PortKind::Drive, id(i));
@@ -487,6 +505,15 @@ pub fn plan(
                 bind: layout.bind(host(i), bus(i)),
                 peers,
                 rate_hz: scn.sim.bus_rate_hz,
+                multicast: layout.multicast.map(|group| Multicast {
+                    group,
+                    interface: match host(i) {
+                        IpAddr::V4(a) => a,
+                        // Refused above.
+                        IpAddr::V6(_) => Ipv4Addr::LOCALHOST,
+                    },
+                    ttl: 1,
+                }),
             },
             plant: PlantLink {
                 bind: layout.bind(host(i), hw(i)),
@@ -753,5 +780,41 @@ mod tests {
         for l in &net.links {
             assert!(bound.insert(l.listen), "{} collides", l.listen);
         }
+    }
+
+    #[test]
+    fn a_multicast_bus_is_joined_on_each_robots_host_and_refused_with_netsim() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/exp6.toml");
+        let scn = crate::scenario::load(&path).unwrap();
+        let team = crate::team::build(&scn, 1).unwrap();
+        let group: std::net::SocketAddrV4 = "239.255.77.9:7999".parse().unwrap();
+        let mut layout = Layout::loopback(30_000, 3);
+        layout.multicast = Some(group);
+        let hosts = ["10.0.0.2", "10.0.0.3", "10.0.0.4"];
+        for (h, a) in layout.robot_hosts.iter_mut().zip(hosts) {
+            *h = a.parse().unwrap();
+        }
+        let d = plan(&scn, &team, 1, &layout).unwrap();
+        for (m, host) in team.members.iter().zip(hosts) {
+            let name = format!("robotd-{}.toml", m.name);
+            let text = &d.files.iter().find(|(f, _)| *f == name).unwrap().1;
+            let robotd: RobotdConfig = toml::from_str(text).unwrap();
+            robotd.validate().unwrap();
+            let mc = robotd
+                .bus
+                .multicast
+                .expect("the group is in every robotd file");
+            assert_eq!(
+                (mc.group, mc.interface.to_string(), mc.ttl),
+                (group, host.into(), 1)
+            );
+        }
+        layout.netsim_host = Some(IpAddr::V4(Ipv4Addr::LOCALHOST));
+        let e = plan(&scn, &team, 1, &layout).unwrap_err().to_string();
+        assert!(e.contains("--multicast") && e.contains("netsim"), "{e}");
+        layout.netsim_host = None;
+        layout.robot_hosts[1] = "::1".parse().unwrap();
+        let e = plan(&scn, &team, 1, &layout).unwrap_err().to_string();
+        assert!(e.contains("::1") && e.contains("IPv4"), "{e}");
     }
 }

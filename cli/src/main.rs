@@ -99,6 +99,10 @@ stops the other daemons (SIGTERM, SIGKILL after 5 s) and still writes the report
         /// Run N CPU-bound load workers beside the team (control timing under load).
         #[arg(long, value_name = "N", default_value_t = 0)]
         load: usize,
+        /// Send every team-bus broadcast once to this IPv4 multicast group (ADDR:PORT, e.g.
+        /// 239.255.77.1:7900) instead of once per peer (default: unicast fan-out).
+        #[arg(long, value_name = "GROUP:PORT")]
+        multicast: Option<std::net::SocketAddrV4>,
         /// First port of the daemons' port block.
         #[arg(long, value_name = "PORT", default_value_t = 7000)]
         base_port: u16,
@@ -128,9 +132,11 @@ arm-fw-NAME.toml, robotd-NAME.toml (netsim.toml with --netsim-host), a fresh tea
 `./start.sh GROUP` (GROUP: plant, netsim, or a robot's name; `all` for one machine), the \
 plant first. Binaries come from the folder $PALANQUIN_BIN (a relative one from the directory \
 start.sh is called from) or PATH; start.sh names a missing one and exits 2 before it starts \
-anything. Ports from --base-port B (default 7000): B telemetry collector; B+100+n plant \
-locomotion of member n; B+110+n plant arm port; B+200+n robotd n team bus; B+210+n robotd n \
-hardware port; B+300+n arm-fw n; B+400+10n+m netsim link n to m."
+anything. Ports from --base-port B (default 7000): B telemetry collector; member n of N: \
+B + k S + n with S = 10 (N / 10 + 1) and k = 1 plant locomotion, 2 plant arm port, 3 robotd \
+team bus, 4 robotd hardware port, 5 arm-fw, 6 netsim's port for the bus datagrams to n \
+(README, \"Ports\"). --multicast GROUP:PORT sends every team-bus broadcast once to the group \
+(incompatible with --netsim-host: a group's datagrams do not pass netsim)."
     )]
     Export {
         /// The scenario file.
@@ -160,6 +166,10 @@ hardware port; B+300+n arm-fw n; B+400+10n+m netsim link n to m."
         /// `--rt PRIO` in every daemon's command line.
         #[arg(long, value_name = "PRIO")]
         rt: Option<u8>,
+        /// Send every team-bus broadcast once to this IPv4 multicast group (ADDR:PORT);
+        /// each robot joins it on its host's address (default: unicast fan-out).
+        #[arg(long, value_name = "GROUP:PORT")]
+        multicast: Option<std::net::SocketAddrV4>,
     },
 }
 
@@ -200,6 +210,7 @@ fn real_main() -> Result<bool> {
             base_port,
             bin_dir,
             quiet,
+            multicast,
         } => {
             let mut scn = scenario::load(&path)?;
             let mut via_netsim = via_netsim;
@@ -222,6 +233,7 @@ fn real_main() -> Result<bool> {
                 load,
                 base_port,
                 bin_dir,
+                multicast,
             };
             let name = stem(&path);
             // On a terminal one line rewritten in place; into a file or pipe, plain lines at
@@ -276,6 +288,7 @@ fn real_main() -> Result<bool> {
             seed,
             base_port,
             rt,
+            multicast,
         } => {
             let scn = scenario::load(&path)?;
             let out = out
@@ -287,6 +300,7 @@ fn real_main() -> Result<bool> {
             layout.netsim_host = netsim_host;
             layout.bind_any = bind_any;
             layout.rt = rt;
+            layout.multicast = multicast;
             for h in &hosts {
                 let (group, ip) = h
                     .split_once('=')

@@ -67,6 +67,8 @@ pub struct RunOptions {
     pub base_port: u16,
     /// Where the daemons' binaries are (default: beside this executable, else PATH).
     pub bin_dir: Option<PathBuf>,
+    /// The team bus's multicast group, if broadcasts go to one.
+    pub multicast: Option<std::net::SocketAddrV4>,
 }
 
 /// One child's fate.
@@ -422,6 +424,7 @@ pub fn run(
         layout.netsim_host = Some(IpAddr::V4(Ipv4Addr::LOCALHOST));
     }
     layout.rt = opts.rt;
+    layout.multicast = opts.multicast;
     layout.robotd_duration_s = Some(scn.sim.duration_s + STARTUP_S);
     let deployment: Deployment = deploy::plan(scn, &team, opts.seed, &layout)?;
     let dir = &opts.out;

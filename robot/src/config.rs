@@ -81,6 +81,31 @@ pub struct BusConfig {
     /// Bus rate, Hz (default 50, DESIGN.md; the paper's IPX allowed at most 80 packets/s).
     #[serde(default = "default_bus_rate")]
     pub rate_hz: f64,
+    /// Send every broadcast (Plan, the leader's Status, Task, Stop, ...) once to this IPv4
+    /// multicast group instead of once per peer; datagrams to one member stay unicast. Every
+    /// member of the team must have the same group. None (the default): unicast fan-out
+    /// (Wi-Fi multicast is lossy and slow: no link-layer retries, the lowest rate).
+    #[serde(default)]
+    pub multicast: Option<Multicast>,
+}
+
+/// The team bus's multicast group ([`BusConfig::multicast`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Multicast {
+    /// The group and its port (e.g. 239.255.77.1:7900; 239.0.0.0/8 is administratively
+    /// scoped: it stays on the site).
+    pub group: std::net::SocketAddrV4,
+    /// The interface (its IPv4 address) the group is joined on and sent from: the host's
+    /// address on the team's network (127.0.0.1 for a team on loopback).
+    pub interface: std::net::Ipv4Addr,
+    /// Hops a datagram may take (default 1: the team's own subnet).
+    #[serde(default = "default_multicast_ttl")]
+    pub ttl: u32,
+}
+
+fn default_multicast_ttl() -> u32 {
+    1
 }
 
 /// One peer on the bus.
@@ -345,6 +370,32 @@ impl RobotdConfig {
                 ),
             ));
         }
+        if let Some(mc) = &self.bus.multicast {
+            if !mc.group.ip().is_multicast() {
+                return Err(problem(
+                    "bus.multicast.group",
+                    format!("{}: not an IPv4 multicast address (224.0.0.0/4)", mc.group),
+                ));
+            }
+            if mc.group.port() == 0 {
+                return Err(problem("bus.multicast.group", "needs a port"));
+            }
+            if mc.interface.is_multicast() || mc.interface.is_unspecified() {
+                return Err(problem(
+                    "bus.multicast.interface",
+                    format!(
+                        "{}: the address of this host's interface on the team's network",
+                        mc.interface
+                    ),
+                ));
+            }
+            if mc.ttl == 0 || mc.ttl > 255 {
+                return Err(problem(
+                    "bus.multicast.ttl",
+                    format!("{}: must be 1..=255", mc.ttl),
+                ));
+            }
+        }
         if !self.exit_after_stop_s.is_finite() {
             return Err(problem("exit_after_stop_s", "must be a finite number"));
         }
@@ -589,6 +640,7 @@ mod tests {
             key_file: "team.key".into(),
             control_rate_hz: 100.0,
             bus: BusConfig {
+                multicast: None,
                 bind: "127.0.0.1:7202".parse().unwrap(),
                 peers: vec![Peer {
                     id: 1,
@@ -647,6 +699,37 @@ mod tests {
         let mut f = file(&cfg, &mission);
         f.id = 3;
         assert_eq!(f.validate().unwrap_err().key, "mission.members");
+        // A multicast group: a group address with a port, a host's interface, 1..=255 hops.
+        let group = |g: &str, iface: &str, ttl: u32| {
+            let mut f = file(&cfg, &mission);
+            f.bus.multicast = Some(Multicast {
+                group: g.parse().unwrap(),
+                interface: iface.parse().unwrap(),
+                ttl,
+            });
+            f.validate().err().map(|e| e.key)
+        };
+        assert_eq!(group("239.255.77.1:7900", "127.0.0.1", 1), None);
+        let key = |k: &str| Some(k.to_string());
+        assert_eq!(
+            group("10.0.0.1:7900", "127.0.0.1", 1),
+            key("bus.multicast.group")
+        );
+        assert_eq!(
+            group("239.255.77.1:0", "127.0.0.1", 1),
+            key("bus.multicast.group")
+        );
+        assert_eq!(
+            group("239.255.77.1:7900", "0.0.0.0", 1),
+            key("bus.multicast.interface")
+        );
+        assert_eq!(
+            group("239.255.77.1:7900", "127.0.0.1", 0),
+            key("bus.multicast.ttl")
+        );
+        let text = "group = \"239.255.77.1:7900\"\ninterface = \"127.0.0.1\"\n";
+        let mc: Multicast = toml::from_str(text).unwrap();
+        assert_eq!(mc.ttl, 1, "one hop by default");
     }
 
     /// The sample's mission, then a second task with a place for robot 3 as well.

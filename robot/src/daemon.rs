@@ -66,6 +66,45 @@ pub struct Sockets {
     /// The hardware socket (`plant.bind`): Odometry, RangeScan and ArmState in; DriveCmd,
     /// ArmSetpoint and Telemetry out.
     pub hardware: UdpSocket,
+    /// The bus's multicast group, joined (`bus.multicast`): the team's broadcasts in.
+    pub group: Option<UdpSocket>,
+}
+
+impl Sockets {
+    /// Binds `cfg`'s sockets: the bus (set to send to its multicast group from the group's
+    /// interface, with loopback on so that members on one host hear each other), the group's
+    /// receiver (bound to the group's address and port, shared with other members on this
+    /// host) and the hardware socket. Errors name the socket, the address and the call.
+    pub fn bind(cfg: &RobotdConfig) -> anyhow::Result<Sockets> {
+        use palanquin_proto::link::SocketBuilder;
+        let bus = match &cfg.bus.multicast {
+            None => link::bind("bus", cfg.bus.bind)?.0,
+            Some(mc) => SocketBuilder::new(cfg.bus.bind)
+                .multicast_interface_v4(mc.interface)
+                .multicast_ttl(mc.ttl)
+                .multicast_loop(true)
+                .build_std()
+                .map_err(|e| anyhow::anyhow!("bus port: {e}"))?,
+        };
+        let group = match &cfg.bus.multicast {
+            None => None,
+            Some(mc) => Some(
+                SocketBuilder::new(SocketAddr::V4(mc.group))
+                    .reuse_address(true)
+                    .reuse_port(true)
+                    .multicast_interface_v4(mc.interface)
+                    .join_multicast(std::net::IpAddr::V4(*mc.group.ip()))
+                    .build_std()
+                    .map_err(|e| anyhow::anyhow!("bus.multicast.group: {e}"))?,
+            ),
+        };
+        let hardware = link::bind("hardware", cfg.plant.bind)?.0;
+        Ok(Sockets {
+            bus,
+            hardware,
+            group,
+        })
+    }
 }
 
 /// How the daemon runs (the flags of `robotd`).
@@ -159,8 +198,6 @@ pub fn run_on(
     // Team bus.
     let bus_tx = sockets.bus.try_clone().context("bus socket")?;
     let roster: Vec<u16> = cfg.bus.peers.iter().map(|p| p.id).collect();
-    let bus_verifier =
-        Verifier::new(key.clone(), &verifier_config(&roster)).context("bus verifier")?;
     let (queue_tx, queue_rx): (SyncSender<Accepted>, Receiver<Accepted>) = sync_channel(BUS_QUEUE);
     let dropped = Arc::new(AtomicU64::new(0));
     let bus_counts = Arc::new(link::RxCounters::default());
@@ -168,43 +205,56 @@ pub fn run_on(
     let per_peer: Arc<Vec<(u16, AtomicU64)>> =
         Arc::new(roster.iter().map(|&id| (id, AtomicU64::new(0))).collect());
     let rt = opts.rt;
-    {
+    // With a multicast group, broadcasts arrive on the group's socket and datagrams to this
+    // member on the bus socket; one on the other path (a replay of a capture sent to the
+    // wrong port) is dropped and counted, so that neither receiver's replay window can be
+    // passed by the other's traffic.
+    let multicast = sockets.group.is_some();
+    let group_counts = Arc::new(link::RxCounters::expecting_echoes());
+    let misrouted = Arc::new(AtomicU64::new(0));
+    let mut receivers = vec![("bus", sockets.bus, bus_counts.clone(), false)];
+    if let Some(g) = sockets.group {
+        receivers.push(("bus-group", g, group_counts.clone(), true));
+    }
+    for (name, socket, counts, group) in receivers {
         let dropped = dropped.clone();
+        let misrouted = misrouted.clone();
         let offsets = offsets.clone();
         let per_peer = per_peer.clone();
+        let queue_tx = queue_tx.clone();
         let mut keep = floor_keeper(cfg.id, floors.clone());
         let mut estimates =
             std::collections::BTreeMap::<u16, palanquin_proto::OffsetEstimator>::new();
-        io.receive(
-            "bus",
-            sockets.bus,
-            bus_verifier,
-            clock,
-            bus_counts.clone(),
-            move |_, a| {
-                keep(a);
-                if let Some((_, n)) = per_peer
-                    .iter()
-                    .find(|(id, _)| *id == a.header.envelope.sender)
-                {
-                    n.fetch_add(1, Ordering::Relaxed);
+        let verifier =
+            Verifier::new(key.clone(), &verifier_config(&roster)).context("bus verifier")?;
+        io.receive(name, socket, verifier, clock, counts, move |_, a| {
+            if multicast && (a.header.envelope.destination == BROADCAST) != group {
+                misrouted.fetch_add(1, Ordering::Relaxed);
+                return;
+            }
+            keep(a);
+            if let Some((_, n)) = per_peer
+                .iter()
+                .find(|(id, _)| *id == a.header.envelope.sender)
+            {
+                n.fetch_add(1, Ordering::Relaxed);
+            }
+            // Offsets of the peers' clocks against ours, from the traffic itself.
+            let e = estimates.entry(a.header.envelope.sender).or_default();
+            e.observe(a.received_ns, a.header.envelope.sent_ns);
+            if let Some(o) = e.offset_ns() {
+                let mut v = offsets.lock().unwrap_or_else(|p| p.into_inner());
+                match v.iter_mut().find(|(id, _)| *id == a.header.envelope.sender) {
+                    Some(slot) => slot.1 = o,
+                    None => v.push((a.header.envelope.sender, o)),
                 }
-                // Offsets of the peers' clocks against ours, from the traffic itself.
-                let e = estimates.entry(a.header.envelope.sender).or_default();
-                e.observe(a.received_ns, a.header.envelope.sent_ns);
-                if let Some(o) = e.offset_ns() {
-                    let mut v = offsets.lock().unwrap_or_else(|p| p.into_inner());
-                    match v.iter_mut().find(|(id, _)| *id == a.header.envelope.sender) {
-                        Some(slot) => slot.1 = o,
-                        None => v.push((a.header.envelope.sender, o)),
-                    }
-                }
-                if let Err(TrySendError::Full(_)) = queue_tx.try_send(*a) {
-                    dropped.fetch_add(1, Ordering::Relaxed);
-                }
-            },
-        )?;
+            }
+            if let Err(TrySendError::Full(_)) = queue_tx.try_send(*a) {
+                dropped.fetch_add(1, Ordering::Relaxed);
+            }
+        })?;
     }
+    drop(queue_tx);
 
     // Hardware: plant (Odometry, RangeScan) and arm-fw (ArmState) on one socket.
     let hw_tx = sockets.hardware.try_clone().context("hardware socket")?;
@@ -441,17 +491,24 @@ pub fn run_on(
     io.stop();
     let mut s = std::mem::take(&mut *summary.lock().unwrap_or_else(|e| e.into_inner()));
     s.timing = timing;
-    s.bus_accepted = bus_counts.accepted.load(Ordering::Relaxed);
-    s.bus_rejected = bus_counts.rejected.load(Ordering::Relaxed);
+    s.bus_accepted =
+        bus_counts.accepted.load(Ordering::Relaxed) + group_counts.accepted.load(Ordering::Relaxed);
+    s.bus_rejected =
+        bus_counts.rejected.load(Ordering::Relaxed) + group_counts.rejected.load(Ordering::Relaxed);
     s.bus_dropped = dropped.load(Ordering::Relaxed);
+    s.bus_echoes = group_counts.echoes.load(Ordering::Relaxed);
+    s.bus_misrouted = misrouted.load(Ordering::Relaxed);
     s.hw_accepted = hw_counts.accepted.load(Ordering::Relaxed);
     s.hw_rejected = hw_counts.rejected.load(Ordering::Relaxed);
     let bus_tally = bus_counts.tally();
+    let group_tally = group_counts.tally();
     s.rejects = [
-        ("bus", bus_tally.report()),
-        ("hw", hw_counts.tally().report()),
+        ("bus", Some(bus_tally.report())),
+        ("bus-group", multicast.then(|| group_tally.report())),
+        ("hw", Some(hw_counts.tally().report())),
     ]
     .into_iter()
+    .filter_map(|(k, r)| r.map(|r| (k, r)))
     .map(|(k, r)| (k.to_string(), r))
     .collect();
     if start_failure.is_some() {
@@ -463,7 +520,7 @@ pub fn run_on(
         if let Some((_, n)) = per_peer.iter().find(|(id, _)| *id == p.id) {
             p.accepted = n.load(Ordering::Relaxed);
         }
-        p.rejected = bus_tally.sender(p.id).total();
+        p.rejected = bus_tally.sender(p.id).total() + group_tally.sender(p.id).total();
     }
     for (link, r) in &s.rejects {
         if r.total > 0 {
@@ -682,6 +739,24 @@ impl Daemon {
                 else {
                     continue;
                 };
+                if let Some(mc) = &self.cfg.bus.multicast
+                    && send.dest == BROADCAST
+                {
+                    // One datagram for every receiver; each peer it was for counts it.
+                    if self
+                        .bus_tx
+                        .send_to(&buf[..n], SocketAddr::V4(mc.group))
+                        .is_ok()
+                    {
+                        sent_total += 1;
+                        for (k, &(id, _)) in self.peers.iter().enumerate() {
+                            if send.to.contains(&id) {
+                                self.sent[k] += 1;
+                            }
+                        }
+                    }
+                    continue;
+                }
                 for (k, &(id, addr)) in self.peers.iter().enumerate() {
                     if send.to.contains(&id) && self.bus_tx.send_to(&buf[..n], addr).is_ok() {
                         sent_total += 1;

@@ -35,6 +35,13 @@ pub struct Summary {
     pub bus_rejected: u64,
     pub bus_dropped: u64,
     pub bus_sent: u64,
+    /// With a multicast group: this robot's own broadcasts heard back from the group (not
+    /// rejections), and datagrams that came on the wrong path (a broadcast on the bus port,
+    /// or one to a member on the group), dropped.
+    #[serde(default)]
+    pub bus_echoes: u64,
+    #[serde(default)]
+    pub bus_misrouted: u64,
     /// Hardware datagrams accepted / rejected.
     pub hw_accepted: u64,
     pub hw_rejected: u64,

@@ -54,6 +54,7 @@ fn run_team_with(
         load: 0,
         base_port: base_port(slot),
         bin_dir: Some(bin_dir()),
+        multicast: None,
     };
     run(scn, &opts, progress).unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)))
 }

@@ -76,6 +76,7 @@ fn run_and_kill(
         load: 0,
         base_port: base_port(slot),
         bin_dir: Some(bin_dir()),
+        multicast: None,
     };
     let mut killed = false;
     let out = dir.0.clone();

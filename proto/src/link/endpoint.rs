@@ -40,12 +40,29 @@ pub struct RxCounters {
     /// Datagrams rejected (bad MAC, replay, wrong sender, ...); by reason, source and sender
     /// in [`RxCounters::tally`].
     pub rejected: AtomicU64,
+    /// Our own datagrams heard back where that is expected (a multicast group we send to and
+    /// belong to: [`RxCounters::expecting_echoes`]); not rejections.
+    pub echoes: AtomicU64,
+    echoes_expected: bool,
     tally: Mutex<RejectTally>,
 }
 
 impl RxCounters {
+    /// Counters of a receiver that hears its own datagrams back (a multicast group member
+    /// with loopback on): an own echo is counted in `echoes`, not as a rejection.
+    pub fn expecting_echoes() -> Self {
+        RxCounters {
+            echoes_expected: true,
+            ..RxCounters::default()
+        }
+    }
+
     /// Counts one rejection of a datagram from `from` (`sender`: the member it is charged to).
     pub fn record_reject(&self, from: SocketAddr, sender: Option<u16>, reject: &Reject) {
+        if self.echoes_expected && matches!(reject, Reject::OwnEcho) {
+            self.echoes.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
         self.rejected.fetch_add(1, Ordering::Relaxed);
         self.tally
             .lock()

@@ -161,8 +161,7 @@ fn run() -> anyhow::Result<bool> {
         .map_err(|e| anyhow::anyhow!("{}", e.replace("--duration", "--start-deadline-s")))?;
     let key = link::team_key(&args.config, &cfg.key_file, args.key.as_deref())
         .map_err(anyhow::Error::msg)?;
-    let (bus, _) = link::bind("bus", cfg.bus.bind)?;
-    let (hardware, _) = link::bind("hardware", cfg.plant.bind)?;
+    let sockets = Sockets::bind(&cfg)?;
     let opts = Options {
         clock: RobotClock::new(args.clock_offset_s, args.clock_drift_ppm * 1e-6),
         rt: args.rt.map_or(RtRequest::default(), RtRequest::fifo),
@@ -175,7 +174,7 @@ fn run() -> anyhow::Result<bool> {
     let shutdown = Arc::new(AtomicBool::new(false));
     let io = daemon::io_runtime(&opts, args.io)?;
     io.shutdown_on_signals(args.duration, shutdown.clone())?;
-    let s = daemon::run_on(io, &cfg, key, Sockets { bus, hardware }, opts, &shutdown)
+    let s = daemon::run_on(io, &cfg, key, sockets, opts, &shutdown)
         .map_err(|e| anyhow::anyhow!("{}: {e:#}", args.config.display()))?;
     if let Some(path) = &args.summary {
         std::fs::write(path, serde_json::to_string_pretty(&s)?)
