@@ -779,7 +779,9 @@ impl WorldConfig {
                             format!("a {kind} cannot be held on face {f:?}"),
                         );
                     }
-                    if kind != "wall" && faces_used.contains(&f) {
+                    // A board's end has one holder; a box's face takes several palms side by
+                    // side (world files check that they do not overlap).
+                    if kind == "board" && faces_used.contains(&f) {
                         return bad(
                             format!("{p}.grasp"),
                             format!("face {f:?} is already held by another robot"),

@@ -430,6 +430,37 @@ impl WorldSpec {
                 range_sensor,
             });
         }
+        // Palms side by side on one face must not overlap.
+        let contact_length = |e: &EffectorConfig| match e {
+            EffectorConfig::ActiveArm(a) => a.contact_length,
+            EffectorConfig::PassiveRevolute(s) | EffectorConfig::ForkLift { arm: s, .. } => {
+                s.contact_length
+            }
+        };
+        for j in 0..robots.len() {
+            for i in 0..j {
+                let (gi, gj) = (&grasps[i], &grasps[j]);
+                if gi.support || gj.support || gi.face != gj.face {
+                    continue;
+                }
+                let d = (gi.at[0] - gj.at[0]).hypot(gi.at[1] - gj.at[1]);
+                let need = 0.5
+                    * (contact_length(&robots[i].effector) + contact_length(&robots[j].effector));
+                if d < need {
+                    return Err(bad(
+                        format!("robots[{j}].grasp"),
+                        format!(
+                            "its palm overlaps robot {}'s on the {:?} face: their grasp points \
+                             are {:.0} mm apart, their contact lines need {:.0} mm",
+                            robots[i].name,
+                            gj.face.unwrap_or(Face::PlusX),
+                            d * 1e3,
+                            need * 1e3
+                        ),
+                    ));
+                }
+            }
+        }
         let object = match &self.object {
             ObjectSpec::Box(b) => ObjectConfig::Box(BoxConfig {
                 size: b.size,

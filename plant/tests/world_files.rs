@@ -252,3 +252,31 @@ fn a_placed_object_can_move_with_its_team() {
         }
     }
 }
+
+#[test]
+fn palms_side_by_side_on_one_face_of_a_box_are_held_unless_they_overlap() {
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/worlds/panel8.toml"),
+    )
+    .unwrap();
+    // The panel's world: three palms on each long face, 0.8 m apart.
+    let w = resolve(&text).unwrap();
+    let on = |f: Face| {
+        w.robots
+            .iter()
+            .filter(|r| r.grasp == Grasp::Face(f))
+            .count()
+    };
+    assert_eq!((on(Face::PlusY), on(Face::MinusY)), (3, 3));
+    // Palms of 1 m on the same layout: C's and D's, 0.8 m apart on the +y face, overlap.
+    let long = text.replace("contact_length = 0.25", "contact_length = 1.0");
+    assert_ne!(long, text);
+    let e = error(&long);
+    assert!(
+        e.contains("robots[3].grasp")
+            && e.contains("overlaps robot C")
+            && e.contains("800 mm apart")
+            && e.contains("need 1000 mm"),
+        "{e}"
+    );
+}

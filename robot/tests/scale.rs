@@ -4,9 +4,10 @@
 //! or a follower's own stop still reaches every member of a large team under loss.
 
 use palanquin_follower::PlatformKind;
+use palanquin_formation::obstacle::Obstacle;
 use palanquin_formation::pose::Pose2;
 use palanquin_proto::message::{self as m};
-use palanquin_robot::{MemberTask, Mission, RobotCore};
+use palanquin_robot::{MemberTask, Mission, Note, RobotCore};
 
 mod common;
 
@@ -27,12 +28,17 @@ fn place(id: u16) -> MemberTask {
 
 /// A team of `n` carrying 3 m along x, led by robot 1, every member at its place.
 fn team(n: u16, loss: f64) -> Team {
+    team_to(n, loss, 1, 3.0)
+}
+
+/// A team of `n` carrying `length` m along x, led by `leader`, every member at its place.
+fn team_to(n: u16, loss: f64, leader: u16, length: f64) -> Team {
     let ms = Mission {
         task_id: 1,
-        initial_leader: 1,
+        initial_leader: leader,
         members: (1..=n).map(place).collect(),
         start: Pose2::default(),
-        waypoints: vec![[3.0, 0.0]],
+        waypoints: vec![[length, 0.0]],
         known_obstacles: Vec::new(),
     };
     let mut t = Team::new(
@@ -175,5 +181,36 @@ fn a_followers_own_stop_reaches_every_member_of_a_team_of_twelve_under_loss() {
                 i + 1
             );
         }
+    }
+}
+
+#[test]
+fn a_team_of_six_hands_the_lead_to_the_robot_that_sees_a_post_and_back_and_completes() {
+    // The rear robot (2) leads; the front one (1) alone sees a post and takes the lead around
+    // it, then hands it back. Each follower's Status goes to whoever leads: a leader that
+    // takes the lead (again) must judge every follower from the plan it took over, not from
+    // what it heard when it last led. Under 10 % loss, three seeds.
+    for seed in 1..=3u64 {
+        let mut t = team_to(6, 0.1, 2, 10.0);
+        t.rng ^= 0x5151_0000 * seed;
+        t.bots[0].sees = vec![Obstacle::Circle {
+            center: [6.0, 0.1],
+            radius: 0.25,
+        }];
+        let got = stops(&mut t, 80_000);
+        assert_eq!(
+            got,
+            vec![Some((m::StopReason::TaskComplete, 0)); 6],
+            "seed {seed}"
+        );
+        let leads = |i: usize| {
+            t.bots[i]
+                .core()
+                .notes()
+                .iter()
+                .filter(|(_, n)| matches!(n, Note::Leads { .. }))
+                .count()
+        };
+        assert_eq!((leads(0), leads(1)), (1, 1), "seed {seed}: both handovers");
     }
 }

@@ -11,6 +11,10 @@ use palanquin_leader::handover::{self, Grant};
 /// the testbed's 1 m/s at most, under every footprint circle's radius).
 const CLEAR_CHECK_STEP_NS: u64 = 50_000_000;
 
+/// A failed replan, its current plan kept, is tried again this much later, ns (ours: a few
+/// centimetres of progress at the testbed's speeds, well inside a 4 s horizon).
+const REPLAN_RETRY_NS: u64 = 500_000_000;
+
 impl RobotCore {
     pub(super) fn step_down(&mut self, now: u64, epoch: u32, leader: u16) {
         self.epoch = epoch;
@@ -36,8 +40,11 @@ impl RobotCore {
         let Some(plan) = self.follower.plan().cloned() else {
             return;
         };
-        // Members not yet heard with a plan count from the plan adopted.
+        // Members not yet heard with a plan count from the plan adopted: a follower's Status
+        // went to the previous leader, so what this robot holds of it (from an earlier turn
+        // as leader) is stale.
         self.started_at = plan.t0_ns;
+        self.held_plans.clear();
         self.planner
             .adopt(plan, self.follower.plan_id().unwrap_or(0));
         // Bumpless transfer: from now on this robot tracks the plan by odometry.
@@ -66,10 +73,17 @@ impl RobotCore {
         if wps.is_empty() {
             return;
         }
+        let retrying = self.replan_retry_at.take().is_some();
         if self.planner.replan(now, &wps, &self.known).is_err() {
-            self.note(now, Note::PlanFailed);
-            // Keep the current plan if it still clears everything known; stop if it does not.
-            if !self.current_plan_clear(now) {
+            if !retrying {
+                self.note(now, Note::PlanFailed);
+            }
+            // Keep the current plan if it still clears everything known, and try again from
+            // further along it (the route around an obstacle depends on where the team is);
+            // stop if it does not.
+            if self.current_plan_clear(now) {
+                self.replan_retry_at = Some(now + REPLAN_RETRY_NS);
+            } else {
                 self.raise_stop(now, m::StopReason::Obstacle, self.cfg.id);
             }
         }

@@ -320,6 +320,8 @@ pub struct RobotCore {
     /// The previous task's leader, having named another leader for this task: it repeats the
     /// Task until it hears that leader in this task's epochs.
     handing_over: bool,
+    /// Leader: a replan failed and the current plan was kept; try again at this time.
+    replan_retry_at: Option<u64>,
 }
 
 impl RobotCore {
@@ -395,6 +397,7 @@ impl RobotCore {
             no_next: false,
             announced_at: 0,
             handing_over: false,
+            replan_retry_at: None,
         })
     }
 

@@ -153,6 +153,9 @@ impl RobotCore {
             }
         }
         if self.leading {
+            if self.replan_retry_at.is_some_and(|t| now >= t) {
+                self.replan(now);
+            }
             if let Handover::Granted(g) = self.handover
                 && g.retry_due(now, self.cfg.grant_retry_ns)
             {

@@ -1,0 +1,101 @@
+//! Teams beyond the paper's two set-ups in `palanquin sim`, each over 20 seeds (issue 13):
+//! four robots carry a 4 m beam through an S-curve (three compliant arms and one fork), eight
+//! carry a panel past a post that only the front robot sees (the lead passes to it and back).
+//! Every run is the full team: robot cores, arm firmware, plant physics and sealed datagrams.
+
+use palanquin_cli::scenario::{self, Scenario};
+use palanquin_cli::sim;
+use palanquin_report::record::{RunRecord, Summary};
+use std::path::PathBuf;
+
+const SEEDS: u64 = 20;
+
+fn scenario(name: &str) -> Scenario {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(format!("{name}.toml"));
+    scenario::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn run(s: &Scenario, seed: u64) -> RunRecord {
+    sim::run(s, seed, &mut |_| {}).unwrap_or_else(|e| panic!("{}: seed {seed}: {e}", s.title))
+}
+
+/// Every active arm's largest deviation from home over the run, m (x_a, y_a).
+fn worst_arm_dev(r: &Summary) -> f64 {
+    r.robots
+        .iter()
+        .filter_map(|m| m.arm_dev.as_ref())
+        .map(|d| d[0].max.max(d[1].max))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn four_robots_carry_the_beam_through_the_s_curve_in_every_seed() {
+    let s = scenario("beam4");
+    assert_eq!(s.robot_names().len(), 4);
+    for seed in 1..=SEEDS {
+        let r = run(&s, seed).summary;
+        assert!(r.success, "seed {seed}: {:?}", r.failure);
+        assert_eq!(
+            r.stop_reason.as_deref(),
+            Some("TaskComplete"),
+            "seed {seed}"
+        );
+        assert!(r.distance_carried_m > 12.0, "seed {seed}: {r:?}");
+        // Three compliant arms, each well inside its +-75 mm stroke all the way.
+        assert_eq!(r.robots.iter().filter(|m| m.arm_dev.is_some()).count(), 3);
+        let dev = worst_arm_dev(&r);
+        assert!(
+            dev < 0.04,
+            "seed {seed}: an arm {:.1} mm from home",
+            dev * 1e3
+        );
+        assert!(
+            r.formation_err.max < 0.1,
+            "seed {seed}: formation error {:.3} m",
+            r.formation_err.max
+        );
+    }
+}
+
+#[test]
+fn eight_robots_carry_the_panel_past_the_hidden_post_handing_the_lead_over_and_back() {
+    let s = scenario("panel8");
+    assert_eq!(s.robot_names().len(), 8);
+    for seed in 1..=SEEDS {
+        let rec = run(&s, seed);
+        let r = &rec.summary;
+        assert!(r.success, "seed {seed}: {:?}", r.failure);
+        assert_eq!(
+            r.handovers_s.len(),
+            2,
+            "seed {seed}: handovers at {:?}",
+            r.handovers_s
+        );
+        assert!(
+            r.min_clearance_m.unwrap() > 0.25,
+            "seed {seed}: clearance {:?}",
+            r.min_clearance_m
+        );
+        // Every member ends with the task complete: none was judged lost across the lead's
+        // passing (a follower's Status goes only to whoever leads).
+        let stops: Vec<&str> = rec
+            .events
+            .iter()
+            .filter(|e| e.kind == "stop")
+            .map(|e| e.detail.as_str())
+            .collect();
+        assert_eq!(stops.len(), 8, "seed {seed}: {stops:?}");
+        assert!(
+            stops.iter().all(|d| d.contains("TaskComplete")),
+            "seed {seed}: {stops:?}"
+        );
+        let dev = worst_arm_dev(r);
+        assert!(
+            dev < 0.04,
+            "seed {seed}: an arm {:.1} mm from home",
+            dev * 1e3
+        );
+    }
+}
