@@ -46,6 +46,17 @@ fn run_team_with(
     via_netsim: bool,
     progress: &mut dyn FnMut(&Progress),
 ) -> RunResult {
+    run_team_over(scn, dir, slot, via_netsim, None, progress)
+}
+
+fn run_team_over(
+    scn: &Scenario,
+    dir: &RunDir,
+    slot: u16,
+    via_netsim: bool,
+    multicast: Option<std::net::SocketAddrV4>,
+    progress: &mut dyn FnMut(&Progress),
+) -> RunResult {
     let opts = RunOptions {
         out: dir.0.clone(),
         seed: scn.sim.seed,
@@ -54,7 +65,7 @@ fn run_team_with(
         load: 0,
         base_port: base_port(slot),
         bin_dir: Some(bin_dir()),
-        multicast: None,
+        multicast,
     };
     run(scn, &opts, progress).unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)))
 }
@@ -241,4 +252,43 @@ fn exp6_carries_the_board_with_three_daemons_also_with_bursty_loss() {
             "lossy {lossy}: the board bent ({bending}) and did not break"
         );
     }
+}
+
+#[test]
+fn four_robots_carry_the_beam_and_eight_the_panel_as_real_daemons_the_panel_over_multicast() {
+    let _t = turn();
+    // The beam: 4 robotd, 3 arm-fw and the plant; unicast fan-out.
+    let dir = RunDir::new("run-beam4");
+    let r = run_team(&load("beam4.toml"), &dir, 6, false);
+    assert_success(&r, &dir);
+    assert_eq!(r.record.robots.len(), 4);
+    assert!(
+        r.record.summary.distance_carried_m > 12.0,
+        "{:?}",
+        r.record.summary
+    );
+    // The panel: 8 robotd, 7 arm-fw and the plant, every broadcast once to a group of this
+    // process's own; the lead passes to the front robot and back.
+    let dir = RunDir::new("run-panel8");
+    let group = std::net::SocketAddrV4::new(
+        std::net::Ipv4Addr::new(239, 255, 78, 1 + (std::process::id() % 250) as u8),
+        base_port(7) + 499,
+    );
+    let r = run_team_over(
+        &load("panel8.toml"),
+        &dir,
+        7,
+        false,
+        Some(group),
+        &mut |_| {},
+    );
+    assert_success(&r, &dir);
+    assert_eq!(r.record.robots.len(), 8);
+    assert_eq!(
+        r.record.summary.handovers_s.len(),
+        2,
+        "the lead passed to A and back: {:?}\n{}",
+        r.record.summary.handovers_s,
+        logs(&dir.0)
+    );
 }
