@@ -1,6 +1,7 @@
 //! Teams beyond the paper's two set-ups in `palanquin sim`, each over 20 seeds (issue 13):
-//! four robots carry a 4 m beam through an S-curve (three compliant arms and one fork), eight
-//! carry a panel past a post that only the front robot sees (the lead passes to it and back).
+//! four robots carry a 4 m beam through an S-curve (three compliant arms and one fork), a mixed
+//! team of four with two passive revolute arms carries a crate through it, eight carry a panel
+//! past a post that only the front robot sees (the lead passes to it and back).
 //! Every run is the full team: robot cores, arm firmware, plant physics and sealed datagrams.
 
 use palanquin_cli::scenario::{self, Scenario};
@@ -92,6 +93,39 @@ fn eight_robots_carry_the_panel_past_the_hidden_post_handing_the_lead_over_and_b
             "seed {seed}: {stops:?}"
         );
         let dev = worst_arm_dev(r);
+        assert!(
+            dev < 0.04,
+            "seed {seed}: an arm {:.1} mm from home",
+            dev * 1e3
+        );
+    }
+}
+
+#[test]
+fn a_mixed_team_with_passive_arms_carries_the_crate_through_the_s_curve_in_every_seed() {
+    let s = scenario("mixed4");
+    let w = s.world(1);
+    let passive = w
+        .robots
+        .iter()
+        .filter(|r| {
+            matches!(
+                r.effector,
+                palanquin_plant::config::EffectorConfig::PassiveRevolute(_)
+            )
+        })
+        .count();
+    assert_eq!((w.robots.len(), passive), (4, 2));
+    for seed in 1..=SEEDS {
+        let r = run(&s, seed).summary;
+        assert!(r.success, "seed {seed}: {:?}", r.failure);
+        assert_eq!(
+            r.stop_reason.as_deref(),
+            Some("TaskComplete"),
+            "seed {seed}"
+        );
+        assert!(r.distance_carried_m > 12.0, "seed {seed}: {r:?}");
+        let dev = worst_arm_dev(&r);
         assert!(
             dev < 0.04,
             "seed {seed}: an arm {:.1} mm from home",

@@ -93,7 +93,7 @@ fn rates(n: u16) -> Vec<(f64, f64)> {
 #[test]
 fn a_followers_traffic_does_not_grow_with_the_team_only_the_leaders_received_rate_does() {
     let small = rates(3);
-    for n in [8u16, 24] {
+    for n in [8u16, 24, 64] {
         let big = rates(n);
         for (i, &(sent, received)) in big.iter().enumerate().skip(1) {
             let (s0, r0) = small[1];
