@@ -31,32 +31,42 @@ fn worst_arm_dev(r: &Summary) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Every seed carries the object more than `min_m` and completes the task, every compliant arm
+/// well inside its +-75 mm stroke all the way and the formation within 0.1 m; the summaries.
+fn every_seed_carries(s: &Scenario, min_m: f64) -> Vec<Summary> {
+    (1..=SEEDS)
+        .map(|seed| {
+            let r = run(s, seed).summary;
+            assert!(r.success, "seed {seed}: {:?}", r.failure);
+            assert_eq!(
+                r.stop_reason.as_deref(),
+                Some("TaskComplete"),
+                "seed {seed}"
+            );
+            assert!(r.distance_carried_m > min_m, "seed {seed}: {r:?}");
+            let dev = worst_arm_dev(&r);
+            assert!(
+                dev < 0.04,
+                "seed {seed}: an arm {:.1} mm from home",
+                dev * 1e3
+            );
+            assert!(
+                r.formation_err.max < 0.1,
+                "seed {seed}: formation error {:.3} m",
+                r.formation_err.max
+            );
+            r
+        })
+        .collect()
+}
+
 #[test]
 fn four_robots_carry_the_beam_through_the_s_curve_in_every_seed() {
     let s = scenario("beam4");
     assert_eq!(s.robot_names().len(), 4);
-    for seed in 1..=SEEDS {
-        let r = run(&s, seed).summary;
-        assert!(r.success, "seed {seed}: {:?}", r.failure);
-        assert_eq!(
-            r.stop_reason.as_deref(),
-            Some("TaskComplete"),
-            "seed {seed}"
-        );
-        assert!(r.distance_carried_m > 12.0, "seed {seed}: {r:?}");
-        // Three compliant arms, each well inside its +-75 mm stroke all the way.
+    for r in every_seed_carries(&s, 12.0) {
+        // Three compliant arms.
         assert_eq!(r.robots.iter().filter(|m| m.arm_dev.is_some()).count(), 3);
-        let dev = worst_arm_dev(&r);
-        assert!(
-            dev < 0.04,
-            "seed {seed}: an arm {:.1} mm from home",
-            dev * 1e3
-        );
-        assert!(
-            r.formation_err.max < 0.1,
-            "seed {seed}: formation error {:.3} m",
-            r.formation_err.max
-        );
     }
 }
 
@@ -116,20 +126,5 @@ fn a_mixed_team_with_passive_arms_carries_the_crate_through_the_s_curve_in_every
         })
         .count();
     assert_eq!((w.robots.len(), passive), (4, 2));
-    for seed in 1..=SEEDS {
-        let r = run(&s, seed).summary;
-        assert!(r.success, "seed {seed}: {:?}", r.failure);
-        assert_eq!(
-            r.stop_reason.as_deref(),
-            Some("TaskComplete"),
-            "seed {seed}"
-        );
-        assert!(r.distance_carried_m > 12.0, "seed {seed}: {r:?}");
-        let dev = worst_arm_dev(&r);
-        assert!(
-            dev < 0.04,
-            "seed {seed}: an arm {:.1} mm from home",
-            dev * 1e3
-        );
-    }
+    every_seed_carries(&s, 12.0);
 }
