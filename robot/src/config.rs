@@ -709,24 +709,34 @@ mod tests {
             });
             f.validate().err().map(|e| e.key)
         };
-        assert_eq!(group("239.255.77.1:7900", "127.0.0.1", 1), None);
-        let key = |k: &str| Some(k.to_string());
-        assert_eq!(
-            group("10.0.0.1:7900", "127.0.0.1", 1),
-            key("bus.multicast.group")
-        );
-        assert_eq!(
-            group("239.255.77.1:0", "127.0.0.1", 1),
-            key("bus.multicast.group")
-        );
-        assert_eq!(
-            group("239.255.77.1:7900", "0.0.0.0", 1),
-            key("bus.multicast.interface")
-        );
-        assert_eq!(
-            group("239.255.77.1:7900", "127.0.0.1", 0),
-            key("bus.multicast.ttl")
-        );
+        for (g, iface, ttl, refused) in [
+            ("239.255.77.1:7900", "127.0.0.1", 1, None),
+            ("10.0.0.1:7900", "127.0.0.1", 1, Some("bus.multicast.group")),
+            (
+                "239.255.77.1:0",
+                "127.0.0.1",
+                1,
+                Some("bus.multicast.group"),
+            ),
+            (
+                "239.255.77.1:7900",
+                "0.0.0.0",
+                1,
+                Some("bus.multicast.interface"),
+            ),
+            (
+                "239.255.77.1:7900",
+                "127.0.0.1",
+                0,
+                Some("bus.multicast.ttl"),
+            ),
+        ] {
+            assert_eq!(
+                group(g, iface, ttl),
+                refused.map(String::from),
+                "{g} {iface} {ttl}"
+            );
+        }
         let text = "group = \"239.255.77.1:7900\"\ninterface = \"127.0.0.1\"\n";
         let mc: Multicast = toml::from_str(text).unwrap();
         assert_eq!(mc.ttl, 1, "one hop by default");

@@ -77,25 +77,24 @@ impl Sockets {
     /// host) and the hardware socket. Errors name the socket, the address and the call.
     pub fn bind(cfg: &RobotdConfig) -> anyhow::Result<Sockets> {
         use palanquin_proto::link::SocketBuilder;
-        let bus = match &cfg.bus.multicast {
-            None => link::bind("bus", cfg.bus.bind)?.0,
-            Some(mc) => SocketBuilder::new(cfg.bus.bind)
-                .multicast_interface_v4(mc.interface)
-                .multicast_ttl(mc.ttl)
-                .multicast_loop(true)
-                .build_std()
-                .map_err(|e| anyhow::anyhow!("bus port: {e}"))?,
-        };
-        let group = match &cfg.bus.multicast {
-            None => None,
-            Some(mc) => Some(
-                SocketBuilder::new(SocketAddr::V4(mc.group))
-                    .reuse_address(true)
-                    .reuse_port(true)
+        let (bus, group) = match &cfg.bus.multicast {
+            None => (link::bind("bus", cfg.bus.bind)?.0, None),
+            Some(mc) => (
+                SocketBuilder::new(cfg.bus.bind)
                     .multicast_interface_v4(mc.interface)
-                    .join_multicast(std::net::IpAddr::V4(*mc.group.ip()))
+                    .multicast_ttl(mc.ttl)
+                    .multicast_loop(true)
                     .build_std()
-                    .map_err(|e| anyhow::anyhow!("bus.multicast.group: {e}"))?,
+                    .map_err(|e| anyhow::anyhow!("bus port: {e}"))?,
+                Some(
+                    SocketBuilder::new(SocketAddr::V4(mc.group))
+                        .reuse_address(true)
+                        .reuse_port(true)
+                        .multicast_interface_v4(mc.interface)
+                        .join_multicast(std::net::IpAddr::V4(*mc.group.ip()))
+                        .build_std()
+                        .map_err(|e| anyhow::anyhow!("bus.multicast.group: {e}"))?,
+                ),
             ),
         };
         let hardware = link::bind("hardware", cfg.plant.bind)?.0;
@@ -503,14 +502,14 @@ pub fn run_on(
     let bus_tally = bus_counts.tally();
     let group_tally = group_counts.tally();
     s.rejects = [
-        ("bus", Some(bus_tally.report())),
-        ("bus-group", multicast.then(|| group_tally.report())),
-        ("hw", Some(hw_counts.tally().report())),
+        ("bus".to_string(), bus_tally.report()),
+        ("hw".to_string(), hw_counts.tally().report()),
     ]
     .into_iter()
-    .filter_map(|(k, r)| r.map(|r| (k, r)))
-    .map(|(k, r)| (k.to_string(), r))
     .collect();
+    if multicast {
+        s.rejects.insert("bus-group".into(), group_tally.report());
+    }
     if start_failure.is_some() {
         s.stop_reason = Some("StartDeadline".into());
         s.start_failure = start_failure;

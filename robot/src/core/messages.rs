@@ -30,9 +30,7 @@ impl RobotCore {
             if (self.bus_ticks - 1).is_multiple_of(every) {
                 // One part per repeat, in turn: what a follower receives does not grow with
                 // the team (a team of N repeats its whole task every N / MAX_MEMBERS repeats).
-                let parts = self.task_parts();
-                let k = ((self.bus_ticks - 1) / every) as usize % parts.len().max(1);
-                if let Some(t) = parts.into_iter().nth(k) {
+                if let Some(t) = self.task_part((self.bus_ticks - 1) / every) {
                     out.push((BROADCAST, Message::Task(t)));
                 }
             }
@@ -55,9 +53,7 @@ impl RobotCore {
             // A later task: announced every tick until every listed member has been heard (by
             // its leader; by the previous leader until it hears the new one), one part per
             // tick: a team of N hears the whole task every N / MAX_MEMBERS ticks.
-            let parts = self.task_parts();
-            let k = (self.bus_ticks as usize) % parts.len().max(1);
-            if let Some(t) = parts.into_iter().nth(k) {
+            if let Some(t) = self.task_part(self.bus_ticks) {
                 out.push((BROADCAST, Message::Task(t)));
             }
         }
@@ -115,6 +111,14 @@ impl RobotCore {
             platform: place.platform,
             arm: place.arm,
         }
+    }
+
+    /// Part `turn` modulo the number of parts of the task's Task datagrams: successive turns
+    /// give every part in order.
+    fn task_part(&self, turn: u64) -> Option<m::Task> {
+        let parts = self.task_parts();
+        let k = (turn % parts.len().max(1) as u64) as usize;
+        parts.into_iter().nth(k)
     }
 
     /// The task's Task datagrams ([`task_parts::split`]).
