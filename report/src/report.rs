@@ -7,7 +7,10 @@
 //!   and paths, one header row naming each column with its SI unit;
 //! - `report.html`: one self-contained page (no scripts, fonts, images or links that load
 //!   anything) with a metrics table, inline SVG plots in the spirit of the paper's figures 6-14
-//!   and the events.
+//!   and the events. A team larger than six is drawn through chosen members (leaders, worst
+//!   tracking and arm deviation, members named in failures and stops; the captions name them
+//!   and say why), its whole formation on the map at a few instants, and its tables compact
+//!   but complete. A run without an object (a marching formation) has no object figures.
 //!
 //! [`results_header`] and [`results_row`] make README's results table (Markdown, medians over
 //! seeds). [`terminal_table`] and [`seeds_table`] format a run's or many seeds' metrics as aligned plain
@@ -17,6 +20,7 @@ mod csv_out;
 mod decimate;
 mod format;
 mod html_page;
+mod members;
 mod plots;
 mod tables;
 

@@ -1,16 +1,39 @@
 //! `report.html`: one self-contained page. All styling is inline CSS, all figures inline SVG;
 //! the page references no script, stylesheet, font, image or URL, so it opens offline and
 //! can be mailed or archived as one file.
+//!
+//! A team of more than [`PLOT_MEMBERS`] gets the large-team page: figures of chosen members
+//! (see [`members`](super::members)) whose captions name them and say why, a one-line team
+//! description instead of a legend per member, a per-member table sorted by id that says
+//! which members the figures draw, and links summed per sender once there are more than
+//! [`MAX_LINK_ROWS`]. A run without an object (a formation marching) says so where the
+//! object would be described and has no object or force figures.
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use super::ReportError;
 use super::format::{html, num, robot_name, time_span};
-use super::plots;
-use crate::record::{RunRecord, Stat, Summary};
+use super::members::{MUTED, Members, PLOT_MEMBERS};
+use super::plots::{self, Drawn};
+use crate::record::{LinkStats, RunRecord, Stat};
 
 /// Rows of the events table shown on the page; the rest are in `events.csv`.
 const MAX_EVENT_ROWS: usize = 2000;
+
+/// Most links listed one by one (a team of 8 has 56); more are summed per sender, with the
+/// [`WORST_LINKS`] worst by loss listed (a team of 64 has 4032 links).
+const MAX_LINK_ROWS: usize = 64;
+/// Links listed by loss under a per-sender table.
+const WORST_LINKS: usize = 10;
+
+/// What the page says where the object would be described, when there is none.
+const NO_OBJECT: &str = "no object (formation marching)";
+
+/// A run whose team carried nothing: robots, but no object samples.
+fn marching(rec: &RunRecord) -> bool {
+    rec.object.is_empty() && !rec.robots.is_empty()
+}
 
 const STYLE: &str = "
 body { font-family: system-ui, -apple-system, 'Segoe UI', Roboto, Helvetica, Arial, sans-serif;
@@ -70,72 +93,99 @@ pub(crate) fn render(rec: &RunRecord) -> Result<String, ReportError> {
     if !rec.description.is_empty() {
         let _ = writeln!(out, "<p class=\"desc\">{}</p>", html(&rec.description));
     }
-    robots_legend(&mut out, rec);
+    let m = Members::of(rec);
+    robots_legend(&mut out, rec, &m);
 
     out.push_str("<section id=\"metrics\">\n<h2>Metrics</h2>\n");
-    metrics(&mut out, s);
-    robot_metrics(&mut out, s);
+    metrics(&mut out, rec);
+    robot_metrics(&mut out, rec, &m);
     links(&mut out, rec);
     timing(&mut out, rec);
     out.push_str("</section>\n");
 
-    figure(
-        &mut out,
-        "paths",
-        "Paths",
-        Some(plots::paths(rec)?),
-        &format!(
-            "Planned paths of the tracked points (dashed), actual platform paths (solid), the \
-             object's centre (grey), poses as arrows every {} s, handovers marked H1, H2, ...; \
-             known obstacles filled grey, hidden ones outlined red. Equal axis scaling. \
-             (Paper: Fig. 6, 10, 13.)",
-            plots_pose_every()
-        ),
-        "",
-    );
-    figure(
+    let map = plots::paths(rec, &m)?;
+    let caption = paths_caption(rec, &m, &map);
+    figure(&mut out, "paths", "Paths", Some(map.svg), &caption, "");
+    let drawn = |d: Option<Drawn>, caption: &str, what: &str| {
+        d.map(|d| {
+            let text = format!("{caption}{}", m.caption(rec, &d.members, what));
+            (d.svg, text)
+        })
+    };
+    figure_of(
         &mut out,
         "arm",
         "Arm pose against home",
-        plots::arm_pose(rec, t)?,
-        "Active arm's effector pose in the arm frame; home dashed. (Paper: Fig. 7, 9, 12.)",
+        drawn(
+            plots::arm_pose(rec, &m, t)?,
+            "Active arm's effector pose in the arm frame; home dashed. (Paper: Fig. 7, 9, 12.)",
+            "with an active arm",
+        ),
         "No robot has an active arm.",
     );
-    figure(
+    figure_of(
         &mut out,
         "forces",
         "Forces against desired",
-        plots::forces(rec, t)?,
-        "Wrench applied by the effector on the object (solid) against the desired wrench \
-         (dashed). (Paper: Fig. 8.)",
-        "No robot has an active arm or a recorded wrench.",
+        drawn(
+            plots::forces(rec, &m, t)?,
+            "Wrench applied by the effector on the object (solid) against the desired wrench \
+             (dashed). (Paper: Fig. 8.)",
+            "that applied a force",
+        ),
+        if marching(rec) {
+            "No object (formation marching): no force applied to one."
+        } else {
+            "No robot has an active arm or a recorded wrench."
+        },
     );
-    figure(
+    figure_of(
         &mut out,
         "velocities",
         "Velocities",
-        plots::velocities(rec, t)?,
-        "Commanded body velocities (solid) against the ideal feed-forward velocities (dashed); \
-         they differ where the look-ahead controller corrects. (Paper: Fig. 11, 12, 14.)",
+        drawn(
+            plots::velocities(rec, &m, t)?,
+            "Commanded body velocities (solid) against the ideal feed-forward velocities \
+             (dashed); they differ where the look-ahead controller corrects. \
+             (Paper: Fig. 11, 12, 14.)",
+            "",
+        ),
         "No robots.",
     );
-    figure(
+    figure_of(
         &mut out,
         "pq",
         "P against Q",
-        plots::p_vs_q(rec, t)?,
-        "The active arm's tracked point P = (p1, p2) against the look-ahead reference \
-         Q = (z1, z2), and their difference. (Paper: Fig. 11, 12.)",
+        drawn(
+            plots::p_vs_q(rec, &m, t)?,
+            "The active arm's tracked point P = (p1, p2) against the look-ahead reference \
+             Q = (z1, z2), and their difference. (Paper: Fig. 11, 12.)",
+            "with an active arm",
+        ),
         "No robot has an active arm.",
     );
-    figure(
+    let object_caption = if m.large {
+        format!(
+            "Normal force at the drawn members' contacts, the smallest and largest over all \
+             {} contacts (grey), the object's heading, and for a board its largest bending \
+             stress as a fraction of the break limit.",
+            rec.robots.len()
+        )
+    } else {
+        "Normal force at each robot's contact, the object's heading, and for a board its \
+         largest bending stress as a fraction of the break limit."
+            .to_string()
+    };
+    figure_of(
         &mut out,
         "object",
         "Object",
-        plots::object(rec, t)?,
-        "Normal force at each robot's contact, the object's heading, and for a board its \
-         largest bending stress as a fraction of the break limit.",
-        "No object samples were recorded.",
+        drawn(plots::object(rec, &m, t)?, &object_caption, ""),
+        if marching(rec) {
+            "No object (formation marching)."
+        } else {
+            "No object samples were recorded."
+        },
     );
 
     out.push_str("<section id=\"events\">\n<h2>Events</h2>\n");
@@ -147,6 +197,60 @@ pub(crate) fn render(rec: &RunRecord) -> Result<String, ReportError> {
 
 fn plots_pose_every() -> String {
     num(plots::POSE_EVERY_S, 0)
+}
+
+/// The map's caption: what is drawn how, and for a large team which members stand out and
+/// when the whole formation is drawn.
+fn paths_caption(rec: &RunRecord, m: &Members, map: &plots::PathsFigure) -> String {
+    let object = if rec.object.is_empty() {
+        ""
+    } else {
+        "the object's centre (grey), "
+    };
+    if !m.large {
+        return format!(
+            "Planned paths of the tracked points (dashed), actual platform paths (solid), \
+             {object}poses as arrows every {} s, handovers marked H1, H2, ...; known obstacles \
+             filled grey, hidden ones outlined red. Equal axis scaling. (Paper: Fig. 6, 10, 13.)",
+            plots_pose_every()
+        );
+    }
+    let n = rec.robots.len();
+    let k = m.chosen.len();
+    let times: Vec<String> = map.snapshots.iter().map(|t| num(*t, 0)).collect();
+    let formation = if times.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "the whole formation (every platform's pose as an arrow, the formation's outline \
+             grey) at t = {} s, ",
+            times.join(", ")
+        )
+    };
+    let chosen: Vec<usize> = m.chosen.iter().map(|p| p.index).collect();
+    let planned = if rec.planned.iter().any(|p| p.len() >= 2) {
+        "planned paths of the chosen members' tracked points (dashed), "
+    } else {
+        ""
+    };
+    format!(
+        "Actual platform paths of all {n} members (solid, each thinned to at most {} points): \
+         the {k} chosen members in colour and named where they end, the other {} grey; \
+         {planned}{object}{formation}handovers marked H1, H2, ... on the paths of the chosen \
+         members that led; known obstacles filled grey, hidden ones outlined red. Equal axis \
+         scaling. (Paper: Fig. 6, 10, 13.){}",
+        map.points_per_path,
+        n - k,
+        m.caption(rec, &chosen, "")
+    )
+}
+
+/// A figure section from a drawn figure and its caption, or a note saying why it is empty.
+fn figure_of(out: &mut String, id: &str, heading: &str, fig: Option<(String, String)>, none: &str) {
+    match fig {
+        Some((svg, caption)) => figure(out, id, heading, Some(svg), &caption, none),
+        None => figure(out, id, heading, None, "", none),
+    }
 }
 
 /// A figure section, or a note saying why it is empty.
@@ -174,26 +278,85 @@ fn figure(
     out.push_str("</section>\n");
 }
 
-/// The robots with their colours, platform and arm.
-fn robots_legend(out: &mut String, rec: &RunRecord) {
-    out.push_str("<p class=\"meta\">");
-    for (i, r) in rec.robots.iter().enumerate() {
-        let c = plots::robot_color(i);
-        let _ = write!(
-            out,
-            "{}<span class=\"swatch\" style=\"background: rgb({},{},{})\"></span>\
-             <b>{}</b> (id {}, {} platform, {} arm)",
-            if i > 0 { " &middot; " } else { "" },
-            c.0,
-            c.1,
-            c.2,
-            html(&r.name),
-            r.id,
-            html(&r.platform),
-            html(&r.arm)
-        );
+fn swatch(out: &mut String, c: plotters::style::RGBColor) {
+    let _ = write!(
+        out,
+        "<span class=\"swatch\" style=\"background: rgb({},{},{})\"></span>",
+        c.0, c.1, c.2
+    );
+}
+
+/// An arm kind as the legend reads it: "fork arm", "no arm".
+fn arm_text(arm: &str) -> String {
+    if arm == "none" {
+        "no arm".into()
+    } else {
+        format!("{} arm", html(arm))
     }
-    out.push_str("</p>\n");
+}
+
+/// The robots with their colours, platform and arm; for a large team, the team's make-up in
+/// one line and the drawn members with their colours and why.
+fn robots_legend(out: &mut String, rec: &RunRecord, m: &Members) {
+    out.push_str("<p class=\"meta\">");
+    if !m.large {
+        for (i, r) in rec.robots.iter().enumerate() {
+            if i > 0 {
+                out.push_str(" &middot; ");
+            }
+            swatch(out, m.color(i));
+            let _ = write!(
+                out,
+                "<b>{}</b> (id {}, {} platform, {})",
+                html(&r.name),
+                r.id,
+                html(&r.platform),
+                arm_text(&r.arm)
+            );
+        }
+        out.push_str("</p>\n");
+        return;
+    }
+    let count = |f: fn(&crate::record::RobotInfo) -> &str| -> String {
+        let mut kinds: BTreeMap<&str, usize> = BTreeMap::new();
+        for r in &rec.robots {
+            *kinds.entry(f(r)).or_default() += 1;
+        }
+        kinds
+            .iter()
+            .map(|(k, n)| match *k {
+                "none" => format!("{n} without an arm"),
+                k => format!("{n} {}", html(k)),
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let ids = rec.robots.iter().map(|r| r.id);
+    let (lo, hi) = (ids.clone().min().unwrap_or(0), ids.max().unwrap_or(0));
+    let _ = write!(
+        out,
+        "<b>{}</b> members (ids {lo} to {hi}); platforms: {}; arms: {}. Drawn in colour: ",
+        rec.robots.len(),
+        count(|r| r.platform.as_str()),
+        count(|r| r.arm.as_str())
+    );
+    for (k, p) in m.chosen.iter().enumerate() {
+        if k > 0 {
+            out.push_str(" &middot; ");
+        }
+        swatch(out, m.color(p.index));
+        let _ = write!(out, "<b>{}</b>", html(&rec.robots[p.index].name));
+        if !p.reasons.is_empty() {
+            let _ = write!(out, " ({})", html(&p.reasons.join("; ")));
+        }
+    }
+    out.push_str(" &middot; ");
+    swatch(out, MUTED);
+    let _ = writeln!(
+        out,
+        "the other {} (every member is in the per-member table).</p>",
+        rec.robots.len() - m.chosen.len()
+    );
 }
 
 fn row(out: &mut String, key: &str, value: &str) {
@@ -214,7 +377,8 @@ fn stat_mm(s: &Stat) -> String {
 }
 
 /// The team-level metrics.
-fn metrics(out: &mut String, s: &Summary) {
+fn metrics(out: &mut String, rec: &RunRecord) {
+    let s = &rec.summary;
     out.push_str("<table>\n");
     row(out, "Result", if s.success { "success" } else { "failed" });
     row(out, "Failure", s.failure.as_deref().unwrap_or("none"));
@@ -234,11 +398,20 @@ fn metrics(out: &mut String, s: &Summary) {
         "Simulated time",
         &format!("{} s", num(s.duration_s, 3)),
     );
-    row(
-        out,
-        "Distance carried",
-        &format!("{} m", num(s.distance_carried_m, 3)),
-    );
+    if marching(rec) {
+        row(out, "Object", NO_OBJECT);
+        row(
+            out,
+            "Distance travelled",
+            &format!("{} m", num(s.distance_carried_m, 3)),
+        );
+    } else {
+        row(
+            out,
+            "Distance carried",
+            &format!("{} m", num(s.distance_carried_m, 3)),
+        );
+    }
     row(out, "Formation error", &stat_mm(&s.formation_err));
     row(
         out,
@@ -274,9 +447,15 @@ fn cells3(out: &mut String, v: Option<[Stat; 3]>, scale: [f64; 3], decimals: usi
 }
 
 /// Per-robot metrics: arm deviation, force error, tracking error (against ground truth) and the
-/// estimate's error, oldest plan.
-fn robot_metrics(out: &mut String, s: &Summary) {
+/// estimate's error, oldest plan. A small team carrying an object gets the full table in the
+/// summary's order; a large team or a marching one the compact table.
+fn robot_metrics(out: &mut String, rec: &RunRecord, m: &Members) {
+    let s = &rec.summary;
     if s.robots.is_empty() {
+        return;
+    }
+    if m.large || marching(rec) {
+        compact_robot_metrics(out, rec, m);
         return;
     }
     out.push_str(
@@ -307,6 +486,81 @@ fn robot_metrics(out: &mut String, s: &Summary) {
     out.push_str("</table>\n");
 }
 
+/// The per-member table of a large or marching team: one row per member sorted by id, the
+/// arm and force columns only where some member has them (force errors only with an object),
+/// and for a large team which members the figures draw and why.
+fn compact_robot_metrics(out: &mut String, rec: &RunRecord, m: &Members) {
+    let s = &rec.summary;
+    let arm = s.robots.iter().any(|r| r.arm_dev.is_some());
+    let force = !marching(rec) && s.robots.iter().any(|r| r.force_err.is_some());
+    let mut rows: Vec<&crate::record::RobotMetrics> = s.robots.iter().collect();
+    rows.sort_by_key(|r| r.id);
+    if m.large {
+        let _ = writeln!(
+            out,
+            "<p class=\"meta\">Every member, by id. The figures draw the {} members marked \
+             in the last column.</p>",
+            m.chosen.len()
+        );
+    }
+    out.push_str("<table>\n<tr><th rowspan=\"2\">robot</th>");
+    if arm {
+        out.push_str(
+            "<th colspan=\"2\">arm deviation from home x_a / y_a / theta_a [mm / mm / deg]</th>",
+        );
+    }
+    if force {
+        out.push_str("<th colspan=\"2\">internal-force error Fx / Fy / Mz [N / N / N m]</th>");
+    }
+    out.push_str(
+        "<th colspan=\"2\">tracking error, true [mm]</th>\
+         <th colspan=\"2\">estimate error [mm]</th><th rowspan=\"2\">oldest plan [s]</th>",
+    );
+    if m.large {
+        out.push_str("<th rowspan=\"2\">in the figures</th>");
+    }
+    out.push_str("</tr>\n<tr>");
+    let sub = "<th>max</th><th>RMS</th>";
+    for _ in 0..(2 + usize::from(arm) + usize::from(force)) {
+        out.push_str(sub);
+    }
+    out.push_str("</tr>\n");
+    let deg = 180.0 / std::f64::consts::PI;
+    for r in rows {
+        let _ = write!(out, "<tr><td>{} (id {})</td>", html(&r.name), r.id);
+        if arm {
+            cells3(out, r.arm_dev, [1000.0, 1000.0, deg], 1);
+        }
+        if force {
+            cells3(out, r.force_err, [1.0, 1.0, 1.0], 2);
+        }
+        let _ = write!(
+            out,
+            "<td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td>\
+             <td class=\"n\">{}</td><td class=\"n\">{}</td>",
+            num(r.tracking_err.max * 1000.0, 1),
+            num(r.tracking_err.rms * 1000.0, 1),
+            num(r.estimate_err.max * 1000.0, 1),
+            num(r.estimate_err.rms * 1000.0, 1),
+            num(r.oldest_plan_s, 3)
+        );
+        if m.large {
+            let index = rec.robots.iter().position(|i| i.id == r.id);
+            let (reasons, drawn) = index.map_or((&[][..], false), |i| m.reasons(i));
+            let note = match (drawn, reasons.is_empty()) {
+                (true, _) => format!("drawn: {}", reasons.join("; ")),
+                (false, false) => {
+                    format!("not drawn (limit {PLOT_MEMBERS}): {}", reasons.join("; "))
+                }
+                (false, true) => "-".into(),
+            };
+            let _ = write!(out, "<td>{}</td>", html(&note));
+        }
+        out.push_str("</tr>\n");
+    }
+    out.push_str("</table>\n");
+}
+
 /// A link's sender: a robot, or for id 0 every source whose datagrams the receiver could not
 /// charge to a member (bad MAC, another team, garbage, an unknown sender; `palanquin run`'s
 /// `run.json` and the "rejects" events give them by reason).
@@ -318,10 +572,23 @@ fn link_source(rec: &RunRecord, from: u16) -> String {
     }
 }
 
-/// Per-link datagram counts.
+fn loss_pct(l: &LinkStats) -> String {
+    if l.sent > 0 {
+        num(100.0 * l.lost as f64 / l.sent as f64, 2)
+    } else {
+        "-".into()
+    }
+}
+
+/// Per-link datagram counts: every link, or past [`MAX_LINK_ROWS`] the sums per sender, the
+/// team's total and the worst links by loss.
 fn links(out: &mut String, rec: &RunRecord) {
     let links = &rec.summary.links;
     if links.is_empty() {
+        return;
+    }
+    if links.len() > MAX_LINK_ROWS {
+        link_sums(out, rec);
         return;
     }
     out.push_str(
@@ -349,22 +616,145 @@ fn links(out: &mut String, rec: &RunRecord) {
     out.push_str("</table>\n");
 }
 
+/// A large team's links: per sender the sums over its links (and its worst link), the total,
+/// then the [`WORST_LINKS`] links with the largest loss (ties: more lost first, then by ids).
+fn link_sums(out: &mut String, rec: &RunRecord) {
+    let links = &rec.summary.links;
+    let loss = |l: &LinkStats| {
+        if l.sent > 0 {
+            l.lost as f64 / l.sent as f64
+        } else {
+            0.0
+        }
+    };
+    let worse = |a: &&LinkStats, b: &&LinkStats| {
+        loss(b)
+            .total_cmp(&loss(a))
+            .then(b.lost.cmp(&a.lost))
+            .then((a.from, a.to).cmp(&(b.from, b.to)))
+    };
+    let mut per: BTreeMap<u16, (LinkStats, usize, Option<&LinkStats>)> = BTreeMap::new();
+    let mut total = LinkStats::default();
+    for l in links {
+        let e = per.entry(l.from).or_insert_with(|| {
+            (
+                LinkStats {
+                    from: l.from,
+                    ..LinkStats::default()
+                },
+                0,
+                None,
+            )
+        });
+        for (sum, add) in [(&mut e.0, l), (&mut total, l)] {
+            sum.sent += add.sent;
+            sum.lost += add.lost;
+            sum.accepted += add.accepted;
+            sum.rejected += add.rejected;
+        }
+        e.1 += 1;
+        if e.2.is_none_or(|w| worse(&l, &w).is_lt()) {
+            e.2 = Some(l);
+        }
+    }
+    let _ = writeln!(
+        out,
+        "<p class=\"meta\">{} links, summed per sender (summary.json lists each link).</p>",
+        links.len()
+    );
+    out.push_str(
+        "<table>\n<tr><th>sender</th><th>links</th><th>sent</th><th>lost</th><th>lost [%]</th>\
+         <th>accepted</th><th>rejected</th><th>worst link, lost [%]</th></tr>\n",
+    );
+    let cells = |out: &mut String, l: &LinkStats| {
+        let _ = write!(
+            out,
+            "<td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td>\
+             <td class=\"n\">{}</td><td class=\"n\">{}</td>",
+            l.sent,
+            l.lost,
+            loss_pct(l),
+            l.accepted,
+            l.rejected
+        );
+    };
+    for (from, (sum, count, worst)) in &per {
+        let _ = write!(
+            out,
+            "<tr><td>{}</td><td class=\"n\">{count}</td>",
+            html(&link_source(rec, *from))
+        );
+        cells(out, sum);
+        let worst = worst.map_or(String::new(), |w| {
+            format!(
+                "&rarr; {}: {}",
+                html(&robot_name(&rec.robots, w.to)),
+                loss_pct(w)
+            )
+        });
+        let _ = writeln!(out, "<td>{worst}</td></tr>");
+    }
+    let _ = write!(out, "<tr><th>all</th><td class=\"n\">{}</td>", links.len());
+    cells(out, &total);
+    out.push_str("<td></td></tr>\n</table>\n");
+
+    let mut worst: Vec<&LinkStats> = links.iter().collect();
+    worst.sort_by(worse);
+    let _ = writeln!(
+        out,
+        "<p class=\"meta\">The {} links with the largest loss:</p>",
+        WORST_LINKS.min(worst.len())
+    );
+    out.push_str(
+        "<table>\n<tr><th>link</th><th>sent</th><th>lost</th><th>lost [%]</th>\
+         <th>accepted</th><th>rejected</th></tr>\n",
+    );
+    for l in worst.into_iter().take(WORST_LINKS) {
+        let _ = write!(
+            out,
+            "<tr><td>{} &rarr; {}</td>",
+            html(&link_source(rec, l.from)),
+            html(&robot_name(&rec.robots, l.to))
+        );
+        cells(out, l);
+        out.push_str("</tr>\n");
+    }
+    out.push_str("</table>\n");
+}
+
 /// The stops table: each stop's cause, how together and how long, and what the formation and
-/// the arms went through during it.
+/// the arms went through during it (the arms' column only when some stop has an arm in it or
+/// the team carried an object; past [`PLOT_MEMBERS`] arms, the worst of them).
 fn stops(out: &mut String, rec: &RunRecord) {
     let stops = &rec.summary.stops;
     if stops.is_empty() {
         return;
     }
+    let arm_column = !marching(rec) || stops.iter().any(|s| !s.arm_dev_max.is_empty());
     out.push_str(
         "<h3>Stops</h3>\n<table>\n<tr><th>t [s]</th><th>first</th><th>cause</th>\
-         <th>spread [ms]</th><th>to rest [s]</th><th>formation error max [mm]</th>\
-         <th>arm deviation max (x_a / y_a mm, theta_a deg)</th></tr>\n",
+         <th>spread [ms]</th><th>to rest [s]</th><th>formation error max [mm]</th>",
     );
+    if arm_column {
+        out.push_str("<th>arm deviation max (x_a / y_a mm, theta_a deg)</th>");
+    }
+    out.push_str("</tr>\n");
     for s in stops {
-        let arms: Vec<String> = s
-            .arm_dev_max
-            .iter()
+        let mut listed: Vec<&(u16, [f64; 3])> = s.arm_dev_max.iter().collect();
+        let more = listed.len().saturating_sub(PLOT_MEMBERS);
+        if more > 0 {
+            // The worst by position (ties by id), in id order.
+            listed.sort_by(|a, b| {
+                b.1[0]
+                    .max(b.1[1])
+                    .total_cmp(&a.1[0].max(a.1[1]))
+                    .then(a.0.cmp(&b.0))
+            });
+            listed.truncate(PLOT_MEMBERS);
+            listed.sort_by_key(|a| a.0);
+        }
+        let mut arms: Vec<String> = listed
+            .into_iter()
             .map(|(id, d)| {
                 format!(
                     "{}: {} / {} / {}",
@@ -375,18 +765,24 @@ fn stops(out: &mut String, rec: &RunRecord) {
                 )
             })
             .collect();
-        let _ = writeln!(
+        if more > 0 {
+            arms.push(format!("{more} more in summary.json"));
+        }
+        let _ = write!(
             out,
             "<tr><td class=\"n\">{}</td><td>{}</td><td>{}</td><td class=\"n\">{}</td>\
-             <td class=\"n\">{}</td><td class=\"n\">{}</td><td>{}</td></tr>",
+             <td class=\"n\">{}</td><td class=\"n\">{}</td>",
             num(s.t, 3),
             html(&robot_name(&rec.robots, s.robot)),
             html(&s.cause),
             num(s.spread_s * 1e3, 0),
             s.duration_s.map_or("still moving".into(), |d| num(d, 2)),
             num(s.formation_err_max_m * 1e3, 1),
-            html(&arms.join("; "))
         );
+        if arm_column {
+            let _ = write!(out, "<td>{}</td>", html(&arms.join("; ")));
+        }
+        out.push_str("</tr>\n");
     }
     out.push_str("</table>\n");
 }

@@ -5,7 +5,8 @@
 //! its layout estimate for labels is then approximate, which the margins absorb).
 //!
 //! - [`chart`]: palette, line and panel types, stacked time-series panels, value ranges;
-//! - [`paths`]: the map of planned and actual paths with poses and obstacles (Fig. 6, 10, 13);
+//! - [`paths`]: the map of planned and actual paths with poses and obstacles (Fig. 6, 10, 13),
+//!   and for a large team the whole formation at a few instants;
 //! - [`sections`]: which lines go into the arm, force, velocity, P-vs-Q and object figures.
 
 mod chart;
@@ -13,8 +14,15 @@ mod paths;
 mod sections;
 
 pub(crate) use chart::robot_color;
-pub(crate) use paths::{POSE_EVERY_S, paths};
+pub(crate) use paths::{POSE_EVERY_S, PathsFigure, paths};
 pub(crate) use sections::{arm_pose, forces, object, p_vs_q, velocities};
+
+/// A drawn figure: its SVG and the members it shows (plant indices, in drawing order).
+#[derive(Clone, Debug)]
+pub(crate) struct Drawn {
+    pub svg: String,
+    pub members: Vec<usize>,
+}
 
 /// Largest number of points one plot line gets; more would only add bytes, not detail, at
 /// the figures' widths (about 1000 px).

@@ -5,6 +5,8 @@
 
 #![allow(dead_code)]
 
+pub mod team;
+
 use palanquin_report::record::{
     Event, LinkStats, ObjectSample, ObstacleShape, RobotInfo, RobotMetrics, RobotSample, RunRecord,
     Stat, StopMetrics, Summary, TimingRow,

@@ -3,12 +3,22 @@
 //! Units on the plots follow the paper's figures: arm positions in mm and angles in degrees,
 //! forces in N and moments in N m, velocities in m/s and rad/s. Angles are unwrapped so a
 //! heading passing +-180 degrees stays one continuous line.
+//!
+//! Each figure draws the members [`Members`] chooses among those it concerns (every member of
+//! a small team; at most [`PLOT_MEMBERS`](crate::report::members::PLOT_MEMBERS) of a large
+//! one) and returns them with the SVG, so the caption can name them.
 
 use plotters::style::RGBColor;
 
-use super::chart::{Line, NEUTRAL, Panel, robot_color, time_figure};
-use crate::record::{RobotInfo, RobotSample, RunRecord};
+use super::Drawn;
+use super::chart::{Line, NEUTRAL, Panel, time_figure};
+use crate::record::{RobotSample, RunRecord};
 use crate::report::ReportError;
+use crate::report::members::{Members, applies_force};
+
+/// The smallest and largest normal force over a large team's contacts: darker than the
+/// muted members' grey, which would vanish against the frame.
+const ENVELOPE: RGBColor = RGBColor(150, 150, 150);
 
 const MM: f64 = 1000.0;
 const DEG: f64 = 180.0 / std::f64::consts::PI;
@@ -47,13 +57,20 @@ fn scaled(mut pts: Vec<(f64, f64)>, k: f64) -> Vec<(f64, f64)> {
     pts
 }
 
-/// Robots (plant index, info) with the active compliant arm.
-fn active_arms(rec: &RunRecord) -> Vec<(usize, &RobotInfo)> {
-    rec.robots
-        .iter()
-        .enumerate()
-        .filter(|(_, r)| r.has_active_arm())
-        .collect()
+/// The drawn members with the active compliant arm, in the figures' order.
+fn active_arms(rec: &RunRecord, m: &Members) -> Vec<usize> {
+    m.drawn(rec, |i| rec.robots[i].has_active_arm())
+}
+
+/// The panels of each drawn robot laid out: a column per robot for a small team (as the
+/// paper's figures), and for a large team's more than three a row per robot, so that each
+/// panel keeps a third of the width.
+fn layout(per_robot: Vec<Vec<Panel>>, m: &Members) -> (Vec<Panel>, usize) {
+    if !m.large || per_robot.len() <= 3 {
+        return by_column(per_robot);
+    }
+    let cols = per_robot.iter().map(Vec::len).max().unwrap_or(1);
+    (per_robot.into_iter().flatten().collect(), cols)
 }
 
 /// Panels per robot, interleaved so that each robot gets a column and each quantity a row.
@@ -74,16 +91,21 @@ fn by_column(per_robot: Vec<Vec<Panel>>) -> (Vec<Panel>, usize) {
 /// Arm pose against home (Fig. 7, 9, 12): x_a, y_a in mm and theta_a in degrees, for each
 /// robot with an active arm; home dashed (theta_a home is 0, as in the paper).
 /// `None` when no robot has an active arm.
-pub(crate) fn arm_pose(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, ReportError> {
-    let arms = active_arms(rec);
+pub(crate) fn arm_pose(
+    rec: &RunRecord,
+    m: &Members,
+    t: (f64, f64),
+) -> Result<Option<Drawn>, ReportError> {
+    let arms = active_arms(rec, m);
     if arms.is_empty() {
         return Ok(None);
     }
     let per_robot = arms
         .iter()
-        .map(|&(i, info)| {
+        .map(|&i| {
+            let info = &rec.robots[i];
             let s = &rec.series[i];
-            let c = robot_color(i);
+            let c = m.color(i);
             let n = &info.name;
             let mut theta = ts(s, |s| s.arm[2]);
             unwrap_angles(&mut theta);
@@ -115,33 +137,32 @@ pub(crate) fn arm_pose(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>,
             ]
         })
         .collect();
-    let (panels, cols) = by_column(per_robot);
-    time_figure("arm pose", &panels, cols, t).map(Some)
+    let (panels, cols) = layout(per_robot, m);
+    time_figure("arm pose", &panels, cols, t).map(|svg| Some(Drawn { svg, members: arms }))
 }
 
 /// Forces against desired (Fig. 8): Fx, Fy in N and Mz in N m, desired dashed, for each robot
-/// with an active arm or with any nonzero recorded wrench. `None` when there is none.
-pub(crate) fn forces(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, ReportError> {
-    let robots: Vec<(usize, &RobotInfo)> = rec
-        .robots
-        .iter()
-        .enumerate()
-        .filter(|(i, r)| {
-            r.has_active_arm()
-                || rec.series[*i]
-                    .iter()
-                    .any(|s| s.wrench.iter().chain(&s.wrench_desired).any(|v| *v != 0.0))
-        })
-        .collect();
+/// with an active arm or with any nonzero recorded wrench. `None` when there is none, and
+/// without an object (a marching formation applies no force to anything).
+pub(crate) fn forces(
+    rec: &RunRecord,
+    m: &Members,
+    t: (f64, f64),
+) -> Result<Option<Drawn>, ReportError> {
+    if rec.object.is_empty() {
+        return Ok(None);
+    }
+    let robots = m.drawn(rec, |i| applies_force(rec, i));
     if robots.is_empty() {
         return Ok(None);
     }
     let names = [("Fx", "Fx [N]"), ("Fy", "Fy [N]"), ("Mz", "Mz [N m]")];
     let per_robot = robots
         .iter()
-        .map(|&(i, info)| {
+        .map(|&i| {
+            let info = &rec.robots[i];
             let s = &rec.series[i];
-            let c = robot_color(i);
+            let c = m.color(i);
             let n = &info.name;
             names
                 .iter()
@@ -161,29 +182,48 @@ pub(crate) fn forces(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, R
                 .collect()
         })
         .collect();
-    let (panels, cols) = by_column(per_robot);
-    time_figure("forces", &panels, cols, t).map(Some)
+    let (panels, cols) = layout(per_robot, m);
+    time_figure("forces", &panels, cols, t).map(|svg| {
+        Some(Drawn {
+            svg,
+            members: robots,
+        })
+    })
 }
 
 /// Velocities (Fig. 11, 12, 14): commanded (solid) against ideal feed-forward (dashed) forward
 /// velocity and angular velocity of every robot, plus the lateral velocity of omnidirectional
 /// platforms. `None` without robots.
-pub(crate) fn velocities(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, ReportError> {
-    if rec.robots.is_empty() {
+pub(crate) fn velocities(
+    rec: &RunRecord,
+    m: &Members,
+    t: (f64, f64),
+) -> Result<Option<Drawn>, ReportError> {
+    let drawn = m.drawn(rec, |_| true);
+    if drawn.is_empty() {
         return Ok(None);
     }
     let mut forward = Vec::new();
     let mut lateral = Vec::new();
     let mut angular = Vec::new();
-    for (i, info) in rec.robots.iter().enumerate() {
+    for &i in &drawn {
+        let info = &rec.robots[i];
         let s = &rec.series[i];
-        let c = robot_color(i);
+        let c = m.color(i);
         let n = &info.name;
+        // A large team's legend names each member once (the panel titles say which line is
+        // which), so six members' twelve lines keep a legend that fits the panel.
         let pair = |k: usize, sym: &str| {
-            [
-                Line::actual(format!("{n} {sym} cmd"), c, &ts(s, |s| s.cmd[k])),
-                Line::desired(format!("{n} {sym} ideal"), c, &ts(s, |s| s.ideal[k])),
-            ]
+            let mut ideal = Line::desired(format!("{n} {sym} ideal"), c, &ts(s, |s| s.ideal[k]));
+            if m.large {
+                ideal.label = None;
+            }
+            let cmd = if m.large {
+                n.to_string()
+            } else {
+                format!("{n} {sym} cmd")
+            };
+            [Line::actual(cmd, c, &ts(s, |s| s.cmd[k])), ideal]
         };
         forward.extend(pair(0, "v_x"));
         if info.platform == "omni" {
@@ -208,22 +248,32 @@ pub(crate) fn velocities(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String
         y_desc: "ω [rad/s]".into(),
         lines: angular,
     });
-    time_figure("velocities", &panels, 1, t).map(Some)
+    time_figure("velocities", &panels, 1, t).map(|svg| {
+        Some(Drawn {
+            svg,
+            members: drawn,
+        })
+    })
 }
 
 /// P against Q (Fig. 11, 12): the arm tip P = (p1, p2) against the look-ahead reference
 /// Q = (z1, z2) over time, and their difference in mm, for each robot with an active arm.
 /// `None` when no robot has an active arm.
-pub(crate) fn p_vs_q(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, ReportError> {
-    let arms = active_arms(rec);
+pub(crate) fn p_vs_q(
+    rec: &RunRecord,
+    m: &Members,
+    t: (f64, f64),
+) -> Result<Option<Drawn>, ReportError> {
+    let arms = active_arms(rec, m);
     if arms.is_empty() {
         return Ok(None);
     }
     let per_robot = arms
         .iter()
-        .map(|&(i, info)| {
+        .map(|&i| {
+            let info = &rec.robots[i];
             let s = &rec.series[i];
-            let c = robot_color(i);
+            let c = m.color(i);
             let n = &info.name;
             vec![
                 Panel {
@@ -253,7 +303,7 @@ pub(crate) fn p_vs_q(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, R
                         ),
                         Line::actual(
                             "p2 - z2".into(),
-                            robot_color(i + 4),
+                            m.second_color(i),
                             &ts(s, |s| (s.p_actual[1] - s.q_ref[1]) * MM),
                         ),
                         Line::actual(
@@ -268,32 +318,71 @@ pub(crate) fn p_vs_q(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, R
             ]
         })
         .collect();
-    let (panels, cols) = by_column(per_robot);
-    time_figure("P against Q", &panels, cols, t).map(Some)
+    let (panels, cols) = layout(per_robot, m);
+    time_figure("P against Q", &panels, cols, t).map(|svg| Some(Drawn { svg, members: arms }))
 }
 
 /// The object: normal force at each robot's contact, its heading, and (for a board with any
 /// nonzero value) the bending ratio against the break limit 1. `None` without object samples.
-pub(crate) fn object(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, ReportError> {
+/// A large team's contacts are its drawn members' and, muted, the smallest and largest normal
+/// force over all contacts at each instant.
+pub(crate) fn object(
+    rec: &RunRecord,
+    m: &Members,
+    t: (f64, f64),
+) -> Result<Option<Drawn>, ReportError> {
     if rec.object.is_empty() {
         return Ok(None);
     }
-    // One line per robot reads up to about eight; a larger team shows its first eight.
-    let contacts = rec.robots.len().min(8);
-    let normal = (0..contacts)
-        .map(|k| {
-            let pts: Vec<(f64, f64)> = rec
-                .object
-                .iter()
-                .map(|o| (o.t, o.normal.get(k).copied().unwrap_or(0.0)))
-                .collect();
+    let drawn = m.drawn(rec, |_| true);
+    let normal_of = |k: usize| -> Vec<(f64, f64)> {
+        rec.object
+            .iter()
+            .map(|o| (o.t, o.normal.get(k).copied().unwrap_or(0.0)))
+            .collect()
+    };
+    let mut normal: Vec<Line> = drawn
+        .iter()
+        .map(|&k| {
             Line::actual(
                 format!("{} normal force", rec.robots[k].name),
-                robot_color(k),
-                &pts,
+                m.color(k),
+                &normal_of(k),
             )
         })
         .collect();
+    if m.large {
+        let contacts = rec.robots.len();
+        let envelope = |pick: fn(f64, f64) -> f64| -> Vec<(f64, f64)> {
+            rec.object
+                .iter()
+                .map(|o| {
+                    let v = o.normal[..o.normal.len().min(contacts)]
+                        .iter()
+                        .copied()
+                        .filter(|v| v.is_finite())
+                        .reduce(pick);
+                    (o.t, v.unwrap_or(f64::NAN))
+                })
+                .collect()
+        };
+        normal.push(Line {
+            width: 1,
+            ..Line::actual(
+                format!("smallest of all {contacts} contacts"),
+                ENVELOPE,
+                &envelope(f64::min),
+            )
+        });
+        normal.push(Line {
+            width: 1,
+            ..Line::actual(
+                format!("largest of all {contacts} contacts"),
+                ENVELOPE,
+                &envelope(f64::max),
+            )
+        });
+    }
     let mut phi: Vec<(f64, f64)> = rec.object.iter().map(|o| (o.t, o.pose[2])).collect();
     unwrap_angles(&mut phi);
     let mut panels = vec![
@@ -319,7 +408,12 @@ pub(crate) fn object(rec: &RunRecord, t: (f64, f64)) -> Result<Option<String>, R
             ],
         });
     }
-    time_figure("object", &panels, 1, t).map(Some)
+    time_figure("object", &panels, 1, t).map(|svg| {
+        Some(Drawn {
+            svg,
+            members: drawn,
+        })
+    })
 }
 
 #[cfg(test)]
