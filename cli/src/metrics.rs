@@ -108,6 +108,9 @@ struct PerRobot {
     tracking: Acc,
     estimate: Acc,
     series: Vec<RobotSample>,
+    /// The reference's path from the first sample the member tracked (before it, the
+    /// reference is not yet a point of any plan).
+    planned: Vec<[f64; 2]>,
 }
 
 /// How a run ended, as the runner knows it.
@@ -143,7 +146,9 @@ pub struct Recorder {
     formation_at: Vec<f64>,
     object: Vec<ObjectSample>,
     distance: f64,
-    last_object: Option<[f64; 3]>,
+    /// Where the distance was last measured from: the object's centre, or without object the
+    /// formation frame's platform.
+    last_at: Option<[f64; 2]>,
     obstacles: Vec<(Obstacle, bool)>,
     shapes: Vec<Obstacle>,
     footprints: Vec<f64>,
@@ -182,6 +187,7 @@ impl Recorder {
                             EffectorConfig::ActiveArm(_) => "active",
                             EffectorConfig::PassiveRevolute(_) => "passive_revolute",
                             EffectorConfig::ForkLift { .. } => "fork",
+                            EffectorConfig::None => "none",
                         }
                         .into(),
                         arm_home: mb.home,
@@ -198,6 +204,7 @@ impl Recorder {
                     tracking: Acc::default(),
                     estimate: Acc::default(),
                     series: Vec::new(),
+                    planned: Vec::new(),
                 })
                 .collect(),
             members,
@@ -206,7 +213,7 @@ impl Recorder {
             formation_at: Vec::new(),
             object: Vec::new(),
             distance: 0.0,
-            last_object: None,
+            last_at: None,
             obstacles: team.obstacles.clone(),
             shapes: team.obstacles.iter().map(|(o, _)| *o).collect(),
             footprints: team
@@ -219,13 +226,14 @@ impl Recorder {
         }
     }
 
-    /// Records one sample at time `t` (s).
+    /// Records one sample at time `t` (s); `object` is none in a world without object (the
+    /// distance is then the formation frame's).
     pub fn sample(
         &mut self,
         t: f64,
         truth: &[TruthRobot],
         control: &[ControlSample],
-        object: ObjectSample,
+        object: Option<ObjectSample>,
     ) {
         let lp = truth[self.frame].pose;
         let frame = Pose2::new(lp[0], lp[1], lp[2]);
@@ -263,6 +271,7 @@ impl Recorder {
                     (point[0] - q[0]).hypot(point[1] - q[1])
                 };
                 r.tracking.add(err);
+                r.planned.push(q);
                 r.estimate
                     .add((point_est[0] - point[0]).hypot(point_est[1] - point[1]));
             }
@@ -311,11 +320,15 @@ impl Recorder {
             });
         }
         self.formation_at.push(formation_now);
-        if let Some(p) = self.last_object {
-            self.distance += (object.pose[0] - p[0]).hypot(object.pose[1] - p[1]);
+        let at = match &object {
+            Some(o) => [o.pose[0], o.pose[1]],
+            None => [lp[0], lp[1]],
+        };
+        if let Some(p) = self.last_at {
+            self.distance += (at[0] - p[0]).hypot(at[1] - p[1]);
         }
-        self.last_object = Some(object.pose);
-        self.object.push(object);
+        self.last_at = Some(at);
+        self.object.extend(object);
         if !self.shapes.is_empty() {
             for (tr, r) in truth.iter().zip(&self.footprints) {
                 let c = clearance(&self.shapes, [tr.pose[0], tr.pose[1]]);
@@ -476,11 +489,7 @@ impl Recorder {
             links: outcome.links,
             wall_s: outcome.wall_s,
         };
-        let planned = self
-            .robots
-            .iter()
-            .map(|r| r.series.iter().map(|s| s.q_ref).collect())
-            .collect();
+        let planned = self.robots.iter().map(|r| r.planned.clone()).collect();
         RunRecord {
             title: scn.title.clone(),
             description: scn.description.clone(),

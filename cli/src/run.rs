@@ -203,6 +203,8 @@ impl Progress {
 /// What the collector thread keeps.
 struct Collected {
     recorder: Recorder,
+    /// The world has an object (without one the plant's object channel only marks the time).
+    has_object: bool,
     object: Option<ObjectTelemetry>,
     truth: Vec<Option<RobotTruthTelemetry>>,
     control: Vec<ControlSample>,
@@ -294,17 +296,16 @@ impl Collected {
                 _ => return,
             }
         }
-        let normal = self
-            .truth
-            .iter()
-            .map(|r| r.as_ref().map_or(0.0, |r| r.normal))
-            .collect();
-        let object = ObjectSample {
+        let object = self.has_object.then(|| ObjectSample {
             t: o.t,
             pose: o.pose,
-            normal,
+            normal: self
+                .truth
+                .iter()
+                .map(|r| r.as_ref().map_or(0.0, |r| r.normal))
+                .collect(),
             bending_ratio: o.bending_ratio,
-        };
+        });
         self.recorder.sample(o.t, &truth, &self.control, object);
     }
 }
@@ -452,6 +453,7 @@ pub fn run(
     let verifier = Verifier::new(key, &vcfg).context("telemetry verifier")?;
     let collected = Arc::new(Mutex::new(Collected {
         recorder: Recorder::new(&team),
+        has_object: team.world.object.is_some(),
         object: None,
         truth: vec![None; n],
         control: vec![ControlSample::default(); n],
@@ -747,7 +749,7 @@ pub fn run(
     record.timing = file.timing.clone();
     std::fs::write(dir.join("run.json"), serde_json::to_string_pretty(&file)?)
         .with_context(|| format!("{}: run.json", dir.display()))?;
-    if record.object.is_empty() {
+    if record.series.iter().all(Vec::is_empty) {
         bail!(
             "no telemetry arrived from the plant (see {}/plant.log)",
             dir.display()

@@ -638,9 +638,9 @@ pub fn offset_of(l: [f64; 3], p: [f64; 3]) -> Offset {
 pub fn object_footprint(world: &WorldConfig, l: [f64; 3]) -> Vec<([f64; 2], f64)> {
     let lp = Pose2::new(l[0], l[1], l[2]);
     let (pose, len, width) = match &world.object {
-        ObjectConfig::Box(b) => (b.initial_pose, b.size[0], b.size[1]),
-        ObjectConfig::Board(b) => (b.initial_pose, b.length, b.width),
-        ObjectConfig::Wall(_) => return Vec::new(),
+        Some(ObjectConfig::Box(b)) => (b.initial_pose, b.size[0], b.size[1]),
+        Some(ObjectConfig::Board(b)) => (b.initial_pose, b.length, b.width),
+        Some(ObjectConfig::Wall(_)) | None => return Vec::new(),
     };
     let op = Pose2::new(pose[0], pose[1], pose[2]);
     // Circles of diameter `width` along the length, enough to cover the rectangle.

@@ -530,13 +530,12 @@ fn sample(rec: &mut Recorder, robots: &[Robot], out: &StepOutput, t: f64, wcfg: 
             }
         })
         .collect();
-    let normal = out.truth.contacts.iter().map(|c| c.normal).collect();
-    let object = ObjectSample {
+    let object = wcfg.object.as_ref().map(|o| ObjectSample {
         t,
         pose: out.truth.object.pose,
-        normal,
-        bending_ratio: palanquin_plant::telemetry::bending_ratio(&out.truth, &wcfg.object),
-    };
+        normal: out.truth.contacts.iter().map(|c| c.normal).collect(),
+        bending_ratio: palanquin_plant::telemetry::bending_ratio(&out.truth, Some(o)),
+    });
     rec.sample(t, &truth, &control, object);
 }
 /// A tick's drive schedule as the plant's motor controller takes it (as the plant daemon

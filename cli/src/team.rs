@@ -143,11 +143,13 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
                 };
                 (m::ArmKind::Active, [g.home[0], g.home[1]], sp)
             }
-            EffectorConfig::PassiveRevolute(_) | EffectorConfig::ForkLift { .. } => {
-                let kind = if matches!(rc.effector, EffectorConfig::ForkLift { .. }) {
-                    m::ArmKind::Fork
-                } else {
-                    m::ArmKind::PassiveRevolute
+            EffectorConfig::PassiveRevolute(_)
+            | EffectorConfig::ForkLift { .. }
+            | EffectorConfig::None => {
+                let kind = match rc.effector {
+                    EffectorConfig::ForkLift { .. } => m::ArmKind::Fork,
+                    EffectorConfig::PassiveRevolute(_) => m::ArmKind::PassiveRevolute,
+                    _ => m::ArmKind::None,
                 };
                 // Without a compliant arm a differential drive tracks a point 0.5 m ahead.
                 (

@@ -1,7 +1,8 @@
 //! Teams beyond the paper's two set-ups in `palanquin sim`, each over 20 seeds (issue 13):
 //! four robots carry a 4 m beam through an S-curve (three compliant arms and one fork), a mixed
 //! team of four with two passive revolute arms carries a crate through it, eight carry a panel
-//! past a post that only the front robot sees (the lead passes to it and back).
+//! past a post that only the front robot sees (the lead passes to it and back); and teams of 16
+//! and 64 that march in formation without an object through a turn.
 //! Every run is the full team: robot cores, arm firmware, plant physics and sealed datagrams.
 
 use palanquin_cli::scenario::{self, Scenario};
@@ -127,4 +128,82 @@ fn a_mixed_team_with_passive_arms_carries_the_crate_through_the_s_curve_in_every
         .count();
     assert_eq!((w.robots.len(), passive), (4, 2));
     every_seed_carries(&s, 12.0);
+}
+
+/// The smallest gap between two platforms' footprints over the run (the plant does not model
+/// robot-robot contact: a marching team must keep its members apart by itself), m, with the
+/// pair and the time.
+fn closest_pair(rec: &RunRecord, radius: &[f64]) -> (f64, usize, usize, f64) {
+    let mut worst = (f64::INFINITY, 0, 0, 0.0);
+    let samples = rec.series.iter().map(Vec::len).min().unwrap_or(0);
+    for k in 0..samples {
+        for i in 0..rec.series.len() {
+            let a = rec.series[i][k].pose;
+            for j in 0..i {
+                let b = rec.series[j][k].pose;
+                let gap = (a[0] - b[0]).hypot(a[1] - b[1]) - radius[i] - radius[j];
+                if gap < worst.0 {
+                    worst = (gap, j, i, rec.series[i][k].t);
+                }
+            }
+        }
+    }
+    worst
+}
+
+/// Every seed marches the formation frame more than `min_m` and completes the task, every
+/// member within `formation_max_m` of its place and every platform at least 0.2 m clear of
+/// every other all the way (their start spacing leaves 0.3 m or more).
+fn every_seed_marches(name: &str, members: usize, min_m: f64, formation_max_m: f64) {
+    let s = scenario(name);
+    let w = s.world(1);
+    assert_eq!(w.robots.len(), members);
+    assert!(w.object.is_none(), "{name} marches without an object");
+    let radius: Vec<f64> = w
+        .robots
+        .iter()
+        .map(|r| r.platform.footprint_radius)
+        .collect();
+    for seed in 1..=SEEDS {
+        let rec = run(&s, seed);
+        let r = &rec.summary;
+        assert!(r.success, "{name} seed {seed}: {:?}", r.failure);
+        assert_eq!(
+            r.stop_reason.as_deref(),
+            Some("TaskComplete"),
+            "{name} seed {seed}"
+        );
+        assert!(r.distance_carried_m > min_m, "{name} seed {seed}: {r:?}");
+        assert!(
+            r.formation_err.max < formation_max_m,
+            "{name} seed {seed}: formation error {:.3} m",
+            r.formation_err.max
+        );
+        assert!(
+            rec.object.is_empty(),
+            "{name}: no object, no object samples"
+        );
+        assert!(rec.robots.iter().all(|m| m.arm == "none"));
+        assert!(r.robots.iter().all(|m| m.arm_dev.is_none()));
+        let (gap, a, b, t) = closest_pair(&rec, &radius);
+        assert!(
+            gap > 0.2,
+            "{name} seed {seed}: {} and {} {:.3} m apart at {t:.1} s",
+            rec.robots[a].name,
+            rec.robots[b].name,
+            gap
+        );
+        let stops = rec.events.iter().filter(|e| e.kind == "stop").count();
+        assert_eq!(stops, members, "{name} seed {seed}: every member stops");
+    }
+}
+
+#[test]
+fn sixteen_robots_march_in_formation_through_the_turn_in_every_seed() {
+    every_seed_marches("march16", 16, 19.0, 0.25);
+}
+
+#[test]
+fn sixty_four_robots_march_in_formation_through_the_turn_in_every_seed() {
+    every_seed_marches("march64", 64, 22.0, 0.4);
 }

@@ -37,11 +37,11 @@ fn wall_world() -> WorldConfig {
             grasp: Grasp::Face(Face::MinusX),
             range_sensor: None,
         }],
-        object: ObjectConfig::Wall(WallConfig {
+        object: Some(ObjectConfig::Wall(WallConfig {
             pose: [home[1] - 0.01, -home[0], core::f64::consts::PI],
             length: 1.0,
             friction: 0.8,
-        }),
+        })),
         contact: Default::default(),
         obstacles: vec![],
     }

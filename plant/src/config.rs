@@ -39,8 +39,10 @@ pub struct WorldConfig {
     pub gravity: f64,
     /// The robots, 1..=[`MAX_ROBOTS`] of them. Index = robot id in inputs and outputs.
     pub robots: Vec<RobotConfig>,
-    /// The carried object (or a fixed wall for arm tests).
-    pub object: ObjectConfig,
+    /// The carried object (or a fixed wall for arm tests); none for a team that marches in
+    /// formation without one (every robot's grasp is then `none`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub object: Option<ObjectConfig>,
     /// Penalty contact and grasp-failure parameters (assumptions; see [`ContactConfig`]).
     #[serde(default)]
     pub contact: ContactConfig,
@@ -223,6 +225,8 @@ pub enum EffectorConfig {
         /// The vertical lift joint.
         lift: LiftConfig,
     },
+    /// No effector: the platform alone (formation marching, an escort).
+    None,
 }
 
 /// The arm's geometry when a file gives none: the testbed arm ([`ArmGeometry::testbed`]).
@@ -446,6 +450,8 @@ pub enum Grasp {
     /// Supports a board from below at the point above the palm centre (robot A in Exp. 6);
     /// frictionless in plane (the paper's K3 = 0: no in-plane force).
     Support,
+    /// Holds nothing (a robot without effector).
+    None,
 }
 
 /// The carried object.
@@ -754,24 +760,47 @@ impl WorldConfig {
         }
         self.contact.validate()?;
         let (kind, faces_ok): (&str, fn(Face) -> bool) = match &self.object {
-            ObjectConfig::Box(b) => {
+            Some(ObjectConfig::Box(b)) => {
                 b.validate()?;
                 ("box", |_| true)
             }
-            ObjectConfig::Board(b) => {
+            Some(ObjectConfig::Board(b)) => {
                 b.validate()?;
                 ("board", |f| matches!(f, Face::PlusX | Face::MinusX))
             }
-            ObjectConfig::Wall(w) => {
+            Some(ObjectConfig::Wall(w)) => {
                 w.validate()?;
                 ("wall", |_| true)
             }
+            None => ("none", |_| false),
         };
         let mut faces_used: Vec<Face> = Vec::new();
         for (i, r) in self.robots.iter().enumerate() {
             let p = format!("robots[{i}]");
             r.validate(&p)?;
+            let bare = matches!(r.effector, EffectorConfig::None);
+            if bare != (r.grasp == Grasp::None) {
+                return bad(
+                    format!("{p}.grasp"),
+                    if bare {
+                        "a robot without effector holds nothing: its grasp must be none".into()
+                    } else {
+                        "a robot with an effector must hold the object (grasp none is for a \
+                         robot without effector)"
+                            .into()
+                    },
+                );
+            }
+            if self.object.is_none() && r.grasp != Grasp::None {
+                return bad(
+                    format!("{p}.grasp"),
+                    "the world has no object to hold: a team without object marches with \
+                     effector none and grasp none"
+                        .into(),
+                );
+            }
             match r.grasp {
+                Grasp::None => {}
                 Grasp::Face(f) => {
                     if !faces_ok(f) {
                         return bad(
@@ -972,6 +1001,7 @@ impl RobotConfig {
                 }
                 lift.validate(&format!("{p}.effector.fork_lift.lift"))?;
             }
+            EffectorConfig::None => {}
         }
         if let Some(r) = &self.range_sensor {
             let q = format!("{p}.range_sensor");

@@ -3,6 +3,9 @@
 //! contacts' friction (see [`crate::contact`]); in plane it moves under the contact forces.
 //!
 //! Object frame: origin at the centre of the footprint, x along its length (`size[0]`).
+//!
+//! A world without object (a team marching in formation) holds an absent one: no weight, no
+//! extent, and `gone` from the start, so no contact, failure check or collision ever sees it.
 
 use crate::board::BoardModel;
 use crate::config::{Face, ObjectConfig};
@@ -13,6 +16,8 @@ pub(crate) enum Shape {
     Box,
     Board(BoardModel),
     Wall,
+    /// No object in the world.
+    Absent,
 }
 
 #[derive(Clone, Debug)]
@@ -40,7 +45,7 @@ pub(crate) struct Object {
 }
 
 impl Object {
-    pub(crate) fn new(cfg: &ObjectConfig, g: f64) -> Self {
+    pub(crate) fn new(cfg: Option<&ObjectConfig>, g: f64) -> Self {
         let base = |shape, pose: [f64; 3], size: [f64; 2], weight: f64, friction, crush_limit| {
             let mass = weight / g;
             Object {
@@ -63,7 +68,13 @@ impl Object {
             }
         };
         match cfg {
-            ObjectConfig::Box(b) => base(
+            None => Object {
+                mass: f64::INFINITY,
+                inertia: f64::INFINITY,
+                gone: true,
+                ..base(Shape::Absent, [0.0; 3], [0.0; 2], 0.0, 0.0, f64::INFINITY)
+            },
+            Some(ObjectConfig::Box(b)) => base(
                 Shape::Box,
                 b.initial_pose,
                 [b.size[0], b.size[1]],
@@ -71,7 +82,7 @@ impl Object {
                 b.friction,
                 b.crush_limit,
             ),
-            ObjectConfig::Board(b) => base(
+            Some(ObjectConfig::Board(b)) => base(
                 Shape::Board(BoardModel::new(b)),
                 b.initial_pose,
                 [b.length, b.width],
@@ -79,7 +90,7 @@ impl Object {
                 b.friction,
                 b.crush_limit,
             ),
-            ObjectConfig::Wall(w) => Object {
+            Some(ObjectConfig::Wall(w)) => Object {
                 mass: f64::INFINITY,
                 inertia: f64::INFINITY,
                 weight: 0.0,
@@ -145,7 +156,7 @@ impl Object {
     }
 
     pub(crate) fn kinetic_energy(&self) -> f64 {
-        if self.is_wall() {
+        if self.is_wall() || matches!(self.shape, Shape::Absent) {
             0.0
         } else {
             0.5 * self.mass * dot(self.vel, self.vel) + 0.5 * self.inertia * self.omega * self.omega

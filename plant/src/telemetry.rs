@@ -19,9 +19,9 @@ const OBJECT_LEN: usize = 8;
 const ROBOT_LEN: usize = 17;
 
 /// The board's worst bending as a fraction of what breaks it: the larger of stress over
-/// flexural strength and compression over the buckling load; 0 for a rigid object.
-pub fn bending_ratio(truth: &GroundTruth, object: &ObjectConfig) -> f64 {
-    let (Some(b), ObjectConfig::Board(cfg)) = (truth.board.as_ref(), object) else {
+/// flexural strength and compression over the buckling load; 0 for a rigid object or none.
+pub fn bending_ratio(truth: &GroundTruth, object: Option<&ObjectConfig>) -> f64 {
+    let (Some(b), Some(ObjectConfig::Board(cfg))) = (truth.board.as_ref(), object) else {
         return 0.0;
     };
     let buckling = if b.critical_load > 0.0 {
@@ -39,7 +39,7 @@ pub struct ObjectTelemetry {
     pub t: f64,
     /// Pose of the object's centre (x, y, phi), world.
     pub pose: [f64; 3],
-    /// Dropped or broken.
+    /// Dropped or broken (or no object in the world).
     pub gone: bool,
     /// Physical failures so far.
     pub failures: u32,
@@ -68,7 +68,7 @@ pub struct RobotTruthTelemetry {
 
 impl ObjectTelemetry {
     /// From a step's output (`failures`: how many so far).
-    pub fn from_output(out: &StepOutput, failures: u32, object: &ObjectConfig) -> Self {
+    pub fn from_output(out: &StepOutput, failures: u32, object: Option<&ObjectConfig>) -> Self {
         let ob = &out.truth.object;
         Self {
             t: out.time,
@@ -194,12 +194,15 @@ mod tests {
             w.step(1e-3, &none).expect("steps");
         }
         let out = w.step(1e-3, &none).expect("steps").clone();
-        let ratio = bending_ratio(&out.truth, &w.config().object);
+        let ratio = bending_ratio(&out.truth, w.config().object.as_ref());
         assert!(
             ratio > 0.0 && ratio < 1.0,
             "board under its own weight: {ratio}"
         );
         let b = crate::World::new(crate::paper::exp1(1)).expect("exp1 world");
-        assert_eq!(bending_ratio(&b.output().truth, &b.config().object), 0.0);
+        assert_eq!(
+            bending_ratio(&b.output().truth, b.config().object.as_ref()),
+            0.0
+        );
     }
 }

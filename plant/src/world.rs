@@ -149,7 +149,7 @@ pub struct ObjectTruth {
     pub pose: [f64; 3],
     /// Velocity `(vx, vy, omega)` (world).
     pub velocity: [f64; 3],
-    /// Dropped or broken: no longer carried.
+    /// Dropped or broken: no longer carried (always, in a world without object).
     pub gone: bool,
 }
 
@@ -202,13 +202,16 @@ pub struct Stability {
 enum Effector {
     Active(ActiveArm),
     Stiff(StiffPalm),
+    /// No effector: the platform alone.
+    None,
 }
 
 impl Effector {
-    fn palm(&self) -> &crate::effector::PalmBody {
+    fn palm(&self) -> Option<&crate::effector::PalmBody> {
         match self {
-            Effector::Active(a) => &a.palm,
-            Effector::Stiff(s) => &s.palm,
+            Effector::Active(a) => Some(&a.palm),
+            Effector::Stiff(s) => Some(&s.palm),
+            Effector::None => None,
         }
     }
 }
@@ -271,15 +274,18 @@ impl World {
                 EffectorConfig::ForkLift { arm, lift } => {
                     Effector::Stiff(StiffPalm::new(arm, Some(lift), false, p))
                 }
+                EffectorConfig::None => Effector::None,
             })
             .collect();
         let contacts = cfg
             .robots
             .iter()
             .map(|r| {
+                // A robot without effector has a contact that never touches (no face, and no
+                // fork to support from below).
                 Contact::new(match r.grasp {
                     Grasp::Face(f) => Some(f),
-                    Grasp::Support => None,
+                    Grasp::Support | Grasp::None => None,
                 })
             })
             .collect();
@@ -305,7 +311,7 @@ impl World {
             streams(RANGE_STREAMS),
             streams(SENSOR_STREAMS),
         );
-        let object = Object::new(&cfg.object, cfg.gravity);
+        let object = Object::new(cfg.object.as_ref(), cfg.gravity);
         let obstacles: Vec<Obstacle> = cfg.obstacles.iter().map(Obstacle::from).collect();
         let n_obst = obstacles.len();
         let dt = 1.0 / cfg.physics_rate_hz;
@@ -411,8 +417,10 @@ impl World {
         let (mut ok_lin, mut ok_rot, mut oc_lin, mut oc_rot) = (0.0, 0.0, 0.0, 0.0);
         if !obj.is_wall() {
             for (e, ct) in self.effectors.iter().zip(&self.contacts) {
-                let Some(face) = ct.face else { continue };
-                let hw = e.palm().half_width;
+                let (Some(face), Some(palm)) = (ct.face, e.palm()) else {
+                    continue;
+                };
+                let hw = palm.half_width;
                 let (fc, n, _) = obj.face(face);
                 let r = crate::math::sub(fc, obj.pos);
                 let t = [-n[1], n[0]];
@@ -429,6 +437,7 @@ impl World {
         let (ko, co) = (f64::max(ok_lin, ok_rot), f64::max(oc_lin, oc_rot));
         let (mut w2, mut dm) = (ko, co);
         for (e, ct) in self.effectors.iter().zip(&self.contacts) {
+            let Some(p) = e.palm() else { continue };
             let (ke, ce) = match e {
                 Effector::Active(a) => palm_bounds(
                     &a.palm,
@@ -438,8 +447,8 @@ impl World {
                     a_damping(a),
                 ),
                 Effector::Stiff(s) => s.stiffness_trace(),
+                Effector::None => continue,
             };
-            let p = e.palm();
             let (kc, cc, pair) = if ct.face.is_some() {
                 let hw2 = p.half_width * p.half_width;
                 (
@@ -541,6 +550,8 @@ impl World {
                         lift.command = l;
                     }
                 }
+                // Nothing to command (as an arm command to a stiff effector is ignored).
+                Effector::None => {}
             }
         }
         self.out.events.clear();
@@ -580,6 +591,7 @@ impl World {
                     s.step_lift(h);
                     s.apply_spring(p);
                 }
+                Effector::None => {}
             }
         }
         let ramp = self.lift_ramp(t);
@@ -615,6 +627,8 @@ impl World {
                 let palm = match &mut self.effectors[i] {
                     Effector::Active(a) => &mut a.palm,
                     Effector::Stiff(s) => &mut s.palm,
+                    // Validated: a robot without effector has no face to hold.
+                    Effector::None => continue,
                 };
                 self.contacts[i].compute(
                     palm,
@@ -636,6 +650,7 @@ impl World {
                         j.integrate(h);
                     }
                 }
+                Effector::None => {}
             }
         }
         self.object.integrate(h);
@@ -874,13 +889,17 @@ impl World {
                     et.palm_pose = s.deflection;
                     et.wrench = wrench_in(c.force_on_object, c.moment, &s.rest_frame(p));
                 }
+                Effector::None => *et = EffectorTruth::default(),
             }
-            let palm = self.effectors[i].palm();
-            et.palm_world = [
-                palm.pos[0],
-                palm.pos[1],
-                palm.psi + core::f64::consts::FRAC_PI_2,
-            ];
+            // Without effector, the "palm" is the platform's centre and heading.
+            et.palm_world = match self.effectors[i].palm() {
+                Some(palm) => [
+                    palm.pos[0],
+                    palm.pos[1],
+                    palm.psi + core::f64::consts::FRAC_PI_2,
+                ],
+                None => p.pose,
+            };
             truth.platforms[i] = PlatformTruth {
                 pose: p.pose,
                 twist: p.twist,
@@ -899,6 +918,8 @@ impl World {
                     sliding: c.sliding,
                     edge: (c.ends[0] > 0.0) != (c.ends[1] > 0.0),
                 }
+            } else if matches!(self.effectors[i], Effector::None) {
+                ContactTruth::default()
             } else {
                 let r = self.board.map(|b| b.centre_reaction).unwrap_or(0.0);
                 ContactTruth {
@@ -950,6 +971,7 @@ impl World {
                         deflection: s.deflection,
                     });
                 }
+                Effector::None => {}
             }
             if let Some(r) = &self.ranges[i] {
                 match &mut ro.range {
@@ -979,6 +1001,7 @@ impl World {
             e += match ef {
                 Effector::Active(a) => a.palm.kinetic_energy() + a.spring_energy(),
                 Effector::Stiff(s) => s.palm.kinetic_energy() + s.spring_energy(),
+                Effector::None => 0.0,
             };
         }
         for c in &self.contacts {
@@ -998,6 +1021,7 @@ impl World {
             match &self.effectors[i] {
                 Effector::Active(a) => a.hash_into(&mut h),
                 Effector::Stiff(s) => s.hash_into(&mut h),
+                Effector::None => {}
             }
             self.contacts[i].hash_into(&mut h);
             for r in [&self.rngs[i], &self.range_rngs[i], &self.sensor_rngs[i]] {
@@ -1033,7 +1057,7 @@ impl World {
 
     /// Is the object config a board?
     pub fn has_board(&self) -> bool {
-        matches!(self.cfg.object, ObjectConfig::Board(_))
+        matches!(self.cfg.object, Some(ObjectConfig::Board(_)))
     }
 }
 

@@ -10,6 +10,9 @@
 //! on its platform is where its palm meets its grasp point, pushing along the face's inward
 //! normal; the object's pose can follow from an active arm's palm at its home.
 //!
+//! A world without `[object]` is a team that marches in formation: its robots name no effector
+//! and no grasp. A robot without effector may also escort a team that carries an object.
+//!
 //! Resolving checks what makes a world unusable before any physics runs, each error naming the
 //! key: duplicate robot names, start poses whose footprints overlap, a grasp point off the
 //! object's boundary or beside the faces its kind can be held by, an active arm whose palm at
@@ -61,8 +64,10 @@ pub struct WorldSpec {
     /// Range sensor models by name.
     #[serde(default)]
     pub range_sensors: BTreeMap<String, RangeSensorConfig>,
-    /// The carried object.
-    pub object: ObjectSpec,
+    /// The carried object; none for a team that marches in formation without one (its robots
+    /// then have no effector and no grasp).
+    #[serde(default)]
+    pub object: Option<ObjectSpec>,
     /// The robots, in member order (member id = index + 1).
     pub robots: Vec<RobotSpec>,
     /// Static obstacles.
@@ -200,10 +205,12 @@ pub struct RobotSpec {
     pub pose: [f64; 3],
     /// A `[platforms.NAME]` of this file.
     pub platform: String,
-    /// An `[effectors.NAME]` of this file.
-    pub effector: String,
-    /// What of the object it holds.
-    pub grasp: GraspSpec,
+    /// An `[effectors.NAME]` of this file; none for a robot with its platform alone.
+    #[serde(default)]
+    pub effector: Option<String>,
+    /// What of the object it holds (with an effector; none without).
+    #[serde(default)]
+    pub grasp: Option<GraspSpec>,
     /// A `[range_sensors.NAME]` of this file, if it has one.
     #[serde(default)]
     pub range_sensor: Option<String>,
@@ -246,29 +253,60 @@ impl WorldSpec {
     pub fn resolve(&self, seed: u64) -> Result<WorldConfig, ConfigError> {
         let bad = |path: String, reason: String| ConfigError::Invalid { path, reason };
         self.check_team()?;
-        let shape = Shape::of(&self.object);
+        let shape = self.object.as_ref().map(Shape::of);
         let grasps = self
             .robots
             .iter()
             .enumerate()
-            .map(|(i, r)| resolve_grasp(&r.grasp, &shape, &format!("robots[{i}].grasp")))
+            .map(|(i, r)| {
+                let key = |k: &str| format!("robots[{i}].{k}");
+                match (&r.effector, &r.grasp, &shape) {
+                    (None, None, _) => Ok(None),
+                    (Some(_), Some(g), Some(s)) => resolve_grasp(g, s, &key("grasp")).map(Some),
+                    (None, Some(_), _) => Err(bad(
+                        key("grasp"),
+                        "a robot without effector holds nothing (give it an effector, or no \
+                         grasp)"
+                            .into(),
+                    )),
+                    (Some(e), None, Some(s)) => Err(bad(
+                        key("grasp"),
+                        format!(
+                            "missing: `{e}` must hold the {} (face, at or support)",
+                            s.kind
+                        ),
+                    )),
+                    (Some(_), _, None) => Err(bad(
+                        key("effector"),
+                        "the world has no [object]: a robot that marches in formation has no \
+                         effector and no grasp"
+                            .into(),
+                    )),
+                }
+            })
             .collect::<Result<Vec<_>, _>>()?;
-        check_holdable(&shape, &grasps)?;
+        if let Some(shape) = &shape {
+            let held: Vec<&ResolvedGrasp> = grasps.iter().flatten().collect();
+            check_holdable(shape, &held)?;
+        }
 
         let effector = |i: usize| -> Result<&EffectorSpec, ConfigError> {
             let r = &self.robots[i];
-            self.effectors.get(&r.effector).ok_or_else(|| {
+            let name = r.effector.as_deref().unwrap_or_default();
+            self.effectors.get(name).ok_or_else(|| {
                 bad(
                     format!("robots[{i}].effector"),
                     format!(
-                        "no [effectors.{}] in this file (defined: {})",
-                        r.effector,
+                        "no [effectors.{name}] in this file (defined: {})",
                         list(self.effectors.keys())
                     ),
                 )
             })
         };
-        let object_pose = match (shape.placement.pose, &shape.placement.placed_by) {
+        let placement = shape
+            .as_ref()
+            .map(|s| (s.placement.pose, &s.placement.placed_by));
+        let object_pose = match placement.unwrap_or((Some([0.0; 3]), &None)) {
             (Some(p), None) => p,
             (None, Some(by)) => {
                 let i = self
@@ -287,7 +325,12 @@ impl WorldSpec {
                         format!("`{by}` has no active arm: only an arm's home places the object"),
                     ));
                 };
-                let g = &grasps[i];
+                let g = grasps[i].as_ref().ok_or_else(|| {
+                    bad(
+                        format!("robots[{i}].grasp"),
+                        format!("missing: `{by}` places the object"),
+                    )
+                })?;
                 let r = &self.robots[i];
                 let home = arm.geometry.home;
                 let palm = arm_to_world(r.pose, [home[0], home[1]]);
@@ -340,8 +383,19 @@ impl WorldSpec {
                     )
                 })?),
             };
+            let Some(g) = g else {
+                robots.push(RobotConfig {
+                    name: r.name.clone(),
+                    initial_pose: r.pose,
+                    platform: platform.clone(),
+                    effector: EffectorConfig::None,
+                    grasp: Grasp::None,
+                    range_sensor,
+                });
+                continue;
+            };
             let (p, push) = to_world(g);
-            let fx = format!("effectors.{}", r.effector);
+            let fx = format!("effectors.{}", r.effector.as_deref().unwrap_or_default());
             let effector = match effector(i)? {
                 EffectorSpec::ActiveArm(a) => {
                     if g.support {
@@ -436,10 +490,13 @@ impl WorldSpec {
             EffectorConfig::PassiveRevolute(s) | EffectorConfig::ForkLift { arm: s, .. } => {
                 s.contact_length
             }
+            EffectorConfig::None => 0.0,
         };
         for j in 0..robots.len() {
             for i in 0..j {
-                let (gi, gj) = (&grasps[i], &grasps[j]);
+                let (Some(gi), Some(gj)) = (&grasps[i], &grasps[j]) else {
+                    continue;
+                };
                 if gi.support || gj.support || gi.face != gj.face {
                     continue;
                 }
@@ -461,7 +518,7 @@ impl WorldSpec {
                 }
             }
         }
-        let object = match &self.object {
+        let object = self.object.as_ref().map(|o| match o {
             ObjectSpec::Box(b) => ObjectConfig::Box(BoxConfig {
                 size: b.size,
                 weight: b.weight,
@@ -480,7 +537,7 @@ impl WorldSpec {
                 crush_limit: b.crush_limit,
                 initial_pose: object_pose,
             }),
-        };
+        });
         let w = WorldConfig {
             seed,
             physics_rate_hz: self.physics_rate_hz,
@@ -813,7 +870,7 @@ fn resolve_grasp(g: &GraspSpec, s: &Shape, key: &str) -> Result<ResolvedGrasp, C
 }
 
 /// Whether the grasps can hold the object at all.
-fn check_holdable(s: &Shape, grasps: &[ResolvedGrasp]) -> Result<(), ConfigError> {
+fn check_holdable(s: &Shape, grasps: &[&ResolvedGrasp]) -> Result<(), ConfigError> {
     let faces: Vec<Face> = grasps.iter().filter_map(|g| g.face).collect();
     let has = |f: Face| faces.contains(&f);
     let squeezed =

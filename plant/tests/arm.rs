@@ -27,11 +27,11 @@ fn wall_world(dx: f64) -> WorldConfig {
             range_sensor: None,
         }],
         // The palm's home contact point is at world (y_a, -x_a); the wall's normal faces it.
-        object: ObjectConfig::Wall(WallConfig {
+        object: Some(ObjectConfig::Wall(WallConfig {
             pose: [home[1] - dx, -home[0], core::f64::consts::PI],
             length: 1.0,
             friction: 0.8,
-        }),
+        })),
         contact: Default::default(),
         obstacles: vec![],
     }

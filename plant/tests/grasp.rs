@@ -11,7 +11,7 @@ use palanquin_plant::{DropCause, Failure};
 
 fn mu() -> f64 {
     match exp1(0).object {
-        ObjectConfig::Box(b) => b.friction,
+        Some(ObjectConfig::Box(b)) => b.friction,
         _ => unreachable!(),
     }
 }

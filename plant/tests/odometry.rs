@@ -21,11 +21,11 @@ fn world(platform: PlatformConfig) -> World {
             range_sensor: None,
         }],
         // A wall far away: no contact.
-        object: ObjectConfig::Wall(WallConfig {
+        object: Some(ObjectConfig::Wall(WallConfig {
             pose: [100.0, 100.0, 0.0],
             length: 1.0,
             friction: 0.5,
-        }),
+        })),
         contact: Default::default(),
         obstacles: vec![],
     })

@@ -35,7 +35,7 @@ fn exp6_distances_match_the_paper() {
     );
     // C's revolute joint (its platform centre) is on the board's centre line, and the board
     // starts where B's palm is at its home.
-    let ObjectConfig::Board(board) = &c.object else {
+    let Some(ObjectConfig::Board(board)) = &c.object else {
         panic!("exp6 carries the board")
     };
     assert!((p[0][1] - board.initial_pose[1]).abs() < 1e-12);
@@ -57,7 +57,7 @@ fn exp1_places_the_box_between_the_palms() {
         (w.robots[0].initial_pose[0] - 1.3).abs() < 1e-12,
         "paper: r12"
     );
-    let ObjectConfig::Box(b) = &w.object else {
+    let Some(ObjectConfig::Box(b)) = &w.object else {
         panic!("exp1 carries the box")
     };
     // A's fork rests at the box's front face, pushing back (its rest pose is derived).
@@ -225,7 +225,7 @@ fn unknown_hardware_names_are_refused_with_what_is_defined() {
 fn a_placed_object_can_move_with_its_team() {
     // The whole exp1 world shifted by (2, 1): the box given by its pose instead of B's arm.
     let w = paper::exp1(1);
-    let ObjectConfig::Box(b) = &w.object else {
+    let Some(ObjectConfig::Box(b)) = &w.object else {
         panic!("box")
     };
     let text = exp1_with("pose = [1.3, 0.0, 0.0]", "pose = [3.3, 1.0, 0.0]")
@@ -277,6 +277,68 @@ fn palms_side_by_side_on_one_face_of_a_box_are_held_unless_they_overlap() {
             && e.contains("overlaps robot C")
             && e.contains("800 mm apart")
             && e.contains("need 1000 mm"),
+        "{e}"
+    );
+}
+
+const MARCH16: &str = include_str!("../../scenarios/worlds/march16.toml");
+
+#[test]
+fn a_world_without_object_is_a_marching_team_without_effectors() {
+    let w = resolve(MARCH16).unwrap();
+    assert_eq!(w.robots.len(), 16);
+    assert!(w.object.is_none());
+    assert!(w.robots.iter().all(|r| r.effector == EffectorConfig::None));
+    assert!(w.robots.iter().all(|r| r.grasp == Grasp::None));
+    // Escort: a robot without effector beside a team that carries the box.
+    let escort = format!(
+        "{EXP1_WORLD}\n[[robots]]\nname = \"C\"\npose = [0.6, 2.0, 0.0]\nplatform = \"xr4000\"\n"
+    );
+    let w = resolve(&escort).unwrap();
+    assert_eq!(w.robots.len(), 3);
+    assert_eq!(w.robots[2].effector, EffectorConfig::None);
+    assert!(matches!(w.robots[1].effector, EffectorConfig::ActiveArm(_)));
+    assert!(matches!(w.object, Some(ObjectConfig::Box(_))));
+}
+
+#[test]
+fn effectors_grasps_and_objects_must_match() {
+    let first = "platform = \"xr4000\"\n";
+    // An effector in a world without object.
+    let e = error(&MARCH16.replacen(first, "platform = \"xr4000\"\neffector = \"fork\"\n", 1));
+    assert!(
+        e.contains("robots[0].effector") && e.contains("no [object]"),
+        "{e}"
+    );
+    // A grasp without effector.
+    let e = error(&MARCH16.replacen(
+        first,
+        "platform = \"xr4000\"\ngrasp = { face = \"plus_x\" }\n",
+        1,
+    ));
+    assert!(
+        e.contains("robots[0].grasp") && e.contains("without effector"),
+        "{e}"
+    );
+    // An effector without grasp where there is an object to hold.
+    let e = error(&exp1_with("grasp = { face = \"minus_x\" }", ""));
+    assert!(
+        e.contains("robots[1].grasp") && e.contains("missing"),
+        "{e}"
+    );
+    // The resolved world's own check, for a config written by hand.
+    let mut w = paper::exp1(1);
+    w.robots[0].effector = EffectorConfig::None;
+    let e = w.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("robots[0].grasp") && e.contains("grasp must be none"),
+        "{e}"
+    );
+    let mut w = paper::exp1(1);
+    w.object = None;
+    let e = w.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("robots[0].grasp") && e.contains("no object"),
         "{e}"
     );
 }

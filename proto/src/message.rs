@@ -233,6 +233,8 @@ wire_enum! {
         PassiveRevolute = 2,
         /// Stiff fork-lift arm (one vertical prismatic joint).
         Fork = 3,
+        /// No manipulator: the platform alone (formation marching).
+        None = 4,
     }
 }
 

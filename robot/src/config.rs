@@ -509,7 +509,7 @@ impl RobotdConfig {
                     "this member has the active arm: give its arm-fw",
                 ));
             }
-            (m::ArmKind::PassiveRevolute | m::ArmKind::Fork, Some(_)) => {
+            (m::ArmKind::PassiveRevolute | m::ArmKind::Fork | m::ArmKind::None, Some(_)) => {
                 return Err(problem("arm_fw", "this member has no active arm"));
             }
             _ => {}

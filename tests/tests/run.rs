@@ -292,3 +292,53 @@ fn four_robots_carry_the_beam_and_eight_the_panel_as_real_daemons_the_panel_over
         logs(&dir.0)
     );
 }
+
+#[test]
+fn sixty_four_robots_march_a_short_course_as_real_daemons() {
+    let _t = turn();
+    // 64 robotd and the plant on this machine's cores (no arm-fw: nobody has an arm); the
+    // march64 formation on a 4 m straight course.
+    let mut scn = load("march64.toml");
+    scn.task.waypoints = vec![[4.0, 0.0]];
+    scn.success.min_distance_m = 3.5;
+    let dir = RunDir::new("run-march64");
+    let r = run_team(&scn, &dir, 5, false);
+    assert_success(&r, &dir);
+    let rec = &r.record;
+    assert_eq!(rec.robots.len(), 64);
+    assert_eq!(
+        r.file
+            .processes
+            .iter()
+            .filter(|p| p.name.starts_with("robotd"))
+            .count(),
+        64
+    );
+    assert!(
+        !r.file
+            .processes
+            .iter()
+            .any(|p| p.name.starts_with("arm-fw")),
+        "a team without arms runs no arm firmware"
+    );
+    assert!(rec.object.is_empty(), "no object, no object samples");
+    let s = &rec.summary;
+    assert!(s.distance_carried_m > 3.5, "{s:?}");
+    assert!(
+        s.formation_err.max < 0.1,
+        "formation error {:.3} m",
+        s.formation_err.max
+    );
+    // Every member ended with the task complete, none judged lost on the crowded machine.
+    let stops: Vec<&str> = rec
+        .events
+        .iter()
+        .filter(|e| e.kind == "stop")
+        .map(|e| e.detail.as_str())
+        .collect();
+    assert_eq!(stops.len(), 64, "{stops:?}");
+    assert!(
+        stops.iter().all(|d| d.contains("TaskComplete")),
+        "{stops:?}"
+    );
+}

@@ -56,8 +56,8 @@ fn carry(scenario: &str, slot: u16, multicast: Option<SocketAddrV4>) -> Ended {
     let world: WorldConfig =
         parse_toml(file("world.toml").unwrap(), Path::new("world.toml")).unwrap();
     let start = match &world.object {
-        palanquin_plant::config::ObjectConfig::Box(b) => b.initial_pose,
-        palanquin_plant::config::ObjectConfig::Board(b) => b.initial_pose,
+        Some(palanquin_plant::config::ObjectConfig::Box(b)) => b.initial_pose,
+        Some(palanquin_plant::config::ObjectConfig::Board(b)) => b.initial_pose,
         other => panic!("{scenario} carries a box or a board, not {other:?}"),
     };
     let plant_cfg: PlantDaemonConfig =

@@ -446,7 +446,7 @@ struct Physics {
     summary: Arc<Mutex<Summary>>,
     step: u64,
     /// The object's configuration (for the board's bending ratio).
-    object: ObjectConfig,
+    object: Option<ObjectConfig>,
     /// Physics has not started: waiting for every robot's first DriveCmd and every arm's
     /// first ArmCmd (`wait_for_team`).
     waiting: bool,
@@ -640,7 +640,7 @@ impl Physics {
             };
             if let Some((tx, sealer, to)) = &mut self.telemetry {
                 // One message for the object, one per robot: any team fits (telemetry.rs).
-                let object = ObjectTelemetry::from_output(out, nf as u32, &self.object);
+                let object = ObjectTelemetry::from_output(out, nf as u32, self.object.as_ref());
                 let mut send = |channel: u16, v: &[f64]| {
                     if let Ok(values) = BoundedList::from_slice(v) {
                         let msg = m::Telemetry {

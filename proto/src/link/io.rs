@@ -572,9 +572,17 @@ mod tests {
             let (_, name, sched) = seen.recv_timeout(PATIENCE).unwrap();
             assert_eq!(name, Some(handler_thread(shape, "rt-io", "rt")));
             assert_eq!(sched, fifo9, "{shape}: the receiver");
-            // The IO thread itself (signals, tasks) too.
-            let threads = palanquin_rt::sys::process_threads(std::process::id()).unwrap();
-            let io_thread = threads.iter().find(|t| t.0 == "rt-io").map(|t| (t.1, t.2));
+            // The IO thread itself (signals, tasks) too. It names and raises itself when it
+            // first runs, which on a loaded machine may be after a receiver thread has run.
+            let deadline = Instant::now() + PATIENCE;
+            let io_thread = loop {
+                let threads = palanquin_rt::sys::process_threads(std::process::id()).unwrap();
+                let t = threads.iter().find(|t| t.0 == "rt-io").map(|t| (t.1, t.2));
+                if t == fifo9 || Instant::now() > deadline {
+                    break t;
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            };
             assert_eq!(io_thread, fifo9, "{shape}: the IO thread");
             io.stop();
         }
