@@ -76,6 +76,17 @@ pub(crate) fn applies_force(rec: &RunRecord, i: usize) -> bool {
             .any(|s| s.wrench.iter().chain(&s.wrench_desired).any(|v| *v != 0.0))
 }
 
+/// The record's first sample time, s: the earliest finite time of any series' first sample
+/// (infinity when there is none).
+pub(crate) fn first_time(rec: &RunRecord) -> f64 {
+    rec.series
+        .iter()
+        .filter_map(|s| s.first())
+        .map(|s| s.t)
+        .filter(|t| t.is_finite())
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// The ids named as "(member N)" in `text`, N > 0.
 fn named_members(text: &str) -> Vec<u16> {
     text.match_indices("(member ")
@@ -154,13 +165,7 @@ impl Members {
             rec,
             picks: Vec::new(),
         };
-        let t0 = rec
-            .series
-            .iter()
-            .filter_map(|s| s.first())
-            .map(|s| s.t)
-            .filter(|t| t.is_finite())
-            .fold(f64::INFINITY, f64::min);
+        let t0 = first_time(rec);
 
         // 1. Leaders, by the time they first led.
         let mut leaders: Vec<(usize, f64)> = rec

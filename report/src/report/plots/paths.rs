@@ -25,7 +25,7 @@ use super::chart::{
 };
 use crate::record::{ObstacleShape, RobotSample, RunRecord};
 use crate::report::ReportError;
-use crate::report::members::{MUTED, Members};
+use crate::report::members::{MUTED, Members, first_time};
 
 /// Interval between drawn pose arrows, s (the paper's snapshots are about this dense).
 pub(crate) const POSE_EVERY_S: f64 = 2.0;
@@ -349,14 +349,7 @@ fn convex_hull(mut points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
 
 /// The median distance from each platform to its nearest neighbour at the start, m.
 fn neighbour_spacing(rec: &RunRecord) -> Option<f64> {
-    let t0 = rec
-        .series
-        .iter()
-        .filter_map(|s| s.first())
-        .map(|s| s.t)
-        .filter(|t| t.is_finite())
-        .fold(f64::INFINITY, f64::min);
-    let start = formation_at(rec, t0);
+    let start = formation_at(rec, first_time(rec));
     let mut nearest: Vec<f64> = start
         .iter()
         .filter_map(|a| {
@@ -572,6 +565,73 @@ fn draw(root: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>, map: &Map<'_
     root.present()
 }
 
+/// The legend entries of one member's lines on the map; `None` draws a line without one.
+struct PathLabels {
+    planned: Option<String>,
+    platform: Option<String>,
+    p: Option<String>,
+}
+
+/// Member `i`'s plan (dashed, where it has one), platform path, and, when the tracked point
+/// P is ever more than 1 cm from the platform point, P's path thinner in a lighter `color`.
+/// Returns whether P's path was drawn.
+fn draw_member_paths<'a, 'b: 'a>(
+    chart: &mut MapChart<'a, 'b>,
+    rec: &RunRecord,
+    i: usize,
+    color: RGBColor,
+    labels: PathLabels,
+) -> Result<bool, DrawingAreaErrorKind<std::io::Error>> {
+    if let Some(plan) = rec.planned.get(i).filter(|p| p.len() >= 2) {
+        let pts: Vec<(f64, f64)> = decimate::stride(plan, MAX_LINE_POINTS)
+            .into_iter()
+            .map(|p| (p[0], p[1]))
+            .collect();
+        draw_line(
+            chart,
+            &Line {
+                label: labels.planned,
+                color,
+                dashed: true,
+                width: 1,
+                points: pts,
+            },
+        )?;
+    }
+    let samples = decimate::stride(&rec.series[i], MAX_LINE_POINTS);
+    draw_line(
+        chart,
+        &Line {
+            label: labels.platform,
+            color,
+            dashed: false,
+            width: 2,
+            points: samples.iter().map(|s| (s.pose[0], s.pose[1])).collect(),
+        },
+    )?;
+    let offset = rec.series[i]
+        .iter()
+        .map(|s| (s.p_actual[0] - s.pose[0]).hypot(s.p_actual[1] - s.pose[1]))
+        .fold(0.0_f64, f64::max);
+    if offset > 0.01 {
+        draw_line(
+            chart,
+            &Line {
+                label: labels.p,
+                color: RGBColor(color.0 / 2 + 100, color.1 / 2 + 100, color.2 / 2 + 100),
+                dashed: false,
+                width: 1,
+                points: samples
+                    .iter()
+                    .map(|s| (s.p_actual[0], s.p_actual[1]))
+                    .collect(),
+            },
+        )?;
+        return Ok(true);
+    }
+    Ok(false)
+}
+
 /// A small team's paths: per member its plan (dashed), platform path, tracked point where it
 /// is not the platform point, and a pose arrow every [`POSE_EVERY_S`].
 fn draw_small_team<'a, 'b: 'a>(chart: &mut MapChart<'a, 'b>, map: &Map<'_>) -> DrawResult {
@@ -580,53 +640,17 @@ fn draw_small_team<'a, 'b: 'a>(chart: &mut MapChart<'a, 'b>, map: &Map<'_>) -> D
     } = *map;
     for (i, info) in rec.robots.iter().enumerate() {
         let color = m.color(i);
-        if let Some(plan) = rec.planned.get(i).filter(|p| p.len() >= 2) {
-            let pts: Vec<(f64, f64)> = decimate::stride(plan, MAX_LINE_POINTS)
-                .into_iter()
-                .map(|p| (p[0], p[1]))
-                .collect();
-            draw_line(
-                chart,
-                &Line {
-                    label: Some(format!("{} planned", info.name)),
-                    color,
-                    dashed: true,
-                    width: 1,
-                    points: pts,
-                },
-            )?;
-        }
-        let samples = decimate::stride(&rec.series[i], MAX_LINE_POINTS);
-        draw_line(
+        draw_member_paths(
             chart,
-            &Line {
-                label: Some(format!("{} platform", info.name)),
-                color,
-                dashed: false,
-                width: 2,
-                points: samples.iter().map(|s| (s.pose[0], s.pose[1])).collect(),
+            rec,
+            i,
+            color,
+            PathLabels {
+                planned: Some(format!("{} planned", info.name)),
+                platform: Some(format!("{} platform", info.name)),
+                p: Some(format!("{} tracked point P", info.name)),
             },
         )?;
-        // The tracked point P only when it is not the platform point itself (1 cm apart).
-        let offset = rec.series[i]
-            .iter()
-            .map(|s| (s.p_actual[0] - s.pose[0]).hypot(s.p_actual[1] - s.pose[1]))
-            .fold(0.0_f64, f64::max);
-        if offset > 0.01 {
-            draw_line(
-                chart,
-                &Line {
-                    label: Some(format!("{} tracked point P", info.name)),
-                    color: RGBColor(color.0 / 2 + 100, color.1 / 2 + 100, color.2 / 2 + 100),
-                    dashed: false,
-                    width: 1,
-                    points: samples
-                        .iter()
-                        .map(|s| (s.p_actual[0], s.p_actual[1]))
-                        .collect(),
-                },
-            )?;
-        }
         // Pose arrows: the first sample, then each time POSE_EVERY_S has passed.
         let mut next = f64::NEG_INFINITY;
         let mut arrows = Vec::new();
@@ -708,53 +732,12 @@ fn draw_large_team<'a, 'b: 'a>(chart: &mut MapChart<'a, 'b>, map: &Map<'_>) -> D
     let mut p_labelled = false;
     for &i in &chosen {
         let color = m.color(i);
-        if let Some(plan) = rec.planned.get(i).filter(|p| p.len() >= 2) {
-            let pts = decimate::stride(plan, MAX_LINE_POINTS)
-                .into_iter()
-                .map(|p| (p[0], p[1]))
-                .collect();
-            draw_line(
-                chart,
-                &Line {
-                    label: None,
-                    color,
-                    dashed: true,
-                    width: 1,
-                    points: pts,
-                },
-            )?;
-        }
-        let samples = decimate::stride(&rec.series[i], MAX_LINE_POINTS);
-        draw_line(
-            chart,
-            &Line {
-                label: None,
-                color,
-                dashed: false,
-                width: 2,
-                points: samples.iter().map(|s| (s.pose[0], s.pose[1])).collect(),
-            },
-        )?;
-        let offset = rec.series[i]
-            .iter()
-            .map(|s| (s.p_actual[0] - s.pose[0]).hypot(s.p_actual[1] - s.pose[1]))
-            .fold(0.0_f64, f64::max);
-        if offset > 0.01 {
-            draw_line(
-                chart,
-                &Line {
-                    label: (!p_labelled).then(|| "tracked point P (lighter)".to_string()),
-                    color: RGBColor(color.0 / 2 + 100, color.1 / 2 + 100, color.2 / 2 + 100),
-                    dashed: false,
-                    width: 1,
-                    points: samples
-                        .iter()
-                        .map(|s| (s.p_actual[0], s.p_actual[1]))
-                        .collect(),
-                },
-            )?;
-            p_labelled = true;
-        }
+        let labels = PathLabels {
+            planned: None,
+            platform: None,
+            p: (!p_labelled).then(|| "tracked point P (lighter)".to_string()),
+        };
+        p_labelled |= draw_member_paths(chart, rec, i, color, labels)?;
     }
 
     let outline_style = NEUTRAL.mix(0.7).stroke_width(1);

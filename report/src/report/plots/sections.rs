@@ -88,14 +88,23 @@ fn by_column(per_robot: Vec<Vec<Panel>>) -> (Vec<Panel>, usize) {
     (out, cols)
 }
 
+/// A figure function's result: the drawn figure, or `None` when it has nothing to show.
+type Figure = Result<Option<Drawn>, ReportError>;
+
+/// The figure `plot` of `panels` laid out in `cols` columns, showing `members`.
+fn figure(
+    plot: &'static str,
+    (panels, cols): (Vec<Panel>, usize),
+    t: (f64, f64),
+    members: Vec<usize>,
+) -> Figure {
+    time_figure(plot, &panels, cols, t).map(|svg| Some(Drawn { svg, members }))
+}
+
 /// Arm pose against home (Fig. 7, 9, 12): x_a, y_a in mm and theta_a in degrees, for each
 /// robot with an active arm; home dashed (theta_a home is 0, as in the paper).
 /// `None` when no robot has an active arm.
-pub(crate) fn arm_pose(
-    rec: &RunRecord,
-    m: &Members,
-    t: (f64, f64),
-) -> Result<Option<Drawn>, ReportError> {
+pub(crate) fn arm_pose(rec: &RunRecord, m: &Members, t: (f64, f64)) -> Figure {
     let arms = active_arms(rec, m);
     if arms.is_empty() {
         return Ok(None);
@@ -137,18 +146,13 @@ pub(crate) fn arm_pose(
             ]
         })
         .collect();
-    let (panels, cols) = layout(per_robot, m);
-    time_figure("arm pose", &panels, cols, t).map(|svg| Some(Drawn { svg, members: arms }))
+    figure("arm pose", layout(per_robot, m), t, arms)
 }
 
 /// Forces against desired (Fig. 8): Fx, Fy in N and Mz in N m, desired dashed, for each robot
 /// with an active arm or with any nonzero recorded wrench. `None` when there is none, and
 /// without an object (a marching formation applies no force to anything).
-pub(crate) fn forces(
-    rec: &RunRecord,
-    m: &Members,
-    t: (f64, f64),
-) -> Result<Option<Drawn>, ReportError> {
+pub(crate) fn forces(rec: &RunRecord, m: &Members, t: (f64, f64)) -> Figure {
     if rec.object.is_empty() {
         return Ok(None);
     }
@@ -182,23 +186,13 @@ pub(crate) fn forces(
                 .collect()
         })
         .collect();
-    let (panels, cols) = layout(per_robot, m);
-    time_figure("forces", &panels, cols, t).map(|svg| {
-        Some(Drawn {
-            svg,
-            members: robots,
-        })
-    })
+    figure("forces", layout(per_robot, m), t, robots)
 }
 
 /// Velocities (Fig. 11, 12, 14): commanded (solid) against ideal feed-forward (dashed) forward
 /// velocity and angular velocity of every robot, plus the lateral velocity of omnidirectional
 /// platforms. `None` without robots.
-pub(crate) fn velocities(
-    rec: &RunRecord,
-    m: &Members,
-    t: (f64, f64),
-) -> Result<Option<Drawn>, ReportError> {
+pub(crate) fn velocities(rec: &RunRecord, m: &Members, t: (f64, f64)) -> Figure {
     let drawn = m.drawn(rec, |_| true);
     if drawn.is_empty() {
         return Ok(None);
@@ -248,22 +242,13 @@ pub(crate) fn velocities(
         y_desc: "ω [rad/s]".into(),
         lines: angular,
     });
-    time_figure("velocities", &panels, 1, t).map(|svg| {
-        Some(Drawn {
-            svg,
-            members: drawn,
-        })
-    })
+    figure("velocities", (panels, 1), t, drawn)
 }
 
 /// P against Q (Fig. 11, 12): the arm tip P = (p1, p2) against the look-ahead reference
 /// Q = (z1, z2) over time, and their difference in mm, for each robot with an active arm.
 /// `None` when no robot has an active arm.
-pub(crate) fn p_vs_q(
-    rec: &RunRecord,
-    m: &Members,
-    t: (f64, f64),
-) -> Result<Option<Drawn>, ReportError> {
+pub(crate) fn p_vs_q(rec: &RunRecord, m: &Members, t: (f64, f64)) -> Figure {
     let arms = active_arms(rec, m);
     if arms.is_empty() {
         return Ok(None);
@@ -318,19 +303,14 @@ pub(crate) fn p_vs_q(
             ]
         })
         .collect();
-    let (panels, cols) = layout(per_robot, m);
-    time_figure("P against Q", &panels, cols, t).map(|svg| Some(Drawn { svg, members: arms }))
+    figure("P against Q", layout(per_robot, m), t, arms)
 }
 
 /// The object: normal force at each robot's contact, its heading, and (for a board with any
 /// nonzero value) the bending ratio against the break limit 1. `None` without object samples.
 /// A large team's contacts are its drawn members' and, muted, the smallest and largest normal
 /// force over all contacts at each instant.
-pub(crate) fn object(
-    rec: &RunRecord,
-    m: &Members,
-    t: (f64, f64),
-) -> Result<Option<Drawn>, ReportError> {
+pub(crate) fn object(rec: &RunRecord, m: &Members, t: (f64, f64)) -> Figure {
     if rec.object.is_empty() {
         return Ok(None);
     }
@@ -408,12 +388,7 @@ pub(crate) fn object(
             ],
         });
     }
-    time_figure("object", &panels, 1, t).map(|svg| {
-        Some(Drawn {
-            svg,
-            members: drawn,
-        })
-    })
+    figure("object", (panels, 1), t, drawn)
 }
 
 #[cfg(test)]
