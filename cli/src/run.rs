@@ -84,6 +84,11 @@ pub struct ProcessOutcome {
     pub signal: Option<i32>,
     /// Whether `palanquin run` had to stop it (it was still running at the end).
     pub stopped_by_run: bool,
+    /// CPU time it used, user + system, s: `/proc/<pid>/stat` read each time the run polls its
+    /// children, the last reading before it exited (so to within one poll, 50 ms). `None` off
+    /// Linux or when the file could not be read.
+    #[serde(default)]
+    pub cpu_s: Option<f64>,
 }
 
 /// `run.json`: what only a run of real processes has.
@@ -311,7 +316,46 @@ impl Collected {
 }
 
 /// Kills every child still running when dropped (a panic or an early error included).
-struct Children(Vec<(DaemonSpec, Child, Option<std::process::ExitStatus>)>);
+/// The second field is each child's CPU time by pid, as last read: [`cpu_seconds`] just before
+/// each `try_wait`, so the last reading is the last before it was reaped (a zombie's file
+/// still has its times).
+struct Children(
+    Vec<(DaemonSpec, Child, Option<std::process::ExitStatus>)>,
+    BTreeMap<u32, f64>,
+);
+
+/// User + system CPU time of process `pid` (all its threads), s, from `/proc/<pid>/stat`;
+/// `None` when the file cannot be read or parsed.
+#[cfg(target_os = "linux")]
+#[allow(unsafe_code)]
+pub fn cpu_seconds(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // SAFETY: sysconf only reads a system constant.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    if hz <= 0 {
+        return None;
+    }
+    Some(cpu_ticks(&stat)? as f64 / hz as f64)
+}
+
+/// User + system CPU time of process `pid`: not known off Linux.
+#[cfg(not(target_os = "linux"))]
+pub fn cpu_seconds(_pid: u32) -> Option<f64> {
+    None
+}
+
+/// utime + stime (fields 14 and 15, clock ticks) of a `/proc/<pid>/stat` line. The command
+/// name (field 2) is in parentheses and may hold spaces and parentheses itself, so the fields
+/// are counted after the last `)`.
+#[cfg_attr(not(target_os = "linux"), allow(dead_code))]
+fn cpu_ticks(stat: &str) -> Option<u64> {
+    let rest = &stat[stat.rfind(')')? + 1..];
+    // rest starts at field 3 (state): utime is field 14, the 12th from there.
+    let mut fields = rest.split_whitespace().skip(11);
+    let utime: u64 = fields.next()?.parse().ok()?;
+    let stime: u64 = fields.next()?.parse().ok()?;
+    Some(utime + stime)
+}
 
 impl Drop for Children {
     fn drop(&mut self) {
@@ -492,7 +536,7 @@ pub fn run(
     let load = palanquin_bench::Load::start(opts.load).context("load workers")?;
 
     // The daemons, in order; their pids as soon as they run.
-    let mut children = Children(Vec::new());
+    let mut children = Children(Vec::new(), BTreeMap::new());
     for spec in &deployment.daemons {
         let child = spawn(spec, dir, opts.bin_dir.as_deref())?;
         children.0.push((spec.clone(), child, None));
@@ -516,12 +560,16 @@ pub fn run(
     let prog = std::cell::RefCell::new(progress);
     link::wait_for_end(Duration::from_millis(50), Some(limit), || {
         let mut k = kids.borrow_mut();
+        let k = &mut **k;
         let mut robots_left = 0;
         for (spec, c, st) in k.0.iter_mut() {
-            if st.is_none()
-                && let Ok(Some(s)) = c.try_wait()
-            {
-                *st = Some(s);
+            if st.is_none() {
+                if let Some(s) = cpu_seconds(c.id()) {
+                    k.1.insert(c.id(), s);
+                }
+                if let Ok(Some(s)) = c.try_wait() {
+                    *st = Some(s);
+                }
             }
             if spec.program == "robotd" && st.is_none() {
                 robots_left += 1;
@@ -600,6 +648,7 @@ pub fn run(
             code,
             signal,
             stopped_by_run: stopped_by_run.contains(&spec.name),
+            cpu_s: children.1.get(&child.id()).copied(),
         });
         if let Some(sig) = signal
             && sig != libc::SIGTERM
@@ -776,6 +825,9 @@ fn stop_all(children: &mut Children, robotd_grace: Duration) -> Vec<String> {
             let mut running = 0;
             for (spec, c, st) in &mut children.0 {
                 if st.is_none() && (!robotds || spec.name.starts_with("robotd")) {
+                    if let Some(s) = cpu_seconds(c.id()) {
+                        children.1.insert(c.id(), s);
+                    }
                     match c.try_wait() {
                         Ok(Some(s)) => *st = Some(s),
                         _ => running += 1,
@@ -790,6 +842,9 @@ fn stop_all(children: &mut Children, robotd_grace: Duration) -> Vec<String> {
     }
     for (_, c, st) in &mut children.0 {
         if st.is_none() {
+            if let Some(s) = cpu_seconds(c.id()) {
+                children.1.insert(c.id(), s);
+            }
             let _ = c.kill();
             *st = c.wait().ok();
         }
@@ -822,7 +877,28 @@ pub fn timing_table(rows: &[TimingRow]) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::Progress;
+    use super::{Progress, cpu_ticks};
+
+    #[test]
+    fn cpu_ticks_are_utime_plus_stime_counted_after_the_last_parenthesis() {
+        // The command name `a) b (c) d`: spaces and parentheses inside its own parentheses.
+        let stat = "4242 (a) b (c) d) S 1 4242 4242 0 -1 4194560 1234 0 0 0 \
+                    250 37 0 0 20 0 3 0 123456 1000000 500 18446744073709551615";
+        assert_eq!(cpu_ticks(stat), Some(287));
+        let plain = "7 (robotd) R 1 7 7 0 -1 0 0 0 0 0 5 6 7 8 20 0 1 0 9 10 11";
+        assert_eq!(cpu_ticks(plain), Some(11));
+        // Cut short, or not numbers: no reading.
+        assert_eq!(cpu_ticks("7 (robotd) R 1 7 7 0 -1 0 0 0 0 0 5"), None);
+        assert_eq!(cpu_ticks("7 (robotd) R 1 7 7 0 -1 0 0 0 0 0 x 6"), None);
+        assert_eq!(cpu_ticks("no parenthesis 1 2 3"), None);
+    }
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn this_process_has_read_its_own_cpu_time() {
+        let s = super::cpu_seconds(std::process::id()).expect("/proc/self/stat");
+        assert!((0.0..1e6).contains(&s), "{s}");
+    }
 
     fn at(plant_s: f64, ended_by: Option<&str>) -> Progress {
         Progress {
