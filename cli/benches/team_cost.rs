@@ -1,7 +1,8 @@
 //! What `palanquin sim` costs per simulated second as the team grows, against the plant alone
-//! at the same team (issue 13): carrying, exp1 (2 robots), exp6 (3), beam4 (4), panel8 (8);
-//! marching without an object, a formation of 2, 4, 8, 16, 32 and 64 (`common::march_scenario`,
-//! march64's course and speeds), with the ratio of each to the 8 that march. The sim runs
+//! at the same team (issue 13): carrying, exp1 (2 robots), exp6 (3), beam4 (4), table6 (6),
+//! panel8 (8); marching without an object, a formation of 2, 4, 8, 16, 32 and 64
+//! (`common::march_scenario`, march64's course and speeds), with the ratio of each to the 8
+//! that march. The sim runs
 //! every robot core, every arm-fw core at 500 Hz, the sealed bus and the plant at 1 kHz; the
 //! plant alone steps the same world at 1 kHz with the sensors read as the sim reads them (the
 //! arm's every other step, odometry every tenth), every platform commanded to stand and every
@@ -39,7 +40,7 @@ fn main() {
         "| scenario | members | sim, ms per simulated s | plant alone, ms per simulated s | sim / plant | sim per member, ms per simulated s |"
     );
     println!("|---|---|---|---|---|---|");
-    for name in ["exp1", "exp6", "beam4", "panel8"] {
+    for name in ["exp1", "exp6", "beam4", "table6", "panel8"] {
         if !picked(name) {
             continue;
         }

@@ -417,6 +417,17 @@ fn real_main() -> Result<bool> {
             }
             if seeds > 1 {
                 println!("{}", report::seeds_table(&summaries));
+                if summaries
+                    .iter()
+                    .any(|s| s.robots.len() > report::SEEDS_TABLE_MEMBERS)
+                {
+                    // A large team's table shows each seed's worst member; every member's
+                    // figures go beside the reports.
+                    let full = out.join("seeds.txt");
+                    std::fs::write(&full, report::seeds_table_full(&summaries))
+                        .with_context(|| format!("writing {}", full.display()))?;
+                    println!("every member over the seeds: {}", full.display());
+                }
                 println!("reports: {}/seed-*/report.html", out.display());
             }
             // As `run`: 1 unless every run succeeded (2 is left for errors).

@@ -638,6 +638,10 @@ pub fn offset_of(l: [f64; 3], p: [f64; 3]) -> Offset {
 pub fn object_footprint(world: &WorldConfig, l: [f64; 3]) -> Vec<([f64; 2], f64)> {
     let lp = Pose2::new(l[0], l[1], l[2]);
     let (pose, len, width) = match &world.object {
+        Some(ObjectConfig::Table(t)) => {
+            let c = [t.initial_pose[0], t.initial_pose[1]];
+            return vec![(lp.inverse().transform_point(c), t.radius)];
+        }
         Some(ObjectConfig::Box(b)) => (b.initial_pose, b.size[0], b.size[1]),
         Some(ObjectConfig::Board(b)) => (b.initial_pose, b.length, b.width),
         Some(ObjectConfig::Wall(_)) | None => return Vec::new(),

@@ -1,8 +1,9 @@
 //! Teams beyond the paper's two set-ups in `palanquin sim`, each over 20 seeds (issue 13):
 //! four robots carry a 4 m beam through an S-curve (three compliant arms and one fork), a mixed
 //! team of four with two passive revolute arms carries a crate through it, eight carry a panel
-//! past a post that only the front robot sees (the lead passes to it and back); and teams of 16
-//! and 64 that march in formation without an object through a turn.
+//! past a post that only the front robot sees (the lead passes to it and back), six carry a
+//! round table top by its rim through a turn; and teams of 16 and 64 that march in formation
+//! without an object through a turn.
 //! Every run is the full team: robot cores, arm firmware, plant physics and sealed datagrams.
 
 use palanquin_cli::scenario::{self, Scenario};
@@ -128,6 +129,59 @@ fn a_mixed_team_with_passive_arms_carries_the_crate_through_the_s_curve_in_every
         .count();
     assert_eq!((w.robots.len(), passive), (4, 2));
     every_seed_carries(&s, 12.0);
+}
+
+#[test]
+fn six_robots_carry_the_round_table_top_by_its_rim_through_the_turn_in_every_seed() {
+    let s = scenario("table6");
+    let w = s.world(1);
+    assert_eq!(w.robots.len(), 6);
+    assert!(matches!(
+        w.object,
+        Some(palanquin_plant::config::ObjectConfig::Table(_))
+    ));
+    for seed in 1..=SEEDS {
+        let rec = run(&s, seed);
+        let r = &rec.summary;
+        assert!(r.success, "seed {seed}: {:?}", r.failure);
+        assert_eq!(
+            r.stop_reason.as_deref(),
+            Some("TaskComplete"),
+            "seed {seed}"
+        );
+        assert!(r.distance_carried_m > 10.0, "seed {seed}: {r:?}");
+        assert_eq!(r.robots.iter().filter(|m| m.arm_dev.is_some()).count(), 6);
+        let dev = worst_arm_dev(r);
+        assert!(
+            dev < 0.04,
+            "seed {seed}: an arm {:.1} mm from home",
+            dev * 1e3
+        );
+        assert!(
+            r.formation_err.max < 0.1,
+            "seed {seed}: formation error {:.3} m",
+            r.formation_err.max
+        );
+        // The top turned with the formation through the 90-degree turn.
+        let last = rec.object.last().expect("object samples");
+        assert!(
+            (last.pose[2] - core::f64::consts::FRAC_PI_2).abs() < 0.1,
+            "seed {seed}: the top ends at {:.3} rad",
+            last.pose[2]
+        );
+        // Every palm kept its squeeze on the rim from the first second to the end (the
+        // arms' 44 N preload; a palm that lost the rim would read 0).
+        for o in rec.object.iter().filter(|o| o.t > 1.0) {
+            for (k, n) in o.normal.iter().enumerate() {
+                assert!(
+                    (30.0..60.0).contains(n),
+                    "seed {seed}: {} presses {n:.1} N at {:.2} s",
+                    rec.robots[k].name,
+                    o.t
+                );
+            }
+        }
+    }
 }
 
 /// The smallest gap between two platforms' footprints over the run (the plant does not model

@@ -441,7 +441,7 @@ pub enum Face {
 }
 
 /// How a robot's effector holds the object.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Grasp {
     /// A palm-like line contact on a face, holding its weight share by friction. For a board
@@ -450,6 +450,10 @@ pub enum Grasp {
     /// Supports a board from below at the point above the palm centre (robot A in Exp. 6);
     /// frictionless in plane (the paper's K3 = 0: no in-plane force).
     Support,
+    /// A palm pressed on a round table top's rim, its contact point at this angle of the
+    /// table's frame (rad); a flat palm on a circle touches it at one point, wherever the
+    /// palm's normal passes through the centre.
+    Rim(f64),
     /// Holds nothing (a robot without effector).
     None,
 }
@@ -464,6 +468,8 @@ pub enum ObjectConfig {
     Board(BoardConfig),
     /// A fixed wall (infinite mass, no weight): for arm tests against an immovable face.
     Wall(WallConfig),
+    /// A round table top: a rigid disc held at its rim.
+    Table(TableConfig),
 }
 
 /// The rigid box: paper 0.5 m x 0.57 m x 0.7 m, 25 N.
@@ -540,6 +546,27 @@ impl BoardConfig {
             initial_pose,
         }
     }
+}
+
+/// A round table top: a rigid uniform disc, held at its rim by palms pressing towards its
+/// centre, its weight shared equally by them (as a box's by its face grasps). No number is the
+/// paper's (it carried no table).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableConfig {
+    /// Radius of the top (m).
+    pub radius: f64,
+    /// Thickness of the top (m): how much rim a palm finds (the physics is planar).
+    pub thickness: f64,
+    /// Weight (N).
+    pub weight: f64,
+    /// Friction coefficient palm-rim.
+    pub friction: f64,
+    /// Normal force above which a contact crushes the rim (N).
+    pub crush_limit: f64,
+    /// Initial pose of the centre `(x, y, theta)` (m, m, rad); `theta` turns the frame in which
+    /// rim grasps give their angles.
+    pub initial_pose: [f64; 3],
 }
 
 /// A fixed wall: a face of length `length` centred at `pose[0..2]` with outward normal at
@@ -772,6 +799,10 @@ impl WorldConfig {
                 w.validate()?;
                 ("wall", |_| true)
             }
+            Some(ObjectConfig::Table(t)) => {
+                t.validate()?;
+                ("table", |_| false)
+            }
             None => ("none", |_| false),
         };
         let mut faces_used: Vec<Face> = Vec::new();
@@ -805,7 +836,14 @@ impl WorldConfig {
                     if !faces_ok(f) {
                         return bad(
                             format!("{p}.grasp"),
-                            format!("a {kind} cannot be held on face {f:?}"),
+                            if kind == "table" {
+                                format!(
+                                    "a table has no face {f:?}: it is held at its rim (grasp \
+                                     rim)"
+                                )
+                            } else {
+                                format!("a {kind} cannot be held on face {f:?}")
+                            },
                         );
                     }
                     // A board's end has one holder; a box's face takes several palms side by
@@ -817,6 +855,15 @@ impl WorldConfig {
                         );
                     }
                     faces_used.push(f);
+                }
+                Grasp::Rim(a) => {
+                    finite(&format!("{p}.grasp.rim"), a)?;
+                    if kind != "table" {
+                        return bad(
+                            format!("{p}.grasp"),
+                            format!("only a round table top has a rim, not a {kind}"),
+                        );
+                    }
                 }
                 Grasp::Support => {
                     if kind != "board" {
@@ -912,6 +959,17 @@ impl BoxConfig {
         pos("object.box.friction", self.friction)?;
         pos("object.box.crush_limit", self.crush_limit)?;
         finite_all("object.box.initial_pose", &self.initial_pose)
+    }
+}
+
+impl TableConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        pos("object.table.radius", self.radius)?;
+        pos("object.table.thickness", self.thickness)?;
+        pos("object.table.weight", self.weight)?;
+        pos("object.table.friction", self.friction)?;
+        pos("object.table.crush_limit", self.crush_limit)?;
+        finite_all("object.table.initial_pose", &self.initial_pose)
     }
 }
 

@@ -7,8 +7,9 @@
 //! active compliant arm (ball-screw actuators in series with springs, exact planar kinematics,
 //! a light palm with its own dynamics), stiff effectors (robot C's passive revolute arm, robot
 //! A's fork-lift) with positive-definite in-plane compliance, the rigid box and the flexible
-//! board held by palm-like line contacts with friction that carries their weight, obstacles,
-//! range sensors and the failures of a carrying task.
+//! board held by palm-like line contacts and the round table top held at its rim by point
+//! contacts, all with friction that carries their weight, obstacles, range sensors and the
+//! failures of a carrying task.
 //!
 //! Worlds are files: [`world_file`] reads a world as a person writes it (hardware by name,
 //! start poses, the point of the object each robot holds) and resolves it into a checked

@@ -1,5 +1,5 @@
 //! The carried object as a planar rigid body: the box, the board (whose bending is in
-//! [`crate::board`]), or a fixed wall. Its weight acts out of plane and is carried by the
+//! [`crate::board`]), the round table top (a uniform disc held at its rim), or a fixed wall. Its weight acts out of plane and is carried by the
 //! contacts' friction (see [`crate::contact`]); in plane it moves under the contact forces.
 //!
 //! Object frame: origin at the centre of the footprint, x along its length (`size[0]`).
@@ -16,6 +16,8 @@ pub(crate) enum Shape {
     Box,
     Board(BoardModel),
     Wall,
+    /// A uniform disc of radius `half[0]`.
+    Table,
     /// No object in the world.
     Absent,
 }
@@ -90,6 +92,19 @@ impl Object {
                 b.friction,
                 b.crush_limit,
             ),
+            Some(ObjectConfig::Table(t)) => {
+                let mut o = base(
+                    Shape::Table,
+                    t.initial_pose,
+                    [2.0 * t.radius, 2.0 * t.radius],
+                    t.weight,
+                    t.friction,
+                    t.crush_limit,
+                );
+                // A uniform disc: m r^2 / 2 about its centre.
+                o.inertia = 0.5 * o.mass * t.radius * t.radius;
+                o
+            }
             Some(ObjectConfig::Wall(w)) => Object {
                 mass: f64::INFINITY,
                 inertia: f64::INFINITY,
@@ -110,6 +125,11 @@ impl Object {
 
     pub(crate) fn is_wall(&self) -> bool {
         matches!(self.shape, Shape::Wall)
+    }
+
+    /// The table's radius, for a round table top.
+    pub(crate) fn radius(&self) -> Option<f64> {
+        matches!(self.shape, Shape::Table).then_some(self.half[0])
     }
 
     /// World centre, outward unit normal and half length of a face.

@@ -29,7 +29,7 @@ use rand_distr::{Distribution, StandardNormal};
 
 use crate::board::BoardState;
 use crate::config::{EffectorConfig, Face, Grasp, ObjectConfig, WorldConfig};
-use crate::contact::Contact;
+use crate::contact::{Contact, Hold};
 use crate::effector::{ActiveArm, StiffPalm};
 use crate::error::{ConfigError, StepError};
 use crate::failure::{Body, DropCause, Failure, FailureEvent, StrokeEnd};
@@ -284,7 +284,8 @@ impl World {
                 // A robot without effector has a contact that never touches (no face, and no
                 // fork to support from below).
                 Contact::new(match r.grasp {
-                    Grasp::Face(f) => Some(f),
+                    Grasp::Face(f) => Some(Hold::Face(f)),
+                    Grasp::Rim(_) => Some(Hold::Rim),
                     Grasp::Support | Grasp::None => None,
                 })
             })
@@ -417,15 +418,23 @@ impl World {
         let (mut ok_lin, mut ok_rot, mut oc_lin, mut oc_rot) = (0.0, 0.0, 0.0, 0.0);
         if !obj.is_wall() {
             for (e, ct) in self.effectors.iter().zip(&self.contacts) {
-                let (Some(face), Some(palm)) = (ct.face, e.palm()) else {
+                let (Some(hold), Some(palm)) = (ct.hold, e.palm()) else {
                     continue;
                 };
                 let hw = palm.half_width;
-                let (fc, n, _) = obj.face(face);
-                let r = crate::math::sub(fc, obj.pos);
-                let t = [-n[1], n[0]];
-                let ln = crate::math::cross(r, n).abs() + hw;
-                let lt = crate::math::cross(r, t).abs();
+                let (ln, lt) = match hold {
+                    Hold::Face(face) => {
+                        let (fc, n, _) = obj.face(face);
+                        let r = crate::math::sub(fc, obj.pos);
+                        let t = [-n[1], n[0]];
+                        (
+                            crate::math::cross(r, n).abs() + hw,
+                            crate::math::cross(r, t).abs(),
+                        )
+                    }
+                    // A rim's normal passes through the centre; its tangent acts at the radius.
+                    Hold::Rim => (hw, obj.half[0]),
+                };
                 ok_lin += (2.0 * c.normal_stiffness + c.tangential_stiffness) / obj.mass;
                 oc_lin += (2.0 * c.normal_damping + c.tangential_damping) / obj.mass;
                 ok_rot += (2.0 * c.normal_stiffness * ln * ln + c.tangential_stiffness * lt * lt)
@@ -449,7 +458,7 @@ impl World {
                 Effector::Stiff(s) => s.stiffness_trace(),
                 Effector::None => continue,
             };
-            let (kc, cc, pair) = if ct.face.is_some() {
+            let (kc, cc, pair) = if ct.presses() {
                 let hw2 = p.half_width * p.half_width;
                 (
                     ((2.0 * c.normal_stiffness + c.tangential_stiffness) / p.mass)
@@ -597,26 +606,22 @@ impl World {
         let ramp = self.lift_ramp(t);
         let g = self.cfg.gravity;
         if !self.object.gone {
-            // Weight shares: box, equal among its friction grasps (opposite faces, symmetric
-            // by assumption); board, the beam's end reactions; wall, none.
-            let faces = self
-                .contacts
-                .iter()
-                .filter(|c| c.face.is_some())
-                .count()
-                .max(1) as f64;
+            // Weight shares: box and table, equal among their friction grasps (opposite faces
+            // or around the rim, symmetric by assumption); board, the beam's end reactions;
+            // wall, none.
+            let faces = self.contacts.iter().filter(|c| c.presses()).count().max(1) as f64;
             let board_ends = self.board.map(|b| b.end_reactions);
             let w_full = self.object.weight;
             for i in 0..self.contacts.len() {
-                let Some(face) = self.contacts[i].face else {
+                let Some(hold) = self.contacts[i].hold else {
                     continue;
                 };
                 let full = match (&self.object.shape, board_ends) {
-                    (Shape::Box, _) => w_full / faces,
+                    (Shape::Box | Shape::Table, _) => w_full / faces,
                     (Shape::Board(_), Some(r)) => {
                         // Reactions are for the lifted weight; rescale to the full weight.
                         let k = if ramp > 0.0 { 1.0 / ramp } else { 0.0 };
-                        if face == Face::MinusX {
+                        if hold == Hold::Face(Face::MinusX) {
                             r[0] * k
                         } else {
                             r[1] * k
@@ -667,14 +672,14 @@ impl World {
             return None;
         };
         let (mut sum, mut count) = (0.0, 0usize);
-        for c in self.contacts.iter().filter(|c| c.face.is_some()) {
+        for c in self.contacts.iter().filter(|c| c.presses()) {
             sum += c.normal();
             count += 1;
         }
         let p = if count == 0 { 0.0 } else { sum / count as f64 };
         let mut support = None;
         for (c, e) in self.contacts.iter().zip(&self.effectors) {
-            if c.face.is_none()
+            if !c.presses()
                 && let Effector::Stiff(s) = e
             {
                 let local = self.object.to_local(s.palm.pos);
@@ -733,7 +738,7 @@ impl World {
         let mut drop: Option<(usize, DropCause)> = None;
         for i in 0..self.contacts.len() {
             let ct = &mut self.contacts[i];
-            if ct.face.is_none() {
+            if !ct.presses() {
                 continue;
             }
             let n = ct.normal();
@@ -826,12 +831,15 @@ impl World {
                 } else {
                     !self.object.is_wall()
                         && !self.object.gone
-                        && self.obstacles[j].overlaps_rect(
-                            self.object.pos,
-                            self.object.half,
-                            os,
-                            oc,
-                        )
+                        && match self.object.radius() {
+                            Some(r) => self.obstacles[j].overlaps_circle(self.object.pos, r),
+                            None => self.obstacles[j].overlaps_rect(
+                                self.object.pos,
+                                self.object.half,
+                                os,
+                                oc,
+                            ),
+                        }
                 };
                 let k = j * (n + 1) + b;
                 if hit && !self.colliding[k] {
@@ -905,7 +913,7 @@ impl World {
                 twist: p.twist,
                 braking: p.braking,
             };
-            truth.contacts[i] = if c.face.is_some() {
+            truth.contacts[i] = if c.presses() {
                 ContactTruth {
                     normal: c.normal(),
                     end_forces: c.ends,

@@ -15,9 +15,10 @@
 //!
 //! Resolving checks what makes a world unusable before any physics runs, each error naming the
 //! key: duplicate robot names, start poses whose footprints overlap, a grasp point off the
-//! object's boundary or beside the faces its kind can be held by, an active arm whose palm at
-//! home is not at its grasp point, a name that no table defines, and an object nobody can hold
-//! (a board needs both ends; a box needs two opposite faces to squeeze it). The resolved world
+//! object's boundary or beside the faces its kind can be held by (a round table top is held at
+//! its rim only), an active arm whose palm at home is not at its grasp point, a name that no
+//! table defines, and an object nobody can hold (a board needs both ends; a box needs two
+//! opposite faces to squeeze it; a table, rim grasps with no gap wider than half a turn). The resolved world
 //! is then checked by [`WorldConfig::validate`].
 //!
 //! The format, with every key, is in `scenarios/worlds/README.md`; the paper's set-ups are
@@ -30,7 +31,8 @@ use serde::Deserialize;
 use crate::config::{
     ActiveArmConfig, BoardConfig, BoxConfig, ContactConfig, EffectorConfig, Face, Grasp,
     LiftConfig, ObjectConfig, ObstacleConfig, PASSIVE_COUPLING_CORRELATION, PlatformConfig,
-    RangeSensorConfig, RobotConfig, StiffEffectorConfig, WorldConfig, make_positive_definite,
+    RangeSensorConfig, RobotConfig, StiffEffectorConfig, TableConfig, WorldConfig,
+    make_positive_definite,
 };
 use crate::error::ConfigError;
 use crate::math::{arm_to_world, world_to_arm, wrap_angle};
@@ -90,6 +92,30 @@ pub enum ObjectSpec {
     Box(BoxSpec),
     /// The flexible board: a beam along its length, held at both ends, optionally supported.
     Board(BoardSpec),
+    /// A round table top: a rigid disc held at its rim.
+    Table(TableSpec),
+}
+
+/// A round table top: [`TableConfig`]'s fields and a placement.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableSpec {
+    /// Radius, m.
+    pub radius: f64,
+    /// Thickness of the top, m.
+    pub thickness: f64,
+    /// Weight, N.
+    pub weight: f64,
+    /// Friction coefficient palm-rim.
+    pub friction: f64,
+    /// Normal force above which a contact crushes the rim, N.
+    pub crush_limit: f64,
+    /// The centre's pose `(x m, y m, theta rad)` (or `placed_by`).
+    #[serde(default)]
+    pub pose: Option<[f64; 3]>,
+    /// The robot whose active arm at home places the table (or `pose`).
+    #[serde(default)]
+    pub placed_by: Option<String>,
 }
 
 /// A rigid box: [`BoxConfig`]'s fields and a placement.
@@ -216,7 +242,7 @@ pub struct RobotSpec {
     pub range_sensor: Option<String>,
 }
 
-/// A robot's grasp: exactly one of `face` (with `along`), `at` or `support`.
+/// A robot's grasp: exactly one of `face` (with `along`), `at`, `rim` or `support`.
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GraspSpec {
@@ -230,6 +256,9 @@ pub struct GraspSpec {
     /// A point of the object's boundary, object frame, m.
     #[serde(default)]
     pub at: Option<[f64; 2]>,
+    /// A round table top's rim at this angle of its frame, rad.
+    #[serde(default)]
+    pub rim: Option<f64>,
     /// A point under the object it supports from below (fork-lift and board), object frame, m.
     #[serde(default)]
     pub support: Option<[f64; 2]>,
@@ -272,8 +301,13 @@ impl WorldSpec {
                     (Some(e), None, Some(s)) => Err(bad(
                         key("grasp"),
                         format!(
-                            "missing: `{e}` must hold the {} (face, at or support)",
-                            s.kind
+                            "missing: `{e}` must hold the {} ({})",
+                            s.kind,
+                            if s.radius.is_some() {
+                                "rim or at"
+                            } else {
+                                "face, at or support"
+                            }
                         ),
                     )),
                     (Some(_), _, None) => Err(bad(
@@ -477,9 +511,10 @@ impl WorldSpec {
                 initial_pose: r.pose,
                 platform: platform.clone(),
                 effector,
-                grasp: match g.face {
-                    Some(f) => Grasp::Face(f),
-                    None => Grasp::Support,
+                grasp: match (g.face, g.rim) {
+                    (Some(f), _) => Grasp::Face(f),
+                    (None, Some(a)) => Grasp::Rim(a),
+                    (None, None) => Grasp::Support,
                 },
                 range_sensor,
             });
@@ -507,10 +542,13 @@ impl WorldSpec {
                     return Err(bad(
                         format!("robots[{j}].grasp"),
                         format!(
-                            "its palm overlaps robot {}'s on the {:?} face: their grasp points \
-                             are {:.0} mm apart, their contact lines need {:.0} mm",
+                            "its palm overlaps robot {}'s on the {}: their grasp points are \
+                             {:.0} mm apart, their contact lines need {:.0} mm",
                             robots[i].name,
-                            gj.face.unwrap_or(Face::PlusX),
+                            match gj.face {
+                                Some(f) => format!("{f:?} face"),
+                                None => "rim".into(),
+                            },
                             d * 1e3,
                             need * 1e3
                         ),
@@ -524,6 +562,14 @@ impl WorldSpec {
                 weight: b.weight,
                 friction: b.friction,
                 crush_limit: b.crush_limit,
+                initial_pose: object_pose,
+            }),
+            ObjectSpec::Table(t) => ObjectConfig::Table(TableConfig {
+                radius: t.radius,
+                thickness: t.thickness,
+                weight: t.weight,
+                friction: t.friction,
+                crush_limit: t.crush_limit,
                 initial_pose: object_pose,
             }),
             ObjectSpec::Board(b) => ObjectConfig::Board(BoardConfig {
@@ -668,6 +714,8 @@ struct Placement {
 struct Shape {
     kind: &'static str,
     half: [f64; 2],
+    /// A round table top's radius (its outline is the circle, `half` its bounding box).
+    radius: Option<f64>,
     /// Faces a palm may press on.
     faces: &'static [Face],
     placement: Placement,
@@ -679,15 +727,27 @@ impl Shape {
             ObjectSpec::Box(b) => Shape {
                 kind: "box",
                 half: [0.5 * b.size[0], 0.5 * b.size[1]],
+                radius: None,
                 faces: &[Face::PlusX, Face::MinusX, Face::PlusY, Face::MinusY],
                 placement: Placement {
                     pose: b.pose,
                     placed_by: b.placed_by.clone(),
                 },
             },
+            ObjectSpec::Table(t) => Shape {
+                kind: "table",
+                half: [t.radius, t.radius],
+                radius: Some(t.radius),
+                faces: &[],
+                placement: Placement {
+                    pose: t.pose,
+                    placed_by: t.placed_by.clone(),
+                },
+            },
             ObjectSpec::Board(b) => Shape {
                 kind: "board",
                 half: [0.5 * b.length, 0.5 * b.width],
+                radius: None,
                 faces: &[Face::PlusX, Face::MinusX],
                 placement: Placement {
                     pose: b.pose,
@@ -704,8 +764,10 @@ struct ResolvedGrasp {
     at: [f64; 2],
     /// The direction the palm pushes, object frame, rad (the face's inward normal).
     push: f64,
-    /// The face, or `None` for a support from below.
+    /// The face, or `None` for a rim or a support from below.
     face: Option<Face>,
+    /// The rim's angle, table frame, rad.
+    rim: Option<f64>,
     support: bool,
 }
 
@@ -737,6 +799,15 @@ fn resolve_grasp(g: &GraspSpec, s: &Shape, key: &str) -> Result<ResolvedGrasp, C
             .collect::<Vec<_>>()
             .join(", ")
     };
+    if let Some(r) = s.radius {
+        return resolve_rim(g, r, key);
+    }
+    if g.rim.is_some() {
+        return Err(bad(
+            "rim",
+            format!("a {} has no rim: only a round table top has one", s.kind),
+        ));
+    }
     match (g.face, g.at, g.support) {
         (Some(f), None, None) => {
             if !held(f) {
@@ -765,6 +836,7 @@ fn resolve_grasp(g: &GraspSpec, s: &Shape, key: &str) -> Result<ResolvedGrasp, C
                 at,
                 push: inward(f),
                 face: Some(f),
+                rim: None,
                 support: false,
             })
         }
@@ -839,6 +911,7 @@ fn resolve_grasp(g: &GraspSpec, s: &Shape, key: &str) -> Result<ResolvedGrasp, C
                 at,
                 push: inward(face),
                 face: Some(face),
+                rim: None,
                 support: false,
             })
         }
@@ -859,6 +932,7 @@ fn resolve_grasp(g: &GraspSpec, s: &Shape, key: &str) -> Result<ResolvedGrasp, C
                 at,
                 push: 0.0,
                 face: None,
+                rim: None,
                 support: true,
             })
         }
@@ -869,8 +943,71 @@ fn resolve_grasp(g: &GraspSpec, s: &Shape, key: &str) -> Result<ResolvedGrasp, C
     }
 }
 
+/// A grasp of a round table top of radius `r`: `rim` (an angle) or `at` (a point of the rim).
+fn resolve_rim(g: &GraspSpec, r: f64, key: &str) -> Result<ResolvedGrasp, ConfigError> {
+    let bad = |k: &str, reason: String| ConfigError::Invalid {
+        path: if k.is_empty() {
+            key.into()
+        } else {
+            format!("{key}.{k}")
+        },
+        reason,
+    };
+    if g.face.is_some() || g.along.is_some() {
+        let k = if g.face.is_some() { "face" } else { "along" };
+        return Err(bad(
+            k,
+            "a round table top has no faces: it is held at its rim (`rim` = angle in rad, or \
+             `at` = a point of the rim)"
+                .into(),
+        ));
+    }
+    if g.support.is_some() {
+        return Err(bad(
+            "support",
+            "only a board is supported from below, not a table".into(),
+        ));
+    }
+    let angle = match (g.rim, g.at) {
+        (Some(a), None) => {
+            if !a.is_finite() {
+                return Err(bad("rim", format!("must be a finite angle (rad), got {a}")));
+            }
+            a
+        }
+        (None, Some([u, v])) => {
+            let d = u.hypot(v) - r;
+            if !d.is_finite() || d.abs() > BOUNDARY_TOLERANCE {
+                return Err(bad(
+                    "at",
+                    format!(
+                        "[{u}, {v}] is not on the table's rim: {:.0} mm from it (its rim is the \
+                         circle of radius {r:.3} m about its centre)",
+                        d.abs() * 1e3
+                    ),
+                ));
+            }
+            v.atan2(u)
+        }
+        _ => {
+            return Err(bad("", "give exactly one of `rim` and `at`".into()));
+        }
+    };
+    let (s, c) = angle.sin_cos();
+    Ok(ResolvedGrasp {
+        at: [r * c, r * s],
+        push: wrap_angle(angle + core::f64::consts::PI),
+        face: None,
+        rim: Some(wrap_angle(angle)),
+        support: false,
+    })
+}
+
 /// Whether the grasps can hold the object at all.
 fn check_holdable(s: &Shape, grasps: &[&ResolvedGrasp]) -> Result<(), ConfigError> {
+    if s.radius.is_some() {
+        return check_rim_holdable(grasps);
+    }
     let faces: Vec<Face> = grasps.iter().filter_map(|g| g.face).collect();
     let has = |f: Face| faces.contains(&f);
     let squeezed =
@@ -897,6 +1034,50 @@ fn check_holdable(s: &Shape, grasps: &[&ResolvedGrasp]) -> Result<(), ConfigErro
             } else {
                 "friction holds a box only squeezed between two opposite faces"
             }
+        ),
+    })
+}
+
+/// Palms pressing towards a disc's centre squeeze it in balance only if they do not all sit
+/// on one half of the rim: no gap between neighbouring grasps wider than half a turn (two
+/// opposite palms, a gap of exactly half a turn each, squeeze it as a box's two faces do).
+fn check_rim_holdable(grasps: &[&ResolvedGrasp]) -> Result<(), ConfigError> {
+    use core::f64::consts::{PI, TAU};
+    let mut angles: Vec<f64> = grasps
+        .iter()
+        .filter_map(|g| g.rim)
+        .map(|a| a.rem_euclid(TAU))
+        .collect();
+    angles.sort_by(f64::total_cmp);
+    let widest = match angles.len() {
+        0 | 1 => TAU,
+        n => (0..n)
+            .map(|k| {
+                let next = if k + 1 < n {
+                    angles[k + 1]
+                } else {
+                    angles[0] + TAU
+                };
+                next - angles[k]
+            })
+            .fold(0.0, f64::max),
+    };
+    if widest <= PI + 1e-9 {
+        return Ok(());
+    }
+    Err(ConfigError::Invalid {
+        path: "robots".into(),
+        reason: format!(
+            "nobody can hold the table: its {} rim grasp(s) at [{}] deg leave a gap of {:.0} deg; \
+             palms that press towards the centre balance only if no gap between neighbours is \
+             wider than 180 deg",
+            angles.len(),
+            angles
+                .iter()
+                .map(|a| format!("{:.0}", a.to_degrees()))
+                .collect::<Vec<_>>()
+                .join(", "),
+            widest.to_degrees()
         ),
     })
 }

@@ -342,3 +342,137 @@ fn effectors_grasps_and_objects_must_match() {
         "{e}"
     );
 }
+
+const TABLE6: &str = include_str!("../../scenarios/worlds/table6.toml");
+
+#[test]
+fn the_round_table_is_held_at_its_rim_by_six_arms() {
+    let w = resolve(TABLE6).unwrap();
+    let Some(ObjectConfig::Table(t)) = &w.object else {
+        panic!("a table: {:?}", w.object)
+    };
+    assert_eq!(w.robots.len(), 6);
+    // B's arm at home places the centre one radius beyond its palm.
+    assert!((t.initial_pose[0] - (0.568 + t.radius)).abs() < 1e-9);
+    for r in &w.robots {
+        let Grasp::Rim(a) = r.grasp else {
+            panic!("{}: {:?}", r.name, r.grasp)
+        };
+        // Every palm at home is on the rim at its angle, pushing at the centre.
+        let p = r.initial_pose;
+        let (s, c) = p[2].sin_cos();
+        let palm = [p[0] + c * 0.568 + s * 0.254, p[1] + s * 0.568 - c * 0.254];
+        let on = [
+            t.initial_pose[0] + t.radius * a.cos(),
+            t.initial_pose[1] + t.radius * a.sin(),
+        ];
+        let gap = (palm[0] - on[0]).hypot(palm[1] - on[1]);
+        assert!(gap < 1e-3, "{}: {:.2} mm off the rim", r.name, gap * 1e3);
+    }
+}
+
+#[test]
+fn rim_grasps_are_checked_by_key() {
+    // A rim on a box.
+    let e = error(&exp1_with(
+        "grasp = { face = \"plus_x\" }",
+        "grasp = { rim = 0.0 }",
+    ));
+    assert!(
+        e.contains("robots[0].grasp.rim") && e.contains("no rim"),
+        "{e}"
+    );
+    // A face on the table.
+    let e = error(&TABLE6.replacen("grasp = { rim = 0.0 }", "grasp = { face = \"plus_x\" }", 1));
+    assert!(
+        e.contains("robots[1].grasp.face") && e.contains("no faces"),
+        "{e}"
+    );
+    // A point off the rim (50 mm inside), and the same point on it.
+    let e = error(&TABLE6.replacen("grasp = { rim = 0.0 }", "grasp = { at = [0.55, 0.0] }", 1));
+    assert!(
+        e.contains("robots[1].grasp.at") && e.contains("not on the table's rim: 50 mm"),
+        "{e}"
+    );
+    let on = resolve(&TABLE6.replacen("grasp = { rim = 0.0 }", "grasp = { at = [0.6, 0.0] }", 1))
+        .unwrap();
+    assert_eq!(on.robots[1].grasp, Grasp::Rim(0.0));
+    // Both `rim` and `at`.
+    let e = error(&TABLE6.replacen(
+        "grasp = { rim = 0.0 }",
+        "grasp = { rim = 0.0, at = [0.6, 0.0] }",
+        1,
+    ));
+    assert!(
+        e.contains("robots[1].grasp") && e.contains("exactly one"),
+        "{e}"
+    );
+    // A support under a table.
+    let e = error(&TABLE6.replacen(
+        "grasp = { rim = 0.0 }",
+        "grasp = { support = [0.0, 0.0] }",
+        1,
+    ));
+    assert!(e.contains("robots[1].grasp.support"), "{e}");
+}
+
+#[test]
+fn a_table_held_on_one_half_of_its_rim_is_refused() {
+    // Only three of the six, at 0, 60 and 120 degrees (the others escort it): a 240-degree gap.
+    let mut text = TABLE6.to_string();
+    for (n, a) in [
+        ("B", "3.141592653589793"),
+        ("E", "-2.0943951023931953"),
+        ("F", "-1.0471975511965976"),
+    ] {
+        let grasp = format!("effector = \"arm\"\ngrasp = {{ rim = {a} }}");
+        assert!(text.contains(&grasp), "{n}");
+        text = text.replacen(&grasp, "", 1);
+    }
+    let text = text.replace("placed_by = \"B\"", "pose = [1.168, -0.254, 0.0]");
+    let e = error(&text);
+    assert!(
+        e.contains("nobody can hold the table") && e.contains("gap of 240 deg"),
+        "{e}"
+    );
+    // Two opposite palms squeeze it as a box's two faces: held.
+    let two = TABLE6
+        .replacen(
+            "effector = \"arm\"\ngrasp = { rim = 1.0471975511965976 }",
+            "",
+            1,
+        )
+        .replacen(
+            "effector = \"arm\"\ngrasp = { rim = 2.0943951023931953 }",
+            "",
+            1,
+        )
+        .replacen(
+            "effector = \"arm\"\ngrasp = { rim = -2.0943951023931953 }",
+            "",
+            1,
+        )
+        .replacen(
+            "effector = \"arm\"\ngrasp = { rim = -1.0471975511965976 }",
+            "",
+            1,
+        );
+    let w = resolve(&two).unwrap();
+    let held = w.robots.iter().filter(|r| r.grasp != Grasp::None).count();
+    assert_eq!(held, 2);
+}
+
+#[test]
+fn palms_on_the_rim_must_not_overlap() {
+    // Neighbours at 60 degrees on a 0.6 m rim are 0.6 m apart: palms of 0.7 m overlap.
+    let long = TABLE6.replace("contact_length = 0.25", "contact_length = 0.7");
+    assert_ne!(long, TABLE6);
+    let e = error(&long);
+    assert!(
+        e.contains("robots[2].grasp")
+            && e.contains("overlaps robot A's on the rim")
+            && e.contains("600 mm apart")
+            && e.contains("need 700 mm"),
+        "{e}"
+    );
+}

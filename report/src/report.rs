@@ -30,7 +30,10 @@ use std::path::{Path, PathBuf};
 
 use crate::record::RunRecord;
 
-pub use tables::{Spread, results_header, results_row, seeds_table, terminal_table};
+pub use tables::{
+    SEEDS_TABLE_MEMBERS, Spread, results_header, results_row, seeds_table, seeds_table_full,
+    terminal_table,
+};
 
 /// The files [`write_run`] wrote, in the order written.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]

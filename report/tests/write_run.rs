@@ -410,6 +410,55 @@ fn seeds_table_counts_success_and_computes_the_spread() {
 }
 
 #[test]
+fn a_large_teams_seeds_table_shows_each_seeds_worst_member_and_the_full_one_every_member() {
+    // Twelve members; in seed s member M{k} tracks within (k + s) mm, so each seed's worst is
+    // M12, at 13, 14 and 15 mm.
+    let runs: Vec<Summary> = (1..=3)
+        .map(|seed| Summary {
+            scenario: "march12".into(),
+            seed,
+            success: true,
+            robots: (1..=12)
+                .map(|k| RobotMetrics {
+                    id: k,
+                    name: format!("M{k:02}"),
+                    tracking_err: Stat {
+                        max: (k as f64 + seed as f64) * 1e-3,
+                        rms: 0.0,
+                    },
+                    ..Default::default()
+                })
+                .collect(),
+            ..Default::default()
+        })
+        .collect();
+    assert!(runs[0].robots.len() > palanquin_report::report::SEEDS_TABLE_MEMBERS);
+    let t = seeds_table(&runs);
+    let row = |t: &str, name: &str| -> Option<Vec<String>> {
+        t.lines()
+            .find(|l| l.trim_start().starts_with(name))
+            .map(|l| {
+                l[l.find(name).unwrap() + name.len()..]
+                    .split_whitespace()
+                    .map(Into::into)
+                    .collect()
+            })
+    };
+    assert_eq!(
+        row(&t, "worst member tracking err max").unwrap_or_else(|| panic!("{t}")),
+        ["mm", "3", "13.0", "14.0", "15.0", "14.0"]
+    );
+    assert!(row(&t, "M05 tracking err max").is_none(), "{t}");
+    assert!(t.lines().count() < 20, "{t}");
+    let full = palanquin_report::report::seeds_table_full(&runs);
+    assert_eq!(
+        row(&full, "M05 tracking err max").unwrap_or_else(|| panic!("{full}")),
+        ["mm", "3", "6.0", "7.0", "8.0", "7.0"]
+    );
+    assert!(row(&full, "worst member").is_none());
+}
+
+#[test]
 fn an_empty_record_still_gives_a_complete_report() {
     let dir = TempDir::new("empty");
     let rec = palanquin_report::record::RunRecord::default();

@@ -7,6 +7,8 @@
 //! state; mean burst 2 datagrams). With that loss the peer timeout is 0.5 s, as
 //! scenarios/exp1_wifi.toml has it: 0.25 s is 12 bus periods, and bursts that long come about
 //! once in ten runs of this model (a stop for a peer that is only unlucky).
+//! Larger teams: the beam (4), the round table (6, through its turn) and the panel (8, over
+//! multicast) as real daemons, and 64 robots marching a short course.
 //! exp1 also runs with robot B's clock two hours ahead and 200 ppm fast (an unsynchronised
 //! machine): each robotd estimates the other's offset from the bus traffic.
 //! The tests assert outcomes only (success, stop reasons, files), never timing.
@@ -295,6 +297,41 @@ fn four_robots_carry_the_beam_and_eight_the_panel_as_real_daemons_the_panel_over
         r.record.summary.handovers_s,
         logs(&dir.0)
     );
+}
+
+#[test]
+fn six_robots_carry_the_round_table_through_the_turn_as_real_daemons() {
+    let _t = turn();
+    // 6 robotd, 6 arm-fw and the plant; the table's whole course, its 90-degree turn included.
+    let dir = RunDir::new("run-table6");
+    let r = run_team(&load("table6.toml"), &dir, 6, false);
+    assert_success(&r, &dir);
+    let rec = &r.record;
+    assert_eq!(rec.robots.len(), 6);
+    assert_eq!(
+        r.file
+            .processes
+            .iter()
+            .filter(|p| p.name.starts_with("arm-fw"))
+            .count(),
+        6
+    );
+    assert!(rec.summary.distance_carried_m > 10.0, "{:?}", rec.summary);
+    let last = rec.object.last().expect("object samples");
+    assert!(
+        (last.pose[2] - core::f64::consts::FRAC_PI_2).abs() < 0.1,
+        "the top turned with the team: {:.3} rad",
+        last.pose[2]
+    );
+    // Every palm on the rim with its squeeze after the lift, to the end.
+    for o in rec.object.iter().filter(|o| o.t > 1.0) {
+        assert!(
+            o.normal.iter().all(|n| (25.0..65.0).contains(n)),
+            "at {:.2} s: {:?}",
+            o.t,
+            o.normal
+        );
+    }
 }
 
 #[test]

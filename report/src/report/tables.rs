@@ -212,11 +212,44 @@ impl Columns {
     }
 }
 
-fn collect(runs: &[Summary]) -> Columns {
-    let mut c = Columns::default();
+/// A member's metrics as (name, unit, decimals, value in the unit).
+fn member_metrics(r: &crate::record::RobotMetrics) -> Vec<(String, &'static str, usize, f64)> {
     let comps = ["x_a", "y_a", "theta_a"];
     let forces = ["Fx", "Fy", "Mz"];
     let force_units = ["N", "N", "N m"];
+    let mut m = Vec::new();
+    if let Some(a) = &r.arm_dev {
+        for (k, comp) in comps.iter().enumerate() {
+            let (scale, unit) = if k < 2 { (1000.0, "mm") } else { (DEG, "deg") };
+            m.push((format!("arm dev {comp} max"), unit, 1, a[k].max * scale));
+            m.push((format!("arm dev {comp} RMS"), unit, 1, a[k].rms * scale));
+        }
+    }
+    if let Some(f) = &r.force_err {
+        for (k, comp) in forces.iter().enumerate() {
+            m.push((format!("force err {comp} max"), force_units[k], 2, f[k].max));
+            m.push((format!("force err {comp} RMS"), force_units[k], 2, f[k].rms));
+        }
+    }
+    m.push((
+        "tracking err max".into(),
+        "mm",
+        1,
+        r.tracking_err.max * 1000.0,
+    ));
+    m.push((
+        "tracking err RMS".into(),
+        "mm",
+        1,
+        r.tracking_err.rms * 1000.0,
+    ));
+    m.push(("oldest plan".into(), "s", 3, r.oldest_plan_s));
+    m
+}
+
+/// The runs' metrics; `condensed`: each member metric once, for each seed's worst member.
+fn collect(runs: &[Summary], condensed: bool) -> Columns {
+    let mut c = Columns::default();
     for s in runs {
         c.push("simulated time".into(), "s", 2, s.duration_s);
         c.push("distance carried".into(), "m", 3, s.distance_carried_m);
@@ -246,44 +279,26 @@ fn collect(runs: &[Summary]) -> Columns {
                 100.0 * lost as f64 / sent as f64,
             );
         }
-        for r in &s.robots {
-            let n = &r.name;
-            if let Some(a) = &r.arm_dev {
-                for (k, comp) in comps.iter().enumerate() {
-                    let (scale, unit) = if k < 2 { (1000.0, "mm") } else { (DEG, "deg") };
-                    c.push(format!("{n} arm dev {comp} max"), unit, 1, a[k].max * scale);
-                    c.push(format!("{n} arm dev {comp} RMS"), unit, 1, a[k].rms * scale);
+        if condensed {
+            // Per metric, the worst member of this seed (every member metric is worse larger).
+            let mut worst: Vec<(String, &'static str, usize, f64)> = Vec::new();
+            for r in &s.robots {
+                for (kind, unit, d, v) in member_metrics(r) {
+                    match worst.iter_mut().find(|w| w.0 == kind) {
+                        Some(w) => w.3 = w.3.max(v),
+                        None => worst.push((kind, unit, d, v)),
+                    }
                 }
             }
-            if let Some(f) = &r.force_err {
-                for (k, comp) in forces.iter().enumerate() {
-                    c.push(
-                        format!("{n} force err {comp} max"),
-                        force_units[k],
-                        2,
-                        f[k].max,
-                    );
-                    c.push(
-                        format!("{n} force err {comp} RMS"),
-                        force_units[k],
-                        2,
-                        f[k].rms,
-                    );
+            for (kind, unit, d, v) in worst {
+                c.push(format!("worst member {kind}"), unit, d, v);
+            }
+        } else {
+            for r in &s.robots {
+                for (kind, unit, d, v) in member_metrics(r) {
+                    c.push(format!("{} {kind}", r.name), unit, d, v);
                 }
             }
-            c.push(
-                format!("{n} tracking err max"),
-                "mm",
-                1,
-                r.tracking_err.max * 1000.0,
-            );
-            c.push(
-                format!("{n} tracking err RMS"),
-                "mm",
-                1,
-                r.tracking_err.rms * 1000.0,
-            );
-            c.push(format!("{n} oldest plan"), "s", 3, r.oldest_plan_s);
         }
     }
     c
@@ -357,10 +372,27 @@ pub fn results_row(name: &str, runs: &[Summary]) -> String {
     )
 }
 
+/// Teams of more members than this get [`seeds_table`]'s member metrics once each, for the
+/// worst member of every seed, rather than once per member (64 members would print 832
+/// rows); [`seeds_table_full`] has every member.
+pub const SEEDS_TABLE_MEMBERS: usize = 8;
+
 /// A multi-seed summary: the success rate (k of n, %), the failure reasons counted, and for
 /// each metric its min / median / max / mean over the seeds. A metric missing from some runs
 /// (no obstacles, a robot without an active arm) shows how many runs it covers in column n.
+/// A team of more than [`SEEDS_TABLE_MEMBERS`] shows each member metric once, over each
+/// seed's worst member ("worst member tracking err max").
 pub fn seeds_table(runs: &[Summary]) -> String {
+    let large = runs.iter().any(|s| s.robots.len() > SEEDS_TABLE_MEMBERS);
+    seeds_table_with(runs, large)
+}
+
+/// [`seeds_table`] with every member's metrics, whatever the team's size.
+pub fn seeds_table_full(runs: &[Summary]) -> String {
+    seeds_table_with(runs, false)
+}
+
+fn seeds_table_with(runs: &[Summary], condensed: bool) -> String {
     let mut out = String::new();
     if runs.is_empty() {
         out.push_str("no runs\n");
@@ -395,7 +427,7 @@ pub fn seeds_table(runs: &[Summary]) -> String {
             );
         }
     }
-    let cols = collect(runs);
+    let cols = collect(runs, condensed);
     let mut rows = vec![vec![
         "  metric".to_string(),
         "unit".into(),
