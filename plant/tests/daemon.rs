@@ -418,3 +418,46 @@ fn under_rt_the_io_threads_run_sched_fifo_just_below_the_physics_loop() {
         }
     }
 }
+
+#[test]
+fn a_stalled_plant_still_records_every_telemetry_instant_it_steps_over() {
+    let s = setup("stall", false);
+    let plant = start(&s.dir);
+    let mut v = Verifier::new(s.key.clone(), &VerifierConfig::new(1, 999, &[PLANT_ID])).unwrap();
+    let signal = |sig: &str| {
+        let ok = Command::new("kill")
+            .args([sig, &plant.0.id().to_string()])
+            .status()
+            .expect("kill runs")
+            .success();
+        assert!(ok, "kill {sig}");
+    };
+    let mut times = Vec::new();
+    let mut collect = |dur: Duration, times: &mut Vec<f64>| {
+        for x in receive(&s.telemetry.0, &mut v, dur) {
+            if let Message::Telemetry(t) = x
+                && t.channel == 1
+                && let Some(o) = ObjectTelemetry::from_values(t.values.as_slice())
+            {
+                times.push(o.t);
+            }
+        }
+    };
+    collect(Duration::from_millis(400), &mut times);
+    // A frozen computer for 120 ms: 120 missed periods, within the catch-up limit.
+    signal("-STOP");
+    std::thread::sleep(Duration::from_millis(120));
+    signal("-CONT");
+    collect(Duration::from_millis(600), &mut times);
+    let period = 0.02; // the daemon's default telemetry rate, 50 Hz
+    times.retain(|&t| t > 0.0);
+    assert!(times.len() > 20, "{times:?}");
+    // Plant time on the telemetry grid without a hole: the instants the wake-up after the stall
+    // stepped over were each sent (before, one per wake-up: a 120 ms gap).
+    let worst = times.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+    assert!(
+        worst < 1.5 * period,
+        "a gap of {:.0} ms in the record: {times:?}",
+        worst * 1e3
+    );
+}

@@ -146,12 +146,13 @@ fn exp1_runs_as_daemons_with_an_unsynchronised_clock() {
     }
     let expected = s.duration_s * scn.sim.record_rate_hz;
     let got = r.record.series[1].len() as f64;
-    // A sample is a complete set (the object and every robot at one plant instant). On this
-    // shared VM with the host stealing time, 51 % to 79 % of the instants made complete sets
-    // in some runs (2026-12-21; the kernel counted no UDP receive drops), so the margin is
-    // wide: what it catches is a collector that records nothing or at a wrong rate.
+    // A sample is a complete set (the object and every robot at one plant instant). The plant
+    // sends the telemetry of every instant of its grid in plant time, also those a late
+    // wake-up steps over (before 2026-12-22 it sent one per wake-up, and a host stealing time
+    // cut the record to 51 % of its instants); what may still go is a datagram lost on
+    // loopback.
     assert!(
-        got > 0.4 * expected,
+        got > 0.9 * expected,
         "B sampled at the record rate: {got} of {expected} samples"
     );
     assert!(r.record.events.iter().any(|e| e.kind == "stop"));

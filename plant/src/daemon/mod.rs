@@ -8,7 +8,10 @@
 //!   out) and, with the active arm, arm (ArmCmd in; ArmSensors at `arm_sensors_rate_hz` out);
 //!   ground truth as Telemetry ([`crate::telemetry`]: the object on channel 1, robot i on
 //!   channel 256 + i) at `telemetry_rate_hz` to the optional telemetry address. Rates are
-//!   decimations of the physics rate, so they are exact in plant time;
+//!   decimations of the physics rate. Telemetry is exact in plant time: a wake-up that steps
+//!   over missed periods sends the telemetry of every grid instant among them, so the record
+//!   keeps its rate under load. Sensors are decimations of the loop's wake-ups: after a stall
+//!   a robot gets the newest reading once, not a burst of stale ones;
 //! - every datagram is sealed and verified with the team key; a port accepts only its own
 //!   sender (robotd of member n on robot n's locomotion port, that member's arm-fw on its arm
 //!   port; ids from [`palanquin_proto::ids`]); receivers keep the newest command only, nothing
@@ -361,6 +364,7 @@ pub fn run_on(
         inputs: vec![RobotInput::default(); world_cfg.robots.len()],
         summary: summary.clone(),
         step: 0,
+        physics_steps: 0,
         object: world_cfg.object.clone(),
         waiting: cfg.wait_for_team,
     };
@@ -444,7 +448,10 @@ struct Physics {
     tel_every: u64,
     inputs: Vec<RobotInput>,
     summary: Arc<Mutex<Summary>>,
+    /// Loop ticks (wake-ups) so far: sensors are decimations of these.
     step: u64,
+    /// Physics steps so far: telemetry is a decimation of these.
+    physics_steps: u64,
     /// The object's configuration (for the board's bending ratio).
     object: Option<ObjectConfig>,
     /// Physics has not started: waiting for every robot's first DriveCmd and every arm's
@@ -535,6 +542,13 @@ impl Physics {
                         eprintln!("plant: FAILURE {e}");
                         s.failures.push(e.to_string());
                     }
+                }
+                // Telemetry is the run's record: every instant of its grid in plant time,
+                // catch-up steps included (a wake-up that steps over missed periods sends
+                // each one's), so a loaded machine records as many samples as an idle one.
+                self.physics_steps += 1;
+                if self.physics_steps.is_multiple_of(self.tel_every) {
+                    self.send_telemetry();
                 }
             }
         }
@@ -631,33 +645,41 @@ impl Physics {
                 );
             }
         }
-        if self.step.is_multiple_of(self.tel_every) {
-            let nf = {
-                let mut s = self.summary.lock().unwrap_or_else(|e| e.into_inner());
-                s.plant_time_s = out.time;
-                s.object_pose = out.truth.object.pose;
-                s.failures.len()
-            };
-            if let Some((tx, sealer, to)) = &mut self.telemetry {
-                // One message for the object, one per robot: any team fits (telemetry.rs).
-                let object = ObjectTelemetry::from_output(out, nf as u32, self.object.as_ref());
-                let mut send = |channel: u16, v: &[f64]| {
-                    if let Ok(values) = BoundedList::from_slice(v) {
-                        let msg = m::Telemetry {
-                            channel,
-                            stamp_ns: now,
-                            values,
-                        };
-                        link::send(tx, sealer, now, BROADCAST, &msg.into(), *to);
-                    }
-                };
-                send(telemetry::OBJECT_CHANNEL, &object.to_values());
-                for i in 0..out.truth.platforms.len() {
-                    let r = RobotTruthTelemetry::from_output(out, i);
-                    send(telemetry::ROBOT_CHANNEL_BASE + i as u16, &r.to_values());
-                }
-            }
+        if self.waiting && self.step.is_multiple_of(self.tel_every) {
+            // Plant time 0 while the team gathers: the collector sees the plant is up.
+            self.send_telemetry();
         }
         Control::Continue
+    }
+
+    /// The summary's latest figures and, with a telemetry address, the world's ground truth
+    /// now: one message for the object, one per robot (any team fits, telemetry.rs).
+    fn send_telemetry(&mut self) {
+        let out = self.world.output();
+        let nf = {
+            let mut s = self.summary.lock().unwrap_or_else(|e| e.into_inner());
+            s.plant_time_s = out.time;
+            s.object_pose = out.truth.object.pose;
+            s.failures.len()
+        };
+        if let Some((tx, sealer, to)) = &mut self.telemetry {
+            let now = self.clock.now_ns();
+            let object = ObjectTelemetry::from_output(out, nf as u32, self.object.as_ref());
+            let mut send = |channel: u16, v: &[f64]| {
+                if let Ok(values) = BoundedList::from_slice(v) {
+                    let msg = m::Telemetry {
+                        channel,
+                        stamp_ns: now,
+                        values,
+                    };
+                    link::send(tx, sealer, now, BROADCAST, &msg.into(), *to);
+                }
+            };
+            send(telemetry::OBJECT_CHANNEL, &object.to_values());
+            for i in 0..out.truth.platforms.len() {
+                let r = RobotTruthTelemetry::from_output(out, i);
+                send(telemetry::ROBOT_CHANNEL_BASE + i as u16, &r.to_values());
+            }
+        }
     }
 }
