@@ -34,11 +34,13 @@ fn worst_arm_dev(r: &Summary) -> f64 {
 }
 
 /// Every seed carries the object more than `min_m` and completes the task, every compliant arm
-/// well inside its +-75 mm stroke all the way and the formation within 0.1 m; the summaries.
-fn every_seed_carries(s: &Scenario, min_m: f64) -> Vec<Summary> {
+/// well inside its +-75 mm stroke all the way and the formation within 0.1 m; the records, in
+/// seed order from 1.
+fn every_seed_carries(s: &Scenario, min_m: f64) -> Vec<RunRecord> {
     (1..=SEEDS)
         .map(|seed| {
-            let r = run(s, seed).summary;
+            let rec = run(s, seed);
+            let r = &rec.summary;
             assert!(r.success, "seed {seed}: {:?}", r.failure);
             assert_eq!(
                 r.stop_reason.as_deref(),
@@ -46,7 +48,7 @@ fn every_seed_carries(s: &Scenario, min_m: f64) -> Vec<Summary> {
                 "seed {seed}"
             );
             assert!(r.distance_carried_m > min_m, "seed {seed}: {r:?}");
-            let dev = worst_arm_dev(&r);
+            let dev = worst_arm_dev(r);
             assert!(
                 dev < 0.04,
                 "seed {seed}: an arm {:.1} mm from home",
@@ -57,7 +59,7 @@ fn every_seed_carries(s: &Scenario, min_m: f64) -> Vec<Summary> {
                 "seed {seed}: formation error {:.3} m",
                 r.formation_err.max
             );
-            r
+            rec
         })
         .collect()
 }
@@ -66,9 +68,10 @@ fn every_seed_carries(s: &Scenario, min_m: f64) -> Vec<Summary> {
 fn four_robots_carry_the_beam_through_the_s_curve_in_every_seed() {
     let s = scenario("beam4");
     assert_eq!(s.robot_names().len(), 4);
-    for r in every_seed_carries(&s, 12.0) {
+    for rec in every_seed_carries(&s, 12.0) {
         // Three compliant arms.
-        assert_eq!(r.robots.iter().filter(|m| m.arm_dev.is_some()).count(), 3);
+        let arms = rec.summary.robots.iter().filter(|m| m.arm_dev.is_some());
+        assert_eq!(arms.count(), 3);
     }
 }
 
@@ -140,28 +143,9 @@ fn six_robots_carry_the_round_table_top_by_its_rim_through_the_turn_in_every_see
         w.object,
         Some(palanquin_plant::config::ObjectConfig::Table(_))
     ));
-    for seed in 1..=SEEDS {
-        let rec = run(&s, seed);
-        let r = &rec.summary;
-        assert!(r.success, "seed {seed}: {:?}", r.failure);
-        assert_eq!(
-            r.stop_reason.as_deref(),
-            Some("TaskComplete"),
-            "seed {seed}"
-        );
-        assert!(r.distance_carried_m > 10.0, "seed {seed}: {r:?}");
-        assert_eq!(r.robots.iter().filter(|m| m.arm_dev.is_some()).count(), 6);
-        let dev = worst_arm_dev(r);
-        assert!(
-            dev < 0.04,
-            "seed {seed}: an arm {:.1} mm from home",
-            dev * 1e3
-        );
-        assert!(
-            r.formation_err.max < 0.1,
-            "seed {seed}: formation error {:.3} m",
-            r.formation_err.max
-        );
+    for (rec, seed) in every_seed_carries(&s, 10.0).iter().zip(1..) {
+        let arms = rec.summary.robots.iter().filter(|m| m.arm_dev.is_some());
+        assert_eq!(arms.count(), 6);
         // The top turned with the formation through the 90-degree turn.
         let last = rec.object.last().expect("object samples");
         assert!(

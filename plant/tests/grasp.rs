@@ -4,10 +4,9 @@
 
 mod common;
 
-use common::{Rig, stiffness_setpoint};
+use common::{Rig, assert_slipped_during_the_lift, stiffness_setpoint};
 use palanquin_plant::config::ObjectConfig;
 use palanquin_plant::paper::{EXP1_ARM_STIFFNESS, exp1};
-use palanquin_plant::{DropCause, Failure};
 
 fn mu() -> f64 {
     match exp1(0).object {
@@ -54,32 +53,12 @@ fn a_squeeze_below_what_friction_needs_drops_the_box_and_says_why() {
         stiffness_setpoint(EXP1_ARM_STIFFNESS, [0.0, 0.8 * needed, 0.0]),
     );
     rig.run(5.0);
-    let f = rig.world.failures();
-    let drop = f
-        .iter()
-        .find(|e| matches!(e.failure, Failure::Dropped { .. }))
-        .unwrap_or_else(|| panic!("no drop: {f:?}"));
-    match &drop.failure {
-        Failure::Dropped {
-            cause: DropCause::Slipped {
-                needed, capacity, ..
-            },
-            ..
-        } => assert!(needed > capacity),
-        other => panic!("wrong cause: {other:?}"),
-    }
+    let drop = assert_slipped_during_the_lift(&rig);
     let text = drop.to_string();
     assert!(
         text.contains("friction cone violated") && text.contains("dropped"),
         "{text}"
     );
-    // It slips once the lifted weight exceeds the friction: after the lift starts, before it ends + fall.
-    assert!(
-        drop.time > 0.5 && drop.time < 1.5,
-        "dropped at {}",
-        drop.time
-    );
-    assert!(rig.world.output().truth.object.gone);
 }
 
 #[test]

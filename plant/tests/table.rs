@@ -4,11 +4,10 @@
 
 mod common;
 
-use common::{Rig, stiffness_setpoint};
+use common::{Rig, assert_slipped_during_the_lift, stiffness_setpoint};
 use palanquin_plant::config::{ObjectConfig, WorldConfig};
 use palanquin_plant::paper::EXP1_ARM_STIFFNESS;
 use palanquin_plant::world_file::WorldSpec;
-use palanquin_plant::{DropCause, Failure};
 
 const TABLE6: &str = include_str!("../../scenarios/worlds/table6.toml");
 
@@ -80,26 +79,7 @@ fn a_squeeze_below_what_friction_needs_drops_the_table_and_says_why() {
         stiffness_setpoint(EXP1_ARM_STIFFNESS, [0.0, 0.8 * needed, 0.0]),
     );
     rig.run(5.0);
-    let f = rig.world.failures();
-    let drop = f
-        .iter()
-        .find(|e| matches!(e.failure, Failure::Dropped { .. }))
-        .unwrap_or_else(|| panic!("no drop: {f:?}"));
-    match &drop.failure {
-        Failure::Dropped {
-            cause: DropCause::Slipped {
-                needed, capacity, ..
-            },
-            ..
-        } => assert!(needed > capacity),
-        other => panic!("wrong cause: {other:?}"),
-    }
-    assert!(
-        drop.time > 0.5 && drop.time < 1.5,
-        "dropped at {}",
-        drop.time
-    );
-    assert!(rig.world.output().truth.object.gone);
+    assert_slipped_during_the_lift(&rig);
     // Just above what friction needs, it holds.
     let mut rig = Rig::new(
         world(3),

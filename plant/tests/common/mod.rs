@@ -6,7 +6,9 @@ use palanquin_arm_fw::{
     ArmControlConfig, ArmController, ArmGeometry, ArmMode, ArmReport, ArmSetpoint,
 };
 use palanquin_plant::config::{EffectorConfig, WorldConfig};
-use palanquin_plant::{DriveCommand, RobotInput, StepOutput, World};
+use palanquin_plant::{
+    DriveCommand, DropCause, Failure, FailureEvent, RobotInput, StepOutput, World,
+};
 
 pub struct Rig {
     pub world: World,
@@ -105,4 +107,31 @@ impl Rig {
             self.step();
         }
     }
+}
+
+/// The rig's drop, which must be a friction cone violated (needed above capacity) during the
+/// lift (after it starts, before it ends plus the fall), with the object gone.
+pub fn assert_slipped_during_the_lift(rig: &Rig) -> FailureEvent {
+    let f = rig.world.failures();
+    let drop = f
+        .iter()
+        .find(|e| matches!(e.failure, Failure::Dropped { .. }))
+        .unwrap_or_else(|| panic!("no drop: {f:?}"))
+        .clone();
+    match &drop.failure {
+        Failure::Dropped {
+            cause: DropCause::Slipped {
+                needed, capacity, ..
+            },
+            ..
+        } => assert!(needed > capacity),
+        other => panic!("wrong cause: {other:?}"),
+    }
+    assert!(
+        drop.time > 0.5 && drop.time < 1.5,
+        "dropped at {}",
+        drop.time
+    );
+    assert!(rig.world.output().truth.object.gone);
+    drop
 }
