@@ -6,10 +6,13 @@
 //! - [`planner`]: the task trajectory: start, replan with continuity, adopt at handover, horizons.
 //! - [`handover`]: the leader's side of a handover: requests, grants, the hand-back rule.
 //! - [`roster`]: who takes part in the next task (the leader decides, between tasks).
+//! - [`phases`]: the whole task's phases as a team state machine (every transition waits for
+//!   every member's confirmation).
 //!
 //! Logic without IO: nothing here reads a clock, opens a socket or sleeps; time is passed in.
 pub mod handover;
 pub mod path;
+pub mod phases;
 pub mod planner;
 pub mod profile;
 pub mod roster;
