@@ -263,6 +263,7 @@ fn one(n: usize, rt: Option<u8>, bins: &Path, cores: usize) -> anyhow::Result<St
         base_port: BASE_PORT,
         bin_dir: Some(bins.to_path_buf()),
         multicast: None,
+        containers: None,
     };
     let mut floors: Option<(Instant, Floor, Floor)> = None;
     let self_cpu0 = run::cpu_seconds(std::process::id());

@@ -74,6 +74,13 @@ pub struct Layout {
     /// The team bus's multicast group, if broadcasts go to one (`--multicast`; each robot
     /// joins it on its host's address).
     pub multicast: Option<std::net::SocketAddrV4>,
+    /// Where the plant reaches each robot (its hardware links), when that is not its team-bus
+    /// address: a container on a hardware network of its own (`--compose`). `None`: the robot
+    /// hosts.
+    pub hardware_hosts: Option<Vec<IpAddr>>,
+    /// A robot's own daemons (robotd and arm-fw) talk on 127.0.0.1 (one container per robot)
+    /// instead of the robot's host address.
+    pub group_loopback: bool,
 }
 
 impl Layout {
@@ -90,6 +97,8 @@ impl Layout {
             robotd_duration_s: None,
             rt: None,
             multicast: None,
+            hardware_hosts: None,
+            group_loopback: false,
         }
     }
 
@@ -172,14 +181,14 @@ impl Ports {
 }
 
 /// One process of the deployment.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DaemonSpec {
     /// Unique name: "plant", "netsim", "arm-fw-B", "robotd-B".
     pub name: String,
     /// The host group it belongs to: "plant", "netsim" or the robot's name.
     pub group: String,
     /// The binary: "plant", "arm-fw", "robotd" or "netsim".
-    pub program: &'static str,
+    pub program: String,
     /// Arguments; file names relative to the deployment's folder.
     pub args: Vec<String>,
     /// robotd's member id.
@@ -285,6 +294,14 @@ pub fn plan(
             layout.robot_hosts.len()
         )));
     }
+    if let Some(hw) = &layout.hardware_hosts
+        && hw.len() != n
+    {
+        return Err(DeployError::Layout(format!(
+            "{} robot hardware hosts for {n} robots",
+            hw.len()
+        )));
+    }
     if u32::from(layout.base_port) + ports.block() > u32::from(u16::MAX) + 1 {
         return Err(DeployError::Layout(format!(
             "base port {}: {n} robots need a block of {} ports below 65536",
@@ -308,6 +325,15 @@ pub fn plan(
     }
     let id = |i: usize| (i + 1) as u16;
     let host = |i: usize| layout.robot_hosts[i];
+    // Where the plant reaches robot i, and where robot i's own daemons reach each other.
+    let hw_host = |i: usize| layout.hardware_hosts.as_ref().map_or(host(i), |h| h[i]);
+    let local = |i: usize| {
+        if layout.group_loopback {
+            IpAddr::V4(Ipv4Addr::LOCALHOST)
+        } else {
+            host(i)
+        }
+    };
     let loco = |i: usize| ports.offset(PortKind::Drive, id(i));
     let arm_port = |i: usize| ports.offset(PortKind::Arm, id(i));
     let bus = |i: usize| ports.offset(PortKind::Bus, id(i));
@@ -338,12 +364,12 @@ pub fn plan(
             let ports = RobotPorts::new(
                 rc.name.clone(),
                 layout.bind(layout.plant_host, loco(i)),
-                Some(layout.at(host(i), hw(i))),
+                Some(layout.at(hw_host(i), hw(i))),
             );
             if matches!(rc.effector, EffectorConfig::ActiveArm(_)) {
                 ports.with_arm(
                     layout.bind(layout.plant_host, arm_port(i)),
-                    Some(layout.at(host(i), fw(i))),
+                    Some(layout.at(hw_host(i), fw(i))),
                 )
             } else {
                 ports
@@ -382,7 +408,7 @@ pub fn plan(
     d.daemons.push(DaemonSpec {
         name: "plant".into(),
         group: "plant".into(),
-        program: "plant",
+        program: "plant".into(),
         args,
         member: None,
     });
@@ -437,7 +463,7 @@ pub fn plan(
         d.daemons.push(DaemonSpec {
             name: "netsim".into(),
             group: "netsim".into(),
-            program: "netsim",
+            program: "netsim".into(),
             args,
             member: None,
         });
@@ -463,7 +489,7 @@ pub fn plan(
                     "team.key".into(),
                     layout.bind(host(i), fw(i)),
                     layout.at(layout.plant_host, arm_port(i)),
-                    layout.at(host(i), hw(i)),
+                    layout.at(local(i), hw(i)),
                 )
             };
             fw_cfg.check().map_err(|e| DeployError::Invalid {
@@ -481,7 +507,7 @@ pub fn plan(
             d.daemons.push(DaemonSpec {
                 name: format!("arm-fw-{}", mb.name),
                 group: mb.name.clone(),
-                program: "arm-fw",
+                program: "arm-fw".into(),
                 args,
                 member: None,
             });
@@ -522,7 +548,7 @@ pub fn plan(
                 odometry_timeout_ns: 200_000_000,
             },
             arm_fw: active.map(|_| ArmFwLink {
-                addr: layout.at(host(i), fw(i)),
+                addr: layout.at(local(i), fw(i)),
                 state_timeout_ns: 200_000_000,
             }),
             detects_obstacles: mb.detects,
@@ -555,7 +581,7 @@ pub fn plan(
         d.daemons.push(DaemonSpec {
             name: format!("robotd-{}", mb.name),
             group: mb.name.clone(),
-            program: "robotd",
+            program: "robotd".into(),
             args,
             member: Some(id(i)),
         });
@@ -625,8 +651,8 @@ reap() { while :; do rc=0; wait "$1" || rc=$?; kill -0 "$1" 2>/dev/null || break
     let programs = |of: &[&String]| {
         let mut p: Vec<&str> = Vec::new();
         for dm in d.daemons.iter().filter(|x| of.contains(&&x.group)) {
-            if !p.contains(&dm.program) {
-                p.push(dm.program);
+            if !p.contains(&dm.program.as_str()) {
+                p.push(dm.program.as_str());
             }
         }
         p.join(" ")

@@ -7,6 +7,11 @@
 //! - [`deploy`]: a team as daemons (files, command lines, hosts, ports).
 //! - [`run`]: `palanquin run`, the team as real daemons on loopback, and the same report.
 //! - [`metrics`]: every metric of the report, from samples of truth and controller state.
+//! - [`compose`]: a team as containers (the container layout and its compose file).
+//! - [`containers`]: the containers of `palanquin run --containers`, removed with the run.
+//! - [`docker`]: the Docker CLI as the crate uses it.
+//! - [`image`]: `palanquin image build`, the team's one image (`FROM scratch`).
+//! - [`supervise`]: `palanquin supervise` and `palanquin health`, a host group in a container.
 //! - [`team`]: a scenario's team (world, member configurations, mission), shared by `sim`,
 //!   `run` and `export`.
 //!
@@ -14,9 +19,14 @@
 //! is excluded from the record).
 
 pub mod bus;
+pub mod compose;
+pub mod containers;
 pub mod deploy;
+pub mod docker;
+pub mod image;
 pub mod metrics;
 pub mod run;
 pub mod scenario;
 pub mod sim;
+pub mod supervise;
 pub mod team;

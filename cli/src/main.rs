@@ -9,7 +9,11 @@
 //! - `palanquin bench [--load N] [--rt]` measures loop wake latency against cyclictest and
 //!   bus latency against bare UDP.
 //! - `palanquin export SCENARIO.toml [--out DIR] [--host NAME=IP ...]` writes every daemon's
-//!   configuration and a start script for separate machines or containers.
+//!   configuration and a start script for separate machines; `--compose DIR` writes the same
+//!   for containers, with a compose file.
+//! - `palanquin image build [--bin-dir DIR] [--tag TAG]` builds the team's one image
+//!   (`FROM scratch`, the project's binaries); `palanquin supervise GROUP` and `palanquin
+//!   health GROUP` are its supervisor and health check.
 //!
 //! Output folders default to `runs/` (ignored by git): `runs/NAME` (sim), `runs/NAME-run`
 //! (run), `runs/NAME-export` (export), NAME the scenario file's stem.
@@ -109,9 +113,46 @@ stops the other daemons (SIGTERM, SIGKILL after 5 s) and still writes the report
         /// Where the daemons' binaries are (default: beside this executable, else PATH).
         #[arg(long, value_name = "DIR")]
         bin_dir: Option<PathBuf>,
+        /// Every host group in its own container (the compose file of `export --compose`, on
+        /// private networks made for the run); every container and network is removed at the
+        /// end, also on Ctrl-C / SIGTERM. Needs Docker and the image (`palanquin image build`).
+        #[arg(long)]
+        containers: bool,
+        /// The image, with --containers.
+        #[arg(long, value_name = "TAG", default_value = palanquin_cli::image::TAG)]
+        image: String,
+        /// The compose project (prefix of the containers' and networks' names), with
+        /// --containers (default: palanquin-<pid>).
+        #[arg(long, value_name = "NAME")]
+        project: Option<String>,
         /// No progress line.
         #[arg(long)]
         quiet: bool,
+    },
+    /// The team's container image.
+    #[command(subcommand)]
+    Image(ImageCommand),
+    /// Run a host group's daemons in a container (the image's supervisor; no shell needed):
+    /// starts them in order from daemons.json in --dir, logs each to NAME.log, keeps
+    /// GROUP.state.json, forwards SIGTERM/SIGINT and exits with the group's last daemon.
+    Supervise {
+        /// The host group: plant, netsim or a robot's name.
+        group: String,
+        /// The team folder.
+        #[arg(long, default_value = ".")]
+        dir: PathBuf,
+        /// Where the daemons' binaries are (default: beside this executable, else PATH).
+        #[arg(long, value_name = "DIR")]
+        bin_dir: Option<PathBuf>,
+    },
+    /// A host group's health (a container's health check): exit 0 when every daemon of the
+    /// group has said it runs and none has exited, 1 otherwise (who is not, on stderr).
+    Health {
+        /// The host group.
+        group: String,
+        /// The team folder.
+        #[arg(long, default_value = ".")]
+        dir: PathBuf,
     },
     /// Measure control timing and bus latency against cyclictest and bare UDP, idle and
     /// under load.
@@ -170,6 +211,43 @@ team bus, 4 robotd hardware port, 5 arm-fw, 6 netsim's port for the bus datagram
         /// each robot joins it on its host's address (default: unicast fan-out).
         #[arg(long, value_name = "GROUP:PORT")]
         multicast: Option<std::net::SocketAddrV4>,
+        /// Write the team for containers into DIR instead: the same files laid out for one
+        /// container per host group, daemons.json and docker-compose.yml (run it with
+        /// `docker-compose -f DIR/docker-compose.yml up`; README, "Containers").
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "hosts", "collector", "netsim_host", "bind_any", "multicast"])]
+        compose: Option<PathBuf>,
+        /// With --compose: netsim as its own container on the team bus.
+        #[arg(long, requires = "compose")]
+        netsim: bool,
+        /// With --compose: the first of the three /24 networks (bus, hardware, telemetry).
+        #[arg(
+            long,
+            value_name = "A.B.C.0",
+            default_value = "10.79.1.0",
+            requires = "compose"
+        )]
+        subnets: std::net::Ipv4Addr,
+        /// With --compose: the image.
+        #[arg(long, value_name = "TAG", default_value = palanquin_cli::image::TAG, requires = "compose")]
+        image: String,
+        /// With --compose: the project (prefix of the containers' and networks' names;
+        /// default palanquin-<scenario file stem>).
+        #[arg(long, value_name = "NAME", requires = "compose")]
+        project: Option<String>,
+    },
+}
+
+#[derive(Subcommand)]
+enum ImageCommand {
+    /// Build the image from the project's binaries (FROM scratch, nothing pulled; a
+    /// dynamically linked binary brings its loader and libraries from this machine).
+    Build {
+        /// The binaries' folder (default: beside this executable).
+        #[arg(long, value_name = "DIR")]
+        bin_dir: Option<PathBuf>,
+        /// The image's tag.
+        #[arg(long, value_name = "TAG", default_value = palanquin_cli::image::TAG)]
+        tag: String,
     },
 }
 
@@ -192,9 +270,97 @@ fn stem(path: &std::path::Path) -> String {
         .map_or("run".into(), |s| s.to_string_lossy().into_owned())
 }
 
+/// `palanquin export --compose DIR`: the container layout's files, the team key, daemons.json
+/// and docker-compose.yml.
+#[allow(clippy::too_many_arguments)]
+fn export_compose(
+    scn: &scenario::Scenario,
+    dir: &std::path::Path,
+    seed: Option<u64>,
+    base_port: u16,
+    rt: Option<u8>,
+    netsim: bool,
+    subnets: std::net::Ipv4Addr,
+    image: String,
+    project: String,
+) -> Result<bool> {
+    use palanquin_cli::{compose, containers};
+    let seed = seed.unwrap_or(scn.sim.seed);
+    let team = team::build(scn, seed)?;
+    let nets = compose::Nets::from_first(subnets)?;
+    let mut layout = compose::layout(base_port, team.members.len(), &nets, netsim)?;
+    layout.rt = rt;
+    let d = deploy::plan(scn, &team, seed, &layout)?;
+    d.write(dir)
+        .with_context(|| format!("writing into {}", dir.display()))?;
+    let key = dir.join("team.key");
+    if !key.exists() {
+        palanquin_proto::TeamKey::write_new(&key, &deploy::fresh_key())
+            .with_context(|| format!("{}", key.display()))?;
+    }
+    containers::write_daemons(dir, &d)?;
+    let user = containers::hand_over(dir)?;
+    let names: Vec<String> = team.members.iter().map(|m| m.name.clone()).collect();
+    let file = compose::file(
+        &d,
+        &names,
+        &nets,
+        &compose::Options {
+            image,
+            project: project.clone(),
+            user,
+            rt: rt.is_some(),
+        },
+    )?;
+    let path = dir.join(compose::FILE);
+    std::fs::write(&path, compose::text(&file)).with_context(|| format!("{}", path.display()))?;
+    println!(
+        "wrote {} files, daemons.json and {} into {}; start the team with: docker-compose -f {} -p {project} up",
+        d.files.len() + 1,
+        compose::FILE,
+        dir.display(),
+        path.display()
+    );
+    Ok(true)
+}
+
 fn real_main() -> Result<bool> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Image(ImageCommand::Build { bin_dir, tag }) => {
+            let bin_dir = match bin_dir {
+                Some(d) => d,
+                None => std::env::current_exe()?
+                    .parent()
+                    .context("the folder of this executable")?
+                    .to_path_buf(),
+            };
+            let b = palanquin_cli::image::build(&bin_dir, &tag)?;
+            println!(
+                "built {} from {} ({} files): {:.1} MB in {:.1} s",
+                b.tag,
+                bin_dir.display(),
+                b.files,
+                b.size_bytes as f64 / 1e6,
+                b.seconds
+            );
+            Ok(true)
+        }
+        Command::Supervise {
+            group,
+            dir,
+            bin_dir,
+        } => {
+            let code = palanquin_cli::supervise::supervise(&dir, &group, bin_dir.as_deref())?;
+            std::process::exit(code);
+        }
+        Command::Health { group, dir } => {
+            if let Err(e) = palanquin_cli::supervise::health(&dir, &group) {
+                eprintln!("{e:#}");
+                return Ok(false);
+            }
+            Ok(true)
+        }
         Command::Bench(args) => {
             palanquin_bench::args::run_from_args(&args)?;
             Ok(true)
@@ -211,6 +377,9 @@ fn real_main() -> Result<bool> {
             bin_dir,
             quiet,
             multicast,
+            containers,
+            image,
+            project,
         } => {
             let mut scn = scenario::load(&path)?;
             let mut via_netsim = via_netsim;
@@ -234,6 +403,10 @@ fn real_main() -> Result<bool> {
                 base_port,
                 bin_dir,
                 multicast,
+                containers: containers.then(|| run::ContainerOptions {
+                    image,
+                    project: project.unwrap_or_else(|| format!("palanquin-{}", std::process::id())),
+                }),
             };
             let name = stem(&path);
             // On a terminal one line rewritten in place; into a file or pipe, plain lines at
@@ -289,8 +462,19 @@ fn real_main() -> Result<bool> {
             base_port,
             rt,
             multicast,
+            compose,
+            netsim,
+            subnets,
+            image,
+            project,
         } => {
             let scn = scenario::load(&path)?;
+            if let Some(dir) = compose {
+                let project = project.unwrap_or_else(|| format!("palanquin-{}", stem(&path)));
+                return export_compose(
+                    &scn, &dir, seed, base_port, rt, netsim, subnets, image, project,
+                );
+            }
             let out = out
                 .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-export", stem(&path))));
             let seed = seed.unwrap_or(scn.sim.seed);

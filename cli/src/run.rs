@@ -14,6 +14,14 @@
 //! (PR_SET_PDEATHSIG), so no daemon outlives it. `pids.json` in the output folder names every
 //! child's pid as soon as it runs (fault-injection tests kill from it).
 //!
+//! With [`RunOptions::containers`] every host group runs in its container instead
+//! ([`crate::containers`]: the compose file of `palanquin export --compose`, on networks made
+//! for the run and removed with it, whatever ends the run); the collector listens on the
+//! telemetry network's gateway, the daemons write their logs and summaries into the same
+//! folder (mounted in every container), and the report is the same. `containers.json` names
+//! each group's container. Exit statuses come from each group's supervisor, or from Docker
+//! when a container died whole (`docker kill`: SIGKILL).
+//!
 //! Times in the record are plant time (the plant's telemetry); a note of a core is timed by
 //! the first telemetry that shows it (within one telemetry period, 20 ms by default).
 
@@ -21,6 +29,7 @@ use crate::deploy::{self, DaemonSpec, Deployment, Layout};
 use crate::metrics::{ControlSample, Outcome, Recorder, TruthRobot};
 use crate::scenario::Scenario;
 use crate::team;
+use crate::{compose, containers, docker};
 use anyhow::{Context, bail};
 use palanquin_plant::telemetry::{
     OBJECT_CHANNEL, ObjectTelemetry, ROBOT_CHANNEL_BASE, RobotTruthTelemetry,
@@ -69,6 +78,17 @@ pub struct RunOptions {
     pub bin_dir: Option<PathBuf>,
     /// The team bus's multicast group, if broadcasts go to one.
     pub multicast: Option<std::net::SocketAddrV4>,
+    /// Every host group in its container instead of child processes (`--containers`).
+    pub containers: Option<ContainerOptions>,
+}
+
+/// How `palanquin run --containers` runs the team.
+#[derive(Clone, Debug)]
+pub struct ContainerOptions {
+    /// The image (`palanquin image build`).
+    pub image: String,
+    /// The compose project: the prefix of every container's and network's name.
+    pub project: String,
 }
 
 /// One child's fate.
@@ -357,6 +377,58 @@ fn cpu_ticks(stat: &str) -> Option<u64> {
     Some(utime + stime)
 }
 
+impl Children {
+    /// Reaps what exited; returns how many robotds still run.
+    fn poll(&mut self) -> usize {
+        let mut robots_left = 0;
+        for (spec, c, st) in self.0.iter_mut() {
+            if st.is_none() {
+                if let Some(s) = cpu_seconds(c.id()) {
+                    self.1.insert(c.id(), s);
+                }
+                if let Ok(Some(s)) = c.try_wait() {
+                    *st = Some(s);
+                }
+            }
+            if spec.program == "robotd" && st.is_none() {
+                robots_left += 1;
+            }
+        }
+        robots_left
+    }
+
+    /// Every child's fate, in start order (`stopped`: those [`stop_all`] ended).
+    fn outcomes(&self, stopped: &[String]) -> Vec<ProcessOutcome> {
+        self.0
+            .iter()
+            .map(|(spec, child, st)| ProcessOutcome {
+                name: spec.name.clone(),
+                pid: child.id(),
+                code: st.and_then(|s| s.code()),
+                signal: st.and_then(|s| std::os::unix::process::ExitStatusExt::signal(&s)),
+                stopped_by_run: stopped.contains(&spec.name),
+                cpu_s: self.1.get(&child.id()).copied(),
+            })
+            .collect()
+    }
+}
+
+/// The team's daemons: child processes, or containers.
+enum Daemons {
+    Processes(Children),
+    Containers(containers::Team),
+}
+
+impl Daemons {
+    /// How many robotds still run.
+    fn poll(&mut self) -> usize {
+        match self {
+            Daemons::Processes(c) => c.poll(),
+            Daemons::Containers(t) => t.poll(),
+        }
+    }
+}
+
 impl Drop for Children {
     fn drop(&mut self) {
         for (_, c, st) in &mut self.0 {
@@ -381,8 +453,8 @@ fn signal_child(pid: u32, sig: i32) {
 
 fn spawn(spec: &DaemonSpec, dir: &Path, bin_dir: Option<&Path>) -> anyhow::Result<Child> {
     let exe = match bin_dir {
-        Some(d) => d.join(spec.program),
-        None => deploy::binary(spec.program),
+        Some(d) => d.join(&spec.program),
+        None => deploy::binary(&spec.program),
     };
     let log = std::fs::File::create(dir.join(format!("{}.log", spec.name)))
         .with_context(|| format!("{}: log file", spec.name))?;
@@ -464,8 +536,20 @@ pub fn run(
     let wall = Instant::now();
     let team = team::build(scn, opts.seed)?;
     let n = team.members.len();
-    let mut layout = Layout::loopback(opts.base_port, n);
-    if opts.via_netsim {
+    let nets = match &opts.containers {
+        Some(_) => {
+            if opts.multicast.is_some() {
+                bail!("--multicast with --containers: the container layout is unicast only");
+            }
+            Some(docker::free_nets((std::process::id() % 80) as u8)?)
+        }
+        None => None,
+    };
+    let mut layout = match &nets {
+        Some(nets) => compose::layout(opts.base_port, n, nets, opts.via_netsim)?,
+        None => Layout::loopback(opts.base_port, n),
+    };
+    if opts.via_netsim && nets.is_none() {
         layout.netsim_host = Some(IpAddr::V4(Ipv4Addr::LOCALHOST));
     }
     layout.rt = opts.rt;
@@ -482,6 +566,37 @@ pub fn run(
     TeamKey::write_new(&key_path, &deploy::fresh_key())
         .with_context(|| format!("{}: team key", key_path.display()))?;
     let key = TeamKey::load(&key_path).with_context(|| key_path.display().to_string())?;
+    // The containers, created (not started) before the collector binds their gateway.
+    let mut daemons = match (&opts.containers, &nets) {
+        (Some(c), Some(nets)) => {
+            let names: Vec<String> = team.members.iter().map(|m| m.name.clone()).collect();
+            let user = containers::hand_over(dir)?;
+            let file = compose::file(
+                &deployment,
+                &names,
+                nets,
+                &compose::Options {
+                    image: c.image.clone(),
+                    project: c.project.clone(),
+                    user,
+                    rt: opts.rt.is_some(),
+                },
+            )?;
+            containers::write_daemons(dir, &deployment)?;
+            let t = containers::Team::create(dir, &c.project, &file, &deployment.daemons)?;
+            let names: BTreeMap<&str, &str> = t
+                .containers()
+                .iter()
+                .map(|(g, c)| (g.as_str(), c.as_str()))
+                .collect();
+            std::fs::write(
+                dir.join("containers.json"),
+                serde_json::to_string_pretty(&names)?,
+            )?;
+            Daemons::Containers(t)
+        }
+        _ => Daemons::Processes(Children(Vec::new(), BTreeMap::new())),
+    };
 
     // The collector.
     let collector_addr = deployment
@@ -536,45 +651,34 @@ pub fn run(
     let load = palanquin_bench::Load::start(opts.load).context("load workers")?;
 
     // The daemons, in order; their pids as soon as they run.
-    let mut children = Children(Vec::new(), BTreeMap::new());
-    for spec in &deployment.daemons {
-        let child = spawn(spec, dir, opts.bin_dir.as_deref())?;
-        children.0.push((spec.clone(), child, None));
-        let pids: std::collections::BTreeMap<&str, u32> = children
-            .0
-            .iter()
-            .map(|(s, c, _)| (s.name.as_str(), c.id()))
-            .collect();
-        std::fs::write(dir.join("pids.json"), serde_json::to_string_pretty(&pids)?)?;
-        if spec.program == "plant" || spec.program == "netsim" {
-            // Let the plant bind its ports before the robots drive at them.
-            std::thread::sleep(Duration::from_millis(200));
+    match &mut daemons {
+        Daemons::Processes(children) => {
+            for spec in &deployment.daemons {
+                let child = spawn(spec, dir, opts.bin_dir.as_deref())?;
+                children.0.push((spec.clone(), child, None));
+                let pids: std::collections::BTreeMap<&str, u32> = children
+                    .0
+                    .iter()
+                    .map(|(s, c, _)| (s.name.as_str(), c.id()))
+                    .collect();
+                std::fs::write(dir.join("pids.json"), serde_json::to_string_pretty(&pids)?)?;
+                if spec.program == "plant" || spec.program == "netsim" {
+                    // Let the plant bind its ports before the robots drive at them.
+                    std::thread::sleep(Duration::from_millis(200));
+                }
+            }
         }
+        Daemons::Containers(t) => t.start()?,
     }
 
     // Wait for the robots to finish, a signal, or the time limit.
     let limit = scn.sim.duration_s + STARTUP_S + 10.0;
     let finished = std::cell::Cell::new(false);
     let last_progress = std::cell::Cell::new(Instant::now());
-    let kids = std::cell::RefCell::new(&mut children);
+    let kids = std::cell::RefCell::new(&mut daemons);
     let prog = std::cell::RefCell::new(progress);
     link::wait_for_end(Duration::from_millis(50), Some(limit), || {
-        let mut k = kids.borrow_mut();
-        let k = &mut **k;
-        let mut robots_left = 0;
-        for (spec, c, st) in k.0.iter_mut() {
-            if st.is_none() {
-                if let Some(s) = cpu_seconds(c.id()) {
-                    k.1.insert(c.id(), s);
-                }
-                if let Ok(Some(s)) = c.try_wait() {
-                    *st = Some(s);
-                }
-            }
-            if spec.program == "robotd" && st.is_none() {
-                robots_left += 1;
-            }
-        }
+        let robots_left = kids.borrow_mut().poll();
         if last_progress.get().elapsed() >= Duration::from_millis(500) {
             last_progress.set(Instant::now());
             let c = collected.lock().unwrap_or_else(|e| e.into_inner());
@@ -617,7 +721,17 @@ pub fn run(
         .iter()
         .map(|m| m.config.follower.stop_duration_s)
         .fold(0.0, f64::max);
-    let stopped_by_run = stop_all(&mut children, Duration::from_secs_f64(stop_s + 3.0));
+    let robotd_grace = Duration::from_secs_f64(stop_s + 3.0);
+    let outcomes = match &mut daemons {
+        Daemons::Processes(children) => {
+            let stopped = stop_all(children, robotd_grace);
+            children.outcomes(&stopped)
+        }
+        Daemons::Containers(t) => {
+            let stopped = t.stop(robotd_grace);
+            t.outcomes(&stopped)
+        }
+    };
     drop(load);
     io.stop();
 
@@ -638,19 +752,8 @@ pub fn run(
         ..RunFile::default()
     };
     let mut events = Vec::new();
-    for (spec, child, st) in &children.0 {
-        let st = *st;
-        let code = st.and_then(|s| s.code());
-        let signal = st.and_then(|s| std::os::unix::process::ExitStatusExt::signal(&s));
-        file.processes.push(ProcessOutcome {
-            name: spec.name.clone(),
-            pid: child.id(),
-            code,
-            signal,
-            stopped_by_run: stopped_by_run.contains(&spec.name),
-            cpu_s: children.1.get(&child.id()).copied(),
-        });
-        if let Some(sig) = signal
+    for (spec, p) in deployment.daemons.iter().zip(outcomes) {
+        if let Some(sig) = p.signal
             && sig != libc::SIGTERM
         {
             events.push(Event {
@@ -660,6 +763,7 @@ pub fn run(
                 detail: format!("{} ended by signal {sig}", spec.name),
             });
         }
+        file.processes.push(p);
     }
 
     let mut handovers = Vec::new();

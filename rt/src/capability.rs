@@ -9,7 +9,7 @@
 //!   normal output of `cargo test`.
 //! - **Not silent in CI**: where the environment variable `CI` is set (to anything but
 //!   `""`, `0` or `false`; `.ci/run` sets it), a capability that CI provides ([`Capability::
-//!   ci_provides`]: CI runs as root with cyclictest and iproute2 installed) is required, and
+//!   ci_provides`]: CI runs as root with cyclictest and iproute2 installed and a Docker Engine started) is required, and
 //!   [`skip`] panics with `CI must have <capability>: <reason>` instead. A CI machine that
 //!   truly lacks one (say a container without IPv6) lists its key in `PALANQUIN_ALLOW_SKIP`
 //!   (comma-separated, e.g. `ipv6,netns`) and the test skips visibly again.
@@ -38,6 +38,8 @@ pub enum Capability {
     Ipv6Loopback,
     /// `ip netns add` (iproute2, CAP_SYS_ADMIN).
     NetworkNamespaces,
+    /// A Docker Engine that answers (`docker version`), for the container tests.
+    Docker,
     /// Anything else, never required in CI (e.g. multicast on `lo`); the text names it.
     Other(&'static str),
 }
@@ -51,11 +53,12 @@ impl Capability {
             Capability::SchedFifo => "sched-fifo",
             Capability::Ipv6Loopback => "ipv6",
             Capability::NetworkNamespaces => "netns",
+            Capability::Docker => "docker",
             Capability::Other(_) => "other",
         }
     }
 
-    /// Whether the CI machine provides it (`.ci/run`: root, rt-tests and iproute2 installed;
+    /// Whether the CI machine provides it (`.ci/run`: root, rt-tests and iproute2 installed, the Docker Engine started;
     /// as root, SCHED_FIFO and namespaces; an IPv6 loopback).
     pub fn ci_provides(self) -> bool {
         !matches!(self, Capability::Other(_))
@@ -70,6 +73,7 @@ impl fmt::Display for Capability {
             Capability::SchedFifo => "SCHED_FIFO",
             Capability::Ipv6Loopback => "an IPv6 loopback (::1)",
             Capability::NetworkNamespaces => "network namespaces (ip netns)",
+            Capability::Docker => "a Docker Engine (docker version)",
             Capability::Other(what) => what,
         })
     }

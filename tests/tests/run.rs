@@ -66,6 +66,7 @@ fn run_team_over(
         base_port: base_port(slot),
         bin_dir: Some(bin_dir()),
         multicast,
+        containers: None,
     };
     run(scn, &opts, progress).unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)))
 }

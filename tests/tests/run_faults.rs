@@ -77,6 +77,7 @@ fn run_and_kill(
         base_port: base_port(slot),
         bin_dir: Some(bin_dir()),
         multicast: None,
+        containers: None,
     };
     let mut killed = false;
     let out = dir.0.clone();
@@ -452,5 +453,59 @@ fn sigterm_to_palanquin_run_mid_turn_stops_every_daemon_holds_the_object_and_wri
         let j = json(&dir.0, &format!("robotd-{name}.json"));
         assert_eq!(j["stop_reason"], "Operator", "robotd {name}: {j}\n{ctx}");
     }
+    assert_held(&dir.0, &ctx);
+}
+
+/// What the members give as their stop reason after B's computer froze for 2 s mid-turn (the
+/// same set tests/containers.rs asserts for `docker pause`).
+const FROZEN_B_REASONS: &[&str] = &["PeerLost", "PlanHorizonExhausted", "LinkDown"];
+
+#[test]
+fn freezing_robot_b_s_processes_for_2_s_mid_turn_stops_the_team_and_holds_the_object() {
+    let _t = turn();
+    let dir = RunDir::new("fault-freeze");
+    let scn = load("exp1.toml");
+    let opts = RunOptions {
+        out: dir.0.clone(),
+        seed: scn.sim.seed,
+        via_netsim: false,
+        rt: None,
+        load: 0,
+        base_port: base_port(7),
+        bin_dir: Some(bin_dir()),
+        multicast: None,
+        containers: None,
+    };
+    let out = dir.0.clone();
+    let mut thaw: Option<std::thread::JoinHandle<()>> = None;
+    // A frozen computer: SIGSTOP to both of B's processes at once, SIGCONT 2 s later (what
+    // `docker pause` does to a container with the cgroup freezer).
+    let r = run(&scn, &opts, &mut |p| {
+        if thaw.is_none() && p.plant_s > EXP1_MID_TURN_S {
+            let pids: Vec<String> = ["robotd-B", "arm-fw-B"]
+                .iter()
+                .map(|d| pid_of(&out, d).to_string())
+                .collect();
+            let _ = Command::new("kill").arg("-STOP").args(&pids).status();
+            eprintln!("B frozen at plant time {:.2} s", p.plant_s);
+            thaw = Some(std::thread::spawn(move || {
+                std::thread::sleep(Duration::from_secs(2));
+                let _ = Command::new("kill").arg("-CONT").args(&pids).status();
+            }));
+        }
+    })
+    .unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)));
+    thaw.expect("B was frozen").join().expect("thawed");
+    let ctx = logs(&dir.0);
+    for name in ["A", "B"] {
+        let j = json(&dir.0, &format!("robotd-{name}.json"));
+        eprintln!(
+            "robotd-{name}: exit {:?}, {} (member {})",
+            exit_code(&r, &format!("robotd-{name}")),
+            j["stop_reason"],
+            j["stop_member"]
+        );
+    }
+    assert_stopped(&r, &dir.0, &["A", "B"], FROZEN_B_REASONS, &ctx);
     assert_held(&dir.0, &ctx);
 }
