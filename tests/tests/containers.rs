@@ -9,8 +9,9 @@
 //!   B keeps its hardware links): as netsim's partition with processes, both stop
 //!   (PeerLost or PlanHorizonExhausted) and the box is held.
 //! - `docker pause` of B for 2 s mid-turn (a frozen computer, both of B's processes): the same
-//!   outcome as SIGSTOP of both of B's processes for 2 s (tests/run_faults.rs): the team stops
-//!   (PeerLost / PlanHorizonExhausted, or B's own LinkDown), the box is held.
+//!   outcome as SIGSTOP of both of B's processes for 2 s (tests/run_faults.rs): 2 s is inside
+//!   A's ride-through of B's silence (2.8 s), and B, thawed, finds its own links' inputs 2 s
+//!   old and stops the team for them (LinkDown, member 2, at both); the box is held.
 //! - netsim in its own container, 20 % bursty loss on the bus: exp1 completes, as with processes.
 //! - SIGTERM to `palanquin run --containers` mid-turn: the operator's stop, the box held, the
 //!   report written, and no container or network left.
@@ -200,6 +201,16 @@ fn assert_mid_turn(scn: &Scenario, at: f64) {
     );
 }
 
+/// The ride-through of a silence and the plan's spacing, s (run_faults.rs: the horizon's span
+/// less half the stop).
+fn ride_through_s(scn: &Scenario) -> (f64, f64) {
+    let team = palanquin_cli::team::build(scn, scn.sim.seed).expect("the team builds");
+    let cfg = &team.members[0].config;
+    let spacing = cfg.planner.spacing_ns as f64 * 1e-9;
+    let span = spacing * (cfg.planner.samples - 1) as f64;
+    (span - cfg.follower.stop_duration_s / 2.0, spacing)
+}
+
 fn exit_code(r: &RunResult, name: &str) -> Option<i32> {
     r.file
         .processes
@@ -349,6 +360,18 @@ fn docker_kill_of_robot_b_mid_turn_stops_the_team_and_holds_the_box() {
         why.contains("PeerLost") && why.contains("member 2"),
         "failure: {why}"
     );
+    // And when: at the end of A's ride-through of B's silence, as with processes (run_faults.rs
+    // takes 0.15 s either side; a container's telemetry crosses one more bridge).
+    let after = r.file.stopped_s[0].expect("A stopped") - r.file.last_heard_s[1].expect("B heard");
+    let (ride, spacing) = ride_through_s(&scn);
+    eprintln!(
+        "A stopped {:.0} ms after B's last datagram (ride-through {ride:.2} s)",
+        after * 1e3
+    );
+    assert!(
+        after > ride - spacing - 0.3 && after < ride + 0.3,
+        "A stopped {after:.3} s after B's last datagram, ride-through {ride:.2} s\n{ctx}"
+    );
     assert_held(&dir.0, &ctx);
 }
 
@@ -415,14 +438,23 @@ fn docker_pause_of_robot_b_for_2_s_mid_turn_stops_the_team_and_holds_the_box() {
     });
     let ctx = logs(&dir.0);
     thaw.expect("the pause happened").join().expect("unpaused");
-    // As SIGSTOP of B's robotd and arm-fw for 2 s (run_faults.rs): see its outcome there.
+    // As SIGSTOP of B's robotd and arm-fw for 2 s (run_faults.rs): B, thawed, stops the team
+    // for its own stale links, naming itself.
     assert_stopped(&r, &dir.0, &["A", "B"], FROZEN_B_REASONS, &ctx);
+    for name in ["A", "B"] {
+        assert_eq!(
+            json(&dir.0, &format!("robotd-{name}.json"))["stop_member"],
+            2,
+            "{name}\n{ctx}"
+        );
+    }
     assert_held(&dir.0, &ctx);
 }
 
 /// What the members give as their stop reason after B's computer froze for 2 s mid-turn, with
-/// processes (run_faults.rs, `freezing_robot_b_for_2_s_mid_turn...`) as with containers.
-const FROZEN_B_REASONS: &[&str] = &["PeerLost", "PlanHorizonExhausted", "LinkDown"];
+/// processes (run_faults.rs, `freezing_robot_b_s_processes_for_2_s_mid_turn...`) as with
+/// containers: B's own LinkDown (its arm-fw's state and odometry 2 s old when it thaws).
+const FROZEN_B_REASONS: &[&str] = &["LinkDown"];
 
 #[test]
 fn netsim_in_its_own_container_with_20_percent_bursty_loss_exp1_completes() {

@@ -1,6 +1,8 @@
 //! Faults in `palanquin run` at the tightest point of the turn: a follower's and the leader's
 //! robotd killed (-9), every robotd of exp6 killed, an arm-fw of exp1 and of exp6 killed, a team-bus partition
-//! longer than the plan horizon, and SIGTERM to `palanquin run` itself.
+//! longer than the plan horizon, robot B's computer frozen for 2 s (SIGSTOP of its robotd and
+//! arm-fw, as `docker pause` freezes its container in tests/containers.rs), and SIGTERM to
+//! `palanquin run` itself.
 //!
 //! Each kill is injected from the run's progress callback once plant time passes the instant
 //! (the callback runs about twice a second, so within 0.5 s of it), with SIGKILL: no goodbye
@@ -457,8 +459,11 @@ fn sigterm_to_palanquin_run_mid_turn_stops_every_daemon_holds_the_object_and_wri
 }
 
 /// What the members give as their stop reason after B's computer froze for 2 s mid-turn (the
-/// same set tests/containers.rs asserts for `docker pause`).
-const FROZEN_B_REASONS: &[&str] = &["PeerLost", "PlanHorizonExhausted", "LinkDown"];
+/// same tests/containers.rs asserts for `docker pause`): a freeze shorter than A's ride-through
+/// of B's silence (2.8 s) is not a lost peer; B's robotd, thawed, finds its arm-fw's state and
+/// its odometry 2 s old (older than its 0.2 s timeouts) and stops the team for its own link,
+/// naming itself (member 2). Seen in every run, with processes and with containers.
+const FROZEN_B_REASONS: &[&str] = &["LinkDown"];
 
 #[test]
 fn freezing_robot_b_s_processes_for_2_s_mid_turn_stops_the_team_and_holds_the_object() {
@@ -507,5 +512,12 @@ fn freezing_robot_b_s_processes_for_2_s_mid_turn_stops_the_team_and_holds_the_ob
         );
     }
     assert_stopped(&r, &dir.0, &["A", "B"], FROZEN_B_REASONS, &ctx);
+    for name in ["A", "B"] {
+        assert_eq!(
+            json(&dir.0, &format!("robotd-{name}.json"))["stop_member"],
+            2,
+            "{name}\n{ctx}"
+        );
+    }
     assert_held(&dir.0, &ctx);
 }
