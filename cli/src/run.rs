@@ -537,9 +537,16 @@ pub fn run(
     let team = team::build(scn, opts.seed)?;
     let n = team.members.len();
     let nets = match &opts.containers {
-        Some(_) => {
+        Some(c) => {
             if opts.multicast.is_some() {
                 bail!("--multicast with --containers: the container layout is unicast only");
+            }
+            docker::engine().context("--containers: no Docker Engine answers")?;
+            if !docker::has_image(&c.image) {
+                bail!(
+                    "--containers: no image `{}` here: build it with `palanquin image build`",
+                    c.image
+                );
             }
             Some(docker::free_nets((std::process::id() % 80) as u8)?)
         }

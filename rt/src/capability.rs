@@ -9,10 +9,11 @@
 //!   normal output of `cargo test`.
 //! - **Not silent in CI**: where the environment variable `CI` is set (to anything but
 //!   `""`, `0` or `false`; `.ci/run` sets it), a capability that CI provides ([`Capability::
-//!   ci_provides`]: CI runs as root with cyclictest and iproute2 installed and a Docker Engine started) is required, and
-//!   [`skip`] panics with `CI must have <capability>: <reason>` instead. A CI machine that
-//!   truly lacks one (say a container without IPv6) lists its key in `PALANQUIN_ALLOW_SKIP`
-//!   (comma-separated, e.g. `ipv6,netns`) and the test skips visibly again.
+//!   ci_provides`]: CI runs as root with cyclictest and iproute2 installed and a Docker
+//!   Engine started) is required, and [`skip`] panics with `CI must have <capability>:
+//!   <reason>` instead. A CI machine that truly lacks one (say a container without IPv6)
+//!   lists its key in `PALANQUIN_ALLOW_SKIP` (comma-separated, e.g. `ipv6,netns`) and the
+//!   test skips visibly again.
 //!
 //! ```no_run
 //! use palanquin_rt::capability::{Capability, skip};
@@ -58,8 +59,8 @@ impl Capability {
         }
     }
 
-    /// Whether the CI machine provides it (`.ci/run`: root, rt-tests and iproute2 installed, the Docker Engine started;
-    /// as root, SCHED_FIFO and namespaces; an IPv6 loopback).
+    /// Whether the CI machine provides it (`.ci/run`: root, rt-tests and iproute2 installed,
+    /// the Docker Engine started; as root, SCHED_FIFO and namespaces; an IPv6 loopback).
     pub fn ci_provides(self) -> bool {
         !matches!(self, Capability::Other(_))
     }
@@ -154,6 +155,7 @@ mod tests {
             Capability::SchedFifo,
             Capability::Ipv6Loopback,
             Capability::NetworkNamespaces,
+            Capability::Docker,
         ] {
             assert_eq!(verdict(cap, Some("true"), None), Verdict::Fail, "{cap}");
             assert_eq!(verdict(cap, Some("1"), Some("")), Verdict::Fail, "{cap}");
