@@ -549,6 +549,18 @@ mod tests {
         assert_eq!(r.bus.peers[0].addr.ip().to_string(), "10.79.1.3");
         assert_eq!(r.bus.bind.ip().to_string(), "0.0.0.0");
         assert_eq!(r.telemetry.unwrap().to_string(), "10.79.3.1:7000");
+        // The plant sends B's odometry and arm sensors to B's hardware address; B's arm-fw
+        // reaches the plant there and its robotd on loopback.
+        let file_of = |name: &str| &d.files.iter().find(|(n, _)| n == name).unwrap().1;
+        let plant: palanquin_plant::daemon::PlantDaemonConfig =
+            toml::from_str(file_of("plant.toml")).unwrap();
+        let pb = &plant.robots[1];
+        assert_eq!(pb.robotd.unwrap().to_string(), "10.79.2.12:7042");
+        assert_eq!(pb.arm_fw.unwrap().to_string(), "10.79.2.12:7052");
+        let fw: palanquin_arm_fw::daemon::ArmFwConfig =
+            toml::from_str(file_of("arm-fw-B.toml")).unwrap();
+        assert_eq!(fw.plant.to_string(), "10.79.2.2:7022");
+        assert_eq!(fw.robotd.to_string(), "127.0.0.1:7042");
         // The text is JSON (and so YAML).
         let back: serde_json::Value = serde_json::from_str(&text_of(&f)).unwrap();
         assert_eq!(back["version"], "2.4");

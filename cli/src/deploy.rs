@@ -4,7 +4,9 @@
 //! into a [`Deployment`]: the files (world, plant, arm-fw, robotd and netsim configurations)
 //! and one [`DaemonSpec`] per process. `palanquin run` writes it into its output folder and
 //! starts every daemon on loopback; `palanquin export` writes it with a start script for
-//! separate machines or containers. The key file is written by the caller.
+//! separate machines, or laid out for containers ([`crate::compose::layout`]: a robot's own
+//! daemons on its loopback, its hardware links on a network of their own) with a compose
+//! file. The key file is written by the caller.
 //!
 //! Ports ([`Ports`]), from the layout's `base_port` (default 7000), member `n` = 1, 2, ...,
 //! N, with the stride `S` = 10 (N / 10 + 1) (10 up to 9 members, 70 for 64, 260 for 254):
