@@ -18,8 +18,9 @@
 //! hardware links and its telemetry as they were: a partition of the team bus alone.
 //!
 //! Every service: the image's non-root user (or the exporting user), a read-only root file
-//! system, every capability dropped (SYS_NICE added back, with `rtprio` and `memlock` limits,
-//! only with `--rt`), `no-new-privileges`, restart policy `no` (a robot that died must not
+//! system, every capability dropped (SYS_NICE added back only with `--rt`; as a non-root
+//! user a container gets no effective capability from Docker 20.10, so there the daemons'
+//! SCHED_FIFO is refused and said so in their logs, never fatal), `no-new-privileges`, restart policy `no` (a robot that died must not
 //! come back mid-task without rejoining), the export folder mounted at [`TEAM_DIR`] (the
 //! daemons' configurations, their logs and summaries) and the team key mounted over it
 //! read-only (its mode, 0600, and owner come from the host file). The command is the image's
@@ -182,7 +183,7 @@ pub struct Options {
     pub project: String,
     /// `uid:gid` the daemons run as (non-root).
     pub user: String,
-    /// `--rt`: SYS_NICE and the rtprio / memlock limits.
+    /// `--rt`: SYS_NICE added back.
     pub rt: bool,
 }
 
@@ -221,9 +222,6 @@ pub struct Service {
     pub security_opt: Vec<String>,
     /// `"no"`.
     pub restart: String,
-    /// rtprio and memlock with `--rt`.
-    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
-    pub ulimits: BTreeMap<String, i64>,
     /// The team folder and the key over it.
     pub volumes: Vec<Volume>,
     /// The networks and the service's address on each.
@@ -408,11 +406,6 @@ pub fn file(
                 },
                 security_opt: vec!["no-new-privileges:true".into()],
                 restart: "no".into(),
-                ulimits: if opts.rt {
-                    BTreeMap::from([("rtprio".into(), 99), ("memlock".into(), -1)])
-                } else {
-                    BTreeMap::new()
-                },
                 volumes: vec![
                     bind(".", TEAM_DIR.into(), false),
                     bind("./team.key", format!("{TEAM_DIR}/team.key"), true),
@@ -580,7 +573,6 @@ mod tests {
         let f = file(&d, &names, &nets, &opts(true)).unwrap();
         for s in f.services.values() {
             assert_eq!(s.cap_add, ["SYS_NICE"]);
-            assert_eq!(s.ulimits["rtprio"], 99);
         }
         assert!(!f.services.contains_key("netsim"));
         let mut bad = opts(false);

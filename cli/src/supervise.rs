@@ -8,7 +8,8 @@
 //! whether it is starting, ready or has exited, and with what status. A daemon is **ready**
 //! once it has said so itself: the plant, arm-fw and robotd print their control loop's
 //! real-time status (`loop "NAME": ...; running POLICY PRIO`, `palanquin_rt::RtStatus`) once
-//! their sockets are bound and the loop runs; netsim prints each link (`netsim: link ...`)
+//! their sockets are bound and the loop runs (their IO threads' lines, `NAME-io`, do not
+//! count); netsim prints each link (`netsim: link ...`)
 //! once its listeners are bound. `palanquin health GROUP` (the container's health check)
 //! exits 0 when every daemon of the group is ready and none has exited, 1 otherwise, naming
 //! who is not.
@@ -103,11 +104,18 @@ impl GroupState {
     }
 }
 
-/// Whether `line` of `program`'s output says that it runs (module docs).
+/// Whether `line` of `program`'s output says that it runs (module docs): its control loop's
+/// status, not one of its IO threads' (`NAME-io`, printed first with `--rt`).
 pub fn says_ready(program: &str, line: &str) -> bool {
     match program {
         "netsim" => line.starts_with("netsim: link "),
-        _ => line.contains("loop \"") && line.contains("; running "),
+        _ => {
+            let name = line
+                .split_once("loop \"")
+                .and_then(|(_, rest)| rest.split_once('"'))
+                .map(|(name, _)| name);
+            name.is_some_and(|n| !n.ends_with("-io")) && line.contains("; running ")
+        }
     }
 }
 
@@ -375,6 +383,15 @@ mod tests {
                     requested, mlockall not requested, cpu not requested, cpu_dma_latency not \
                     requested; running SCHED_OTHER 0";
         assert!(says_ready("robotd", line));
+        let io = "robotd: loop \"robotd-io\": timer slack 1 ns granted, SCHED_FIFO 79 DENIED \
+                  (EPERM); running SCHED_OTHER 0";
+        assert!(
+            !says_ready("robotd", io),
+            "an IO thread's status is not the loop's"
+        );
+        let plant =
+            "plant: loop \"plant-physics\": timer slack 1 ns granted; running SCHED_OTHER 0";
+        assert!(says_ready("plant", plant));
         assert!(!says_ready(
             "robotd",
             "robotd 2: waiting for the team: member 1"
