@@ -14,7 +14,8 @@
 //! Binaries go in without their debug information (`strip --strip-debug`, where it runs).
 //! The build context is a temporary folder ([`context`] lists its files; [`dockerfile`] is
 //! its Dockerfile), sent to `docker build` (the classic builder, `DOCKER_BUILDKIT=0`: it needs
-//! no buildx component and pulls nothing for `FROM scratch`).
+//! no buildx component and pulls nothing for `FROM scratch`). A rebuild removes the image it
+//! replaced under the same tag (untagged images with the label [`LABEL`]).
 
 use anyhow::{Context, bail};
 use std::path::{Path, PathBuf};
@@ -27,6 +28,9 @@ pub const TAG: &str = "palanquin:latest";
 pub const USER: &str = "palanquin";
 /// Its uid and gid.
 pub const UID: u32 = 10001;
+/// The label of every image built here: the image a rebuild replaces (left untagged) is
+/// removed by it.
+pub const LABEL: &str = "palanquin.image";
 /// The binaries the image holds.
 pub const BINARIES: [&str; 5] = ["palanquin", "plant", "arm-fw", "robotd", "netsim"];
 
@@ -35,6 +39,7 @@ pub fn dockerfile() -> String {
     format!(
         "# palanquin's image (cli/src/image.rs): the project's binaries, nothing pulled.\n\
          FROM scratch\n\
+         LABEL {LABEL}=1\n\
          COPY rootfs/ /\n\
          USER {UID}:{UID}\n\
          WORKDIR /team\n\
@@ -201,6 +206,14 @@ pub fn build(bin_dir: &Path, tag: &str) -> anyhow::Result<Built> {
         );
     }
     drop(guard);
+    // The image this one replaced under the same tag, now untagged (only ours, only untagged).
+    let _ = crate::docker::docker(&[
+        "image",
+        "prune",
+        "--force",
+        "--filter",
+        &format!("label={LABEL}"),
+    ]);
     let size = crate::docker::image_size(tag)?;
     Ok(Built {
         tag: tag.into(),
