@@ -297,18 +297,25 @@ fn exp1_completes_in_containers() {
     let r = run_in_containers(&load("exp1.toml"), &dir, &p, 0, false, &mut |_| {});
     assert_success(&r, &dir);
     // The compose file's rules hold for what ran: every daemon wrote its summary into the
-    // mounted folder, as the image's non-root user.
+    // mounted folder as the containers' non-root user, who owns the folder (the image's user
+    // when the run is root's, else the caller: palanquin_cli::containers::hand_over).
+    let uid = |p: &Path| {
+        std::os::unix::fs::MetadataExt::uid(
+            &std::fs::metadata(p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
+        )
+    };
+    let user = uid(&dir.0);
+    assert_ne!(user, 0, "the containers' user is not root");
     for f in [
         "plant.json",
         "robotd-A.json",
         "robotd-B.json",
         "arm-fw-B.json",
     ] {
-        let meta = std::fs::metadata(dir.0.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         assert_eq!(
-            std::os::unix::fs::MetadataExt::uid(&meta),
-            palanquin_cli::image::UID,
-            "{f} written by the image's user"
+            uid(&dir.0.join(f)),
+            user,
+            "{f} written by the containers' user"
         );
     }
 }
