@@ -9,8 +9,8 @@
 //!   ground truth as Telemetry ([`crate::telemetry`]: the object on channel 1, robot i on
 //!   channel 256 + i) at `telemetry_rate_hz` to the optional telemetry address. Rates are
 //!   decimations of the physics rate. Telemetry is exact in plant time: a wake-up that steps
-//!   over missed periods sends the telemetry of every grid instant among them, so the record
-//!   keeps its rate under load. Sensors are decimations of the loop's wake-ups: after a stall
+//!   over missed periods sends the telemetry of every grid instant among them (the newest
+//!   [`MAX_TELEMETRY_BURST`] datagrams' worth), so the record keeps its rate under load. Sensors are decimations of the loop's wake-ups: after a stall
 //!   a robot gets the newest reading once, not a burst of stale ones;
 //! - every datagram is sealed and verified with the team key; a port accepts only its own
 //!   sender (robotd of member n on robot n's locomotion port, that member's arm-fw on its arm
@@ -60,6 +60,13 @@ use std::time::Duration;
 /// At most this many physics steps per loop tick: a stall longer than that (0.2 s at 1 kHz)
 /// loses the rest of its time instead of stepping the world in a burst.
 pub const MAX_CATCH_UP: u64 = 200;
+
+/// At most this many telemetry datagrams per loop tick: a wake-up after a stall sends the
+/// telemetry of the newest grid instants it stepped over that fit (one datagram for the object
+/// and one per robot each), so a large team's record does not flood the collector's socket
+/// (about 160 such datagrams fill Linux's default receive buffer); exp1's three per instant
+/// keep every instant of a stall up to [`MAX_CATCH_UP`].
+pub const MAX_TELEMETRY_BURST: usize = 256;
 
 /// How often [`run`] looks at the shutdown flag.
 const POLL: Duration = Duration::from_millis(50);
@@ -459,6 +466,15 @@ struct Physics {
     waiting: bool,
 }
 
+/// How many of the telemetry instants among `steps` physics steps after `done` (every
+/// `every`-th step is one) a wake-up leaves out, the oldest first, so that it sends at most
+/// [`MAX_TELEMETRY_BURST`] datagrams of `per_instant` each (always the newest instant).
+fn telemetry_skipped(done: u64, steps: u64, every: u64, per_instant: usize) -> u64 {
+    let instants = (done + steps) / every - done / every;
+    let fit = (MAX_TELEMETRY_BURST / per_instant.max(1)).max(1) as u64;
+    instants.saturating_sub(fit)
+}
+
 /// The drive schedule a DriveCmd carries, in the plant's units (the wire's rules guarantee a
 /// positive spacing whenever it is not empty).
 fn schedule_of(cmd: &m::DriveCmd) -> DriveSchedule {
@@ -523,6 +539,12 @@ impl Physics {
                     .unwrap_or_else(|e| e.into_inner())
                     .lost_time_s += lost;
             }
+            let mut skip = telemetry_skipped(
+                self.physics_steps,
+                steps,
+                self.tel_every,
+                1 + self.ios.len(),
+            );
             for k in 0..steps {
                 res = self.world.step(self.period_s, &self.inputs).map(|_| ());
                 if k == 0 {
@@ -548,7 +570,11 @@ impl Physics {
                 // each one's), so a loaded machine records as many samples as an idle one.
                 self.physics_steps += 1;
                 if self.physics_steps.is_multiple_of(self.tel_every) {
-                    self.send_telemetry();
+                    if skip > 0 {
+                        skip -= 1;
+                    } else {
+                        self.send_telemetry();
+                    }
                 }
             }
         }
@@ -681,5 +707,23 @@ impl Physics {
                 send(telemetry::ROBOT_CHANNEL_BASE + i as u16, &r.to_values());
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_wake_up_sends_every_telemetry_instant_it_stepped_over_up_to_the_burst_limit() {
+        // On time: one step, an instant every 20th step.
+        assert_eq!(telemetry_skipped(19, 1, 20, 3), 0);
+        // exp1 (3 datagrams an instant) after a 200-step stall: all 10 instants.
+        assert_eq!(telemetry_skipped(0, 200, 20, 3), 0);
+        // 64 robots (65 an instant): 3 fit in 256 datagrams, the 7 oldest are left out.
+        assert_eq!(telemetry_skipped(0, 200, 20, 65), 7);
+        // 254 robots: still the newest instant.
+        assert_eq!(telemetry_skipped(0, 200, 20, 255), 9);
+        assert_eq!(telemetry_skipped(5, 200, 1, 1000), 199);
     }
 }
