@@ -8,6 +8,8 @@
 //! test binaries, and [`bin_dir`] finds them there. A test run alone (`cargo test -p
 //! palanquin-tests`) is told plainly to build them first.
 
+use palanquin_cli::run::RunResult;
+use palanquin_cli::scenario::{self, Scenario};
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, MutexGuard, OnceLock};
 
@@ -124,6 +126,65 @@ pub fn logs(dir: &Path) -> String {
         }
     }
     out
+}
+
+/// A scenario of the repository by file name.
+pub fn load(name: &str) -> Scenario {
+    scenario::load(&scenario_path(name)).expect("scenario loads")
+}
+
+/// A daemon's exit code in a run, if it exited by itself.
+pub fn exit_code(r: &RunResult, name: &str) -> Option<i32> {
+    r.file
+        .processes
+        .iter()
+        .find(|p| p.name == name)
+        .and_then(|p| p.code)
+}
+
+/// The signal that ended a daemon in a run, if one did.
+pub fn exit_signal(r: &RunResult, name: &str) -> Option<i32> {
+    r.file
+        .processes
+        .iter()
+        .find(|p| p.name == name)
+        .and_then(|p| p.signal)
+}
+
+/// The plant saw no physical failure: the object was held throughout.
+pub fn assert_held(dir: &Path, ctx: &str) {
+    let f = json(dir, "plant.json")["failures"].clone();
+    assert_eq!(
+        f.as_array().map(Vec::len),
+        Some(0),
+        "the object was held: {f}\n{ctx}"
+    );
+}
+
+/// Every robotd of `names` stopped (exit 1, not complete) for one of `reasons`; returns their
+/// reasons.
+pub fn assert_stopped(
+    r: &RunResult,
+    dir: &Path,
+    names: &[&str],
+    reasons: &[&str],
+    ctx: &str,
+) -> Vec<String> {
+    names
+        .iter()
+        .map(|name| {
+            assert_eq!(
+                exit_code(r, &format!("robotd-{name}")),
+                Some(1),
+                "{name}\n{ctx}"
+            );
+            let j = json(dir, &format!("robotd-{name}.json"));
+            let why = j["stop_reason"].as_str().unwrap_or("").to_string();
+            assert!(reasons.contains(&why.as_str()), "robotd {name}: {j}\n{ctx}");
+            eprintln!("robotd-{name}: {why} (member {})", j["stop_member"]);
+            why
+        })
+        .collect()
 }
 
 #[cfg(test)]

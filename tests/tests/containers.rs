@@ -29,9 +29,12 @@
 
 use palanquin_cli::docker;
 use palanquin_cli::run::{ContainerOptions, Progress, RunOptions, RunResult, run};
-use palanquin_cli::scenario::{self, Scenario};
+use palanquin_cli::scenario::Scenario;
 use palanquin_rt::capability::{Capability, skip};
-use palanquin_tests::{RunDir, base_port, bin_dir, json, logs, scenario_path, turn};
+use palanquin_tests::{
+    RunDir, assert_held, assert_stopped, base_port, bin_dir, exit_signal, json, load, logs,
+    scenario_path, turn,
+};
 use std::path::Path;
 use std::process::Command;
 use std::sync::OnceLock;
@@ -104,10 +107,6 @@ impl Drop for Project {
             eprintln!("clean-up: {e:#}");
         }
     }
-}
-
-fn load(name: &str) -> Scenario {
-    scenario::load(&scenario_path(name)).expect("scenario loads")
 }
 
 /// `docker ARGS`, which must succeed.
@@ -209,57 +208,6 @@ fn ride_through_s(scn: &Scenario) -> (f64, f64) {
     let spacing = cfg.planner.spacing_ns as f64 * 1e-9;
     let span = spacing * (cfg.planner.samples - 1) as f64;
     (span - cfg.follower.stop_duration_s / 2.0, spacing)
-}
-
-fn exit_code(r: &RunResult, name: &str) -> Option<i32> {
-    r.file
-        .processes
-        .iter()
-        .find(|p| p.name == name)
-        .and_then(|p| p.code)
-}
-
-fn exit_signal(r: &RunResult, name: &str) -> Option<i32> {
-    r.file
-        .processes
-        .iter()
-        .find(|p| p.name == name)
-        .and_then(|p| p.signal)
-}
-
-/// The plant saw no physical failure: the object was held throughout.
-fn assert_held(dir: &Path, ctx: &str) {
-    let f = json(dir, "plant.json")["failures"].clone();
-    assert_eq!(
-        f.as_array().map(Vec::len),
-        Some(0),
-        "the object was held: {f}\n{ctx}"
-    );
-}
-
-/// Every robotd of `names` stopped (exit 1) for one of `reasons`; returns their reasons.
-fn assert_stopped(
-    r: &RunResult,
-    dir: &Path,
-    names: &[&str],
-    reasons: &[&str],
-    ctx: &str,
-) -> Vec<String> {
-    names
-        .iter()
-        .map(|name| {
-            assert_eq!(
-                exit_code(r, &format!("robotd-{name}")),
-                Some(1),
-                "{name}\n{ctx}"
-            );
-            let j = json(dir, &format!("robotd-{name}.json"));
-            let why = j["stop_reason"].as_str().unwrap_or("").to_string();
-            assert!(reasons.contains(&why.as_str()), "robotd {name}: {j}\n{ctx}");
-            eprintln!("robotd-{name}: {why} (member {})", j["stop_member"]);
-            why
-        })
-        .collect()
 }
 
 /// The task completed as with processes (tests/run.rs's assertions).

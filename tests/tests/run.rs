@@ -14,8 +14,8 @@
 //! The tests assert outcomes only (success, stop reasons, files), never timing.
 
 use palanquin_cli::run::{Progress, RunOptions, RunResult, run};
-use palanquin_cli::scenario::{self, Scenario};
-use palanquin_tests::{RunDir, base_port, bin_dir, json, logs, scenario_path, turn};
+use palanquin_cli::scenario::Scenario;
+use palanquin_tests::{RunDir, base_port, bin_dir, json, load, logs, turn};
 
 /// 20 % loss in bursts on every link between `names`, both ways.
 fn bursty_loss(names: &[&str]) -> palanquin_netsim::NetworkConfig {
@@ -31,10 +31,6 @@ fn bursty_loss(names: &[&str]) -> palanquin_netsim::NetworkConfig {
         }
     }
     palanquin_netsim::NetworkConfig::from_toml_str(&text).expect("a valid network")
-}
-
-fn load(name: &str) -> Scenario {
-    scenario::load(&scenario_path(name)).expect("scenario loads")
 }
 
 fn run_team(scn: &Scenario, dir: &RunDir, slot: u16, via_netsim: bool) -> RunResult {

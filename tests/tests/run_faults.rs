@@ -18,15 +18,14 @@
 //! to about 27 s), so 14 s.
 
 use palanquin_cli::run::{RunOptions, RunResult, run};
-use palanquin_cli::scenario::{self, Scenario};
-use palanquin_tests::{RunDir, base_port, bin_dir, json, logs, scenario_path, turn};
+use palanquin_cli::scenario::Scenario;
+use palanquin_tests::{
+    RunDir, assert_held, assert_stopped, base_port, bin_dir, exit_code, exit_signal, json, load,
+    logs, scenario_path, turn,
+};
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
-
-fn load(name: &str) -> Scenario {
-    scenario::load(&scenario_path(name)).expect("scenario loads")
-}
 
 fn pid_of(dir: &Path, daemon: &str) -> u32 {
     json(dir, "pids.json")[daemon]
@@ -97,46 +96,6 @@ fn run_and_kill(
         }
     })
     .unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)))
-}
-
-fn exit_code(r: &RunResult, name: &str) -> Option<i32> {
-    r.file
-        .processes
-        .iter()
-        .find(|p| p.name == name)
-        .and_then(|p| p.code)
-}
-
-fn exit_signal(r: &RunResult, name: &str) -> Option<i32> {
-    r.file
-        .processes
-        .iter()
-        .find(|p| p.name == name)
-        .and_then(|p| p.signal)
-}
-
-/// The plant saw no physical failure: the object was held throughout.
-fn assert_held(dir: &Path, ctx: &str) {
-    let f = json(dir, "plant.json")["failures"].clone();
-    assert_eq!(
-        f.as_array().map(Vec::len),
-        Some(0),
-        "the object was held: {f}\n{ctx}"
-    );
-}
-
-/// Every robotd of `names` stopped (exit 1, not complete) for one of `reasons`.
-fn assert_stopped(r: &RunResult, dir: &Path, names: &[&str], reasons: &[&str], ctx: &str) {
-    for name in names {
-        assert_eq!(
-            exit_code(r, &format!("robotd-{name}")),
-            Some(1),
-            "{name}\n{ctx}"
-        );
-        let j = json(dir, &format!("robotd-{name}.json"));
-        let why = j["stop_reason"].as_str().unwrap_or("");
-        assert!(reasons.contains(&why), "robotd {name}: {j}\n{ctx}");
-    }
 }
 
 /// Both robotds of exp1 stopped for one of `reasons`.
