@@ -558,7 +558,10 @@ pub fn plan(
             telemetry: collector,
             telemetry_rate_hz: scn.sim.record_rate_hz.min(scn.sim.control_rate_hz),
             robot: (&mb.config).into(),
-            mission: (&team.mission).into(),
+            mission: palanquin_robot::config::MissionFile {
+                whole: team.whole,
+                ..(&team.mission).into()
+            },
         };
         let file = format!("robotd-{}.toml", mb.name);
         cfg.validate().map_err(|e| DeployError::Invalid {

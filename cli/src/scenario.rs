@@ -180,6 +180,56 @@ pub struct TaskSection {
     /// horizon instead (robot/src/core/supervision.rs).
     #[serde(default = "peer_timeout")]
     pub peer_timeout_s: f64,
+    /// The whole task (issue 14, `[task.whole]`): the team goes through its phases (gather,
+    /// approach, grasp, lift, carry, lower, release, retreat; or gather, march, disperse)
+    /// instead of starting with the object held. Every key has a default
+    /// ([`palanquin_robot::core::WholeTask`]).
+    #[serde(default)]
+    pub whole: Option<WholeSection>,
+}
+
+/// `[task.whole]`: how the phases are done; absent keys take the defaults of
+/// [`palanquin_robot::core::WholeTask`] (the kind: carry with an object, march without).
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WholeSection {
+    /// `carry` or `march`.
+    #[serde(default)]
+    pub kind: Option<palanquin_robot::core::TaskKind>,
+    /// The lift axes' height while carrying, m.
+    #[serde(default)]
+    pub lift_height_m: Option<f64>,
+    /// Lift speed, m/s.
+    #[serde(default)]
+    pub lift_speed: Option<f64>,
+    /// Squeeze ramp (grasp and release), s.
+    #[serde(default)]
+    pub squeeze_ramp_s: Option<f64>,
+    /// Retreat distance, m.
+    #[serde(default)]
+    pub retreat_m: Option<f64>,
+    /// The operator aborts the task this long after the start, s (a fault of the scenario).
+    #[serde(default)]
+    pub abort_at_s: Option<f64>,
+}
+
+impl WholeSection {
+    /// The robots' whole-task settings (`object`: whether the world has one to carry).
+    pub fn settings(&self, object: bool) -> palanquin_robot::core::WholeTask {
+        let d = palanquin_robot::core::WholeTask::default();
+        palanquin_robot::core::WholeTask {
+            kind: self.kind.unwrap_or(if object {
+                palanquin_robot::core::TaskKind::Carry
+            } else {
+                palanquin_robot::core::TaskKind::March
+            }),
+            lift_height: self.lift_height_m.unwrap_or(d.lift_height),
+            lift_speed: self.lift_speed.unwrap_or(d.lift_speed),
+            squeeze_ramp_s: self.squeeze_ramp_s.unwrap_or(d.squeeze_ramp_s),
+            retreat_m: self.retreat_m.unwrap_or(d.retreat_m),
+            ..d
+        }
+    }
 }
 
 /// `[bus]`: a simple seeded model of the team bus, per directed link.

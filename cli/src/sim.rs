@@ -100,8 +100,11 @@ pub fn run(
     let mut robots = Vec::new();
     for (i, (rc, mb)) in wcfg.robots.iter().zip(&team.members).enumerate() {
         let id = mb.config.id;
-        let core = RobotCore::new(mb.config.clone(), team.mission.clone())
+        let mut core = RobotCore::new(mb.config.clone(), team.mission.clone())
             .ok_or_else(|| SimError::Robot(rc.name.clone(), "not a member".into()))?;
+        if let Some(w) = team.whole {
+            core = core.with_whole_task(w);
+        }
         let vcfg = VerifierConfig::new(TEAM, id, &roster);
         let verifier = Verifier::new(key.clone(), &vcfg)
             .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?;
@@ -314,6 +317,7 @@ pub fn run(
                         odometry: Some(odometry),
                         scan,
                         arm,
+                        lift: None,
                     },
                     r.inbox.drain(..),
                 );

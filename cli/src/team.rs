@@ -67,6 +67,8 @@ pub struct Team {
     pub members: Vec<Member>,
     /// Every obstacle, and whether the initial leader knows it.
     pub obstacles: Vec<(Obstacle, bool)>,
+    /// The whole task's settings, when the scenario runs one (`[task.whole]`).
+    pub whole: Option<palanquin_robot::core::WholeTask>,
 }
 
 /// Builds `scn`'s team at `seed` (the seed varies the world's random parts).
@@ -328,6 +330,7 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
     for rc in &mut wcfg.robots {
         rc.platform.watchdog_stop_s = stop_duration_s;
     }
+    let has_object = wcfg.object.is_some();
     Ok(Team {
         world: wcfg,
         leader: li,
@@ -335,6 +338,7 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
         mission,
         members: team_members,
         obstacles,
+        whole: scn.task.whole.as_ref().map(|w| w.settings(has_object)),
     })
 }
 

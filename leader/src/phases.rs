@@ -56,8 +56,28 @@ pub enum Phase {
     Done,
 }
 
+impl Phase {
+    /// The phase's name in reports and files: `gather`, `approach`, ..., `done`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Gather => "gather",
+            Phase::Approach => "approach",
+            Phase::Grasp => "grasp",
+            Phase::Lift => "lift",
+            Phase::Carry => "carry",
+            Phase::Lower => "lower",
+            Phase::Release => "release",
+            Phase::Retreat => "retreat",
+            Phase::March => "march",
+            Phase::Disperse => "disperse",
+            Phase::Done => "done",
+        }
+    }
+}
+
 /// What the team does: carry an object, or march without one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum TaskKind {
     /// Gather, approach, grasp, lift, carry, lower, release, retreat.
     Carry,

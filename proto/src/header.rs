@@ -32,7 +32,7 @@ pub const MAX_PAYLOAD: usize = MAX_DATAGRAM - HEADER_LEN - MAC_LEN;
 /// First two bytes of every datagram.
 pub const MAGIC: [u8; 2] = *b"PQ";
 /// Wire protocol version; bumped whenever a header or payload layout changes.
-pub const PROTOCOL_VERSION: u8 = 3;
+pub const PROTOCOL_VERSION: u8 = 4;
 /// Size of the fixed header in bytes.
 pub const HEADER_LEN: usize = 36;
 /// Destination id meaning "every member of the team".

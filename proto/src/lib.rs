@@ -50,11 +50,12 @@
 //! |-------------|----------:|--------:|------------------------------------|
 //! | Plan        |       574 |     522 | 21 samples (`MAX_PLAN_SAMPLES`)    |
 //! | Task        |       529 |     477 | 6 members (`MAX_MEMBERS`)          |
-//! | Status      |       116 |      64 | fixed size                         |
+//! | Status      |       121 |      69 | fixed size                         |
 //! | Handover    |        65 |      13 | largest variant (`Request`)        |
 //! | Stop        |        59 |       7 | fixed size                         |
 //! | Join        |        56 |       4 | fixed size                         |
 //! | Leave       |        54 |       2 | fixed size                         |
+//! | Phase       |        70 |      18 | fixed size                         |
 //! | DriveCmd    |       462 |     410 | 32 twists (`MAX_DRIVE_AHEAD`)      |
 //! | Odometry    |        92 |      40 | fixed size                         |
 //! | RangeScan   |       546 |     494 | 120 ranges (`MAX_RANGES`)          |
@@ -62,6 +63,8 @@
 //! | ArmSensors  |        76 |      24 | fixed size                         |
 //! | ArmState    |        79 |      27 | fixed size                         |
 //! | ArmSetpoint |       125 |      73 | fixed size                         |
+//! | LiftCmd     |        56 |       4 | fixed size                         |
+//! | LiftState   |        60 |       8 | fixed size                         |
 //! | Telemetry   |       576 |     524 | 64 values (`MAX_TELEMETRY_VALUES`) |
 //!
 //! ## Modules

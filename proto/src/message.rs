@@ -331,6 +331,41 @@ wire_flags! {
         ODOMETRY_SUSPECT = 6,
         /// A link to a peer or to hardware is degraded.
         LINK_DEGRADED = 7,
+        /// The member has done its part of the phase in `Status.phase` under
+        /// `Status.phase_epoch` (its confirmation, repeated while it stays done).
+        PHASE_DONE = 8,
+    }
+}
+
+wire_enum! {
+    /// A phase of the team's whole task (issue 14): a carrying team runs gather, approach,
+    /// grasp, lift, carry, lower, release, retreat; a team without an object gather, march,
+    /// disperse. `Idle`: no phased task (a run that starts in formation, object held).
+    pub enum TaskPhase {
+        /// No phase announced yet, or no phased task.
+        Idle = 0,
+        /// Members come together from anywhere in free space.
+        Gather = 1,
+        /// Each member drives to its grasp pose, the formation aligned.
+        Approach = 2,
+        /// Arms close until contact and ramp the squeeze to its preload.
+        Grasp = 3,
+        /// The weight moves from the support onto the effectors.
+        Lift = 4,
+        /// The formation carries the object along its path.
+        Carry = 5,
+        /// The weight moves back onto the support.
+        Lower = 6,
+        /// Arms ramp the squeeze down and open.
+        Release = 7,
+        /// Members back away from the object.
+        Retreat = 8,
+        /// The formation marches along its path (no object).
+        March = 9,
+        /// Members leave the formation.
+        Disperse = 10,
+        /// The task is over.
+        Done = 11,
     }
 }
 
@@ -450,6 +485,10 @@ pub struct Status {
     pub flags: StatusFlags,
     /// Health.
     pub health: Health,
+    /// The task phase this member is in (`Idle`: none); `PHASE_DONE` confirms it.
+    pub phase: TaskPhase,
+    /// The phase epoch the member's phase was announced with (0: none).
+    pub phase_epoch: u32,
 }
 
 /// Leadership handover (paper, experiment 3).
@@ -485,6 +524,24 @@ pub struct Stop {
     pub detail: u32,
     /// The member the reason concerns (0 = the team as a whole).
     pub member: u16,
+}
+
+/// The leader's announcement of the phase of the whole task every member is to be in, sent at
+/// the bus rate while a phased task runs (the Plan has no room for it). Its epoch is the
+/// phase's own, growing with every announced phase across leaders; the header's epoch is the
+/// leadership epoch, so a deposed leader's announcement is rejected like its plan.
+#[derive(Clone, Copy, Debug, PartialEq, Encode, Decode)]
+pub struct Phase {
+    /// The task the phase belongs to.
+    pub task_id: u32,
+    /// The phase.
+    pub phase: TaskPhase,
+    /// Its epoch (> 0).
+    pub phase_epoch: u32,
+    /// The task is being aborted: the phases left are the abort's tail.
+    pub aborting: bool,
+    /// Sender clock when the phase was announced, ns (members time its motions from it).
+    pub since_ns: u64,
 }
 
 /// A member announces itself.
@@ -558,6 +615,22 @@ pub struct RangeScan {
 pub struct ArmCmd {
     /// Actuator positions, m.
     pub positions: [f32; 3],
+}
+
+/// Height set point of an effector's lift axis (robotd -> platform), m above its lowest.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct LiftCmd {
+    /// Height, m.
+    pub height: f32,
+}
+
+/// An effector's lift axis as its sensors read it (platform -> robotd).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Encode, Decode)]
+pub struct LiftState {
+    /// Height, m.
+    pub height: f32,
+    /// Vertical load the effector carries (the object's weight share it holds), N.
+    pub load: f32,
 }
 
 /// Raw arm sensors.
@@ -671,6 +744,8 @@ messages! {
     Join = 6,
     /// A member leaves (team bus).
     Leave = 7,
+    /// The phase of the whole task (team bus).
+    Phase = 8,
     /// Platform velocity command (robotd -> platform).
     DriveCmd = 16,
     /// Platform odometry (platform -> robotd).
@@ -685,6 +760,10 @@ messages! {
     ArmState = 21,
     /// Arm set point (robotd -> arm-fw).
     ArmSetpoint = 22,
+    /// Lift axis height set point (robotd -> platform).
+    LiftCmd = 23,
+    /// Lift axis height and load (platform -> robotd).
+    LiftState = 24,
     /// Observability record (any -> launcher).
     Telemetry = 32,
 }
@@ -695,6 +774,6 @@ impl Kind {
     /// followed). Other kinds (status, stop, membership, hardware, telemetry) are accepted in
     /// any epoch: a stop from a member that has not yet heard of a handover is still a stop.
     pub fn epoch_bound(self) -> bool {
-        matches!(self, Kind::Plan | Kind::Task | Kind::Handover)
+        matches!(self, Kind::Plan | Kind::Task | Kind::Handover | Kind::Phase)
     }
 }

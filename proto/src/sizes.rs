@@ -76,8 +76,10 @@ pub fn largest_candidates(kind: Kind) -> Vec<Message> {
                 role: Role::Follower,
                 plan_id: 7,
                 plan_age_ns: 20_000_000,
-                flags: StatusFlags::HOLDING,
+                flags: StatusFlags::HOLDING.union(StatusFlags::PHASE_DONE),
                 health: Health::Ok,
+                phase: TaskPhase::Release,
+                phase_epoch: 12,
             }
             .into(),
         ],
@@ -111,6 +113,16 @@ pub fn largest_candidates(kind: Kind) -> Vec<Message> {
             .into(),
         ],
         Kind::Leave => vec![Leave { member: 3 }.into()],
+        Kind::Phase => vec![
+            Phase {
+                task_id: 2,
+                phase: TaskPhase::Lower,
+                phase_epoch: 9,
+                aborting: true,
+                since_ns: 123_456_789_000,
+            }
+            .into(),
+        ],
         Kind::DriveCmd => vec![
             DriveCmd {
                 twist,
@@ -167,6 +179,14 @@ pub fn largest_candidates(kind: Kind) -> Vec<Message> {
                 stiffness,
                 preload: wrench,
                 force: wrench,
+            }
+            .into(),
+        ],
+        Kind::LiftCmd => vec![LiftCmd { height: 0.05 }.into()],
+        Kind::LiftState => vec![
+            LiftState {
+                height: 0.05,
+                load: 12.5,
             }
             .into(),
         ],

@@ -117,11 +117,20 @@ fn message() -> impl Strategy<Value = Message> {
             pick(Role::ALL),
             any::<u32>(),
             any::<u64>(),
-            (0u16..256).prop_map(|b| StatusFlags::from_bits(b).unwrap()),
-            pick(Health::ALL)
+            (0u16..512).prop_map(|b| StatusFlags::from_bits(b).unwrap()),
+            pick(Health::ALL),
+            (pick(TaskPhase::ALL), any::<u32>())
         )
             .prop_map(
-                |((pose, twist, arm, wrench), role, plan_id, plan_age_ns, flags, health)| {
+                |(
+                    (pose, twist, arm, wrench),
+                    role,
+                    plan_id,
+                    plan_age_ns,
+                    flags,
+                    health,
+                    (phase, phase_epoch),
+                )| {
                     Message::Status(Status {
                         pose,
                         twist,
@@ -132,6 +141,8 @@ fn message() -> impl Strategy<Value = Message> {
                         plan_age_ns,
                         flags,
                         health,
+                        phase,
+                        phase_epoch,
                     })
                 }
             ),
@@ -162,6 +173,24 @@ fn message() -> impl Strategy<Value = Message> {
             })
         ),
         any::<u16>().prop_map(|member| Message::Leave(Leave { member })),
+        (
+            any::<u32>(),
+            pick(TaskPhase::ALL),
+            any::<u32>(),
+            any::<bool>(),
+            any::<u64>()
+        )
+            .prop_map(|(task_id, phase, phase_epoch, aborting, since_ns)| {
+                Message::Phase(Phase {
+                    task_id,
+                    phase,
+                    phase_epoch,
+                    aborting,
+                    since_ns,
+                })
+            }),
+        real().prop_map(|height| Message::LiftCmd(LiftCmd { height })),
+        (real(), real()).prop_map(|(height, load)| Message::LiftState(LiftState { height, load })),
         (
             twist(),
             any::<u32>(),

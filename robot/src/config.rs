@@ -197,6 +197,10 @@ pub struct MissionFile {
     /// it is in the roster, else by itself. Absent: one task, as before.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub then: Vec<MissionFile>,
+    /// A whole task (issue 14): the team goes through its phases from gather to done instead
+    /// of starting with the object held (`[mission.whole]`; only on a mission without `then`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub whole: Option<crate::core::WholeTask>,
 }
 
 fn default_team() -> u16 {
@@ -234,6 +238,7 @@ impl From<&Mission> for MissionFile {
             waypoints: ms.waypoints.clone(),
             known_obstacles: ms.known_obstacles.clone(),
             then: Vec::new(),
+            whole: None,
         }
     }
 }
@@ -410,6 +415,37 @@ impl RobotdConfig {
                 )
                 .collect();
         let mut me: Option<(&str, &MemberTask)> = None;
+        if self.mission.whole.is_some() && !self.mission.then.is_empty() {
+            return Err(problem(
+                "mission.whole",
+                "a whole task is the mission's only task (no mission.then)",
+            ));
+        }
+        if let Some(w) = &self.mission.whole {
+            let positive = [
+                ("lift_speed", w.lift_speed),
+                ("squeeze_ramp_s", w.squeeze_ramp_s),
+                ("retreat_speed", w.retreat_speed),
+                ("lift_tol", w.lift_tol),
+                ("force_tol", w.force_tol),
+            ];
+            let nonneg = [
+                ("lift_height", w.lift_height),
+                ("settle_s", w.settle_s),
+                ("open_gap_m", w.open_gap_m),
+                ("retreat_m", w.retreat_m),
+            ];
+            for (k, v) in positive {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(problem(format!("mission.whole.{k}"), "must be > 0"));
+                }
+            }
+            for (k, v) in nonneg {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(problem(format!("mission.whole.{k}"), "must be >= 0"));
+                }
+            }
+        }
         for (k, (key, ms)) in tasks.iter().enumerate() {
             if k > 0 && !ms.then.is_empty() {
                 return Err(problem(

@@ -8,8 +8,9 @@
 //! follower of the current epoch, handover, stops, peer supervision; what a tick reads, stale
 //! inputs, bus fan-out and exit at rest are the runtime's rules):
 //! - every tick: the bus messages received since the last tick, the newest Odometry, the newest
-//!   RangeScan and the newest ArmState go to the runtime; its DriveCmd goes to the plant's
-//!   locomotion port and its ArmSetpoint to the arm-fw;
+//!   RangeScan, the newest ArmState and the newest LiftState go to the runtime; its DriveCmd
+//!   (and, in a whole task, its LiftCmd) goes to the plant's locomotion port and its
+//!   ArmSetpoint to the arm-fw;
 //! - on the runtime's bus ticks: each message sealed once with the runtime's epoch, sent to
 //!   each peer it reaches.
 //!
@@ -174,8 +175,11 @@ pub fn run_on(
     opts: Options,
     shutdown: &AtomicBool,
 ) -> anyhow::Result<Summary> {
-    let core = RobotCore::with_tasks(cfg.robot_config(), cfg.mission.to_tasks())
+    let mut core = RobotCore::with_tasks(cfg.robot_config(), cfg.mission.to_tasks())
         .ok_or_else(|| anyhow::anyhow!("id {} is a member of no task", cfg.id))?;
+    if let Some(w) = cfg.mission.whole {
+        core = core.with_whole_task(w);
+    }
     let robot_clock = opts.clock;
     let clock = DaemonClock(robot_clock);
     let start_ns = clock.now_ns();
@@ -266,6 +270,7 @@ pub fn run_on(
     let (mut odo_w, odo_r) = latest::<m::Odometry>();
     let (mut scan_w, scan_r) = latest::<m::RangeScan>();
     let (mut arm_w, arm_r) = latest::<m::ArmState>();
+    let (mut lift_w, lift_r) = latest::<m::LiftState>();
     let hw_counts = Arc::new(link::RxCounters::default());
     let arm_id = ARM_FW_ID_BASE + cfg.id;
     let hw_heard: Arc<Vec<(u16, AtomicU64)>> = Arc::new(
@@ -301,6 +306,9 @@ pub fn run_on(
                 }
                 m::Message::ArmState(s) if from == arm_id => {
                     arm_w.publish(s, a.received_ns);
+                }
+                m::Message::LiftState(s) if from == PLANT_ID => {
+                    lift_w.publish(s, a.received_ns);
                 }
                 _ => {}
             }
@@ -351,6 +359,7 @@ pub fn run_on(
         scans: scan_r,
         scan: None,
         arm: arm_r,
+        lift: lift_r,
         hw_tx,
         bus_tx,
         plant_sealer: Sealer::new(key.clone(), cfg.team, cfg.id, incarnation),
@@ -570,6 +579,7 @@ struct Daemon {
     /// The newest scan in the core's units, and the sample it came from.
     scan: Option<(u64, Scan)>,
     arm: LatestReader<m::ArmState>,
+    lift: LatestReader<m::LiftState>,
     hw_tx: UdpSocket,
     bus_tx: UdpSocket,
     plant_sealer: Sealer,
@@ -650,6 +660,11 @@ impl Daemon {
             received_ns: s.stamp_ns,
             seq: s.seq,
         });
+        let lift = self.lift.latest().map(|s| Stamped {
+            value: s.value,
+            received_ns: s.stamp_ns,
+            seq: s.seq,
+        });
         if self.stop_request.swap(false, Ordering::Relaxed) {
             self.runtime.core_mut().operator_stop(now);
         }
@@ -665,6 +680,7 @@ impl Daemon {
                 odometry,
                 scan,
                 arm,
+                lift,
             },
             messages,
         );
@@ -711,6 +727,19 @@ impl Daemon {
         if let Some(sent) = self.plan_sent.take().filter(|_| drove) {
             let after = self.clock.now_ns();
             let _ = self.plan_to_drive.record(after.saturating_sub(sent).max(1));
+        }
+        if let Some(height) = tick.lift {
+            let cmd = m::LiftCmd {
+                height: height as f32,
+            };
+            link::send(
+                &self.hw_tx,
+                &mut self.plant_sealer,
+                now,
+                PLANT_ID,
+                &cmd.into(),
+                self.cfg.plant.locomotion,
+            );
         }
         if let Some(sp) = tick.arm_setpoint {
             self.desired = desired_wrench(&sp);

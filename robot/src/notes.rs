@@ -15,6 +15,9 @@ impl Note {
             Note::Requested { .. } => "request",
             Note::Stopped { .. } => "stop",
             Note::PlanFailed => "plan_failed",
+            Note::Phase { .. } => "phase",
+            Note::PhaseDone { .. } => "phase_done",
+            Note::Aborted { .. } => "abort",
             Note::JoinDeferred { .. }
             | Note::LeaveDeferred { .. }
             | Note::LeaveRefused { .. }
@@ -36,6 +39,9 @@ impl Note {
             ),
             Note::Stopped { reason, member } => format!("stops: {reason:?} (member {member})"),
             Note::PlanFailed => "could not plan".into(),
+            Note::Phase { phase, .. } => phase.name().into(),
+            Note::PhaseDone { phase } => phase.name().into(),
+            Note::Aborted { from } => format!("aborts the task in {}", from.name()),
             Note::JoinDeferred { member } => {
                 format!("robot {member} asks to join: taken at the next task")
             }

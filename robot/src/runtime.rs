@@ -159,6 +159,8 @@ pub struct Inputs<'a> {
     pub scan: Option<Stamped<&'a Scan>>,
     /// The arm-fw's newest state, if any.
     pub arm: Option<Stamped<m::ArmState>>,
+    /// The lift axis's newest reading, if any.
+    pub lift: Option<Stamped<m::LiftState>>,
 }
 
 /// Messages to send on the bus this tick.
@@ -200,6 +202,8 @@ pub struct Tick {
     pub drive_ahead: DriveAhead,
     /// The arm set point to send, if the core gave one.
     pub arm_setpoint: Option<m::ArmSetpoint>,
+    /// The lift axis set point to send (m), if the core gave one.
+    pub lift: Option<f64>,
     /// The bus messages of this tick, on bus ticks.
     pub bus: Option<BusOut>,
     /// Whether the robot may exit now (its part over, at rest for `exit_after_stop_s`).
@@ -308,6 +312,11 @@ impl RobotRuntime {
                 odometry: pose,
                 arm,
                 scan,
+                // A lift reading as old as stale odometry is no reading (same link).
+                lift: inputs
+                    .lift
+                    .filter(|l| l.age_ns(now) <= self.cfg.odometry_timeout_ns)
+                    .map(|l| l.value),
             },
         );
         if self.core.follower().mode() != palanquin_follower::Mode::Tracking {
@@ -340,6 +349,7 @@ impl RobotRuntime {
             drive_watchdog_ns,
             drive_ahead,
             arm_setpoint: actions.arm_setpoint,
+            lift: actions.lift,
             bus,
             exit: self.exit_due(now, &odo.value, odometry_fresh),
         }

@@ -98,6 +98,7 @@ fn stale_odometry_drives_zero_for_as_long_as_it_is_stale() {
                 odometry: odometry(pose, [0.2, 0.0, 0.0], t0),
                 scan: None,
                 arm: arm(now),
+                lift: None,
             },
             [],
         );
@@ -129,6 +130,7 @@ fn a_stale_arm_state_is_withheld_and_the_core_stops_for_it() {
                 odometry: odometry(pose, [0.0; 3], now),
                 scan: None,
                 arm: arm(t0),
+                lift: None,
             },
             [],
         );
@@ -165,6 +167,7 @@ fn bus_messages_go_out_every_second_tick_to_the_audience() {
                 odometry: odometry(pose, [0.0; 3], now),
                 scan: None,
                 arm: None,
+                lift: None,
             },
             [],
         );
@@ -193,6 +196,7 @@ fn a_message_received_before_the_previous_tick_is_taken_at_that_tick() {
         odometry: odometry(pose, [0.0; 3], now),
         scan: None,
         arm: arm(now),
+        lift: None,
     };
     for k in 0..=100 {
         rt.tick(k * TICK, &inputs(k * TICK), []);

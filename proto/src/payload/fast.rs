@@ -14,8 +14,8 @@
 //! The parent module's tests check byte-for-byte and value-for-value equality with bincode.
 
 use crate::message::{
-    ArmPose, Health, Kind, Message, Plan, PlanSample, Pose2, Role, Status, StatusFlags, Twist2,
-    Wrench,
+    ArmPose, Health, Kind, Message, Plan, PlanSample, Pose2, Role, Status, StatusFlags, TaskPhase,
+    Twist2, Wrench,
 };
 
 /// Bytes of a [`Plan`] before its samples: plan_id (u32), t0_ns (u64), spacing_ns (u32) and
@@ -24,8 +24,8 @@ pub(super) const PLAN_HEAD: usize = 4 + 8 + 4 + 2;
 /// Bytes of one [`PlanSample`]: six f32.
 pub(super) const SAMPLE_LEN: usize = 24;
 /// Bytes of a [`Status`]: four triples of f32, role (u8), plan_id (u32), plan_age_ns (u64),
-/// flags (u16), health (u8).
-pub(super) const STATUS_LEN: usize = 48 + 1 + 4 + 8 + 2 + 1;
+/// flags (u16), health (u8), phase (u8), phase_epoch (u32).
+pub(super) const STATUS_LEN: usize = 48 + 1 + 4 + 8 + 2 + 1 + 1 + 4;
 
 /// The message of `kind` at the start of `bytes` and the bytes it used, when `kind` has a fast
 /// reader and `bytes` starts with a payload bincode would read the same way; otherwise `None`.
@@ -91,6 +91,8 @@ fn encode_status(s: &Status, out: &mut [u8]) -> Option<usize> {
     put(out, 53, &s.plan_age_ns.to_le_bytes())?;
     put(out, 61, &s.flags.bits().to_le_bytes())?;
     put(out, 63, &[s.health as u8])?;
+    put(out, 64, &[s.phase as u8])?;
+    put(out, 65, &s.phase_epoch.to_le_bytes())?;
     Some(STATUS_LEN)
 }
 
@@ -155,6 +157,8 @@ fn status(b: &[u8]) -> Option<(Status, usize)> {
         plan_age_ns: u64_at(b, 53)?,
         flags: StatusFlags::from_bits(u16_at(b, 61)?)?,
         health: Health::from_u8(*b.get(63)?)?,
+        phase: TaskPhase::from_u8(*b.get(64)?)?,
+        phase_epoch: u32_at(b, 65)?,
     };
     Some((status, STATUS_LEN))
 }

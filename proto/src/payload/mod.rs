@@ -243,6 +243,8 @@ mod tests {
             plan_age_ns: 20_000_000,
             flags: StatusFlags::HOLDING.union(StatusFlags::PLAN_STALE),
             health: Health::Degraded,
+            phase: TaskPhase::Carry,
+            phase_epoch: 0x0a0b_0c0d,
         };
         let n = bincode::encode_into_slice(s, &mut buf, CONFIG).unwrap();
         assert_eq!(n, STATUS_LEN);

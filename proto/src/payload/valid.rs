@@ -58,7 +58,7 @@ fn non_finite(msg: &Message) -> Option<&'static str> {
         Message::Task(m) => m.non_finite(),
         Message::Status(m) => m.non_finite(),
         Message::Handover(m) => m.non_finite(),
-        Message::Stop(_) | Message::Join(_) | Message::Leave(_) => None,
+        Message::Stop(_) | Message::Join(_) | Message::Leave(_) | Message::Phase(_) => None,
         Message::DriveCmd(m) => m.non_finite(),
         Message::Odometry(m) => m.non_finite(),
         Message::RangeScan(m) => m.non_finite(),
@@ -66,6 +66,8 @@ fn non_finite(msg: &Message) -> Option<&'static str> {
         Message::ArmSensors(m) => m.non_finite(),
         Message::ArmState(m) => m.non_finite(),
         Message::ArmSetpoint(m) => m.non_finite(),
+        Message::LiftCmd(m) => check("LiftCmd.height", &[m.height]),
+        Message::LiftState(m) => check("LiftState", &[m.height, m.load]),
         Message::Telemetry(m) => m.non_finite(),
     }
 }

@@ -22,6 +22,7 @@ impl RobotCore {
         self.leaders_seen.entry(epoch).or_insert(leader);
         if self.leading {
             self.leading = false;
+            self.drop_phases();
             self.follower.set_odom_kp(self.cfg.follower.odom_kp);
             self.note(now, Note::Follows { epoch, leader });
         }
@@ -62,6 +63,7 @@ impl RobotCore {
             (Some(to), Some(obstacle)) => Handover::Detouring { to, obstacle },
             _ => Handover::Idle,
         };
+        self.resume_phases();
         self.note(now, Note::Leads { epoch });
         self.send(BROADCAST, Message::Handover(m::Handover::Confirm { epoch }));
         self.replan(now);

@@ -35,6 +35,12 @@ impl RobotCore {
                 }
             }
         }
+        if self.leading
+            && self.in_task
+            && let Some(p) = self.phase_message(now)
+        {
+            out.push((BROADCAST, Message::Phase(p)));
+        }
         if let Handover::Requesting { obstacle } = self.handover
             && !self.leading
             && self
@@ -158,6 +164,10 @@ impl RobotCore {
             .follower
             .plan()
             .map_or(0, |p| now.saturating_sub(p.t0_ns));
+        let (phase, phase_epoch, done) = self.phase_status();
+        if done {
+            flags.insert(m::StatusFlags::PHASE_DONE);
+        }
         m::Status {
             pose: wire::pose_to_wire(&pose),
             twist: m::Twist2::default(),
@@ -176,6 +186,8 @@ impl RobotCore {
             } else {
                 m::Health::Ok
             },
+            phase,
+            phase_epoch,
         }
     }
 }

@@ -45,8 +45,12 @@
 
 mod handover;
 mod messages;
+mod phases;
 mod roster;
 mod supervision;
+
+pub use palanquin_leader::phases::{Phase, TaskKind};
+pub use phases::{WholeTask, phase_from_wire, phase_to_wire};
 
 use crate::detect::{self, DetectConfig, Scan};
 use crate::wire;
@@ -135,6 +139,8 @@ pub struct Sensors {
     pub arm: Option<m::ArmState>,
     /// A new range scan, if one arrived since the last tick.
     pub scan: Option<Scan>,
+    /// The lift axis's newest reading, if this robot has one and it is fresh.
+    pub lift: Option<m::LiftState>,
 }
 
 /// What one control tick decides.
@@ -148,6 +154,8 @@ pub struct Actions {
     pub q_ref: [f64; 2],
     /// The feed-forward part of the drive command.
     pub feed_forward: BodyTwist,
+    /// The lift axis's height set point, m (a whole task only).
+    pub lift: Option<f64>,
 }
 
 /// Something the robot did, for the report.
@@ -179,6 +187,23 @@ pub enum Note {
     },
     /// A plan could not be made.
     PlanFailed,
+    /// This robot entered a phase of the whole task.
+    Phase {
+        /// The phase.
+        phase: Phase,
+        /// Entered under an abort.
+        aborting: bool,
+    },
+    /// This robot's part of a phase is done (it confirms it).
+    PhaseDone {
+        /// The phase.
+        phase: Phase,
+    },
+    /// The leader aborted the whole task.
+    Aborted {
+        /// The phase it was in.
+        from: Phase,
+    },
     /// The leader heard `member` ask to join: it is taken at the next task (never mid-task).
     JoinDeferred {
         /// Who asked.
@@ -322,6 +347,8 @@ pub struct RobotCore {
     handing_over: bool,
     /// Leader: a replan failed and the current plan was kept; try again at this time.
     replan_retry_at: Option<u64>,
+    /// The whole task's phases, when the mission is one ([`RobotCore::with_whole_task`]).
+    whole: Option<phases::Whole>,
 }
 
 impl RobotCore {
@@ -398,6 +425,7 @@ impl RobotCore {
             announced_at: 0,
             handing_over: false,
             replan_retry_at: None,
+            whole: None,
         })
     }
 
@@ -449,7 +477,7 @@ impl RobotCore {
     /// The operator's Stop (a SIGTERM to robotd): while the task runs, the team stops as for
     /// any other cause, along its path, and this robot says so; otherwise nothing.
     pub fn operator_stop(&mut self, now: u64) {
-        if self.in_task && self.started && self.stop.is_none() {
+        if self.in_task && (self.started || self.whole.is_some()) && self.stop.is_none() {
             self.raise_stop(now, m::StopReason::Operator, self.cfg.id);
         }
     }
@@ -568,7 +596,11 @@ impl RobotCore {
                 if st.flags.contains(m::StatusFlags::STOPPING) {
                     self.seen_stopping.insert(from);
                 }
+                if self.leading {
+                    self.on_phase_status(from, &st);
+                }
             }
+            Message::Phase(p) if env.epoch >= self.epoch && !self.leading => self.on_phase(now, &p),
             Message::Handover(h) if self.in_task => self.on_handover(now, from, env.epoch, h),
             // Relay the stop as well (the leader to every member, a follower to its leader): a
             // member that missed the original hears it from the leader. A stop from an earlier
@@ -602,8 +634,9 @@ impl RobotCore {
         self.last_odometry = s.odometry;
         self.between_tasks(now);
         self.await_members(now);
-        // Start: the leader waits until it has heard every member, then plans from rest.
-        if self.leading && !self.started {
+        // Start: the leader waits until it has heard every member (and, in a whole task, for
+        // the team to be in carry or march), then plans from rest.
+        if self.leading && !self.started && self.motion_allowed() {
             let all = self
                 .mission
                 .members
@@ -638,6 +671,7 @@ impl RobotCore {
             self.follower.on_plan(now, h, self.planner.plan_id());
         }
         self.supervise(now, s);
+        self.supervise_phases(now, s);
         let out = self.follower.step(
             now,
             &FollowerInput {
@@ -657,11 +691,24 @@ impl RobotCore {
         if let Some(scan) = &s.scan {
             self.look(now, scan, &s.odometry);
         }
+        let mut arm_setpoint = (self.me.arm == m::ArmKind::Active).then_some(self.me.arm_setpoint);
+        let mut drive = out.drive;
+        let mut lift = None;
+        if let Some(po) = self.phase_tick(now, s) {
+            if let Some(d) = po.drive {
+                drive = d;
+            }
+            if let Some(a) = &mut arm_setpoint {
+                squeeze_and_open(a, po.squeeze, po.open);
+            }
+            lift = Some(po.lift);
+        }
         Actions {
-            drive: out.drive,
-            arm_setpoint: (self.me.arm == m::ArmKind::Active).then_some(self.me.arm_setpoint),
+            drive,
+            arm_setpoint,
             q_ref: out.q_ref,
             feed_forward: out.feed_forward,
+            lift,
         }
     }
 
@@ -669,6 +716,20 @@ impl RobotCore {
     pub fn platform(&self) -> PlatformKind {
         self.follower.config().platform
     }
+}
+
+/// The arm set point with its preload scaled by `squeeze` (0..1) and its rest pose backed off
+/// `open` m against the preload's direction (the palm opens away from the face it pushes).
+fn squeeze_and_open(a: &mut m::ArmSetpoint, squeeze: f64, open: f64) {
+    let (fx, fy) = (a.preload.fx as f64, a.preload.fy as f64);
+    let mag = fx.hypot(fy);
+    if mag > 0.0 {
+        a.x0.x_a -= (open * fx / mag) as f32;
+        a.x0.y_a -= (open * fy / mag) as f32;
+    }
+    a.preload.fx = (fx * squeeze) as f32;
+    a.preload.fy = (fy * squeeze) as f32;
+    a.preload.mz = (a.preload.mz as f64 * squeeze) as f32;
 }
 
 /// Whether the arm reports a fault of its own. SETPOINT_TIMEOUT is not one: it says the arm

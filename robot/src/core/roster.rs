@@ -51,6 +51,10 @@ impl RobotCore {
     /// `TaskComplete`, or its last task is complete, or it is out of the team with no later
     /// task to join (a daemon may exit once at rest).
     pub fn finished(&self) -> bool {
+        // A whole task is over when its phases are, an aborted one included.
+        if let Some(done) = self.whole_finished() {
+            return done;
+        }
         if let Some((reason, _)) = self.stop
             && reason != m::StopReason::TaskComplete
             && self.in_task

@@ -204,6 +204,7 @@ impl Team {
                 received_ns: t,
                 seq: t,
             }),
+            lift: None,
         };
         let tick = b.runtime.tick(t, &inputs, b.inbox.drain(..));
         let d = tick.drive.unwrap_or_default();
