@@ -2,7 +2,8 @@
 //!
 //! A [`RunRecord`] holds the scenario's identity, the metrics ([`Summary`]), fixed-rate time
 //! series per robot and for the object, the planned paths, the obstacles, and the events
-//! (handovers, stops, failures). Everything is SI: metres, radians, newtons, seconds.
+//! (handovers, stops, failures, the task's phases). Everything is SI: metres, radians,
+//! newtons, seconds.
 
 use serde::{Deserialize, Serialize};
 
@@ -103,7 +104,9 @@ pub struct Event {
     pub t: f64,
     /// Robot concerned (0 = the world / team).
     pub robot: u16,
-    /// Kind: "handover", "stop", "failure", "request", "plan_failed".
+    /// Kind: "handover", "stop", "failure", "request", "plan_failed"; for the task's phases
+    /// (see [`crate::phases`]) "phase" and "phase_done" (detail: the phase's name) and
+    /// "abort" (robot 0, detail: why).
     pub kind: String,
     /// Human-readable detail.
     pub detail: String,
@@ -154,6 +157,34 @@ pub struct StopMetrics {
     /// Per robot with the active arm: its largest deviation from home during the stop
     /// (|x_a| m, |y_a| m, |theta_a| rad).
     pub arm_dev_max: Vec<(u16, [f64; 3])>,
+}
+
+/// One phase of the task as the team went through it, from the members' "phase" events
+/// (computed by [`crate::phases::phase_metrics`]).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PhaseMetrics {
+    /// The phase's snake_case name ("gather", "carry", "lower", ...).
+    pub phase: String,
+    /// When the first member entered it, s.
+    pub start_s: f64,
+    /// When the last member left it (entered its next phase, or the run ended), s.
+    pub end_s: f64,
+    /// `end_s - start_s`, s.
+    pub duration_s: f64,
+    /// From the first member's entry to the last one's, s (how together the team entered it).
+    pub entry_spread_s: f64,
+    /// Members that entered it.
+    pub members: usize,
+    /// Members that confirmed their part of it done (a "phase_done" event).
+    pub confirmed: usize,
+    /// Largest contact normal force of any contact from `start_s` to `end_s`, N (`None`: no
+    /// object sample in that time, e.g. a team without an object).
+    pub squeeze_max_n: Option<f64>,
+    /// Per robot with the active arm: its largest deviation from home from `start_s` to
+    /// `end_s` (|x_a| m, |y_a| m, |theta_a| rad; see [`RobotInfo::arm_deviation`]).
+    pub arm_dev_max: Vec<(u16, [f64; 3])>,
+    /// Entered under an abort: its first member entered it at or after the leader's abort.
+    pub aborted: bool,
 }
 
 /// Per-robot metrics.
@@ -212,6 +243,10 @@ pub struct Summary {
     pub stops: Vec<StopMetrics>,
     /// Per-link datagram counts.
     pub links: Vec<LinkStats>,
+    /// The task's phases in the order the team entered them (empty for a run without phase
+    /// events; not written to `summary.json` then, so such a summary is what it always was).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub phases: Vec<PhaseMetrics>,
     /// Wall-clock time of the simulation, s (excluded from determinism checks).
     #[serde(skip)]
     pub wall_s: f64,
@@ -222,6 +257,14 @@ impl RobotInfo {
     /// the only arm whose pose and wrench are controlled and plotted against home / desired.
     pub fn has_active_arm(&self) -> bool {
         self.arm == "active"
+    }
+
+    /// The arm's deviation from home for the effector pose `arm` (x_a, y_a, theta_a, arm
+    /// frame): `(x_a - home_x, y_a - home_y, theta_a)`, m, m, rad; theta_a's home is 0, as in
+    /// the paper's figures. The one definition of the arm-deviation metrics (their maxima take
+    /// its absolute value).
+    pub fn arm_deviation(&self, arm: [f64; 3]) -> [f64; 3] {
+        [arm[0] - self.arm_home[0], arm[1] - self.arm_home[1], arm[2]]
     }
 }
 
@@ -285,6 +328,23 @@ impl Summary {
                     )
                 });
             for (j, (_, d)) in s.arm_dev_max.iter().enumerate() {
+                for (k, v) in d.iter().enumerate() {
+                    found = found.or_else(|| value(&format!("{base}.arm_dev_max[{j}][{k}]"), *v));
+                }
+            }
+        }
+        for (i, p) in self.phases.iter().enumerate() {
+            let base = format!("phases[{i}]");
+            found = found
+                .or_else(|| value(&format!("{base}.start_s"), p.start_s))
+                .or_else(|| value(&format!("{base}.end_s"), p.end_s))
+                .or_else(|| value(&format!("{base}.duration_s"), p.duration_s))
+                .or_else(|| value(&format!("{base}.entry_spread_s"), p.entry_spread_s))
+                .or_else(|| {
+                    p.squeeze_max_n
+                        .and_then(|v| value(&format!("{base}.squeeze_max_n"), v))
+                });
+            for (j, (_, d)) in p.arm_dev_max.iter().enumerate() {
                 for (k, v) in d.iter().enumerate() {
                     found = found.or_else(|| value(&format!("{base}.arm_dev_max[{j}][{k}]"), *v));
                 }

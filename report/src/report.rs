@@ -4,13 +4,17 @@
 //! - `summary.json`: the [`Summary`](crate::record::Summary) (pretty JSON; parses back to an equal value, except
 //!   `wall_s`, which is not serialised);
 //! - `robot-<name>.csv` per robot, `object.csv`, `events.csv`, `planned.csv`: the time series
-//!   and paths, one header row naming each column with its SI unit;
+//!   and paths, one header row naming each column with its SI unit; `phases.csv` (each
+//!   member's phase spans, see [`crate::phases`]) when the record has phase events;
 //! - `report.html`: one self-contained page (no scripts, fonts, images or links that load
 //!   anything) with a metrics table, inline SVG plots in the spirit of the paper's figures 6-14
 //!   and the events. A team larger than six is drawn through chosen members (leaders, worst
 //!   tracking and arm deviation, members named in failures and stops; the captions name them
 //!   and say why), its whole formation on the map at a few instants, and its tables compact
 //!   but complete. A run without an object (a marching formation) has no object figures.
+//!   A run with phase events gets a phases section: the phase timeline (a row of coloured
+//!   bars per member) and the per-phase table of `summary.phases`; a run without them has
+//!   neither, nor `phases.csv`.
 //!
 //! [`results_header`] and [`results_row`] make README's results table (Markdown, medians over
 //! seeds). [`terminal_table`] and [`seeds_table`] format a run's or many seeds' metrics as aligned plain
@@ -122,6 +126,12 @@ pub fn write_run(dir: &Path, rec: &RunRecord) -> Result<Written, ReportError> {
     let path = dir.join("planned.csv");
     write_file(&path, |w| csv_out::planned(w, rec))?;
     written.files.push(path);
+    let timeline = crate::phases::timeline(rec);
+    if !timeline.is_empty() {
+        let path = dir.join("phases.csv");
+        write_file(&path, |w| csv_out::phases(w, rec, &timeline))?;
+        written.files.push(path);
+    }
 
     let html = html_page::render(rec)?;
     let path = dir.join("report.html");

@@ -7,6 +7,7 @@
 use std::io::{self, Write};
 
 use super::format::{csv_field, robot_name};
+use crate::phases::MemberPhases;
 use crate::record::{RobotSample, RunRecord};
 
 /// Header of `robot-<name>.csv`; the column order matches [`robot`].
@@ -92,6 +93,35 @@ pub(crate) fn planned(w: &mut impl Write, rec: &RunRecord) -> io::Result<()> {
     for (info, path) in rec.robots.iter().zip(&rec.planned) {
         for p in path {
             writeln!(w, "{},{},{}", csv_field(&info.name), p[0], p[1])?;
+        }
+    }
+    Ok(())
+}
+
+/// Writes `phases.csv`: one row per span of each member's phase timeline, members in the
+/// timeline's order; `done_s` (when the member confirmed its part) is empty when it never did.
+pub(crate) fn phases(
+    w: &mut impl Write,
+    rec: &RunRecord,
+    timeline: &[MemberPhases],
+) -> io::Result<()> {
+    writeln!(w, "robot_id,robot,phase,start_s,end_s,done_s")?;
+    for m in timeline {
+        let name = robot_name(&rec.robots, m.robot);
+        for s in &m.spans {
+            write!(
+                w,
+                "{},{},{},{},{},",
+                m.robot,
+                csv_field(&name),
+                csv_field(&s.phase),
+                s.start_s,
+                s.end_s
+            )?;
+            match s.done_s {
+                Some(d) => writeln!(w, "{d}")?,
+                None => writeln!(w)?,
+            }
         }
     }
     Ok(())

@@ -7,7 +7,8 @@
 //! description instead of a legend per member, a per-member table sorted by id that says
 //! which members the figures draw, and links summed per sender once there are more than
 //! [`MAX_LINK_ROWS`]. A run without an object (a formation marching) says so where the
-//! object would be described and has no object or force figures.
+//! object would be described and has no object or force figures. A run with phase events gets
+//! a phases section (the timeline and the per-phase table); one without has none.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -16,7 +17,8 @@ use super::ReportError;
 use super::format::{html, num, robot_name, time_span};
 use super::members::{MUTED, Members, PLOT_MEMBERS};
 use super::plots::{self, Drawn};
-use crate::record::{LinkStats, RunRecord, Stat};
+use crate::phases as phase_data;
+use crate::record::{LinkStats, PhaseMetrics, RunRecord, Stat};
 
 /// Rows of the events table shown on the page; the rest are in `events.csv`.
 const MAX_EVENT_ROWS: usize = 2000;
@@ -102,6 +104,7 @@ pub(crate) fn render(rec: &RunRecord) -> Result<String, ReportError> {
     links(&mut out, rec);
     timing(&mut out, rec);
     out.push_str("</section>\n");
+    phases(&mut out, rec, &m, t)?;
 
     let map = plots::paths(rec, &m)?;
     let caption = paths_caption(rec, &m, &map);
@@ -740,34 +743,7 @@ fn stops(out: &mut String, rec: &RunRecord) {
     }
     out.push_str("</tr>\n");
     for s in stops {
-        let mut listed: Vec<&(u16, [f64; 3])> = s.arm_dev_max.iter().collect();
-        let more = listed.len().saturating_sub(PLOT_MEMBERS);
-        if more > 0 {
-            // The worst by position (ties by id), in id order.
-            listed.sort_by(|a, b| {
-                b.1[0]
-                    .max(b.1[1])
-                    .total_cmp(&a.1[0].max(a.1[1]))
-                    .then(a.0.cmp(&b.0))
-            });
-            listed.truncate(PLOT_MEMBERS);
-            listed.sort_by_key(|a| a.0);
-        }
-        let mut arms: Vec<String> = listed
-            .into_iter()
-            .map(|(id, d)| {
-                format!(
-                    "{}: {} / {} / {}",
-                    robot_name(&rec.robots, *id),
-                    num(d[0] * 1e3, 1),
-                    num(d[1] * 1e3, 1),
-                    num(d[2].to_degrees(), 2)
-                )
-            })
-            .collect();
-        if more > 0 {
-            arms.push(format!("{more} more in summary.json"));
-        }
+        let arms = arm_list(rec, &s.arm_dev_max);
         let _ = write!(
             out,
             "<tr><td class=\"n\">{}</td><td>{}</td><td>{}</td><td class=\"n\">{}</td>\
@@ -780,9 +756,173 @@ fn stops(out: &mut String, rec: &RunRecord) {
             num(s.formation_err_max_m * 1e3, 1),
         );
         if arm_column {
-            let _ = write!(out, "<td>{}</td>", html(&arms.join("; ")));
+            let _ = write!(out, "<td>{}</td>", html(&arms));
         }
         out.push_str("</tr>\n");
+    }
+    out.push_str("</table>\n");
+}
+
+/// Arms' largest deviations from home as the stops and phases tables list them: "B: x_a /
+/// y_a mm / theta_a deg" each, past [`PLOT_MEMBERS`] arms the worst of them by position (ties
+/// by id) and how many more summary.json has.
+fn arm_list(rec: &RunRecord, arm_dev_max: &[(u16, [f64; 3])]) -> String {
+    let mut listed: Vec<&(u16, [f64; 3])> = arm_dev_max.iter().collect();
+    let more = listed.len().saturating_sub(PLOT_MEMBERS);
+    if more > 0 {
+        // The worst by position (ties by id), in id order.
+        listed.sort_by(|a, b| {
+            b.1[0]
+                .max(b.1[1])
+                .total_cmp(&a.1[0].max(a.1[1]))
+                .then(a.0.cmp(&b.0))
+        });
+        listed.truncate(PLOT_MEMBERS);
+        listed.sort_by_key(|a| a.0);
+    }
+    let mut arms: Vec<String> = listed
+        .into_iter()
+        .map(|(id, d)| {
+            format!(
+                "{}: {} / {} / {}",
+                robot_name(&rec.robots, *id),
+                num(d[0] * 1e3, 1),
+                num(d[1] * 1e3, 1),
+                num(d[2].to_degrees(), 2)
+            )
+        })
+        .collect();
+    if more > 0 {
+        arms.push(format!("{more} more in summary.json"));
+    }
+    arms.join("; ")
+}
+
+/// The phases section: the legend of the phases' colours, the timeline and the per-phase
+/// table (`summary.phases`; computed from the events when the summary lacks them). Nothing
+/// for a run without phases.
+fn phases(
+    out: &mut String,
+    rec: &RunRecord,
+    m: &Members,
+    t: (f64, f64),
+) -> Result<(), ReportError> {
+    let timeline = phase_data::timeline(rec);
+    let metrics: Vec<PhaseMetrics> = if rec.summary.phases.is_empty() {
+        phase_data::phase_metrics_of(rec, &timeline)
+    } else {
+        rec.summary.phases.clone()
+    };
+    if timeline.is_empty() && metrics.is_empty() {
+        return Ok(());
+    }
+    out.push_str("<section id=\"phases\">\n<h2>Phases</h2>\n");
+    let abort = phase_data::abort(rec);
+    if let Some(fig) = plots::phase_timeline(rec, m, &timeline, abort.map(|e| e.t), t)? {
+        out.push_str("<p class=\"meta\">");
+        for (k, (phase, color)) in plots::phase_colors(&timeline).into_iter().enumerate() {
+            if k > 0 {
+                out.push_str(" &middot; ");
+            }
+            swatch(out, color);
+            out.push_str(&html(&phase));
+        }
+        out.push_str("</p>\n");
+        let mut caption = "Each member's phases against time: full colour from entering a phase \
+                           until the member confirmed its part done, pale while it then waited \
+                           for the others; a bar full colour to its end was never confirmed."
+            .to_string();
+        if let Some(e) = abort {
+            let _ = write!(
+                caption,
+                " The red line is the abort at {} s ({}); bars outlined red were entered under it.",
+                num(e.t, 2),
+                e.detail
+            );
+        }
+        if m.large {
+            let name = |k: usize| robot_name(&rec.robots, timeline[k].robot);
+            let list = |rows: &[plots::PhaseRow]| {
+                rows.iter()
+                    .map(|r| format!("{} ({})", name(r.member), r.reasons.join("; ")))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            let _ = write!(
+                caption,
+                " Rows: {} of the {} members with phases, at most {}: {}. The table below \
+                 counts all {}; phases.csv lists every member's spans.",
+                fig.rows.len(),
+                timeline.len(),
+                plots::PHASE_ROWS,
+                list(&fig.rows),
+                timeline.len()
+            );
+            if !fig.left_out.is_empty() {
+                let _ = write!(
+                    caption,
+                    " Named but not drawn (limit {}): {}.",
+                    plots::PHASE_ROWS,
+                    list(&fig.left_out)
+                );
+            }
+        }
+        let _ = writeln!(
+            out,
+            "<figure>\n{}<figcaption>{}</figcaption>\n</figure>",
+            fig.svg,
+            html(&caption)
+        );
+    }
+    if !metrics.is_empty() {
+        phase_table(out, rec, &metrics);
+    }
+    out.push_str("</section>\n");
+    Ok(())
+}
+
+/// The per-phase table: times, members, the peak squeeze (with an object) and the arms'
+/// deviation (with an active arm).
+fn phase_table(out: &mut String, rec: &RunRecord, metrics: &[PhaseMetrics]) {
+    let squeeze = metrics.iter().any(|p| p.squeeze_max_n.is_some());
+    let arm = metrics.iter().any(|p| !p.arm_dev_max.is_empty());
+    out.push_str(
+        "<table>\n<tr><th>phase</th><th>from [s]</th><th>to [s]</th><th>duration [s]</th>\
+         <th>entry spread [ms]</th><th>members in</th><th>confirmed</th>",
+    );
+    if squeeze {
+        out.push_str("<th>peak squeeze [N]</th>");
+    }
+    if arm {
+        out.push_str("<th>arm deviation max (x_a / y_a mm, theta_a deg)</th>");
+    }
+    out.push_str("<th>under abort</th></tr>\n");
+    for p in metrics {
+        let _ = write!(
+            out,
+            "<tr><td>{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td>\
+             <td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td>\
+             <td class=\"n\">{}</td>",
+            html(&p.phase),
+            num(p.start_s, 3),
+            num(p.end_s, 3),
+            num(p.duration_s, 3),
+            num(p.entry_spread_s * 1e3, 0),
+            p.members,
+            p.confirmed
+        );
+        if squeeze {
+            let f = p.squeeze_max_n.map_or("-".into(), |f| num(f, 1));
+            let _ = write!(out, "<td class=\"n\">{f}</td>");
+        }
+        if arm {
+            let _ = write!(out, "<td>{}</td>", html(&arm_list(rec, &p.arm_dev_max)));
+        }
+        let _ = writeln!(
+            out,
+            "<td>{}</td></tr>",
+            if p.aborted { "yes" } else { "no" }
+        );
     }
     out.push_str("</table>\n");
 }

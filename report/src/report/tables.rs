@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use super::format::num;
-use crate::record::{Stat, Summary};
+use crate::record::{PhaseMetrics, Stat, Summary};
 
 const DEG: f64 = 180.0 / std::f64::consts::PI;
 
@@ -51,8 +51,70 @@ fn triple(st: &Option<[Stat; 3]>, pick: fn(&Stat) -> f64, scale: [f64; 3], d: us
     }
 }
 
-/// A short aligned summary of one run: the outcome, the team metrics, and per robot the arm
-/// deviation, internal-force error, tracking error and oldest plan.
+/// The largest of each component over the members' arm deviations of a phase, `None` without
+/// an active arm in it.
+pub(crate) fn worst_arm(p: &PhaseMetrics) -> Option<[f64; 3]> {
+    p.arm_dev_max
+        .iter()
+        .map(|(_, d)| *d)
+        .reduce(|a, b| [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])])
+}
+
+/// The phases block of [`terminal_table`]: one row per phase.
+fn phase_rows(phases: &[PhaseMetrics]) -> String {
+    let mut rows = vec![
+        vec![
+            "  phase".to_string(),
+            "from".into(),
+            "to".into(),
+            "duration".into(),
+            "entry spread".into(),
+            "members".into(),
+            "squeeze max".into(),
+            "arm dev max".into(),
+        ],
+        vec![
+            String::new(),
+            "[s]".into(),
+            "[s]".into(),
+            "[s]".into(),
+            "[ms]".into(),
+            "[in / done]".into(),
+            "[N]".into(),
+            "[mm / mm / deg]".into(),
+        ],
+    ];
+    for p in phases {
+        let name = if p.aborted {
+            format!("  {} (abort)", p.phase)
+        } else {
+            format!("  {}", p.phase)
+        };
+        let arm = worst_arm(p).map_or("-".into(), |d| {
+            format!(
+                "{} / {} / {}",
+                num(d[0] * 1000.0, 1),
+                num(d[1] * 1000.0, 1),
+                num(d[2] * DEG, 1)
+            )
+        });
+        rows.push(vec![
+            name,
+            num(p.start_s, 2),
+            num(p.end_s, 2),
+            num(p.duration_s, 2),
+            num(p.entry_spread_s * 1000.0, 0),
+            format!("{} / {}", p.members, p.confirmed),
+            p.squeeze_max_n.map_or("-".into(), |f| num(f, 1)),
+            arm,
+        ]);
+    }
+    grid(&rows)
+}
+
+/// A short aligned summary of one run: the outcome, the team metrics, per robot the arm
+/// deviation, internal-force error, tracking error and oldest plan, and when the run went
+/// through phases, per phase its times, members and peaks.
 pub fn terminal_table(s: &Summary) -> String {
     let mut out = String::new();
     let outcome = if s.success {
@@ -148,6 +210,10 @@ pub fn terminal_table(s: &Summary) -> String {
             ]);
         }
         out.push_str(&grid(&rows));
+    }
+    if !s.phases.is_empty() {
+        out.push('\n');
+        out.push_str(&phase_rows(&s.phases));
     }
     out
 }

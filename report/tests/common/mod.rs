@@ -217,6 +217,7 @@ pub fn record(n: usize) -> RunRecord {
                 rejected: 1,
             },
         ],
+        phases: Vec::new(),
         wall_s: 0.25,
     };
     RunRecord {

@@ -236,6 +236,7 @@ pub fn team(n: usize, duration_s: f64, rate_hz: f64, carry: bool) -> RunRecord {
             },
         }],
         links,
+        phases: Vec::new(),
         wall_s: 0.0,
     };
     let ahead = SPEED * duration * 0.5;
