@@ -339,6 +339,7 @@ pub(crate) fn timeline(
 mod tests {
     use super::*;
     use crate::phases::PhaseSpan;
+    use crate::report::members::PLOT_MEMBERS;
 
     fn member(robot: u16, spans: &[(&str, f64, f64, Option<f64>)]) -> MemberPhases {
         MemberPhases {
@@ -354,6 +355,102 @@ mod tests {
                 })
                 .collect(),
         }
+    }
+
+    /// `n` members R1.. without metrics, sampled over 10 s, and their timeline: eight
+    /// phases a second apart, each entered last (by `k + 1` ms) by member `late[k]`.
+    fn team(n: usize, late: [u16; 8]) -> (RunRecord, Vec<MemberPhases>) {
+        let mut rec = RunRecord::default();
+        for i in 0..n {
+            rec.robots.push(crate::record::RobotInfo {
+                id: i as u16 + 1,
+                name: format!("R{}", i + 1),
+                ..Default::default()
+            });
+            rec.series.push(
+                (0..=10)
+                    .map(|t| crate::record::RobotSample {
+                        t: f64::from(t),
+                        ..Default::default()
+                    })
+                    .collect(),
+            );
+        }
+        let phases = [
+            "gather", "approach", "grasp", "lift", "carry", "lower", "release", "retreat",
+        ];
+        let tl = (1..=n as u16)
+            .map(|id| {
+                let starts: Vec<f64> = (0..8)
+                    .map(|k| {
+                        k as f64
+                            + if late[k] == id {
+                                1e-3 * (k + 1) as f64
+                            } else {
+                                0.0
+                            }
+                    })
+                    .collect();
+                let spans: Vec<(&str, f64, f64, Option<f64>)> = (0..8)
+                    .map(|k| {
+                        (
+                            phases[k],
+                            starts[k],
+                            starts.get(k + 1).copied().unwrap_or(10.0),
+                            None,
+                        )
+                    })
+                    .collect();
+                member(id, &spans)
+            })
+            .collect();
+        (rec, tl)
+    }
+
+    #[test]
+    fn a_large_team_draws_the_chosen_and_the_stragglers_up_to_the_limit() {
+        // R20 and R19 are last into two phases each (by different delays), four others once.
+        let late = [20, 20, 19, 18, 17, 16, 15, 19];
+        let (rec, tl) = team(20, late);
+        let m = Members::of(&rec);
+        let (rows, left_out) = super::rows(&rec, &m, &tl);
+        let ids = |r: &[Row]| r.iter().map(|r| tl[r.member].robot).collect::<Vec<_>>();
+        // R1..R6 fill the other figures by id; then the stragglers: R20 twice (two delays,
+        // two reasons), R19, R18, R17, R16, R15, and R19 again: twelve rows, by id.
+        assert_eq!(ids(&rows), [1, 2, 3, 4, 5, 6, 15, 16, 17, 18, 19, 20]);
+        assert!(left_out.is_empty());
+        let reasons = |id: u16| {
+            rows.iter()
+                .find(|r| tl[r.member].robot == id)
+                .map(|r| r.reasons.join("; "))
+                .unwrap()
+        };
+        assert_eq!(
+            reasons(20),
+            "last into gather, +1 ms; last into approach, +2 ms"
+        );
+        assert_eq!(
+            reasons(19),
+            "last into grasp, +3 ms; last into retreat, +8 ms"
+        );
+        assert_eq!(reasons(1), "fills the figures (by id)");
+
+        // A seventh straggler is named but not drawn.
+        let (rec, tl) = team(20, [20, 14, 19, 18, 17, 16, 15, 13]);
+        let m = Members::of(&rec);
+        let (rows, left_out) = super::rows(&rec, &m, &tl);
+        assert_eq!(rows.len(), PHASE_ROWS);
+        // R20, R14, R19, R18, R17, R16 fill the twelve; R15 and R13 come after.
+        assert_eq!(ids(&left_out), [13, 15]);
+        assert_eq!(left_out[0].reasons, ["last into retreat, +8 ms"]);
+    }
+
+    #[test]
+    fn a_small_team_gets_every_member_without_reasons() {
+        let (rec, tl) = team(PLOT_MEMBERS, [2; 8]);
+        let (rows, left_out) = super::rows(&rec, &Members::of(&rec), &tl);
+        assert_eq!(rows.len(), PLOT_MEMBERS);
+        assert!(rows.iter().all(|r| r.reasons.is_empty()) && left_out.is_empty());
     }
 
     #[test]
