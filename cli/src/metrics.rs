@@ -488,9 +488,10 @@ impl Recorder {
             stops,
             links: outcome.links,
             wall_s: outcome.wall_s,
+            phases: Vec::new(),
         };
         let planned = self.robots.iter().map(|r| r.planned.clone()).collect();
-        RunRecord {
+        let mut record = RunRecord {
             title: scn.title.clone(),
             description: scn.description.clone(),
             robots: self.members.iter().map(|m| m.info.clone()).collect(),
@@ -521,6 +522,9 @@ impl Recorder {
             events,
             summary,
             timing: Vec::new(),
-        }
+        };
+        // The whole task's phase metrics, from the phase events (none otherwise).
+        record.fill_phases();
+        record
     }
 }

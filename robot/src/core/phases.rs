@@ -216,6 +216,14 @@ impl RobotCore {
         self.whole.as_ref().and_then(|w| w.phase())
     }
 
+    /// Whether the phase this robot is in was announced under an abort.
+    pub fn phase_aborting(&self) -> bool {
+        self.whole
+            .as_ref()
+            .and_then(|w| w.member.announced())
+            .is_some_and(|a| a.aborting)
+    }
+
     /// Whether this robot's part of its current phase is done (confirmed in its Status).
     pub fn phase_done(&self) -> bool {
         self.whole.as_ref().is_some_and(|w| w.member.is_done())

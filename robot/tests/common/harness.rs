@@ -42,6 +42,12 @@ pub struct Bot {
     /// Obstacles its range sensor sees (a 61-beam forward scanner, every 100 ms).
     pub sees: Vec<Obstacle>,
     scan: Option<(u64, Scan)>,
+    /// An ideal arm and lift axis (a whole task): the arm's wrench is the preload of the
+    /// newest set point, the axis's height its newest command.
+    pub ideal_hardware: bool,
+    /// The newest arm set point and lift command this robot sent.
+    pub arm_setpoint: Option<palanquin_proto::message::ArmSetpoint>,
+    pub lift: f64,
 }
 
 impl Bot {
@@ -106,6 +112,9 @@ impl Team {
                     exited_at: None,
                     sees: Vec::new(),
                     scan: None,
+                    ideal_hardware: false,
+                    arm_setpoint: None,
+                    lift: 0.0,
                 }
             })
             .collect();
@@ -200,13 +209,32 @@ impl Team {
                 seq: *seq,
             }),
             arm: Some(Stamped {
-                value: arm_state(),
+                value: match (b.ideal_hardware, b.arm_setpoint) {
+                    (true, Some(sp)) => palanquin_proto::message::ArmState {
+                        wrench: sp.preload,
+                        ..arm_state()
+                    },
+                    _ => arm_state(),
+                },
                 received_ns: t,
                 seq: t,
             }),
-            lift: None,
+            lift: b.ideal_hardware.then_some(Stamped {
+                value: palanquin_proto::message::LiftState {
+                    height: b.lift as f32,
+                    load: 0.0,
+                },
+                received_ns: t,
+                seq: t,
+            }),
         };
         let tick = b.runtime.tick(t, &inputs, b.inbox.drain(..));
+        if let Some(sp) = tick.arm_setpoint {
+            b.arm_setpoint = Some(sp);
+        }
+        if let Some(h) = tick.lift {
+            b.lift = h;
+        }
         let d = tick.drive.unwrap_or_default();
         let v = rotate([d.vx, d.vy], b.pose.theta);
         let dt = TICK as f64 * 1e-9;
