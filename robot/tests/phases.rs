@@ -21,12 +21,17 @@ fn whole() -> WholeTask {
 
 /// Robots 1 (omni, fork) and 2 (diff, active arm) with a whole task along 2 m of x.
 fn team(loss: f64, seed: u64) -> Team {
+    team_of(1, 2.0, loss, seed)
+}
+
+/// The same led by `leader` to `goal` m along x.
+fn team_of(leader: u16, goal: f64, loss: f64, seed: u64) -> Team {
     let mission = Mission {
         task_id: 1,
-        initial_leader: 1,
+        initial_leader: leader,
         members: vec![member(1), member(2)],
         start: Pose2::default(),
-        waypoints: vec![[2.0, 0.0]],
+        waypoints: vec![[goal, 0.0]],
         known_obstacles: Vec::new(),
     };
     let cores = [(1, PlatformKind::Omni, 1.3), (2, PlatformKind::Diff, 0.0)]
@@ -218,5 +223,33 @@ fn an_abort_at_any_instant_puts_the_object_down_and_lets_go() {
             aborted_in.contains(&p),
             "no abort fell in {p:?}: {aborted_in:?}"
         );
+    }
+}
+
+#[test]
+fn the_lead_passes_twice_during_the_carry_and_the_phases_go_on() {
+    // Experiment 3's handovers inside a whole task: the rear robot leads; the front robot sees
+    // a post the plan does not clear, takes the lead, and hands it back past it.
+    for seed in 0..5u64 {
+        let mut team = team_of(2, 10.0, 0.05 * seed as f64, seed);
+        team.bots[0].sees = vec![palanquin_formation::obstacle::Obstacle::Circle {
+            center: [6.0, 0.1],
+            radius: 0.25,
+        }];
+        let lived = run(&mut team, 200_000, None);
+        assert!(all_done(&team), "seed {seed}: {lived:?}");
+        for l in &lived {
+            assert_eq!(l.as_slice(), TaskKind::Carry.sequence(), "seed {seed}");
+        }
+        let leads: Vec<u32> = team
+            .bots
+            .iter()
+            .flat_map(|b| b.core().notes().iter())
+            .filter_map(|(_, n)| match n {
+                Note::Leads { epoch } => Some(*epoch),
+                _ => None,
+            })
+            .collect();
+        assert!(leads.len() >= 2, "seed {seed}: handovers {leads:?}");
     }
 }
