@@ -427,6 +427,24 @@ impl Recorder {
                 .all(|s| s.as_ref().is_some_and(|s| s.0 == "TaskComplete"));
         let mut failure_reason = outcome.failure.as_ref().map(|f| f.1.clone());
         let mut failure_time = outcome.failure.as_ref().map(|f| f.0);
+        // A whole task: every member must have reached `done`; the scenario's own abort (the
+        // operator's stop) is then the expected end, not a failure.
+        let whole = scn.task.whole.as_ref();
+        let abort_expected = whole.is_some_and(|w| w.abort_at_s.is_some());
+        let phases_done = self.members.iter().all(|m| {
+            events
+                .iter()
+                .any(|e| e.robot == m.id && e.kind == "phase" && e.detail == "done")
+        });
+        if failure_reason.is_none() && whole.is_some() && !phases_done {
+            failure_reason = Some("timeout: not every member reached the phase done".into());
+            failure_time = Some(duration);
+        }
+        let complete = if whole.is_some() {
+            phases_done && (abort_expected || complete)
+        } else {
+            complete
+        };
         if failure_reason.is_none() {
             if let Some((reason, member)) = outcome
                 .stops
@@ -434,6 +452,7 @@ impl Recorder {
                 .flatten()
                 .next()
                 .filter(|(r, _)| r != "TaskComplete")
+                .filter(|(r, _)| !(abort_expected && r == "Operator"))
             {
                 failure_reason = Some(format!("team stopped: {reason} (member {member})"));
                 failure_time = events.iter().find(|e| e.kind == "stop").map(|e| e.t);
@@ -448,7 +467,7 @@ impl Recorder {
             } else if scn.success.require_complete && !complete {
                 failure_reason = Some("timeout: the task did not complete".into());
                 failure_time = Some(duration);
-            } else if self.distance < scn.success.min_distance_m {
+            } else if self.distance < scn.success.min_distance_m && !abort_expected {
                 failure_reason = Some(format!(
                     "carried {:.2} m of the required {:.2} m",
                     self.distance, scn.success.min_distance_m

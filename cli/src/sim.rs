@@ -209,9 +209,23 @@ pub fn run(
     let mut accepted = vec![vec![0u64; robots.len()]; robots.len()];
     let mut rejected = vec![vec![0u64; robots.len()]; robots.len()];
     let mut k = 0u64;
+    // The scenario's operator abort of a whole task, at the initial leader.
+    let abort_at_ns = scn
+        .task
+        .whole
+        .as_ref()
+        .and_then(|w| w.abort_at_s)
+        .map(s_to_ns);
+    let mut aborted = false;
     while k < steps {
         let t_ns = k * dt_ns;
         let t = k as f64 * dt;
+        if !aborted && abort_at_ns.is_some_and(|a| t_ns >= a) {
+            aborted = true;
+            let r = &mut robots[team.leader];
+            let local = r.clock.local(t_ns);
+            r.runtime.core_mut().abort(local);
+        }
         // Team bus deliveries.
         for (at, from, to, bytes) in bus.deliver(t_ns) {
             let r = &mut robots[to];
@@ -387,7 +401,12 @@ pub fn run(
         if end_at.is_none()
             && k.is_multiple_of(ctl_every)
             && robots.iter().all(|r| {
-                r.core().stopped().is_some() || r.robotd_dies_ns.is_some_and(|d| t_ns >= d)
+                // A whole task ends when its phases do; a carry when the team has stopped.
+                let over = match r.core().phase() {
+                    _ if team.whole.is_none() => r.core().stopped().is_some(),
+                    p => p == Some(palanquin_robot::core::Phase::Done),
+                };
+                over || r.robotd_dies_ns.is_some_and(|d| t_ns >= d)
             })
         {
             let at_rest = world

@@ -600,7 +600,9 @@ impl RobotCore {
                     self.on_phase_status(from, &st);
                 }
             }
-            Message::Phase(p) if env.epoch >= self.epoch && !self.leading => self.on_phase(now, &p),
+            Message::Phase(p) if env.epoch >= self.epoch && !self.leading => {
+                self.on_phase(now, &p, offset)
+            }
             Message::Handover(h) if self.in_task => self.on_handover(now, from, env.epoch, h),
             // Relay the stop as well (the leader to every member, a follower to its leader): a
             // member that missed the original hears it from the leader. A stop from an earlier

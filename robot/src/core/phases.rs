@@ -38,6 +38,7 @@
 //! under a newer phase epoch ([`PhaseLeader::resume`]); the old one stops announcing.
 
 use super::*;
+use palanquin_leader::approach::{self, ApproachPlan, ApproachProblem};
 use palanquin_leader::phases::{Announce, Confirm, Phase, PhaseLeader, PhaseMember, TaskKind};
 
 /// How a mission's whole task is done (every number ours; the paper gives none).
@@ -111,6 +112,12 @@ pub(super) struct Whole {
     abort_asked: bool,
     /// When this robot heard (or, leading, made) its first announcement.
     began_at: Option<u64>,
+    /// When the team's current phase began, this robot's clock (the leader's entry, mapped
+    /// through the clock offset of its announcement): the approach's time base.
+    team_entered_at: u64,
+    /// The approach from a dispersed start, as every member computes it from the same
+    /// problem ([`RobotCore::with_approach`]); `Err`: no plan (the team stops).
+    approach: Option<Result<ApproachPlan, String>>,
 }
 
 /// A platform moving slower than this (m/s, rad/s) between ticks is at rest.
@@ -152,6 +159,8 @@ impl Whole {
             rest_since: None,
             abort_asked: false,
             began_at: None,
+            team_entered_at: 0,
+            approach: None,
         }
     }
 
@@ -211,6 +220,18 @@ impl RobotCore {
         self
     }
 
+    /// Gives a whole task its approach from a dispersed start: every member is given the same
+    /// `problem` (its start, its station, every other member's, the obstacles and the object)
+    /// and plans the same approach ([`approach::plan`], deterministic); in gather it drives its
+    /// part on the team's time base (the leader's entry into gather). No plan: the team
+    /// stops in gather, which aborts the task before anyone moved.
+    pub fn with_approach(mut self, problem: &ApproachProblem) -> Self {
+        if let Some(w) = &mut self.whole {
+            w.approach = Some(approach::plan(problem).map_err(|e| e.to_string()));
+        }
+        self
+    }
+
     /// The phase this robot is in (`None`: no whole task, or nothing announced yet).
     pub fn phase(&self) -> Option<Phase> {
         self.whole.as_ref().and_then(|w| w.phase())
@@ -245,8 +266,8 @@ impl RobotCore {
         self.mission.members.iter().map(|m| m.id).collect()
     }
 
-    /// A `Phase` datagram from the leader.
-    pub(super) fn on_phase(&mut self, now: u64, p: &m::Phase) {
+    /// A `Phase` datagram from the leader; `offset` maps its clock onto this robot's.
+    pub(super) fn on_phase(&mut self, now: u64, p: &m::Phase, offset: i64) {
         if p.task_id != self.mission.task_id || !self.in_task {
             return;
         }
@@ -258,13 +279,16 @@ impl RobotCore {
             epoch: p.phase_epoch,
             aborting: p.aborting,
         };
-        self.take_announce(now, a);
+        // The leader's entry on this robot's clock; never in the future.
+        let began = (p.since_ns as i64).wrapping_add(offset).max(0) as u64;
+        self.take_announce(now, a, began.min(now));
     }
 
-    fn take_announce(&mut self, now: u64, a: Announce) {
+    fn take_announce(&mut self, now: u64, a: Announce, team_entered_at: u64) {
         let Some(w) = &mut self.whole else { return };
         w.began_at.get_or_insert(now);
         if w.member.on_announce(a) {
+            w.team_entered_at = team_entered_at;
             w.entered_at = now;
             w.holds_since = None;
             w.lift_from = w.lift_cmd;
@@ -317,6 +341,7 @@ impl RobotCore {
 
     /// The leader's announcement to send this bus tick.
     pub(super) fn phase_message(&self, now: u64) -> Option<m::Phase> {
+        // `since_ns`: when the leader entered the phase it announces (its own member's entry).
         let w = self.whole.as_ref()?;
         let a = w.leader.as_ref()?.announce();
         Some(m::Phase {
@@ -324,7 +349,11 @@ impl RobotCore {
             phase: phase_to_wire(Some(a.phase)),
             phase_epoch: a.epoch,
             aborting: a.aborting,
-            since_ns: now,
+            since_ns: if w.member.phase() == Some(a.phase) {
+                w.team_entered_at
+            } else {
+                now
+            },
         })
     }
 
@@ -383,7 +412,7 @@ impl RobotCore {
         if aborted {
             self.notes.push((now, Note::Aborted { from }));
         }
-        self.take_announce(now, a);
+        self.take_announce(now, a, now);
     }
 
     /// The member's side of a tick: the set points of its phase and whether its part is done.
@@ -413,6 +442,7 @@ impl RobotCore {
         let complete = self.stop == Some((m::StopReason::TaskComplete, 0));
         let centre = self.formation_centre();
         let me = self.me;
+        let limits = (self.cfg.follower.v_max, self.cfg.follower.omega_max);
         let w = self.whole.as_mut()?;
         let cfg = w.cfg;
         let since = now.saturating_sub(w.entered_at) as f64 * 1e-9;
@@ -437,7 +467,29 @@ impl RobotCore {
             from + (to - from) * smooth(if t > 0.0 { since / (1.5 * t) } else { 1.0 })
         };
         let mut drive = None;
-        let condition = match w.phase() {
+        let mut no_plan = false;
+        let team_since = now.saturating_sub(w.team_entered_at) as f64 * 1e-9;
+        let condition = match (w.phase(), &w.approach) {
+            (Some(Phase::Gather), Some(Ok(plan))) => {
+                // Drive the approach on the team's time base, then hold the station.
+                let (p, tw) = plan.at(me.id, team_since).unwrap_or((s.odometry, BodyTwist::default()));
+                drive = Some(track(&p, &tw, &s.odometry, me.platform, &limits));
+                let end = plan.duration(me.id).unwrap_or(0.0);
+                team_since >= end && s.odometry.distance(&p) <= STATION_TOL_M && at_rest
+            }
+            (Some(Phase::Gather), Some(Err(_))) => {
+                no_plan = true;
+                false
+            }
+            (Some(Phase::Approach), Some(Ok(plan))) => {
+                // Align on the station: hold its pose until within tolerance, at rest.
+                let end = plan.duration(me.id).unwrap_or(0.0);
+                let (p, _) = plan.at(me.id, end).unwrap_or((s.odometry, BodyTwist::default()));
+                drive = Some(track(&p, &BodyTwist::default(), &s.odometry, me.platform, &limits));
+                let e = palanquin_formation::pose::wrap_angle(p.theta - s.odometry.theta).abs();
+                s.odometry.distance(&p) <= STATION_TOL_M && e <= STATION_TOL_RAD && at_rest
+            }
+            (p, _) => match p {
             None => false,
             Some(Phase::Gather | Phase::Approach) => at_rest,
             Some(Phase::Grasp) => {
@@ -499,7 +551,13 @@ impl RobotCore {
                 drive = Some(BodyTwist::default());
                 false
             }
+            },
         };
+        if no_plan && self.stop.is_none() {
+            self.note(now, Note::PlanFailed);
+            self.raise_stop(now, m::StopReason::Obstacle, self.cfg.id);
+        }
+        let w = self.whole.as_mut()?;
         if condition {
             let t = *w.holds_since.get_or_insert(now);
             if now.saturating_sub(t) >= settle && !w.member.is_done() {
@@ -562,6 +620,43 @@ impl RobotCore {
             .iter()
             .fold((0.0, 0.0), |(x, y), m| (x + m.offset.x, y + m.offset.y));
         [x / n, y / n]
+    }
+}
+
+/// A station counts as reached within this, m and rad (ours: a tenth of the arm's stroke).
+const STATION_TOL_M: f64 = 0.01;
+const STATION_TOL_RAD: f64 = 0.02;
+
+/// Follows reference pose `r` with body twist `tw` from odometry pose `p`: the reference's
+/// twist fed forward plus pose feedback in the body frame (a differential drive by Kanayama's
+/// law: it cannot move sideways, so its lateral error turns it), within `(v_max, omega_max)`.
+fn track(r: &Pose2, tw: &BodyTwist, p: &Pose2, platform: m::PlatformKind, limits: &(f64, f64)) -> BodyTwist {
+    const K_X: f64 = 1.0;
+    const K_Y: f64 = 4.0;
+    const K_THETA: f64 = 2.0;
+    let (c, s) = (p.theta.cos(), p.theta.sin());
+    let (dx, dy) = (r.x - p.x, r.y - p.y);
+    let (ex, ey) = (c * dx + s * dy, -s * dx + c * dy);
+    let et = palanquin_formation::pose::wrap_angle(r.theta - p.theta);
+    // The reference's twist is in its own body frame: turn it into ours.
+    let (ce, se) = (et.cos(), et.sin());
+    let (vx_r, vy_r) = (ce * tw.vx - se * tw.vy, se * tw.vx + ce * tw.vy);
+    let (vmax, wmax) = *limits;
+    let clamp = |v: f64, m: f64| v.clamp(-m, m);
+    match platform {
+        m::PlatformKind::Omni => BodyTwist {
+            vx: clamp(vx_r + K_X * ex, vmax),
+            vy: clamp(vy_r + K_X * ey, vmax),
+            omega: clamp(tw.omega + K_THETA * et, wmax),
+        },
+        m::PlatformKind::Diff => {
+            let v = tw.vx;
+            BodyTwist {
+                vx: clamp(v * ce + K_X * ex, vmax),
+                vy: 0.0,
+                omega: clamp(tw.omega + K_Y * v * ey + K_THETA * se, wmax),
+            }
+        }
     }
 }
 
