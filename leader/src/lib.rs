@@ -1,5 +1,7 @@
 //! palanquin-leader: the leader role's core.
 //!
+//! - [`approach`]: from a dispersed start to the grasp stations (or a gather's formation
+//!   stations): every robot's collision-free motion in space-time, prioritised, deterministic.
 //! - [`path`]: G2-continuous paths through waypoints (lines, clothoids, arcs).
 //! - [`profile`]: the fastest speed profile along a path within every member's limits.
 //! - [`route`]: waypoints around known obstacles (grid A*), and swept-footprint clearance.
@@ -10,6 +12,7 @@
 //!   every member's confirmation).
 //!
 //! Logic without IO: nothing here reads a clock, opens a socket or sleeps; time is passed in.
+pub mod approach;
 pub mod handover;
 pub mod path;
 pub mod phases;
