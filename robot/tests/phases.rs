@@ -253,3 +253,117 @@ fn the_lead_passes_twice_during_the_carry_and_the_phases_go_on() {
         assert!(leads.len() >= 2, "seed {seed}: handovers {leads:?}");
     }
 }
+
+#[test]
+fn from_a_dispersed_start_the_team_gathers_at_its_stations_and_carries() {
+    use palanquin_formation::obstacle::Obstacle;
+    use palanquin_leader::approach::{ApproachProblem, ApproachRobot, Platform};
+    let robot = |id, platform, start: Pose2, goal: Pose2, approach| ApproachRobot {
+        id,
+        platform,
+        start,
+        goal,
+        approach,
+        radius: 0.35,
+        max_speed: 0.4,
+        max_yaw_rate: 0.8,
+        max_accel: 0.3,
+        max_yaw_accel: 1.0,
+    };
+    // Robot 1 (omni) ends 1.3 m ahead of robot 2 (diff), the box between them; both start
+    // far off, on the other side of a post.
+    let problem = ApproachProblem {
+        robots: vec![
+            robot(
+                1,
+                Platform::Omni,
+                Pose2::new(-1.5, 3.0, 1.0),
+                Pose2::new(1.3, 0.0, 0.0),
+                std::f64::consts::PI,
+            ),
+            robot(
+                2,
+                Platform::Diff,
+                Pose2::new(-2.5, -2.0, 2.5),
+                Pose2::new(0.0, 0.0, 0.0),
+                0.0,
+            ),
+        ],
+        obstacles: vec![Obstacle::Circle {
+            center: [-1.5, 0.5],
+            radius: 0.3,
+        }],
+        object: vec![Obstacle::Box {
+            center: [0.65, 0.0],
+            half_extents: [0.25, 0.28],
+            angle: 0.0,
+        }],
+        margin: 0.05,
+        final_approach: 0.3,
+        approach_speed: 0.1,
+    };
+    for seed in 0..5u64 {
+        let mission = Mission {
+            task_id: 1,
+            initial_leader: 1,
+            members: vec![member(1), member(2)],
+            start: Pose2::default(),
+            waypoints: vec![[2.0, 0.0]],
+            known_obstacles: Vec::new(),
+        };
+        let cores = problem
+            .robots
+            .iter()
+            .map(|r| {
+                let kind = match r.platform {
+                    Platform::Omni => PlatformKind::Omni,
+                    Platform::Diff => PlatformKind::Diff,
+                };
+                let core = RobotCore::new(robot_config(r.id, kind), mission.clone())
+                    .unwrap()
+                    .with_whole_task(whole())
+                    .with_approach(&problem);
+                (core, r.start)
+            })
+            .collect();
+        let mut team = Team::new(cores);
+        for b in &mut team.bots {
+            b.ideal_hardware = true;
+        }
+        team.loss = 0.1 * seed as f64;
+        team.rng = seed | 1;
+        let mut lived = vec![Vec::new(); 2];
+        let mut closest = f64::INFINITY;
+        while team.t < 200_000 * MS && !all_done(&team) {
+            team.step();
+            team.t += MS;
+            check(&team, &mut lived);
+            let (a, b) = (team.bots[0].pose, team.bots[1].pose);
+            closest = closest.min(a.distance(&b));
+            // At the grasp, each stands at its station.
+            if team
+                .bots
+                .iter()
+                .all(|b| b.core().phase() == Some(Phase::Grasp))
+            {
+                for (b, r) in team.bots.iter().zip(&problem.robots) {
+                    assert!(
+                        b.pose.distance(&r.goal) < 0.02,
+                        "seed {seed}: robot {} grasps at {:?}, its station {:?}",
+                        r.id,
+                        b.pose,
+                        r.goal
+                    );
+                }
+            }
+        }
+        assert!(all_done(&team), "seed {seed}: {lived:?}");
+        for l in &lived {
+            assert_eq!(l.as_slice(), TaskKind::Carry.sequence(), "seed {seed}");
+        }
+        assert!(
+            closest > 0.7,
+            "seed {seed}: the robots came {closest:.3} m close"
+        );
+    }
+}

@@ -472,7 +472,9 @@ impl RobotCore {
         let condition = match (w.phase(), &w.approach) {
             (Some(Phase::Gather), Some(Ok(plan))) => {
                 // Drive the approach on the team's time base, then hold the station.
-                let (p, tw) = plan.at(me.id, team_since).unwrap_or((s.odometry, BodyTwist::default()));
+                let (p, tw) = plan
+                    .at(me.id, team_since)
+                    .unwrap_or((s.odometry, BodyTwist::default()));
                 drive = Some(track(&p, &tw, &s.odometry, me.platform, &limits));
                 let end = plan.duration(me.id).unwrap_or(0.0);
                 team_since >= end && s.odometry.distance(&p) <= STATION_TOL_M && at_rest
@@ -484,73 +486,81 @@ impl RobotCore {
             (Some(Phase::Approach), Some(Ok(plan))) => {
                 // Align on the station: hold its pose until within tolerance, at rest.
                 let end = plan.duration(me.id).unwrap_or(0.0);
-                let (p, _) = plan.at(me.id, end).unwrap_or((s.odometry, BodyTwist::default()));
-                drive = Some(track(&p, &BodyTwist::default(), &s.odometry, me.platform, &limits));
+                let (p, _) = plan
+                    .at(me.id, end)
+                    .unwrap_or((s.odometry, BodyTwist::default()));
+                drive = Some(track(
+                    &p,
+                    &BodyTwist::default(),
+                    &s.odometry,
+                    me.platform,
+                    &limits,
+                ));
                 let e = palanquin_formation::pose::wrap_angle(p.theta - s.odometry.theta).abs();
                 s.odometry.distance(&p) <= STATION_TOL_M && e <= STATION_TOL_RAD && at_rest
             }
             (p, _) => match p {
-            None => false,
-            Some(Phase::Gather | Phase::Approach) => at_rest,
-            Some(Phase::Grasp) => {
-                w.squeeze = w.squeeze_from
-                    + (1.0 - w.squeeze_from) * smooth(since / cfg.squeeze_ramp_s.max(1e-3));
-                w.open = 0.0;
-                if active {
-                    w.squeeze >= 1.0
-                        && s.arm
-                            .is_some_and(|a| (along(&a) - p_mag).abs() <= cfg.force_tol * p_mag)
-                } else {
-                    true
+                None => false,
+                Some(Phase::Gather | Phase::Approach) => at_rest,
+                Some(Phase::Grasp) => {
+                    w.squeeze = w.squeeze_from
+                        + (1.0 - w.squeeze_from) * smooth(since / cfg.squeeze_ramp_s.max(1e-3));
+                    w.open = 0.0;
+                    if active {
+                        w.squeeze >= 1.0
+                            && s.arm
+                                .is_some_and(|a| (along(&a) - p_mag).abs() <= cfg.force_tol * p_mag)
+                    } else {
+                        true
+                    }
                 }
-            }
-            Some(Phase::Lift) => {
-                w.lift_cmd = lift_ramp(w.lift_from, cfg.lift_height);
-                lift_reached(s, cfg.lift_height, cfg.lift_tol)
-            }
-            Some(Phase::Carry | Phase::March) => complete && at_rest,
-            Some(Phase::Lower) => {
-                w.lift_cmd = lift_ramp(w.lift_from, 0.0);
-                lift_reached(s, 0.0, cfg.lift_tol)
-            }
-            Some(Phase::Release) => {
-                let down = smooth(since / cfg.squeeze_ramp_s.max(1e-3));
-                w.squeeze = w.squeeze_from * (1.0 - down);
-                // The palm backs off only once the squeeze is gone, over half a second.
-                let back = smooth((since - cfg.squeeze_ramp_s) / 0.5);
-                w.open = cfg.open_gap_m * back;
-                if active {
-                    back >= 1.0
-                        && s.arm
-                            .is_some_and(|a| along(&a).abs() <= cfg.force_tol * p_mag)
-                } else {
-                    true
+                Some(Phase::Lift) => {
+                    w.lift_cmd = lift_ramp(w.lift_from, cfg.lift_height);
+                    lift_reached(s, cfg.lift_height, cfg.lift_tol)
                 }
-            }
-            Some(Phase::Retreat | Phase::Disperse) => {
-                w.squeeze = 0.0;
-                let from = *w.retreat_from.get_or_insert(s.odometry);
-                let gone = (s.odometry.x - from.x).hypot(s.odometry.y - from.y);
-                let left = cfg.retreat_m - gone;
-                let dir = retreat_direction(&me, centre, me.platform);
-                let v = if left > 0.005 {
-                    // Slow down over the last 10 cm.
-                    cfg.retreat_speed * (left / 0.1).min(1.0)
-                } else {
-                    0.0
-                };
-                drive = Some(BodyTwist {
-                    vx: v * dir[0],
-                    vy: v * dir[1],
-                    omega: 0.0,
-                });
-                left <= 0.005 && at_rest
-            }
-            Some(Phase::Done) => {
-                w.squeeze = 0.0;
-                drive = Some(BodyTwist::default());
-                false
-            }
+                Some(Phase::Carry | Phase::March) => complete && at_rest,
+                Some(Phase::Lower) => {
+                    w.lift_cmd = lift_ramp(w.lift_from, 0.0);
+                    lift_reached(s, 0.0, cfg.lift_tol)
+                }
+                Some(Phase::Release) => {
+                    let down = smooth(since / cfg.squeeze_ramp_s.max(1e-3));
+                    w.squeeze = w.squeeze_from * (1.0 - down);
+                    // The palm backs off only once the squeeze is gone, over half a second.
+                    let back = smooth((since - cfg.squeeze_ramp_s) / 0.5);
+                    w.open = cfg.open_gap_m * back;
+                    if active {
+                        back >= 1.0
+                            && s.arm
+                                .is_some_and(|a| along(&a).abs() <= cfg.force_tol * p_mag)
+                    } else {
+                        true
+                    }
+                }
+                Some(Phase::Retreat | Phase::Disperse) => {
+                    w.squeeze = 0.0;
+                    let from = *w.retreat_from.get_or_insert(s.odometry);
+                    let gone = (s.odometry.x - from.x).hypot(s.odometry.y - from.y);
+                    let left = cfg.retreat_m - gone;
+                    let dir = retreat_direction(&me, centre, me.platform);
+                    let v = if left > 0.005 {
+                        // Slow down over the last 10 cm.
+                        cfg.retreat_speed * (left / 0.1).min(1.0)
+                    } else {
+                        0.0
+                    };
+                    drive = Some(BodyTwist {
+                        vx: v * dir[0],
+                        vy: v * dir[1],
+                        omega: 0.0,
+                    });
+                    left <= 0.005 && at_rest
+                }
+                Some(Phase::Done) => {
+                    w.squeeze = 0.0;
+                    drive = Some(BodyTwist::default());
+                    false
+                }
             },
         };
         if no_plan && self.stop.is_none() {
@@ -630,7 +640,13 @@ const STATION_TOL_RAD: f64 = 0.02;
 /// Follows reference pose `r` with body twist `tw` from odometry pose `p`: the reference's
 /// twist fed forward plus pose feedback in the body frame (a differential drive by Kanayama's
 /// law: it cannot move sideways, so its lateral error turns it), within `(v_max, omega_max)`.
-fn track(r: &Pose2, tw: &BodyTwist, p: &Pose2, platform: m::PlatformKind, limits: &(f64, f64)) -> BodyTwist {
+fn track(
+    r: &Pose2,
+    tw: &BodyTwist,
+    p: &Pose2,
+    platform: m::PlatformKind,
+    limits: &(f64, f64),
+) -> BodyTwist {
     const K_X: f64 = 1.0;
     const K_Y: f64 = 4.0;
     const K_THETA: f64 = 2.0;
