@@ -33,7 +33,7 @@
 //! - **Route.** The next robot is the first in priority whose route exists among the static
 //!   obstacles, the object, the starts of the robots not planned yet (they still stand there)
 //!   and the goals of those planned (they will stand there for good): grid A* on 5 cm cells
-//!   with line-of-sight shortcutting ([`grid`]), a polyline it drives with a stop at every
+//!   with line-of-sight shortcutting (module `grid`), a polyline it drives with a stop at every
 //!   corner. A start in the way into its station is left out (that robot has to leave in
 //!   time), so is a goal on its own start (it has to leave before that robot arrives); when
 //!   nobody has a route, so are goals in the way into its station (it has to arrive first).
@@ -73,6 +73,9 @@ use thiserror::Error;
 /// How far below `r_i + r_j + margin` two robots may come, m: the bisection of the clearance
 /// check in time stops there.
 pub const SEPARATION_TOLERANCE: f64 = 5e-4;
+/// The largest side of the world the route grid covers (with a margin), m: 100 m is 2000 x
+/// 2000 cells of 5 cm, some 100 MB while a route is searched.
+pub const MAX_EXTENT: f64 = 100.0;
 /// Sample step of the clearance check in time, s.
 const DT: f64 = 0.02;
 /// Samples per chunk; waits and the stretches between stops are whole chunks (0.2 s).
@@ -236,6 +239,15 @@ pub enum ApproachError {
         /// The robot.
         id: u16,
     },
+    /// Starts, goals and obstacles span more than [`MAX_EXTENT`] on a side (the route grid
+    /// would not fit in memory).
+    #[error("the world spans {width:.0} m x {height:.0} m; at most {MAX_EXTENT} m a side")]
+    WorldTooLarge {
+        /// Extent along x, m.
+        width: f64,
+        /// Extent along y, m.
+        height: f64,
+    },
 }
 
 /// "robot 3" or "the problem", for messages.
@@ -388,6 +400,10 @@ pub fn plan(problem: &ApproachProblem) -> Result<ApproachPlan, ApproachError> {
         // Room to walk around whatever lies at the edge.
         let r_max = robots.iter().map(|r| r.radius).fold(0.0, f64::max);
         let m = 2.0 * (r_max + problem.margin) + 1.0;
+        let (width, height) = (hi[0] - lo[0] + 2.0 * m, hi[1] - lo[1] + 2.0 * m);
+        if !(width <= MAX_EXTENT && height <= MAX_EXTENT) {
+            return Err(ApproachError::WorldTooLarge { width, height });
+        }
         grid::Field::new([lo[0] - m, lo[1] - m], [hi[0] + m, hi[1] + m], &fixed)
     };
 

@@ -672,6 +672,17 @@ fn errors_name_the_robot_and_the_reason() {
         })
     );
     assert!(e.unwrap_err().to_string().contains("robot 6"));
+    let far = problem(
+        vec![ok(1, 0.0, 0.0)],
+        vec![Obstacle::Circle {
+            center: [500.0, 0.0],
+            radius: 1.0,
+        }],
+    );
+    assert!(matches!(
+        plan(&far),
+        Err(ApproachError::WorldTooLarge { .. })
+    ));
     // Robot 1's goal lies at robot 2's start, robot 2's goal at robot 1's start, in a corridor
     // one robot wide: neither can go first.
     let corridor = vec![
