@@ -560,6 +560,7 @@ pub fn plan(
             robot: (&mb.config).into(),
             mission: palanquin_robot::config::MissionFile {
                 whole: team.whole,
+                approach: team.approach.clone(),
                 ..(&team.mission).into()
             },
         };

@@ -105,6 +105,9 @@ pub fn run(
         if let Some(w) = team.whole {
             core = core.with_whole_task(w);
         }
+        if let Some(p) = &team.approach {
+            core = core.with_approach(p);
+        }
         let vcfg = VerifierConfig::new(TEAM, id, &roster);
         let verifier = Verifier::new(key.clone(), &vcfg)
             .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?;

@@ -69,6 +69,9 @@ pub struct Team {
     pub obstacles: Vec<(Obstacle, bool)>,
     /// The whole task's settings, when the scenario runs one (`[task.whole]`).
     pub whole: Option<palanquin_robot::core::WholeTask>,
+    /// The approach from the world's start poses to the stations, when a whole task's
+    /// robots start elsewhere (every robot plans it alike).
+    pub approach: Option<palanquin_leader::approach::ApproachProblem>,
 }
 
 /// Builds `scn`'s team at `seed` (the seed varies the world's random parts).
@@ -85,7 +88,7 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
         .position(|n| n == frame_name)
         .ok_or_else(|| BuildError::Robot(frame_name.into(), "not in the world".into()))?;
     // The formation frame: the frame robot's start pose.
-    let lpose = wcfg.robots[fi].initial_pose;
+    let lpose = station(&wcfg.robots[fi]);
     let obstacles = scn.obstacles(&wcfg);
     let margin = scn.task.limit_margin;
 
@@ -96,7 +99,7 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
     let mut homes = Vec::new();
     for (i, rc) in wcfg.robots.iter().enumerate() {
         let ms = scn.member(&rc.name);
-        let mut offset = scenario::offset_of(lpose, rc.initial_pose);
+        let mut offset = scenario::offset_of(lpose, station(rc));
         footprint.push(FootCircle {
             center: [offset.x, offset.y],
             radius: rc.platform.footprint_radius,
@@ -331,6 +334,11 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
         rc.platform.watchdog_stop_s = stop_duration_s;
     }
     let has_object = wcfg.object.is_some();
+    let approach = scn
+        .task
+        .whole
+        .as_ref()
+        .and_then(|_| approach_problem(&wcfg, &obstacles, scn.task.clearance_m));
     Ok(Team {
         world: wcfg,
         leader: li,
@@ -339,7 +347,107 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
         members: team_members,
         obstacles,
         whole: scn.task.whole.as_ref().map(|w| w.settings(has_object)),
+        approach,
     })
+}
+
+/// Where a robot holds its grasp (its formation place): its station when it starts elsewhere.
+fn station(rc: &palanquin_plant::config::RobotConfig) -> [f64; 3] {
+    rc.initial_pose
+}
+
+/// The final stretch into a station holding the object, m, and its speed, m/s (ours: a palm
+/// arrives square to its face at walking pace for a hand).
+const FINAL_APPROACH_M: f64 = 0.3;
+const APPROACH_SPEED: f64 = 0.1;
+
+/// The approach of a whole task from the world's start poses to the stations, as every robot
+/// is to plan it; `None` when every robot starts at its station.
+fn approach_problem(
+    wcfg: &WorldConfig,
+    obstacles: &[(Obstacle, bool)],
+    margin: f64,
+) -> Option<palanquin_leader::approach::ApproachProblem> {
+    use palanquin_leader::approach::{ApproachProblem, ApproachRobot, Platform};
+    if wcfg.robots.iter().all(|rc| station(rc) == rc.initial_pose) {
+        return None;
+    }
+    let object = object_obstacles(wcfg);
+    let centre = object_centre(wcfg);
+    let robots = wcfg
+        .robots
+        .iter()
+        .enumerate()
+        .map(|(i, rc)| {
+            let st = station(rc);
+            let platform = if rc.platform.drive.is_omni() {
+                Platform::Omni
+            } else {
+                Platform::Diff
+            };
+            // Into the station towards the object's centre (a differential drive straight
+            // ahead or back, whichever is nearer).
+            let approach = centre.map_or(0.0, |c| {
+                let a = palanquin_formation::pose::wrap_angle(
+                    (c[1] - st[1]).atan2(c[0] - st[0]) - st[2],
+                );
+                match platform {
+                    Platform::Omni => a,
+                    Platform::Diff if a.cos() >= 0.0 => 0.0,
+                    Platform::Diff => std::f64::consts::PI,
+                }
+            });
+            let p = &rc.platform;
+            ApproachRobot {
+                id: (i + 1) as u16,
+                platform,
+                start: Pose2::new(rc.initial_pose[0], rc.initial_pose[1], rc.initial_pose[2]),
+                goal: Pose2::new(st[0], st[1], st[2]),
+                approach,
+                radius: p.footprint_radius,
+                // Headroom for the tracking feedback (ours: 80 % of each limit).
+                max_speed: 0.8 * p.max_speed,
+                max_yaw_rate: 0.8 * p.max_yaw_rate,
+                max_accel: 0.8 * p.max_accel,
+                max_yaw_accel: 0.8 * p.max_yaw_accel,
+            }
+        })
+        .collect();
+    let carrying = !object.is_empty();
+    Some(ApproachProblem {
+        robots,
+        obstacles: obstacles.iter().map(|(o, _)| *o).collect(),
+        object,
+        margin,
+        final_approach: if carrying { FINAL_APPROACH_M } else { 0.0 },
+        approach_speed: APPROACH_SPEED,
+    })
+}
+
+/// The object's footprint as obstacles, world frame (none for a wall or no object).
+fn object_obstacles(wcfg: &WorldConfig) -> Vec<Obstacle> {
+    use palanquin_plant::config::ObjectConfig;
+    let rect = |pose: [f64; 3], len: f64, width: f64| Obstacle::Box {
+        center: [pose[0], pose[1]],
+        half_extents: [0.5 * len, 0.5 * width],
+        angle: pose[2],
+    };
+    match &wcfg.object {
+        Some(ObjectConfig::Table(t)) => vec![Obstacle::Circle {
+            center: [t.initial_pose[0], t.initial_pose[1]],
+            radius: t.radius,
+        }],
+        Some(ObjectConfig::Box(b)) => vec![rect(b.initial_pose, b.size[0], b.size[1])],
+        Some(ObjectConfig::Board(b)) => vec![rect(b.initial_pose, b.length, b.width)],
+        Some(ObjectConfig::Wall(_)) | None => Vec::new(),
+    }
+}
+
+/// The object's centre, world frame (none for a wall or no object).
+fn object_centre(wcfg: &WorldConfig) -> Option<[f64; 2]> {
+    match object_obstacles(wcfg).first()? {
+        Obstacle::Circle { center, .. } | Obstacle::Box { center, .. } => Some(*center),
+    }
 }
 
 /// Every member can follow the path through the waypoints at its tightest turn (each way).

@@ -201,6 +201,10 @@ pub struct MissionFile {
     /// of starting with the object held (`[mission.whole]`; only on a mission without `then`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub whole: Option<crate::core::WholeTask>,
+    /// The whole task's approach from a dispersed start (`[mission.approach]`): the same
+    /// problem in every member's file; each plans it alike. Needs `whole`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub approach: Option<palanquin_leader::approach::ApproachProblem>,
 }
 
 fn default_team() -> u16 {
@@ -239,6 +243,7 @@ impl From<&Mission> for MissionFile {
             known_obstacles: ms.known_obstacles.clone(),
             then: Vec::new(),
             whole: None,
+            approach: None,
         }
     }
 }
@@ -419,6 +424,12 @@ impl RobotdConfig {
             return Err(problem(
                 "mission.whole",
                 "a whole task is the mission's only task (no mission.then)",
+            ));
+        }
+        if self.mission.approach.is_some() && self.mission.whole.is_none() {
+            return Err(problem(
+                "mission.approach",
+                "an approach belongs to a whole task (mission.whole)",
             ));
         }
         if let Some(w) = &self.mission.whole {

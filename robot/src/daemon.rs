@@ -180,6 +180,9 @@ pub fn run_on(
     if let Some(w) = cfg.mission.whole {
         core = core.with_whole_task(w);
     }
+    if let Some(p) = &cfg.mission.approach {
+        core = core.with_approach(p);
+    }
     let robot_clock = opts.clock;
     let clock = DaemonClock(robot_clock);
     let start_ns = clock.now_ns();
