@@ -36,6 +36,7 @@ fn wall_world() -> WorldConfig {
             effector: EffectorConfig::ActiveArm(ActiveArmConfig::default()),
             grasp: Grasp::Face(Face::MinusX),
             range_sensor: None,
+            station: None,
         }],
         object: Some(ObjectConfig::Wall(WallConfig {
             pose: [home[1] - 0.01, -home[0], core::f64::consts::PI],
@@ -44,6 +45,7 @@ fn wall_world() -> WorldConfig {
         })),
         contact: Default::default(),
         obstacles: vec![],
+        supports: vec![],
     }
 }
 

@@ -49,6 +49,49 @@ pub struct WorldConfig {
     /// Static obstacles.
     #[serde(default)]
     pub obstacles: Vec<ObstacleConfig>,
+    /// What the object rests on before it is lifted (see [`SupportConfig`]). Empty: the
+    /// object starts held, its weight taken up by the grasps over `contact.lift_duration`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub supports: Vec<SupportConfig>,
+}
+
+/// What a support is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SupportKind {
+    /// Stands at fixed points of the world (`points`), their tops at `height`.
+    Stands,
+    /// The floor (or a table under the object) everywhere, at `height`.
+    Ground,
+}
+
+/// A support the object rests on (ours: the paper's robots started with the object held).
+///
+/// Planar model: the object's underside is at an elevation `z` (m, the supports' frame);
+/// a support carries it while it is under the object (the ground always; stands while at
+/// least one of their points lies under its footprint: tipping off a stand is not modelled)
+/// and the object is down on it (`z` at the support's `height`). Vertical balance while it
+/// rests: `W = R + sum Fz_i`, the support's reaction `R >= 0` taking what the grasps' vertical
+/// loads `Fz_i` do not; when they carry more than `W` it lifts off (`R = 0`) and `z` follows
+/// `m z'' = sum Fz_i - W`. While it rests, Coulomb friction of the support (`|F| <= mu R`,
+/// with the yaw moment over the object's radius of gyration in the same cone) resists its
+/// planar motion as an elastic-slip element at its centre (stiffness and damping of the
+/// contacts' tangential element, `contact.tangential_stiffness`/`_damping`, so it is stable at
+/// the same substep); lifted, no support friction.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SupportConfig {
+    /// Stands or ground.
+    pub kind: SupportKind,
+    /// Stands only: their points in the world frame (m), each under the object's footprint
+    /// at the start.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub points: Vec<[f64; 2]>,
+    /// Height of the support's top above the floor (m); the object's underside rests there.
+    #[serde(default)]
+    pub height: f64,
+    /// Coulomb friction coefficient object-support (dimensionless).
+    pub friction: f64,
 }
 
 fn default_physics_rate() -> f64 {
@@ -75,6 +118,10 @@ pub struct RobotConfig {
     /// An optional range sensor.
     #[serde(default)]
     pub range_sensor: Option<RangeSensorConfig>,
+    /// The pose where this robot holds its grasp (its stiff effector's rest pose and its
+    /// grasp were resolved there) (m, m, rad); None: its initial pose.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub station: Option<[f64; 3]>,
 }
 
 /// Drive geometry: which kinematics the platform has.
@@ -275,6 +322,10 @@ pub struct ActiveArmConfig {
     /// a ride-through) into a change of squeeze, and exp. 6 squeezes with only 4.45 N.
     #[serde(default = "default_fallback_stiffness")]
     pub fallback_stiffness: f64,
+    /// An optional vertical axis carrying the arm (ours): its height sets the vertical load
+    /// the palm's contact carries (see [`SupportConfig`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lift: Option<LiftConfig>,
 }
 
 fn default_command_timeout() -> f64 {
@@ -298,6 +349,7 @@ impl Default for ActiveArmConfig {
             deflection_noise_std: 2e-5,
             command_timeout: default_command_timeout(),
             fallback_stiffness: default_fallback_stiffness(),
+            lift: None,
         }
     }
 }
@@ -362,6 +414,10 @@ pub struct StiffEffectorConfig {
     /// to `phi = 0` (N m/rad). Absent: 0 (a free joint).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub joint_stiffness: Option<f64>,
+    /// Passive revolute arm only: an optional vertical axis carrying the arm (ours). The
+    /// fork-lift's axis is its own `lift`, beside this config.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lift: Option<LiftConfig>,
 }
 
 impl StiffEffectorConfig {
@@ -388,6 +444,7 @@ impl StiffEffectorConfig {
             link_inertia: None,
             joint_friction: None,
             joint_stiffness: None,
+            lift: None,
         }
     }
 
@@ -400,7 +457,8 @@ impl StiffEffectorConfig {
     }
 }
 
-/// The fork-lift's vertical prismatic joint (position controlled, first order).
+/// An effector's vertical prismatic axis (position controlled, first order): the fork-lift's
+/// lift, or an optional axis under an active or passive revolute arm.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LiftConfig {
@@ -413,6 +471,12 @@ pub struct LiftConfig {
     pub bandwidth_hz: f64,
     /// Speed limit (m/s). Assumption: 0.1.
     pub max_speed: f64,
+    /// Standard deviation of the axis height sensor (m). Default 0 (ideal).
+    #[serde(default)]
+    pub height_noise_std: f64,
+    /// Standard deviation of the vertical load the effector measures (N). Default 0 (ideal).
+    #[serde(default)]
+    pub load_noise_std: f64,
 }
 
 impl Default for LiftConfig {
@@ -422,6 +486,8 @@ impl Default for LiftConfig {
             rest_height: 0.7,
             bandwidth_hz: 5.0,
             max_speed: 0.1,
+            height_noise_std: 0.0,
+            load_noise_std: 0.0,
         }
     }
 }
@@ -611,7 +677,8 @@ pub struct ContactConfig {
     /// Default 0.05.
     pub lost_time: f64,
     /// The object's weight is taken up over this time from the start (the robots lift it off
-    /// the floor after closing the grasp) (s). Default 1.0.
+    /// the floor after closing the grasp) (s). Default 1.0. Not used in a world with
+    /// `supports`: there the support carries what the grasps do not.
     pub lift_duration: f64,
 }
 
@@ -893,7 +960,110 @@ impl WorldConfig {
         for (i, o) in self.obstacles.iter().enumerate() {
             o.validate(&format!("obstacles[{i}]"))?;
         }
+        self.validate_supports()
+    }
+
+    /// Supports: kinds and numbers, an object (box, board or table) to carry, stands under
+    /// its footprint, and no fork holding it from below as well.
+    fn validate_supports(&self) -> Result<(), ConfigError> {
+        let bad = |path: String, reason: String| Err(ConfigError::Invalid { path, reason });
+        if self.supports.is_empty() {
+            return Ok(());
+        }
+        let footprint: Option<(&str, [f64; 3], Footprint)> = match &self.object {
+            Some(ObjectConfig::Box(b)) => Some((
+                "box",
+                b.initial_pose,
+                Footprint::Rect([0.5 * b.size[0], 0.5 * b.size[1]]),
+            )),
+            Some(ObjectConfig::Board(b)) => Some((
+                "board",
+                b.initial_pose,
+                Footprint::Rect([0.5 * b.length, 0.5 * b.width]),
+            )),
+            Some(ObjectConfig::Table(t)) => {
+                Some(("table", t.initial_pose, Footprint::Disc(t.radius)))
+            }
+            Some(ObjectConfig::Wall(_)) => {
+                return bad(
+                    "supports".into(),
+                    "a wall is fixed: only a box, a board or a table rests on a support".into(),
+                );
+            }
+            None => None,
+        };
+        let Some((kind, pose, fp)) = footprint else {
+            return bad(
+                "supports".into(),
+                "a support carries the object, and this world has no [object]".into(),
+            );
+        };
+        if let Some(i) = self.robots.iter().position(|r| r.grasp == Grasp::Support) {
+            return bad(
+                format!("robots[{i}].grasp"),
+                "a fork supporting the board from below and [[supports]] together are not                  modelled: the support carries the board until the grasps lift it"
+                    .into(),
+            );
+        }
+        for (i, s) in self.supports.iter().enumerate() {
+            let p = format!("supports[{i}]");
+            finite(&format!("{p}.height"), s.height)?;
+            nonneg(&format!("{p}.friction"), s.friction)?;
+            match s.kind {
+                SupportKind::Ground => {
+                    if !s.points.is_empty() {
+                        return bad(
+                            format!("{p}.points"),
+                            "the ground is everywhere: points belong to stands".into(),
+                        );
+                    }
+                }
+                SupportKind::Stands => {
+                    if s.points.is_empty() {
+                        return bad(
+                            format!("{p}.points"),
+                            "stands need at least one point (world frame, m)".into(),
+                        );
+                    }
+                    for (j, q) in s.points.iter().enumerate() {
+                        let k = format!("{p}.points[{j}]");
+                        finite_all(&k, q)?;
+                        if !fp.covers(pose, *q) {
+                            return bad(
+                                k,
+                                format!(
+                                    "[{}, {}] is not under the {kind}'s footprint at its                                      initial pose {pose:?}",
+                                    q[0], q[1]
+                                ),
+                            );
+                        }
+                    }
+                }
+            }
+        }
         Ok(())
+    }
+}
+
+/// An object's footprint, for the supports under it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Footprint {
+    /// A rectangle of these half sizes (object frame).
+    Rect([f64; 2]),
+    /// A disc of this radius.
+    Disc(f64),
+}
+
+impl Footprint {
+    /// Whether world point `q` lies under the footprint of an object at `pose`.
+    pub(crate) fn covers(self, pose: [f64; 3], q: [f64; 2]) -> bool {
+        let (s, c) = pose[2].sin_cos();
+        let d = [q[0] - pose[0], q[1] - pose[1]];
+        let l = [c * d[0] + s * d[1], -s * d[0] + c * d[1]];
+        match self {
+            Footprint::Rect(h) => l[0].abs() <= h[0] && l[1].abs() <= h[1],
+            Footprint::Disc(r) => l[0].hypot(l[1]) <= r,
+        }
     }
 }
 
@@ -1019,12 +1189,24 @@ impl ObstacleConfig {
 impl RobotConfig {
     fn validate(&self, p: &str) -> Result<(), ConfigError> {
         finite_all(&format!("{p}.initial_pose"), &self.initial_pose)?;
+        if let Some(s) = &self.station {
+            finite_all(&format!("{p}.station"), s)?;
+        }
         self.platform.validate(&format!("{p}.platform"))?;
         match &self.effector {
-            EffectorConfig::ActiveArm(a) => a.validate(&format!("{p}.effector.active_arm"))?,
+            EffectorConfig::ActiveArm(a) => {
+                let q = format!("{p}.effector.active_arm");
+                a.validate(&q)?;
+                if let Some(l) = &a.lift {
+                    l.validate(&format!("{q}.lift"))?;
+                }
+            }
             EffectorConfig::PassiveRevolute(s) => {
                 let q = format!("{p}.effector.passive_revolute");
                 s.validate(&q)?;
+                if let Some(l) = &s.lift {
+                    l.validate(&format!("{q}.lift"))?;
+                }
                 {
                     let j = s.joint.unwrap_or([0.0; 2]);
                     finite_all(&format!("{q}.joint"), &j)?;
@@ -1055,6 +1237,13 @@ impl RobotConfig {
                     return Err(ConfigError::Invalid {
                         path: format!("{p}.effector.fork_lift.arm"),
                         reason: "joint, link_inertia, joint_friction and joint_stiffness belong to a passive_revolute arm; the fork-lift has no revolute joint".into(),
+                    });
+                }
+                if arm.lift.is_some() {
+                    return Err(ConfigError::Invalid {
+                        path: format!("{p}.effector.fork_lift.arm.lift"),
+                        reason: "the fork-lift's vertical axis is its own `lift`, not its arm's"
+                            .into(),
                     });
                 }
                 lift.validate(&format!("{p}.effector.fork_lift.lift"))?;
@@ -1229,7 +1418,9 @@ impl LiftConfig {
             });
         }
         pos(&format!("{p}.bandwidth_hz"), self.bandwidth_hz)?;
-        pos(&format!("{p}.max_speed"), self.max_speed)
+        pos(&format!("{p}.max_speed"), self.max_speed)?;
+        nonneg(&format!("{p}.height_noise_std"), self.height_noise_std)?;
+        nonneg(&format!("{p}.load_noise_std"), self.load_noise_std)
     }
 }
 

@@ -67,6 +67,9 @@ pub(crate) struct Contact {
     pub(crate) sliding: bool,
     /// Force applied by the palm on the object (world).
     pub(crate) force_on_object: V2,
+    /// Vertical stick anchor: the palm's height above the object when it stuck (m).
+    z_anchor: f64,
+    z_stretch: f64,
 }
 
 impl Contact {
@@ -183,6 +186,97 @@ impl Contact {
         self.force_on_object = f_obj;
     }
 
+    /// [`compute`](Self::compute) in a world with supports: the vertical load is not a share
+    /// of the weight but a stiff vertical spring-damper between the palm and the object
+    /// (`Fz = k_t (dz - dz0) + c_t dz'`, `dz` the palm's axis height `lift` over the object's
+    /// underside `obj_z`, `dz0` its value when the contact closed; the tangential element's
+    /// stiffness and damping), in the same friction cone as the in-plane force (radial return:
+    /// both anchors slide). Returns `Fz`, the vertical force on the object (up positive).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn compute_carrying(
+        &mut self,
+        palm: &mut PalmBody,
+        obj: &mut Object,
+        cfg: &ContactConfig,
+        lift: f64,
+        lift_rate: f64,
+        obj_z: f64,
+        obj_vz: f64,
+    ) -> f64 {
+        let touch = match self.hold {
+            None => return 0.0,
+            Some(Hold::Face(face)) => self.press_face(palm, obj, cfg, face),
+            Some(Hold::Rim) => {
+                let r = obj.radius().expect("a rim grasp holds a table (validated)");
+                self.press_rim(palm, obj, cfg, r)
+            }
+        };
+        let Touch {
+            t,
+            s,
+            q,
+            period,
+            mut f_obj,
+            mut moment,
+        } = touch;
+        let normal = self.normal();
+        let dz = lift - obj_z;
+        self.sliding = false;
+        if normal > 0.0 {
+            if !self.anchored {
+                self.anchor = s;
+                self.z_anchor = dz;
+                self.anchored = true;
+            }
+            let wrap = |d: f64| match period {
+                Some(p) => d - p * (d / p).round(),
+                None => d,
+            };
+            let vt = dot(sub(palm.point_velocity(palm.pos), obj.point_velocity(q)), t);
+            let (k, c) = (cfg.tangential_stiffness, cfg.tangential_damping);
+            let trial = k * wrap(s - self.anchor) + c * vt;
+            let trial_z = k * (dz - self.z_anchor) + c * (lift_rate - obj_vz);
+            let cap = obj.friction * normal;
+            let needed = trial.hypot(trial_z);
+            let (mut ft, mut fz) = (trial, trial_z);
+            if needed > cap {
+                let sc = cap / needed;
+                ft *= sc;
+                fz *= sc;
+                let new_anchor = s - ft / k;
+                self.slip_t += wrap(new_anchor - self.anchor).abs();
+                self.anchor = new_anchor;
+                let new_z = dz - fz / k;
+                self.slip_z += (new_z - self.z_anchor).abs();
+                self.z_anchor = new_z;
+                self.sliding = true;
+            }
+            self.stretch = wrap(s - self.anchor);
+            self.z_stretch = dz - self.z_anchor;
+            self.needed = needed;
+            self.capacity = cap;
+            self.ft = ft;
+            self.fz = fz;
+            let f = scale(t, ft);
+            obj.apply(f, q);
+            palm.apply(scale(f, -1.0), q);
+            f_obj = add(f_obj, f);
+            moment += cross(sub(q, palm.pos), f);
+        } else {
+            self.anchored = false;
+            self.stretch = 0.0;
+            self.z_stretch = 0.0;
+            self.ft = 0.0;
+            self.fz = 0.0;
+            self.needed = 0.0;
+            self.capacity = 0.0;
+        }
+        self.share = self.fz;
+        self.moment = moment;
+        self.force_on_object = f_obj;
+        self.fz
+    }
+
     /// A flat face: the palm line's two ends press where they penetrate it.
     fn press_face(
         &mut self,
@@ -192,6 +286,9 @@ impl Contact {
         face: Face,
     ) -> Touch {
         let (fc, n, hl) = obj.face(face);
+        // A palm deeper in than the object is thick is beyond its far face (a palm that
+        // started away from it): no contact.
+        let depth = obj.depth(face);
         let t = [-n[1], n[0]];
         let tp = palm.tangent();
         let np = [-tp[1], tp[0]];
@@ -204,7 +301,7 @@ impl Contact {
             let e = add(palm.pos, scale(tp, sgn * palm.half_width));
             let rel = sub(e, fc);
             let pen = -dot(rel, n);
-            let on_face = pen > 0.0 && dot(rel, t).abs() <= hl;
+            let on_face = pen > 0.0 && pen < depth && dot(rel, t).abs() <= hl;
             let nk = if on_face {
                 let v_rel = sub(palm.point_velocity(e), obj.point_velocity(e));
                 (cfg.normal_stiffness * pen - cfg.normal_damping * dot(v_rel, n)).max(0.0)
@@ -320,6 +417,7 @@ impl Contact {
     pub(crate) fn spring_energy(&self, cfg: &ContactConfig) -> f64 {
         0.5 * cfg.normal_stiffness * (self.pen[0] * self.pen[0] + self.pen[1] * self.pen[1])
             + 0.5 * cfg.tangential_stiffness * self.stretch * self.stretch
+            + 0.5 * cfg.tangential_stiffness * self.z_stretch * self.z_stretch
     }
 
     /// Drop all contact state (object gone).
@@ -328,6 +426,7 @@ impl Contact {
         self.ends = [0.0; 2];
         self.pen = [0.0; 2];
         self.stretch = 0.0;
+        self.z_stretch = 0.0;
         self.ft = 0.0;
         self.fz = 0.0;
         self.moment = 0.0;
@@ -344,6 +443,13 @@ impl Contact {
         ] {
             h.update(&v.to_bits().to_le_bytes());
         }
+    }
+
+    /// The vertical element's state, hashed in worlds with supports only (it does not exist
+    /// in the others).
+    pub(crate) fn hash_vertical_into(&self, h: &mut blake3::Hasher) {
+        h.update(&self.z_anchor.to_bits().to_le_bytes());
+        h.update(&[u8::from(self.anchored), u8::from(self.established)]);
     }
 }
 

@@ -172,6 +172,8 @@ pub(crate) struct ActiveArm {
     fallback_stiffness: f64,
     /// Under the drives' fallback: each limb's spring deflection and length when it began.
     hold: Option<[(f64, f64); LIMBS]>,
+    /// The optional vertical axis under the arm.
+    pub(crate) lift: Option<Lift>,
 }
 
 impl ActiveArm {
@@ -213,6 +215,7 @@ impl ActiveArm {
             command_timeout: cfg.command_timeout,
             fallback_stiffness: cfg.fallback_stiffness,
             hold: None,
+            lift: cfg.lift.as_ref().map(Lift::new),
         }
     }
 
@@ -325,6 +328,9 @@ impl ActiveArm {
         }
         h.update(&[u8::from(self.hold.is_some())]);
         self.palm.hash_into(h);
+        if let Some(l) = &self.lift {
+            h.update(&l.height.to_bits().to_le_bytes());
+        }
     }
 }
 
@@ -391,12 +397,35 @@ impl RevoluteJoint {
     }
 }
 
-/// The fork-lift's vertical joint.
+/// An effector's vertical axis (the fork-lift's lift joint, or an arm's optional axis).
 #[derive(Clone, Debug)]
 pub(crate) struct Lift {
     pub(crate) cfg: LiftConfig,
     pub(crate) height: f64,
     pub(crate) command: f64,
+    /// The axis's rate over the last substep (m/s).
+    pub(crate) rate: f64,
+}
+
+impl Lift {
+    pub(crate) fn new(cfg: &LiftConfig) -> Self {
+        Lift {
+            cfg: cfg.clone(),
+            height: cfg.rest_height,
+            command: cfg.rest_height,
+            rate: 0.0,
+        }
+    }
+
+    /// First-order position loop, rate limited, inside the range.
+    pub(crate) fn step(&mut self, h: f64) {
+        let bw = core::f64::consts::TAU * self.cfg.bandwidth_hz;
+        let target = self.command.clamp(self.cfg.range[0], self.cfg.range[1]);
+        let rate = (bw * (target - self.height)).clamp(-self.cfg.max_speed, self.cfg.max_speed);
+        let before = self.height;
+        self.height = (self.height + rate * h).clamp(self.cfg.range[0], self.cfg.range[1]);
+        self.rate = (self.height - before) / h;
+    }
 }
 
 impl StiffPalm {
@@ -461,11 +490,7 @@ impl StiffPalm {
             },
             deflection: [0.0; 3],
             joint_noise: cfg.joint_noise_std,
-            lift: lift.map(|l| Lift {
-                cfg: l.clone(),
-                height: l.rest_height,
-                command: l.rest_height,
-            }),
+            lift: lift.or(cfg.lift.as_ref()).map(Lift::new),
         }
     }
 
@@ -531,10 +556,7 @@ impl StiffPalm {
 
     pub(crate) fn step_lift(&mut self, h: f64) {
         if let Some(l) = &mut self.lift {
-            let bw = core::f64::consts::TAU * l.cfg.bandwidth_hz;
-            let target = l.command.clamp(l.cfg.range[0], l.cfg.range[1]);
-            let rate = (bw * (target - l.height)).clamp(-l.cfg.max_speed, l.cfg.max_speed);
-            l.height = (l.height + rate * h).clamp(l.cfg.range[0], l.cfg.range[1]);
+            l.step(h);
         }
     }
 

@@ -37,6 +37,16 @@ pub enum DropCause {
         /// How long (s).
         duration: f64,
     },
+    /// Nothing carried it (a world with supports): no grasp pressed on it and no support was
+    /// under it for `contact.lost_time`, so it fell from `height`.
+    Fell {
+        /// Height of its underside above what it falls onto when it fell: the support under
+        /// it, or, having left every support, the support it last rested on (m).
+        height: f64,
+        /// Whether a support was still under it (released above its support) or not (it left
+        /// its support: carried or dragged off the stands).
+        support_under: bool,
+    },
 }
 
 /// Why the board broke.
@@ -148,6 +158,20 @@ impl fmt::Display for Failure {
                     f,
                     "dropped at robot {robot} ({name}): contact lost (no normal force for {:.0} ms)",
                     duration * 1e3
+                ),
+                DropCause::Fell {
+                    height,
+                    support_under,
+                } => write!(
+                    f,
+                    "the object fell from {:.0} mm (last held by robot {robot} ({name})): no grasp \
+                     pressed on it and {}",
+                    height * 1e3,
+                    if *support_under {
+                        "it was lifted above its support"
+                    } else {
+                        "no support was under it"
+                    }
                 ),
             },
             Failure::Crushed {

@@ -9,7 +9,8 @@
 //! A's fork-lift) with positive-definite in-plane compliance, the rigid box and the flexible
 //! board held by palm-like line contacts and the round table top held at its rim by point
 //! contacts, all with friction that carries their weight, obstacles, range sensors and the
-//! failures of a carrying task.
+//! failures of a carrying task. An object may start resting on [`support`]s (stands, the
+//! ground) that carry what the grasps do not, until effectors' vertical axes lift it.
 //!
 //! Worlds are files: [`world_file`] reads a world as a person writes it (hardware by name,
 //! start poses, the point of the object each robot holds) and resolves it into a checked
@@ -48,6 +49,7 @@ pub mod odometry;
 pub mod paper;
 pub mod platform;
 pub mod range;
+pub mod support;
 pub mod telemetry;
 mod wheels;
 pub mod world;
@@ -62,5 +64,5 @@ pub use platform::{DriveCommand, DriveSchedule};
 pub use range::RangeScan;
 pub use world::{
     ContactTruth, EffectorTruth, GroundTruth, JointSensors, ObjectTruth, PlatformTruth, RobotInput,
-    RobotOutput, Stability, StepOutput, World,
+    RobotOutput, Stability, StepOutput, VerticalSensors, World,
 };

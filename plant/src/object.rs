@@ -148,6 +148,16 @@ impl Object {
         (add(self.pos, rot_sc(s, co, c)), rot_sc(s, co, n), hl)
     }
 
+    /// The object's thickness through `face`, from it to the opposite face (m); a wall's is
+    /// unbounded.
+    pub(crate) fn depth(&self, face: Face) -> f64 {
+        match (&self.shape, face) {
+            (Shape::Wall, _) => f64::INFINITY,
+            (_, Face::PlusX | Face::MinusX) => 2.0 * self.half[0],
+            (_, Face::PlusY | Face::MinusY) => 2.0 * self.half[1],
+        }
+    }
+
     /// A world point in the object frame.
     pub(crate) fn to_local(&self, p: V2) -> V2 {
         rot_sc(-self.sc[0], self.sc[1], sub(p, self.pos))

@@ -39,22 +39,33 @@ use crate::obstacle::Obstacle;
 use crate::odometry::{Encoders, Odometry};
 use crate::platform::{DriveCommand, Platform};
 use crate::range::{RangeScan, RangeSensor};
+use crate::support::Supports;
 
 /// Share of the semi-implicit Euler stability limit (4) the substep may use.
 const STABILITY_BUDGET: f64 = 3.0;
 
 /// What one robot gets from its computers this step. `None` fields keep the previous value
 /// (latest-value semantics; a drive command goes stale and trips the watchdog). An arm command
-/// for a robot without an active arm, or a lift setpoint for one without a fork-lift, is
-/// ignored. Actuator setpoints outside the stroke drive the actuator to its hard stop.
+/// for a robot without an active arm, or a lift setpoint for one without a vertical axis (a
+/// fork-lift's, or an arm's optional `lift`), is ignored. Actuator setpoints outside the stroke drive the actuator to its hard stop.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RobotInput {
     /// New drive command, if any.
     pub drive: Option<DriveCommand>,
     /// New actuator position setpoints for an active arm (from `palanquin_arm_fw`).
     pub arm: Option<ArmCommand>,
-    /// New fork-lift height setpoint (m).
+    /// New height setpoint of the effector's vertical axis (m).
     pub lift: Option<f64>,
+}
+
+/// An effector's vertical axis sensors (with noise, `LiftConfig`'s).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct VerticalSensors {
+    /// Axis height (m).
+    pub height: f64,
+    /// Vertical load the palm carries: the contact's vertical force on the object, up
+    /// positive (N).
+    pub load: f64,
 }
 
 /// A stiff effector's joint sensor.
@@ -79,6 +90,8 @@ pub struct RobotOutput {
     pub joint: Option<JointSensors>,
     /// Range scan (see `fresh`).
     pub range: Option<RangeScan>,
+    /// The vertical axis, for a robot whose effector has one.
+    pub vertical: Option<VerticalSensors>,
 }
 
 /// Stream offsets of the per-robot RNGs (robot `i` uses `offset + i + 1`): wheel slip,
@@ -86,6 +99,9 @@ pub struct RobotOutput {
 const SLIP_STREAMS: u64 = 0;
 const RANGE_STREAMS: u64 = 1 << 32;
 const SENSOR_STREAMS: u64 = 2 << 32;
+/// Vertical axis sensors (their own streams, so adding them left the others' draws as they
+/// were).
+const LIFT_STREAMS: u64 = 3 << 32;
 
 /// A platform's true state.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -115,6 +131,8 @@ pub struct EffectorTruth {
     pub deflections: [f64; LIMBS],
     /// Active arm: its drives hold the limbs in their fallback (the arm-fw silent).
     pub drives_holding: bool,
+    /// Height of its vertical axis, if it has one (m).
+    pub lift: Option<f64>,
 }
 
 /// A contact's true state.
@@ -151,6 +169,21 @@ pub struct ObjectTruth {
     pub velocity: [f64; 3],
     /// Dropped or broken: no longer carried (always, in a world without object).
     pub gone: bool,
+    /// World with supports: height of its underside above the support under it (0 =
+    /// resting), else above the support it last rested on (m). Zero without supports.
+    pub height: f64,
+    /// Its vertical velocity (m/s).
+    pub vertical_velocity: f64,
+    /// The supports' reaction on it (N).
+    pub support_force: f64,
+    /// The grasps' summed vertical load on it (N); without supports, their weight shares.
+    pub carried: f64,
+    /// The supports' friction on it `(Fx, Fy, Mz)` (world; N, N, N m).
+    pub support_friction: [f64; 3],
+    /// It rests on a support.
+    pub resting: bool,
+    /// A support is under it.
+    pub support_under: bool,
 }
 
 /// Ground truth, kept apart from the sensors.
@@ -207,6 +240,14 @@ enum Effector {
 }
 
 impl Effector {
+    fn lift(&self) -> Option<&crate::effector::Lift> {
+        match self {
+            Effector::Active(a) => a.lift.as_ref(),
+            Effector::Stiff(s) => s.lift.as_ref(),
+            Effector::None => None,
+        }
+    }
+
     fn palm(&self) -> Option<&crate::effector::PalmBody> {
         match self {
             Effector::Active(a) => Some(&a.palm),
@@ -233,6 +274,7 @@ pub struct World {
     rngs: Vec<ChaCha8Rng>,
     range_rngs: Vec<ChaCha8Rng>,
     sensor_rngs: Vec<ChaCha8Rng>,
+    lift_rngs: Vec<ChaCha8Rng>,
     /// `out.robots` were sampled at the current time.
     sensors_fresh: bool,
     /// `out.truth` is the current state.
@@ -240,6 +282,10 @@ pub struct World {
     object: Object,
     obstacles: Vec<Obstacle>,
     board: Option<BoardState>,
+    /// What the object rests on, and its vertical state (a world with supports).
+    supports: Option<Supports>,
+    /// The robot whose contact last pressed on the object.
+    last_holder: usize,
     crushed: Vec<bool>,
     stroke: Vec<[Option<StrokeEnd>; LIMBS]>,
     colliding: Vec<bool>,
@@ -307,12 +353,14 @@ impl World {
                 })
                 .collect()
         };
-        let (rngs, range_rngs, sensor_rngs) = (
+        let (rngs, range_rngs, sensor_rngs, lift_rngs) = (
             streams(SLIP_STREAMS),
             streams(RANGE_STREAMS),
             streams(SENSOR_STREAMS),
+            streams(LIFT_STREAMS),
         );
         let object = Object::new(cfg.object.as_ref(), cfg.gravity);
+        let supports = Supports::new(&cfg, &object);
         let obstacles: Vec<Obstacle> = cfg.obstacles.iter().map(Obstacle::from).collect();
         let n_obst = obstacles.len();
         let dt = 1.0 / cfg.physics_rate_hz;
@@ -330,11 +378,14 @@ impl World {
             rngs,
             range_rngs,
             sensor_rngs,
+            lift_rngs,
             sensors_fresh: false,
             truth_fresh: false,
             object,
             obstacles,
             board: None,
+            supports,
+            last_holder: 0,
             crushed: vec![false; n],
             stroke: vec![[None; LIMBS]; n],
             colliding: vec![false; (n + 1) * n_obst],
@@ -442,6 +493,14 @@ impl World {
                 oc_rot += (2.0 * c.normal_damping * ln * ln + c.tangential_damping * lt * lt)
                     / obj.inertia;
             }
+        }
+        if let Some(s) = &self.supports {
+            // The support's friction element acts on both the linear and the yaw mode.
+            let (k, c) = s.stability_bounds(obj);
+            ok_lin += k;
+            ok_rot += k;
+            oc_lin += c;
+            oc_rot += c;
         }
         let (ko, co) = (f64::max(ok_lin, ok_rot), f64::max(oc_lin, oc_rot));
         let (mut w2, mut dm) = (ko, co);
@@ -553,6 +612,9 @@ impl World {
                     if let Some(c) = inp.arm {
                         a.command(self.time, c.actuator_pos);
                     }
+                    if let (Some(l), Some(lift)) = (inp.lift, a.lift.as_mut()) {
+                        lift.command = l;
+                    }
                 }
                 Effector::Stiff(s) => {
                     if let (Some(l), Some(lift)) = (inp.lift, s.lift.as_mut()) {
@@ -594,6 +656,9 @@ impl World {
                 Effector::Active(a) => {
                     a.fallback(t);
                     a.step_actuators(h);
+                    if let Some(l) = &mut a.lift {
+                        l.step(h);
+                    }
                     a.apply_limb_forces(p);
                 }
                 Effector::Stiff(s) => {
@@ -602,6 +667,10 @@ impl World {
                 }
                 Effector::None => {}
             }
+        }
+        if self.supports.is_some() {
+            self.substep_supported(t, h);
+            return;
         }
         let ramp = self.lift_ramp(t);
         let g = self.cfg.gravity;
@@ -660,6 +729,59 @@ impl World {
         }
         self.object.integrate(h);
         self.check_failures(t, h, ramp);
+    }
+
+    /// [`substep`](Self::substep)'s second half in a world with supports: each contact's
+    /// vertical load from its axis height against the object's (no weight shares, no start
+    /// ramp), then the supports' reaction and friction and the object's vertical motion.
+    fn substep_supported(&mut self, t: f64, h: f64) {
+        if !self.object.gone {
+            let (z, vz) = self.supports.as_ref().map_or((0.0, 0.0), |s| (s.z, s.vz));
+            let mut carried = 0.0;
+            for i in 0..self.contacts.len() {
+                let (lift, rate) = self.effectors[i]
+                    .lift()
+                    .map_or((0.0, 0.0), |l| (l.height, l.rate));
+                let palm = match &mut self.effectors[i] {
+                    Effector::Active(a) => &mut a.palm,
+                    Effector::Stiff(s) => &mut s.palm,
+                    Effector::None => continue,
+                };
+                carried += self.contacts[i].compute_carrying(
+                    palm,
+                    &mut self.object,
+                    &self.cfg.contact,
+                    lift,
+                    rate,
+                    z,
+                    vz,
+                );
+            }
+            if let Some(s) = &mut self.supports {
+                s.step(&mut self.object, carried, h);
+            }
+        }
+        for e in &mut self.effectors {
+            match e {
+                Effector::Active(a) => a.palm.integrate(h),
+                Effector::Stiff(s) => {
+                    s.palm.integrate(h);
+                    if let Some(j) = &mut s.joint {
+                        j.integrate(h);
+                    }
+                }
+                Effector::None => {}
+            }
+        }
+        self.object.integrate(h);
+        let carried = self.supports.as_ref().map_or(0.0, |s| {
+            if self.object.weight > 0.0 {
+                (s.carried / self.object.weight).clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        });
+        self.check_failures(t, h, carried);
     }
 
     /// The board's bending state with the weight lifted by fraction `ramp`; the compression is
@@ -736,6 +858,19 @@ impl World {
         let c = self.cfg.contact.clone();
         let cos_max_tilt = self.cos_max_tilt;
         let mut drop: Option<(usize, DropCause)> = None;
+        // With supports: a resting object is no grasp's to drop; one that rests on nothing
+        // and that no grasp presses falls.
+        let resting = self.supports.as_ref().map(|s| s.resting);
+        if let Some(s) = &mut self.supports {
+            let pressed = self
+                .contacts
+                .iter()
+                .any(|ct| ct.presses() && ct.normal() > 0.0);
+            let fell = s.track_fall(pressed, h, c.lost_time);
+            if let Some(cause) = fell {
+                drop = Some((self.last_holder, cause));
+            }
+        }
         for i in 0..self.contacts.len() {
             let ct = &mut self.contacts[i];
             if !ct.presses() {
@@ -745,12 +880,24 @@ impl World {
             if n > 0.0 {
                 ct.established = true;
                 ct.lost_for = 0.0;
-            } else if ct.established || ramp >= 1.0 {
+                self.last_holder = i;
+            } else if resting == Some(true) {
+                // An open grasp beside a resting object.
+                ct.established = false;
+                ct.lost_for = 0.0;
+            } else if ct.established || (resting.is_none() && ramp >= 1.0) {
                 ct.lost_for += h;
+            }
+            if resting == Some(true) {
+                // Slip on a resting object drops nothing; a lift starts counting afresh.
+                ct.slip_t = 0.0;
+                ct.slip_z = 0.0;
             }
             // Slipping out of a contact that no longer touches is a lost contact, not a
             // friction failure.
-            let cause = if ct.lost_for > c.lost_time || (n == 0.0 && ct.slip() > c.slip_limit) {
+            let cause = if resting == Some(true) {
+                None
+            } else if ct.lost_for > c.lost_time || (n == 0.0 && ct.slip() > c.slip_limit) {
                 Some(DropCause::ContactLost {
                     duration: ct.lost_for,
                 })
@@ -899,6 +1046,7 @@ impl World {
                 }
                 Effector::None => *et = EffectorTruth::default(),
             }
+            et.lift = self.effectors[i].lift().map(|l| l.height);
             // Without effector, the "palm" is the platform's centre and heading.
             et.palm_world = match self.effectors[i].palm() {
                 Some(palm) => [
@@ -943,7 +1091,20 @@ impl World {
             pose: [o.pos[0], o.pos[1], o.phi],
             velocity: [o.vel[0], o.vel[1], o.omega],
             gone: o.gone,
+            ..ObjectTruth::default()
         };
+        if let Some(s) = &self.supports {
+            let ob = &mut truth.object;
+            ob.height = s.height();
+            ob.vertical_velocity = s.vz;
+            ob.support_force = s.reaction;
+            ob.carried = s.carried;
+            ob.support_friction = s.friction;
+            ob.resting = s.resting;
+            ob.support_under = s.under.is_some();
+        } else {
+            truth.object.carried = truth.contacts.iter().map(|c| c.vertical).sum();
+        }
         truth.board = self.board;
     }
 
@@ -981,6 +1142,14 @@ impl World {
                 }
                 Effector::None => {}
             }
+            ro.vertical = self.effectors[i].lift().map(|l| {
+                let rng = &mut self.lift_rngs[i];
+                let height = l.height + noise(rng, l.cfg.height_noise_std);
+                VerticalSensors {
+                    height,
+                    load: self.contacts[i].fz + noise(rng, l.cfg.load_noise_std),
+                }
+            });
             if let Some(r) = &self.ranges[i] {
                 match &mut ro.range {
                     // A scan's rays change only when a new scan is taken: copy them then
@@ -1035,6 +1204,17 @@ impl World {
             for r in [&self.rngs[i], &self.range_rngs[i], &self.sensor_rngs[i]] {
                 h.update(&r.get_word_pos().to_le_bytes());
             }
+            // The axis sensors' stream draws only with noise configured (a stream that never
+            // draws is no state, and worlds from before the axes hash as they did).
+            if self.effectors[i]
+                .lift()
+                .is_some_and(|l| l.cfg.height_noise_std > 0.0 || l.cfg.load_noise_std > 0.0)
+            {
+                h.update(&self.lift_rngs[i].get_word_pos().to_le_bytes());
+            }
+            if self.supports.is_some() {
+                self.contacts[i].hash_vertical_into(&mut h);
+            }
             if let Some(r) = &self.ranges[i] {
                 for v in &r.scan.ranges {
                     h.update(&v.to_bits().to_le_bytes());
@@ -1042,6 +1222,9 @@ impl World {
             }
         }
         self.object.hash_into(&mut h);
+        if let Some(s) = &self.supports {
+            s.hash_into(&mut h);
+        }
         h.update(&(self.history.len() as u64).to_le_bytes());
         *h.finalize().as_bytes()
     }

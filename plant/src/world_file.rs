@@ -31,7 +31,7 @@ use serde::Deserialize;
 use crate::config::{
     ActiveArmConfig, BoardConfig, BoxConfig, ContactConfig, EffectorConfig, Face, Grasp,
     LiftConfig, ObjectConfig, ObstacleConfig, PASSIVE_COUPLING_CORRELATION, PlatformConfig,
-    RangeSensorConfig, RobotConfig, StiffEffectorConfig, TableConfig, WorldConfig,
+    RangeSensorConfig, RobotConfig, StiffEffectorConfig, SupportConfig, TableConfig, WorldConfig,
     make_positive_definite,
 };
 use crate::error::ConfigError;
@@ -75,6 +75,9 @@ pub struct WorldSpec {
     /// Static obstacles.
     #[serde(default)]
     pub obstacles: Vec<ObstacleConfig>,
+    /// `[[supports]]`: what the object rests on until it is lifted (none: it starts held).
+    #[serde(default)]
+    pub supports: Vec<SupportConfig>,
 }
 
 fn default_rate() -> f64 {
@@ -216,7 +219,8 @@ pub struct StiffSpec {
     /// Passive revolute arm: spring back to the joint's zero, N m/rad.
     #[serde(default)]
     pub joint_stiffness: Option<f64>,
-    /// Fork-lift: the vertical lift joint.
+    /// The vertical axis: a fork-lift's lift joint (required), or a passive revolute arm's
+    /// optional axis.
     #[serde(default)]
     pub lift: Option<LiftConfig>,
 }
@@ -227,8 +231,13 @@ pub struct StiffSpec {
 pub struct RobotSpec {
     /// Unique name (the paper's letters; any text without spaces).
     pub name: String,
-    /// Start pose of the platform's reference point `(x m, y m, heading rad)`.
+    /// The platform's pose where it holds its grasp `(x m, y m, heading rad)`: its start
+    /// pose unless `start` is given.
     pub pose: [f64; 3],
+    /// Where the platform starts, if not at `pose` (a dispersed team that drives to its
+    /// stations, grasps and lifts; needs `[[supports]]` for the object to rest on).
+    #[serde(default)]
+    pub start: Option<[f64; 3]>,
     /// A `[platforms.NAME]` of this file.
     pub platform: String,
     /// An `[effectors.NAME]` of this file; none for a robot with its platform alone.
@@ -417,14 +426,19 @@ impl WorldSpec {
                     )
                 })?),
             };
+            let (initial_pose, station) = match r.start {
+                Some(s) => (s, Some(r.pose)),
+                None => (r.pose, None),
+            };
             let Some(g) = g else {
                 robots.push(RobotConfig {
                     name: r.name.clone(),
-                    initial_pose: r.pose,
+                    initial_pose,
                     platform: platform.clone(),
                     effector: EffectorConfig::None,
                     grasp: Grasp::None,
                     range_sensor,
+                    station,
                 });
                 continue;
             };
@@ -486,12 +500,6 @@ impl WorldSpec {
                     }
                 }
                 EffectorSpec::PassiveRevolute(s) => {
-                    if s.lift.is_some() {
-                        return Err(bad(
-                            format!("{fx}.lift"),
-                            "only a fork-lift has a lift".into(),
-                        ));
-                    }
                     if g.support {
                         return Err(bad(
                             key("grasp.support"),
@@ -503,12 +511,14 @@ impl WorldSpec {
                     c.link_inertia = s.link_inertia;
                     c.joint_friction = s.joint_friction;
                     c.joint_stiffness = s.joint_stiffness;
+                    c.lift = s.lift.clone();
                     EffectorConfig::PassiveRevolute(c)
                 }
             };
             robots.push(RobotConfig {
                 name: r.name.clone(),
-                initial_pose: r.pose,
+                initial_pose,
+                station,
                 platform: platform.clone(),
                 effector,
                 grasp: match (g.face, g.rim) {
@@ -592,9 +602,105 @@ impl WorldSpec {
             object,
             contact: self.contact.clone(),
             obstacles: self.obstacles.clone(),
+            supports: self.supports.clone(),
         };
+        self.check_starts(&w)?;
         w.validate()?;
         Ok(w)
+    }
+
+    /// Start poses (`start`): only with supports to rest the object on, and each clear of
+    /// the other robots' start footprints, of the object and of the obstacles.
+    fn check_starts(&self, w: &WorldConfig) -> Result<(), ConfigError> {
+        let bad = |path: String, reason: String| Err(ConfigError::Invalid { path, reason });
+        let Some(first) = self.robots.iter().position(|r| r.start.is_some()) else {
+            return Ok(());
+        };
+        if self.supports.is_empty() {
+            return bad(
+                format!("robots[{first}].start"),
+                "a robot that starts away from its station cannot hold the object at the \
+                 start: give the world [[supports]] for the object to rest on"
+                    .into(),
+            );
+        }
+        let has_start = |i: usize| self.robots[i].start.is_some();
+        for (j, b) in w.robots.iter().enumerate() {
+            for (i, a) in w.robots.iter().enumerate().take(j) {
+                if !(has_start(i) || has_start(j)) {
+                    continue;
+                }
+                let (p, q) = (a.initial_pose, b.initial_pose);
+                let d = (p[0] - q[0]).hypot(p[1] - q[1]);
+                let (ra, rb) = (a.platform.footprint_radius, b.platform.footprint_radius);
+                if d < ra + rb {
+                    let (k, other) = if has_start(j) { (j, i) } else { (i, j) };
+                    return bad(
+                        format!("robots[{k}].start"),
+                        format!(
+                            "`{}` starts {d:.3} m from `{}`: their footprints ({:.2} m and \
+                             {:.2} m radius) overlap",
+                            w.robots[k].name,
+                            w.robots[other].name,
+                            w.robots[k].platform.footprint_radius,
+                            w.robots[other].platform.footprint_radius
+                        ),
+                    );
+                }
+            }
+        }
+        for (j, b) in w.robots.iter().enumerate() {
+            if !has_start(j) {
+                continue;
+            }
+            let key = format!("robots[{j}].start");
+            let (p, rb) = (b.initial_pose, b.platform.footprint_radius);
+            let centre = [p[0], p[1]];
+            let on_object = match &w.object {
+                Some(ObjectConfig::Box(o)) => {
+                    crate::obstacle::Obstacle::from(&ObstacleConfig::Rect {
+                        centre: [o.initial_pose[0], o.initial_pose[1]],
+                        size: [o.size[0], o.size[1]],
+                        angle: o.initial_pose[2],
+                    })
+                    .overlaps_circle(centre, rb)
+                }
+                Some(ObjectConfig::Board(o)) => {
+                    crate::obstacle::Obstacle::from(&ObstacleConfig::Rect {
+                        centre: [o.initial_pose[0], o.initial_pose[1]],
+                        size: [o.length, o.width],
+                        angle: o.initial_pose[2],
+                    })
+                    .overlaps_circle(centre, rb)
+                }
+                Some(ObjectConfig::Table(t)) => {
+                    (t.initial_pose[0] - p[0]).hypot(t.initial_pose[1] - p[1]) < t.radius + rb
+                }
+                _ => false,
+            };
+            if on_object {
+                return bad(
+                    key,
+                    format!(
+                        "`{}`'s footprint ({rb:.2} m radius) at [{:.3}, {:.3}] overlaps the object",
+                        b.name, p[0], p[1]
+                    ),
+                );
+            }
+            for (k, o) in w.obstacles.iter().enumerate() {
+                if crate::obstacle::Obstacle::from(o).overlaps_circle(centre, rb) {
+                    return bad(
+                        key,
+                        format!(
+                            "`{}`'s footprint ({rb:.2} m radius) at [{:.3}, {:.3}] overlaps \
+                             obstacles[{k}]",
+                            b.name, p[0], p[1]
+                        ),
+                    );
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Names unique and present, start footprints apart.
@@ -618,6 +724,9 @@ impl WorldSpec {
             }
             if r.pose.iter().any(|v| !v.is_finite()) {
                 return bad(format!("robots[{i}].pose"), "must be finite".into());
+            }
+            if r.start.is_some_and(|s| s.iter().any(|v| !v.is_finite())) {
+                return bad(format!("robots[{i}].start"), "must be finite".into());
             }
         }
         let radius = |r: &RobotSpec| self.platforms.get(&r.platform).map(|p| p.footprint_radius);
@@ -693,6 +802,7 @@ impl StiffSpec {
             link_inertia: None,
             joint_friction: None,
             joint_stiffness: None,
+            lift: None,
         })
     }
 }

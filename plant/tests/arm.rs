@@ -25,6 +25,7 @@ fn wall_world(dx: f64) -> WorldConfig {
             effector: EffectorConfig::ActiveArm(ActiveArmConfig::default()),
             grasp: Grasp::Face(Face::MinusX),
             range_sensor: None,
+            station: None,
         }],
         // The palm's home contact point is at world (y_a, -x_a); the wall's normal faces it.
         object: Some(ObjectConfig::Wall(WallConfig {
@@ -34,6 +35,7 @@ fn wall_world(dx: f64) -> WorldConfig {
         })),
         contact: Default::default(),
         obstacles: vec![],
+        supports: vec![],
     }
 }
 

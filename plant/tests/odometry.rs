@@ -19,6 +19,7 @@ fn world(platform: PlatformConfig) -> World {
             effector: EffectorConfig::ActiveArm(ActiveArmConfig::default()),
             grasp: Grasp::Face(Face::MinusX),
             range_sensor: None,
+            station: None,
         }],
         // A wall far away: no contact.
         object: Some(ObjectConfig::Wall(WallConfig {
@@ -28,6 +29,7 @@ fn world(platform: PlatformConfig) -> World {
         })),
         contact: Default::default(),
         obstacles: vec![],
+        supports: vec![],
     })
     .unwrap()
 }

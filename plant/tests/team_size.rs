@@ -29,6 +29,7 @@ fn grid(n: usize) -> WorldConfig {
                 },
                 grasp: Grasp::Face(Face::MinusX),
                 range_sensor: None,
+                station: None,
             })
             .collect(),
         object: Some(ObjectConfig::Wall(WallConfig {
@@ -38,6 +39,7 @@ fn grid(n: usize) -> WorldConfig {
         })),
         contact: Default::default(),
         obstacles: vec![],
+        supports: vec![],
     }
 }
 

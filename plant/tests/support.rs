@@ -1,0 +1,540 @@
+//! Supports (issue 14): an object resting on stands or the ground, effectors' vertical axes
+//! lifting it off and setting it down, grasps that open and close, falls; and the proof that
+//! a world without supports runs bit for bit as before them.
+
+use palanquin_plant::world_file::WorldSpec;
+use palanquin_plant::{
+    ConfigError, DriveCommand, DropCause, Failure, RobotInput, StepOutput, World, WorldConfig,
+};
+
+/// Hex of a hash.
+fn hex(h: [u8; 32]) -> String {
+    h.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// One hash over every step's state hash of a world driven (unevenly), its lifts raised and
+/// its sensors read every third step.
+fn trajectory_hash(text: &str, seed: u64) -> String {
+    let cfg = WorldSpec::from_toml(text)
+        .and_then(|s| s.resolve(seed))
+        .expect("world");
+    let mut w = World::new(cfg).expect("world");
+    let n = w.robot_count();
+    let mut all = blake3::Hasher::new();
+    for k in 0..1500 {
+        let t = w.time();
+        let inp: Vec<RobotInput> = (0..n)
+            .map(|i| RobotInput {
+                drive: Some(DriveCommand {
+                    velocity: [0.1 + 0.01 * i as f64, 0.0, 0.02],
+                    issued_at: t,
+                    timeout: None,
+                    schedule: Default::default(),
+                }),
+                arm: None,
+                lift: (k > 300).then_some(0.75),
+            })
+            .collect();
+        w.step_physics(w.dt(), &inp).expect("step");
+        if k % 3 == 0 {
+            w.read_sensors();
+        }
+        all.update(&w.state_hash());
+    }
+    hex(*all.finalize().as_bytes())
+}
+
+#[test]
+fn worlds_without_supports_run_bit_for_bit_as_before_them() {
+    // Recorded with the code of 7c9aa93 (before supports and vertical axes existed), by this
+    // same function.
+    for (name, text, before) in [
+        (
+            "exp1",
+            include_str!("../../scenarios/worlds/exp1.toml"),
+            "67103e776f6ee5b4b72a4e06b5984c20a6133c15ad98863390f5d2bfe959d266",
+        ),
+        (
+            "exp6",
+            include_str!("../../scenarios/worlds/exp6.toml"),
+            "d8bb3f5f2e99c0c63da47709ceb58c73e1eb36f819cc5f4fb2a318b06f33e2e8",
+        ),
+        (
+            "table6",
+            include_str!("../../scenarios/worlds/table6.toml"),
+            "a80965a3691e1c7a8ec8778932453b5afb6d4d7ddb2ea5c481efd9738a52631f",
+        ),
+        (
+            "mixed4",
+            include_str!("../../scenarios/worlds/mixed4.toml"),
+            "b18fb8c6bcb07157fb1e3089007c03c04d32908f26359d3913601bfeb090b682",
+        ),
+        (
+            "beam4",
+            include_str!("../../scenarios/worlds/beam4.toml"),
+            "58d40c1dc730d2c4d1c4760e52ead0d9e86e0500680bcd6d774a3079f837c0d8",
+        ),
+    ] {
+        assert_eq!(trajectory_hash(text, 7), before, "{name}");
+    }
+}
+
+/// Two omnidirectional robots facing each other across the object along x: `L` (a fork-lift)
+/// holds its -x side, `R` (a passive revolute arm on a vertical axis) its +x side; each starts
+/// `gap` m out from its station. Axes rest at 0.7 m and move at 20 mm/s (faster, the lightly
+/// damped vertical mode's overshoot at lift-off would need more squeeze than the tests use).
+fn world_text(object: &str, grasps: [&str; 2], supports: &str, gap: f64, reach: f64) -> String {
+    format!(
+        r#"
+{object}
+
+[[robots]]
+name = "L"
+pose = [{l}, 0.0, 0.0]
+start = [{ls}, 0.0, 0.0]
+platform = "xr4000"
+effector = "fork"
+grasp = {g0}
+
+[[robots]]
+name = "R"
+pose = [{r}, 0.0, 3.141592653589793]
+start = [{rs}, 0.0, 3.141592653589793]
+platform = "xr4000"
+effector = "revolute"
+grasp = {g1}
+
+{supports}
+
+[platforms.xr4000]
+drive = {{ omni = {{ wheel_radius = 0.05, base_radius = 0.25 }} }}
+max_speed = 0.6
+max_yaw_rate = 1.0
+max_accel = 0.5
+max_yaw_accel = 1.5
+lag_time_constant = 0.1
+watchdog_timeout = 0.25
+footprint_radius = 0.31
+
+[effectors.fork]
+kind = "fork_lift"
+stiffness_printed = [[20000.0, 0.0, -14000.0], [0.0, 35000.0, 0.0], [-14000.0, 0.0, 6500.0]]
+damping_ratio = 0.3
+palm_mass = 2.0
+palm_inertia = 0.05
+contact_length = 0.3
+joint_noise_std = 1e-4
+lift = {{ range = [0.2, 1.0], rest_height = 0.7, bandwidth_hz = 5.0, max_speed = 0.02, height_noise_std = 1e-4, load_noise_std = 0.05 }}
+
+[effectors.revolute]
+kind = "passive_revolute"
+stiffness_printed = [[20000.0, 0.0, -14000.0], [0.0, 35000.0, 0.0], [-14000.0, 0.0, 6500.0]]
+damping_ratio = 0.3
+palm_mass = 2.0
+palm_inertia = 0.05
+contact_length = 0.25
+joint_noise_std = 1e-4
+lift = {{ range = [0.2, 1.0], rest_height = 0.7, bandwidth_hz = 5.0, max_speed = 0.02 }}
+"#,
+        g0 = grasps[0],
+        g1 = grasps[1],
+        l = -reach,
+        r = reach,
+        ls = -reach - gap,
+        rs = reach + gap,
+    )
+}
+
+const BOX: &str = r#"
+[object]
+kind = "box"
+size = [0.57, 0.5, 0.7]
+weight = 25.0
+friction = 0.5
+crush_limit = 150.0
+pose = [0.0, 0.0, 0.0]
+"#;
+
+const TABLE: &str = r#"
+[object]
+kind = "table"
+radius = 0.4
+thickness = 0.025
+weight = 20.0
+friction = 0.5
+crush_limit = 150.0
+pose = [0.0, 0.0, 0.0]
+"#;
+
+const STANDS: &str = r#"
+[[supports]]
+kind = "stands"
+points = [[0.2, 0.15], [-0.2, 0.15], [0.2, -0.15], [-0.2, -0.15]]
+height = 0.5
+friction = 0.4
+"#;
+
+const GROUND: &str = r#"
+[[supports]]
+kind = "ground"
+friction = 0.6
+"#;
+
+/// Mu of the stands and of the ground.
+const MU_STANDS: f64 = 0.4;
+const MU_GROUND: f64 = 0.6;
+
+fn boxed(supports: &str) -> World {
+    let t = world_text(
+        BOX,
+        ["{ face = \"minus_x\" }", "{ face = \"plus_x\" }"],
+        supports,
+        0.03,
+        0.8,
+    );
+    World::new(resolve(&t).expect("box world")).expect("world")
+}
+
+fn tabled(supports: &str) -> World {
+    let t = world_text(
+        TABLE,
+        ["{ rim = 3.141592653589793 }", "{ rim = 0.0 }"],
+        supports,
+        0.03,
+        0.9,
+    );
+    World::new(resolve(&t).expect("table world")).expect("world")
+}
+
+fn resolve(text: &str) -> Result<WorldConfig, ConfigError> {
+    WorldSpec::from_toml(text).and_then(|s| s.resolve(4))
+}
+
+/// Drives each robot to its target x (world; heading and y held) with a proportional law on
+/// the true pose, for `seconds`, with lift setpoints `lift`.
+struct Team {
+    w: World,
+    target_x: [f64; 2],
+    lift: Option<f64>,
+}
+
+impl Team {
+    fn new(w: World) -> Self {
+        let target_x = [0, 1].map(|i| w.output().truth.platforms[i].pose[0]);
+        Team {
+            w,
+            target_x,
+            lift: None,
+        }
+    }
+
+    fn stations(&self) -> [[f64; 3]; 2] {
+        [0, 1].map(|i| self.w.config().robots[i].station.expect("station"))
+    }
+
+    /// Targets `squeeze` m inside the stations (the palms press on the object).
+    fn close(&mut self, squeeze: f64) {
+        let s = self.stations();
+        self.target_x = [s[0][0] + squeeze, s[1][0] - squeeze];
+    }
+
+    /// Moves the targets `gap` m outwards (the palms leave the object).
+    fn open(&mut self, gap: f64) {
+        self.target_x[0] -= gap;
+        self.target_x[1] += gap;
+    }
+
+    fn shift(&mut self, dx: f64) {
+        self.target_x = self.target_x.map(|x| x + dx);
+    }
+
+    fn run(&mut self, seconds: f64) -> &StepOutput {
+        let n = (seconds / self.w.dt()).round() as usize;
+        for _ in 0..n {
+            let t = self.w.time();
+            let out = self.w.output();
+            let inp: Vec<RobotInput> = (0..2)
+                .map(|i| {
+                    let p = out.truth.platforms[i].pose;
+                    let heading = if i == 0 { 0.0 } else { core::f64::consts::PI };
+                    let e = [(self.target_x[i] - p[0]), -p[1]];
+                    let v = e.map(|x| (2.0 * x).clamp(-0.05, 0.05));
+                    let (s, c) = p[2].sin_cos();
+                    let dth = (heading - p[2] + core::f64::consts::PI)
+                        .rem_euclid(core::f64::consts::TAU)
+                        - core::f64::consts::PI;
+                    RobotInput {
+                        drive: Some(DriveCommand {
+                            velocity: [c * v[0] + s * v[1], -s * v[0] + c * v[1], 2.0 * dth],
+                            issued_at: t,
+                            timeout: None,
+                            schedule: Default::default(),
+                        }),
+                        arm: None,
+                        lift: self.lift,
+                    }
+                })
+                .collect();
+            self.w.step(self.w.dt(), &inp).expect("step");
+        }
+        self.w.output()
+    }
+
+    fn carried(&self) -> f64 {
+        self.w
+            .output()
+            .truth
+            .contacts
+            .iter()
+            .map(|c| c.vertical)
+            .sum()
+    }
+}
+
+#[test]
+fn a_resting_box_stays_put_with_no_grasp() {
+    let mut t = Team::new(boxed(STANDS));
+    let out = t.run(2.0).clone();
+    let o = out.truth.object;
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    assert_eq!(o.pose, [0.0; 3]);
+    assert!(o.resting && o.height == 0.0 && o.support_under);
+    assert_eq!(o.support_force, 25.0);
+    assert!(out.truth.contacts.iter().all(|c| c.normal == 0.0));
+    // Start poses: 3 cm out of the stations; the stations are where the grasps resolved.
+    let cfg = t.w.config();
+    assert!(
+        (cfg.robots[0].initial_pose[0] - (cfg.robots[0].station.unwrap()[0] - 0.03)).abs() < 1e-12
+    );
+}
+
+/// Closes the grasp from open (3 cm out) and lets it settle: 2.2 mm of squeeze each side.
+fn closed(w: World) -> Team {
+    let mut t = Team::new(w);
+    t.close(0.0022);
+    t.run(3.0);
+    let out = t.w.output();
+    for c in &out.truth.contacts {
+        assert!(c.normal > 25.0 && c.normal < 80.0, "squeeze {:?}", c);
+    }
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    assert!(out.truth.object.resting);
+    t
+}
+
+fn lift_and_lower(w: World, weight: f64) {
+    let mut t = closed(w);
+    let start = t.w.output().truth.object.pose;
+    t.lift = Some(0.75);
+    let out = t.run(4.0).clone();
+    let o = out.truth.object;
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    assert!(!o.resting && o.support_force == 0.0, "{o:?}");
+    assert!(
+        (t.carried() - weight).abs() < 0.02 * weight,
+        "carried {}",
+        t.carried()
+    );
+    // The object follows the axes, less the vertical springs' sag (W / 2 over 2e4 N/m).
+    assert!(
+        (o.height - (0.05 - 0.5 * weight / 2e4)).abs() < 1e-3,
+        "{}",
+        o.height
+    );
+    for r in &out.robots {
+        let v = r.vertical.expect("an axis");
+        assert!((v.height - 0.75).abs() < 1e-3, "{v:?}");
+        assert!((v.load - 0.5 * weight).abs() < 0.1 * weight, "{v:?}");
+    }
+    assert!((o.pose[0] - start[0]).abs() < 2e-3, "{:?}", o.pose);
+    // Lowered: the support takes the weight back.
+    t.lift = Some(0.7);
+    let o = t.run(4.0).truth.object;
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    assert!(o.resting && o.height == 0.0, "{o:?}");
+    assert!((o.support_force - weight).abs() < 0.02 * weight, "{o:?}");
+    assert!(t.carried().abs() < 0.02 * weight, "{}", t.carried());
+}
+
+#[test]
+fn two_palms_close_on_a_box_on_stands_lift_it_and_set_it_down() {
+    lift_and_lower(boxed(STANDS), 25.0);
+}
+
+#[test]
+fn two_palms_lift_a_table_top_off_the_ground_and_set_it_down() {
+    lift_and_lower(tabled(GROUND), 20.0);
+}
+
+#[test]
+fn driving_before_lifting_drags_against_the_support_friction() {
+    for (w, mu, weight) in [
+        (boxed(STANDS), MU_STANDS, 25.0),
+        (tabled(GROUND), MU_GROUND, 20.0),
+    ] {
+        let mut t = closed(w);
+        t.shift(0.1);
+        t.run(1.0);
+        // Sliding at the drive's speed: the support's friction is mu W against the motion,
+        // and the palms push that much more from behind than in front.
+        let (mut f, mut push, mut k) = (0.0, 0.0, 0usize);
+        let x0 = t.w.output().truth.object.pose[0];
+        for _ in 0..500 {
+            let out = t.run(0.001);
+            let o = out.truth.object;
+            f += o.support_friction[0];
+            for e in &out.truth.effectors {
+                let a = e.palm_world[2] - core::f64::consts::FRAC_PI_2;
+                push += a.cos() * e.wrench[0] - a.sin() * e.wrench[1];
+            }
+            k += 1;
+        }
+        let (f, push) = (f / k as f64, push / k as f64);
+        let o = t.w.output().truth.object;
+        assert!(o.pose[0] - x0 > 0.01, "dragged: {x0} -> {:?}", o.pose);
+        assert!(o.resting, "{o:?}");
+        assert!((f + mu * weight).abs() < 0.05 * mu * weight, "friction {f}");
+        assert!(
+            (push - mu * weight).abs() < 0.1 * mu * weight,
+            "palms push {push}"
+        );
+        assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    }
+}
+
+#[test]
+fn releasing_a_resting_box_is_no_failure() {
+    let mut t = closed(boxed(STANDS));
+    t.open(0.03);
+    let out = t.run(3.0).clone();
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    assert!(out.truth.contacts.iter().all(|c| c.normal == 0.0));
+    assert!(out.truth.object.resting && !out.truth.object.gone);
+    assert_eq!(out.truth.object.support_force, 25.0);
+    // And it closes again from open.
+    t.close(0.0022);
+    t.run(3.0);
+    assert!(t.w.output().truth.contacts.iter().all(|c| c.normal > 25.0));
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+}
+
+#[test]
+fn releasing_a_lifted_box_is_a_fall() {
+    let mut t = closed(boxed(STANDS));
+    t.lift = Some(0.75);
+    t.run(4.0);
+    t.open(0.03);
+    t.run(1.0);
+    let f = t.w.failures();
+    assert_eq!(f.len(), 1, "{f:?}");
+    match &f[0].failure {
+        Failure::Dropped {
+            cause:
+                DropCause::Fell {
+                    height,
+                    support_under,
+                },
+            ..
+        } => {
+            assert!(*support_under);
+            // From the height it was carried at, less what it slid down the opening palms.
+            assert!(*height > 0.03 && *height < 0.05, "{height}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(t.w.output().truth.object.gone);
+    assert!(
+        f[0].failure.to_string().contains("fell"),
+        "{}",
+        f[0].failure
+    );
+}
+
+#[test]
+fn a_box_dragged_off_its_stands_with_open_palms_falls_without_support() {
+    let mut t = closed(boxed(STANDS));
+    t.lift = Some(0.75);
+    t.run(4.0);
+    // Carried 0.6 m sideways, past its stands, then released.
+    t.shift(0.6);
+    t.run(14.0);
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    assert!(!t.w.output().truth.object.support_under);
+    t.open(0.03);
+    t.run(1.0);
+    match &t.w.failures()[0].failure {
+        Failure::Dropped {
+            cause: DropCause::Fell { support_under, .. },
+            ..
+        } => assert!(!support_under),
+        other => panic!("{other:?}"),
+    }
+}
+
+fn key_of(text: &str) -> String {
+    match resolve(text) {
+        Err(ConfigError::Invalid { path, .. }) => path,
+        other => panic!("expected an error, got {other:?}"),
+    }
+}
+
+#[test]
+fn world_file_errors_name_their_key() {
+    let boxed = |supports: &str, gap: f64| {
+        world_text(
+            BOX,
+            ["{ face = \"minus_x\" }", "{ face = \"plus_x\" }"],
+            supports,
+            gap,
+            0.8,
+        )
+    };
+    // A start needs supports.
+    assert_eq!(key_of(&boxed("", 0.03)), "robots[0].start");
+    // Stands outside the footprint.
+    let off = STANDS.replace("[-0.2, 0.15]", "[-0.4, 0.15]");
+    assert_eq!(key_of(&boxed(&off, 0.03)), "supports[0].points[1]");
+    // Ground with points, stands without.
+    let g = GROUND.replace("friction", "points = [[0.0, 0.0]]\nfriction");
+    assert_eq!(key_of(&boxed(&g, 0.03)), "supports[0].points");
+    let s = STANDS.replace(
+        "points = [[0.2, 0.15], [-0.2, 0.15], [0.2, -0.15], [-0.2, -0.15]]",
+        "points = []",
+    );
+    assert_eq!(key_of(&boxed(&s, 0.03)), "supports[0].points");
+    let s = STANDS.replace("friction = 0.4", "friction = -0.4");
+    assert_eq!(key_of(&boxed(&s, 0.03)), "supports[0].friction");
+    // A start on the object: L 0.3 m inside its station.
+    let t = boxed(STANDS, 0.03).replace(
+        &format!("start = [{}, 0.0", -0.8 - 0.03),
+        "start = [-0.5, 0.0",
+    );
+    assert_eq!(key_of(&t), "robots[0].start");
+    // Two starts overlapping.
+    let t = boxed(STANDS, 0.03).replace(
+        &format!("start = [{}, 0.0", 0.8 + 0.03),
+        "start = [-1.0, 0.0",
+    );
+    assert_eq!(key_of(&t), "robots[1].start");
+    // A start on an obstacle.
+    let t = format!(
+        "{}\n[[obstacles]]\ncircle = {{ centre = [-0.83, 0.3], radius = 0.1 }}\n",
+        boxed(STANDS, 0.03)
+    );
+    assert_eq!(key_of(&t), "robots[0].start");
+    // Supports without an object.
+    let t = boxed(STANDS, 0.03)
+        .replace(BOX, "")
+        .replace("effector = \"fork\"\ngrasp = { face = \"minus_x\" }", "")
+        .replace("effector = \"revolute\"\ngrasp = { face = \"plus_x\" }", "");
+    assert_eq!(key_of(&t), "supports");
+    // An axis out of its range.
+    let t = boxed(STANDS, 0.03).replace(
+        "lift = { range = [0.2, 1.0], rest_height = 0.7, bandwidth_hz = 5.0, max_speed = 0.02 }",
+        "lift = { range = [0.2, 1.0], rest_height = 1.7, bandwidth_hz = 5.0, max_speed = 0.02 }",
+    );
+    assert_eq!(
+        key_of(&t),
+        "robots[1].effector.passive_revolute.lift.rest_height"
+    );
+}
