@@ -501,6 +501,28 @@ mod tests {
     }
 
     #[test]
+    fn a_palm_beyond_the_far_face_is_no_contact_and_one_at_the_face_carries_by_its_spring() {
+        use crate::config::BoxConfig;
+        let mut o = Object::new(Some(&ObjectConfig::Box(BoxConfig::paper([0.0; 3]))), 9.81);
+        let cfg = ContactConfig::default();
+        // A palm for the -x face (pushing +x), 1 mm into it: it presses.
+        let mut c = Contact::new(Some(Hold::Face(Face::MinusX)));
+        let mut p = palm(core::f64::consts::PI, 0.285 - 1e-3, 0.0);
+        c.compute_carrying(&mut p, &mut o, &cfg, 0.7, 0.0, 0.5, 0.0);
+        assert!(c.normal() > 0.0 && c.fz == 0.0, "closed, no load yet");
+        // Its axis 0.5 mm up: the vertical spring carries k_t * 0.5 mm.
+        let fz = c.compute_carrying(&mut p, &mut o, &cfg, 0.7005, 0.0, 0.5, 0.0);
+        assert!((fz - cfg.tangential_stiffness * 5e-4).abs() < 1e-9, "{fz}");
+        // The same palm past the +x face (deeper than the box is long): nothing.
+        let mut c = Contact::new(Some(Hold::Face(Face::MinusX)));
+        let mut p = palm(0.0, 0.3, 0.0);
+        p.psi -= core::f64::consts::PI;
+        p.sc = [p.psi.sin(), p.psi.cos()];
+        c.compute_carrying(&mut p, &mut o, &cfg, 0.7, 0.0, 0.5, 0.0);
+        assert_eq!(c.normal(), 0.0);
+    }
+
+    #[test]
     fn a_palm_on_the_rim_presses_towards_the_centre_with_the_penalty_force() {
         let cfg = ContactConfig::default();
         let (mut o, mut c) = (table(), Contact::new(Some(Hold::Rim)));

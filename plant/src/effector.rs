@@ -14,6 +14,11 @@
 //!   with its own inertia (the absolute link angle is the state, so a platform yawing under
 //!   a held palm only drags the link through the joint friction).
 //!
+//! - [`Lift`]: a vertical prismatic axis (first-order position loop, rate limited, inside its
+//!   range): the fork-lift's lift joint, or the optional axis under an active or a passive
+//!   revolute arm. The palm rides on it: in a world with supports its height against the
+//!   object's sets the vertical load the palm's contact carries ([`crate::support`]).
+//!
 //! A palm's frame: origin at the centre of its contact line, x along the line, y the direction
 //! it pushes. Its world orientation `psi` is the angle of its x axis. Contact wrenches are
 //! accumulated into `force`/`torque` by the contact module before [`PalmBody::integrate`].

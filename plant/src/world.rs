@@ -14,12 +14,20 @@
 //! three streams per robot), so the physics never depends on when or how often sensors are
 //! read, and a given read pattern gives bit-identical values for a given seed.
 //!
+//! Weight: without supports each friction grasp carries its share of the weight (equal
+//! among a box's or a table's grasps, a board's end reactions), ramped in over
+//! `contact.lift_duration` from t = 0. With supports ([`crate::support`]) the object starts
+//! resting on them: each grasp's vertical load follows from its axis height against the
+//! object's, the supports carry the rest, and the object's height is a state; a world without
+//! supports runs the former code path unchanged, bit for bit.
+//!
 //! Stability: `n` is the smallest count with `(omega h)^2 + 2 c h <= 3`, three quarters of the
 //! limit `(omega h)^2 + 2 c h < 4` of semi-implicit Euler on a damped oscillator
 //! `x'' = -omega^2 x - c x'`.
 //! `omega^2` and `c` are upper estimates per body (every spring's stiffness / damping over the
 //! body's mass, and its stiffness times squared lever over its inertia, whichever is larger),
-//! summed over each pair of bodies joined by a contact. [`World::stability`] reports them.
+//! summed over each pair of bodies joined by a contact, plus the supports' friction element on
+//! the object. [`World::stability`] reports them.
 //! With the defaults and the paper's set-ups `n = 1` at 1 kHz.
 
 use palanquin_arm_fw::{ArmCommand, ArmSensors, LIMBS, Pose};

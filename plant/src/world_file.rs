@@ -10,6 +10,10 @@
 //! on its platform is where its palm meets its grasp point, pushing along the face's inward
 //! normal; the object's pose can follow from an active arm's palm at its home.
 //!
+//! The object may rest on `[[supports]]` (stands or the ground) until the effectors' vertical
+//! axes lift it; then a robot may `start` away from its station (its `pose`, where its grasp
+//! resolves) and drive there to close its grasp.
+//!
 //! A world without `[object]` is a team that marches in formation: its robots name no effector
 //! and no grasp. A robot without effector may also escort a team that carries an object.
 //!

@@ -538,3 +538,70 @@ fn world_file_errors_name_their_key() {
         "robots[1].effector.passive_revolute.lift.rest_height"
     );
 }
+
+#[test]
+fn supported_worlds_are_deterministic_need_one_substep_and_read_their_axes() {
+    let run = || {
+        let mut t = closed(boxed(STANDS));
+        t.lift = Some(0.72);
+        let out = t.run(2.0).clone();
+        (t.w.state_hash(), out, t.w.stability().substeps)
+    };
+    let (h1, out, substeps) = run();
+    let (h2, _, _) = run();
+    assert_eq!(h1, h2);
+    assert_eq!(substeps, 1);
+    // L's axis sensors are noisy (as configured), R's ideal.
+    let (l, r) = (
+        out.robots[0].vertical.unwrap(),
+        out.robots[1].vertical.unwrap(),
+    );
+    let (tl, tr) = (
+        out.truth.effectors[0].lift.unwrap(),
+        out.truth.effectors[1].lift.unwrap(),
+    );
+    assert!(
+        l.height != tl && (l.height - tl).abs() < 5e-4,
+        "{l:?} vs {tl}"
+    );
+    assert_eq!(r.height, tr);
+    assert_eq!(r.load, out.truth.contacts[1].vertical);
+    assert!((l.load - out.truth.contacts[0].vertical).abs() < 0.25);
+}
+
+#[test]
+fn an_active_arm_s_axis_follows_its_setpoint() {
+    use palanquin_plant::config::{ActiveArmConfig, EffectorConfig, LiftConfig};
+    let t = world_text(
+        BOX,
+        ["{ face = \"minus_x\" }", "{ face = \"plus_x\" }"],
+        STANDS,
+        0.03,
+        0.8,
+    );
+    let mut cfg = resolve(&t).expect("world");
+    cfg.robots[1].effector = EffectorConfig::ActiveArm(ActiveArmConfig {
+        lift: Some(LiftConfig::default()),
+        ..Default::default()
+    });
+    // Far from the box: its palm touches nothing.
+    cfg.robots[1].initial_pose = [2.0, 0.0, core::f64::consts::PI];
+    let mut w = World::new(cfg).expect("world");
+    let inp = [
+        RobotInput::default(),
+        RobotInput {
+            lift: Some(0.8),
+            ..Default::default()
+        },
+    ];
+    for _ in 0..3000 {
+        w.step(w.dt(), &inp).expect("step");
+    }
+    let out = w.output();
+    assert!((out.truth.effectors[1].lift.unwrap() - 0.8).abs() < 1e-6);
+    assert!((out.robots[1].vertical.unwrap().height - 0.8).abs() < 1e-6);
+    assert_eq!(out.robots[1].vertical.unwrap().load, 0.0);
+    // The fork was not commanded: it stays at rest.
+    assert_eq!(out.truth.effectors[0].lift, Some(0.7));
+    assert!(w.failures().is_empty(), "{:?}", w.failures());
+}
