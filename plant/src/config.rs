@@ -471,6 +471,12 @@ pub struct LiftConfig {
     pub bandwidth_hz: f64,
     /// Speed limit (m/s). Assumption: 0.1.
     pub max_speed: f64,
+    /// Acceleration limit (m/s^2), with a braking curve `|v| <= sqrt(2 a |error|)` so the
+    /// axis stops at its setpoint. None: the first-order loop alone, whose speed steps to
+    /// `max_speed` at once (a velocity step a grasp carrying the object feels as a force
+    /// overshoot of about `m v omega`; give one for lifting).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_accel: Option<f64>,
     /// Standard deviation of the axis height sensor (m). Default 0 (ideal).
     #[serde(default)]
     pub height_noise_std: f64,
@@ -486,6 +492,7 @@ impl Default for LiftConfig {
             rest_height: 0.7,
             bandwidth_hz: 5.0,
             max_speed: 0.1,
+            max_accel: None,
             height_noise_std: 0.0,
             load_noise_std: 0.0,
         }
@@ -680,6 +687,17 @@ pub struct ContactConfig {
     /// the floor after closing the grasp) (s). Default 1.0. Not used in a world with
     /// `supports`: there the support carries what the grasps do not.
     pub lift_duration: f64,
+    /// Damping of a grasp's vertical stick element in a world with supports (its stiffness is
+    /// `tangential_stiffness`) (N s/m). Default 100 (ours): the box on two palms (2.55 kg on
+    /// 2 x 2e4 N/m) is damped at 0.3 of critical, so a lift at a fork's full 0.1 m/s does not
+    /// overshoot the grasps' friction cones at lift-off (the in-plane element's 20 would
+    /// leave 0.06).
+    #[serde(default = "default_vertical_damping")]
+    pub vertical_damping: f64,
+}
+
+fn default_vertical_damping() -> f64 {
+    100.0
 }
 
 impl Default for ContactConfig {
@@ -693,6 +711,7 @@ impl Default for ContactConfig {
             max_tilt: 0.15,
             lost_time: 0.05,
             lift_duration: 1.0,
+            vertical_damping: default_vertical_damping(),
         }
     }
 }
@@ -1116,7 +1135,8 @@ impl ContactConfig {
         pos("contact.slip_limit", self.slip_limit)?;
         pos("contact.max_tilt", self.max_tilt)?;
         pos("contact.lost_time", self.lost_time)?;
-        nonneg("contact.lift_duration", self.lift_duration)
+        nonneg("contact.lift_duration", self.lift_duration)?;
+        nonneg("contact.vertical_damping", self.vertical_damping)
     }
 }
 
@@ -1419,6 +1439,9 @@ impl LiftConfig {
         }
         pos(&format!("{p}.bandwidth_hz"), self.bandwidth_hz)?;
         pos(&format!("{p}.max_speed"), self.max_speed)?;
+        if let Some(a) = self.max_accel {
+            pos(&format!("{p}.max_accel"), a)?;
+        }
         nonneg(&format!("{p}.height_noise_std"), self.height_noise_std)?;
         nonneg(&format!("{p}.load_noise_std"), self.load_noise_std)
     }

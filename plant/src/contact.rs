@@ -188,9 +188,9 @@ impl Contact {
 
     /// [`compute`](Self::compute) in a world with supports: the vertical load is not a share
     /// of the weight but a stiff vertical spring-damper between the palm and the object
-    /// (`Fz = k_t (dz - dz0) + c_t dz'`, `dz` the palm's axis height `lift` over the object's
+    /// (`Fz = k_t (dz - dz0) + c_v dz'`, `dz` the palm's axis height `lift` over the object's
     /// underside `obj_z`, `dz0` its value when the contact closed; the tangential element's
-    /// stiffness and damping), in the same friction cone as the in-plane force (radial return:
+    /// stiffness, `vertical_damping`), in the same friction cone as the in-plane force (radial return:
     /// both anchors slide). Returns `Fz`, the vertical force on the object (up positive).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn compute_carrying(
@@ -235,7 +235,7 @@ impl Contact {
             let vt = dot(sub(palm.point_velocity(palm.pos), obj.point_velocity(q)), t);
             let (k, c) = (cfg.tangential_stiffness, cfg.tangential_damping);
             let trial = k * wrap(s - self.anchor) + c * vt;
-            let trial_z = k * (dz - self.z_anchor) + c * (lift_rate - obj_vz);
+            let trial_z = k * (dz - self.z_anchor) + cfg.vertical_damping * (lift_rate - obj_vz);
             let cap = obj.friction * normal;
             let needed = trial.hypot(trial_z);
             let (mut ft, mut fz) = (trial, trial_z);

@@ -422,11 +422,26 @@ impl Lift {
         }
     }
 
-    /// First-order position loop, rate limited, inside the range.
+    /// First-order position loop, rate limited (and acceleration limited with a braking
+    /// curve, if configured), inside the range.
     pub(crate) fn step(&mut self, h: f64) {
         let bw = core::f64::consts::TAU * self.cfg.bandwidth_hz;
         let target = self.command.clamp(self.cfg.range[0], self.cfg.range[1]);
-        let rate = (bw * (target - self.height)).clamp(-self.cfg.max_speed, self.cfg.max_speed);
+        let mut rate = (bw * (target - self.height)).clamp(-self.cfg.max_speed, self.cfg.max_speed);
+        if let Some(a) = self.cfg.max_accel {
+            // The braking curve `sqrt(2 a |err|)` in discrete time: the speed from which
+            // decelerating by `a h` a substep stops within `|err|`.
+            let err = target - self.height;
+            let ah = a * h;
+            let brake = ah * ((2.0 * err.abs() / (ah * h) + 0.25).sqrt() - 0.5);
+            rate = rate
+                .clamp(-brake, brake)
+                .clamp(self.rate - a * h, self.rate + a * h);
+            // The braking curve is sampled: the last substep lands on the setpoint.
+            if err * (err - rate * h) < 0.0 {
+                rate = err / h;
+            }
+        }
         let before = self.height;
         self.height = (self.height + rate * h).clamp(self.cfg.range[0], self.cfg.range[1]);
         self.rate = (self.height - before) / h;
@@ -615,5 +630,41 @@ impl StiffPalm {
             h.update(&j.angle.to_bits().to_le_bytes());
             h.update(&j.rate.to_bits().to_le_bytes());
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_acceleration_limited_axis_ramps_its_speed_and_stops_at_its_setpoint() {
+        let cfg = LiftConfig {
+            max_accel: Some(0.5),
+            ..LiftConfig::default()
+        };
+        let mut l = Lift::new(&cfg);
+        l.command = 0.75;
+        let h = 1e-3;
+        let (mut prev, mut top) = (0.0f64, 0.0f64);
+        for _ in 0..3000 {
+            l.step(h);
+            assert!(
+                (l.rate - prev).abs() <= 0.5 * h * (1.0 + 1e-4),
+                "{} -> {}",
+                prev,
+                l.rate
+            );
+            assert!(l.height <= 0.75 + 1e-9, "overshoot {}", l.height);
+            prev = l.rate;
+            top = top.max(l.rate);
+        }
+        assert!((l.height - 0.75).abs() < 1e-4, "{}", l.height);
+        assert!(top > 0.09 && top <= 0.1, "{top}");
+        // Without the limit the speed steps to its maximum at once (the fork's model).
+        let mut l = Lift::new(&LiftConfig::default());
+        l.command = 0.75;
+        l.step(h);
+        assert!((l.rate - 0.1).abs() < 1e-9, "{}", l.rate);
     }
 }

@@ -502,15 +502,23 @@ impl World {
                     / obj.inertia;
             }
         }
+        let (mut ok_vert, mut oc_vert) = (0.0, 0.0);
         if let Some(s) = &self.supports {
-            // The support's friction element acts on both the linear and the yaw mode.
-            let (k, c) = s.stability_bounds(obj);
-            ok_lin += k;
-            ok_rot += k;
-            oc_lin += c;
-            oc_rot += c;
+            // The support's friction element acts on both the linear and the yaw mode; the
+            // grasps' vertical elements make the vertical mode.
+            let (ks, cs) = s.stability_bounds(obj);
+            ok_lin += ks;
+            ok_rot += ks;
+            oc_lin += cs;
+            oc_rot += cs;
+            let holds = self.contacts.iter().filter(|ct| ct.hold.is_some()).count() as f64;
+            ok_vert = holds * c.tangential_stiffness / obj.mass;
+            oc_vert = holds * c.vertical_damping / obj.mass;
         }
-        let (ko, co) = (f64::max(ok_lin, ok_rot), f64::max(oc_lin, oc_rot));
+        let (ko, co) = (
+            ok_lin.max(ok_rot).max(ok_vert),
+            oc_lin.max(oc_rot).max(oc_vert),
+        );
         let (mut w2, mut dm) = (ko, co);
         for (e, ct) in self.effectors.iter().zip(&self.contacts) {
             let Some(p) = e.palm() else { continue };

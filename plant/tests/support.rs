@@ -81,8 +81,7 @@ fn worlds_without_supports_run_bit_for_bit_as_before_them() {
 
 /// Two omnidirectional robots facing each other across the object along x: `L` (a fork-lift)
 /// holds its -x side, `R` (a passive revolute arm on a vertical axis) its +x side; each starts
-/// `gap` m out from its station. Axes rest at 0.7 m and move at 20 mm/s (faster, the lightly
-/// damped vertical mode's overshoot at lift-off would need more squeeze than the tests use).
+/// `gap` m out from its station. Axes rest at 0.7 m and move at up to 0.1 m/s.
 fn world_text(object: &str, grasps: [&str; 2], supports: &str, gap: f64, reach: f64) -> String {
     format!(
         r#"
@@ -124,7 +123,7 @@ palm_mass = 2.0
 palm_inertia = 0.05
 contact_length = 0.3
 joint_noise_std = 1e-4
-lift = {{ range = [0.2, 1.0], rest_height = 0.7, bandwidth_hz = 5.0, max_speed = 0.02, height_noise_std = 1e-4, load_noise_std = 0.05 }}
+lift = {{ range = [0.2, 1.0], rest_height = 0.7, bandwidth_hz = 5.0, max_speed = 0.1, max_accel = 0.5, height_noise_std = 1e-4, load_noise_std = 0.05 }}
 
 [effectors.revolute]
 kind = "passive_revolute"
@@ -134,7 +133,7 @@ palm_mass = 2.0
 palm_inertia = 0.05
 contact_length = 0.25
 joint_noise_std = 1e-4
-lift = {{ range = [0.2, 1.0], rest_height = 0.7, bandwidth_hz = 5.0, max_speed = 0.02 }}
+lift = {{ range = [0.2, 1.0], rest_height = 0.7, bandwidth_hz = 5.0, max_speed = 0.1, max_accel = 0.5 }}
 "#,
         g0 = grasps[0],
         g1 = grasps[1],
@@ -530,8 +529,8 @@ fn world_file_errors_name_their_key() {
     assert_eq!(key_of(&t), "supports");
     // An axis out of its range.
     let t = boxed(STANDS, 0.03).replace(
-        "lift = { range = [0.2, 1.0], rest_height = 0.7, bandwidth_hz = 5.0, max_speed = 0.02 }",
-        "lift = { range = [0.2, 1.0], rest_height = 1.7, bandwidth_hz = 5.0, max_speed = 0.02 }",
+        "lift = { range = [0.2, 1.0], rest_height = 0.7, bandwidth_hz = 5.0, max_speed = 0.1, max_accel = 0.5 }",
+        "lift = { range = [0.2, 1.0], rest_height = 1.7, bandwidth_hz = 5.0, max_speed = 0.1, max_accel = 0.5 }",
     );
     assert_eq!(
         key_of(&t),
