@@ -14,6 +14,11 @@
 //!   with its own inertia (the absolute link angle is the state, so a platform yawing under
 //!   a held palm only drags the link through the joint friction).
 //!
+//! - [`Lift`]: a vertical prismatic axis (first-order position loop, rate limited, inside its
+//!   range): the fork-lift's lift joint, or the optional axis under an active or a passive
+//!   revolute arm. The palm rides on it: in a world with supports its height against the
+//!   object's sets the vertical load the palm's contact carries ([`crate::support`]).
+//!
 //! A palm's frame: origin at the centre of its contact line, x along the line, y the direction
 //! it pushes. Its world orientation `psi` is the angle of its x axis. Contact wrenches are
 //! accumulated into `force`/`torque` by the contact module before [`PalmBody::integrate`].
@@ -172,6 +177,8 @@ pub(crate) struct ActiveArm {
     fallback_stiffness: f64,
     /// Under the drives' fallback: each limb's spring deflection and length when it began.
     hold: Option<[(f64, f64); LIMBS]>,
+    /// The optional vertical axis under the arm.
+    pub(crate) lift: Option<Lift>,
 }
 
 impl ActiveArm {
@@ -213,6 +220,7 @@ impl ActiveArm {
             command_timeout: cfg.command_timeout,
             fallback_stiffness: cfg.fallback_stiffness,
             hold: None,
+            lift: cfg.lift.as_ref().map(Lift::new),
         }
     }
 
@@ -325,6 +333,9 @@ impl ActiveArm {
         }
         h.update(&[u8::from(self.hold.is_some())]);
         self.palm.hash_into(h);
+        if let Some(l) = &self.lift {
+            h.update(&l.height.to_bits().to_le_bytes());
+        }
     }
 }
 
@@ -391,12 +402,50 @@ impl RevoluteJoint {
     }
 }
 
-/// The fork-lift's vertical joint.
+/// An effector's vertical axis (the fork-lift's lift joint, or an arm's optional axis).
 #[derive(Clone, Debug)]
 pub(crate) struct Lift {
     pub(crate) cfg: LiftConfig,
     pub(crate) height: f64,
     pub(crate) command: f64,
+    /// The axis's rate over the last substep (m/s).
+    pub(crate) rate: f64,
+}
+
+impl Lift {
+    pub(crate) fn new(cfg: &LiftConfig) -> Self {
+        Lift {
+            cfg: cfg.clone(),
+            height: cfg.rest_height,
+            command: cfg.rest_height,
+            rate: 0.0,
+        }
+    }
+
+    /// First-order position loop, rate limited (and acceleration limited with a braking
+    /// curve, if configured), inside the range.
+    pub(crate) fn step(&mut self, h: f64) {
+        let bw = core::f64::consts::TAU * self.cfg.bandwidth_hz;
+        let target = self.command.clamp(self.cfg.range[0], self.cfg.range[1]);
+        let mut rate = (bw * (target - self.height)).clamp(-self.cfg.max_speed, self.cfg.max_speed);
+        if let Some(a) = self.cfg.max_accel {
+            // The braking curve `sqrt(2 a |err|)` in discrete time: the speed from which
+            // decelerating by `a h` a substep stops within `|err|`.
+            let err = target - self.height;
+            let ah = a * h;
+            let brake = ah * ((2.0 * err.abs() / (ah * h) + 0.25).sqrt() - 0.5);
+            rate = rate
+                .clamp(-brake, brake)
+                .clamp(self.rate - a * h, self.rate + a * h);
+            // The braking curve is sampled: the last substep lands on the setpoint.
+            if err * (err - rate * h) < 0.0 {
+                rate = err / h;
+            }
+        }
+        let before = self.height;
+        self.height = (self.height + rate * h).clamp(self.cfg.range[0], self.cfg.range[1]);
+        self.rate = (self.height - before) / h;
+    }
 }
 
 impl StiffPalm {
@@ -461,11 +510,7 @@ impl StiffPalm {
             },
             deflection: [0.0; 3],
             joint_noise: cfg.joint_noise_std,
-            lift: lift.map(|l| Lift {
-                cfg: l.clone(),
-                height: l.rest_height,
-                command: l.rest_height,
-            }),
+            lift: lift.or(cfg.lift.as_ref()).map(Lift::new),
         }
     }
 
@@ -531,10 +576,7 @@ impl StiffPalm {
 
     pub(crate) fn step_lift(&mut self, h: f64) {
         if let Some(l) = &mut self.lift {
-            let bw = core::f64::consts::TAU * l.cfg.bandwidth_hz;
-            let target = l.command.clamp(l.cfg.range[0], l.cfg.range[1]);
-            let rate = (bw * (target - l.height)).clamp(-l.cfg.max_speed, l.cfg.max_speed);
-            l.height = (l.height + rate * h).clamp(l.cfg.range[0], l.cfg.range[1]);
+            l.step(h);
         }
     }
 
@@ -588,5 +630,41 @@ impl StiffPalm {
             h.update(&j.angle.to_bits().to_le_bytes());
             h.update(&j.rate.to_bits().to_le_bytes());
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_acceleration_limited_axis_ramps_its_speed_and_stops_at_its_setpoint() {
+        let cfg = LiftConfig {
+            max_accel: Some(0.5),
+            ..LiftConfig::default()
+        };
+        let mut l = Lift::new(&cfg);
+        l.command = 0.75;
+        let h = 1e-3;
+        let (mut prev, mut top) = (0.0f64, 0.0f64);
+        for _ in 0..3000 {
+            l.step(h);
+            assert!(
+                (l.rate - prev).abs() <= 0.5 * h * (1.0 + 1e-4),
+                "{} -> {}",
+                prev,
+                l.rate
+            );
+            assert!(l.height <= 0.75 + 1e-9, "overshoot {}", l.height);
+            prev = l.rate;
+            top = top.max(l.rate);
+        }
+        assert!((l.height - 0.75).abs() < 1e-4, "{}", l.height);
+        assert!(top > 0.09 && top <= 0.1, "{top}");
+        // Without the limit the speed steps to its maximum at once (the fork's model).
+        let mut l = Lift::new(&LiftConfig::default());
+        l.command = 0.75;
+        l.step(h);
+        assert!((l.rate - 0.1).abs() < 1e-9, "{}", l.rate);
     }
 }
