@@ -76,6 +76,9 @@ struct Robot {
     /// The newest range scan in the core's units, and its sample (the plant's scan time, ns).
     scan: Option<(u64, Scan)>,
     range_max: f64,
+    /// The rest height of the effector's vertical axis, if it has one: the robot commands
+    /// and reads the axis relative to it (m).
+    axis_rest: Option<f64>,
 }
 
 impl Robot {
@@ -171,6 +174,7 @@ pub fn run(
             arm_report: None,
             scan: None,
             range_max: rc.range_sensor.as_ref().map_or(0.0, |r| r.max_range),
+            axis_rest: rc.effector.vertical_axis().map(|l| l.rest_height),
         });
     }
     let s_to_ns = |s: f64| (s * 1e9).round() as u64;
@@ -334,13 +338,20 @@ pub fn run(
                         odometry: Some(odometry),
                         scan,
                         arm,
-                        lift: None,
+                        lift: r.axis_rest.zip(o.vertical.as_ref()).map(|(rest, v)| Stamped {
+                            value: lift_to_wire(v.height - rest, v.load),
+                            received_ns: local,
+                            seq: k,
+                        }),
                     },
                     r.inbox.drain(..),
                 );
                 if let (Some((_, sp, sp_at)), Some(new)) = (r.arm.as_mut(), tick.arm_setpoint) {
                     *sp = setpoint_from_wire(&new);
                     *sp_at = t_ns;
+                }
+                if let (Some(rest), Some(h)) = (r.axis_rest, tick.lift) {
+                    inputs[i].lift = Some(rest + h);
                 }
                 if let Some(d) = tick.drive {
                     inputs[i].drive = Some(DriveCommand {
@@ -375,6 +386,7 @@ pub fn run(
         for r in &mut inputs {
             r.drive = None;
             r.arm = None;
+            r.lift = None;
         }
         // The record reads truth and odometry; otherwise the events suffice.
         let out = if k.is_multiple_of(rec_every) {
@@ -581,4 +593,12 @@ fn blake3_key(seed: u64) -> [u8; 32] {
         *b = (seed.rotate_left(i as u32 * 5) as u8) ^ (i as u8).wrapping_mul(37);
     }
     k
+}
+
+/// An axis reading as its LiftState datagram carries it (f32, as robotd reads it in `run`).
+fn lift_to_wire(height: f64, load: f64) -> palanquin_proto::message::LiftState {
+    palanquin_proto::message::LiftState {
+        height: height as f32,
+        load: load as f32,
+    }
 }

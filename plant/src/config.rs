@@ -276,6 +276,18 @@ pub enum EffectorConfig {
     None,
 }
 
+impl EffectorConfig {
+    /// The effector's vertical axis, if it has one (a fork-lift's lift, or an arm's `lift`).
+    pub fn vertical_axis(&self) -> Option<&LiftConfig> {
+        match self {
+            EffectorConfig::ActiveArm(a) => a.lift.as_ref(),
+            EffectorConfig::PassiveRevolute(s) => s.lift.as_ref(),
+            EffectorConfig::ForkLift { lift, .. } => Some(lift),
+            EffectorConfig::None => None,
+        }
+    }
+}
+
 /// The arm's geometry when a file gives none: the testbed arm ([`ArmGeometry::testbed`]).
 fn testbed_geometry() -> ArmGeometry {
     ArmGeometry::testbed()

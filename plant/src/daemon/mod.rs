@@ -266,6 +266,7 @@ pub fn run_on(
         )
         .context("locomotion verifier")?;
         let (mut drive_w, drive_r) = latest::<m::DriveCmd>();
+        let (mut lift_w, lift_r) = latest::<m::LiftCmd>();
         let (mut from_w, from_r) = latest::<SocketAddr>();
         let loco_counts = Arc::new(link::RxCounters::default());
         io.receive(
@@ -276,11 +277,18 @@ pub fn run_on(
             loco_counts.clone(),
             move |from, a| {
                 // Latest values only: a late, older command must not replace a newer one.
-                if let m::Message::DriveCmd(c) = a.message
-                    && a.is_newest()
-                {
-                    drive_w.publish(c, a.received_ns);
-                    from_w.publish(from, a.received_ns);
+                if !a.is_newest() {
+                    return;
+                }
+                match a.message {
+                    m::Message::DriveCmd(c) => {
+                        drive_w.publish(c, a.received_ns);
+                        from_w.publish(from, a.received_ns);
+                    }
+                    m::Message::LiftCmd(c) => {
+                        lift_w.publish(c, a.received_ns);
+                    }
+                    _ => {}
                 }
             },
         )?;
@@ -327,6 +335,12 @@ pub fn run_on(
             robotd_learned: from_r,
             drive: drive_r,
             last_drive_seq: 0,
+            lift: lift_r,
+            last_lift_seq: 0,
+            axis_rest: world_cfg.robots[i]
+                .effector
+                .vertical_axis()
+                .map(|l| l.rest_height),
             arm,
             range_max: world_cfg.robots[i]
                 .range_sensor
@@ -430,6 +444,12 @@ struct RobotIo {
     robotd_learned: LatestReader<SocketAddr>,
     drive: LatestReader<m::DriveCmd>,
     last_drive_seq: u64,
+    /// The newest lift axis command (height above the axis's rest height).
+    lift: LatestReader<m::LiftCmd>,
+    last_lift_seq: u64,
+    /// The rest height of the effector's vertical axis, if it has one (m): LiftCmd and
+    /// LiftState are relative to it.
+    axis_rest: Option<f64>,
     arm: Option<ArmIo>,
     range_max: f64,
 }
@@ -503,6 +523,12 @@ impl Physics {
                     schedule: schedule_of(&s.value),
                 });
             }
+            if let (Some(rest), Some(s)) = (io.axis_rest, io.lift.latest())
+                && s.seq != io.last_lift_seq
+            {
+                io.last_lift_seq = s.seq;
+                input.lift = Some(rest + f64::from(s.value.height));
+            }
             if let Some(arm) = &mut io.arm
                 && let Some(s) = arm.cmd.latest()
                 && s.seq != arm.last_seq
@@ -551,6 +577,7 @@ impl Physics {
                     for input in &mut self.inputs {
                         input.drive = None;
                         input.arm = None;
+                        input.lift = None;
                     }
                 }
                 if res.is_err() {
@@ -581,6 +608,7 @@ impl Physics {
         for input in &mut self.inputs {
             input.drive = None;
             input.arm = None;
+            input.lift = None;
         }
         if let Err(e) = res {
             let mut s = self.summary.lock().unwrap_or_else(|e| e.into_inner());
@@ -625,6 +653,21 @@ impl Physics {
                         &msg.into(),
                         to,
                     );
+                    // The lift axis with the odometry, relative to its rest height.
+                    if let (Some(rest), Some(v)) = (io.axis_rest, o.vertical.as_ref()) {
+                        let msg = m::LiftState {
+                            height: (v.height - rest) as f32,
+                            load: v.load as f32,
+                        };
+                        link::send(
+                            &io.loco_tx,
+                            &mut io.loco_sealer,
+                            now,
+                            io.member,
+                            &msg.into(),
+                            to,
+                        );
+                    }
                 }
                 if let Some(r) = o.range.as_ref().filter(|r| r.fresh) {
                     let mut ranges = BoundedList::new();
