@@ -845,6 +845,8 @@ impl World {
         self.cfg.robots[i].name.clone()
     }
 
+    /// Failures after a substep. `ramp`: the fraction of the weight the grasps carry (the
+    /// start ramp without supports; their vertical loads over the weight with them).
     fn check_failures(&mut self, t: f64, h: f64, ramp: f64) {
         // Arm stroke ends (edge triggered, re-armed when the actuator leaves the end).
         for i in 0..self.effectors.len() {

@@ -604,3 +604,53 @@ fn an_active_arm_s_axis_follows_its_setpoint() {
     assert_eq!(out.truth.effectors[0].lift, Some(0.7));
     assert!(w.failures().is_empty(), "{:?}", w.failures());
 }
+
+#[test]
+fn two_palms_lift_the_board_off_its_stands_and_set_it_down() {
+    const BOARD: &str = r#"
+[object]
+kind = "board"
+length = 1.5
+width = 0.5
+thickness = 0.005
+weight = 2.0
+youngs_modulus = 0.66e9
+flexural_strength = 0.7e6
+friction = 0.5
+crush_limit = 100.0
+pose = [0.0, 0.0, 0.0]
+"#;
+    let stands = STANDS.replace(
+        "[[0.2, 0.15], [-0.2, 0.15], [0.2, -0.15], [-0.2, -0.15]]",
+        "[[0.5, 0.0], [-0.5, 0.0]]",
+    );
+    let t = world_text(
+        BOARD,
+        ["{ face = \"minus_x\" }", "{ face = \"plus_x\" }"],
+        &stands,
+        0.03,
+        1.2,
+    );
+    let mut t = Team::new(World::new(resolve(&t).expect("board world")).expect("world"));
+    // A light squeeze (about 5 N): the board buckles near 15 N.
+    t.close(0.00027);
+    t.run(3.0);
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    assert!(t.w.output().truth.object.resting);
+    for c in &t.w.output().truth.contacts {
+        assert!(c.normal > 2.0 && c.normal < 12.0, "squeeze {c:?}");
+    }
+    t.lift = Some(0.75);
+    let o = t.run(4.0).truth.object;
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    assert!(!o.resting && (t.carried() - 2.0).abs() < 0.05, "{o:?}");
+    let b = t.w.output().truth.board.expect("a board");
+    assert!(
+        b.end_reactions.iter().all(|r| (r - 1.0).abs() < 0.05),
+        "{b:?}"
+    );
+    t.lift = Some(0.7);
+    let o = t.run(4.0).truth.object;
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    assert!(o.resting && (o.support_force - 2.0).abs() < 0.05, "{o:?}");
+}
