@@ -654,3 +654,50 @@ pose = [0.0, 0.0, 0.0]
     assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
     assert!(o.resting && (o.support_force - 2.0).abs() < 0.05, "{o:?}");
 }
+
+#[test]
+fn palms_squeezing_too_lightly_slide_up_a_box_that_stays_on_its_stands() {
+    let mut t = Team::new(boxed(STANDS));
+    // About 19 N a side: mu N = 9.3 N against the 12.5 N each palm would have to carry.
+    t.close(0.001);
+    t.run(3.0);
+    t.lift = Some(0.8);
+    let out = t.run(3.0).clone();
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    let o = out.truth.object;
+    assert!(o.resting && o.height == 0.0, "{o:?}");
+    // Each palm carries what its cone allows, the stands the rest.
+    let cone: f64 = out.truth.contacts.iter().map(|c| 0.5 * c.normal).sum();
+    assert!(cone < 25.0, "{cone}");
+    assert!(
+        (t.carried() - cone).abs() < 0.05 * cone,
+        "{} vs {cone}",
+        t.carried()
+    );
+    assert!((o.support_force - (25.0 - t.carried())).abs() < 1e-9);
+}
+
+#[test]
+fn both_palms_backing_off_a_hanging_box_is_a_fall_from_the_grasps() {
+    let mut t = closed(boxed(STANDS));
+    t.lift = Some(0.75);
+    t.run(4.0);
+    // L backs off; R's palm pushes the box after it until it loses the box too.
+    t.target_x[0] -= 0.03;
+    t.run(1.0);
+    let f = t.w.failures();
+    assert_eq!(f.len(), 1, "{f:?}");
+    assert!(
+        matches!(
+            f[0].failure,
+            Failure::Dropped {
+                cause: DropCause::Fell {
+                    support_under: true,
+                    ..
+                },
+                ..
+            }
+        ),
+        "{f:?}"
+    );
+}
