@@ -413,8 +413,41 @@ impl Recorder {
         out
     }
 
+    /// The formation error, arm deviations and force errors again, over the samples in
+    /// `[from, to]` (s) only.
+    fn measure_within(&mut self, (from, to): (f64, f64)) {
+        let inside = |t: f64| t >= from && t <= to;
+        let times: Vec<f64> = self
+            .robots
+            .first()
+            .map(|r| r.series.iter().map(|s| s.t).collect())
+            .unwrap_or_default();
+        let mut formation = Acc::default();
+        for (k, e) in self.formation_at.iter().enumerate() {
+            if times.get(k).is_some_and(|&t| inside(t)) {
+                formation.add(*e);
+            }
+        }
+        self.formation = formation;
+        for (mv, r) in self.members.iter().zip(&mut self.robots) {
+            if !mv.active {
+                continue;
+            }
+            let home = [mv.home[0], mv.home[1], 0.0];
+            let (mut dev, mut force) = ([Acc::default(); 3], [Acc::default(); 3]);
+            for s in r.series.iter().filter(|s| inside(s.t)) {
+                for k in 0..3 {
+                    dev[k].add(s.arm[k] - home[k]);
+                    force[k].add(s.wrench[k] - s.wrench_desired[k]);
+                }
+            }
+            r.arm_dev = dev;
+            r.force_err = force;
+        }
+    }
+
     /// The record of the run: metrics, outcome, series, events.
-    pub fn finish(self, scn: &Scenario, seed: u64, mut outcome: Outcome) -> RunRecord {
+    pub fn finish(mut self, scn: &Scenario, seed: u64, mut outcome: Outcome) -> RunRecord {
         outcome.events.sort_by(|a, b| a.t.total_cmp(&b.t));
         outcome.handovers.sort_by(f64::total_cmp);
         let events = outcome.events;
@@ -474,6 +507,12 @@ impl Recorder {
                 ));
                 failure_time = Some(duration);
             }
+        }
+        // A whole task is measured over its carry (or march), as the paper's experiments are:
+        // from the first member entering it to the first entering the next phase; the phase
+        // table gives the others.
+        if let Some(w) = whole.and_then(|_| carry_window(&events, duration)) {
+            self.measure_within(w);
         }
         let robot_metrics = self
             .members
@@ -546,4 +585,19 @@ impl Recorder {
         record.fill_phases();
         record
     }
+}
+
+/// A whole task's carry (or march), s: from the first member entering it to the first
+/// entering the phase after it (the run's end if none did); `None` if no member reached it.
+fn carry_window(events: &[Event], end: f64) -> Option<(f64, f64)> {
+    let first = |names: &[&str], after: f64| {
+        events
+            .iter()
+            .filter(|e| e.kind == "phase" && names.contains(&e.detail.as_str()) && e.t >= after)
+            .map(|e| e.t)
+            .min_by(f64::total_cmp)
+    };
+    let from = first(&["carry", "march"], 0.0)?;
+    let to = first(&["lower", "disperse", "release", "retreat", "done"], from).unwrap_or(end);
+    Some((from, to))
 }

@@ -793,7 +793,7 @@ pub fn run(
                 t,
                 robot: (i + 1) as u16,
                 kind: note.kind.clone(),
-                detail: format!("{} {}", mb.name, note.detail),
+                detail: palanquin_robot::notes::event_detail(&note.kind, &mb.name, &note.detail),
             });
         }
         stops[i] = s.stop_reason.clone().zip(s.stop_member);

@@ -338,11 +338,14 @@ pub fn run(
                         odometry: Some(odometry),
                         scan,
                         arm,
-                        lift: r.axis_rest.zip(o.vertical.as_ref()).map(|(rest, v)| Stamped {
-                            value: lift_to_wire(v.height - rest, v.load),
-                            received_ns: local,
-                            seq: k,
-                        }),
+                        lift: r
+                            .axis_rest
+                            .zip(o.vertical.as_ref())
+                            .map(|(rest, v)| Stamped {
+                                value: lift_to_wire(v.height - rest, v.load),
+                                received_ns: local,
+                                seq: k,
+                            }),
                     },
                     r.inbox.drain(..),
                 );
@@ -473,7 +476,7 @@ pub fn run(
                 t: ts,
                 robot: r.id,
                 kind: n.kind().into(),
-                detail: format!("{} {}", r.name, n.detail()),
+                detail: palanquin_robot::notes::event_detail(n.kind(), &r.name, &n.detail()),
             });
         }
     }

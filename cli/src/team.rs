@@ -33,6 +33,9 @@ pub enum BuildError {
     /// A robot could not be configured.
     #[error("robot {0}: {1}")]
     Robot(String, String),
+    /// The whole task's approach has no plan from the world's start poses.
+    #[error("task.whole: no approach from the robots' start poses to their stations: {0}")]
+    Approach(String),
 }
 
 /// One member: its name in the world, its core's configuration and what the runners need.
@@ -338,7 +341,19 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
         .task
         .whole
         .as_ref()
-        .and_then(|_| approach_problem(&wcfg, &obstacles, scn.task.clearance_m));
+        .and_then(|_| approach_problem(&wcfg, &obstacles, APPROACH_MARGIN_M));
+    // Every robot plans the same approach; one that cannot exist is the scenario's error
+    // (named by robot: ids are world indices + 1).
+    if let Some(p) = &approach
+        && let Err(e) = palanquin_leader::approach::plan(p)
+    {
+        let ids: Vec<String> = names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| format!("{} = {n}", i + 1))
+            .collect();
+        return Err(BuildError::Approach(format!("{e} (robot ids: {})", ids.join(", "))));
+    }
     Ok(Team {
         world: wcfg,
         leader: li,
@@ -353,13 +368,16 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
 
 /// Where a robot holds its grasp (its formation place): its station when it starts elsewhere.
 fn station(rc: &palanquin_plant::config::RobotConfig) -> [f64; 3] {
-    rc.initial_pose
+    rc.station.unwrap_or(rc.initial_pose)
 }
 
 /// The final stretch into a station holding the object, m, and its speed, m/s (ours: a palm
 /// arrives square to its face at walking pace for a hand).
 const FINAL_APPROACH_M: f64 = 0.3;
 const APPROACH_SPEED: f64 = 0.1;
+/// Clearance the approach keeps beyond every footprint, m (ours: tracking errors of a few
+/// centimetres at most at the approach's speeds).
+const APPROACH_MARGIN_M: f64 = 0.05;
 
 /// The approach of a whole task from the world's start poses to the stations, as every robot
 /// is to plan it; `None` when every robot starts at its station.
@@ -373,7 +391,6 @@ fn approach_problem(
         return None;
     }
     let object = object_obstacles(wcfg);
-    let centre = object_centre(wcfg);
     let robots = wcfg
         .robots
         .iter()
@@ -385,12 +402,10 @@ fn approach_problem(
             } else {
                 Platform::Diff
             };
-            // Into the station towards the object's centre (a differential drive straight
-            // ahead or back, whichever is nearer).
-            let approach = centre.map_or(0.0, |c| {
-                let a = palanquin_formation::pose::wrap_angle(
-                    (c[1] - st[1]).atan2(c[0] - st[0]) - st[2],
-                );
+            // Into the station along the grasp's inward normal (the palm square to its face);
+            // a differential drive straight ahead or back, whichever is nearer.
+            let approach = grasp_normal(wcfg, &rc.grasp).map_or(0.0, |n| {
+                let a = palanquin_formation::pose::wrap_angle(n[1].atan2(n[0]) - st[2]);
                 match platform {
                     Platform::Omni => a,
                     Platform::Diff if a.cos() >= 0.0 => 0.0,
@@ -443,11 +458,26 @@ fn object_obstacles(wcfg: &WorldConfig) -> Vec<Obstacle> {
     }
 }
 
-/// The object's centre, world frame (none for a wall or no object).
-fn object_centre(wcfg: &WorldConfig) -> Option<[f64; 2]> {
-    match object_obstacles(wcfg).first()? {
-        Obstacle::Circle { center, .. } | Obstacle::Box { center, .. } => Some(*center),
-    }
+/// The inward normal (unit, world frame) of the face or rim point a grasp holds; none for a
+/// support from below or no grasp.
+fn grasp_normal(wcfg: &WorldConfig, grasp: &palanquin_plant::config::Grasp) -> Option<[f64; 2]> {
+    use palanquin_plant::config::{Face, Grasp, ObjectConfig};
+    let angle = match &wcfg.object {
+        Some(ObjectConfig::Table(t)) => t.initial_pose[2],
+        Some(ObjectConfig::Box(b)) => b.initial_pose[2],
+        Some(ObjectConfig::Board(b)) => b.initial_pose[2],
+        Some(ObjectConfig::Wall(_)) | None => return None,
+    };
+    // In the object's frame, pointing into it.
+    let local = match grasp {
+        Grasp::Face(Face::PlusX) => [-1.0, 0.0],
+        Grasp::Face(Face::MinusX) => [1.0, 0.0],
+        Grasp::Face(Face::PlusY) => [0.0, -1.0],
+        Grasp::Face(Face::MinusY) => [0.0, 1.0],
+        Grasp::Rim(a) => [-a.cos(), -a.sin()],
+        Grasp::Support | Grasp::None => return None,
+    };
+    Some(palanquin_formation::pose::rotate(local, angle))
 }
 
 /// Every member can follow the path through the waypoints at its tightest turn (each way).

@@ -1032,7 +1032,8 @@ impl WorldConfig {
         if let Some(i) = self.robots.iter().position(|r| r.grasp == Grasp::Support) {
             return bad(
                 format!("robots[{i}].grasp"),
-                "a fork supporting the board from below and [[supports]] together are not                  modelled: the support carries the board until the grasps lift it"
+                "a fork supporting the board from below and [[supports]] together are not \
+                 modelled: the support carries the board until the grasps lift it"
                     .into(),
             );
         }
@@ -1057,20 +1058,42 @@ impl WorldConfig {
                         );
                     }
                     for (j, q) in s.points.iter().enumerate() {
-                        let k = format!("{p}.points[{j}]");
-                        finite_all(&k, q)?;
-                        if !fp.covers(pose, *q) {
-                            return bad(
-                                k,
-                                format!(
-                                    "[{}, {}] is not under the {kind}'s footprint at its                                      initial pose {pose:?}",
-                                    q[0], q[1]
-                                ),
-                            );
-                        }
+                        finite_all(&format!("{p}.points[{j}]"), q)?;
+                    }
+                    // A set of stands is where the object starts (every point under it) or a
+                    // place to set it down later (none under it); a set partly under it is a
+                    // mistake.
+                    let under: Vec<bool> = s.points.iter().map(|q| fp.covers(pose, *q)).collect();
+                    if let Some(j) = under.iter().position(|u| !u)
+                        && under.iter().any(|u| *u)
+                    {
+                        let q = s.points[j];
+                        return bad(
+                            format!("{p}.points[{j}]"),
+                            format!(
+                                "[{}, {}] is not under the {kind}'s footprint at its initial \
+                                 pose {pose:?}, but other points of these stands are: a set of \
+                                 stands is all under the {kind} at the start or all elsewhere \
+                                 (where it is set down)",
+                                q[0], q[1]
+                            ),
+                        );
                     }
                 }
             }
+        }
+        let rests = self.supports.iter().any(|s| match s.kind {
+            SupportKind::Ground => true,
+            SupportKind::Stands => s.points.iter().all(|q| fp.covers(pose, *q)),
+        });
+        if !rests {
+            return bad(
+                "supports".into(),
+                format!(
+                    "the {kind} rests on nothing at its initial pose {pose:?}: give the ground \
+                     or stands under its start footprint"
+                ),
+            );
         }
         Ok(())
     }

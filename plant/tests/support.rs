@@ -493,6 +493,19 @@ fn world_file_errors_name_their_key() {
     // Stands outside the footprint.
     let off = STANDS.replace("[-0.2, 0.15]", "[-0.4, 0.15]");
     assert_eq!(key_of(&boxed(&off, 0.03)), "supports[0].points[1]");
+    // Stands all elsewhere are a place to set it down; the object must still start on some.
+    let away = STANDS.replace(
+        "points = [[0.2, 0.15], [-0.2, 0.15], [0.2, -0.15], [-0.2, -0.15]]",
+        "points = [[5.2, 0.15], [4.8, 0.15]]",
+    );
+    assert_eq!(key_of(&boxed(&away, 0.03)), "supports");
+    let both = format!("{STANDS}\n{away}");
+    assert!(
+        palanquin_plant::world_file::WorldSpec::from_toml(&boxed(&both, 0.03))
+            .and_then(|w| w.resolve(1))
+            .is_ok(),
+        "stands under the start and a drop-off elsewhere"
+    );
     // Ground with points, stands without.
     let g = GROUND.replace("friction", "points = [[0.0, 0.0]]\nfriction");
     assert_eq!(key_of(&boxed(&g, 0.03)), "supports[0].points");

@@ -93,6 +93,16 @@ impl Note {
     }
 }
 
+/// A note's detail in a run's events (sim's and run's alike): "<name> <detail>", but a phase
+/// and its confirmation by the phase's name alone (the report groups phases by it; the event
+/// names the robot).
+pub fn event_detail(kind: &str, name: &str, detail: &str) -> String {
+    match kind {
+        "phase" | "phase_done" => detail.to_string(),
+        _ => format!("{name} {detail}"),
+    }
+}
+
 /// A note as `robotd` writes it in its summary.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NoteRecord {

@@ -443,6 +443,7 @@ impl RobotCore {
         let centre = self.formation_centre();
         let me = self.me;
         let limits = (self.cfg.follower.v_max, self.cfg.follower.omega_max);
+        let home = self.cfg.follower.look_ahead.home;
         let w = self.whole.as_mut()?;
         let cfg = w.cfg;
         let since = now.saturating_sub(w.entered_at) as f64 * 1e-9;
@@ -483,6 +484,13 @@ impl RobotCore {
                 no_plan = true;
                 false
             }
+            (Some(Phase::Approach), _) if active => {
+                // An active arm aligns on what it touches, not on odometry (which has drifted
+                // over the approach): the platform moves until the palm rests at its home.
+                let (d, centred) = centre_arm(s.arm.as_ref(), home, me.platform);
+                drive = Some(d);
+                centred && at_rest
+            }
             (Some(Phase::Approach), Some(Ok(plan))) => {
                 // Align on the station: hold its pose until within tolerance, at rest.
                 let end = plan.duration(me.id).unwrap_or(0.0);
@@ -507,6 +515,9 @@ impl RobotCore {
                         + (1.0 - w.squeeze_from) * smooth(since / cfg.squeeze_ramp_s.max(1e-3));
                     w.open = 0.0;
                     if active {
+                        // The platform keeps the palm at home while the squeeze rises, so the
+                        // squeeze is the preload (the look-ahead's job in the carry).
+                        drive = Some(centre_arm(s.arm.as_ref(), home, me.platform).0);
                         w.squeeze >= 1.0
                             && s.arm
                                 .is_some_and(|a| (along(&a) - p_mag).abs() <= cfg.force_tol * p_mag)
@@ -674,6 +685,35 @@ fn track(
             }
         }
     }
+}
+
+/// A palm within this of its home counts as centred, m (ours: under the arm's 75 mm stroke
+/// by far; 5 mm at the testbed's 525 N/m is a 2.6 N squeeze error).
+const ARM_CENTRED_M: f64 = 0.005;
+/// Gain and speed limit of the platform's arm centring, 1/s and m/s (ours: slow, the palm
+/// presses on the object meanwhile).
+const CENTRE_GAIN: f64 = 1.0;
+const CENTRE_SPEED: f64 = 0.05;
+
+/// The platform twist that brings the arm's palm back to `home` (arm frame: y along the
+/// heading, x to the right), and whether it is there. A differential drive corrects along its
+/// heading only (the arm takes the rest).
+fn centre_arm(
+    arm: Option<&m::ArmState>,
+    home: [f64; 2],
+    platform: m::PlatformKind,
+) -> (BodyTwist, bool) {
+    let Some(a) = arm else {
+        return (BodyTwist::default(), false);
+    };
+    let (ex, ey) = (a.pose.x_a as f64 - home[0], a.pose.y_a as f64 - home[1]);
+    let v = |e: f64| (CENTRE_GAIN * e).clamp(-CENTRE_SPEED, CENTRE_SPEED);
+    // A palm pushed back (y below home) moves the platform back.
+    let (vx, vy, centred) = match platform {
+        m::PlatformKind::Omni => (v(ey), -v(ex), ex.hypot(ey) <= ARM_CENTRED_M),
+        m::PlatformKind::Diff => (v(ey), 0.0, ey.abs() <= ARM_CENTRED_M),
+    };
+    (BodyTwist { vx, vy, omega: 0.0 }, centred)
 }
 
 /// Whether the lift axis reads within `tol` of `target` (a robot without a lift axis has
