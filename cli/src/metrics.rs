@@ -134,6 +134,9 @@ pub struct Outcome {
     pub links: Vec<LinkStats>,
     /// Wall-clock time, s.
     pub wall_s: f64,
+    /// Whether the object rests on a support at the end (a world with supports, where the
+    /// runner can tell; `sim` can, `run` cannot yet).
+    pub object_resting: Option<bool>,
 }
 
 /// Collects samples and computes the metrics.
@@ -146,6 +149,8 @@ pub struct Recorder {
     formation_at: Vec<f64>,
     object: Vec<ObjectSample>,
     distance: f64,
+    /// The distance at each sample (cumulative), for a window of the run.
+    travelled: Vec<f64>,
     /// Where the distance was last measured from: the object's centre, or without object the
     /// formation frame's platform.
     last_at: Option<[f64; 2]>,
@@ -213,6 +218,7 @@ impl Recorder {
             formation_at: Vec::new(),
             object: Vec::new(),
             distance: 0.0,
+            travelled: Vec::new(),
             last_at: None,
             obstacles: team.obstacles.clone(),
             shapes: team.obstacles.iter().map(|(o, _)| *o).collect(),
@@ -328,6 +334,7 @@ impl Recorder {
             self.distance += (at[0] - p[0]).hypot(at[1] - p[1]);
         }
         self.last_at = Some(at);
+        self.travelled.push(self.distance);
         self.object.extend(object);
         if !self.shapes.is_empty() {
             for (tr, r) in truth.iter().zip(&self.footprints) {
@@ -413,8 +420,8 @@ impl Recorder {
         out
     }
 
-    /// The formation error, arm deviations and force errors again, over the samples in
-    /// `[from, to]` (s) only.
+    /// The formation error, arm deviations, force errors and the distance carried again, over
+    /// the samples in `[from, to]` (s) only.
     fn measure_within(&mut self, (from, to): (f64, f64)) {
         let inside = |t: f64| t >= from && t <= to;
         let times: Vec<f64> = self
@@ -429,6 +436,15 @@ impl Recorder {
             }
         }
         self.formation = formation;
+        // The distance carried within the window (the approach is no carrying).
+        let at = |t: f64| {
+            let k = times.partition_point(|&s| s < t);
+            self.travelled
+                .get(k.min(self.travelled.len().saturating_sub(1)))
+                .copied()
+                .unwrap_or(0.0)
+        };
+        self.distance = at(to) - at(from);
         for (mv, r) in self.members.iter().zip(&mut self.robots) {
             if !mv.active {
                 continue;
@@ -464,6 +480,12 @@ impl Recorder {
         // operator's stop) is then the expected end, not a failure.
         let whole = scn.task.whole.as_ref();
         let abort_expected = whole.is_some_and(|w| w.abort_at_s.is_some());
+        // A whole task is measured over its carry (or march), as the paper's experiments are:
+        // from the first member entering it to the first entering the next phase; the phase
+        // table gives the others.
+        if let Some(w) = whole.and_then(|_| carry_window(&events, duration)) {
+            self.measure_within(w);
+        }
         let phases_done = self.members.iter().all(|m| {
             events
                 .iter()
@@ -471,6 +493,11 @@ impl Recorder {
         });
         if failure_reason.is_none() && whole.is_some() && !phases_done {
             failure_reason = Some("timeout: not every member reached the phase done".into());
+            failure_time = Some(duration);
+        }
+        // Put down means on a support, the abort's ends included.
+        if failure_reason.is_none() && whole.is_some() && outcome.object_resting == Some(false) {
+            failure_reason = Some("the object does not rest on a support at the end".into());
             failure_time = Some(duration);
         }
         let complete = if whole.is_some() {
@@ -507,12 +534,6 @@ impl Recorder {
                 ));
                 failure_time = Some(duration);
             }
-        }
-        // A whole task is measured over its carry (or march), as the paper's experiments are:
-        // from the first member entering it to the first entering the next phase; the phase
-        // table gives the others.
-        if let Some(w) = whole.and_then(|_| carry_window(&events, duration)) {
-            self.measure_within(w);
         }
         let robot_metrics = self
             .members

@@ -904,6 +904,7 @@ pub fn run(
         oldest_plan_s: oldest,
         links,
         wall_s: wall.elapsed().as_secs_f64(),
+        object_resting: None,
     };
     let mut record = c.recorder.finish(scn, opts.seed, outcome);
     record.timing = file.timing.clone();

@@ -518,6 +518,8 @@ pub fn run(
             .collect(),
         links,
         wall_s: wall.elapsed().as_secs_f64(),
+        object_resting: (!wcfg.supports.is_empty() && wcfg.object.is_some())
+            .then(|| world.read_truth().truth.object.resting),
     };
     Ok(recorder.finish(scn, seed, outcome))
 }

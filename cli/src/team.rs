@@ -352,7 +352,10 @@ pub fn build(scn: &Scenario, seed: u64) -> Result<Team, BuildError> {
             .enumerate()
             .map(|(i, n)| format!("{} = {n}", i + 1))
             .collect();
-        return Err(BuildError::Approach(format!("{e} (robot ids: {})", ids.join(", "))));
+        return Err(BuildError::Approach(format!(
+            "{e} (robot ids: {})",
+            ids.join(", ")
+        )));
     }
     Ok(Team {
         world: wcfg,

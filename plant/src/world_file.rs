@@ -613,14 +613,15 @@ impl WorldSpec {
         Ok(w)
     }
 
-    /// Start poses (`start`): only with supports to rest the object on, and each clear of
-    /// the other robots' start footprints, of the object and of the obstacles.
+    /// Start poses (`start`): with an object, only with supports to rest it on (a team
+    /// without one gathers from anywhere); each clear of the other robots' start footprints,
+    /// of the object and of the obstacles.
     fn check_starts(&self, w: &WorldConfig) -> Result<(), ConfigError> {
         let bad = |path: String, reason: String| Err(ConfigError::Invalid { path, reason });
         let Some(first) = self.robots.iter().position(|r| r.start.is_some()) else {
             return Ok(());
         };
-        if self.supports.is_empty() {
+        if self.supports.is_empty() && w.object.is_some() {
             return bad(
                 format!("robots[{first}].start"),
                 "a robot that starts away from its station cannot hold the object at the \

@@ -439,6 +439,7 @@ impl RobotdConfig {
                 ("retreat_speed", w.retreat_speed),
                 ("lift_tol", w.lift_tol),
                 ("force_tol", w.force_tol),
+                ("load_gone_n", w.load_gone_n),
             ];
             let nonneg = [
                 ("lift_height", w.lift_height),
@@ -450,6 +451,12 @@ impl RobotdConfig {
                 if !(v.is_finite() && v > 0.0) {
                     return Err(problem(format!("mission.whole.{k}"), "must be > 0"));
                 }
+            }
+            if !(w.lower_to.is_finite() && w.lower_to <= 0.0) {
+                return Err(problem(
+                    "mission.whole.lower_to",
+                    "must be <= 0 (below the grasp height)",
+                ));
             }
             for (k, v) in nonneg {
                 if !(v.is_finite() && v >= 0.0) {

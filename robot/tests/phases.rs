@@ -149,7 +149,11 @@ fn every_phase_is_reached_in_order_under_loss() {
             );
         }
         for b in &team.bots {
-            assert!(b.lift.abs() < 1e-9, "the axes are down at the end");
+            assert!(
+                b.lift <= 0.0 && b.lift > -1e-3,
+                "the axes are down at the end: {}",
+                b.lift
+            );
         }
         let sp = team.bots[1]
             .arm_setpoint
@@ -206,9 +210,11 @@ fn an_abort_at_any_instant_puts_the_object_down_and_lets_go() {
             }
         }
         for b in &team.bots {
+            // Down until the object rests (here at the grasp height, 0).
             assert!(
-                b.lift.abs() < 1e-9,
-                "abort at {at_ms} ms: an axis is still up"
+                b.lift <= 0.0 && b.lift > -1e-3,
+                "abort at {at_ms} ms: an axis at {}",
+                b.lift
             );
         }
         let sp = team.bots[1].arm_setpoint.expect("set points");

@@ -17,7 +17,9 @@
 //!   its height reads within `lift_tol` of the target;
 //! - **carry / march**: the leader starts the motion plan on entering it; done when the task's
 //!   plan is complete (`TaskComplete`) and the platform rests;
-//! - **lower**: the axis comes down to 0; done when it reads within `lift_tol` of 0;
+//! - **lower**: the axis comes down at `lift_speed` until the object rests on whatever is
+//!   under it (the vertical load this effector reads is under `load_gone_n`), at most to
+//!   `lower_to` below the grasp height; done when unloaded (nothing under it: the team holds);
 //! - **release**: the preload ramps down to zero, then the palm backs off `open_gap_m` along
 //!   the preload; done when the squeeze reads under `force_tol` of the preload and the palm is
 //!   back; the leader enters release only after every member confirmed lower, so no squeeze is
@@ -53,6 +55,11 @@ pub struct WholeTask {
     pub lift_speed: f64,
     /// A lift height within this of its target counts as reached, m.
     pub lift_tol: f64,
+    /// How far below the grasp height the axes may go to set the object down, m (< 0): in
+    /// lower each axis comes down until the object rests (its load is gone) or this far.
+    pub lower_to: f64,
+    /// A vertical load under this counts as gone (the object rests on its support), N.
+    pub load_gone_n: f64,
     /// The squeeze ramps (up in grasp, down in release), s.
     pub squeeze_ramp_s: f64,
     /// The squeeze within this fraction of the preload counts as reached (and under it as
@@ -75,6 +82,8 @@ impl Default for WholeTask {
             lift_height: 0.05,
             lift_speed: 0.05,
             lift_tol: 0.003,
+            lower_to: -1.0,
+            load_gone_n: 1.0,
             squeeze_ramp_s: 2.0,
             force_tol: 0.1,
             settle_s: 0.3,
@@ -105,8 +114,9 @@ pub(super) struct Whole {
     lift_cmd: f64,
     squeeze: f64,
     open: f64,
-    /// The previous tick's odometry and time (rest detection).
+    /// The previous tick's odometry and time (rest detection), and the time since it, s.
     last_pose: Option<(u64, Pose2)>,
+    dt: f64,
     rest_since: Option<u64>,
     /// An abort was asked for (operator) and is due at the leader.
     abort_asked: bool,
@@ -156,6 +166,7 @@ impl Whole {
             squeeze: 0.0,
             open: 0.0,
             last_pose: None,
+            dt: 0.0,
             rest_since: None,
             abort_asked: false,
             began_at: None,
@@ -429,6 +440,9 @@ impl RobotCore {
                             / dt
                             > REST_SPEED)
             });
+            w.dt = w
+                .last_pose
+                .map_or(0.0, |(t, _)| now.saturating_sub(t) as f64 * 1e-9);
             w.last_pose = Some((now, s.odometry));
             if moving {
                 w.rest_since = None;
@@ -446,6 +460,7 @@ impl RobotCore {
         let home = self.cfg.follower.look_ahead.home;
         let w = self.whole.as_mut()?;
         let cfg = w.cfg;
+        let dt = w.dt;
         let since = now.saturating_sub(w.entered_at) as f64 * 1e-9;
         let settle = (cfg.settle_s * 1e9) as u64;
         let at_rest = w
@@ -531,8 +546,16 @@ impl RobotCore {
                 }
                 Some(Phase::Carry | Phase::March) => complete && at_rest,
                 Some(Phase::Lower) => {
-                    w.lift_cmd = lift_ramp(w.lift_from, 0.0);
-                    lift_reached(s, 0.0, cfg.lift_tol)
+                    // Down at the lift's speed until the object rests on whatever is under it
+                    // (the load this effector carries is gone), then hold: the support need
+                    // not be where it was picked up. Nothing under it within `lower_to`: the
+                    // axis stops there, still loaded, and the team holds the object.
+                    // (A load at or below zero is the palm pressing the resting object down.)
+                    let unloaded = s.lift.is_none_or(|l| (l.load as f64) <= cfg.load_gone_n);
+                    if !unloaded {
+                        w.lift_cmd = (w.lift_cmd - cfg.lift_speed * dt).max(cfg.lower_to);
+                    }
+                    unloaded
                 }
                 Some(Phase::Release) => {
                     let down = smooth(since / cfg.squeeze_ramp_s.max(1e-3));

@@ -220,9 +220,10 @@ impl Team {
                 seq: t,
             }),
             lift: b.ideal_hardware.then_some(Stamped {
+                // The object rests at the grasp height (0) and hangs on the axes above it.
                 value: palanquin_proto::message::LiftState {
                     height: b.lift as f32,
-                    load: 0.0,
+                    load: if b.lift > 0.0 { 12.5 } else { 0.0 },
                 },
                 received_ns: t,
                 seq: t,
