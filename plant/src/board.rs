@@ -12,6 +12,10 @@
 //!   load `P_cr = pi^2 EI / L_e^2`, `L_e` the longer span when the middle support carries load,
 //!   else `L` (a conservative approximation for unequal spans).
 //! - Breaks when `P >= P_cr` (buckled) or `M_eff c / I` exceeds the strength (`c = t / 2`).
+//! - The same reaction as a spring: `R = k_a (delta + s_a)`, the beam's stiffness at the support
+//!   `k_a = 3 EI L / (a^2 b^2)` and its sag there on its ends alone `s_a = -y_w(a)`
+//!   (`at_support`). In a world with supports the fork's vertical element uses them, so its
+//!   load is this reaction (world.rs).
 
 use crate::config::BoardConfig;
 use crate::failure::BoardBreak;
@@ -58,6 +62,22 @@ impl BoardModel {
             inv_section_modulus: 0.5 * cfg.thickness / i,
             strength: cfg.flexural_strength,
         }
+    }
+
+    /// The beam on its ends against a point support at `a` (m from the `minus_x` end):
+    /// its stiffness there, `3 EI L / (a^2 b^2)` (N/m), and its sag there under `weight`
+    /// (N, uniform) on its ends alone, `-y_w(a)` (m, down positive). The middle reaction of
+    /// [`evaluate`](Self::evaluate) is `stiffness * (delta + sag)`, at least 0. None for a
+    /// point at an end.
+    pub(crate) fn at_support(&self, weight: f64, a: f64) -> Option<(f64, f64)> {
+        let l = self.length;
+        if !(a > 1e-3 && a < l - 1e-3) {
+            return None;
+        }
+        let b = l - a;
+        let w = weight / l;
+        let sag = w * a * (l * l * l - 2.0 * l * a * a + a * a * a) / (24.0 * self.ei);
+        Some((3.0 * self.ei * l / (a * a * b * b), sag))
     }
 
     /// Evaluate for weight `weight` (N, the share currently lifted), compression `p` (N) and a
@@ -148,6 +168,21 @@ mod tests {
         assert!((s.end_reactions[0] - 0.375).abs() < 1e-9);
         // Hogging moment over the middle support: w L^2 / 32.
         assert!((s.max_moment - (2.0 / 1.5) * 1.5 * 1.5 / 32.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_support_stiffness_and_sag_give_the_middle_reaction() {
+        let m = model();
+        for (a, delta) in [(0.75, 0.0), (0.5, 0.004), (1.1, -0.01)] {
+            let (k, sag) = m.at_support(2.0, a).expect("inside");
+            let (s, _) = m.evaluate(2.0, 0.0, Some((a, delta)));
+            let r = (k * (delta + sag)).max(0.0);
+            assert!((s.centre_reaction - r).abs() < 1e-9, "{a}: {s:?} vs {r}");
+        }
+        // The paper's board sags 25.6 mm at its centre on its ends (5 w L^4 / 384 EI).
+        let (_, sag) = m.at_support(2.0, 0.75).unwrap();
+        assert!((sag - 0.02557).abs() < 1e-4, "{sag}");
+        assert!(m.at_support(2.0, 0.0).is_none());
     }
 
     #[test]

@@ -476,8 +476,11 @@ impl StiffEffectorConfig {
 pub struct LiftConfig {
     /// Joint range `[min, max]` (m above the floor). Assumption: [0.2, 1.0].
     pub range: [f64; 2],
-    /// Initial joint position (m); also the height at which it supports a board level with the
-    /// other supports (the board's relative support displacement is `height - rest_height`).
+    /// Initial joint position (m). Without `supports`, also the height at which a fork
+    /// supports a board level with its held ends (the board's relative support displacement
+    /// is `height - rest_height`); with them a fork's top is at its height in the supports'
+    /// frame (m above the floor), its displacement `height - z` against the board's
+    /// underside `z`, and at rest it may not be above the board on its supports.
     pub rest_height: f64,
     /// Position bandwidth (Hz). Assumption: 5.
     pub bandwidth_hz: f64,
@@ -533,7 +536,12 @@ pub enum Grasp {
     /// only its ends (`plus_x`, `minus_x`) qualify; a wall has one face and ignores the choice.
     Face(Face),
     /// Supports a board from below at the point above the palm centre (robot A in Exp. 6);
-    /// frictionless in plane (the paper's K3 = 0: no in-plane force).
+    /// frictionless in plane (the paper's K3 = 0: no in-plane force). In a world with
+    /// `supports` the fork's palm pushes the board up by a stiff unilateral spring-damper
+    /// from its axis height against the board's underside (`contact.tangential_stiffness`,
+    /// `contact.vertical_damping`; it never pulls), in series with the board's bending at
+    /// the fork, so it carries the beam's middle reaction once the axes lift the board off
+    /// its supports (scenarios/worlds/README.md; the world module).
     Support,
     /// A palm pressed on a round table top's rim, its contact point at this angle of the
     /// table's frame (rad); a flat palm on a circle touches it at one point, wherever the
@@ -995,7 +1003,8 @@ impl WorldConfig {
     }
 
     /// Supports: kinds and numbers, an object (box, board or table) to carry, stands under
-    /// its footprint, and no fork holding it from below as well.
+    /// its footprint, and a fork supporting a board from below at rest at or under the
+    /// board's underside on them.
     fn validate_supports(&self) -> Result<(), ConfigError> {
         let bad = |path: String, reason: String| Err(ConfigError::Invalid { path, reason });
         if self.supports.is_empty() {
@@ -1029,14 +1038,6 @@ impl WorldConfig {
                 "a support carries the object, and this world has no [object]".into(),
             );
         };
-        if let Some(i) = self.robots.iter().position(|r| r.grasp == Grasp::Support) {
-            return bad(
-                format!("robots[{i}].grasp"),
-                "a fork supporting the board from below and [[supports]] together are not \
-                 modelled: the support carries the board until the grasps lift it"
-                    .into(),
-            );
-        }
         for (i, s) in self.supports.iter().enumerate() {
             let p = format!("supports[{i}]");
             finite(&format!("{p}.height"), s.height)?;
@@ -1082,11 +1083,17 @@ impl WorldConfig {
                 }
             }
         }
-        let rests = self.supports.iter().any(|s| match s.kind {
-            SupportKind::Ground => true,
-            SupportKind::Stands => s.points.iter().all(|q| fp.covers(pose, *q)),
-        });
-        if !rests {
+        // The board's underside at the start: the top of the highest support under it.
+        let level = self
+            .supports
+            .iter()
+            .filter(|s| match s.kind {
+                SupportKind::Ground => true,
+                SupportKind::Stands => s.points.iter().all(|q| fp.covers(pose, *q)),
+            })
+            .map(|s| s.height)
+            .reduce(f64::max);
+        let Some(level) = level else {
             return bad(
                 "supports".into(),
                 format!(
@@ -1094,6 +1101,23 @@ impl WorldConfig {
                      or stands under its start footprint"
                 ),
             );
+        };
+        // A fork that supports the board from below comes under it at its axis's rest height:
+        // touching its underside or below it, never inside it.
+        for (i, r) in self.robots.iter().enumerate() {
+            if let (Grasp::Support, EffectorConfig::ForkLift { lift, .. }) = (r.grasp, &r.effector)
+                && lift.rest_height > level
+            {
+                return bad(
+                    format!("robots[{i}].effector.fork_lift.lift.rest_height"),
+                    format!(
+                        "the fork's top at rest ({} m) is above the {kind}'s underside on its \
+                         supports ({level} m): it would start inside the {kind}; rest it at or \
+                         below the supports' height",
+                        lift.rest_height
+                    ),
+                );
+            }
         }
         Ok(())
     }

@@ -277,6 +277,46 @@ impl Contact {
         self.fz
     }
 
+    /// A fork-lift's palm under a board in a world with supports: a stiff unilateral
+    /// vertical spring-damper (`contact.tangential_stiffness`, `contact.vertical_damping`)
+    /// between its top, at the axis height `lift` (m, the supports' frame), and the board's
+    /// underside above it, in series with the board's own bending there. `beam`: the board's
+    /// stiffness at the fork (N/m) and its sag there on its ends alone under the weight the
+    /// grasps and the fork carry (m, down positive), [`crate::board`]'s beam; `obj_z` is the
+    /// underside at the
+    /// ends (the rigid vertical state). Penetration `d = lift - obj_z + sag`;
+    /// `Fz = max(0, k d + c d')` while `d > 0`, else nothing (it pushes up, never pulls; no
+    /// anchor: the fork has no friction, in plane or vertical), with `k` and `c` the series
+    /// of the contact's and the beam's (the damper scaled with the stiffness, so its time
+    /// constant is the contact's). Statically `Fz` is the beam's middle reaction for the
+    /// support's displacement `lift - obj_z`. None for `beam`: the palm is not under the
+    /// board. Returns `Fz` (up positive).
+    pub(crate) fn support_from_below(
+        &mut self,
+        cfg: &ContactConfig,
+        beam: Option<(f64, f64)>,
+        lift: f64,
+        lift_rate: f64,
+        obj_z: f64,
+        obj_vz: f64,
+    ) -> f64 {
+        self.fz = 0.0;
+        self.z_stretch = 0.0;
+        if let Some((kb, sag)) = beam {
+            let kt = cfg.tangential_stiffness;
+            let d = lift - obj_z + sag;
+            if d > 0.0 {
+                let k = kt * kb / (kt + kb);
+                let c = cfg.vertical_damping * k / kt;
+                self.fz = (k * d + c * (lift_rate - obj_vz)).max(0.0);
+                // The contact's own compression (its share of the series spring's energy).
+                self.z_stretch = self.fz / kt;
+            }
+        }
+        self.share = self.fz;
+        self.fz
+    }
+
     /// A flat face: the palm line's two ends press where they penetrate it.
     fn press_face(
         &mut self,

@@ -6,7 +6,7 @@
 //! exact); it lifts off only when they carry more, and lands (inelastically) back on the
 //! support. Its friction on the resting object never exceeds `mu R` (force and yaw moment
 //! over the radius of gyration in one cone). Without a support under it, nothing but the
-//! grasps holds it up.
+//! grasps holds it up. A fork under a board counts among the grasps (its load is in `sum Fz_i`).
 
 use crate::config::{Footprint, ObjectConfig, SupportConfig, SupportKind, WorldConfig};
 use crate::math::wrap_angle;

@@ -21,6 +21,19 @@
 //! object's, the supports carry the rest, and the object's height is a state; a world without
 //! supports runs the former code path unchanged, bit for bit.
 //!
+//! A fork-lift supporting a board from below (`Grasp::Support`): without supports, as in the
+//! paper's experiment 6, the board's beam model gives its middle reaction from the fork's
+//! displacement (its axis height over its rest height) and the end grasps carry the beam's
+//! end reactions. With supports the fork's palm pushes the board's underside up by a stiff
+//! unilateral spring-damper from its axis height, in series with the board's bending
+//! stiffness at the fork, against an underside that sags there under the weight carried
+//! (the beam's `at_support`, board.rs); the board itself stays one rigid vertical
+//! state `z` (no pitch), held at its ends by their grasps. The bending model gets the
+//! support's displacement `height - z` (the fork's top against the ends' line), so the
+//! fork's load is, statically, the beam's middle reaction (5/8 of the weight for a level
+//! fork under the centre), and the end grasps and the supports carry the rest. Frictionless
+//! in plane, as without supports.
+//!
 //! Stability: `n` is the smallest count with `(omega h)^2 + 2 c h <= 3`, three quarters of the
 //! limit `(omega h)^2 + 2 c h < 4` of semi-implicit Euler on a damped oscillator
 //! `x'' = -omega^2 x - c x'`.
@@ -511,7 +524,13 @@ impl World {
             ok_rot += ks;
             oc_lin += cs;
             oc_rot += cs;
-            let holds = self.contacts.iter().filter(|ct| ct.hold.is_some()).count() as f64;
+            // Every friction grasp and every fork under the board is a vertical element.
+            let holds = self
+                .contacts
+                .iter()
+                .zip(&self.cfg.robots)
+                .filter(|(ct, r)| ct.hold.is_some() || r.grasp == Grasp::Support)
+                .count() as f64;
             ok_vert = holds * c.tangential_stiffness / obj.mass;
             oc_vert = holds * c.vertical_damping / obj.mass;
         }
@@ -758,6 +777,26 @@ impl World {
                 let (lift, rate) = self.effectors[i]
                     .lift()
                     .map_or((0.0, 0.0), |l| (l.height, l.rate));
+                if self.cfg.robots[i].grasp == Grasp::Support {
+                    // The fork under the board: vertical only, no in-plane force. The board
+                    // sags onto it under the weight the grasps and the fork carried last
+                    // substep (the bending model's lifted share).
+                    let beam = match (&self.object.shape, self.support_point(i)) {
+                        (Shape::Board(m), Some(a)) => {
+                            m.at_support(self.supports.as_ref().map_or(0.0, |s| s.carried), a)
+                        }
+                        _ => None,
+                    };
+                    carried += self.contacts[i].support_from_below(
+                        &self.cfg.contact,
+                        beam,
+                        lift,
+                        rate,
+                        z,
+                        vz,
+                    );
+                    continue;
+                }
                 let palm = match &mut self.effectors[i] {
                     Effector::Active(a) => &mut a.palm,
                     Effector::Stiff(s) => &mut s.palm,
@@ -816,23 +855,38 @@ impl World {
         }
         let p = if count == 0 { 0.0 } else { sum / count as f64 };
         let mut support = None;
-        for (c, e) in self.contacts.iter().zip(&self.effectors) {
-            if !c.presses()
-                && let Effector::Stiff(s) = e
-            {
-                let local = self.object.to_local(s.palm.pos);
-                let a = local[0] + 0.5 * model.length;
-                if local[1].abs() <= 0.5 * model.width && a > 0.0 && a < model.length {
-                    let delta = s
-                        .lift
-                        .as_ref()
-                        .map(|l| l.height - l.cfg.rest_height)
-                        .unwrap_or(0.0);
-                    support = Some((a, delta));
-                }
+        for i in 0..self.contacts.len() {
+            if let (Some(a), Effector::Stiff(s)) = (self.support_point(i), &self.effectors[i]) {
+                // The support's displacement from the ends' line: without supports the ends
+                // hold the board at the fork's rest height; with them the board's underside is
+                // where the end grasps hold it (`z`), and the fork's top is its axis height.
+                let delta = match (&s.lift, &self.supports) {
+                    (Some(l), Some(sup)) => l.height - sup.z,
+                    (Some(l), None) => l.height - l.cfg.rest_height,
+                    (None, _) => 0.0,
+                };
+                support = Some((a, delta));
             }
         }
         Some(model.evaluate(self.object.weight * ramp, p, support))
+    }
+
+    /// Where robot `i`'s palm supports the board from below, if it is a stiff effector that
+    /// presses on no face and its palm centre is under the board's footprint: the support's
+    /// position from the board's `minus_x` end along its length (m).
+    fn support_point(&self, i: usize) -> Option<f64> {
+        let Shape::Board(model) = &self.object.shape else {
+            return None;
+        };
+        let Effector::Stiff(s) = &self.effectors[i] else {
+            return None;
+        };
+        if self.contacts[i].presses() {
+            return None;
+        }
+        let local = self.object.to_local(s.palm.pos);
+        let a = local[0] + 0.5 * model.length;
+        (local[1].abs() <= 0.5 * model.width && a > 0.0 && a < model.length).then_some(a)
     }
 
     fn report(&mut self, time: f64, failure: Failure) {
@@ -880,10 +934,11 @@ impl World {
         // and that no grasp presses falls.
         let resting = self.supports.as_ref().map(|s| s.resting);
         if let Some(s) = &mut self.supports {
+            // A fork under it carrying load holds it up as a pressing grasp does.
             let pressed = self
                 .contacts
                 .iter()
-                .any(|ct| ct.presses() && ct.normal() > 0.0);
+                .any(|ct| (ct.presses() && ct.normal() > 0.0) || (!ct.presses() && ct.fz > 0.0));
             let fell = s.track_fall(pressed, h, c.lost_time);
             if let Some(cause) = fell {
                 drop = Some((self.last_holder, cause));
@@ -1094,6 +1149,14 @@ impl World {
                 }
             } else if matches!(self.effectors[i], Effector::None) {
                 ContactTruth::default()
+            } else if self.supports.is_some() {
+                // A fork under the board in a world with supports: its spring's load.
+                ContactTruth {
+                    normal: c.fz,
+                    weight_share: c.fz,
+                    vertical: c.fz,
+                    ..ContactTruth::default()
+                }
             } else {
                 let r = self.board.map(|b| b.centre_reaction).unwrap_or(0.0);
                 ContactTruth {
@@ -1242,6 +1305,10 @@ impl World {
         self.object.hash_into(&mut h);
         if let Some(s) = &self.supports {
             s.hash_into(&mut h);
+            // A fork under a board sags it by last substep's carried weight: state there.
+            if self.cfg.robots.iter().any(|r| r.grasp == Grasp::Support) {
+                h.update(&s.carried.to_bits().to_le_bytes());
+            }
         }
         h.update(&(self.history.len() as u64).to_le_bytes());
         *h.finalize().as_bytes()

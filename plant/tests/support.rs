@@ -714,3 +714,279 @@ fn both_palms_backing_off_a_hanging_box_is_a_fall_from_the_grasps() {
         "{f:?}"
     );
 }
+
+const EXP6_WHOLE: &str = include_str!("../../scenarios/worlds/exp6_whole.toml");
+/// exp6's robots, in member order.
+const C: usize = 0;
+const B: usize = 1;
+const A: usize = 2;
+
+#[test]
+fn exp6_whole_resolves_with_the_fork_under_the_board_and_stands_at_start_and_goal() {
+    let cfg = resolve(EXP6_WHOLE).expect("exp6_whole");
+    let Some(palanquin_plant::config::ObjectConfig::Board(board)) = &cfg.object else {
+        panic!("a board");
+    };
+    assert_eq!(cfg.robots[A].grasp, palanquin_plant::config::Grasp::Support);
+    // The board's centre from B's station, turned onto B's goal frame [4, 4, pi/2], is the
+    // centre of the goal stands; the start stands straddle it now.
+    let b = cfg.robots[B].station.expect("station");
+    let c = board.initial_pose;
+    let off = [c[0] - b[0], c[1] - b[1]];
+    let goal = [4.0 - off[1], 4.0 + off[0]];
+    let mid = |s: &palanquin_plant::config::SupportConfig| {
+        let n = s.points.len() as f64;
+        [0, 1].map(|k| s.points.iter().map(|p| p[k]).sum::<f64>() / n)
+    };
+    let (start, end) = (mid(&cfg.supports[0]), mid(&cfg.supports[1]));
+    assert!(
+        (start[0] - c[0]).hypot(start[1] - c[1]) < 2e-3,
+        "{start:?} vs {c:?}"
+    );
+    assert!(
+        (end[0] - goal[0]).hypot(end[1] - goal[1]) < 2e-3,
+        "{end:?} vs {goal:?}"
+    );
+    // Every robot starts 2 to 3 m from its station, on a vertical axis with max_accel 0.5;
+    // the fork's top at rest is the stands' top (it comes under the board touching it).
+    for r in &cfg.robots {
+        let (p, s) = (r.initial_pose, r.station.expect("station"));
+        let d = (p[0] - s[0]).hypot(p[1] - s[1]);
+        assert!((2.0..=3.0).contains(&d), "{}: {d}", r.name);
+        let lift = r.effector.vertical_axis().expect("an axis");
+        assert_eq!(lift.max_accel, Some(0.5), "{}", r.name);
+    }
+    match &cfg.robots[A].effector {
+        palanquin_plant::config::EffectorConfig::ForkLift { lift, .. } => {
+            assert_eq!(lift.rest_height, cfg.supports[0].height);
+        }
+        e => panic!("{e:?}"),
+    }
+    // exp6's stations and board, unchanged.
+    let exp6 = resolve(include_str!("../../scenarios/worlds/exp6.toml")).expect("exp6");
+    for (r, e) in cfg.robots.iter().zip(&exp6.robots) {
+        assert_eq!(r.station, Some(e.initial_pose), "{}", r.name);
+        assert_eq!(r.grasp, e.grasp, "{}", r.name);
+    }
+    assert_eq!(cfg.object, exp6.object);
+    // It builds and rests on its stands, the fork away from it.
+    let w = World::new(cfg).expect("world");
+    let o = w.output().truth.object;
+    assert!(o.resting && o.support_force == 2.0, "{o:?}");
+    assert!(
+        w.output()
+            .truth
+            .board
+            .expect("board")
+            .support_position
+            .is_none()
+    );
+}
+
+#[test]
+fn a_fork_support_with_supports_is_accepted_and_one_resting_inside_the_board_refused() {
+    assert!(resolve(EXP6_WHOLE).is_ok());
+    // The fork's top at rest above the stands' (0.7 m): it would start inside the board.
+    let high = EXP6_WHOLE.replace(
+        "lift = { range = [0.2, 1.0], rest_height = 0.7, bandwidth_hz = 5.0, max_speed = 0.1, max_accel = 0.5 }  # ours (whole task",
+        "lift = { range = [0.2, 1.0], rest_height = 0.71, bandwidth_hz = 5.0, max_speed = 0.1, max_accel = 0.5 }  # (",
+    );
+    assert_ne!(high, EXP6_WHOLE);
+    assert_eq!(
+        key_of(&high),
+        "robots[2].effector.fork_lift.lift.rest_height"
+    );
+    // Below it is fine: the fork comes under the board with a gap.
+    let low = high.replace("rest_height = 0.71", "rest_height = 0.68");
+    assert!(resolve(&low).is_ok());
+    // Still refused: a support from below under a box, and a board whose end holder
+    // supports it from below instead (one end unheld).
+    let t = world_text(
+        BOX,
+        ["{ support = [0.0, 0.0] }", "{ face = \"plus_x\" }"],
+        STANDS,
+        0.03,
+        0.8,
+    );
+    assert_eq!(key_of(&t), "robots[0].grasp.support");
+    let arm = EXP6_WHOLE.replace(
+        "grasp = { face = \"plus_x\" }",
+        "grasp = { support = [0.3, 0.0] }",
+    );
+    assert_eq!(key_of(&arm), "robots");
+}
+
+/// exp6_whole's team at its stations (the fork under the board's centre), B's platform
+/// driven to `squeeze` m past its station (C and A hold theirs), with lift setpoints.
+struct Three {
+    w: World,
+    b_x: f64,
+    lift: [Option<f64>; 3],
+}
+
+impl Three {
+    fn new() -> Self {
+        let mut cfg = resolve(EXP6_WHOLE).expect("exp6_whole");
+        for r in &mut cfg.robots {
+            r.initial_pose = r.station.expect("station");
+        }
+        let w = World::new(cfg).expect("world");
+        let b_x = w.output().truth.platforms[B].pose[0];
+        Three {
+            w,
+            b_x,
+            lift: [None; 3],
+        }
+    }
+
+    fn run(&mut self, seconds: f64) -> &StepOutput {
+        let n = (seconds / self.w.dt()).round() as usize;
+        for _ in 0..n {
+            let t = self.w.time();
+            let pb = self.w.output().truth.platforms[B].pose;
+            let inp: Vec<RobotInput> = (0..3)
+                .map(|i| {
+                    // Slowly (2 mm/s at most), so the squeeze builds without a kick.
+                    let v = if i == B {
+                        (2.0 * (self.b_x - pb[0])).clamp(-0.002, 0.002)
+                    } else {
+                        0.0
+                    };
+                    RobotInput {
+                        drive: Some(DriveCommand {
+                            velocity: [v, 0.0, 0.0],
+                            issued_at: t,
+                            timeout: None,
+                            schedule: Default::default(),
+                        }),
+                        arm: None,
+                        lift: self.lift[i],
+                    }
+                })
+                .collect();
+            self.w.step(self.w.dt(), &inp).expect("step");
+        }
+        self.w.output()
+    }
+
+    /// Squeezed: B's palm 0.8 mm into the board's end, about 4 N on both ends.
+    fn squeezed() -> Self {
+        let mut t = Three::new();
+        t.b_x += 0.0008;
+        let out = t.run(4.0).clone();
+        assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+        for i in [B, C] {
+            let n = out.truth.contacts[i].normal;
+            assert!(n > 2.5 && n < 8.0, "squeeze {i}: {n}");
+        }
+        let o = out.truth.object;
+        assert!(o.resting && (o.support_force - 2.0).abs() < 1e-9, "{o:?}");
+        // The fork is under the centre, touching the board with no load.
+        assert_eq!(out.truth.contacts[A].vertical, 0.0);
+        assert_eq!(out.robots[A].vertical.expect("fork axis").load, 0.0);
+        let b = out.truth.board.expect("board");
+        assert!(
+            (b.support_position.expect("fork under it") - 0.75).abs() < 0.01,
+            "{b:?}"
+        );
+        t
+    }
+
+    fn loads(&self) -> [f64; 3] {
+        [C, B, A].map(|i| self.w.output().truth.contacts[i].vertical)
+    }
+}
+
+#[test]
+fn two_palms_and_a_fork_lift_the_board_off_its_stands_and_set_it_down() {
+    let mut t = Three::squeezed();
+    let w = 2.0;
+    t.lift = [Some(0.75); 3];
+    let out = t.run(4.0).clone();
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    let o = out.truth.object;
+    assert!(!o.resting && o.support_force == 0.0, "{o:?}");
+    assert!((o.height - 0.05).abs() < 1e-3, "{}", o.height);
+    let [lc, lb, la] = t.loads();
+    assert!((lc + lb + la - w).abs() < 0.02 * w, "{lc} + {lb} + {la}");
+    assert!((o.carried - w).abs() < 0.02 * w, "{o:?}");
+    // Each carries a real share; the fork's, read by its load sensor, pushes up.
+    for l in [lc, lb, la] {
+        assert!(l > 0.15 * w, "{:?}", t.loads());
+    }
+    let fork = out.robots[A].vertical.expect("fork axis");
+    assert!((fork.load - la).abs() < 1e-12 && (fork.height - 0.75).abs() < 1e-3);
+    let b = out.truth.board.expect("board");
+    assert!(
+        b.support_position.is_some() && b.stress < 0.5 * 0.7e6,
+        "{b:?}"
+    );
+    // The fork's load is the beam's middle reaction for its displacement (the board sags
+    // onto it: 5/8 of the weight for a level fork under the centre), the ends share the rest.
+    assert!((la - b.centre_reaction).abs() < 0.02 * w, "{la} vs {b:?}");
+    assert!((la - 0.625 * w).abs() < 0.05 * w, "{:?}", t.loads());
+    assert!((lb - lc).abs() < 0.02 * w, "{:?}", t.loads());
+    // Lowered: the stands take the weight back, the fork and palms none.
+    t.lift = [Some(0.7); 3];
+    let o = t.run(4.0).truth.object;
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    assert!(o.resting && o.height == 0.0, "{o:?}");
+    assert!((o.support_force - w).abs() < 0.02 * w, "{o:?}");
+    assert!(
+        t.loads().iter().sum::<f64>().abs() < 0.02 * w,
+        "{:?}",
+        t.loads()
+    );
+}
+
+#[test]
+fn a_fork_lowered_away_under_the_lifted_board_leaves_it_on_the_end_grasps() {
+    let mut t = Three::squeezed();
+    t.lift = [Some(0.75); 3];
+    t.run(4.0);
+    assert!(t.loads()[2] > 0.4, "{:?}", t.loads());
+    // Lowered 1 cm, less than the board's sag onto it (25.6 mm): the board bends after it
+    // and it still carries, less (the beam's middle reaction for -1 cm).
+    t.lift[A] = Some(0.74);
+    t.run(3.0);
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    let la = t.loads()[2];
+    let b = t.w.output().truth.board.expect("board");
+    assert!(la > 0.2 && la < 1.0, "{:?}", t.loads());
+    assert!((la - b.centre_reaction).abs() < 0.04, "{la} vs {b:?}");
+    // Lowered 10 cm: away from it.
+    t.lift[A] = Some(0.65);
+    let out = t.run(3.0).clone();
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    let o = out.truth.object;
+    assert!(!o.resting && (o.height - 0.05).abs() < 1e-3, "{o:?}");
+    let [lc, lb, la] = t.loads();
+    assert_eq!(la, 0.0);
+    assert!((lc + lb - 2.0).abs() < 0.04, "{lc} + {lb}");
+    assert!((lc - lb).abs() < 0.1, "{lc} vs {lb}");
+    // The beam on its ends alone: no centre reaction, the bending within the limit.
+    let b = out.truth.board.expect("board");
+    assert_eq!(b.centre_reaction, 0.0, "{b:?}");
+    assert!(b.stress > 0.0 && b.stress < 0.7e6, "{b:?}");
+    // Raised again, the fork takes a share back.
+    t.lift[A] = Some(0.75);
+    t.run(3.0);
+    assert!(t.w.failures().is_empty(), "{:?}", t.w.failures());
+    assert!(t.loads()[2] > 0.4, "{:?}", t.loads());
+}
+
+#[test]
+fn the_three_on_the_board_are_deterministic_and_stable_at_two_substeps() {
+    let run = || {
+        let mut t = Three::squeezed();
+        t.lift = [Some(0.75); 3];
+        t.run(1.5);
+        (t.w.state_hash(), t.w.stability().substeps, t.loads())
+    };
+    let (h1, n, l1) = run();
+    let (h2, _, l2) = run();
+    assert_eq!((h1, l1), (h2, l2));
+    // The three vertical elements' damping on the 0.2 kg board (conservatively counted with
+    // the fork's contact stiffness) need a second substep at 1 kHz.
+    assert_eq!(n, 2);
+}
