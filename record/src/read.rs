@@ -1,11 +1,14 @@
 //! The reader: a whole recording in memory, checked before anything of it is returned.
 //!
-//! [`Recording::from_bytes`] walks the file's top-level records itself, so every error can
-//! say at which byte it is, and hands each record to the `mcap` crate to parse (chunks:
-//! decompress and check their CRC). In order: the magic at both ends (else not an MCAP file,
-//! or truncated), each record's framing and parse, the data section's CRC at its Data End
-//! record, the footer, then the identity metadata (a foreign file, another format version),
-//! and only then the messages. Never a panic, for any input.
+//! [`Recording::from_bytes`] walks the file's records itself, so every error can say at which
+//! byte it is, and hands each record's body to the `mcap` crate to parse. In order: the magic
+//! at both ends (else not an MCAP file, or truncated); pass 1, each top-level record's framing,
+//! the data section's CRC at its Data End record and the footer that ends the file, and the
+//! identity metadata (a foreign file, another format version); pass 2, the data section's
+//! records in file order, each chunk decompressed here (zstd, its stated size bounded by 64
+//! MiB) and its CRC checked before its records are parsed. Never a panic, for any input: the
+//! mcap crate's own chunk reader is not used because it sizes buffers from a damaged chunk's
+//! record lengths before its CRC is checked.
 
 use crate::format::{self, Direction, Link, RunInfo};
 use mcap::records::{Record, op};
@@ -522,6 +525,19 @@ impl Recording {
     /// Every channel, in the order they were added.
     pub fn channels(&self) -> &[ChannelInfo] {
         &self.channels
+    }
+
+    /// The names of the daemons with a channel in the recording, sorted.
+    pub fn daemons(&self) -> Vec<&str> {
+        let mut names: Vec<&str> = self
+            .channels
+            .iter()
+            .filter_map(|c| c.topic.strip_prefix("/daemon/")?.rsplit_once('/'))
+            .map(|(name, _)| name)
+            .collect();
+        names.sort_unstable();
+        names.dedup();
+        names
     }
 
     /// Every message, in log-time order (equal times in the order written).

@@ -845,3 +845,93 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn a_file_written_to_disk_reads_back_and_a_missing_one_is_named() {
+    let dir = std::env::temp_dir().join(format!("palanquin-record-file-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("run.mcap");
+    let mut rec = Recorder::create(&path, &run_info()).unwrap();
+    let bytes = [1u8, 2, 3];
+    rec.record_datagram(
+        "plant",
+        Direction::Tx,
+        5,
+        &Datagram {
+            clock_ns: 7,
+            link: Link::Hardware,
+            peer: 2,
+            bytes: &bytes,
+        },
+    )
+    .unwrap();
+    rec.record_tick("A", 6, &serde_json::json!({"drive": [0.0, 0.0, 0.0]}))
+        .unwrap();
+    rec.finish().unwrap();
+    let read = Recording::open(&path).unwrap();
+    assert_eq!(read.daemons(), ["A", "plant"]);
+    let d = read.datagrams("plant", Direction::Tx).unwrap();
+    assert_eq!(
+        d,
+        [DatagramRecord {
+            daemon: "plant",
+            direction: Direction::Tx,
+            t_ns: 5,
+            clock_ns: 7,
+            link: Link::Hardware,
+            peer: 2,
+            bytes: &bytes,
+        }]
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(matches!(
+        Recording::open(&path),
+        Err(ReadError::Io { path: p, .. }) if p.ends_with("run.mcap")
+    ));
+    assert!(matches!(
+        Recorder::create(&dir.join("no/such/dir.mcap"), &run_info()),
+        Err(RecordError::Create { .. })
+    ));
+}
+
+#[test]
+fn values_the_format_cannot_hold_are_refused() {
+    let mut rec = Recorder::new(Cursor::new(Vec::new()), &run_info()).unwrap();
+    assert!(matches!(
+        rec.record_tick("A", 0, &[1.0, 2.0]),
+        Err(RecordError::NotAnObject {
+            found: "an array",
+            ..
+        })
+    ));
+    assert!(matches!(
+        rec.record_tick("A", 0, &3),
+        Err(RecordError::NotAnObject {
+            found: "a number",
+            ..
+        })
+    ));
+    let long = [0u8; MAX_DATAGRAM + 1];
+    let err = rec
+        .record_datagram(
+            "A",
+            Direction::Rx,
+            0,
+            &Datagram {
+                clock_ns: 0,
+                link: Link::Bus,
+                peer: 1,
+                bytes: &long,
+            },
+        )
+        .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        format!(
+            "a datagram of 577 bytes on /daemon/A/rx (the protocol's largest is {MAX_DATAGRAM})"
+        )
+    );
+    // Nothing refused was written: the file has no channel.
+    let file = rec.finish().unwrap().into_inner();
+    assert!(Recording::from_bytes(&file).unwrap().channels().is_empty());
+}
