@@ -48,9 +48,11 @@
 //! peers and the leader's full Plan; odometry in and a full 32-twist DriveCmd out at 100 Hz per
 //! robot; one arm-fw link at 100 Hz each way; JSON ticks at 100 Hz per robot; truth at 50 Hz;
 //! scene and transforms at 10 Hz) records 1,600 datagrams and about 1,970 messages per second:
-//! about 107 kB per recorded second with zstd at its default level, 6.4 MB for a 60 s run
-//! (`a_minute_of_the_team_is_a_few_mb`). The 16-byte MACs and the sequence numbers and clocks of
-//! every datagram do not compress; zstd's level 19 gains 13 % at 20 times the time.
+//! about 107 kB per recorded second with zstd at its default level, 6.4 MB for a 60 s run; with
+//! exp1's two robots, 900 datagrams a second, 70 kB per recorded second and 4.2 MB for its 60 s
+//! (`a_minute_of_the_team_is_a_few_mb` prints them). The 16-byte MACs and the sequence numbers
+//! and clocks of every datagram do not compress; zstd's level 19 gains 13 % at 20 times the
+//! time.
 //!
 //! ## Reading guarantees
 //! [`Recording::from_bytes`] never panics, and a damaged size makes it allocate at most 64 MiB

@@ -62,10 +62,15 @@ const TEAM: [(&str, u16); 3] = [("A", 1), ("B", 2), ("C", 3)];
 const TICK_NS: u64 = 10_000_000;
 
 fn run_info() -> RunInfo {
+    run_info_of(3)
+}
+
+/// The run of the first `n` members of [`TEAM`].
+fn run_info_of(n: usize) -> RunInfo {
     RunInfo {
         scenario: "exp1".into(),
         seed: 42,
-        team: TEAM
+        team: TEAM[..n]
             .iter()
             .map(|&(name, id)| Member {
                 name: name.into(),
@@ -138,23 +143,23 @@ fn pose_of(robot: usize, t: f64) -> [f64; 3] {
 }
 
 /// Records `seconds` of a synthetic team; returns the file and what was written in order.
-fn synthetic_team(seconds: u64) -> (Vec<u8>, Vec<Written>) {
+fn synthetic_team(seconds: u64, n: usize) -> (Vec<u8>, Vec<Written>) {
     let key = TeamKey::from_bytes([9; 32]);
     let mut team = Team {
-        bus: TEAM
+        bus: TEAM[..n]
             .iter()
             .map(|&(_, id)| Sealer::new(key.clone(), 1, id, 1))
             .collect(),
-        hw: TEAM
+        hw: TEAM[..n]
             .iter()
             .map(|&(_, id)| Sealer::new(key.clone(), 1, id, 1))
             .collect(),
-        plant: TEAM
+        plant: TEAM[..n]
             .iter()
             .map(|_| Sealer::new(key.clone(), 1, PLANT_ID, 1))
             .collect(),
         arm_fw: Sealer::new(key.clone(), 1, palanquin_proto::ids::arm_fw_id(2), 1),
-        recorder: Recorder::new(Cursor::new(Vec::new()), &run_info()).unwrap(),
+        recorder: Recorder::new(Cursor::new(Vec::new()), &run_info_of(n)).unwrap(),
         written: Vec::new(),
     };
     let obstacles = [
@@ -169,11 +174,11 @@ fn synthetic_team(seconds: u64) -> (Vec<u8>, Vec<Written>) {
     for k in 0..ticks {
         let t = k * TICK_NS;
         let ts = t as f64 * 1e-9;
-        let mut bus_in: Vec<Vec<u64>> = vec![Vec::new(); 3];
-        let mut bus_sent = [0usize; 3];
+        let mut bus_in: Vec<Vec<u64>> = vec![Vec::new(); n];
+        let mut bus_sent = vec![0usize; n];
         if k % 2 == 0 {
             // Bus at 50 Hz: each member's Status to both peers; the leader's Plan too.
-            for r in 0..3 {
+            for r in 0..n {
                 let p = pose_of(r, ts);
                 let status = m::Status {
                     pose: m::Pose2 {
@@ -234,7 +239,7 @@ fn synthetic_team(seconds: u64) -> (Vec<u8>, Vec<Written>) {
                     );
                 }
                 for msg in &msgs {
-                    for peer in (0..3).filter(|&q| q != r) {
+                    for peer in (0..n).filter(|&q| q != r) {
                         let (pid, me) = (TEAM[peer].1, TEAM[r].1);
                         let b = Team::seal(&mut team.bus[r], clock(r, t), pid, msg);
                         team.datagram(r, Direction::Tx, t, Link::Bus, pid, &b);
@@ -246,7 +251,7 @@ fn synthetic_team(seconds: u64) -> (Vec<u8>, Vec<Written>) {
                 }
             }
         }
-        for r in 0..3 {
+        for r in 0..n {
             let (name, id) = TEAM[r];
             let p = pose_of(r, ts);
             // Hardware at the control rate: odometry in, drive command out.
@@ -331,7 +336,7 @@ fn synthetic_team(seconds: u64) -> (Vec<u8>, Vec<Written>) {
         }
         if k % 2 == 0 {
             let truth = Truth {
-                robots: (0..3)
+                robots: (0..n)
                     .map(|r| RobotTruth {
                         id: TEAM[r].1,
                         pose: pose_of(r, ts),
@@ -339,14 +344,14 @@ fn synthetic_team(seconds: u64) -> (Vec<u8>, Vec<Written>) {
                     .collect(),
                 object: Some(ObjectTruth {
                     pose: [pose_of(1, ts)[0], 0.8, 0.0],
-                    normals: vec![5.0 + ts.sin(), 5.1, 4.9],
+                    normals: [5.0 + ts.sin(), 5.1, 4.9][..n].to_vec(),
                 }),
             };
             team.recorder.record_truth(t, &truth).unwrap();
             team.json("/truth", t, &truth);
         }
         if k % 10 == 0 {
-            let robots: Vec<RobotShape> = (0..3)
+            let robots: Vec<RobotShape> = (0..n)
                 .map(|r| RobotShape {
                     name: TEAM[r].0.into(),
                     pose: pose_of(r, ts),
@@ -382,7 +387,7 @@ fn synthetic_team(seconds: u64) -> (Vec<u8>, Vec<Written>) {
                 1 => (LogLevel::Info, "handover to B"),
                 _ => (LogLevel::Warning, "stop PeerLost (member 3)"),
             };
-            let event = Log::new(t, level, TEAM[(k / 250) as usize % 3].0, what);
+            let event = Log::new(t, level, TEAM[(k / 250) as usize % n].0, what);
             team.recorder.record_event(&event).unwrap();
             team.json("/events", t, &event);
         }
@@ -394,7 +399,7 @@ fn synthetic_team(seconds: u64) -> (Vec<u8>, Vec<Written>) {
 /// A 3 s recording (about 10,000 datagrams), made once for all tests.
 fn recording() -> &'static (Vec<u8>, Vec<Written>) {
     static R: OnceLock<(Vec<u8>, Vec<Written>)> = OnceLock::new();
-    R.get_or_init(|| synthetic_team(3))
+    R.get_or_init(|| synthetic_team(3, 3))
 }
 
 #[test]
@@ -607,25 +612,29 @@ fn the_independent_reader_reads_what_was_written() {
 
 #[test]
 fn a_minute_of_the_team_is_a_few_mb() {
-    let (file, written) = synthetic_team(60);
-    let datagrams = written
-        .iter()
-        .filter(|w| w.topic.ends_with("/rx") || w.topic.ends_with("/tx"))
-        .count();
-    let raw: usize = written.iter().map(|w| w.data.len()).sum();
-    let per_s = file.len() / 60;
-    // Shown with --nocapture: the figure the docs quote.
-    println!(
-        "60 s of the 3-robot team: {datagrams} datagrams, {} messages, {raw} B of message data, \
-         {} B recorded ({per_s} B per recorded second)",
-        written.len(),
-        file.len()
-    );
-    // 6.4 MB when measured (107 kB per recorded second); the bound leaves room, not slack
-    // for a format that doubles.
-    assert!(file.len() < 8_000_000, "{} B for 60 s", file.len());
-    assert!(file.len() < raw, "compression is on");
-    Recording::from_bytes(&file).unwrap();
+    // 3 robots, and 2 as in exp1 (B and A).
+    for (n, bound) in [(3, 8_000_000), (2, 5_000_000)] {
+        let (file, written) = synthetic_team(60, n);
+        let datagrams = written
+            .iter()
+            .filter(|w| w.topic.ends_with("/rx") || w.topic.ends_with("/tx"))
+            .count();
+        let raw: usize = written.iter().map(|w| w.data.len()).sum();
+        // Shown with --nocapture: the figures the crate docs quote.
+        println!(
+            "60 s of a {n}-robot team: {datagrams} datagrams, {} messages, {raw} B of message \
+             data, {} B recorded ({} B per recorded second)",
+            written.len(),
+            file.len(),
+            file.len() / 60
+        );
+        // Measured: 6.4 MB for 3 robots, 4.2 MB for 2; the bounds leave room, not slack for
+        // a format that doubles.
+        assert!(file.len() < bound, "{n} robots: {} B for 60 s", file.len());
+        assert!(file.len() < raw / 3, "compression is on");
+        let rec = Recording::from_bytes(&file).unwrap();
+        assert_eq!(rec.run(), &run_info_of(n));
+    }
 }
 
 /// A recording whose one metadata value is changed, written with the mcap crate directly.
