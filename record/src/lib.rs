@@ -12,6 +12,32 @@
 //! things happened. A datagram also carries its time on its **daemon's clock**
 //! ([`Datagram::clock_ns`]), which is what that daemon's runtime saw and what replay feeds it.
 //!
+//! ## Example
+//! ```
+//! use palanquin_record::*;
+//! use std::io::Cursor;
+//!
+//! let run = RunInfo {
+//!     scenario: "exp1".into(),
+//!     seed: 7,
+//!     team: vec![Member { name: "B".into(), id: 1 }, Member { name: "A".into(), id: 2 }],
+//! };
+//! // In a run: Recorder::create(path, &run)?.
+//! let mut rec = Recorder::new(Cursor::new(Vec::new()), &run)?;
+//! let sealed = [0u8; 54]; // a datagram as a daemon received it
+//! let datagram = Datagram { clock_ns: 1_000_123, link: Link::Bus, peer: 2, bytes: &sealed };
+//! rec.record_datagram("B", Direction::Rx, 1_000_000, &datagram)?;
+//! rec.record_tick("B", 1_000_000, &serde_json::json!({"inputs": {}, "outputs": {}}))?;
+//! let file = rec.finish()?.into_inner();
+//!
+//! let read = Recording::from_bytes(&file)?;
+//! assert_eq!(read.run(), &run);
+//! let rx = read.datagrams("B", Direction::Rx)?;
+//! assert_eq!((rx[0].clock_ns, rx[0].peer, rx[0].bytes), (1_000_123, 2, &sealed[..]));
+//! assert_eq!(read.daemons(), ["B"]);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
 //! ## Channels (names are stable; recording format [`FORMAT_VERSION`])
 //! | topic | schema (encoding) | message encoding | one message |
 //! |---|---|---|---|
