@@ -479,7 +479,7 @@ impl Recorder {
         // A whole task: every member must have reached `done`; the scenario's own abort (the
         // operator's stop) is then the expected end, not a failure.
         let whole = scn.task.whole.as_ref();
-        let abort_expected = whole.is_some_and(|w| w.abort_at_s.is_some());
+        let abort_expected = whole.is_some_and(|w| w.abort.is_some());
         // A whole task is measured over its carry (or march), as the paper's experiments are:
         // from the first member entering it to the first entering the next phase; the phase
         // table gives the others.

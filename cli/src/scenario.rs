@@ -208,9 +208,20 @@ pub struct WholeSection {
     /// Retreat distance, m.
     #[serde(default)]
     pub retreat_m: Option<f64>,
-    /// The operator aborts the task this long after the start, s (a fault of the scenario).
+    /// The operator aborts the task (a fault of the scenario, at the initial leader) once the
+    /// leader has been this long in this phase: `{ phase = "lift", after_s = 0.8 }`.
     #[serde(default)]
-    pub abort_at_s: Option<f64>,
+    pub abort: Option<AbortSection>,
+}
+
+/// `[task.whole.abort]`: when the scenario's operator aborts a whole task.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AbortSection {
+    /// The phase, by name (`grasp`, `lift`, `carry`, ...).
+    pub phase: palanquin_robot::core::Phase,
+    /// How long after the leader entered it, s.
+    pub after_s: f64,
 }
 
 impl WholeSection {

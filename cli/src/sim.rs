@@ -216,22 +216,24 @@ pub fn run(
     let mut accepted = vec![vec![0u64; robots.len()]; robots.len()];
     let mut rejected = vec![vec![0u64; robots.len()]; robots.len()];
     let mut k = 0u64;
-    // The scenario's operator abort of a whole task, at the initial leader.
-    let abort_at_ns = scn
-        .task
-        .whole
-        .as_ref()
-        .and_then(|w| w.abort_at_s)
-        .map(s_to_ns);
+    // The scenario's operator abort of a whole task, at the initial leader, in a phase.
+    let abort = scn.task.whole.as_ref().and_then(|w| w.abort.clone());
     let mut aborted = false;
     while k < steps {
         let t_ns = k * dt_ns;
         let t = k as f64 * dt;
-        if !aborted && abort_at_ns.is_some_and(|a| t_ns >= a) {
-            aborted = true;
+        if let Some(a) = abort.as_ref().filter(|_| !aborted) {
             let r = &mut robots[team.leader];
             let local = r.clock.local(t_ns);
-            r.runtime.core_mut().abort(local);
+            let core = r.runtime.core_mut();
+            let due = core.phase() == Some(a.phase)
+                && core
+                    .phase_entered_at()
+                    .is_some_and(|at| local.saturating_sub(at) >= s_to_ns(a.after_s));
+            if due {
+                aborted = true;
+                core.abort(local);
+            }
         }
         // Team bus deliveries.
         for (at, from, to, bytes) in bus.deliver(t_ns) {

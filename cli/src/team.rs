@@ -378,6 +378,9 @@ fn station(rc: &palanquin_plant::config::RobotConfig) -> [f64; 3] {
 /// arrives square to its face at walking pace for a hand).
 const FINAL_APPROACH_M: f64 = 0.3;
 const APPROACH_SPEED: f64 = 0.1;
+/// How far short of its station a robot holding the object ends its approach, m (ours: about
+/// the odometry's drift over the approach).
+const STANDOFF_M: f64 = 0.03;
 /// Clearance the approach keeps beyond every footprint, m (ours: tracking errors of a few
 /// centimetres at most at the approach's speeds).
 const APPROACH_MARGIN_M: f64 = 0.05;
@@ -407,7 +410,14 @@ fn approach_problem(
             };
             // Into the station along the grasp's inward normal (the palm square to its face);
             // a differential drive straight ahead or back, whichever is nearer.
-            let approach = grasp_normal(wcfg, &rc.grasp).map_or(0.0, |n| {
+            let normal = grasp_normal(wcfg, &rc.grasp, st);
+            // The approach ends short of the station (odometry has drifted over the drive):
+            // the active arms' squeeze closes the gap in the grasp, sliding the object on its
+            // support against the stiff palms, rather than a platform bumping into it.
+            let goal = normal.map_or(st, |n| {
+                [st[0] - STANDOFF_M * n[0], st[1] - STANDOFF_M * n[1], st[2]]
+            });
+            let approach = normal.map_or(0.0, |n| {
                 let a = palanquin_formation::pose::wrap_angle(n[1].atan2(n[0]) - st[2]);
                 match platform {
                     Platform::Omni => a,
@@ -420,7 +430,7 @@ fn approach_problem(
                 id: (i + 1) as u16,
                 platform,
                 start: Pose2::new(rc.initial_pose[0], rc.initial_pose[1], rc.initial_pose[2]),
-                goal: Pose2::new(st[0], st[1], st[2]),
+                goal: Pose2::new(goal[0], goal[1], goal[2]),
                 approach,
                 radius: p.footprint_radius,
                 // Headroom for the tracking feedback (ours: 80 % of each limit).
@@ -461,16 +471,27 @@ fn object_obstacles(wcfg: &WorldConfig) -> Vec<Obstacle> {
     }
 }
 
-/// The inward normal (unit, world frame) of the face or rim point a grasp holds; none for a
-/// support from below or no grasp.
-fn grasp_normal(wcfg: &WorldConfig, grasp: &palanquin_plant::config::Grasp) -> Option<[f64; 2]> {
+/// The direction (unit, world frame) a grasp is entered in from station `st`: the inward
+/// normal of the face or rim point it holds; towards the object's centre for a support from
+/// below (the fork slides under it); none without a grasp.
+fn grasp_normal(
+    wcfg: &WorldConfig,
+    grasp: &palanquin_plant::config::Grasp,
+    st: [f64; 3],
+) -> Option<[f64; 2]> {
     use palanquin_plant::config::{Face, Grasp, ObjectConfig};
-    let angle = match &wcfg.object {
-        Some(ObjectConfig::Table(t)) => t.initial_pose[2],
-        Some(ObjectConfig::Box(b)) => b.initial_pose[2],
-        Some(ObjectConfig::Board(b)) => b.initial_pose[2],
+    let pose = match &wcfg.object {
+        Some(ObjectConfig::Table(t)) => t.initial_pose,
+        Some(ObjectConfig::Box(b)) => b.initial_pose,
+        Some(ObjectConfig::Board(b)) => b.initial_pose,
         Some(ObjectConfig::Wall(_)) | None => return None,
     };
+    let angle = pose[2];
+    if *grasp == Grasp::Support {
+        let (dx, dy) = (pose[0] - st[0], pose[1] - st[1]);
+        let d = dx.hypot(dy);
+        return (d > 1e-9).then(|| [dx / d, dy / d]);
+    }
     // In the object's frame, pointing into it.
     let local = match grasp {
         Grasp::Face(Face::PlusX) => [-1.0, 0.0],

@@ -1,5 +1,6 @@
 //! The whole task in `palanquin sim` (issue 14), each scenario over 20 seeds: experiment 1 from
-//! a dispersed start to the box released at the goal; sixteen robots that gather from a
+//! a dispersed start to the box released at the goal; experiment 6 (three robots, the flexible
+//! board, A's fork under its centre) likewise; sixteen robots that gather from a
 //! scattered start, march through a turn and disperse; experiment 1 aborted during the lift
 //! and during the carry. Asserted in every seed: every phase reached in order by every member
 //! (the abort's tail after the phase it left), no member entering a phase before every member
@@ -93,7 +94,11 @@ fn check_phases(rec: &RunRecord, seed: u64, expected: &[Phase], abort_from: Opti
 fn no_failure(rec: &RunRecord, seed: u64) {
     let failures: Vec<&Event> = rec.events.iter().filter(|e| e.kind == "failure").collect();
     assert!(failures.is_empty(), "seed {seed}: {failures:?}");
-    assert!(rec.summary.success, "seed {seed}: {:?}", rec.summary.failure);
+    assert!(
+        rec.summary.success,
+        "seed {seed}: {:?}",
+        rec.summary.failure
+    );
 }
 
 /// The grasp's squeeze peak against the active arm's preload (44 N in exp1).
@@ -124,10 +129,31 @@ fn experiment_1_from_a_dispersed_start_to_the_box_released_at_the_goal_in_every_
         // The arm stays well inside its stroke through the carry; the formation holds.
         for m in &r.robots {
             if let Some(d) = &m.arm_dev {
-                assert!(d[0].max.max(d[1].max) < 0.04, "seed {seed}: {} {d:?}", m.name);
+                assert!(
+                    d[0].max.max(d[1].max) < 0.04,
+                    "seed {seed}: {} {d:?}",
+                    m.name
+                );
             }
         }
-        assert!(r.formation_err.max < 0.1, "seed {seed}: {:?}", r.formation_err);
+        assert!(
+            r.formation_err.max < 0.1,
+            "seed {seed}: {:?}",
+            r.formation_err
+        );
+    }
+}
+
+#[test]
+fn experiment_6_from_a_dispersed_start_to_the_board_set_down_at_the_goal_in_every_seed() {
+    let s = scenario("exp6_whole");
+    for seed in 1..=SEEDS {
+        let rec = run(&s, seed);
+        no_failure(&rec, seed);
+        check_phases(&rec, seed, TaskKind::Carry.sequence(), None);
+        grasp_within_preload(&rec, seed, 4.45);
+        let r = &rec.summary;
+        assert!(r.distance_carried_m > 5.0, "seed {seed}: {r:?}");
     }
 }
 
@@ -140,7 +166,11 @@ fn sixteen_robots_gather_from_a_scattered_start_march_and_disperse_in_every_seed
         check_phases(&rec, seed, TaskKind::March.sequence(), None);
         let r = &rec.summary;
         assert!(r.distance_carried_m > 18.0, "seed {seed}: {r:?}");
-        assert!(r.formation_err.max < 0.2, "seed {seed}: {:?}", r.formation_err);
+        assert!(
+            r.formation_err.max < 0.2,
+            "seed {seed}: {:?}",
+            r.formation_err
+        );
     }
 }
 

@@ -31,6 +31,7 @@ use serde::{Deserialize, Serialize};
 
 /// A phase of the team's task.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Phase {
     /// Members come together (from anywhere in free space).
     Gather,

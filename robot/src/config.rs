@@ -439,7 +439,7 @@ impl RobotdConfig {
                 ("retreat_speed", w.retreat_speed),
                 ("lift_tol", w.lift_tol),
                 ("force_tol", w.force_tol),
-                ("load_gone_n", w.load_gone_n),
+                ("load_gone", w.load_gone),
             ];
             let nonneg = [
                 ("lift_height", w.lift_height),

@@ -333,6 +333,49 @@ fn six_robots_carry_the_round_table_through_the_turn_as_real_daemons() {
 }
 
 #[test]
+fn experiment_1_as_a_whole_task_from_a_dispersed_start_as_real_daemons() {
+    let _t = turn();
+    // Issue 14: A and B drive from their starts to their stations, grasp, lift the box off its
+    // stands, carry it through the turn, set it on the stands at the goal, let go and back
+    // away: every phase over the bus (Phase and Status), every lift over the plant's port.
+    let dir = RunDir::new("run-exp1-whole");
+    let r = run_team(&load("exp1_whole.toml"), &dir, 7, false);
+    assert_success(&r, &dir);
+    let rec = &r.record;
+    let names = [
+        "gather", "approach", "grasp", "lift", "carry", "lower", "release", "retreat", "done",
+    ];
+    for robot in &rec.robots {
+        let lived: Vec<&str> = rec
+            .events
+            .iter()
+            .filter(|e| e.robot == robot.id && e.kind == "phase")
+            .map(|e| e.detail.as_str())
+            .collect();
+        assert_eq!(lived, names, "{}: {}", robot.name, logs(&dir.0));
+    }
+    let grasp = rec
+        .summary
+        .phases
+        .iter()
+        .find(|p| p.phase == "grasp")
+        .expect("a grasp phase");
+    let peak = grasp.squeeze_max_n.expect("a squeeze");
+    assert!(
+        (peak - 44.0).abs() <= 4.4,
+        "grasp peak {peak:.1} N against 44 N"
+    );
+    assert!(rec.summary.distance_carried_m > 5.5, "{:?}", rec.summary);
+    // Set down on the stands at the goal (worlds/exp1_whole.toml: [3.654, 3.75..3.95]).
+    let last = rec.object.last().expect("object samples");
+    assert!(
+        (last.pose[0] - 3.654).abs() < 0.3 && (last.pose[1] - 3.85).abs() < 0.3,
+        "the box ends at {:?}",
+        last.pose
+    );
+}
+
+#[test]
 fn sixty_four_robots_march_a_short_course_as_real_daemons() {
     let _t = turn();
     // 64 robotd and the plant on this machine's cores (no arm-fw: nobody has an arm); the

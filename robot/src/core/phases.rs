@@ -18,8 +18,10 @@
 //! - **carry / march**: the leader starts the motion plan on entering it; done when the task's
 //!   plan is complete (`TaskComplete`) and the platform rests;
 //! - **lower**: the axis comes down at `lift_speed` until the object rests on whatever is
-//!   under it (the vertical load this effector reads is under `load_gone_n`), at most to
-//!   `lower_to` below the grasp height; done when unloaded (nothing under it: the team holds);
+//!   under it (the vertical load this effector reads is under `load_gone` of what it carried
+//!   when the lift was done), at most to
+//!   `lower_to` below the grasp height, and at least down to the grasp height; done when
+//!   both (nothing under it within reach: still loaded, the team holds);
 //! - **release**: the preload ramps down to zero, then the palm backs off `open_gap_m` along
 //!   the preload; done when the squeeze reads under `force_tol` of the preload and the palm is
 //!   back; the leader enters release only after every member confirmed lower, so no squeeze is
@@ -58,8 +60,9 @@ pub struct WholeTask {
     /// How far below the grasp height the axes may go to set the object down, m (< 0): in
     /// lower each axis comes down until the object rests (its load is gone) or this far.
     pub lower_to: f64,
-    /// A vertical load under this counts as gone (the object rests on its support), N.
-    pub load_gone_n: f64,
+    /// A vertical load under this fraction of the one the effector carried when the lift
+    /// was done counts as gone (the object rests on its support).
+    pub load_gone: f64,
     /// The squeeze ramps (up in grasp, down in release), s.
     pub squeeze_ramp_s: f64,
     /// The squeeze within this fraction of the preload counts as reached (and under it as
@@ -83,7 +86,7 @@ impl Default for WholeTask {
             lift_speed: 0.05,
             lift_tol: 0.003,
             lower_to: -1.0,
-            load_gone_n: 1.0,
+            load_gone: 0.1,
             squeeze_ramp_s: 2.0,
             force_tol: 0.1,
             settle_s: 0.3,
@@ -117,6 +120,8 @@ pub(super) struct Whole {
     /// The previous tick's odometry and time (rest detection), and the time since it, s.
     last_pose: Option<(u64, Pose2)>,
     dt: f64,
+    /// The vertical load this effector carried when its lift was done, N.
+    carried: f64,
     rest_since: Option<u64>,
     /// An abort was asked for (operator) and is due at the leader.
     abort_asked: bool,
@@ -167,6 +172,7 @@ impl Whole {
             open: 0.0,
             last_pose: None,
             dt: 0.0,
+            carried: 0.0,
             rest_since: None,
             abort_asked: false,
             began_at: None,
@@ -246,6 +252,14 @@ impl RobotCore {
     /// The phase this robot is in (`None`: no whole task, or nothing announced yet).
     pub fn phase(&self) -> Option<Phase> {
         self.whole.as_ref().and_then(|w| w.phase())
+    }
+
+    /// When this robot entered the phase it is in (its clock).
+    pub fn phase_entered_at(&self) -> Option<u64> {
+        self.whole
+            .as_ref()
+            .filter(|w| w.phase().is_some())
+            .map(|w| w.entered_at)
     }
 
     /// Whether the phase this robot is in was announced under an abort.
@@ -551,11 +565,16 @@ impl RobotCore {
                     // not be where it was picked up. Nothing under it within `lower_to`: the
                     // axis stops there, still loaded, and the team holds the object.
                     // (A load at or below zero is the palm pressing the resting object down.)
-                    let unloaded = s.lift.is_none_or(|l| (l.load as f64) <= cfg.load_gone_n);
-                    if !unloaded {
+                    let unloaded = s.lift.is_none_or(|l| {
+                        (l.load as f64) <= (cfg.load_gone * w.carried).max(LOAD_FLOOR_N)
+                    });
+                    // At least back to the grasp height: an effector that carries nothing now
+                    // (the object hangs on the others) would otherwise stay up and catch it.
+                    let down = w.lift_cmd <= 0.0 || s.lift.is_none();
+                    if !(unloaded && down) {
                         w.lift_cmd = (w.lift_cmd - cfg.lift_speed * dt).max(cfg.lower_to);
                     }
-                    unloaded
+                    unloaded && down
                 }
                 Some(Phase::Release) => {
                     let down = smooth(since / cfg.squeeze_ramp_s.max(1e-3));
@@ -605,6 +624,9 @@ impl RobotCore {
         if condition {
             let t = *w.holds_since.get_or_insert(now);
             if now.saturating_sub(t) >= settle && !w.member.is_done() {
+                if w.phase() == Some(Phase::Lift) {
+                    w.carried = s.lift.map_or(0.0, |l| (l.load as f64).max(0.0));
+                }
                 w.member.finish();
                 if let Some(phase) = w.phase() {
                     self.notes.push((now, Note::PhaseDone { phase }));
@@ -666,6 +688,10 @@ impl RobotCore {
         [x / n, y / n]
     }
 }
+
+/// A load under this always counts as gone, N (ours: a load cell's resolution; an effector
+/// that carried almost nothing of a light object still sees it land).
+const LOAD_FLOOR_N: f64 = 0.05;
 
 /// A station counts as reached within this, m and rad (ours: a tenth of the arm's stroke).
 const STATION_TOL_M: f64 = 0.01;
