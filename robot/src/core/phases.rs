@@ -666,15 +666,7 @@ impl RobotCore {
             self.raise_stop(now, m::StopReason::PeerLost, peer);
             return;
         }
-        if self.me.arm == m::ArmKind::Active {
-            match s.arm {
-                None => self.raise_stop(now, m::StopReason::LinkDown, self.cfg.id),
-                Some(a) if arm_faulted(&a) => {
-                    self.raise_stop(now, m::StopReason::ArmFault, self.cfg.id);
-                }
-                _ => {}
-            }
-        }
+        self.supervise_arm(now, s);
     }
 
     /// The centre of the formation's stations (the formation frame), where the object is.

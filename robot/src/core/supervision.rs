@@ -121,6 +121,20 @@ impl RobotCore {
             .map(|m| m.id)
     }
 
+    /// An active arm that is silent (its state withheld as stale) or reports a fault of its
+    /// own stops the team.
+    pub(super) fn supervise_arm(&mut self, now: u64, s: &Sensors) {
+        if self.me.arm == m::ArmKind::Active {
+            match s.arm {
+                None => self.raise_stop(now, m::StopReason::LinkDown, self.cfg.id),
+                Some(a) if arm_faulted(&a) => {
+                    self.raise_stop(now, m::StopReason::ArmFault, self.cfg.id);
+                }
+                _ => {}
+            }
+        }
+    }
+
     pub(super) fn supervise(&mut self, now: u64, s: &Sensors) {
         if self.stop.is_some() || !self.started || !self.in_task {
             return;
@@ -131,15 +145,7 @@ impl RobotCore {
             self.raise_stop(now, m::StopReason::PeerLost, peer);
             return;
         }
-        if self.me.arm == m::ArmKind::Active {
-            match s.arm {
-                None => self.raise_stop(now, m::StopReason::LinkDown, self.cfg.id),
-                Some(a) if arm_faulted(&a) => {
-                    self.raise_stop(now, m::StopReason::ArmFault, self.cfg.id);
-                }
-                _ => {}
-            }
-        }
+        self.supervise_arm(now, s);
         // Progress along the mission's waypoints (used by replans).
         if let Some((_, frame)) = self.follower.nominal(now) {
             while let Some(w) = self.mission.waypoints.get(self.next_wp) {
