@@ -46,8 +46,11 @@ fn phase_of(name: &str) -> Phase {
         .unwrap_or_else(|| panic!("no phase {name}"))
 }
 
-/// Each member's `(time, phase)` entries and `(time, phase)` confirmations, by member id.
-fn lived(rec: &RunRecord) -> Vec<(u16, Vec<(f64, Phase)>, Vec<(f64, Phase)>)> {
+/// A member's id, its `(time, phase)` entries and its `(time, phase)` confirmations.
+type Lived = (u16, Vec<(f64, Phase)>, Vec<(f64, Phase)>);
+
+/// Each member's entries and confirmations.
+fn lived(rec: &RunRecord) -> Vec<Lived> {
     rec.robots
         .iter()
         .map(|r| {

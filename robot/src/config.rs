@@ -440,6 +440,7 @@ impl RobotdConfig {
                 ("lift_tol", w.lift_tol),
                 ("force_tol", w.force_tol),
                 ("load_gone", w.load_gone),
+                ("grasp_timeout_s", w.grasp_timeout_s),
             ];
             let nonneg = [
                 ("lift_height", w.lift_height),

@@ -373,3 +373,33 @@ fn from_a_dispersed_start_the_team_gathers_at_its_stations_and_carries() {
         );
     }
 }
+
+#[test]
+fn a_grasp_that_never_holds_aborts_cleanly_before_anything_is_lifted() {
+    for seed in 0..5u64 {
+        let mut team = team(0.1 * seed as f64, seed);
+        team.bots[1].grasp_fails = true;
+        let lived = run(&mut team, 120_000, None);
+        assert!(all_done(&team), "seed {seed}: {lived:?}");
+        let expected = [
+            Phase::Gather,
+            Phase::Approach,
+            Phase::Grasp,
+            Phase::Release,
+            Phase::Retreat,
+            Phase::Done,
+        ];
+        for l in &lived {
+            assert_eq!(l.as_slice(), expected, "seed {seed}");
+        }
+        let aborted = team.bots[0]
+            .core()
+            .notes()
+            .iter()
+            .any(|(_, n)| matches!(n, Note::Aborted { from: Phase::Grasp }));
+        assert!(aborted, "seed {seed}: the leader aborted in the grasp");
+        for b in &team.bots {
+            assert!(b.lift <= 0.0, "seed {seed}: nothing was lifted");
+        }
+    }
+}

@@ -12,7 +12,8 @@
 //!   `squeeze_ramp_s` (its stiffness law closes the palm onto the face, so the squeeze rises
 //!   without a shock); done when the wrench along the preload is within `force_tol` of the
 //!   preload. A stiff or passive effector holds by its stiffness against the active arms' push:
-//!   done at once;
+//!   done at once. A grasp every member has not confirmed within `grasp_timeout_s` aborts the
+//!   task (release, retreat: nothing was lifted);
 //! - **lift**: the lift axis rises to `lift_height` at `lift_speed` (smoothstep); done when
 //!   its height reads within `lift_tol` of the target;
 //! - **carry / march**: the leader starts the motion plan on entering it; done when the task's
@@ -45,9 +46,10 @@ use super::*;
 use palanquin_leader::approach::{self, ApproachPlan, ApproachProblem};
 use palanquin_leader::phases::{Announce, Confirm, Phase, PhaseLeader, PhaseMember, TaskKind};
 
-/// How a mission's whole task is done (every number ours; the paper gives none).
+/// How a mission's whole task is done (every number ours; the paper gives none). In a file
+/// every key may be left out: it takes [`WholeTask::default`]'s.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct WholeTask {
     /// Carry an object, or march without one.
     pub kind: TaskKind,
@@ -70,6 +72,9 @@ pub struct WholeTask {
     pub force_tol: f64,
     /// How long a done condition must hold before it is confirmed, s.
     pub settle_s: f64,
+    /// A grasp not confirmed by every member within this aborts the task (the team lets go
+    /// and backs away: nothing was lifted), s.
+    pub grasp_timeout_s: f64,
     /// How far the palm backs off after the squeeze is let go, m.
     pub open_gap_m: f64,
     /// How far the platform backs away in retreat or disperse, m.
@@ -90,6 +95,7 @@ impl Default for WholeTask {
             squeeze_ramp_s: 2.0,
             force_tol: 0.1,
             settle_s: 0.3,
+            grasp_timeout_s: 10.0,
             open_gap_m: 0.02,
             retreat_m: 0.4,
             retreat_speed: 0.15,
@@ -425,8 +431,13 @@ impl RobotCore {
         }
         // The abort waits until the stop is over everywhere this robot can tell: it at rest,
         // every member showing the stop (or the operator's abort, with nothing moving).
+        // A grasp that does not hold in time (an arm that finds no face, a squeeze that does not
+        // build) aborts too: the tail from grasp lets go and backs away.
+        let grasp_failed = l.phase() == Phase::Grasp
+            && now.saturating_sub(w.entered_at) > (w.cfg.grasp_timeout_s * 1e9) as u64;
         let abort_due = (stopped_for_abort && at_rest && all_stopping)
-            || (w.abort_asked && at_rest && (self.stop.is_none() || all_stopping));
+            || (w.abort_asked && at_rest && (self.stop.is_none() || all_stopping))
+            || grasp_failed;
         let from = l.phase();
         let aborted = abort_due && !l.announce().aborting;
         if abort_due {

@@ -45,6 +45,8 @@ pub struct Bot {
     /// An ideal arm and lift axis (a whole task): the arm's wrench is the preload of the
     /// newest set point, the axis's height its newest command.
     pub ideal_hardware: bool,
+    /// The ideal arm finds no face: its wrench stays zero (a grasp that never holds).
+    pub grasp_fails: bool,
     /// The newest arm set point and lift command this robot sent.
     pub arm_setpoint: Option<palanquin_proto::message::ArmSetpoint>,
     pub lift: f64,
@@ -113,6 +115,7 @@ impl Team {
                     sees: Vec::new(),
                     scan: None,
                     ideal_hardware: false,
+                    grasp_fails: false,
                     arm_setpoint: None,
                     lift: 0.0,
                 }
@@ -211,7 +214,11 @@ impl Team {
             arm: Some(Stamped {
                 value: match (b.ideal_hardware, b.arm_setpoint) {
                     (true, Some(sp)) => palanquin_proto::message::ArmState {
-                        wrench: sp.preload,
+                        wrench: if b.grasp_fails {
+                            palanquin_proto::message::Wrench::default()
+                        } else {
+                            sp.preload
+                        },
                         ..arm_state()
                     },
                     _ => arm_state(),
