@@ -28,10 +28,11 @@ pub enum RouteError {
     NoRoute(f64),
 }
 
+/// An A* open-list entry (the approach's grid search uses it too).
 #[derive(Copy, Clone, PartialEq)]
-struct Open {
-    f: f64,
-    idx: usize,
+pub(crate) struct Open {
+    pub(crate) f: f64,
+    pub(crate) idx: usize,
 }
 impl Eq for Open {}
 impl Ord for Open {

@@ -120,13 +120,8 @@ impl Contact {
         g: f64,
         h: f64,
     ) {
-        let touch = match self.hold {
-            None => return,
-            Some(Hold::Face(face)) => self.press_face(palm, obj, cfg, face),
-            Some(Hold::Rim) => {
-                let r = obj.radius().expect("a rim grasp holds a table (validated)");
-                self.press_rim(palm, obj, cfg, r)
-            }
+        let Some(touch) = self.touch(palm, obj, cfg) else {
+            return;
         };
         let Touch {
             t,
@@ -203,13 +198,8 @@ impl Contact {
         obj_z: f64,
         obj_vz: f64,
     ) -> f64 {
-        let touch = match self.hold {
-            None => return 0.0,
-            Some(Hold::Face(face)) => self.press_face(palm, obj, cfg, face),
-            Some(Hold::Rim) => {
-                let r = obj.radius().expect("a rim grasp holds a table (validated)");
-                self.press_rim(palm, obj, cfg, r)
-            }
+        let Some(touch) = self.touch(palm, obj, cfg) else {
+            return 0.0;
         };
         let Touch {
             t,
@@ -315,6 +305,22 @@ impl Contact {
         }
         self.share = self.fz;
         self.fz
+    }
+
+    /// The palm's press on what it holds (its face or the rim), none when it holds nothing.
+    fn touch(
+        &mut self,
+        palm: &mut PalmBody,
+        obj: &mut Object,
+        cfg: &ContactConfig,
+    ) -> Option<Touch> {
+        Some(match self.hold? {
+            Hold::Face(face) => self.press_face(palm, obj, cfg, face),
+            Hold::Rim => {
+                let r = obj.radius().expect("a rim grasp holds a table (validated)");
+                self.press_rim(palm, obj, cfg, r)
+            }
+        })
     }
 
     /// A flat face: the palm line's two ends press where they penetrate it.

@@ -9,9 +9,8 @@
 //! checked by [`crate::route::segment_clear`] at the exact inflation, so a returned route keeps
 //! that clearance wherever the 2 cm sampling of that check can see.
 
-use crate::route::{CELL, segment_clear};
+use crate::route::{CELL, Open, segment_clear};
 use palanquin_formation::obstacle::{Obstacle, clearance};
-use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 /// Extra clearance a free cell needs beyond the inflation: a 7 cm diagonal step between two
@@ -62,24 +61,6 @@ impl Field {
     fn index(&self, x: i64, y: i64) -> Option<usize> {
         (x >= 0 && y >= 0 && (x as usize) < self.nx && (y as usize) < self.ny)
             .then(|| y as usize * self.nx + x as usize)
-    }
-}
-
-#[derive(Copy, Clone, PartialEq)]
-struct Open {
-    f: f64,
-    idx: usize,
-}
-impl Eq for Open {}
-impl Ord for Open {
-    fn cmp(&self, o: &Self) -> Ordering {
-        // Min-heap on f; ties broken by index for determinism.
-        o.f.total_cmp(&self.f).then_with(|| o.idx.cmp(&self.idx))
-    }
-}
-impl PartialOrd for Open {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
     }
 }
 
