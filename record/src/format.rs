@@ -88,11 +88,19 @@ pub enum Link {
     Arm = 2,
     /// Telemetry to the launcher.
     Telemetry = 3,
+    /// The team bus's multicast group (its own receiver and replay window beside [`Link::Bus`]).
+    BusGroup = 4,
 }
 
 impl Link {
     /// Every link, in byte order.
-    pub const ALL: [Link; 4] = [Link::Bus, Link::Hardware, Link::Arm, Link::Telemetry];
+    pub const ALL: [Link; 5] = [
+        Link::Bus,
+        Link::Hardware,
+        Link::Arm,
+        Link::Telemetry,
+        Link::BusGroup,
+    ];
 
     /// The link whose byte is `b`, if any.
     pub fn from_u8(b: u8) -> Option<Link> {
@@ -199,8 +207,8 @@ mod tests {
     fn short_or_unknown_link_is_refused() {
         assert!(decode_datagram(&[0; 10]).unwrap_err().contains("10 bytes"));
         let mut data = encode_datagram(1, 2, Link::Bus, &[]);
-        data[10] = 4;
-        assert_eq!(decode_datagram(&data).unwrap_err(), "unknown link 4");
+        data[10] = 5;
+        assert_eq!(decode_datagram(&data).unwrap_err(), "unknown link 5");
         for l in Link::ALL {
             assert_eq!(Link::from_u8(l as u8), Some(l));
         }

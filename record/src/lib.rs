@@ -91,6 +91,7 @@
 
 mod format;
 pub mod foxglove;
+mod merge;
 mod read;
 mod write;
 
@@ -100,4 +101,5 @@ pub use format::{
 };
 pub use format::{TOPIC_EVENTS, TOPIC_SCENE, TOPIC_TF, TOPIC_TRUTH};
 pub use read::{ChannelInfo, DatagramRecord, MessageRef, ReadError, Recording};
+pub use merge::merge;
 pub use write::{Datagram, RecordError, Recorder};

@@ -156,6 +156,9 @@ pub struct DatagramRecord<'a> {
     pub daemon: &'a str,
     /// Received or sent.
     pub direction: Direction,
+    /// Its sequence number on its channel: the order the daemon recorded it in (a link's
+    /// datagrams in the order they arrived or were sent).
+    pub sequence: u32,
     /// Reference time, ns.
     pub t_ns: u64,
     /// Time on the daemon's clock, ns.
@@ -186,6 +189,8 @@ pub struct Recording {
     channels: Vec<ChannelInfo>,
     /// In log-time order; equal times in file order.
     messages: Vec<Stored>,
+    /// The metadata records but the identity, in file order.
+    metadata: Vec<(String, std::collections::BTreeMap<String, String>)>,
 }
 
 fn corrupt(at: usize, opcode: u8, why: impl ToString) -> ReadError {
@@ -205,6 +210,8 @@ struct Walk {
     channels: HashMap<u16, (String, u16, String)>,
     messages: Vec<(u16, u32, u64, Vec<u8>)>,
     metadata: Option<std::collections::BTreeMap<String, String>>,
+    /// Every other metadata record, in file order.
+    others: Vec<(String, std::collections::BTreeMap<String, String>)>,
 }
 
 impl Walk {
@@ -231,6 +238,9 @@ impl Walk {
             )),
             Record::Metadata(m) if m.name == format::METADATA_NAME && self.metadata.is_none() => {
                 self.metadata = Some(m.metadata);
+            }
+            Record::Metadata(m) if m.name != format::METADATA_NAME => {
+                self.others.push((m.name, m.metadata));
             }
             _ => {}
         }
@@ -504,6 +514,7 @@ impl Recording {
             protocol_version,
             channels,
             messages,
+            metadata: walk.others,
         })
     }
 
@@ -520,6 +531,18 @@ impl Recording {
     /// The wire protocol's version of the recorded datagrams.
     pub fn protocol_version(&self) -> &str {
         &self.protocol_version
+    }
+
+    /// The metadata record `name` (the first of that name), if the file has one.
+    pub fn metadata(&self, name: &str) -> Option<&std::collections::BTreeMap<String, String>> {
+        self.metadata.iter().find(|(n, _)| n == name).map(|(_, m)| m)
+    }
+
+    /// Every metadata record but the identity, in file order.
+    pub fn metadata_records(
+        &self,
+    ) -> impl Iterator<Item = (&str, &std::collections::BTreeMap<String, String>)> {
+        self.metadata.iter().map(|(n, m)| (n.as_str(), m))
     }
 
     /// Every channel, in the order they were added.
@@ -562,7 +585,8 @@ impl Recording {
             .filter(move |m| std::ptr::eq(m.channel, &self.channels[i])))
     }
 
-    /// Every datagram daemon `daemon` received or sent, in log-time order.
+    /// Every datagram daemon `daemon` received or sent, in the order it recorded them (its
+    /// channel's sequence numbers; a merged file keeps every part's).
     pub fn datagrams<'a>(
         &'a self,
         daemon: &'a str,
@@ -575,6 +599,7 @@ impl Recording {
                 Ok(DatagramRecord {
                     daemon,
                     direction,
+                    sequence: m.sequence,
                     t_ns: m.t_ns,
                     clock_ns,
                     link,
@@ -582,7 +607,11 @@ impl Recording {
                     bytes,
                 })
             })
-            .collect()
+            .collect::<Result<Vec<_>, ReadError>>()
+            .map(|mut v| {
+                v.sort_by_key(|d| d.sequence);
+                v
+            })
     }
 
     /// Every message of a JSON channel as `T`, with its reference time, in log-time order.

@@ -73,6 +73,8 @@ pub struct Recorder<W: Write + Seek> {
     channels: HashMap<String, (u16, u32)>,
     /// Schema id per schema name.
     schemas: HashMap<&'static str, u16>,
+    /// Schema id per schema name, of copied messages.
+    copied_schemas: HashMap<String, u16>,
 }
 
 impl Recorder<BufWriter<File>> {
@@ -126,6 +128,7 @@ impl<W: Write + Seek> Recorder<W> {
             mcap,
             channels: HashMap::new(),
             schemas: HashMap::new(),
+            copied_schemas: HashMap::new(),
         })
     }
 
@@ -285,6 +288,51 @@ impl<W: Write + Seek> Recorder<W> {
     pub fn record_tf(&mut self, t_ns: u64, tf: &FrameTransforms) -> Result<(), RecordError> {
         let schema = (format::SCHEMA_TF, "jsonschema", format::SCHEMA_TF_JSON);
         self.write_json(format::TOPIC_TF, schema, t_ns, tf)
+    }
+
+    /// Writes a metadata record `name` (e.g. a daemon's configuration, for its replay).
+    pub fn record_metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), RecordError> {
+        self.mcap.write_metadata(&Metadata {
+            name: name.to_string(),
+            metadata: entries,
+        })?;
+        Ok(())
+    }
+
+    /// Copies a message of another recording (its channel, schema, sequence number and time
+    /// unchanged): merging the parts of one run into one file.
+    pub fn copy(&mut self, m: &crate::MessageRef<'_>) -> Result<(), RecordError> {
+        let c = m.channel;
+        let id = match self.channels.get(&c.topic) {
+            Some(&(id, _)) => id,
+            None => {
+                let schema_id = match self.copied_schemas.get(&c.schema_name) {
+                    Some(&id) => id,
+                    None => {
+                        let id = self.mcap.add_schema(
+                            &c.schema_name,
+                            &c.schema_encoding,
+                            &c.schema,
+                        )?;
+                        self.copied_schemas.insert(c.schema_name.clone(), id);
+                        id
+                    }
+                };
+                let id = self.mcap.add_channel(
+                    schema_id,
+                    &c.topic,
+                    &c.message_encoding,
+                    &BTreeMap::new(),
+                )?;
+                self.channels.insert(c.topic.clone(), (id, 0));
+                id
+            }
+        };
+        self.write(id, m.sequence, m.t_ns, m.data)
     }
 
     /// Writes the last chunk, the summary and the end magic, and returns the output.
