@@ -83,6 +83,14 @@ pub struct Layout {
     /// A robot's own daemons (robotd and arm-fw) talk on 127.0.0.1 (one container per robot)
     /// instead of the robot's host address.
     pub group_loopback: bool,
+    /// Every robotd records its part of the run (`robotd-<name>.mcap` in its folder, see
+    /// [`record_part`]).
+    pub record: bool,
+}
+
+/// The recording part robotd `name` writes when the layout records.
+pub fn record_part(name: &str) -> String {
+    format!("robotd-{name}.mcap")
 }
 
 impl Layout {
@@ -101,6 +109,7 @@ impl Layout {
             multicast: None,
             hardware_hosts: None,
             group_loopback: false,
+            record: false,
         }
     }
 
@@ -582,6 +591,10 @@ pub fn plan(
         }
         if let Some(s) = layout.robotd_duration_s {
             args.push(format!("--duration={s}"));
+        }
+        if layout.record {
+            args.push(format!("--record={}", record_part(&mb.name)));
+            args.push(format!("--record-name={}", mb.name));
         }
         rt_args(&mut args);
         d.daemons.push(DaemonSpec {

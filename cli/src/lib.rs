@@ -25,6 +25,7 @@ pub mod deploy;
 pub mod docker;
 pub mod image;
 pub mod metrics;
+pub mod replay;
 pub mod run;
 pub mod scenario;
 pub mod sim;

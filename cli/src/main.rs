@@ -128,6 +128,23 @@ stops the other daemons (SIGTERM, SIGKILL after 5 s) and still writes the report
         /// No progress line.
         #[arg(long)]
         quiet: bool,
+        /// Do not record the run (by default every robotd records its part, merged at the end
+        /// into OUT/recording.mcap for `palanquin replay` and Foxglove).
+        #[arg(long)]
+        no_record: bool,
+    },
+    /// Replay a recording: every recorded robot's inputs, in their recorded order and times,
+    /// through a fresh runtime and core, each output checked byte for byte against the
+    /// recording. Exit 1 at the first divergence (printed: time, daemon, message, field).
+    Replay {
+        /// The recording (`OUT/recording.mcap` of `palanquin run`).
+        recording: PathBuf,
+        /// Only this robot (its name, e.g. A).
+        #[arg(long, value_name = "NAME")]
+        daemon: Option<String>,
+        /// The team key (default: team.key beside the recording).
+        #[arg(long, value_name = "FILE")]
+        key: Option<PathBuf>,
     },
     /// The team's container image.
     #[command(subcommand)]
@@ -346,6 +363,28 @@ fn real_main() -> Result<bool> {
             );
             Ok(true)
         }
+        Command::Replay {
+            recording,
+            daemon,
+            key,
+        } => {
+            let started = std::time::Instant::now();
+            let (rec, replays) =
+                palanquin_cli::replay::run(&recording, daemon.as_deref(), key.as_deref())?;
+            print!("{}", palanquin_cli::replay::report(&rec, &replays));
+            let recorded_s =
+                rec.messages()
+                    .last()
+                    .map_or(0, |m| m.t_ns)
+                    .saturating_sub(palanquin_cli::replay::origin_ns(&rec)) as f64
+                    * 1e-9;
+            let wall = started.elapsed().as_secs_f64();
+            println!(
+                "replayed {recorded_s:.1} s of recording in {wall:.2} s ({:.0}x)",
+                recorded_s / wall.max(1e-9)
+            );
+            Ok(replays.iter().all(|r| r.result.is_ok()))
+        }
         Command::Supervise {
             group,
             dir,
@@ -380,6 +419,7 @@ fn real_main() -> Result<bool> {
             containers,
             image,
             project,
+            no_record,
         } => {
             let mut scn = scenario::load(&path)?;
             let mut via_netsim = via_netsim;
@@ -407,6 +447,8 @@ fn real_main() -> Result<bool> {
                     image,
                     project: project.unwrap_or_else(|| format!("palanquin-{}", std::process::id())),
                 }),
+                record: !no_record,
+                scenario_file: Some(path.clone()),
             };
             let name = stem(&path);
             // On a terminal one line rewritten in place; into a file or pipe, plain lines at

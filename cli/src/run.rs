@@ -80,6 +80,10 @@ pub struct RunOptions {
     pub multicast: Option<std::net::SocketAddrV4>,
     /// Every host group in its container instead of child processes (`--containers`).
     pub containers: Option<ContainerOptions>,
+    /// Record the run into `OUT/recording.mcap` (`--record`, on by default).
+    pub record: bool,
+    /// The scenario's file, whose text the recording keeps for a what-if.
+    pub scenario_file: Option<PathBuf>,
 }
 
 /// How `palanquin run --containers` runs the team.
@@ -135,6 +139,113 @@ pub struct RunFile {
     pub rejects: Vec<SocketRejects>,
     /// Load workers that ran beside the team.
     pub load: usize,
+    /// The run's recording, if it recorded.
+    #[serde(default)]
+    pub recording: Option<RecordingFile>,
+}
+
+/// The run's recording, in `run.json`.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct RecordingFile {
+    /// Its file name in the output folder.
+    pub file: String,
+    /// Its size, bytes.
+    pub bytes: u64,
+    /// The parts merged into it (each robotd's, the launcher's).
+    pub parts: Vec<String>,
+    /// The parts that could not be read, and why (a daemon killed before it closed its part);
+    /// they stay in the folder.
+    #[serde(default)]
+    pub unreadable: Vec<String>,
+    /// Items the robotd parts dropped (a full queue), summed over the robots.
+    pub dropped: u64,
+}
+
+/// The run's recording's file name in its output folder.
+pub const RECORDING: &str = "recording.mcap";
+/// The launcher's own part (ground truth, scene, events) before the merge.
+pub const LAUNCHER_PART: &str = "launcher.mcap";
+
+/// Merges the parts in `dir` (each robot's [`deploy::record_part`], and the launcher's if it
+/// wrote one) into `dir/recording.mcap`, with the scenario's text for a what-if; removes the
+/// parts once merged. A part that is missing or unreadable (a robotd killed before it closed
+/// its part) is left out and named in [`RecordingFile::unreadable`], and stays in the folder.
+pub fn merge_recording(
+    dir: &Path,
+    scn: &Scenario,
+    scenario_file: Option<&Path>,
+    seed: u64,
+    team: &team::Team,
+    dropped: u64,
+) -> anyhow::Result<RecordingFile> {
+    let mut names: Vec<String> = team
+        .members
+        .iter()
+        .map(|m| deploy::record_part(&m.name))
+        .collect();
+    if dir.join(LAUNCHER_PART).exists() {
+        names.push(LAUNCHER_PART.into());
+    }
+    // A daemon killed by a signal leaves its part unfinished: the run's recording goes on
+    // without it, and run.json names it.
+    let mut parts = Vec::new();
+    let mut merged = Vec::new();
+    let mut unreadable = Vec::new();
+    for name in &names {
+        match palanquin_record::Recording::open(&dir.join(name)) {
+            Ok(p) => {
+                parts.push(p);
+                merged.push(name.clone());
+            }
+            Err(e) => unreadable.push(format!("{name}: {e}")),
+        }
+    }
+    let run = palanquin_record::RunInfo {
+        scenario: scn.title.clone(),
+        seed,
+        team: team
+            .members
+            .iter()
+            .enumerate()
+            .map(|(i, m)| palanquin_record::Member {
+                name: m.name.clone(),
+                id: (i + 1) as u16,
+            })
+            .collect(),
+    };
+    let out = dir.join(RECORDING);
+    let file = std::fs::File::create(&out).with_context(|| format!("{}", out.display()))?;
+    // The scenario first: a what-if re-runs it.
+    let text = match scenario_file {
+        Some(p) => std::fs::read_to_string(p).with_context(|| format!("{}", p.display()))?,
+        None => String::new(),
+    };
+    let scenario: BTreeMap<String, String> = [
+        ("text".to_string(), text),
+        (
+            "path".to_string(),
+            scenario_file.map_or(String::new(), |p| p.display().to_string()),
+        ),
+        ("seed".to_string(), seed.to_string()),
+    ]
+    .into_iter()
+    .collect();
+    palanquin_record::merge(
+        std::io::BufWriter::new(file),
+        &run,
+        &[("scenario", scenario)],
+        &parts,
+    )?;
+    for name in &merged {
+        let _ = std::fs::remove_file(dir.join(name));
+    }
+    Ok(RecordingFile {
+        file: RECORDING.into(),
+        bytes: std::fs::metadata(&out).map_or(0, |m| m.len()),
+        parts: merged,
+        unreadable,
+        dropped,
+    })
 }
 
 /// The rejections of one socket of one daemon, in `run.json`.
@@ -561,6 +672,7 @@ pub fn run(
     }
     layout.rt = opts.rt;
     layout.multicast = opts.multicast;
+    layout.record = opts.record;
     layout.robotd_duration_s = Some(scn.sim.duration_s + STARTUP_S);
     let deployment: Deployment = deploy::plan(scn, &team, opts.seed, &layout)?;
     let dir = &opts.out;
@@ -893,6 +1005,17 @@ pub fn run(
                 ..LinkStats::default()
             });
         }
+    }
+    if opts.record {
+        let dropped = summaries.iter().map(|s| s.record_dropped).sum();
+        file.recording = Some(merge_recording(
+            dir,
+            scn,
+            opts.scenario_file.as_deref(),
+            opts.seed,
+            &team,
+            dropped,
+        )?);
     }
     let outcome = Outcome {
         duration_s: c.plant_s,

@@ -100,6 +100,6 @@ pub use format::{
     PROFILE, RobotTruth, RunInfo, Truth, channel_datagrams, channel_tick,
 };
 pub use format::{TOPIC_EVENTS, TOPIC_SCENE, TOPIC_TF, TOPIC_TRUTH};
-pub use read::{ChannelInfo, DatagramRecord, MessageRef, ReadError, Recording};
 pub use merge::merge;
+pub use read::{ChannelInfo, DatagramRecord, MessageRef, ReadError, Recording};
 pub use write::{Datagram, RecordError, Recorder};

@@ -535,7 +535,10 @@ impl Recording {
 
     /// The metadata record `name` (the first of that name), if the file has one.
     pub fn metadata(&self, name: &str) -> Option<&std::collections::BTreeMap<String, String>> {
-        self.metadata.iter().find(|(n, _)| n == name).map(|(_, m)| m)
+        self.metadata
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, m)| m)
     }
 
     /// Every metadata record but the identity, in file order.

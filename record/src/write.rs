@@ -313,11 +313,9 @@ impl<W: Write + Seek> Recorder<W> {
                 let schema_id = match self.copied_schemas.get(&c.schema_name) {
                     Some(&id) => id,
                     None => {
-                        let id = self.mcap.add_schema(
-                            &c.schema_name,
-                            &c.schema_encoding,
-                            &c.schema,
-                        )?;
+                        let id =
+                            self.mcap
+                                .add_schema(&c.schema_name, &c.schema_encoding, &c.schema)?;
                         self.copied_schemas.insert(c.schema_name.clone(), id);
                         id
                     }

@@ -885,6 +885,7 @@ fn a_file_written_to_disk_reads_back_and_a_missing_one_is_named() {
         [DatagramRecord {
             daemon: "plant",
             direction: Direction::Tx,
+            sequence: 0,
             t_ns: 5,
             clock_ns: 7,
             link: Link::Hardware,

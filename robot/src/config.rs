@@ -318,6 +318,19 @@ fn problem(key: impl Into<String>, message: impl Into<String>) -> ConfigProblem 
 }
 
 impl RobotdConfig {
+    /// The core this file describes (its tasks, whole task and approach), as robotd builds it;
+    /// `None` if this robot is a member of no task.
+    pub fn core(&self) -> Option<crate::RobotCore> {
+        let mut core = crate::RobotCore::with_tasks(self.robot_config(), self.mission.to_tasks())?;
+        if let Some(w) = self.mission.whole {
+            core = core.with_whole_task(w);
+        }
+        if let Some(p) = &self.mission.approach {
+            core = core.with_approach(p);
+        }
+        Some(core)
+    }
+
     /// The core's parameters.
     pub fn robot_config(&self) -> RobotConfig {
         let r = &self.robot;

@@ -22,9 +22,10 @@
 //! fills while the loop runs). The binary also waits for its signals on that runtime
 //! ([`run_on`]).
 
-use crate::RobotCore;
 use crate::config::{ARM_FW_ID_BASE, PLANT_ID, RobotdConfig};
 use crate::detect::Scan;
+use crate::record::{Operator, RxRef, TickRecord};
+use crate::recorder::{KIND_ROBOTD, RecordTo, Recording, Tape};
 use crate::runtime::{Inputs, Odometry, RobotClock, RobotRuntime, Stamped};
 use crate::summary::{PeerCounts, Summary};
 use crate::telemetry::{self, RobotTelemetry};
@@ -33,11 +34,12 @@ use palanquin_formation::pose::Pose2;
 use palanquin_proto::diagnose::{self, Awaited};
 use palanquin_proto::floors::FloorFile;
 use palanquin_proto::link::endpoint as link;
-use palanquin_proto::link::{IoRuntime, Receivers};
+use palanquin_proto::link::{IoRuntime, Receivers, Tap};
 use palanquin_proto::message as m;
 use palanquin_proto::{
     Accepted, BROADCAST, BoundedList, Clock, Order, Sealer, TeamKey, Verifier, VerifierConfig,
 };
+use palanquin_record::Link;
 use palanquin_rt::{
     Control, Distribution, LatestReader, LoopConfig, RtRequest, latest, spawn_loop,
 };
@@ -56,6 +58,8 @@ const END_POLL: Duration = Duration::from_millis(20);
 
 /// Bus messages queued between the bus receiver and the loop, at most.
 const BUS_QUEUE: usize = 256;
+/// A bus message between the receivers and the loop, with where the recording has it.
+type Queued = (Accepted, RxRef);
 /// How often the summary's plan-to-drive distribution is brought up to date, Hz.
 const SUMMARY_RATE_HZ: f64 = 2.0;
 
@@ -126,6 +130,8 @@ pub struct Options {
     /// from each sender, kept across restarts, so that a capture of an earlier run is refused
     /// after this daemon reboots. None: no memory across restarts.
     pub floors: Option<std::path::PathBuf>,
+    /// Record what the daemon received, sent and decided into this part ([`crate::recorder`]).
+    pub record: Option<RecordTo>,
 }
 
 /// Default interval of the messages while waiting for the team.
@@ -175,14 +181,9 @@ pub fn run_on(
     opts: Options,
     shutdown: &AtomicBool,
 ) -> anyhow::Result<Summary> {
-    let mut core = RobotCore::with_tasks(cfg.robot_config(), cfg.mission.to_tasks())
+    let core = cfg
+        .core()
         .ok_or_else(|| anyhow::anyhow!("id {} is a member of no task", cfg.id))?;
-    if let Some(w) = cfg.mission.whole {
-        core = core.with_whole_task(w);
-    }
-    if let Some(p) = &cfg.mission.approach {
-        core = core.with_approach(p);
-    }
     let robot_clock = opts.clock;
     let clock = DaemonClock(robot_clock);
     let start_ns = clock.now_ns();
@@ -195,6 +196,18 @@ pub fn run_on(
         .as_ref()
         .map(|f| f.floors().to_vec())
         .unwrap_or_default();
+    let multicast = sockets.group.is_some();
+    let recording = match &opts.record {
+        Some(to) => {
+            let meta = daemon_metadata(cfg, to, &robot_clock, incarnation, &floor_list, multicast);
+            Some(
+                Recording::start(to, cfg.id, meta)
+                    .with_context(|| format!("recording into {}", to.path.display()))?,
+            )
+        }
+        None => None,
+    };
+    let tape = recording.as_ref().map(Recording::tape);
     let verifier_config = |roster: &[u16]| {
         let mut c = VerifierConfig::new(cfg.team, cfg.id, roster);
         c.floors = floor_list.clone();
@@ -204,7 +217,7 @@ pub fn run_on(
     // Team bus.
     let bus_tx = sockets.bus.try_clone().context("bus socket")?;
     let roster: Vec<u16> = cfg.bus.peers.iter().map(|p| p.id).collect();
-    let (queue_tx, queue_rx): (SyncSender<Accepted>, Receiver<Accepted>) = sync_channel(BUS_QUEUE);
+    let (queue_tx, queue_rx): (SyncSender<Queued>, Receiver<Queued>) = sync_channel(BUS_QUEUE);
     let dropped = Arc::new(AtomicU64::new(0));
     let bus_counts = Arc::new(link::RxCounters::default());
     let offsets: Arc<Mutex<Vec<(u16, i64)>>> = Arc::default();
@@ -215,7 +228,6 @@ pub fn run_on(
     // member on the bus socket; one on the other path (a replay of a capture sent to the
     // wrong port) is dropped and counted, so that neither receiver's replay window can be
     // passed by the other's traffic.
-    let multicast = sockets.group.is_some();
     let group_counts = Arc::new(link::RxCounters::expecting_echoes());
     let misrouted = Arc::new(AtomicU64::new(0));
     let mut receivers = vec![("bus", sockets.bus, bus_counts.clone(), false)];
@@ -233,7 +245,22 @@ pub fn run_on(
             std::collections::BTreeMap::<u16, palanquin_proto::OffsetEstimator>::new();
         let verifier =
             Verifier::new(key.clone(), &verifier_config(&roster)).context("bus verifier")?;
-        io.receive(name, socket, verifier, clock, counts, move |_, a| {
+        // The n-th datagram of this link (accepted or not): the tap counts, on the receiver's
+        // own thread, just before the same datagram is verified.
+        let rx_link = if group { Link::BusGroup } else { Link::Bus };
+        let arrivals = Arc::new(AtomicU64::new(0));
+        let tap: Option<Tap> = tape.clone().map(|t| {
+            let arrivals = arrivals.clone();
+            Box::new(move |now: u64, _: SocketAddr, bytes: &[u8]| {
+                arrivals.fetch_add(1, Ordering::Relaxed);
+                t.received(rx_link, now, bytes);
+            }) as Tap
+        });
+        let rx_ref = move || RxRef {
+            link: rx_link as u8,
+            n: arrivals.load(Ordering::Relaxed).wrapping_sub(1),
+        };
+        io.receive_tapped(name, socket, verifier, clock, counts, tap, move |_, a| {
             if multicast && (a.header.envelope.destination == BROADCAST) != group {
                 misrouted.fetch_add(1, Ordering::Relaxed);
                 return;
@@ -255,7 +282,7 @@ pub fn run_on(
                     None => v.push((a.header.envelope.sender, o)),
                 }
             }
-            if let Err(TrySendError::Full(_)) = queue_tx.try_send(*a) {
+            if let Err(TrySendError::Full(_)) = queue_tx.try_send((*a, rx_ref())) {
                 dropped.fetch_add(1, Ordering::Relaxed);
             }
         })?;
@@ -284,12 +311,24 @@ pub fn run_on(
     );
     let mut keep = floor_keeper(cfg.id, floors.clone());
     let heard = hw_heard.clone();
-    io.receive(
+    let hw_tap: Option<Tap> = tape.clone().map(|t| {
+        Box::new(move |now: u64, _: SocketAddr, bytes: &[u8]| {
+            let from = palanquin_proto::header::Header::parse(bytes).map(|h| h.envelope.sender);
+            let link = if from == Ok(arm_id) {
+                Link::Arm
+            } else {
+                Link::Hardware
+            };
+            t.received(link, now, bytes);
+        }) as Tap
+    });
+    io.receive_tapped(
         "hw",
         sockets.hardware,
         hw_verifier,
         clock,
         hw_counts.clone(),
+        hw_tap,
         move |_, a| {
             keep(a);
             let from = a.header.envelope.sender;
@@ -380,10 +419,13 @@ pub fn run_on(
         task_seen: None,
         summary: summary.clone(),
         done: done.clone(),
+        tape: tape.clone(),
+        scan_recorded: None,
+        compute_us: None,
     };
     let handle = spawn_loop(
         LoopConfig::new("robotd", period_ns).with_rt(rt),
-        move |tick| d.tick(tick.index),
+        move |tick| d.tick(tick.index, tick.woke_ns.saturating_sub(tick.deadline_ns)),
     )
     .map_err(|e| anyhow::anyhow!("control loop: {e}"))?;
     eprintln!("robotd {}: {}", cfg.id, handle.rt_status().summary_line());
@@ -500,7 +542,21 @@ pub fn run_on(
     }
     let timing = handle.finish();
     io.stop();
+    drop(tape);
     let mut s = std::mem::take(&mut *summary.lock().unwrap_or_else(|e| e.into_inner()));
+    if let Some(r) = recording {
+        let (written, dropped) = r.finish()?;
+        s.record_dropped = dropped;
+        eprintln!(
+            "robotd {}: recorded {written} items{}",
+            cfg.id,
+            if dropped > 0 {
+                format!(", dropped {dropped} (queue full): the replay of this part will diverge")
+            } else {
+                String::new()
+            }
+        );
+    }
     s.timing = timing;
     s.bus_accepted =
         bus_counts.accepted.load(Ordering::Relaxed) + group_counts.accepted.load(Ordering::Relaxed);
@@ -576,7 +632,7 @@ struct Daemon {
     moving: Arc<AtomicBool>,
     clock: DaemonClock,
     start_ns: u64,
-    queue: Receiver<Accepted>,
+    queue: Receiver<Queued>,
     odometry: LatestReader<m::Odometry>,
     scans: LatestReader<m::RangeScan>,
     /// The newest scan in the core's units, and the sample it came from.
@@ -605,18 +661,82 @@ struct Daemon {
     task_seen: Option<(u32, bool)>,
     summary: Arc<Mutex<Summary>>,
     done: Arc<AtomicBool>,
+    /// The recording's side, if recording.
+    tape: Option<Tape>,
+    /// The newest scan sample whose values are in the recording.
+    scan_recorded: Option<u64>,
+    /// The previous tick's compute time, µs.
+    compute_us: Option<f64>,
+}
+
+/// Seals `msg` and sends it to `to`; with a tape, records the sealed bytes as sent on `link`.
+#[allow(clippy::too_many_arguments)]
+fn seal_send(
+    socket: &UdpSocket,
+    sealer: &mut Sealer,
+    now: u64,
+    dest: u16,
+    msg: &m::Message,
+    to: SocketAddr,
+    tape: Option<&Tape>,
+    link: Link,
+) -> bool {
+    let mut buf = [0u8; palanquin_proto::MAX_DATAGRAM];
+    let Ok(n) = sealer.seal(now, dest, msg, &mut buf) else {
+        return false;
+    };
+    if let Some(t) = tape {
+        t.sent(link, now, dest, &buf[..n]);
+    }
+    socket.send_to(&buf[..n], to).is_ok()
+}
+
+/// The `daemon/<name>` metadata of robotd's part: what a replay needs to build the same
+/// runtime, verifiers and sealers (never the key).
+fn daemon_metadata(
+    cfg: &RobotdConfig,
+    to: &RecordTo,
+    clock: &RobotClock,
+    incarnation: u32,
+    floors: &[(u16, u32)],
+    multicast: bool,
+) -> std::collections::BTreeMap<String, String> {
+    [
+        ("kind", KIND_ROBOTD.to_string()),
+        ("id", cfg.id.to_string()),
+        ("config", to.config_text.clone()),
+        ("incarnation", incarnation.to_string()),
+        ("clock_offset_ns", clock.offset_ns.to_string()),
+        // Exactly: the rate's bits.
+        ("clock_rate_bits", format!("{:016x}", clock.rate.to_bits())),
+        (
+            "floors",
+            floors
+                .iter()
+                .map(|(id, inc)| format!("{id}:{inc}"))
+                .collect::<Vec<_>>()
+                .join(","),
+        ),
+        ("multicast", multicast.to_string()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect()
 }
 
 impl Daemon {
-    fn tick(&mut self, index: u64) -> Control {
+    fn tick(&mut self, index: u64, wake_ns: u64) -> Control {
         let now = self.clock.now_ns();
+        let started = palanquin_rt::monotonic_now_ns();
         // Bus messages in arrival order (the runtime clamps their times into this tick).
         let mut messages = Vec::new();
-        while let Ok(a) = self.queue.try_recv() {
+        let mut refs = Vec::new();
+        while let Ok((a, r)) = self.queue.try_recv() {
             if matches!(a.message, m::Message::Plan(_)) && !self.runtime.core().is_leader() {
                 self.plan_sent = Some(a.header.envelope.sent_ns);
             }
             messages.push(a);
+            refs.push(r);
         }
         let odometry = self.odometry.latest().map(|o| Stamped {
             value: Odometry {
@@ -668,8 +788,11 @@ impl Daemon {
             received_ns: s.stamp_ns,
             seq: s.seq,
         });
+        let mut operator = Vec::new();
         if self.stop_request.swap(false, Ordering::Relaxed) {
-            self.runtime.core_mut().operator_stop(now);
+            let op = Operator::Stop { at_ns: now };
+            op.apply(&mut self.runtime);
+            operator.push(op);
         }
         let at_rest = odometry.as_ref().is_none_or(|o| {
             o.value
@@ -677,55 +800,61 @@ impl Daemon {
                 .iter()
                 .all(|v| v.abs() < crate::runtime::AT_REST_SPEED)
         });
-        let tick = self.runtime.tick(
-            now,
-            &Inputs {
-                odometry,
-                scan,
-                arm,
-                lift,
-            },
-            messages,
-        );
+        let inputs = Inputs {
+            odometry,
+            scan,
+            arm,
+            lift,
+        };
+        let tick = self.runtime.tick(now, &inputs, messages);
+        let record = self.tape.as_ref().map(|_| {
+            let scan_seq = inputs.scan.as_ref().map(|s| s.seq);
+            let scan_is_new = scan_seq.is_some() && scan_seq != self.scan_recorded;
+            if scan_is_new {
+                self.scan_recorded = scan_seq;
+            }
+            let mut r = TickRecord::capture(
+                now,
+                refs,
+                &inputs,
+                operator,
+                &tick,
+                &self.runtime,
+                scan_is_new,
+            );
+            r.wake_us = Some(wake_ns as f64 * 1e-3);
+            r.compute_us = self.compute_us;
+            r
+        });
         let mode = self.runtime.core().follower().mode();
         let moving = matches!(
             mode,
             palanquin_follower::Mode::Tracking | palanquin_follower::Mode::Stopping
         ) || (!at_rest && tick.odometry_fresh);
         self.moving.store(moving, Ordering::Relaxed);
-        let Some(drive) = tick.drive else {
+        let (Some(drive), Some(cmd)) = (
+            tick.drive,
+            crate::runtime::drive_cmd(&tick, self.cfg.plant.drive_timeout_ns),
+        ) else {
+            if let (Some(t), Some(r)) = (&self.tape, record) {
+                t.tick(r);
+            }
             self.summary
                 .lock()
                 .unwrap_or_else(|e| e.into_inner())
                 .waiting_ticks += 1;
             return Control::Continue;
         };
-        let twist = m::Twist2 {
-            vx: drive.vx as f32,
-            vy: drive.vy as f32,
-            omega: drive.omega as f32,
-        };
-        let cmd = m::DriveCmd {
-            twist,
-            timeout_ns: tick
-                .drive_watchdog_ns
-                .map_or(self.cfg.plant.drive_timeout_ns, |ns| {
-                    ns.clamp(
-                        u64::from(self.cfg.plant.drive_timeout_ns),
-                        u64::from(u32::MAX),
-                    ) as u32
-                }),
-            ahead_t0_ns: tick.drive_ahead.t0_ns,
-            ahead_dt_ns: tick.drive_ahead.dt_ns,
-            ahead: tick.drive_ahead.twists,
-        };
-        let drove = link::send(
+        let tape = self.tape.as_ref();
+        let drove = seal_send(
             &self.hw_tx,
             &mut self.plant_sealer,
             now,
             PLANT_ID,
             &cmd.into(),
             self.cfg.plant.locomotion,
+            tape,
+            Link::Hardware,
         );
         if let Some(sent) = self.plan_sent.take().filter(|_| drove) {
             let after = self.clock.now_ns();
@@ -735,26 +864,30 @@ impl Daemon {
             let cmd = m::LiftCmd {
                 height: height as f32,
             };
-            link::send(
+            seal_send(
                 &self.hw_tx,
                 &mut self.plant_sealer,
                 now,
                 PLANT_ID,
                 &cmd.into(),
                 self.cfg.plant.locomotion,
+                tape,
+                Link::Hardware,
             );
         }
         if let Some(sp) = tick.arm_setpoint {
             self.desired = desired_wrench(&sp);
         }
         if let (Some(link_cfg), Some(sp)) = (&self.cfg.arm_fw, tick.arm_setpoint) {
-            link::send(
+            seal_send(
                 &self.hw_tx,
                 &mut self.arm_sealer,
                 now,
                 ARM_FW_ID_BASE + self.cfg.id,
                 &sp.into(),
                 link_cfg.addr,
+                tape,
+                Link::Arm,
             );
         }
         self.sent.iter_mut().for_each(|n| *n = 0);
@@ -773,6 +906,9 @@ impl Daemon {
                 if let Some(mc) = &self.cfg.bus.multicast
                     && send.dest == BROADCAST
                 {
+                    if let Some(t) = tape {
+                        t.sent(Link::Bus, now, BROADCAST, &buf[..n]);
+                    }
                     // One datagram for every receiver; each peer it was for counts it.
                     if self
                         .bus_tx
@@ -789,7 +925,13 @@ impl Daemon {
                     continue;
                 }
                 for (k, &(id, addr)) in self.peers.iter().enumerate() {
-                    if send.to.contains(&id) && self.bus_tx.send_to(&buf[..n], addr).is_ok() {
+                    if !send.to.contains(&id) {
+                        continue;
+                    }
+                    if let Some(t) = tape {
+                        t.sent(Link::Bus, now, id, &buf[..n]);
+                    }
+                    if self.bus_tx.send_to(&buf[..n], addr).is_ok() {
                         sent_total += 1;
                         self.sent[k] += 1;
                     }
@@ -876,6 +1018,11 @@ impl Daemon {
                 s.notes
                     .push(n.record(t.saturating_sub(self.start_ns) as f64 * 1e-9));
             }
+        }
+        if let (Some(t), Some(r)) = (&self.tape, record) {
+            t.tick(r);
+            self.compute_us =
+                Some(palanquin_rt::monotonic_now_ns().saturating_sub(started) as f64 * 1e-3);
         }
         if tick.exit {
             self.done.store(true, Ordering::Relaxed);

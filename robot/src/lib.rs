@@ -12,6 +12,9 @@
 //!   fan-out, the robot clock, exit at rest), for robotd, `palanquin sim` and the tests.
 //! - [`detect`]: obstacles in a range scan that the plan does not clear.
 //! - [`notes`]: how a core's notes read in reports (kind, text, outcome).
+//! - [`record`]: a tick's inputs and outputs as a recording holds them.
+//! - [`replay`]: a recorded robot through a fresh runtime, every output checked.
+//! - [`recorder`] (feature `daemon`): robotd's recording thread (`--record`).
 //! - [`summary`]: what robotd writes at exit (read back by `palanquin run`).
 //! - [`telemetry`]: robotd's controller state on the telemetry channel.
 //! - [`wire`]: conversions between the cores' f64 types and the wire's messages.
@@ -32,6 +35,10 @@ pub mod core;
 pub mod daemon;
 pub mod detect;
 pub mod notes;
+pub mod record;
+#[cfg(feature = "daemon")]
+pub mod recorder;
+pub mod replay;
 pub mod runtime;
 pub mod summary;
 pub mod telemetry;

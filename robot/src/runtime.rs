@@ -210,6 +210,26 @@ pub struct Tick {
     pub exit: bool,
 }
 
+/// The DriveCmd to the motor controller of a tick that drives (`None` before the first
+/// odometry): its twist, its watchdog (the ride-through's end, at least `drive_timeout_ns`,
+/// the plant link's shortest) and the planned twists ahead.
+pub fn drive_cmd(tick: &Tick, drive_timeout_ns: u32) -> Option<m::DriveCmd> {
+    let drive = tick.drive?;
+    Some(m::DriveCmd {
+        twist: m::Twist2 {
+            vx: drive.vx as f32,
+            vy: drive.vy as f32,
+            omega: drive.omega as f32,
+        },
+        timeout_ns: tick.drive_watchdog_ns.map_or(drive_timeout_ns, |ns| {
+            ns.clamp(u64::from(drive_timeout_ns), u64::from(u32::MAX)) as u32
+        }),
+        ahead_t0_ns: tick.drive_ahead.t0_ns,
+        ahead_dt_ns: tick.drive_ahead.dt_ns,
+        ahead: tick.drive_ahead.twists,
+    })
+}
+
 /// One robot's runtime around its core.
 #[derive(Debug)]
 pub struct RobotRuntime {

@@ -42,6 +42,9 @@ pub struct Summary {
     pub bus_echoes: u64,
     #[serde(default)]
     pub bus_misrouted: u64,
+    /// Recording items dropped because the recording's queue was full (`--record`).
+    #[serde(default)]
+    pub record_dropped: u64,
     /// Hardware datagrams accepted / rejected.
     pub hw_accepted: u64,
     pub hw_rejected: u64,

@@ -65,8 +65,138 @@ fn run_team_over(
         bin_dir: Some(bin_dir()),
         multicast,
         containers: None,
+        record: true,
+        scenario_file: None,
     };
-    run(scn, &opts, progress).unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)))
+    let r = run(scn, &opts, progress).unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)));
+    assert_replays(dir);
+    r
+}
+
+/// A copy of the recording at `from` with one message's data changed by `change` (the first
+/// for which it returns true), written to `to`.
+fn tampered(
+    from: &std::path::Path,
+    to: &std::path::Path,
+    mut change: impl FnMut(&palanquin_record::MessageRef<'_>, &mut Vec<u8>) -> bool,
+) {
+    let rec = palanquin_record::Recording::open(from).expect("the recording reads");
+    let mut out = palanquin_record::Recorder::create(to, rec.run()).expect("a copy");
+    for (name, m) in rec.metadata_records() {
+        out.record_metadata(name, m.clone()).expect("metadata");
+    }
+    let mut done = false;
+    for m in rec.messages() {
+        let mut data = m.data.to_vec();
+        if !done && change(&m, &mut data) {
+            done = true;
+        }
+        let copy = palanquin_record::MessageRef { data: &data, ..m };
+        out.copy(&copy).expect("a message");
+    }
+    assert!(done, "the change found its message");
+    out.finish().expect("the copy closes");
+}
+
+/// One changed byte of a datagram B received, and one changed odometry reading of A, are each
+/// found where they are: at that datagram, and at that tick's drive command.
+fn assert_tampering_is_found(dir: &RunDir) {
+    let path = dir.0.join("recording.mcap");
+    let bad = dir.0.join("tampered.mcap");
+    // Key beside the copy: the run's folder.
+    let key = dir.0.join("team.key");
+    // The 300th bus datagram B received: a byte inside its payload (after the 11-byte record
+    // prefix and the header).
+    let mut bus_rx = 0;
+    tampered(&path, &bad, |m, data| {
+        if m.channel.topic != "/daemon/B/rx" || data[10] != 0 {
+            return false;
+        }
+        bus_rx += 1;
+        if bus_rx < 300 {
+            return false;
+        }
+        data[11 + 40] ^= 0x10;
+        true
+    });
+    let (rec, replays) =
+        palanquin_cli::replay::run(&bad, Some("B"), Some(&key)).expect("the replay runs");
+    let d = replays[0].result.as_ref().expect_err("the change is found");
+    assert!(
+        d.at.starts_with("received bus datagram 299 "),
+        "found at {d:?}\n{}",
+        palanquin_cli::replay::report(&rec, &replays)
+    );
+    assert_eq!(d.field, "verdict", "{d:?}");
+    assert!(d.replayed.contains("rejected"), "{d:?}");
+    // A's 500th tick: its odometry's x moved by a millimetre.
+    let mut ticks = 0;
+    tampered(&path, &bad, |m, data| {
+        if m.channel.topic != "/daemon/A/tick" {
+            return false;
+        }
+        ticks += 1;
+        if ticks < 500 {
+            return false;
+        }
+        let mut t: palanquin_robot::record::TickRecord =
+            serde_json::from_slice(data).expect("a tick record");
+        let Some(o) = t.odometry.as_mut() else {
+            return false;
+        };
+        o.pose[0] += 1e-3;
+        *data = serde_json::to_vec(&t).expect("json");
+        true
+    });
+    let (_, replays) =
+        palanquin_cli::replay::run(&bad, Some("A"), Some(&key)).expect("the replay runs");
+    let d = replays[0].result.as_ref().expect_err("the change is found");
+    assert!(d.at.starts_with("tick "), "{d:?}");
+    let tick: usize = d.at["tick ".len()..].parse().expect("a tick index");
+    assert!(
+        tick >= 499,
+        "found at tick {tick}, changed at the 500th: {d:?}"
+    );
+    assert_eq!(d.field, "drive", "{d:?}");
+}
+
+/// The run's recording replays bit for bit: every robot, every tick and datagram, and the
+/// replayed cores make the notes (handovers, stops, phases) their daemons reported.
+fn assert_replays(dir: &RunDir) {
+    let path = dir.0.join("recording.mcap");
+    let (rec, replays) = palanquin_cli::replay::run(&path, None, None)
+        .unwrap_or_else(|e| panic!("replay of {}: {e:#}", path.display()));
+    assert_eq!(replays.len(), rec.run().team.len(), "every robot replays");
+    for r in &replays {
+        let ok = r.result.as_ref().unwrap_or_else(|d| {
+            panic!(
+                "{} diverged: {}",
+                r.name,
+                palanquin_cli::replay::report(&rec, std::slice::from_ref(r))
+                    .trim_end()
+                    .replace(&r.name, &format!("{d:?} "))
+            )
+        });
+        assert!(ok.ticks > 100 && ok.sent > 100, "{}: {ok:?}", r.name);
+        let s = json(&dir.0, &format!("robotd-{}.json", r.name));
+        let reported: Vec<(String, String)> = s["notes"]
+            .as_array()
+            .expect("notes")
+            .iter()
+            .map(|n| {
+                (
+                    n["kind"].as_str().unwrap_or("").to_string(),
+                    n["detail"].as_str().unwrap_or("").to_string(),
+                )
+            })
+            .collect();
+        let replayed: Vec<(String, String)> = ok
+            .notes
+            .iter()
+            .map(|(_, k, d)| (k.clone(), d.clone()))
+            .collect();
+        assert_eq!(replayed, reported, "{}: the replay's notes", r.name);
+    }
 }
 
 fn assert_success(r: &RunResult, dir: &RunDir) {
@@ -153,6 +283,7 @@ fn exp1_runs_as_daemons_with_an_unsynchronised_clock() {
         "B sampled at the record rate: {got} of {expected} samples"
     );
     assert!(r.record.events.iter().any(|e| e.kind == "stop"));
+    assert_tampering_is_found(&dir);
     // Every loop reported its timing; the follower measured plan-to-drive latency.
     for d in ["plant", "arm-fw-B", "robotd-A", "robotd-B"] {
         assert!(

@@ -36,7 +36,7 @@
 //!   timeout.
 
 use super::endpoint::RxCounters;
-use super::subscriber::{Event, RECV_BUF, Subscriber, verify_datagram};
+use super::subscriber::{Event, RECV_BUF, Subscriber, Tap, verify_datagram};
 use crate::{Accepted, Clock, Verifier};
 use std::io;
 use std::net::{SocketAddr, UdpSocket};
@@ -181,14 +181,34 @@ impl IoRuntime {
         C: Clock + 'static,
         F: FnMut(SocketAddr, &Accepted) + Send + 'static,
     {
+        self.receive_tapped(name, socket, verifier, clock, counters, None, on_accept)
+    }
+
+    /// [`receive`](Self::receive), with `tap` called with every datagram (its receive time,
+    /// source and bytes) before it is verified, on the receiver's thread or task.
+    #[allow(clippy::too_many_arguments)]
+    pub fn receive_tapped<C, F>(
+        &self,
+        name: &str,
+        socket: UdpSocket,
+        verifier: Verifier,
+        clock: C,
+        counters: Arc<RxCounters>,
+        tap: Option<Tap>,
+        on_accept: F,
+    ) -> io::Result<()>
+    where
+        C: Clock + 'static,
+        F: FnMut(SocketAddr, &Accepted) + Send + 'static,
+    {
         let named = |e: io::Error| io::Error::other(format!("{name} receiver: {e}"));
         match self.receivers {
             Receivers::Tasks => self
-                .receive_task(socket, verifier, clock, counters, on_accept)
+                .receive_task(socket, verifier, clock, counters, tap, on_accept)
                 .map_err(named),
             Receivers::Threads => {
                 let thread = self
-                    .receive_thread(name, socket, verifier, clock, counters, on_accept)
+                    .receive_thread(name, socket, verifier, clock, counters, tap, on_accept)
                     .map_err(named)?;
                 self.rx_threads
                     .lock()
@@ -199,6 +219,7 @@ impl IoRuntime {
         }
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn receive_thread<C, F>(
         &self,
         name: &str,
@@ -206,6 +227,7 @@ impl IoRuntime {
         verifier: Verifier,
         clock: C,
         counters: Arc<RxCounters>,
+        tap: Option<Tap>,
         mut on_accept: F,
     ) -> io::Result<JoinHandle<()>>
     where
@@ -214,7 +236,7 @@ impl IoRuntime {
     {
         // Blocking recv; the timeout lets the thread see its stop flag.
         socket.set_read_timeout(Some(RX_POLL))?;
-        let mut sub = Subscriber::new(socket, verifier, clock);
+        let mut sub = Subscriber::new(socket, verifier, clock).with_tap(tap);
         let hook = Arc::clone(&self.on_start);
         let stop = Arc::clone(&self.rx_stop);
         let thread_name: String = format!("rx-{name}").chars().take(15).collect();
@@ -246,6 +268,7 @@ impl IoRuntime {
         mut verifier: Verifier,
         clock: C,
         counters: Arc<RxCounters>,
+        mut tap: Option<Tap>,
         mut on_accept: F,
     ) -> io::Result<()>
     where
@@ -273,6 +296,9 @@ impl IoRuntime {
                 match received {
                     Ok((n, from)) => {
                         let now = clock.now_ns();
+                        if let Some(tap) = &mut tap {
+                            tap(now, from, &buf[..n]);
+                        }
                         match verify_datagram(&mut verifier, now, from, &buf[..n]) {
                             Event::Accepted { from, accepted } => {
                                 counters.accepted.fetch_add(1, Ordering::Relaxed);

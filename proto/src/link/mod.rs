@@ -16,4 +16,4 @@ mod subscriber;
 pub use io::{ERROR_BACKOFF, IoRuntime, RX_POLL, Receivers};
 pub use publisher::{Publisher, PublisherCore, PublisherStats, SendPolicy, Tick};
 pub use socket::{DSCP_EF, LinkError, SocketBuilder};
-pub use subscriber::{Event, Subscriber};
+pub use subscriber::{Event, Subscriber, Tap};

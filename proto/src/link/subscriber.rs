@@ -56,6 +56,10 @@ pub(crate) fn verify_datagram(
     }
 }
 
+/// A receiver's tap: called with every datagram's receive time, source and bytes before it is
+/// verified, accepted or not (a recorder's view of what arrived).
+pub type Tap = Box<dyn FnMut(u64, SocketAddr, &[u8]) + Send>;
+
 /// Blocking subscriber on a std socket (set a read timeout with
 /// [`SocketBuilder::read_timeout`](crate::link::SocketBuilder::read_timeout) to poll).
 pub struct Subscriber<C: Clock> {
@@ -63,6 +67,7 @@ pub struct Subscriber<C: Clock> {
     verifier: Verifier,
     clock: C,
     buf: [u8; RECV_BUF],
+    tap: Option<Tap>,
 }
 
 impl<C: Clock> Subscriber<C> {
@@ -73,7 +78,14 @@ impl<C: Clock> Subscriber<C> {
             verifier,
             clock,
             buf: [0; RECV_BUF],
+            tap: None,
         }
+    }
+
+    /// This subscriber with `tap` seeing every datagram before it is verified.
+    pub fn with_tap(mut self, tap: Option<Tap>) -> Self {
+        self.tap = tap;
+        self
     }
 
     /// Receives and verifies one datagram; `Ok(None)` if the read timed out.
@@ -81,6 +93,9 @@ impl<C: Clock> Subscriber<C> {
         match self.socket.recv_from(&mut self.buf) {
             Ok((n, from)) => {
                 let now = self.clock.now_ns();
+                if let Some(tap) = &mut self.tap {
+                    tap(now, from, &self.buf[..n]);
+                }
                 Ok(Some(verify_datagram(
                     &mut self.verifier,
                     now,

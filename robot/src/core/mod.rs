@@ -482,6 +482,11 @@ impl RobotCore {
         }
     }
 
+    /// The arm's home in this robot's current task: its set point's relative pose x0.
+    pub fn arm_home(&self) -> m::ArmPose {
+        self.me.arm_setpoint.x0
+    }
+
     /// The newest arm state the core used (the arm-fw's estimate of its arm), if any.
     pub fn arm_state(&self) -> Option<m::ArmState> {
         self.last_arm

@@ -33,6 +33,7 @@ use palanquin_proto::link::Receivers;
 use palanquin_proto::link::endpoint as link;
 use palanquin_robot::config::RobotdConfig;
 use palanquin_robot::daemon::{self, Options, Sockets};
+use palanquin_robot::recorder::RecordTo;
 use palanquin_robot::runtime::RobotClock;
 use palanquin_rt::RtRequest;
 use std::path::PathBuf;
@@ -117,6 +118,13 @@ struct Args {
     /// source, loop timing) here on exit.
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
+    /// Record everything this daemon receives, sends and decides into FILE (an MCAP part that
+    /// `palanquin run` merges into the run's recording; `palanquin replay` checks it).
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
+    /// This daemon's name in the recording's topics (default: robot<ID>).
+    #[arg(long, value_name = "NAME", requires = "record")]
+    record_name: Option<String>,
     /// Give up (exit 1, stop_reason `StartDeadline`, the reason in the summary's
     /// `start_failure`) if the task's other members, the plant and the arm-fw have not all been
     /// heard validly within this many seconds. Default: wait as long as it takes. Either way,
@@ -145,7 +153,9 @@ fn main() {
 
 fn run() -> anyhow::Result<bool> {
     let args = Args::parse();
-    let cfg: RobotdConfig = palanquin_proto::config_file::load_toml(&args.config)?;
+    let text = std::fs::read_to_string(&args.config)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
+    let cfg: RobotdConfig = palanquin_proto::config_file::parse_toml(&text, &args.config)?;
     cfg.validate()
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
     for (flag, v) in [
@@ -169,6 +179,14 @@ fn run() -> anyhow::Result<bool> {
             .start_deadline_s
             .map(std::time::Duration::from_secs_f64),
         floors: args.floors.clone(),
+        record: args.record.clone().map(|path| RecordTo {
+            path,
+            name: args
+                .record_name
+                .clone()
+                .unwrap_or_else(|| format!("robot{}", cfg.id)),
+            config_text: text.clone(),
+        }),
         ..Options::default()
     };
     let shutdown = Arc::new(AtomicBool::new(false));

@@ -1,0 +1,212 @@
+//! `palanquin replay RECORDING [--daemon NAME]`: every recorded robot through a fresh runtime
+//! and core, its recorded inputs in their recorded order and times, every output checked
+//! against the recording ([`palanquin_robot::replay`]).
+//!
+//! What each robot is built from is in the recording's `daemon/<name>` metadata: for a robotd
+//! (`palanquin run`), its configuration file's text, incarnation, clock and incarnation
+//! floors; the team key is not recorded and comes from `--key` or `team.key` beside the
+//! recording (the run's folder). A recording without any robot metadata is an error that says
+//! so, and a daemon named by `--daemon` that the recording does not hold is one too.
+
+use anyhow::{Context, bail};
+use palanquin_proto::{Sealer, TeamKey, Verifier, VerifierConfig};
+use palanquin_record::{Direction, Recording};
+use palanquin_robot::config::{ARM_FW_ID_BASE, PLANT_ID, RobotdConfig};
+use palanquin_robot::record::TickRecord;
+use palanquin_robot::recorder::KIND_ROBOTD;
+use palanquin_robot::replay::{self, Datagram, Divergence, HardwareOut, Replayed, Setup};
+use palanquin_robot::runtime::RobotRuntime;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// One daemon's replay.
+#[derive(Debug)]
+pub struct DaemonReplay {
+    /// Its name.
+    pub name: String,
+    /// What it went through, or where it first differed.
+    pub result: Result<Replayed, Box<Divergence>>,
+}
+
+/// The key of a recording: `key`, else `team.key` beside it.
+fn key_for(recording: &Path, key: Option<&Path>) -> anyhow::Result<TeamKey> {
+    let path: PathBuf = match key {
+        Some(k) => k.to_path_buf(),
+        None => recording
+            .parent()
+            .unwrap_or(Path::new("."))
+            .join("team.key"),
+    };
+    TeamKey::load(&path).with_context(|| {
+        format!(
+            "the team key {} (the recording holds none: give --key FILE)",
+            path.display()
+        )
+    })
+}
+
+fn field<'a>(meta: &'a BTreeMap<String, String>, name: &str, key: &str) -> anyhow::Result<&'a str> {
+    meta.get(key)
+        .map(String::as_str)
+        .with_context(|| format!("daemon/{name}: the metadata has no `{key}`"))
+}
+
+/// The replay of robotd `name` as the run built it from its metadata.
+fn robotd_setup(
+    name: &str,
+    meta: &BTreeMap<String, String>,
+    key: &TeamKey,
+) -> anyhow::Result<Setup> {
+    let text = field(meta, name, "config")?;
+    let cfg: RobotdConfig = palanquin_proto::config_file::parse_toml(
+        text,
+        Path::new(&format!("daemon/{name}.config")),
+    )?;
+    let incarnation: u32 = field(meta, name, "incarnation")?
+        .parse()
+        .with_context(|| format!("daemon/{name}: incarnation"))?;
+    let floors: Vec<(u16, u32)> = field(meta, name, "floors")?
+        .split(',')
+        .filter(|s| !s.is_empty())
+        .map(|p| {
+            let (id, inc) = p.split_once(':')?;
+            Some((id.parse().ok()?, inc.parse().ok()?))
+        })
+        .collect::<Option<_>>()
+        .with_context(|| format!("daemon/{name}: floors"))?;
+    let multicast = field(meta, name, "multicast")? == "true";
+    let core = cfg
+        .core()
+        .with_context(|| format!("daemon/{name}: id {} is a member of no task", cfg.id))?;
+    let roster: Vec<u16> = cfg.bus.peers.iter().map(|p| p.id).collect();
+    let verifier = || {
+        let mut c = VerifierConfig::new(cfg.team, cfg.id, &roster);
+        c.floors = floors.clone();
+        Verifier::new(key.clone(), &c).with_context(|| format!("daemon/{name}: verifier"))
+    };
+    let mut verifiers = vec![(replay::link::BUS, verifier()?)];
+    if multicast {
+        verifiers.push((replay::link::BUS_GROUP, verifier()?));
+    }
+    let sealer = || Sealer::new(key.clone(), cfg.team, cfg.id, incarnation);
+    Ok(Setup {
+        runtime: RobotRuntime::new(core, cfg.runtime_config()),
+        verifiers,
+        bus_sealer: sealer(),
+        multicast,
+        hardware: Some(HardwareOut {
+            plant_sealer: sealer(),
+            arm_sealer: cfg.arm_fw.as_ref().map(|_| sealer()),
+            drive_timeout_ns: cfg.plant.drive_timeout_ns,
+            plant_id: PLANT_ID,
+            arm_fw_id: ARM_FW_ID_BASE + cfg.id,
+        }),
+        key: key.clone(),
+    })
+}
+
+/// The robots a recording can replay: every `daemon/<name>` metadata record, by name.
+pub fn robots(rec: &Recording) -> Vec<(String, &BTreeMap<String, String>)> {
+    rec.metadata_records()
+        .filter_map(|(n, m)| Some((n.strip_prefix("daemon/")?.to_string(), m)))
+        .collect()
+}
+
+/// Replays `setup` against daemon `name`'s recorded datagrams and ticks.
+pub fn replay_daemon(rec: &Recording, name: &str, setup: Setup) -> anyhow::Result<DaemonReplay> {
+    let convert = |dir: Direction| -> anyhow::Result<Vec<Datagram<'_>>> {
+        Ok(rec
+            .datagrams(name, dir)
+            .unwrap_or_default()
+            .into_iter()
+            .map(|d| Datagram {
+                link: d.link as u8,
+                peer: d.peer,
+                clock_ns: d.clock_ns,
+                t_ns: d.t_ns,
+                bytes: d.bytes,
+            })
+            .collect())
+    };
+    let received = convert(Direction::Rx)?;
+    let sent = convert(Direction::Tx)?;
+    let ticks: Vec<(u64, TickRecord)> = rec
+        .ticks(name)
+        .with_context(|| format!("daemon {name}: its ticks"))?;
+    Ok(DaemonReplay {
+        name: name.to_string(),
+        result: setup.replay(&received, &ticks, &sent),
+    })
+}
+
+/// Replays every robot of the recording at `path` (or only `only`); `key` as [`key_for`].
+pub fn run(
+    path: &Path,
+    only: Option<&str>,
+    key: Option<&Path>,
+) -> anyhow::Result<(Recording, Vec<DaemonReplay>)> {
+    let rec = Recording::open(path).with_context(|| format!("{}", path.display()))?;
+    let all = robots(&rec);
+    if all.is_empty() {
+        bail!(
+            "{}: no robot to replay (no daemon/<name> metadata: a recording from another tool?)",
+            path.display()
+        );
+    }
+    if let Some(o) = only
+        && !all.iter().any(|(n, _)| n == o)
+    {
+        let names: Vec<&str> = all.iter().map(|(n, _)| n.as_str()).collect();
+        bail!(
+            "{}: no daemon {o} in the recording (it holds {})",
+            path.display(),
+            names.join(", ")
+        );
+    }
+    let mut key_cache: Option<TeamKey> = None;
+    let mut out = Vec::new();
+    for (name, meta) in all.iter().filter(|(n, _)| only.is_none_or(|o| o == n)) {
+        let kind = field(meta, name, "kind")?;
+        let setup = match kind {
+            KIND_ROBOTD => {
+                if key_cache.is_none() {
+                    key_cache = Some(key_for(path, key)?);
+                }
+                let k = key_cache.as_ref().context("the team key")?;
+                robotd_setup(name, meta, k)?
+            }
+            other => bail!("daemon/{name}: kind `{other}` cannot be replayed"),
+        };
+        out.push(replay_daemon(&rec, name, setup)?);
+    }
+    Ok((rec, out))
+}
+
+/// The recording's first message time, ns (the origin of the times a replay prints).
+pub fn origin_ns(rec: &Recording) -> u64 {
+    rec.messages().next().map_or(0, |m| m.t_ns)
+}
+
+/// One line per daemon: what matched, or the first divergence.
+pub fn report(rec: &Recording, replays: &[DaemonReplay]) -> String {
+    let t0 = origin_ns(rec);
+    let mut s = String::new();
+    for r in replays {
+        match &r.result {
+            Ok(ok) => s.push_str(&format!(
+                "{}: identical: {} ticks, {} datagrams received verified again, {} sent sealed again, {} notes\n",
+                r.name,
+                ok.ticks,
+                ok.received,
+                ok.sent,
+                ok.notes.len()
+            )),
+            Err(d) => s.push_str(&format!(
+                "{}: first divergence at {:.3} s: {d}\n",
+                r.name,
+                d.t_ns.saturating_sub(t0) as f64 * 1e-9
+            )),
+        }
+    }
+    s
+}
