@@ -154,14 +154,6 @@ fn rcvbuf_errors() -> Option<u64> {
     values.split_whitespace().nth(at)?.parse().ok()
 }
 
-/// The directory of the bench's executable's parent (`target/release/deps/..`), where
-/// `cargo build --release` puts the daemons.
-fn bin_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("the bench's own path");
-    let deps = exe.parent().expect("the bench's folder");
-    deps.parent().unwrap_or(deps).to_path_buf()
-}
-
 /// Daemons whose log shows a refused real-time request.
 fn denied(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
@@ -190,7 +182,7 @@ fn main() {
     if sizes.is_empty() {
         sizes = vec![8, 16, 32, 64];
     }
-    let bins = bin_dir();
+    let bins = common::bin_dir();
     let missing: Vec<&str> = ["plant", "robotd"]
         .into_iter()
         .filter(|p| !bins.join(p).is_file())

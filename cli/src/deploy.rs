@@ -88,9 +88,14 @@ pub struct Layout {
     pub record: bool,
 }
 
-/// The recording part robotd `name` writes when the layout records.
+/// The recording part daemon `name` (`robotd-B`, `arm-fw-B`) writes when the layout records.
 pub fn record_part(name: &str) -> String {
-    format!("robotd-{name}.mcap")
+    format!("{name}.mcap")
+}
+
+/// Whether daemon program `program` records a part (the cores: robotd and arm-fw).
+pub fn records(program: &str) -> bool {
+    matches!(program, "robotd" | "arm-fw")
 }
 
 impl Layout {
@@ -514,6 +519,11 @@ pub fn plan(
             );
             d.files.push((file.clone(), t));
             let mut args = config_args(file, &format!("arm-fw-{}", mb.name));
+            if layout.record {
+                let name = format!("arm-fw-{}", mb.name);
+                args.push(format!("--record={}", record_part(&name)));
+                args.push(format!("--record-name={name}"));
+            }
             rt_args(&mut args);
             d.daemons.push(DaemonSpec {
                 name: format!("arm-fw-{}", mb.name),
@@ -593,7 +603,10 @@ pub fn plan(
             args.push(format!("--duration={s}"));
         }
         if layout.record {
-            args.push(format!("--record={}", record_part(&mb.name)));
+            args.push(format!(
+                "--record={}",
+                record_part(&format!("robotd-{}", mb.name))
+            ));
             args.push(format!("--record-name={}", mb.name));
         }
         rt_args(&mut args);

@@ -2,9 +2,10 @@
 //! and core, its recorded inputs in their recorded order and times, every output checked
 //! against the recording ([`palanquin_robot::replay`]).
 //!
-//! What each robot is built from is in the recording's `daemon/<name>` metadata: for a robotd
+//! What each daemon is built from is in the recording's `daemon/<name>` metadata: for a robotd
 //! (`palanquin run`), its configuration file's text, incarnation, clock and incarnation
-//! floors; the team key is not recorded and comes from `--key` or `team.key` beside the
+//! floors; for an arm-fw, its file's text and incarnation (its ticks hold the sensors and set
+//! point it read, and its ArmCmd and ArmState datagrams are checked byte for byte); the team key is not recorded and comes from `--key` or `team.key` beside the
 //! recording (the run's folder). A recording without any robot metadata is an error that says
 //! so, and a daemon named by `--daemon` that the recording does not hold is one too.
 
@@ -105,6 +106,124 @@ fn robotd_setup(
     })
 }
 
+/// Replays arm-fw `name` from its metadata: its runtime built from its configuration text as
+/// the daemon built it, each recorded tick's sensors and set point fed to it, and every ArmCmd
+/// and ArmState it sends sealed again and checked against the recording.
+fn replay_arm_fw(
+    rec: &Recording,
+    name: &str,
+    meta: &BTreeMap<String, String>,
+    key: &TeamKey,
+) -> anyhow::Result<DaemonReplay> {
+    use palanquin_arm_fw::daemon::{ArmFwConfig, ArmTick};
+    use palanquin_arm_fw::runtime::{ArmInputs, ArmRuntime, Received, StepDt};
+    use palanquin_arm_fw::{ArmControlConfig, ArmController, wire};
+    use palanquin_proto::message::{Kind, Message};
+    let text = field(meta, name, "config")?;
+    let cfg: ArmFwConfig = palanquin_proto::config_file::parse_toml(
+        text,
+        Path::new(&format!("daemon/{name}.config")),
+    )?;
+    let incarnation: u32 = field(meta, name, "incarnation")?
+        .parse()
+        .with_context(|| format!("daemon/{name}: incarnation"))?;
+    let controller = ArmController::try_new(cfg.geometry(), ArmControlConfig::default())
+        .map_err(|e| anyhow::anyhow!("daemon/{name}: geometry: {e}"))?;
+    let mut runtime = ArmRuntime::new(controller, cfg.runtime());
+    let me = cfg.sender_id();
+    let mut plant_sealer = Sealer::new(key.clone(), cfg.team, me, incarnation);
+    let mut robotd_sealer = Sealer::new(key.clone(), cfg.team, me, incarnation);
+    let sent: Vec<Datagram<'_>> = rec
+        .datagrams(name, Direction::Tx)
+        .unwrap_or_default()
+        .into_iter()
+        .map(|d| Datagram {
+            link: d.link as u8,
+            peer: d.peer,
+            clock_ns: d.clock_ns,
+            t_ns: d.t_ns,
+            bytes: d.bytes,
+        })
+        .collect();
+    let mut check = replay::SentCheck::new(&sent, key.clone());
+    let ticks: Vec<(u64, ArmTick)> = rec
+        .ticks(name)
+        .with_context(|| format!("daemon {name}: its ticks"))?;
+    let mut buf = [0u8; palanquin_proto::MAX_DATAGRAM];
+    let result = (|| -> Result<Replayed, Box<Divergence>> {
+        for (index, (t_ns, t)) in ticks.iter().enumerate() {
+            let bad = |field: &str, why: String| {
+                Box::new(Divergence {
+                    t_ns: *t_ns,
+                    at: format!("tick {index}"),
+                    message: "inputs".into(),
+                    field: field.into(),
+                    recorded: why,
+                    replayed: "-".into(),
+                })
+            };
+            let sensors = match &t.sensors {
+                Some(w) => match w.message(Kind::ArmSensors) {
+                    Ok(Message::ArmSensors(v)) => {
+                        Some(Received::new(wire::sensors_from_wire(&v), w.received_ns))
+                    }
+                    Ok(_) => None,
+                    Err(e) => return Err(bad("sensors", e)),
+                },
+                None => None,
+            };
+            let setpoint = match &t.setpoint {
+                Some(w) => match w.message(Kind::ArmSetpoint) {
+                    Ok(Message::ArmSetpoint(v)) => {
+                        Some(Received::new(wire::setpoint_from_wire(&v), w.received_ns))
+                    }
+                    Ok(_) => None,
+                    Err(e) => return Err(bad("setpoint", e)),
+                },
+                None => None,
+            };
+            let out = runtime.tick(&ArmInputs {
+                now_ns: t.now_ns,
+                dt: StepDt::SinceLastStep(t.woke_ns),
+                sensors,
+                setpoint,
+            });
+            if out.command.is_some() != t.command || out.status.is_some() != t.status {
+                return Err(Box::new(Divergence {
+                    t_ns: *t_ns,
+                    at: format!("tick {index}"),
+                    message: "the runtime's outputs".into(),
+                    field: "command, status".into(),
+                    recorded: format!("{}, {}", t.command, t.status),
+                    replayed: format!("{}, {}", out.command.is_some(), out.status.is_some()),
+                }));
+            }
+            if let Some(cmd) = out.command {
+                let msg: Message = wire::command_to_wire(&cmd).into();
+                if let Ok(n) = plant_sealer.seal(t.now_ns, PLANT_ID, &msg, &mut buf) {
+                    check.check(replay::link::HARDWARE, PLANT_ID, &buf[..n], *t_ns)?;
+                }
+            }
+            if let Some(status) = out.status {
+                let msg: Message = wire::status_to_wire(&status).into();
+                if let Ok(n) = robotd_sealer.seal(t.now_ns, cfg.member, &msg, &mut buf) {
+                    check.check(replay::link::ARM, cfg.member, &buf[..n], *t_ns)?;
+                }
+            }
+        }
+        Ok(Replayed {
+            ticks: ticks.len() as u64,
+            received: 0,
+            sent: check.finish()?,
+            notes: Vec::new(),
+        })
+    })();
+    Ok(DaemonReplay {
+        name: name.to_string(),
+        result,
+    })
+}
+
 /// The robots a recording can replay: every `daemon/<name>` metadata record, by name.
 pub fn robots(rec: &Recording) -> Vec<(String, &BTreeMap<String, String>)> {
     rec.metadata_records()
@@ -146,6 +265,16 @@ pub fn run(
     key: Option<&Path>,
 ) -> anyhow::Result<(Recording, Vec<DaemonReplay>)> {
     let rec = Recording::open(path).with_context(|| format!("{}", path.display()))?;
+    let ours = palanquin_proto::PROTOCOL_VERSION.to_string();
+    if rec.protocol_version() != ours {
+        bail!(
+            "{}: recorded with wire protocol {} by palanquin {}; this build speaks protocol {ours}: \
+             its datagrams cannot be verified or sealed alike",
+            path.display(),
+            rec.protocol_version(),
+            rec.palanquin_version()
+        );
+    }
     let all = robots(&rec);
     if all.is_empty() {
         bail!(
@@ -167,17 +296,20 @@ pub fn run(
     let mut out = Vec::new();
     for (name, meta) in all.iter().filter(|(n, _)| only.is_none_or(|o| o == n)) {
         let kind = field(meta, name, "kind")?;
-        let setup = match kind {
+        if key_cache.is_none() {
+            key_cache = Some(key_for(path, key)?);
+        }
+        let k = key_cache.as_ref().context("the team key")?;
+        match kind {
             KIND_ROBOTD => {
-                if key_cache.is_none() {
-                    key_cache = Some(key_for(path, key)?);
-                }
-                let k = key_cache.as_ref().context("the team key")?;
-                robotd_setup(name, meta, k)?
+                let setup = robotd_setup(name, meta, k)?;
+                out.push(replay_daemon(&rec, name, setup)?);
+            }
+            palanquin_arm_fw::daemon::KIND_ARM_FW => {
+                out.push(replay_arm_fw(&rec, name, meta, k)?);
             }
             other => bail!("daemon/{name}: kind `{other}` cannot be replayed"),
-        };
-        out.push(replay_daemon(&rec, name, setup)?);
+        }
     }
     Ok((rec, out))
 }
@@ -191,6 +323,13 @@ pub fn origin_ns(rec: &Recording) -> u64 {
 pub fn report(rec: &Recording, replays: &[DaemonReplay]) -> String {
     let t0 = origin_ns(rec);
     let mut s = String::new();
+    let ours = env!("CARGO_PKG_VERSION");
+    if rec.palanquin_version() != ours {
+        s.push_str(&format!(
+            "note: recorded by palanquin {}, replayed by {ours}: a change of the cores between them is a divergence too\n",
+            rec.palanquin_version()
+        ));
+    }
     for r in replays {
         match &r.result {
             Ok(ok) => s.push_str(&format!(

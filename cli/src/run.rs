@@ -166,7 +166,7 @@ pub const RECORDING: &str = "recording.mcap";
 /// The launcher's own part (ground truth, scene, events) before the merge.
 pub const LAUNCHER_PART: &str = "launcher.mcap";
 
-/// Merges the parts in `dir` (each robot's [`deploy::record_part`], and the launcher's if it
+/// Merges the parts in `dir` (each robotd's and arm-fw's [`deploy::record_part`], and the launcher's if it
 /// wrote one) into `dir/recording.mcap`, with the scenario's text for a what-if; removes the
 /// parts once merged. A part that is missing or unreadable (a robotd killed before it closed
 /// its part) is left out and named in [`RecordingFile::unreadable`], and stays in the folder.
@@ -176,12 +176,14 @@ pub fn merge_recording(
     scenario_file: Option<&Path>,
     seed: u64,
     team: &team::Team,
+    deployment: &Deployment,
     dropped: u64,
 ) -> anyhow::Result<RecordingFile> {
-    let mut names: Vec<String> = team
-        .members
+    let mut names: Vec<String> = deployment
+        .daemons
         .iter()
-        .map(|m| deploy::record_part(&m.name))
+        .filter(|d| deploy::records(&d.program))
+        .map(|d| deploy::record_part(&d.name))
         .collect();
     if dir.join(LAUNCHER_PART).exists() {
         names.push(LAUNCHER_PART.into());
@@ -1014,6 +1016,7 @@ pub fn run(
             opts.scenario_file.as_deref(),
             opts.seed,
             &team,
+            &deployment,
             dropped,
         )?);
     }

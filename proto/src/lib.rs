@@ -95,6 +95,7 @@ pub mod diagnose;
 pub mod floors;
 pub mod fuzzing;
 pub mod header;
+pub mod hex;
 pub mod ids;
 pub mod incarnation;
 pub mod key;

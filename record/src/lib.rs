@@ -92,6 +92,7 @@
 mod format;
 pub mod foxglove;
 mod merge;
+mod part;
 mod read;
 mod write;
 
@@ -101,5 +102,6 @@ pub use format::{
 };
 pub use format::{TOPIC_EVENTS, TOPIC_SCENE, TOPIC_TF, TOPIC_TRUTH};
 pub use merge::merge;
+pub use part::{Part, RecordTo, Tape};
 pub use read::{ChannelInfo, DatagramRecord, MessageRef, ReadError, Recording};
 pub use write::{Datagram, RecordError, Recorder};

@@ -24,7 +24,7 @@
 
 use crate::config::{ARM_FW_ID_BASE, PLANT_ID, RobotdConfig};
 use crate::detect::Scan;
-use crate::record::{Operator, RxRef, TickRecord};
+use crate::record::{Operator, RxRef, TickCapture};
 use crate::recorder::{KIND_ROBOTD, RecordTo, Recording, Tape};
 use crate::runtime::{Inputs, Odometry, RobotClock, RobotRuntime, Stamped};
 use crate::summary::{PeerCounts, Summary};
@@ -41,7 +41,8 @@ use palanquin_proto::{
 };
 use palanquin_record::Link;
 use palanquin_rt::{
-    Control, Distribution, LatestReader, LoopConfig, RtRequest, latest, spawn_loop,
+    Control, Distribution, LatestReader, LoopConfig, RtRequest, latest, monotonic_now_ns,
+    spawn_loop,
 };
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -145,7 +146,7 @@ impl Clock for DaemonClock {
     fn now_ns(&self) -> u64 {
         // The host's CLOCK_MONOTONIC, shared by every daemon on one machine: with no injected
         // offset, send times of other local daemons compare directly (plan-to-drive latency).
-        self.0.local(palanquin_rt::monotonic_now_ns())
+        self.0.local(monotonic_now_ns())
     }
 }
 
@@ -201,7 +202,7 @@ pub fn run_on(
         Some(to) => {
             let meta = daemon_metadata(cfg, to, &robot_clock, incarnation, &floor_list, multicast);
             Some(
-                Recording::start(to, cfg.id, meta)
+                Recording::start(to, cfg.id, meta, "robotd-record")
                     .with_context(|| format!("recording into {}", to.path.display()))?,
             )
         }
@@ -253,7 +254,7 @@ pub fn run_on(
             let arrivals = arrivals.clone();
             Box::new(move |now: u64, _: SocketAddr, bytes: &[u8]| {
                 arrivals.fetch_add(1, Ordering::Relaxed);
-                t.received(rx_link, now, bytes);
+                t.received(rx_link, now, monotonic_now_ns(), bytes);
             }) as Tap
         });
         let rx_ref = move || RxRef {
@@ -319,7 +320,7 @@ pub fn run_on(
             } else {
                 Link::Hardware
             };
-            t.received(link, now, bytes);
+            t.received(link, now, monotonic_now_ns(), bytes);
         }) as Tap
     });
     io.receive_tapped(
@@ -422,6 +423,7 @@ pub fn run_on(
         tape: tape.clone(),
         scan_recorded: None,
         compute_us: None,
+        record_name: opts.record.as_ref().map(|r| r.name.clone()),
     };
     let handle = spawn_loop(
         LoopConfig::new("robotd", period_ns).with_rt(rt),
@@ -545,7 +547,7 @@ pub fn run_on(
     drop(tape);
     let mut s = std::mem::take(&mut *summary.lock().unwrap_or_else(|e| e.into_inner()));
     if let Some(r) = recording {
-        let (written, dropped) = r.finish()?;
+        let (written, dropped) = r.finish().map_err(anyhow::Error::msg)?;
         s.record_dropped = dropped;
         eprintln!(
             "robotd {}: recorded {written} items{}",
@@ -667,6 +669,8 @@ struct Daemon {
     scan_recorded: Option<u64>,
     /// The previous tick's compute time, µs.
     compute_us: Option<f64>,
+    /// The daemon's name in the recording.
+    record_name: Option<String>,
 }
 
 /// Seals `msg` and sends it to `to`; with a tape, records the sealed bytes as sent on `link`.
@@ -686,7 +690,7 @@ fn seal_send(
         return false;
     };
     if let Some(t) = tape {
-        t.sent(link, now, dest, &buf[..n]);
+        t.sent(link, now, monotonic_now_ns(), dest, &buf[..n]);
     }
     socket.send_to(&buf[..n], to).is_ok()
 }
@@ -727,7 +731,7 @@ fn daemon_metadata(
 impl Daemon {
     fn tick(&mut self, index: u64, wake_ns: u64) -> Control {
         let now = self.clock.now_ns();
-        let started = palanquin_rt::monotonic_now_ns();
+        let started = monotonic_now_ns();
         // Bus messages in arrival order (the runtime clamps their times into this tick).
         let mut messages = Vec::new();
         let mut refs = Vec::new();
@@ -813,7 +817,7 @@ impl Daemon {
             if scan_is_new {
                 self.scan_recorded = scan_seq;
             }
-            let mut r = TickRecord::capture(
+            let mut r = TickCapture::new(
                 now,
                 refs,
                 &inputs,
@@ -822,8 +826,7 @@ impl Daemon {
                 &self.runtime,
                 scan_is_new,
             );
-            r.wake_us = Some(wake_ns as f64 * 1e-3);
-            r.compute_us = self.compute_us;
+            r.set_timing(Some(wake_ns as f64 * 1e-3), self.compute_us);
             r
         });
         let mode = self.runtime.core().follower().mode();
@@ -837,7 +840,7 @@ impl Daemon {
             crate::runtime::drive_cmd(&tick, self.cfg.plant.drive_timeout_ns),
         ) else {
             if let (Some(t), Some(r)) = (&self.tape, record) {
-                t.tick(r);
+                t.tick(monotonic_now_ns(), r);
             }
             self.summary
                 .lock()
@@ -907,7 +910,7 @@ impl Daemon {
                     && send.dest == BROADCAST
                 {
                     if let Some(t) = tape {
-                        t.sent(Link::Bus, now, BROADCAST, &buf[..n]);
+                        t.sent(Link::Bus, now, monotonic_now_ns(), BROADCAST, &buf[..n]);
                     }
                     // One datagram for every receiver; each peer it was for counts it.
                     if self
@@ -929,7 +932,7 @@ impl Daemon {
                         continue;
                     }
                     if let Some(t) = tape {
-                        t.sent(Link::Bus, now, id, &buf[..n]);
+                        t.sent(Link::Bus, now, monotonic_now_ns(), id, &buf[..n]);
                     }
                     if self.bus_tx.send_to(&buf[..n], addr).is_ok() {
                         sent_total += 1;
@@ -1015,14 +1018,21 @@ impl Daemon {
             }
             // Notes only grow; format the new ones (no allocation on a quiet tick).
             for (t, n) in core.notes().iter().skip(s.notes.len()) {
-                s.notes
-                    .push(n.record(t.saturating_sub(self.start_ns) as f64 * 1e-9));
+                let r = n.record(t.saturating_sub(self.start_ns) as f64 * 1e-9);
+                if let (Some(tape), Some(to)) = (&self.tape, &self.record_name) {
+                    tape.event(crate::recorder::note_event(
+                        monotonic_now_ns(),
+                        to,
+                        &r.kind,
+                        &r.detail,
+                    ));
+                }
+                s.notes.push(r);
             }
         }
         if let (Some(t), Some(r)) = (&self.tape, record) {
-            t.tick(r);
-            self.compute_us =
-                Some(palanquin_rt::monotonic_now_ns().saturating_sub(started) as f64 * 1e-3);
+            t.tick(monotonic_now_ns(), r);
+            self.compute_us = Some(monotonic_now_ns().saturating_sub(started) as f64 * 1e-3);
         }
         if tick.exit {
             self.done.store(true, Ordering::Relaxed);

@@ -18,6 +18,7 @@ use crate::core::Phase;
 use crate::detect::Scan;
 use crate::runtime::{Inputs, Odometry, RobotRuntime, Stamped, Tick};
 use palanquin_formation::pose::Pose2;
+use palanquin_proto::hex::{decode as unhex, encode as hex};
 use palanquin_proto::message::{self as m, Kind, Message};
 use serde::{Deserialize, Serialize};
 
@@ -97,16 +98,8 @@ pub struct ScanValues {
     pub ranges: String,
 }
 
-/// A hardware value in its wire form: the message's payload bytes in hex.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct WireIn {
-    /// Receive time, ns (robot clock).
-    pub received_ns: u64,
-    /// Sample number.
-    pub seq: u64,
-    /// The payload (proto's bincode), hex.
-    pub payload: String,
-}
+/// A hardware value in its wire form (the message's payload in hex).
+pub use palanquin_proto::hex::WirePayload as WireIn;
 
 /// The tick's outputs: a digest of each field of the runtime's [`Tick`] (the first 4 bytes of
 /// the BLAKE3 of its `Debug` text, which writes every f64 exactly), and the commands in plain
@@ -206,8 +199,8 @@ pub enum InputError {
         /// What is wrong.
         why: String,
     },
-    /// A payload does not decode as its message.
-    #[error("{field}: the payload does not decode as {kind:?}: {why}")]
+    /// A payload is not hex or does not decode as its message.
+    #[error("{field}: the payload {why}")]
     Payload {
         /// The field.
         field: &'static str,
@@ -222,35 +215,6 @@ pub enum InputError {
     /// A tick names a scan sample whose values no earlier tick recorded.
     #[error("scan: sample {0} has no recorded values")]
     ScanUnknown(u64),
-}
-
-/// Lower-case hex of `bytes`.
-pub fn hex(bytes: &[u8]) -> String {
-    const DIGITS: &[u8; 16] = b"0123456789abcdef";
-    let mut s = String::with_capacity(bytes.len() * 2);
-    for b in bytes {
-        s.push(char::from(DIGITS[usize::from(b >> 4)]));
-        s.push(char::from(DIGITS[usize::from(b & 15)]));
-    }
-    s
-}
-
-/// The bytes of hex string `s`, or what is wrong with it.
-pub fn unhex(s: &str) -> Result<Vec<u8>, String> {
-    if !s.len().is_multiple_of(2) {
-        return Err(format!("{} digits, an odd number", s.len()));
-    }
-    let digit = |c: u8, at: usize| match c {
-        b'0'..=b'9' => Ok(c - b'0'),
-        b'a'..=b'f' => Ok(c - b'a' + 10),
-        b'A'..=b'F' => Ok(c - b'A' + 10),
-        _ => Err(format!("byte {at} is {:?}", char::from(c))),
-    };
-    s.as_bytes()
-        .chunks(2)
-        .enumerate()
-        .map(|(i, p)| Ok(digit(p[0], 2 * i)? << 4 | digit(p[1], 2 * i + 1)?))
-        .collect()
 }
 
 /// The digest of one output field: 4 bytes of the BLAKE3 of its `Debug` text, hex.
@@ -273,19 +237,14 @@ pub fn digests(tick: &Tick) -> Vec<String> {
     ]
 }
 
-fn payload_hex(msg: Message) -> String {
-    let mut buf = [0u8; palanquin_proto::MAX_DATAGRAM];
-    // A hardware state always fits a datagram (its size is fixed and far below one).
-    let n = palanquin_proto::payload::encode(&msg, &mut buf).unwrap_or(0);
-    hex(&buf[..n])
-}
-
 fn wire_in<T: Copy + Into<Message>>(s: &Stamped<T>) -> WireIn {
-    WireIn {
+    let msg: Message = s.value.into();
+    // A hardware state is of a fixed size far below a datagram: it always encodes.
+    WireIn::of(&msg, s.received_ns, s.seq).unwrap_or(WireIn {
         received_ns: s.received_ns,
         seq: s.seq,
-        payload: payload_hex(s.value.into()),
-    }
+        payload: String::new(),
+    })
 }
 
 impl TickRecord {
@@ -301,11 +260,45 @@ impl TickRecord {
         runtime: &RobotRuntime,
         scan_is_new: bool,
     ) -> TickRecord {
+        let mut r = TickCapture::new(now_ns, bus, inputs, operator, tick, runtime, scan_is_new);
+        r.record.out.digest = digests(tick);
+        r.record
+    }
+}
+
+/// A tick's record whose output digests are made when it is serialised: a daemon's loop hands
+/// this to its recording thread, which then pays for the digests (they format every number of
+/// the tick's outputs), not the loop.
+#[derive(Clone, Debug)]
+pub struct TickCapture {
+    record: TickRecord,
+    tick: Tick,
+}
+
+impl Serialize for TickCapture {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut r = self.record.clone();
+        r.out.digest = digests(&self.tick);
+        r.serialize(s)
+    }
+}
+
+impl TickCapture {
+    /// [`TickRecord::capture`]'s record, its digests left to serialisation.
+    pub fn new(
+        now_ns: u64,
+        bus: Vec<RxRef>,
+        inputs: &Inputs<'_>,
+        operator: Vec<Operator>,
+        tick: &Tick,
+        runtime: &RobotRuntime,
+        scan_is_new: bool,
+    ) -> TickCapture {
         let core = runtime.core();
         let arm = core.arm_state();
         let home = core.arm_home();
         let pose = runtime.pose();
-        TickRecord {
+        let record = TickRecord {
             now_ns,
             wake_us: None,
             compute_us: None,
@@ -339,7 +332,7 @@ impl TickRecord {
                 lift: tick.lift,
                 sends: tick.bus.as_ref().map_or(0, |b| b.sends.len()),
                 exit: tick.exit,
-                digest: digests(tick),
+                digest: Vec::new(),
             },
             state: TickState {
                 leader: core.is_leader(),
@@ -361,7 +354,17 @@ impl TickRecord {
                 }),
                 squeeze_n: arm.map(|s| f64::from(s.wrench.fx).hypot(f64::from(s.wrench.fy))),
             },
+        };
+        TickCapture {
+            record,
+            tick: tick.clone(),
         }
+    }
+
+    /// Sets the loop's timing of this tick.
+    pub fn set_timing(&mut self, wake_us: Option<f64>, compute_us: Option<f64>) {
+        self.record.wake_us = wake_us;
+        self.record.compute_us = compute_us;
     }
 }
 
@@ -392,12 +395,8 @@ impl ScanBook {
 }
 
 fn decode_wire(field: &'static str, kind: Kind, w: &WireIn) -> Result<Message, InputError> {
-    let bytes = unhex(&w.payload).map_err(|why| InputError::Hex { field, why })?;
-    palanquin_proto::payload::decode(kind, &bytes).map_err(|e| InputError::Payload {
-        field,
-        kind,
-        why: e.to_string(),
-    })
+    w.message(kind)
+        .map_err(|why| InputError::Payload { field, kind, why })
 }
 
 impl TickRecord {
@@ -461,5 +460,123 @@ impl TickRecord {
             });
         }
         Ok(hw)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn bits() -> impl Strategy<Value = f64> {
+        // Every f64 bit pattern but NaN and the infinities (JSON holds none of them).
+        any::<u64>()
+            .prop_map(f64::from_bits)
+            .prop_filter("finite", |x| x.is_finite())
+    }
+
+    proptest! {
+        /// A tick's inputs read back bit for bit: odometry through JSON numbers, a scan's ranges
+        /// (any bits, NaN and infinities included) through hex, arm and lift states through their
+        /// wire payload.
+        #[test]
+        fn inputs_round_trip_through_json_exactly(
+            pose in proptest::array::uniform3(bits()),
+            twist in proptest::array::uniform3(bits()),
+            ranges in proptest::collection::vec(any::<u64>().prop_map(f64::from_bits), 0..40),
+            height in any::<u32>().prop_map(f32::from_bits).prop_filter("finite", |x| x.is_finite()),
+            load in -1e3f32..1e3,
+            received in any::<u64>(),
+        ) {
+            let lift = m::LiftState { height, load };
+            let rec = TickRecord {
+                now_ns: received,
+                wake_us: None,
+                compute_us: None,
+                bus: vec![RxRef { link: 0, n: 7 }],
+                operator: vec![Operator::Abort { at_ns: 3 }],
+                odometry: Some(OdometryIn { received_ns: received, seq: 1, pose, twist }),
+                scan: Some(ScanIn {
+                    received_ns: received,
+                    seq: 9,
+                    values: Some(ScanValues {
+                        angle_min: -1.5,
+                        angle_step: 0.01,
+                        range_max: 8.0,
+                        ranges: hex(&ranges.iter().flat_map(|r| r.to_le_bytes()).collect::<Vec<u8>>()),
+                    }),
+                }),
+                arm: None,
+                lift: Some(wire_in(&Stamped { value: lift, received_ns: received, seq: 2 })),
+                out: TickOut { drive: None, lift: None, sends: 0, exit: false, digest: vec![] },
+                state: TickState::default(),
+            };
+            let json = serde_json::to_vec(&rec).unwrap();
+            let back: TickRecord = serde_json::from_slice(&json).unwrap();
+            prop_assert_eq!(&back, &rec);
+            let mut book = ScanBook::default();
+            let hw = back.hardware(&mut book).unwrap();
+            let o = hw.odometry.unwrap();
+            prop_assert_eq!([o.value.pose.x, o.value.pose.y, o.value.pose.theta].map(f64::to_bits), pose.map(f64::to_bits));
+            prop_assert_eq!(o.value.twist.map(f64::to_bits), twist.map(f64::to_bits));
+            let scan = book.get(9).unwrap();
+            let got: Vec<u64> = scan.ranges.iter().map(|r| r.to_bits()).collect();
+            let want: Vec<u64> = ranges.iter().map(|r| r.to_bits()).collect();
+            prop_assert_eq!(got, want);
+            let l = hw.lift.unwrap();
+            prop_assert_eq!(l.value.height.to_bits(), height.to_bits());
+            prop_assert_eq!(l.value.load.to_bits(), load.to_bits());
+        }
+    }
+
+    #[test]
+    fn bad_inputs_say_what_is_wrong() {
+        let rec = TickRecord {
+            now_ns: 0,
+            wake_us: None,
+            compute_us: None,
+            bus: vec![],
+            operator: vec![],
+            odometry: None,
+            scan: Some(ScanIn {
+                received_ns: 0,
+                seq: 4,
+                values: None,
+            }),
+            arm: None,
+            lift: None,
+            out: TickOut {
+                drive: None,
+                lift: None,
+                sends: 0,
+                exit: false,
+                digest: vec![],
+            },
+            state: TickState::default(),
+        };
+        assert_eq!(
+            rec.hardware(&mut ScanBook::default()),
+            Err(InputError::ScanUnknown(4))
+        );
+        let mut short = rec.clone();
+        short.scan = None;
+        short.lift = Some(WireIn {
+            received_ns: 0,
+            seq: 0,
+            payload: "00".into(),
+        });
+        let e = short.hardware(&mut ScanBook::default()).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("lift.payload: the payload does not decode"),
+            "{e}"
+        );
+        short.lift = Some(WireIn {
+            received_ns: 0,
+            seq: 0,
+            payload: "0".into(),
+        });
+        let e = short.hardware(&mut ScanBook::default()).unwrap_err();
+        assert!(e.to_string().contains("not hex"), "{e}");
     }
 }

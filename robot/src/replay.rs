@@ -119,18 +119,126 @@ pub struct Replayed {
     pub notes: Vec<(u64, String, String)>,
 }
 
-/// A replay's cursor over one link's recorded sends.
-struct Sent<'a> {
+/// A daemon's recorded sends, checked in order per link against what its replay seals again.
+pub struct SentCheck<'a> {
     by_link: BTreeMap<u8, Vec<Datagram<'a>>>,
     next: BTreeMap<u8, usize>,
+    key: TeamKey,
+    checked: u64,
 }
 
-impl<'a> Sent<'a> {
+impl<'a> SentCheck<'a> {
+    /// The check of `sent` (each link's in the order recorded); `key` reads a differing
+    /// datagram's fields.
+    pub fn new(sent: &[Datagram<'a>], key: TeamKey) -> Self {
+        let mut by_link: BTreeMap<u8, Vec<Datagram<'a>>> = BTreeMap::new();
+        for d in sent {
+            by_link.entry(d.link).or_default().push(*d);
+        }
+        SentCheck {
+            by_link,
+            next: BTreeMap::new(),
+            key,
+            checked: 0,
+        }
+    }
+
     fn take(&mut self, link: u8) -> Option<(usize, Datagram<'a>)> {
         let i = self.next.entry(link).or_default();
         let d = self.by_link.get(&link).and_then(|v| v.get(*i)).copied()?;
         *i += 1;
         Some((*i - 1, d))
+    }
+
+    /// The kind of a sealed datagram, for a report.
+    pub fn kind_of(&self, bytes: &[u8]) -> String {
+        match palanquin_proto::decode(bytes, &self.key) {
+            Ok((_, msg)) => format!("{:?}", msg.kind()),
+            Err(e) => format!("undecodable ({e})"),
+        }
+    }
+
+    /// Checks `bytes`, sealed again for `peer` on `link` in the tick at reference time `t_ns`,
+    /// against the next recorded send of that link.
+    pub fn check(
+        &mut self,
+        link: u8,
+        peer: u16,
+        bytes: &[u8],
+        t_ns: u64,
+    ) -> Result<(), Box<Divergence>> {
+        let Some((i, d)) = self.take(link) else {
+            return Err(Box::new(Divergence {
+                t_ns,
+                at: format!("sent {} datagram (beyond the recording)", link_name(link)),
+                message: self.kind_of(bytes),
+                field: "(presence)".into(),
+                recorded: "nothing".into(),
+                replayed: format!("{} bytes to {peer}", bytes.len()),
+            }));
+        };
+        if d.bytes == bytes && d.peer == peer {
+            self.checked += 1;
+            return Ok(());
+        }
+        let at = format!("sent {} datagram {i}", link_name(link));
+        if d.peer != peer {
+            return Err(Box::new(Divergence {
+                t_ns: d.t_ns,
+                at,
+                message: self.kind_of(d.bytes),
+                field: "peer".into(),
+                recorded: d.peer.to_string(),
+                replayed: peer.to_string(),
+            }));
+        }
+        let (message, field, recorded, replayed) = match (
+            palanquin_proto::decode(d.bytes, &self.key),
+            palanquin_proto::decode(bytes, &self.key),
+        ) {
+            (Ok(a), Ok(b)) => {
+                let (field, ra, rb) = first_field(&format!("{a:#?}"), &format!("{b:#?}"));
+                (format!("{:?}", a.1.kind()), field, ra, rb)
+            }
+            (Err(e), Ok(b)) => (
+                format!("{:?}", b.1.kind()),
+                "(bytes)".into(),
+                format!("undecodable ({e})"),
+                format!("{} bytes", bytes.len()),
+            ),
+            _ => (
+                "?".into(),
+                "(bytes)".into(),
+                format!("{} bytes", d.bytes.len()),
+                format!("{} bytes", bytes.len()),
+            ),
+        };
+        Err(Box::new(Divergence {
+            t_ns: d.t_ns,
+            at,
+            message,
+            field,
+            recorded,
+            replayed,
+        }))
+    }
+
+    /// Every recorded send was made again: the number checked, or the first one missing.
+    pub fn finish(&self) -> Result<u64, Box<Divergence>> {
+        for (&l, v) in &self.by_link {
+            let done = self.next.get(&l).copied().unwrap_or(0);
+            if let Some(d) = v.get(done) {
+                return Err(Box::new(Divergence {
+                    t_ns: d.t_ns,
+                    at: format!("sent {} datagram {done}", link_name(l)),
+                    message: self.kind_of(d.bytes),
+                    field: "(presence)".into(),
+                    recorded: format!("{} bytes to {}", d.bytes.len(), d.peer),
+                    replayed: "not sent".into(),
+                }));
+            }
+        }
+        Ok(self.checked)
     }
 }
 
@@ -188,14 +296,7 @@ impl Setup {
             }
             *n += 1;
         }
-        let mut by_link: BTreeMap<u8, Vec<Datagram<'_>>> = BTreeMap::new();
-        for d in sent {
-            by_link.entry(d.link).or_default().push(*d);
-        }
-        let mut sent = Sent {
-            by_link,
-            next: BTreeMap::new(),
-        };
+        let mut sent = SentCheck::new(sent, self.key.clone());
         let mut book = ScanBook::default();
         for (index, (t_ns, rec)) in ticks.iter().enumerate() {
             let at = || format!("tick {index}");
@@ -271,24 +372,12 @@ impl Setup {
                     format!("digest {} ({})", now_digests[i], field_text(&tick, i)),
                 ));
             }
-            self.check_hardware(&tick, rec.now_ns, &mut sent, &mut out, t_ns)?;
-            self.check_bus(&tick, rec.now_ns, &mut sent, &mut out, t_ns)?;
+            self.check_hardware(&tick, rec.now_ns, &mut sent, t_ns)?;
+            self.check_bus(&tick, rec.now_ns, &mut sent, t_ns)?;
             out.ticks += 1;
         }
         // Every recorded send must have been made again.
-        for (&l, v) in &sent.by_link {
-            let done = sent.next.get(&l).copied().unwrap_or(0);
-            if let Some(d) = v.get(done) {
-                return Err(Box::new(Divergence {
-                    t_ns: d.t_ns,
-                    at: format!("sent {} datagram {done}", link_name(l)),
-                    message: self.kind_of(d.bytes),
-                    field: "(presence)".into(),
-                    recorded: format!("{} bytes to {}", d.bytes.len(), d.peer),
-                    replayed: "not sent".into(),
-                }));
-            }
-        }
+        out.sent = sent.finish()?;
         let core = self.runtime.core();
         out.notes = core
             .notes()
@@ -298,86 +387,11 @@ impl Setup {
         Ok(out)
     }
 
-    fn kind_of(&self, bytes: &[u8]) -> String {
-        match palanquin_proto::decode(bytes, &self.key) {
-            Ok((_, msg)) => format!("{:?}", msg.kind()),
-            Err(e) => format!("undecodable ({e})"),
-        }
-    }
-
-    /// Compares one datagram sealed again with the next recorded one of `link`.
-    #[allow(clippy::too_many_arguments)]
-    fn compare(
-        &self,
-        link: u8,
-        peer: u16,
-        bytes: &[u8],
-        sent: &mut Sent<'_>,
-        out: &mut Replayed,
-        t_ns: &u64,
-    ) -> Result<(), Box<Divergence>> {
-        let Some((i, d)) = sent.take(link) else {
-            return Err(Box::new(Divergence {
-                t_ns: *t_ns,
-                at: format!("sent {} datagram (beyond the recording)", link_name(link)),
-                message: self.kind_of(bytes),
-                field: "(presence)".into(),
-                recorded: "nothing".into(),
-                replayed: format!("{} bytes to {peer}", bytes.len()),
-            }));
-        };
-        if d.bytes == bytes && d.peer == peer {
-            out.sent += 1;
-            return Ok(());
-        }
-        let at = format!("sent {} datagram {i}", link_name(link));
-        if d.peer != peer {
-            return Err(Box::new(Divergence {
-                t_ns: d.t_ns,
-                at,
-                message: self.kind_of(d.bytes),
-                field: "peer".into(),
-                recorded: d.peer.to_string(),
-                replayed: peer.to_string(),
-            }));
-        }
-        let (message, field, recorded, replayed) = match (
-            palanquin_proto::decode(d.bytes, &self.key),
-            palanquin_proto::decode(bytes, &self.key),
-        ) {
-            (Ok(a), Ok(b)) => {
-                let (field, ra, rb) = first_field(&format!("{a:#?}"), &format!("{b:#?}"));
-                (format!("{:?}", a.1.kind()), field, ra, rb)
-            }
-            (Err(e), Ok(b)) => (
-                format!("{:?}", b.1.kind()),
-                "(bytes)".into(),
-                format!("undecodable ({e})"),
-                format!("{} bytes", bytes.len()),
-            ),
-            _ => (
-                "?".into(),
-                "(bytes)".into(),
-                format!("{} bytes", d.bytes.len()),
-                format!("{} bytes", bytes.len()),
-            ),
-        };
-        Err(Box::new(Divergence {
-            t_ns: d.t_ns,
-            at,
-            message,
-            field,
-            recorded,
-            replayed,
-        }))
-    }
-
     fn check_hardware(
         &mut self,
         tick: &Tick,
         now: u64,
-        sent: &mut Sent<'_>,
-        out: &mut Replayed,
+        sent: &mut SentCheck<'_>,
         t_ns: &u64,
     ) -> Result<(), Box<Divergence>> {
         let Some(hw) = self.hardware.as_mut().filter(|_| tick.drive.is_some()) else {
@@ -414,7 +428,7 @@ impl Setup {
             seal(s, link::ARM, hw.arm_fw_id, sp.into());
         }
         for (link, dest, bytes) in sealed {
-            self.compare(link, dest, &bytes, sent, out, t_ns)?;
+            sent.check(link, dest, &bytes, *t_ns)?;
         }
         Ok(())
     }
@@ -423,8 +437,7 @@ impl Setup {
         &mut self,
         tick: &Tick,
         now: u64,
-        sent: &mut Sent<'_>,
-        out: &mut Replayed,
+        sent: &mut SentCheck<'_>,
         t_ns: &u64,
     ) -> Result<(), Box<Divergence>> {
         let Some(bus) = &tick.bus else { return Ok(()) };
@@ -439,11 +452,11 @@ impl Setup {
             };
             let bytes = buf[..n].to_vec();
             if self.multicast && send.dest == BROADCAST {
-                self.compare(link::BUS, BROADCAST, &bytes, sent, out, t_ns)?;
+                sent.check(link::BUS, BROADCAST, &bytes, *t_ns)?;
                 continue;
             }
             for &to in &send.to {
-                self.compare(link::BUS, to, &bytes, sent, out, t_ns)?;
+                sent.check(link::BUS, to, &bytes, *t_ns)?;
             }
         }
         Ok(())

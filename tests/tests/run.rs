@@ -166,7 +166,13 @@ fn assert_replays(dir: &RunDir) {
     let path = dir.0.join("recording.mcap");
     let (rec, replays) = palanquin_cli::replay::run(&path, None, None)
         .unwrap_or_else(|e| panic!("replay of {}: {e:#}", path.display()));
-    assert_eq!(replays.len(), rec.run().team.len(), "every robot replays");
+    for m in &rec.run().team {
+        assert!(
+            replays.iter().any(|r| r.name == m.name),
+            "robot {} replays",
+            m.name
+        );
+    }
     for r in &replays {
         let ok = r.result.as_ref().unwrap_or_else(|d| {
             panic!(
@@ -178,6 +184,9 @@ fn assert_replays(dir: &RunDir) {
             )
         });
         assert!(ok.ticks > 100 && ok.sent > 100, "{}: {ok:?}", r.name);
+        if r.name.starts_with("arm-fw-") {
+            continue;
+        }
         let s = json(&dir.0, &format!("robotd-{}.json", r.name));
         let reported: Vec<(String, String)> = s["notes"]
             .as_array()

@@ -25,6 +25,28 @@ use std::prelude::rust_2024::*;
 
 pub use config::{ArmFwConfig, load_toml};
 
+/// The `kind` in an arm-fw part's `daemon/<name>` metadata.
+pub const KIND_ARM_FW: &str = "arm-fw";
+
+/// One tick of the arm-fw's loop as its recording holds it (`/daemon/<name>/tick`): the tick's
+/// inputs exactly (the newest sensors and set point as their wire payloads), and which outputs
+/// it sent (the datagrams themselves are on `/daemon/<name>/tx`).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+pub struct ArmTick {
+    /// The tick's time, ns (the daemon's clock).
+    pub now_ns: u64,
+    /// When the loop woke, ns (the `dt` is measured from it).
+    pub woke_ns: u64,
+    /// The newest ArmSensors from the plant.
+    pub sensors: Option<palanquin_proto::hex::WirePayload>,
+    /// The newest ArmSetpoint from robotd.
+    pub setpoint: Option<palanquin_proto::hex::WirePayload>,
+    /// An ArmCmd went to the plant.
+    pub command: bool,
+    /// An ArmState went to robotd.
+    pub status: bool,
+}
+
 use crate::ids::PLANT_ID;
 use crate::runtime::{ArmCounters, ArmInputs, ArmRuntime, Received, StepDt};
 use crate::{ArmControlConfig, ArmController, wire};
@@ -105,6 +127,20 @@ pub fn run_on(
     rt: RtRequest,
     shutdown: &AtomicBool,
 ) -> anyhow::Result<Summary> {
+    run_recorded(io, cfg, key, socket, rt, shutdown, None)
+}
+
+/// [`run_on`], recording what the daemon receives, sends and decides into `record`'s part
+/// (`palanquin_record::Part`) when given.
+pub fn run_recorded(
+    io: IoRuntime,
+    cfg: &ArmFwConfig,
+    key: TeamKey,
+    socket: UdpSocket,
+    rt: RtRequest,
+    shutdown: &AtomicBool,
+    record: Option<palanquin_record::RecordTo>,
+) -> anyhow::Result<Summary> {
     cfg.check()?;
     let geometry = cfg.geometry();
     let controller = ArmController::try_new(geometry, ArmControlConfig::default())
@@ -122,12 +158,43 @@ pub fn run_on(
     let (mut sensors_w, sensors_r) = latest::<m::ArmSensors>();
     let (mut sp_w, sp_r) = latest::<m::ArmSetpoint>();
     let counters = Arc::new(link::RxCounters::default());
-    io.receive(
+    let incarnation = palanquin_proto::incarnation::incarnation_from_wall_clock();
+    let part = match &record {
+        Some(to) => {
+            let meta = [
+                ("kind", KIND_ARM_FW.to_string()),
+                ("config", to.config_text.clone()),
+                ("incarnation", incarnation.to_string()),
+            ]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect();
+            Some(
+                palanquin_record::Part::<ArmTick>::start(to, me, meta, "arm-fw-record")
+                    .map_err(|e| anyhow::anyhow!("recording into {}: {e}", to.path.display()))?,
+            )
+        }
+        None => None,
+    };
+    let tape = part.as_ref().map(palanquin_record::Part::tape);
+    let tap: Option<palanquin_proto::link::Tap> = tape.clone().map(|t| {
+        Box::new(move |now: u64, _: SocketAddr, bytes: &[u8]| {
+            let from = palanquin_proto::header::Header::parse(bytes).map(|h| h.envelope.sender);
+            let link = if from == Ok(member) {
+                palanquin_record::Link::Arm
+            } else {
+                palanquin_record::Link::Hardware
+            };
+            t.received(link, now, palanquin_rt::monotonic_now_ns(), bytes);
+        }) as palanquin_proto::link::Tap
+    });
+    io.receive_tapped(
         "arm-fw",
         socket,
         verifier,
         clock,
         counters.clone(),
+        tap,
         // Latest values only: a late, older sample must not replace a newer one.
         move |_, a| match a.message {
             _ if !a.is_newest() => {}
@@ -140,7 +207,6 @@ pub fn run_on(
             _ => {}
         },
     )?;
-    let incarnation = palanquin_proto::incarnation::incarnation_from_wall_clock();
     let shared = Arc::new(Mutex::new(ArmCounters::default()));
     let mut shell = Shell {
         runtime: ArmRuntime::new(controller, cfg.runtime()),
@@ -154,6 +220,7 @@ pub fn run_on(
         member,
         clock,
         counters: shared.clone(),
+        tape,
     };
     // On an error `io` is dropped, which stops it.
     let handle = spawn_loop(
@@ -171,6 +238,10 @@ pub fn run_on(
     }
     let timing = handle.finish();
     io.stop();
+    if let Some(p) = part {
+        let (written, dropped) = p.finish().map_err(anyhow::Error::msg)?;
+        eprintln!("arm-fw: recorded {written} items, dropped {dropped}");
+    }
     let counters_now = *shared.lock().unwrap_or_else(|e| e.into_inner());
     Ok(Summary {
         counters: counters_now,
@@ -194,44 +265,96 @@ struct Shell {
     member: u16,
     clock: MonotonicClock,
     counters: Arc<Mutex<ArmCounters>>,
+    /// The recording's side, if recording.
+    tape: Option<palanquin_record::Tape<ArmTick>>,
+}
+
+/// Seals `msg` for `dest` and sends it to `to`; with a tape, records the sealed bytes as sent
+/// on `rec_link`.
+#[allow(clippy::too_many_arguments)]
+fn seal_send(
+    socket: &UdpSocket,
+    sealer: &mut Sealer,
+    now: u64,
+    dest: u16,
+    msg: &m::Message,
+    to: SocketAddr,
+    tape: Option<&palanquin_record::Tape<ArmTick>>,
+    rec_link: palanquin_record::Link,
+) {
+    let mut buf = [0u8; palanquin_proto::MAX_DATAGRAM];
+    let Ok(n) = sealer.seal(now, dest, msg, &mut buf) else {
+        return;
+    };
+    if let Some(t) = tape {
+        t.sent(
+            rec_link,
+            now,
+            palanquin_rt::monotonic_now_ns(),
+            dest,
+            &buf[..n],
+        );
+    }
+    let _ = socket.send_to(&buf[..n], to);
 }
 
 impl Shell {
     fn tick(&mut self, woke_ns: u64) -> Control {
         let now = self.clock.now_ns();
+        let sensors = self.sensors.latest();
+        let setpoint = self.setpoints.latest();
         let inputs = ArmInputs {
             now_ns: now,
             dt: StepDt::SinceLastStep(woke_ns),
-            sensors: self
-                .sensors
-                .latest()
+            sensors: sensors
+                .as_ref()
                 .map(|s| Received::new(wire::sensors_from_wire(&s.value), s.stamp_ns)),
-            setpoint: self
-                .setpoints
-                .latest()
+            setpoint: setpoint
+                .as_ref()
                 .map(|s| Received::new(wire::setpoint_from_wire(&s.value), s.stamp_ns)),
         };
         let out = self.runtime.tick(&inputs);
+        let tape = self.tape.as_ref();
         if let Some(cmd) = out.command {
             let msg = wire::command_to_wire(&cmd).into();
-            link::send(
+            seal_send(
                 &self.tx,
                 &mut self.plant_sealer,
                 now,
                 PLANT_ID,
                 &msg,
                 self.plant,
+                tape,
+                palanquin_record::Link::Hardware,
             );
         }
         if let Some(status) = out.status {
             let msg = wire::status_to_wire(&status).into();
-            link::send(
+            seal_send(
                 &self.tx,
                 &mut self.robotd_sealer,
                 now,
                 self.member,
                 &msg,
                 self.robotd,
+                tape,
+                palanquin_record::Link::Arm,
+            );
+        }
+        if let Some(t) = tape {
+            use palanquin_proto::hex::WirePayload;
+            t.tick(
+                palanquin_rt::monotonic_now_ns(),
+                ArmTick {
+                    now_ns: now,
+                    woke_ns,
+                    sensors: sensors
+                        .and_then(|s| WirePayload::of(&s.value.into(), s.stamp_ns, s.seq)),
+                    setpoint: setpoint
+                        .and_then(|s| WirePayload::of(&s.value.into(), s.stamp_ns, s.seq)),
+                    command: out.command.is_some(),
+                    status: out.status.is_some(),
+                },
             );
         }
         *self.counters.lock().unwrap_or_else(|e| e.into_inner()) = self.runtime.counters();

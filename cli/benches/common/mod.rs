@@ -60,3 +60,12 @@ pub fn march_scenario(
     std::fs::write(&path, text).expect("the scenario file");
     scenario::load(&path).unwrap_or_else(|e| panic!("{e}"))
 }
+
+/// The directory of the bench's executable's parent (`target/release/deps/..`), where
+/// `cargo build --release` puts the daemons.
+#[allow(dead_code)]
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("the bench's own path");
+    let deps = exe.parent().expect("the bench's folder");
+    deps.parent().unwrap_or(deps).to_path_buf()
+}

@@ -20,7 +20,7 @@
 //! Ids on the hardware links: the plant is 512, robotd is the member id `n`, this daemon
 //! `256 + n` ([`palanquin_arm_fw::ids`]).
 
-use palanquin_arm_fw::daemon::{self, ArmFwConfig, load_toml};
+use palanquin_arm_fw::daemon::{self, ArmFwConfig};
 use palanquin_proto::link::Receivers;
 use palanquin_proto::link::endpoint as link;
 
@@ -84,6 +84,13 @@ struct Args {
     /// Write a JSON summary (loop timing, counters, faults seen) here on exit.
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
+    /// Record everything this daemon receives, sends and decides into FILE (an MCAP part that
+    /// `palanquin run` merges into the run's recording; `palanquin replay` checks it).
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
+    /// This daemon's name in the recording's topics (default: arm-fw-<MEMBER>).
+    #[arg(long, value_name = "NAME", requires = "record")]
+    record_name: Option<String>,
 }
 
 fn main() {
@@ -95,7 +102,9 @@ fn main() {
 
 fn run() -> anyhow::Result<()> {
     let args = Args::parse();
-    let cfg: ArmFwConfig = load_toml(&args.config)?;
+    let text = std::fs::read_to_string(&args.config)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
+    let cfg: ArmFwConfig = palanquin_proto::config_file::parse_toml(&text, &args.config)?;
     cfg.validate(&args.config)?;
     link::check_duration(args.duration).map_err(anyhow::Error::msg)?;
     let key = link::team_key(&args.config, &cfg.key_file, args.key.as_deref())
@@ -105,7 +114,15 @@ fn run() -> anyhow::Result<()> {
     let shutdown = Arc::new(AtomicBool::new(false));
     let io = daemon::io_runtime(&rt, args.io)?;
     io.shutdown_on_signals(args.duration, shutdown.clone())?;
-    let s = daemon::run_on(io, &cfg, key, socket, rt, &shutdown)?;
+    let record = args.record.clone().map(|path| palanquin_record::RecordTo {
+        path,
+        name: args
+            .record_name
+            .clone()
+            .unwrap_or_else(|| format!("arm-fw-{}", cfg.member)),
+        config_text: text.clone(),
+    });
+    let s = daemon::run_recorded(io, &cfg, key, socket, rt, &shutdown, record)?;
     let c = &s.counters;
     eprintln!(
         "arm-fw: stopped after {} steps ({} plant-silent, {} set-point-timeout cycles)",
