@@ -136,7 +136,8 @@ fn main() -> anyhow::Result<()> {
         "{:<28} {:>12} {:>12} {:>8}",
         "", "no record", "record", "ratio"
     );
-    let rows: [(&str, fn(&Sample) -> f64); 4] = [
+    type Row = (&'static str, fn(&Sample) -> f64);
+    let rows: [Row; 4] = [
         ("robotd wake p99, us", |s| s.wake_p99_us),
         ("robotd compute p99, us", |s| s.compute_p99_us),
         ("robotd missed deadlines", |s| s.missed as f64),

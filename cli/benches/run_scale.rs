@@ -36,7 +36,7 @@ use palanquin_cli::run::{self, Progress, RunOptions, RunResult};
 use palanquin_cli::{sim, team};
 use palanquin_report::record::TimingRow;
 use palanquin_rt::{CyclictestError, CyclictestSamples, LoopConfig, RtRequest, TimingReport};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::thread::JoinHandle;
 use std::time::Instant;
 

@@ -3,6 +3,9 @@
 //! omnidirectional XR4000s and even rows differential-drive Labmates, that file's hardware),
 //! and a scenario that marches it along `waypoints` at march64's speeds.
 
+// Each bench uses a part of this module.
+#![allow(dead_code)]
+
 use palanquin_cli::scenario::{self, Scenario};
 use std::path::{Path, PathBuf};
 
@@ -63,7 +66,6 @@ pub fn march_scenario(
 
 /// The directory of the bench's executable's parent (`target/release/deps/..`), where
 /// `cargo build --release` puts the daemons.
-#[allow(dead_code)]
 pub fn bin_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("the bench's own path");
     let deps = exe.parent().expect("the bench's folder");
