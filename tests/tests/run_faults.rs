@@ -150,6 +150,29 @@ fn kill_robotd(
         &["PeerLost", "PlanHorizonExhausted"],
         &ctx,
     );
+    // The recording: the victim's part ends with no summary (it was killed) and stays out, named;
+    // every other daemon's replays bit for bit, the stop it made included.
+    let recording = r.file.recording.as_ref().expect("the run recorded");
+    assert!(
+        recording
+            .unreadable
+            .iter()
+            .any(|u| u.starts_with(&format!("robotd-{victim}.mcap"))),
+        "the killed robotd's part is named: {recording:?}"
+    );
+    let (rec, replays) =
+        palanquin_cli::replay::run(&dir.0.join("recording.mcap"), None, None).expect("replay");
+    for n in &rest {
+        let d = replays
+            .iter()
+            .find(|d| d.name == *n)
+            .unwrap_or_else(|| panic!("{n} replays"));
+        assert!(
+            d.result.as_ref().is_ok_and(|ok| ok.notes.iter().any(|(_, k, _)| k == "stop")),
+            "{n} replays with its stop: {}",
+            palanquin_cli::replay::report(&rec, &replays)
+        );
+    }
     let last = r.file.last_heard_s[v].expect("the victim was heard");
     let mut after = Vec::new();
     for (i, n) in names.iter().enumerate().filter(|(i, _)| *i != v) {
