@@ -21,6 +21,57 @@ pub const TOPIC_SCENE: &str = "/scene";
 /// foxglove.FrameTransforms.
 pub const TOPIC_TF: &str = "/tf";
 
+/// A JSON channel's schema: its name and its JSON schema's text (`jsonschema` encoding).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct JsonSchema {
+    /// The schema's name, e.g. `"palanquin.Truth"`.
+    pub name: &'static str,
+    /// The JSON schema (draft 2020-12).
+    pub data: &'static str,
+}
+
+/// `/truth`'s schema.
+pub const TRUTH_SCHEMA: JsonSchema = JsonSchema {
+    name: SCHEMA_TRUTH,
+    data: SCHEMA_TRUTH_JSON,
+};
+/// `/events`' schema (Foxglove's).
+pub const LOG_SCHEMA: JsonSchema = JsonSchema {
+    name: SCHEMA_LOG,
+    data: SCHEMA_LOG_JSON,
+};
+/// `/scene`'s schema (Foxglove's).
+pub const SCENE_SCHEMA: JsonSchema = JsonSchema {
+    name: SCHEMA_SCENE,
+    data: SCHEMA_SCENE_JSON,
+};
+/// `/tf`'s schema (Foxglove's).
+pub const TF_SCHEMA: JsonSchema = JsonSchema {
+    name: SCHEMA_TF,
+    data: SCHEMA_TF_JSON,
+};
+/// The schema of the launcher's `/robot/<name>/telemetry` channels (a robotd's controller
+/// state as the launcher received it), written with [`crate::Recorder::record_json`].
+pub const ROBOT_TELEMETRY_SCHEMA: JsonSchema = JsonSchema {
+    name: "palanquin.RobotTelemetry",
+    data: include_str!("../schemas/palanquin/RobotTelemetry.json"),
+};
+
+/// The topic of the launcher's view of robot `name`'s controller state.
+pub fn channel_robot_telemetry(name: &str) -> String {
+    format!("/robot/{name}/telemetry")
+}
+
+/// The names of this crate's own schemas: a caller's JSON channel may not reuse them.
+pub(crate) const OWN_SCHEMAS: [&str; 6] = [
+    SCHEMA_DATAGRAM,
+    SCHEMA_TICK,
+    SCHEMA_TRUTH,
+    SCHEMA_LOG,
+    SCHEMA_SCENE,
+    SCHEMA_TF,
+];
+
 /// Bytes before the sealed datagram in a datagram message: clock (8), peer (2), link (1).
 pub(crate) const DATAGRAM_PREFIX: usize = 11;
 

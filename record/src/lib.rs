@@ -48,6 +48,10 @@
 //! | `/events` | `foxglove.Log` (`jsonschema`) | `json` | a phase, stop, handover or failure ([`foxglove::Log`]) |
 //! | `/scene` | `foxglove.SceneUpdate` (`jsonschema`) | `json` | robots, object, obstacles, planned path ([`foxglove::scene_update`]) |
 //! | `/tf` | `foxglove.FrameTransforms` (`jsonschema`) | `json` | `world` -> each robot ([`foxglove::frame_transforms`]) |
+//! | `/robot/<name>/telemetry` | `palanquin.RobotTelemetry` (`jsonschema`) | `json` | the launcher's part: a robotd's controller state as received ([`Recorder::record_json`], [`ROBOT_TELEMETRY_SCHEMA`]) |
+//!
+//! A caller may add JSON channels of its own with [`Recorder::record_json`] (its topic, schema
+//! name and JSON schema); the launcher's `/robot/<name>/telemetry` is one.
 //!
 //! A channel appears in the file when its first message is written. The Foxglove schemas are
 //! Foxglove's own JSON schemas, copied unchanged from the foxglove-sdk repository
@@ -97,6 +101,10 @@ mod write;
 pub use format::{
     DATAGRAM_ENCODING, Direction, FORMAT_VERSION, Link, METADATA_NAME, Member, ObjectTruth,
     PROFILE, RobotTruth, RunInfo, Truth, channel_datagrams, channel_tick,
+};
+pub use format::{
+    JsonSchema, LOG_SCHEMA, ROBOT_TELEMETRY_SCHEMA, SCENE_SCHEMA, TF_SCHEMA, TRUTH_SCHEMA,
+    channel_robot_telemetry,
 };
 pub use format::{TOPIC_EVENTS, TOPIC_SCENE, TOPIC_TF, TOPIC_TRUTH};
 pub use read::{ChannelInfo, DatagramRecord, MessageRef, ReadError, Recording};

@@ -40,6 +40,25 @@ pub enum RecordError {
         /// What it was instead ("array", "number", ...).
         found: &'static str,
     },
+    /// A topic written with another schema than its first message's (or a caller's JSON
+    /// channel using the name of one of this crate's schemas).
+    #[error("{topic}: schema {now}, but the channel's schema is {first}")]
+    SchemaMismatch {
+        /// The channel.
+        topic: String,
+        /// The schema it has.
+        first: String,
+        /// The schema asked for now.
+        now: String,
+    },
+    /// A caller's JSON schema that is not a JSON object.
+    #[error("the JSON schema {name} is not a JSON object: {why}")]
+    BadSchema {
+        /// The schema's name.
+        name: String,
+        /// Why.
+        why: String,
+    },
     /// A datagram longer than any the protocol allows.
     #[error("a datagram of {len} bytes on {topic} (the protocol's largest is {max})")]
     TooLong {
@@ -71,8 +90,10 @@ pub struct Recorder<W: Write + Seek> {
     mcap: mcap::Writer<W>,
     /// Channel id and next sequence number per topic.
     channels: HashMap<String, (u16, u32)>,
+    /// Schema name per topic (a topic keeps the schema of its first message).
+    topic_schemas: HashMap<String, String>,
     /// Schema id per schema name.
-    schemas: HashMap<&'static str, u16>,
+    schemas: HashMap<String, u16>,
 }
 
 impl Recorder<BufWriter<File>> {
@@ -125,6 +146,7 @@ impl<W: Write + Seek> Recorder<W> {
         Ok(Recorder {
             mcap,
             channels: HashMap::new(),
+            topic_schemas: HashMap::new(),
             schemas: HashMap::new(),
         })
     }
@@ -134,9 +156,18 @@ impl<W: Write + Seek> Recorder<W> {
     fn channel(
         &mut self,
         topic: &str,
-        schema: (&'static str, &'static str, &'static str),
+        schema: (&str, &str, &str),
         message_encoding: &str,
     ) -> Result<(u16, u32), RecordError> {
+        if let Some(first) = self.topic_schemas.get(topic)
+            && first != schema.0
+        {
+            return Err(RecordError::SchemaMismatch {
+                topic: topic.to_string(),
+                first: first.clone(),
+                now: schema.0.to_string(),
+            });
+        }
         if let Some((id, seq)) = self.channels.get_mut(topic) {
             let out = (*id, *seq);
             *seq = seq.wrapping_add(1);
@@ -147,7 +178,7 @@ impl<W: Write + Seek> Recorder<W> {
             Some(&id) => id,
             None => {
                 let id = self.mcap.add_schema(name, encoding, data.as_bytes())?;
-                self.schemas.insert(name, id);
+                self.schemas.insert(name.to_string(), id);
                 id
             }
         };
@@ -155,6 +186,8 @@ impl<W: Write + Seek> Recorder<W> {
             .mcap
             .add_channel(schema_id, topic, message_encoding, &BTreeMap::new())?;
         self.channels.insert(topic.to_string(), (id, 1));
+        self.topic_schemas
+            .insert(topic.to_string(), name.to_string());
         Ok((id, 0))
     }
 
@@ -174,7 +207,7 @@ impl<W: Write + Seek> Recorder<W> {
     fn write_json(
         &mut self,
         topic: &str,
-        schema: (&'static str, &'static str, &'static str),
+        schema: (&str, &str, &str),
         t_ns: u64,
         value: &impl Serialize,
     ) -> Result<(), RecordError> {
@@ -287,11 +320,182 @@ impl<W: Write + Seek> Recorder<W> {
         self.write_json(format::TOPIC_TF, schema, t_ns, tf)
     }
 
+    /// Records `value` at reference time `t_ns` on a JSON channel of the caller's: `topic`
+    /// with the JSON schema `schema_json` named `schema_name` (e.g.
+    /// [`crate::ROBOT_TELEMETRY_SCHEMA`] on `/robot/<name>/telemetry`). `value` must serialise
+    /// to a JSON object that validates against the schema (the Python reader test checks
+    /// it; this writer does not). A topic keeps the schema of its first message: another
+    /// schema name on it later is [`RecordError::SchemaMismatch`], and so is a name this
+    /// crate's own channels use; a schema text that is not a JSON object is
+    /// [`RecordError::BadSchema`].
+    pub fn record_json(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema_json: &str,
+        t_ns: u64,
+        value: &impl Serialize,
+    ) -> Result<(), RecordError> {
+        if format::OWN_SCHEMAS.contains(&schema_name) {
+            return Err(RecordError::SchemaMismatch {
+                topic: topic.to_string(),
+                first: schema_name.to_string(),
+                now: format!("a caller's {schema_name}"),
+            });
+        }
+        if !self.schemas.contains_key(schema_name) {
+            match serde_json::from_str::<serde_json::Value>(schema_json) {
+                Ok(serde_json::Value::Object(_)) => {}
+                Ok(_) => {
+                    return Err(RecordError::BadSchema {
+                        name: schema_name.to_string(),
+                        why: "not a JSON object".to_string(),
+                    });
+                }
+                Err(e) => {
+                    return Err(RecordError::BadSchema {
+                        name: schema_name.to_string(),
+                        why: e.to_string(),
+                    });
+                }
+            }
+        }
+        self.write_json(topic, (schema_name, "jsonschema", schema_json), t_ns, value)
+    }
+
     /// Writes the last chunk, the summary and the end magic, and returns the output.
     pub fn finish(mut self) -> Result<W, RecordError> {
         self.mcap.finish()?;
         let mut out = self.mcap.into_inner();
         out.flush().map_err(mcap::McapError::Io)?;
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Member, ROBOT_TELEMETRY_SCHEMA, Recording};
+    use std::io::Cursor;
+
+    fn recorder() -> Recorder<Cursor<Vec<u8>>> {
+        let run = RunInfo {
+            scenario: "exp1".into(),
+            seed: 1,
+            team: vec![Member {
+                name: "A".into(),
+                id: 1,
+            }],
+        };
+        Recorder::new(Cursor::new(Vec::new()), &run).unwrap()
+    }
+
+    const SCHEMA: &str = r#"{"title": "test.Thing", "type": "object"}"#;
+
+    #[test]
+    fn a_callers_json_channel_reads_back_with_its_schema() {
+        let mut rec = recorder();
+        for k in 0..3u64 {
+            let v = serde_json::json!({"k": k, "name": "A"});
+            rec.record_json("/thing/A", "test.Thing", SCHEMA, 10 + k, &v)
+                .unwrap();
+        }
+        let s = ROBOT_TELEMETRY_SCHEMA;
+        rec.record_json(
+            "/robot/A/telemetry",
+            s.name,
+            s.data,
+            11,
+            &serde_json::json!({}),
+        )
+        .unwrap();
+        let file = rec.finish().unwrap().into_inner();
+        let read = Recording::from_bytes(&file).unwrap();
+        let c = read
+            .channels()
+            .iter()
+            .find(|c| c.topic == "/thing/A")
+            .unwrap();
+        assert_eq!(
+            (
+                c.schema_name.as_str(),
+                c.schema_encoding.as_str(),
+                c.message_encoding.as_str()
+            ),
+            ("test.Thing", "jsonschema", "json")
+        );
+        assert_eq!(c.schema, SCHEMA.as_bytes());
+        let got: Vec<(u64, serde_json::Value)> = read.json("/thing/A").unwrap();
+        assert_eq!(got.len(), 3);
+        assert_eq!((got[2].0, &got[2].1["k"]), (12, &serde_json::json!(2)));
+        let t = read
+            .channels()
+            .iter()
+            .find(|c| c.topic == "/robot/A/telemetry")
+            .unwrap();
+        assert_eq!(t.schema_name, "palanquin.RobotTelemetry");
+        let schema: serde_json::Value = serde_json::from_slice(&t.schema).unwrap();
+        assert_eq!(schema["title"], "palanquin.RobotTelemetry");
+    }
+
+    #[test]
+    fn another_schema_on_a_topic_or_one_of_ours_or_a_bad_one_is_refused() {
+        let mut rec = recorder();
+        let v = serde_json::json!({"k": 1});
+        rec.record_json("/thing", "test.Thing", SCHEMA, 1, &v)
+            .unwrap();
+        let e = rec
+            .record_json("/thing", "test.Other", SCHEMA, 2, &v)
+            .unwrap_err();
+        assert!(
+            matches!(&e, RecordError::SchemaMismatch { topic, first, now }
+                if topic == "/thing" && first == "test.Thing" && now == "test.Other"),
+            "{e}"
+        );
+        // This crate's channels and schema names are not the caller's to reuse.
+        let truth = crate::Truth {
+            robots: Vec::new(),
+            object: None,
+        };
+        rec.record_truth(3, &truth).unwrap();
+        assert!(matches!(
+            rec.record_json("/truth", "test.Thing", SCHEMA, 4, &v),
+            Err(RecordError::SchemaMismatch { .. })
+        ));
+        assert!(matches!(
+            rec.record_json("/mine", "palanquin.Truth", SCHEMA, 4, &v),
+            Err(RecordError::SchemaMismatch { .. })
+        ));
+        assert!(matches!(
+            rec.record_tick("x", 4, &v).and_then(|()| rec.record_json(
+                "/daemon/x/tick",
+                "test.Thing",
+                SCHEMA,
+                5,
+                &v
+            )),
+            Err(RecordError::SchemaMismatch { .. })
+        ));
+        for bad in ["", "[1]", "{"] {
+            let e = rec.record_json("/bad", "test.Bad", bad, 6, &v).unwrap_err();
+            assert!(
+                matches!(&e, RecordError::BadSchema { name, .. } if name == "test.Bad"),
+                "{bad:?}: {e}"
+            );
+        }
+        assert!(matches!(
+            rec.record_json("/thing", "test.Thing", SCHEMA, 7, &[1, 2]),
+            Err(RecordError::NotAnObject { .. })
+        ));
+        // The recording still finishes and reads.
+        let file = rec.finish().unwrap().into_inner();
+        assert_eq!(
+            Recording::from_bytes(&file)
+                .unwrap()
+                .json::<serde_json::Value>("/thing")
+                .unwrap()
+                .len(),
+            1
+        );
     }
 }
