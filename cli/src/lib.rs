@@ -12,6 +12,8 @@
 //! - [`docker`]: the Docker CLI as the crate uses it.
 //! - [`image`]: `palanquin image build`, the team's one image (`FROM scratch`).
 //! - [`supervise`]: `palanquin supervise` and `palanquin health`, a host group in a container.
+//! - [`watch`]: what a user watches of a run (Foxglove scene, truth, events, controller state)
+//!   from the launcher's telemetry; [`live`]: those channels served live (`run --live`).
 //! - [`team`]: a scenario's team (world, member configurations, mission), shared by `sim`,
 //!   `run` and `export`.
 //!
@@ -24,9 +26,11 @@ pub mod containers;
 pub mod deploy;
 pub mod docker;
 pub mod image;
+pub mod live;
 pub mod metrics;
 pub mod run;
 pub mod scenario;
 pub mod sim;
 pub mod supervise;
 pub mod team;
+pub mod watch;
