@@ -264,6 +264,8 @@ fn one(n: usize, rt: Option<u8>, bins: &Path, cores: usize) -> anyhow::Result<St
         bin_dir: Some(bins.to_path_buf()),
         multicast: None,
         containers: None,
+        record_part: None,
+        live: None,
     };
     let mut floors: Option<(Instant, Floor, Floor)> = None;
     let self_cpu0 = run::cpu_seconds(std::process::id());

@@ -125,6 +125,11 @@ stops the other daemons (SIGTERM, SIGKILL after 5 s) and still writes the report
         /// --containers (default: palanquin-<pid>).
         #[arg(long, value_name = "NAME")]
         project: Option<String>,
+        /// Serve the run live over the Foxglove WebSocket protocol on 127.0.0.1:PORT (default
+        /// 8765): open it in Foxglove (Open connection -> Foxglove WebSocket) with
+        /// docs/foxglove/palanquin-layout.json.
+        #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "8765")]
+        live: Option<u16>,
         /// No progress line.
         #[arg(long)]
         quiet: bool,
@@ -380,6 +385,7 @@ fn real_main() -> Result<bool> {
             containers,
             image,
             project,
+            live,
         } => {
             let mut scn = scenario::load(&path)?;
             let mut via_netsim = via_netsim;
@@ -407,6 +413,8 @@ fn real_main() -> Result<bool> {
                     image,
                     project: project.unwrap_or_else(|| format!("palanquin-{}", std::process::id())),
                 }),
+                record_part: None,
+                live,
             };
             let name = stem(&path);
             // On a terminal one line rewritten in place; into a file or pipe, plain lines at

@@ -29,7 +29,7 @@ use crate::deploy::{self, DaemonSpec, Deployment, Layout};
 use crate::metrics::{ControlSample, Outcome, Recorder, TruthRobot};
 use crate::scenario::Scenario;
 use crate::team;
-use crate::{compose, containers, docker};
+use crate::{compose, containers, docker, live, watch};
 use anyhow::{Context, bail};
 use palanquin_plant::telemetry::{
     OBJECT_CHANNEL, ObjectTelemetry, ROBOT_CHANNEL_BASE, RobotTruthTelemetry,
@@ -80,6 +80,11 @@ pub struct RunOptions {
     pub multicast: Option<std::net::SocketAddrV4>,
     /// Every host group in its container instead of child processes (`--containers`).
     pub containers: Option<ContainerOptions>,
+    /// The launcher's recording part: the [`crate::watch`] channels written here (`/truth`,
+    /// `/scene`, `/tf`, `/events`, `/robot/<name>/telemetry`), finished at the end of the run.
+    pub record_part: Option<PathBuf>,
+    /// Serve the same channels live on 127.0.0.1 at this port (`--live`; 0: any free port).
+    pub live: Option<u16>,
 }
 
 /// How `palanquin run --containers` runs the team.
@@ -242,6 +247,101 @@ struct Collected {
     plant_s: f64,
     /// Plant time when the collector's clock read `anchor`.
     anchor: Option<(Instant, f64)>,
+    /// What a user watches: the recording part and the live server, when asked for.
+    watching: Option<Watching>,
+}
+
+/// The collector's [`watch::Watch`] and where its messages go.
+struct Watching {
+    watch: watch::Watch,
+    part: Option<(
+        PathBuf,
+        palanquin_record::Recorder<std::io::BufWriter<std::fs::File>>,
+    )>,
+    /// The first error writing the part (the part stops there; the run goes on).
+    part_error: Option<String>,
+    live: Option<live::Live>,
+}
+
+impl Watching {
+    /// Starts what `opts` asks for (none: `None`), before any daemon runs.
+    fn start(scn: &Scenario, opts: &RunOptions, team: &team::Team) -> anyhow::Result<Option<Self>> {
+        if opts.record_part.is_none() && opts.live.is_none() {
+            return Ok(None);
+        }
+        let watch = watch::Watch::new(watch::Setup::from_team(team));
+        let part = match &opts.record_part {
+            Some(path) => {
+                let run = palanquin_record::RunInfo {
+                    scenario: scn.title.clone(),
+                    seed: opts.seed,
+                    team: watch
+                        .setup()
+                        .robots
+                        .iter()
+                        .map(|r| palanquin_record::Member {
+                            name: r.name.clone(),
+                            id: r.id,
+                        })
+                        .collect(),
+                };
+                let rec = palanquin_record::Recorder::create(path, &run)
+                    .with_context(|| format!("the launcher's recording part {}", path.display()))?;
+                Some((path.clone(), rec))
+            }
+            None => None,
+        };
+        let live = match opts.live {
+            Some(port) => {
+                let l = live::Live::start(port, &watch.channels())?;
+                eprintln!(
+                    "live: {} (open in Foxglove: Open connection -> Foxglove WebSocket)",
+                    l.url()
+                );
+                Some(l)
+            }
+            None => None,
+        };
+        Ok(Some(Watching {
+            watch,
+            part,
+            part_error: None,
+            live,
+        }))
+    }
+
+    fn on_telemetry(&mut self, t_ns: u64, sender: u16, t: &m::Telemetry) {
+        for out in self.watch.on_telemetry(t_ns, sender, t) {
+            if let Some((path, rec)) = &mut self.part
+                && let Err(e) = out.record(rec)
+            {
+                self.part_error = Some(format!("{}: {e}", path.display()));
+                self.part = None;
+            }
+            if let Some(l) = &self.live {
+                l.publish(out);
+            }
+        }
+    }
+
+    /// Finishes the part; a warning for each thing that went wrong (the run's report stands).
+    fn finish(self) {
+        let mut error = self.part_error;
+        if let Some((path, rec)) = self.part
+            && let Err(e) = rec.finish()
+        {
+            error = Some(format!("{}: {e}", path.display()));
+        }
+        if let Some(e) = error {
+            eprintln!("warning: the launcher's recording part is incomplete: {e}");
+        }
+        if let Some(l) = self.live {
+            let dropped = l.counts().dropped.load(Ordering::Relaxed);
+            if dropped > 0 {
+                eprintln!("live: {dropped} messages dropped (the server fell behind)");
+            }
+        }
+    }
 }
 
 impl Collected {
@@ -631,6 +731,7 @@ pub fn run(
         stopped_at: vec![None; n],
         plant_s: 0.0,
         anchor: None,
+        watching: Watching::start(scn, opts, &team)?,
     }));
     let counts = Arc::new(link::RxCounters::default());
     // The collector receives as the daemons do, on an IO runtime of its own.
@@ -646,10 +747,12 @@ pub fn run(
             counts.clone(),
             move |_, a| {
                 if let m::Message::Telemetry(t) = &a.message {
-                    collected
-                        .lock()
-                        .unwrap_or_else(|e| e.into_inner())
-                        .on_telemetry(a.header.envelope.sender, t, Instant::now());
+                    let sender = a.header.envelope.sender;
+                    let mut c = collected.lock().unwrap_or_else(|e| e.into_inner());
+                    c.on_telemetry(sender, t, Instant::now());
+                    if let Some(w) = &mut c.watching {
+                        w.on_telemetry(palanquin_rt::monotonic_now_ns(), sender, t);
+                    }
                 }
             },
         )?;
@@ -743,10 +846,13 @@ pub fn run(
     io.stop();
 
     // Summaries.
-    let c = Arc::try_unwrap(collected)
+    let mut c = Arc::try_unwrap(collected)
         .map_err(|_| anyhow::anyhow!("the collector still holds its state"))?
         .into_inner()
         .unwrap_or_else(|e| e.into_inner());
+    if let Some(w) = c.watching.take() {
+        w.finish();
+    }
     let start = wall;
     let since = |i: Option<Instant>| i.map(|t| t.duration_since(start).as_secs_f64());
     let mut file = RunFile {
@@ -1053,5 +1159,83 @@ mod tests {
             "plant time 30.0 s, ended (50 %): signal, 2 of 2 robots stopped"
         );
         assert_eq!(at(0.0, None).percent(), 0.0);
+    }
+
+    /// The collector's watch as `run` sets it up from its options: the part on disk holds
+    /// the launcher's channels, and the live server serves on loopback meanwhile.
+    #[test]
+    fn the_collectors_watch_writes_its_part_and_serves_live() {
+        use super::*;
+        use palanquin_plant::telemetry::{OBJECT_CHANNEL, ObjectTelemetry, ROBOT_CHANNEL_BASE};
+        use palanquin_proto::BoundedList;
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/exp1.toml");
+        let scn = crate::scenario::load(&path).unwrap();
+        let team = team::build(&scn, 1).unwrap();
+        let dir = std::env::temp_dir().join(format!("palanquin-watching-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let part = dir.join("launcher.mcap");
+        let opts = RunOptions {
+            out: dir.clone(),
+            seed: 1,
+            via_netsim: false,
+            rt: None,
+            load: 0,
+            base_port: 7000,
+            bin_dir: None,
+            multicast: None,
+            containers: None,
+            record_part: Some(part.clone()),
+            live: Some(0),
+        };
+        let none = RunOptions {
+            record_part: None,
+            live: None,
+            ..opts.clone()
+        };
+        assert!(Watching::start(&scn, &none, &team).unwrap().is_none());
+        let mut w = Watching::start(&scn, &opts, &team).unwrap().unwrap();
+        assert_ne!(w.live.as_ref().unwrap().port(), 0);
+        let tel = |channel: u16, values: &[f64]| m::Telemetry {
+            channel,
+            stamp_ns: 0,
+            values: BoundedList::from_slice(values).unwrap(),
+        };
+        let n = team.members.len();
+        for k in 0..10u64 {
+            let t = k as f64 * 0.02;
+            let o = ObjectTelemetry {
+                t,
+                ..ObjectTelemetry::default()
+            };
+            w.on_telemetry(k, PLANT_ID, &tel(OBJECT_CHANNEL, &o.to_values()));
+            for i in 0..n {
+                let r = RobotTruthTelemetry {
+                    t,
+                    ..RobotTruthTelemetry::default()
+                };
+                w.on_telemetry(
+                    k,
+                    PLANT_ID,
+                    &tel(ROBOT_CHANNEL_BASE + i as u16, &r.to_values()),
+                );
+                let r = RobotTelemetry::default();
+                w.on_telemetry(k, (i + 1) as u16, &tel(robot_tel::CHANNEL, &r.to_values()));
+            }
+        }
+        w.finish();
+        let file = std::fs::read(&part).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        let rec = palanquin_record::Recording::from_bytes(&file).unwrap();
+        assert_eq!(rec.run().scenario, scn.title);
+        let names: Vec<&str> = rec.run().team.iter().map(|m| m.name.as_str()).collect();
+        let want: Vec<&str> = team.members.iter().map(|m| m.name.as_str()).collect();
+        assert_eq!(names, want);
+        let truth: Vec<(u64, palanquin_record::Truth)> = rec.json("/truth").unwrap();
+        assert_eq!(truth.len(), 10);
+        for mb in &team.members {
+            let topic = format!("/robot/{}/telemetry", mb.name);
+            assert_eq!(rec.channel(&topic).unwrap().count(), 10, "{topic}");
+        }
+        assert_eq!(rec.channel("/scene").unwrap().count(), 1, "10 Hz of 10 ns");
     }
 }

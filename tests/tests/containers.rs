@@ -146,6 +146,8 @@ fn run_in_containers(
             image,
             project: project.0.clone(),
         }),
+        record_part: None,
+        live: None,
     };
     let t = Instant::now();
     let r = run(scn, &opts, fault).unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)));

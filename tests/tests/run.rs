@@ -65,6 +65,8 @@ fn run_team_over(
         bin_dir: Some(bin_dir()),
         multicast,
         containers: None,
+        record_part: None,
+        live: None,
     };
     run(scn, &opts, progress).unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)))
 }

@@ -79,6 +79,8 @@ fn run_and_kill(
         bin_dir: Some(bin_dir()),
         multicast: None,
         containers: None,
+        record_part: None,
+        live: None,
     };
     let mut killed = false;
     let out = dir.0.clone();
@@ -439,6 +441,8 @@ fn freezing_robot_b_s_processes_for_2_s_mid_turn_stops_the_team_and_holds_the_ob
         bin_dir: Some(bin_dir()),
         multicast: None,
         containers: None,
+        record_part: None,
+        live: None,
     };
     let out = dir.0.clone();
     let mut thaw: Option<std::thread::JoinHandle<()>> = None;
