@@ -76,6 +76,7 @@ fn main() -> anyhow::Result<()> {
             containers: None,
             record,
             scenario_file: Some(path.clone()),
+            live: None,
         };
         let r = run::run(&scn, &opts, &mut |_| {})?;
         let robotd = |what: &str| {

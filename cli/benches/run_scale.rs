@@ -258,6 +258,7 @@ fn one(n: usize, rt: Option<u8>, bins: &Path, cores: usize) -> anyhow::Result<St
         containers: None,
         record: false,
         scenario_file: None,
+        live: None,
     };
     let mut floors: Option<(Instant, Floor, Floor)> = None;
     let self_cpu0 = run::cpu_seconds(std::process::id());

@@ -148,6 +148,7 @@ fn run_in_containers(
         }),
         record: false,
         scenario_file: None,
+        live: None,
     };
     let t = Instant::now();
     let r = run(scn, &opts, fault).unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)));

@@ -67,6 +67,7 @@ fn run_team_over(
         containers: None,
         record: true,
         scenario_file: None,
+        live: None,
     };
     let r = run(scn, &opts, progress).unwrap_or_else(|e| panic!("run: {e:#}\n{}", logs(&dir.0)));
     assert_replays(dir);

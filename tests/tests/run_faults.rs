@@ -81,6 +81,7 @@ fn run_and_kill(
         containers: None,
         record: true,
         scenario_file: None,
+        live: None,
     };
     let mut killed = false;
     let out = dir.0.clone();
@@ -168,7 +169,9 @@ fn kill_robotd(
             .find(|d| d.name == *n)
             .unwrap_or_else(|| panic!("{n} replays"));
         assert!(
-            d.result.as_ref().is_ok_and(|ok| ok.notes.iter().any(|(_, k, _)| k == "stop")),
+            d.result
+                .as_ref()
+                .is_ok_and(|ok| ok.notes.iter().any(|(_, k, _)| k == "stop")),
             "{n} replays with its stop: {}",
             palanquin_cli::replay::report(&rec, &replays)
         );
@@ -466,6 +469,7 @@ fn freezing_robot_b_s_processes_for_2_s_mid_turn_stops_the_team_and_holds_the_ob
         containers: None,
         record: true,
         scenario_file: None,
+        live: None,
     };
     let out = dir.0.clone();
     let mut thaw: Option<std::thread::JoinHandle<()>> = None;
