@@ -2,7 +2,15 @@
 //! impairment model (the same one the `netsim` proxy runs) on the links a scenario's
 //! `[network]` section configures, and elsewhere the simple `[bus]` model (seeded Bernoulli
 //! loss, latency and jitter). Datagrams are delivered in arrival order.
+//!
+//! With a recorded network ([`Bus::with_schedule`], a what-if run) the recording decides first:
+//! the n-th datagram from robot i to robot j meets the recorded fate n of that link
+//! ([`crate::schedule`]), whatever the models would have drawn; only datagrams beyond the
+//! recording (a what-if run that sends more than the recorded one did) meet the scenario's own
+//! model, whose random stream for that link then starts where it would have started at the
+//! link's first datagram.
 
+use crate::schedule::{Fate, Schedule};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
@@ -26,6 +34,8 @@ pub struct Bus {
     model: LinkModel,
     /// netsim's model and the robots' names its links use as endpoints.
     network: Option<Netsim>,
+    /// The recorded fates, which come before either model.
+    schedule: Option<Schedule>,
     links: BTreeMap<(usize, usize), ChaCha8Rng>,
     seed: u64,
     in_flight: Vec<(u64, u64, usize, usize, Vec<u8>)>,
@@ -40,6 +50,7 @@ impl Bus {
         Bus {
             model,
             network: None,
+            schedule: None,
             links: BTreeMap::new(),
             seed,
             in_flight: Vec::new(),
@@ -58,8 +69,34 @@ impl Bus {
         Ok(self)
     }
 
+    /// Gives each link's first datagrams the recorded fates of `schedule` (module docs).
+    pub fn with_schedule(mut self, schedule: Schedule) -> Self {
+        self.schedule = Some(schedule);
+        self
+    }
+
     /// Sends `datagram` from robot `from` to robot `to` at simulation time `now`.
     pub fn send(&mut self, now: u64, from: usize, to: usize, datagram: &[u8]) {
+        let c = self.counts.entry((from, to)).or_default();
+        // The link's datagram number: how many it carried before this one.
+        let n = c.0 as usize;
+        if let Some(fate) = self.schedule.as_ref().and_then(|s| s.fate(from, to, n)) {
+            c.0 += 1;
+            match fate {
+                Fate::Lost => c.1 += 1,
+                Fate::Delivered { delay_ns } => {
+                    self.in_flight.push((
+                        now + delay_ns,
+                        self.next_order,
+                        from,
+                        to,
+                        datagram.to_vec(),
+                    ));
+                    self.next_order += 1;
+                }
+            }
+            return;
+        }
         if let Some((net, names)) = &mut self.network
             && let Some(route) = net.route(&names[from], &names[to])
         {
@@ -196,5 +233,44 @@ mod tests {
         };
         assert_eq!(run(9), run(9));
         assert_ne!(run(9), run(10));
+    }
+
+    #[test]
+    fn a_schedule_decides_its_datagrams_and_the_model_the_rest() {
+        // The model would deliver everything after 1 ms; the schedule loses the second datagram
+        // and delays the first by 7 ms.
+        let links = [(
+            (0, 1),
+            vec![
+                Fate::Delivered {
+                    delay_ns: 7_000_000,
+                },
+                Fate::Lost,
+            ],
+        )];
+        let mut bus = Bus::new(
+            LinkModel {
+                latency_ns: 1_000_000,
+                jitter_ns: 0,
+                loss: 0.0,
+            },
+            3,
+        )
+        .with_schedule(Schedule::from_links(links.into_iter().collect()));
+        for k in 0..3u8 {
+            bus.send(u64::from(k), 0, 1, &[k]);
+        }
+        bus.send(0, 1, 0, &[9]);
+        let got = bus.deliver(u64::MAX);
+        assert_eq!(
+            got,
+            [
+                (1_000_000, 1, 0, vec![9]),
+                (1_000_002, 0, 1, vec![2]),
+                (7_000_000, 0, 1, vec![0])
+            ],
+            "the lost one stays lost; the third and the unscheduled link take the model"
+        );
+        assert_eq!(bus.counts[&(0, 1)], (3, 1));
     }
 }

@@ -4,6 +4,9 @@
 //! - [`sim`]: `palanquin sim`, the whole team in one process, lock-step and deterministic,
 //!   running the same cores as the daemons with real datagrams over a seeded bus model.
 //! - [`bus`]: that bus model.
+//! - [`schedule`]: a recording's network schedule (every bus datagram's fate), for what-if runs.
+//! - [`whatif`]: `palanquin replay REC --sim`, the recorded team re-run in the simulator with
+//!   the recorded network and changed parameters, compared with the original.
 //! - [`deploy`]: a team as daemons (files, command lines, hosts, ports).
 //! - [`run`]: `palanquin run`, the team as real daemons on loopback, and the same report.
 //! - [`metrics`]: every metric of the report, from samples of truth and controller state.
@@ -27,6 +30,8 @@ pub mod image;
 pub mod metrics;
 pub mod run;
 pub mod scenario;
+pub mod schedule;
 pub mod sim;
 pub mod supervise;
 pub mod team;
+pub mod whatif;

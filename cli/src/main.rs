@@ -1,11 +1,14 @@
 //! `palanquin`: the user's front door.
 //!
-//! - `palanquin sim SCENARIO.toml [--seed N] [--seeds N] [--out DIR]` runs a scenario of the
+//! - `palanquin sim SCENARIO.toml [--seed N] [--seeds N] [--out DIR] [--record]` runs a scenario of the
 //!   paper in simulation and writes `summary.json`, CSV series and `report.html`.
 //! - `palanquin results SCENARIO.toml... [--seeds N]` prints README's results table (medians
 //!   over the seeds).
 //! - `palanquin run SCENARIO.toml [--out DIR] [--via-netsim] [--rt] [--load N]` runs it as
 //!   real daemons on loopback and writes the same report plus the timing of every loop.
+//! - `palanquin replay RECORDING --sim [--set KEY=VALUE ...] [--out DIR]`: the what-if, the
+//!   recorded team re-run in the simulator over the recorded network, compared with the
+//!   original (`palanquin_cli::whatif`).
 //! - `palanquin bench [--load N] [--rt]` measures loop wake latency against cyclictest and
 //!   bus latency against bare UDP.
 //! - `palanquin export SCENARIO.toml [--out DIR] [--host NAME=IP ...]` writes every daemon's
@@ -56,6 +59,30 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Record the run into OUT/recording.mcap (with --seeds, one per seed folder): every
+        /// bus datagram, every robot tick, ground truth, a Foxglove scene, the events, and the
+        /// scenario itself (what `palanquin replay REC --sim` re-runs).
+        #[arg(long)]
+        record: bool,
+    },
+    /// Replay a recording. With --sim: the what-if, the recorded team re-run in the simulator
+    /// over the recorded network, optionally with changed parameters, compared with the
+    /// original run's summary.json beside the recording.
+    Replay {
+        /// The recording (recording.mcap).
+        recording: PathBuf,
+        /// The what-if: re-run the recorded scenario in the simulator at the recorded seed,
+        /// every bus datagram meeting its recorded fate (lost, or delivered after its
+        /// recorded delay); writes the usual report and whatif.json, the metrics that differ.
+        #[arg(long)]
+        sim: bool,
+        /// With --sim: change one value of the recorded scenario (dotted path into its TOML,
+        /// e.g. sim.bus_rate_hz=25, members.B.look_ahead_gain=2.0; repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE", requires = "sim")]
+        sets: Vec<String>,
+        /// With --sim: the report's folder (default: <recording's folder>/whatif).
+        #[arg(long, requires = "sim")]
+        out: Option<PathBuf>,
     },
     /// Run scenarios in simulation over many seeds and print the results table (Markdown, as
     /// in README: success, distance carried, the active arm's deviation from home and its
@@ -327,6 +354,28 @@ fn export_compose(
 fn real_main() -> Result<bool> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Replay {
+            recording,
+            sim: true,
+            sets,
+            out,
+        } => {
+            let w = palanquin_cli::whatif::run(&recording, &sets, out.as_deref())?;
+            println!("{}", palanquin_cli::whatif::table(&w));
+            println!(
+                "what-if of {} at seed {} ({} datagrams delivered, {} lost as recorded): {}; report: {}",
+                recording.display(),
+                w.seed,
+                w.schedule.0,
+                w.schedule.1,
+                if w.success { "succeeded" } else { "failed" },
+                w.out.join("report.html").display()
+            );
+            Ok(w.success)
+        }
+        Command::Replay { sim: false, .. } => {
+            bail!("replay through the cores is not in this build yet; use --sim for the what-if")
+        }
         Command::Image(ImageCommand::Build { bin_dir, tag }) => {
             let bin_dir = match bin_dir {
                 Some(d) => d,
@@ -552,8 +601,14 @@ fn real_main() -> Result<bool> {
             seeds,
             out,
             quiet,
+            record,
         } => {
-            let scn = scenario::load(&path)?;
+            let (scn, text) = scenario::load_with_text(&path)?;
+            // Absolute, so that a what-if finds the world file from any folder.
+            let source = sim::Source {
+                text,
+                path: std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone()),
+            };
             if seeds == 0 {
                 bail!("--seeds must be at least 1");
             }
@@ -578,13 +633,22 @@ fn real_main() -> Result<bool> {
                     b.set_prefix(format!("{stem} seed {s}"));
                     b
                 };
-                let rec = sim::run(&scn, s, &mut |f| bar.set_position((f * 1000.0) as u64))?;
-                bar.finish_and_clear();
                 let dir = if seeds == 1 {
                     out.clone()
                 } else {
                     out.join(format!("seed-{s}"))
                 };
+                let mut on_progress = |f: f64| bar.set_position((f * 1000.0) as u64);
+                let rec = if record {
+                    std::fs::create_dir_all(&dir)
+                        .with_context(|| format!("creating {}", dir.display()))?;
+                    let file = dir.join("recording.mcap");
+                    sim::run_recorded(&scn, &stem, &source, s, &file, None, &mut on_progress)
+                        .with_context(|| format!("recording into {}", file.display()))?
+                } else {
+                    sim::run(&scn, s, &mut on_progress)?
+                };
+                bar.finish_and_clear();
                 report::write_run(&dir, &rec)
                     .with_context(|| format!("writing the report to {}", dir.display()))?;
                 if seeds == 1 {

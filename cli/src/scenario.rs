@@ -410,11 +410,17 @@ pub enum ScenarioError {
 
 /// Reads and validates a scenario file.
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+    load_with_text(path).map(|(s, _)| s)
+}
+
+/// Reads and validates a scenario file, and returns its text verbatim beside it (what a
+/// recording keeps, so that a what-if can run the same scenario again).
+pub fn load_with_text(path: &Path) -> Result<(Scenario, String), ScenarioError> {
     let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    parse(&text, path)
+    parse(&text, path).map(|s| (s, text))
 }
 
 /// Parses and validates scenario text (`path` names it in errors).

@@ -16,6 +16,7 @@
 use crate::bus::{Bus, LinkModel};
 use crate::metrics::{ControlSample, Outcome, Recorder, TruthRobot};
 use crate::scenario::{FaultProcess, Scenario};
+use crate::schedule::Schedule;
 use crate::team;
 use palanquin_arm_fw::wire::{setpoint_from_wire, state_to_wire};
 use palanquin_arm_fw::{
@@ -25,20 +26,70 @@ use palanquin_arm_fw::{
 use palanquin_formation::pose::Pose2;
 use palanquin_plant::WorldConfig;
 use palanquin_plant::config::EffectorConfig;
+use palanquin_plant::config::{ObjectConfig, ObstacleConfig};
 use palanquin_plant::platform::{DriveCommand, DriveSchedule};
-use palanquin_plant::world::{RobotInput, StepOutput, World};
+use palanquin_plant::world::{GroundTruth, RobotInput, StepOutput, World};
 use palanquin_proto::Accepted;
 use palanquin_proto::receive::{Verifier, VerifierConfig};
 use palanquin_proto::{SealedMemo, Sealer, TeamKey};
+use palanquin_record::foxglove::{self, LogLevel};
+use palanquin_record::{
+    Datagram, Direction, Link, Member, ObjectTruth, RecordError, Recorder as McapRecorder,
+    RobotTruth, RunInfo, Truth,
+};
 use palanquin_report::record::{Event, LinkStats, ObjectSample, RunRecord};
 use palanquin_robot::RobotCore;
 use palanquin_robot::detect::Scan;
 use palanquin_robot::runtime::{
     self, AT_REST_SPEED, Inputs, Odometry, RobotClock, RobotRuntime, RuntimeConfig, Stamped,
 };
+use shim::{Operator, RxRef, TickRecord};
+
+// SHIM until robot::record lands on main (removed at the merge).
+mod shim {
+    #[derive(serde::Serialize)]
+    pub struct RxRef {
+        pub link: u8,
+        pub n: u64,
+    }
+    #[derive(serde::Serialize)]
+    pub enum Operator {
+        Abort { at_ns: u64 },
+    }
+    #[derive(serde::Serialize)]
+    pub struct TickRecord {
+        now_ns: u64,
+        bus: Vec<RxRef>,
+        operator: Vec<Operator>,
+        scan_is_new: bool,
+    }
+    impl TickRecord {
+        pub fn capture(
+            now_ns: u64,
+            bus: Vec<RxRef>,
+            _inputs: &palanquin_robot::runtime::Inputs<'_>,
+            operator: Vec<Operator>,
+            _tick: &palanquin_robot::runtime::Tick,
+            _runtime: &palanquin_robot::runtime::RobotRuntime,
+            scan_is_new: bool,
+        ) -> TickRecord {
+            TickRecord {
+                now_ns,
+                bus,
+                operator,
+                scan_is_new,
+            }
+        }
+    }
+}
+use std::collections::BTreeMap;
+use std::io::{Seek, Write};
 use thiserror::Error;
 
 const TEAM: u16 = 1;
+
+/// Rate of a recording's `/scene` and `/tf`, Hz (enough to watch; truth has its own rate).
+pub const SCENE_RATE_HZ: f64 = 10.0;
 
 /// Why a simulation could not run.
 #[derive(Debug, Error)]
@@ -52,6 +103,9 @@ pub enum SimError {
     /// The scenario does not make a team.
     #[error(transparent)]
     Team(#[from] team::BuildError),
+    /// The recording could not be written.
+    #[error(transparent)]
+    Record(#[from] RecordError),
 }
 
 /// One robot: its runtime (as in robotd) with the sim's sources and sinks.
@@ -64,6 +118,13 @@ struct Robot {
     verifier: Verifier,
     /// Accepted bus messages since the robot's last tick, in arrival order.
     inbox: Vec<Accepted>,
+    /// For each of `inbox`, its datagram's index among the robot's bus receptions (a tick
+    /// record's [`RxRef`]).
+    inbox_rx: Vec<u64>,
+    /// Bus datagrams delivered to the robot so far, accepted or rejected.
+    rx_count: u64,
+    /// Operator calls on the core since its last tick (a tick record's).
+    operator: Vec<Operator>,
     clock: RobotClock,
     /// The arm-fw's runtime (as in the daemon), the set point robotd last sent it and when
     /// (the sim's time, ns).
@@ -93,90 +154,92 @@ pub fn run(
     seed: u64,
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunRecord, SimError> {
+    run_with::<std::io::Cursor<Vec<u8>>>(scn, seed, None, None, progress)
+}
+
+/// The scenario as its file says it, for a recording's `"scenario"` metadata.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Source {
+    /// The file's TOML text, verbatim.
+    pub text: String,
+    /// Its path (a what-if resolves the world file against it).
+    pub path: std::path::PathBuf,
+}
+
+/// Runs `scn` with `seed` as [`run`] does and records it into a new file at `file`: the
+/// identity (scenario `name`, seed, team), the metadata records `"scenario"` (`text`, `path`,
+/// `seed`) and `"daemon/<name>"` (`kind` = `sim`, `index` = its world index), and every channel
+/// of [`run_with`]. With `schedule`, the bus gives each link's datagrams those fates first.
+pub fn run_recorded(
+    scn: &Scenario,
+    name: &str,
+    source: &Source,
+    seed: u64,
+    file: &std::path::Path,
+    schedule: Option<Schedule>,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunRecord, SimError> {
+    let team = team::build(scn, seed)?;
+    let run = RunInfo {
+        scenario: name.to_string(),
+        seed,
+        team: team
+            .members
+            .iter()
+            .map(|m| Member {
+                name: m.name.clone(),
+                id: m.config.id,
+            })
+            .collect(),
+    };
+    let mut rec = McapRecorder::create(file, &run)?;
+    let entries = |kv: &[(&str, String)]| {
+        kv.iter()
+            .map(|(k, v)| (k.to_string(), v.clone()))
+            .collect::<BTreeMap<String, String>>()
+    };
+    rec.record_metadata(
+        "scenario",
+        entries(&[
+            ("text", source.text.clone()),
+            ("path", source.path.display().to_string()),
+            ("seed", seed.to_string()),
+        ]),
+    )?;
+    for (i, m) in run.team.iter().enumerate() {
+        rec.record_metadata(
+            &format!("daemon/{}", m.name),
+            entries(&[("kind", "sim".into()), ("index", i.to_string())]),
+        )?;
+    }
+    let out = run_with(scn, seed, schedule, Some(&mut rec), progress)?;
+    rec.finish()?;
+    Ok(out)
+}
+
+/// Runs `scn` with `seed`, optionally over a recorded network (`schedule`: each link's first
+/// datagrams meet those fates, [`Bus::with_schedule`]) and optionally recording into `record`:
+/// per robot `/daemon/<name>/rx` (every bus datagram delivered to it, accepted or rejected, at
+/// its arrival time, with the robot's local time of arrival), `/daemon/<name>/tx` (every
+/// datagram sent, one record per receiver, with the sender's local send time) and
+/// `/daemon/<name>/tick` (every control tick of a live robotd, [`TickRecord`]); `/truth` at
+/// `record_rate_hz`, `/scene` and `/tf` at [`SCENE_RATE_HZ`], `/events` for the run's events.
+/// Reference time is the simulation's. Recording reads the run's state and never changes it:
+/// the same seed gives the same run record with and without it.
+pub fn run_with<W: Write + Seek>(
+    scn: &Scenario,
+    seed: u64,
+    schedule: Option<Schedule>,
+    mut record: Option<&mut McapRecorder<W>>,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunRecord, SimError> {
     let wall = std::time::Instant::now();
     let team = team::build(scn, seed)?;
     let wcfg = team.world.clone();
     let mut world = World::new(wcfg.clone()).map_err(|e| SimError::World(e.to_string()))?;
     let names: Vec<String> = team.members.iter().map(|m| m.name.clone()).collect();
-    let key = TeamKey::from_bytes(blake3_key(seed));
-    let roster: Vec<u16> = (1..=wcfg.robots.len() as u16).collect();
-    let mut robots = Vec::new();
-    for (i, (rc, mb)) in wcfg.robots.iter().zip(&team.members).enumerate() {
-        let id = mb.config.id;
-        let mut core = RobotCore::new(mb.config.clone(), team.mission.clone())
-            .ok_or_else(|| SimError::Robot(rc.name.clone(), "not a member".into()))?;
-        if let Some(w) = team.whole {
-            core = core.with_whole_task(w);
-        }
-        if let Some(p) = &team.approach {
-            core = core.with_approach(p);
-        }
-        let vcfg = VerifierConfig::new(TEAM, id, &roster);
-        let verifier = Verifier::new(key.clone(), &vcfg)
-            .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?;
-        let task = &team.mission.members[i];
-        let arm = match &rc.effector {
-            EffectorConfig::ActiveArm(a) => {
-                let g: ArmGeometry = a.geometry;
-                let c = ArmController::try_new(g, ArmControlConfig::default())
-                    .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?;
-                let fw = ArmRuntime::new(
-                    c,
-                    ArmRuntimeConfig {
-                        period_s: 1.0 / scn.sim.arm_rate_hz,
-                        ..ArmRuntimeConfig::default()
-                    },
-                );
-                Some((fw, setpoint_from_wire(&task.arm_setpoint), 0))
-            }
-            _ => None,
-        };
-        let dies = |process: FaultProcess| {
-            scn.faults
-                .iter()
-                .filter(|f| f.robot == rc.name && f.process == process)
-                .map(|f| (f.at_s * 1e9).round() as u64)
-                .min()
-        };
-        let arm_fw_dies_ns = dies(FaultProcess::ArmFw);
-        if arm_fw_dies_ns.is_some() && arm.is_none() {
-            return Err(SimError::Robot(
-                rc.name.clone(),
-                "faults: an arm-fw is killed but this robot has no active arm".into(),
-            ));
-        }
-        let rcfg = RuntimeConfig {
-            control_rate_hz: scn.sim.control_rate_hz,
-            bus_rate_hz: scn.sim.bus_rate_hz,
-            odometry_timeout_ns: runtime::DEFAULT_ODOMETRY_TIMEOUT_NS,
-            arm_state_timeout_ns: arm
-                .is_some()
-                .then_some(runtime::DEFAULT_ARM_STATE_TIMEOUT_NS),
-            detects_obstacles: mb.detects,
-            // The run ends by the world's rule below, not by a robot's exit.
-            exit_after_stop_s: -1.0,
-            peers: roster.iter().copied().filter(|&p| p != id).collect(),
-        };
-        robots.push(Robot {
-            id,
-            name: rc.name.clone(),
-            runtime: RobotRuntime::new(core, rcfg),
-            sealer: Sealer::new(key.clone(), TEAM, id, 1),
-            verifier,
-            inbox: Vec::new(),
-            clock: RobotClock {
-                offset_ns: mb.clock_offset_ns,
-                rate: 1.0 + mb.clock_drift,
-            },
-            arm,
-            robotd_dies_ns: dies(FaultProcess::Robotd),
-            arm_fw_dies_ns,
-            arm_report: None,
-            scan: None,
-            range_max: rc.range_sensor.as_ref().map_or(0.0, |r| r.max_range),
-            axis_rest: rc.effector.vertical_axis().map(|l| l.rest_height),
-        });
-    }
+    let key = team_key(seed);
+    let mut robots = build_robots(scn, &team, &key)?;
     let s_to_ns = |s: f64| (s * 1e9).round() as u64;
 
     let dt = 1.0 / wcfg.physics_rate_hz;
@@ -206,7 +269,14 @@ pub fn run(
     // Every datagram is sealed and delivered here: receivers skip recomputing the MAC of
     // bytes sealed in this run (proto's memo; a corrupted copy is verified in full). 256
     // datagrams are several seconds of the team's traffic, longer than any modelled delay.
+    if let Some(s) = schedule {
+        bus = bus.with_schedule(s);
+    }
     let mut memo = SealedMemo::new(&key, 256);
+    let scene_every = every(SCENE_RATE_HZ);
+    let shapes = Shapes::of(&wcfg);
+    // The reference's path so far (the frame member's, while it tracks), for the scene.
+    let mut path: Vec<[f64; 2]> = Vec::new();
     let mut inputs = vec![RobotInput::default(); robots.len()];
     let steps = (scn.sim.duration_s / dt).ceil() as u64;
     let mut events = Vec::new();
@@ -233,16 +303,30 @@ pub fn run(
             if due {
                 aborted = true;
                 core.abort(local);
+                r.operator.push(Operator::Abort { at_ns: local });
             }
         }
         // Team bus deliveries.
         for (at, from, to, bytes) in bus.deliver(t_ns) {
+            let sender = robots[from].id;
             let r = &mut robots[to];
             let local = r.clock.local(at);
+            if let Some(rec) = record.as_deref_mut() {
+                let d = Datagram {
+                    clock_ns: local,
+                    link: Link::Bus,
+                    peer: sender,
+                    bytes: &bytes,
+                };
+                rec.record_datagram(&r.name, Direction::Rx, at, &d)?;
+            }
+            let n = r.rx_count;
+            r.rx_count += 1;
             match r.verifier.verify_with(local, &bytes, &memo) {
                 Ok(a) => {
                     accepted[from][to] += 1;
                     r.inbox.push(a);
+                    r.inbox_rx.push(n);
                 }
                 Err(_) => rejected[from][to] += 1,
             }
@@ -287,6 +371,8 @@ pub fn run(
                     // Dead: it hears and says nothing; the motor and arm controllers' own
                     // timeouts take over.
                     r.inbox.clear();
+                    r.inbox_rx.clear();
+                    r.operator.clear();
                     continue;
                 }
                 let o = &out.robots[i];
@@ -304,11 +390,13 @@ pub fn run(
                     seq: k,
                 };
                 // Converted once per scan, and only for a robot that searches scans.
+                let mut scan_is_new = false;
                 if let Some(s) = o.range.as_ref()
                     && r.runtime.config().detects_obstacles
                 {
                     let seq = s_to_ns(s.time);
                     if r.scan.as_ref().is_none_or(|(last, _)| *last != seq) {
+                        scan_is_new = true;
                         r.scan = Some((
                             seq,
                             Scan {
@@ -334,23 +422,41 @@ pub fn run(
                     received_ns: *at,
                     seq: *at,
                 });
-                let tick = r.runtime.tick(
-                    local,
-                    &Inputs {
-                        odometry: Some(odometry),
-                        scan,
-                        arm,
-                        lift: r
-                            .axis_rest
-                            .zip(o.vertical.as_ref())
-                            .map(|(rest, v)| Stamped {
-                                value: lift_to_wire(v.height - rest, v.load),
-                                received_ns: local,
-                                seq: k,
-                            }),
-                    },
-                    r.inbox.drain(..),
-                );
+                let tick_inputs = Inputs {
+                    odometry: Some(odometry),
+                    scan,
+                    arm,
+                    lift: r
+                        .axis_rest
+                        .zip(o.vertical.as_ref())
+                        .map(|(rest, v)| Stamped {
+                            value: lift_to_wire(v.height - rest, v.load),
+                            received_ns: local,
+                            seq: k,
+                        }),
+                };
+                let tick = r.runtime.tick(local, &tick_inputs, r.inbox.drain(..));
+                let rx: Vec<RxRef> = r
+                    .inbox_rx
+                    .drain(..)
+                    .map(|n| RxRef {
+                        link: Link::Bus as u8,
+                        n,
+                    })
+                    .collect();
+                let operator = std::mem::take(&mut r.operator);
+                if let Some(rec) = record.as_deref_mut() {
+                    let tr = TickRecord::capture(
+                        local,
+                        rx,
+                        &tick_inputs,
+                        operator,
+                        &tick,
+                        &r.runtime,
+                        scan_is_new,
+                    );
+                    rec.record_tick(&r.name, t_ns, &tr)?;
+                }
                 if let (Some((_, sp, sp_at)), Some(new)) = (r.arm.as_mut(), tick.arm_setpoint) {
                     *sp = setpoint_from_wire(&new);
                     *sp_at = t_ns;
@@ -377,6 +483,15 @@ pub fn run(
                         };
                         // Member ids are world indices + 1.
                         for &to in &send.to {
+                            if let Some(rec) = record.as_deref_mut() {
+                                let d = Datagram {
+                                    clock_ns: local,
+                                    link: Link::Bus,
+                                    peer: to,
+                                    bytes: &buf[..n],
+                                };
+                                rec.record_datagram(&r.name, Direction::Tx, t_ns, &d)?;
+                            }
                             bus.send(t_ns, i, usize::from(to) - 1, &buf[..n]);
                         }
                     }
@@ -415,7 +530,22 @@ pub fn run(
         // Metrics every step would be costly; sample at the record rate.
         if k.is_multiple_of(rec_every) {
             sample(&mut recorder, &robots, out, t, &wcfg);
+            if let Some(rec) = record.as_deref_mut() {
+                rec.record_truth(t_ns, &truth_of(&robots, out, wcfg.object.is_some()))?;
+            }
             progress(t / scn.sim.duration_s);
+        }
+        if let Some(rec) = record.as_deref_mut()
+            && k.is_multiple_of(scene_every)
+        {
+            let f = &robots[team.frame];
+            if f.core().follower().mode() == palanquin_follower::Mode::Tracking {
+                let q = f.runtime.actions().q_ref;
+                path.push([q[0], q[1]]);
+            }
+            // Noise-free and cached: reading the truth changes nothing of the run.
+            let truth = &world.read_truth().truth;
+            shapes.record(rec, t_ns, truth, &path)?;
         }
         // The end: everyone stopped and at rest.
         if end_at.is_none()
@@ -523,7 +653,249 @@ pub fn run(
         object_resting: (!wcfg.supports.is_empty() && wcfg.object.is_some())
             .then(|| world.read_truth().truth.object.resting),
     };
+    if let Some(rec) = record.as_deref_mut() {
+        for e in &outcome.events {
+            rec.record_event(&event_log(e, &names))?;
+        }
+    }
     Ok(recorder.finish(scn, seed, outcome))
+}
+
+/// The team's robots as the sim runs them, fresh (nothing ticked): each one's runtime with
+/// its core, verifier, sealer, clock and arm-fw, in world order. The one place a sim robot is
+/// made, for [`run_with`] and [`replay_robots`].
+fn build_robots(scn: &Scenario, team: &team::Team, key: &TeamKey) -> Result<Vec<Robot>, SimError> {
+    let roster: Vec<u16> = (1..=team.world.robots.len() as u16).collect();
+    let mut robots = Vec::new();
+    for (i, (rc, mb)) in team.world.robots.iter().zip(&team.members).enumerate() {
+        let id = mb.config.id;
+        let mut core = RobotCore::new(mb.config.clone(), team.mission.clone())
+            .ok_or_else(|| SimError::Robot(rc.name.clone(), "not a member".into()))?;
+        if let Some(w) = team.whole {
+            core = core.with_whole_task(w);
+        }
+        if let Some(p) = &team.approach {
+            core = core.with_approach(p);
+        }
+        let vcfg = VerifierConfig::new(TEAM, id, &roster);
+        let verifier = Verifier::new(key.clone(), &vcfg)
+            .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?;
+        let task = &team.mission.members[i];
+        let arm = match &rc.effector {
+            EffectorConfig::ActiveArm(a) => {
+                let g: ArmGeometry = a.geometry;
+                let c = ArmController::try_new(g, ArmControlConfig::default())
+                    .map_err(|e| SimError::Robot(rc.name.clone(), e.to_string()))?;
+                let fw = ArmRuntime::new(
+                    c,
+                    ArmRuntimeConfig {
+                        period_s: 1.0 / scn.sim.arm_rate_hz,
+                        ..ArmRuntimeConfig::default()
+                    },
+                );
+                Some((fw, setpoint_from_wire(&task.arm_setpoint), 0))
+            }
+            _ => None,
+        };
+        let dies = |process: FaultProcess| {
+            scn.faults
+                .iter()
+                .filter(|f| f.robot == rc.name && f.process == process)
+                .map(|f| (f.at_s * 1e9).round() as u64)
+                .min()
+        };
+        let arm_fw_dies_ns = dies(FaultProcess::ArmFw);
+        if arm_fw_dies_ns.is_some() && arm.is_none() {
+            return Err(SimError::Robot(
+                rc.name.clone(),
+                "faults: an arm-fw is killed but this robot has no active arm".into(),
+            ));
+        }
+        let rcfg = RuntimeConfig {
+            control_rate_hz: scn.sim.control_rate_hz,
+            bus_rate_hz: scn.sim.bus_rate_hz,
+            odometry_timeout_ns: runtime::DEFAULT_ODOMETRY_TIMEOUT_NS,
+            arm_state_timeout_ns: arm
+                .is_some()
+                .then_some(runtime::DEFAULT_ARM_STATE_TIMEOUT_NS),
+            detects_obstacles: mb.detects,
+            // The run ends by the world's rule below, not by a robot's exit.
+            exit_after_stop_s: -1.0,
+            peers: roster.iter().copied().filter(|&p| p != id).collect(),
+        };
+        robots.push(Robot {
+            id,
+            name: rc.name.clone(),
+            runtime: RobotRuntime::new(core, rcfg),
+            sealer: Sealer::new(key.clone(), TEAM, id, 1),
+            verifier,
+            inbox: Vec::new(),
+            inbox_rx: Vec::new(),
+            rx_count: 0,
+            operator: Vec::new(),
+            clock: RobotClock {
+                offset_ns: mb.clock_offset_ns,
+                rate: 1.0 + mb.clock_drift,
+            },
+            arm,
+            robotd_dies_ns: dies(FaultProcess::Robotd),
+            arm_fw_dies_ns,
+            arm_report: None,
+            scan: None,
+            range_max: rc.range_sensor.as_ref().map_or(0.0, |r| r.max_range),
+            axis_rest: rc.effector.vertical_axis().map(|l| l.rest_height),
+        });
+    }
+    Ok(robots)
+}
+
+/// A simulated robot as replay needs it: what [`run_with`] runs for robot `name`, fresh.
+pub struct ReplayRobot {
+    /// The robot's name (its daemon's name in a recording).
+    pub name: String,
+    /// Its member id.
+    pub id: u16,
+    /// Its runtime, nothing ticked.
+    pub runtime: RobotRuntime,
+    /// Its verifier of bus datagrams (the sim's team key, [`team_key`]).
+    pub verifier: Verifier,
+    /// Its sealer of bus datagrams.
+    pub sealer: Sealer,
+    /// Its clock against the sim's reference time.
+    pub clock: RobotClock,
+}
+
+/// The robots `sim::run` would run for `scn` at `seed`, built by the same code, in world order,
+/// fresh: what a replay of a sim recording feeds the recorded inputs through.
+pub fn replay_robots(scn: &Scenario, seed: u64) -> Result<Vec<ReplayRobot>, SimError> {
+    let team = team::build(scn, seed)?;
+    let robots = build_robots(scn, &team, &team_key(seed))?;
+    Ok(robots
+        .into_iter()
+        .map(|r| ReplayRobot {
+            name: r.name,
+            id: r.id,
+            runtime: r.runtime,
+            verifier: r.verifier,
+            sealer: r.sealer,
+            clock: r.clock,
+        })
+        .collect())
+}
+
+/// The team key of a simulated run at `seed` (derived from the seed; a simulation has no
+/// secrets).
+pub fn team_key(seed: u64) -> TeamKey {
+    TeamKey::from_bytes(blake3_key(seed))
+}
+
+/// The ground truth as a recording's `/truth` holds it.
+fn truth_of(robots: &[Robot], out: &StepOutput, object: bool) -> Truth {
+    Truth {
+        robots: robots
+            .iter()
+            .zip(&out.truth.platforms)
+            .map(|(r, p)| RobotTruth {
+                id: r.id,
+                pose: p.pose,
+            })
+            .collect(),
+        object: object.then(|| ObjectTruth {
+            pose: out.truth.object.pose,
+            normals: out.truth.contacts.iter().map(|c| c.normal).collect(),
+        }),
+    }
+}
+
+/// What a recording's scene draws of the world that does not move: the robots' names and
+/// outlines, the object's outline, the obstacles.
+struct Shapes {
+    robots: Vec<(String, f64)>,
+    /// Half extents of the object's outline, m (none for a wall).
+    object: Option<[f64; 2]>,
+    obstacles: Vec<foxglove::Obstacle>,
+}
+
+impl Shapes {
+    fn of(w: &WorldConfig) -> Shapes {
+        Shapes {
+            robots: w
+                .robots
+                .iter()
+                .map(|r| (r.name.clone(), r.platform.footprint_radius))
+                .collect(),
+            object: w.object.as_ref().and_then(|o| match o {
+                ObjectConfig::Box(b) => Some([b.size[0] / 2.0, b.size[1] / 2.0]),
+                ObjectConfig::Board(b) => Some([b.length / 2.0, b.width / 2.0]),
+                ObjectConfig::Table(t) => Some([t.radius, t.radius]),
+                ObjectConfig::Wall(_) => None,
+            }),
+            obstacles: w
+                .obstacles
+                .iter()
+                .map(|o| match *o {
+                    ObstacleConfig::Circle { centre, radius } => {
+                        foxglove::Obstacle::Circle(centre, radius)
+                    }
+                    ObstacleConfig::Rect {
+                        centre,
+                        size,
+                        angle,
+                    } => foxglove::Obstacle::Box(foxglove::Rect {
+                        pose: [centre[0], centre[1], angle],
+                        half_extents: [size[0] / 2.0, size[1] / 2.0],
+                    }),
+                })
+                .collect(),
+        }
+    }
+
+    /// Records the scene and the robots' frames at `t_ns`.
+    fn record<W: Write + Seek>(
+        &self,
+        rec: &mut McapRecorder<W>,
+        t_ns: u64,
+        truth: &GroundTruth,
+        path: &[[f64; 2]],
+    ) -> Result<(), RecordError> {
+        let robots: Vec<foxglove::RobotShape> = self
+            .robots
+            .iter()
+            .zip(&truth.platforms)
+            .map(|((name, radius), p)| foxglove::RobotShape {
+                name: name.clone(),
+                pose: p.pose,
+                footprint: foxglove::Footprint::Round(*radius),
+            })
+            .collect();
+        let object = self.object.map(|half_extents| foxglove::Rect {
+            pose: truth.object.pose,
+            half_extents,
+        });
+        let scene = foxglove::Scene {
+            robots: &robots,
+            object: object.filter(|_| !truth.object.gone),
+            obstacles: &self.obstacles,
+            path,
+        };
+        rec.record_scene(t_ns, &foxglove::scene_update(t_ns, &scene))?;
+        rec.record_tf(t_ns, &foxglove::frame_transforms(t_ns, &robots))
+    }
+}
+
+/// A run's event as a recording's `/events` log line (`names[i]` is member `i + 1`'s name).
+fn event_log(e: &Event, names: &[String]) -> foxglove::Log {
+    let level = match e.kind.as_str() {
+        "failure" | "abort" | "process" => LogLevel::Error,
+        "stop" | "plan_failed" => LogLevel::Warning,
+        _ => LogLevel::Info,
+    };
+    let who = usize::from(e.robot)
+        .checked_sub(1)
+        .and_then(|i| names.get(i))
+        .map_or("team", String::as_str);
+    let t_ns = (e.t.max(0.0) * 1e9).round() as u64;
+    foxglove::Log::new(t_ns, level, who, &format!("{}: {}", e.kind, e.detail))
 }
 
 /// Samples truth and controller state into the recorder.
