@@ -65,25 +65,6 @@ enum Command {
         #[arg(long)]
         record: bool,
     },
-    /// Replay a recording. With --sim: the what-if, the recorded team re-run in the simulator
-    /// over the recorded network, optionally with changed parameters, compared with the
-    /// original run's summary.json beside the recording.
-    Replay {
-        /// The recording (recording.mcap).
-        recording: PathBuf,
-        /// The what-if: re-run the recorded scenario in the simulator at the recorded seed,
-        /// every bus datagram meeting its recorded fate (lost, or delivered after its
-        /// recorded delay); writes the usual report and whatif.json, the metrics that differ.
-        #[arg(long)]
-        sim: bool,
-        /// With --sim: change one value of the recorded scenario (dotted path into its TOML,
-        /// e.g. sim.bus_rate_hz=25, members.B.look_ahead_gain=2.0; repeatable).
-        #[arg(long = "set", value_name = "KEY=VALUE", requires = "sim")]
-        sets: Vec<String>,
-        /// With --sim: the report's folder (default: <recording's folder>/whatif).
-        #[arg(long, requires = "sim")]
-        out: Option<PathBuf>,
-    },
     /// Run scenarios in simulation over many seeds and print the results table (Markdown, as
     /// in README: success, distance carried, the active arm's deviation from home and its
     /// squeeze error, medians over the seeds). Writes no files.
@@ -172,6 +153,20 @@ stops the other daemons (SIGTERM, SIGKILL after 5 s) and still writes the report
         /// The team key (default: team.key beside the recording).
         #[arg(long, value_name = "FILE")]
         key: Option<PathBuf>,
+        /// The what-if instead: re-run the recorded scenario in the simulator at the recorded
+        /// seed, every bus datagram meeting its recorded fate (lost, or delivered after its
+        /// recorded delay); writes the usual report and whatif.json (the metrics that differ
+        /// from the summary.json beside the recording). Needs a recording of `palanquin sim
+        /// --record`.
+        #[arg(long, conflicts_with_all = ["daemon", "key"])]
+        sim: bool,
+        /// With --sim: change one value of the recorded scenario (dotted path into its TOML,
+        /// e.g. sim.bus_rate_hz=25, members.B.look_ahead_gain=2.0; repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE", requires = "sim")]
+        sets: Vec<String>,
+        /// With --sim: the what-if's report folder (default: <recording's folder>/whatif).
+        #[arg(long, requires = "sim")]
+        out: Option<PathBuf>,
     },
     /// The team's container image.
     #[command(subcommand)]
@@ -371,28 +366,6 @@ fn export_compose(
 fn real_main() -> Result<bool> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Replay {
-            recording,
-            sim: true,
-            sets,
-            out,
-        } => {
-            let w = palanquin_cli::whatif::run(&recording, &sets, out.as_deref())?;
-            println!("{}", palanquin_cli::whatif::table(&w));
-            println!(
-                "what-if of {} at seed {} ({} datagrams delivered, {} lost as recorded): {}; report: {}",
-                recording.display(),
-                w.seed,
-                w.schedule.0,
-                w.schedule.1,
-                if w.success { "succeeded" } else { "failed" },
-                w.out.join("report.html").display()
-            );
-            Ok(w.success)
-        }
-        Command::Replay { sim: false, .. } => {
-            bail!("replay through the cores is not in this build yet; use --sim for the what-if")
-        }
         Command::Image(ImageCommand::Build { bin_dir, tag }) => {
             let bin_dir = match bin_dir {
                 Some(d) => d,
@@ -414,8 +387,29 @@ fn real_main() -> Result<bool> {
         }
         Command::Replay {
             recording,
+            sim: true,
+            sets,
+            out,
+            ..
+        } => {
+            let w = palanquin_cli::whatif::run(&recording, &sets, out.as_deref())?;
+            println!("{}", palanquin_cli::whatif::table(&w));
+            println!(
+                "what-if of {} at seed {} ({} datagrams delivered, {} lost as recorded): {}; report: {}",
+                recording.display(),
+                w.seed,
+                w.schedule.0,
+                w.schedule.1,
+                if w.success { "succeeded" } else { "failed" },
+                w.out.join("report.html").display()
+            );
+            Ok(w.success)
+        }
+        Command::Replay {
+            recording,
             daemon,
             key,
+            ..
         } => {
             let started = std::time::Instant::now();
             let (rec, replays) =

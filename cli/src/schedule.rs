@@ -11,8 +11,8 @@
 //! so the delay is what the network took, whatever the robots' own clocks said.
 //!
 //! The end of the recording: a datagram not received that was sent so late that it may still
-//! have been in flight when the recording ended (sent at t with t + the largest recorded delay
-//! >= the recording's last log time) has no known fate; the link's schedule ends before it,
+//! have been in flight when the recording ended (sent at t, with t plus the largest recorded
+//! delay at or after the recording's last log time) has no known fate; the link's schedule ends before it,
 //! and from there on the what-if's bus model decides.
 //!
 //! What this does not carry: a datagram the network corrupted does not match its sent bytes and
@@ -26,6 +26,9 @@ use palanquin_proto::BROADCAST;
 use palanquin_record::{Direction, Link, ReadError, Recording};
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use thiserror::Error;
+
+/// A directed link: (sender index, receiver index).
+type LinkKey = (usize, usize);
 
 /// What the network did to one datagram.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -95,7 +98,7 @@ impl Schedule {
         let team = &rec.run().team;
         let index = |id: u16| team.iter().position(|m| m.id == id);
         // Receptions per link, by their bytes: the reference times still unmatched, in order.
-        let mut arrivals: HashMap<(usize, usize), HashMap<&[u8], VecDeque<u64>>> = HashMap::new();
+        let mut arrivals: HashMap<LinkKey, HashMap<&[u8], VecDeque<u64>>> = HashMap::new();
         for (j, member) in team.iter().enumerate() {
             for d in datagrams(rec, &member.name, Direction::Rx)? {
                 if !is_bus(d.link) {
@@ -116,7 +119,7 @@ impl Schedule {
             }
         }
         // Per link: each datagram's send time and, if it arrived, its delay.
-        let mut sent: BTreeMap<(usize, usize), Vec<(u64, Option<u64>)>> = BTreeMap::new();
+        let mut sent: BTreeMap<LinkKey, Vec<(u64, Option<u64>)>> = BTreeMap::new();
         for (i, member) in team.iter().enumerate() {
             for d in datagrams(rec, &member.name, Direction::Tx)? {
                 if !is_bus(d.link) {

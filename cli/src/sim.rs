@@ -12,6 +12,14 @@
 //! `control_rate_hz`; bus at `bus_rate_hz`; recording at `record_rate_hz`. A run ends when the
 //! team has stopped and every platform is at rest, at the first physical failure (plus half a
 //! second, so the record shows it), or at `duration_s`.
+//!
+//! Recording (`palanquin sim --record`, [`run_recorded`]): every bus datagram each robot sent
+//! and was delivered, every control tick's record ([`TickRecord`]: what the runtime read and
+//! decided), ground truth, a Foxglove scene, the events, and the scenario's own text and seed,
+//! so that `palanquin replay` can feed each robot's inputs through a fresh runtime
+//! ([`replay_robots`]) and a what-if ([`crate::whatif`]) can run the scenario again over the
+//! recorded network ([`run_with`] with a [`Schedule`]). Recording only reads the run: the same
+//! seed gives the same run record with and without it.
 
 use crate::bus::{Bus, LinkModel};
 use crate::metrics::{ControlSample, Outcome, Recorder, TruthRobot};
@@ -40,48 +48,10 @@ use palanquin_record::{
 use palanquin_report::record::{Event, LinkStats, ObjectSample, RunRecord};
 use palanquin_robot::RobotCore;
 use palanquin_robot::detect::Scan;
+use palanquin_robot::record::{Operator, RxRef, TickRecord};
 use palanquin_robot::runtime::{
     self, AT_REST_SPEED, Inputs, Odometry, RobotClock, RobotRuntime, RuntimeConfig, Stamped,
 };
-use shim::{Operator, RxRef, TickRecord};
-
-// SHIM until robot::record lands on main (removed at the merge).
-mod shim {
-    #[derive(serde::Serialize)]
-    pub struct RxRef {
-        pub link: u8,
-        pub n: u64,
-    }
-    #[derive(serde::Serialize)]
-    pub enum Operator {
-        Abort { at_ns: u64 },
-    }
-    #[derive(serde::Serialize)]
-    pub struct TickRecord {
-        now_ns: u64,
-        bus: Vec<RxRef>,
-        operator: Vec<Operator>,
-        scan_is_new: bool,
-    }
-    impl TickRecord {
-        pub fn capture(
-            now_ns: u64,
-            bus: Vec<RxRef>,
-            _inputs: &palanquin_robot::runtime::Inputs<'_>,
-            operator: Vec<Operator>,
-            _tick: &palanquin_robot::runtime::Tick,
-            _runtime: &palanquin_robot::runtime::RobotRuntime,
-            scan_is_new: bool,
-        ) -> TickRecord {
-            TickRecord {
-                now_ns,
-                bus,
-                operator,
-                scan_is_new,
-            }
-        }
-    }
-}
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 use thiserror::Error;
@@ -653,7 +623,7 @@ pub fn run_with<W: Write + Seek>(
         object_resting: (!wcfg.supports.is_empty() && wcfg.object.is_some())
             .then(|| world.read_truth().truth.object.resting),
     };
-    if let Some(rec) = record.as_deref_mut() {
+    if let Some(rec) = record {
         for e in &outcome.events {
             rec.record_event(&event_log(e, &names))?;
         }

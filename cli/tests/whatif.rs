@@ -311,3 +311,47 @@ fn a_recording_without_the_scenario_is_a_clear_error() {
     assert!(e.contains("reading the recording"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_sim_recording_replays_through_fresh_runtimes_built_as_the_sim_builds_them() {
+    // The tick records and datagrams of `sim --record` are complete: each robot of
+    // `replay_robots`, fed them, decides every output as recorded; exp1_abort_lift's operator
+    // abort too.
+    for name in ["exp1", "exp1_abort_lift"] {
+        let path = scenario_path(name);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let dir = temp(&format!("replay-{name}"));
+        record(&dir, &text, &path, 3);
+        let rec = Recording::open(&dir.join("recording.mcap")).unwrap();
+        let scn = scenario::parse(&text, &path).unwrap();
+        let mut aborts = 0;
+        for r in sim::replay_robots(&scn, 3).unwrap() {
+            let ticks: Vec<(u64, palanquin_robot::record::TickRecord)> =
+                rec.ticks(&r.name).unwrap();
+            aborts += ticks
+                .iter()
+                .flat_map(|(_, t)| &t.operator)
+                .filter(|o| matches!(o, palanquin_robot::record::Operator::Abort { .. }))
+                .count();
+            let setup = palanquin_robot::replay::Setup {
+                runtime: r.runtime,
+                verifiers: vec![(Link::Bus as u8, r.verifier)],
+                bus_sealer: r.sealer,
+                multicast: false,
+                hardware: None,
+                key: sim::team_key(3),
+            };
+            let out = palanquin_cli::replay::replay_daemon(&rec, &r.name, setup).unwrap();
+            let ok = out
+                .result
+                .unwrap_or_else(|d| panic!("{name} {}: diverged: {d}", r.name));
+            assert!(ok.ticks > 500 && ok.sent > 500, "{name} {}: {ok:?}", r.name);
+        }
+        let expected = usize::from(name == "exp1_abort_lift");
+        assert_eq!(
+            aborts, expected,
+            "{name}: the operator's aborts in the ticks"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
