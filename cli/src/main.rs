@@ -679,7 +679,7 @@ fn real_main() -> Result<bool> {
                     std::fs::create_dir_all(&dir)
                         .with_context(|| format!("creating {}", dir.display()))?;
                     let file = dir.join("recording.mcap");
-                    sim::run_recorded(&scn, &stem, &source, s, &file, None, &mut on_progress)
+                    sim::run_recorded(&scn, &source, s, &file, None, &mut on_progress)
                         .with_context(|| format!("recording into {}", file.display()))?
                 } else {
                     sim::run(&scn, s, &mut on_progress)?

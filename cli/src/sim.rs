@@ -137,12 +137,12 @@ pub struct Source {
 }
 
 /// Runs `scn` with `seed` as [`run`] does and records it into a new file at `file`: the
-/// identity (scenario `name`, seed, team), the metadata records `"scenario"` (`text`, `path`,
+/// identity (the scenario's title, as `palanquin run` records it; the seed; the team), the
+/// metadata records `"scenario"` (`text`, `path`,
 /// `seed`) and `"daemon/<name>"` (`kind` = `sim`, `index` = its world index), and every channel
 /// of [`run_with`]. With `schedule`, the bus gives each link's datagrams those fates first.
 pub fn run_recorded(
     scn: &Scenario,
-    name: &str,
     source: &Source,
     seed: u64,
     file: &std::path::Path,
@@ -151,7 +151,7 @@ pub fn run_recorded(
 ) -> Result<RunRecord, SimError> {
     let team = team::build(scn, seed)?;
     let run = RunInfo {
-        scenario: name.to_string(),
+        scenario: scn.title.clone(),
         seed,
         team: team
             .members

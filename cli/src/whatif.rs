@@ -95,6 +95,13 @@ pub fn recorded_scenario(rec: &Recording, file: &Path) -> Result<Recorded> {
         })
     };
     let text = entry("text")?.clone();
+    if text.trim().is_empty() {
+        return Err(anyhow!(
+            "{}: the \"scenario\" metadata record's `text` is empty (the run was not started \
+             from a scenario file)",
+            file.display()
+        ));
+    }
     let path = PathBuf::from(entry("path")?);
     let seed = entry("seed")?.parse().map_err(|e| {
         anyhow!(

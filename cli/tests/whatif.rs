@@ -34,7 +34,7 @@ fn record(dir: &Path, text: &str, path: &Path, seed: u64) -> serde_json::Value {
         path: path.to_path_buf(),
     };
     let file = dir.join("recording.mcap");
-    let rec = sim::run_recorded(&scn, "exp1", &source, seed, &file, None, &mut |_| {}).unwrap();
+    let rec = sim::run_recorded(&scn, &source, seed, &file, None, &mut |_| {}).unwrap();
     palanquin_report::report::write_run(dir, &rec).unwrap();
     serde_json::to_value(&rec.summary).unwrap()
 }
@@ -59,7 +59,11 @@ fn a_recorded_run_is_the_same_run_and_its_whatif_reproduces_it() {
     // What the recording holds.
     let file = dir.join("recording.mcap");
     let rec = Recording::open(&file).unwrap();
-    assert_eq!(rec.run().scenario, "exp1");
+    assert_eq!(
+        rec.run().scenario,
+        plain.summary.scenario,
+        "the scenario's title"
+    );
     assert_eq!(rec.run().seed, 1);
     let names: Vec<&str> = rec.run().team.iter().map(|m| m.name.as_str()).collect();
     assert_eq!(rec.daemons().len(), names.len());
@@ -305,6 +309,16 @@ fn a_recording_without_the_scenario_is_a_clear_error() {
         e.contains(&file.display().to_string()) && e.contains("no \"scenario\" metadata record"),
         "{e}"
     );
+    // A scenario record without its text (a run not started from a file).
+    let mut rec = Recorder::create(&file, &run).unwrap();
+    let meta = [("text", ""), ("path", ""), ("seed", "1")]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+    rec.record_metadata("scenario", meta).unwrap();
+    rec.finish().unwrap();
+    let e = format!("{:#}", whatif::run(&file, &[], None).unwrap_err());
+    assert!(e.contains("`text` is empty"), "{e}");
     // Not a recording at all.
     std::fs::write(&file, b"not an mcap file").unwrap();
     let e = format!("{:#}", whatif::run(&file, &[], None).unwrap_err());
