@@ -138,9 +138,8 @@ pub struct Source {
 
 /// Runs `scn` with `seed` as [`run`] does and records it into a new file at `file`: the
 /// identity (the scenario's title, as `palanquin run` records it; the seed; the team), the
-/// metadata records `"scenario"` (`text`, `path`,
-/// `seed`) and `"daemon/<name>"` (`kind` = `sim`, `index` = its world index), and every channel
-/// of [`run_with`]. With `schedule`, the bus gives each link's datagrams those fates first.
+/// metadata records `"scenario"` (`text`, `path`, `seed`) and `"daemon/<name>"` (`kind` =
+/// `sim`, `index` = its world index), and every channel of [`run_with`]. With `schedule`, the bus gives each link's datagrams those fates first.
 pub fn run_recorded(
     scn: &Scenario,
     source: &Source,
@@ -406,16 +405,16 @@ pub fn run_with<W: Write + Seek>(
                         }),
                 };
                 let tick = r.runtime.tick(local, &tick_inputs, r.inbox.drain(..));
-                let rx: Vec<RxRef> = r
-                    .inbox_rx
-                    .drain(..)
-                    .map(|n| RxRef {
-                        link: Link::Bus as u8,
-                        n,
-                    })
-                    .collect();
                 let operator = std::mem::take(&mut r.operator);
                 if let Some(rec) = record.as_deref_mut() {
+                    let rx: Vec<RxRef> = r
+                        .inbox_rx
+                        .drain(..)
+                        .map(|n| RxRef {
+                            link: Link::Bus as u8,
+                            n,
+                        })
+                        .collect();
                     let tr = TickRecord::capture(
                         local,
                         rx,
@@ -426,6 +425,8 @@ pub fn run_with<W: Write + Seek>(
                         scan_is_new,
                     );
                     rec.record_tick(&r.name, t_ns, &tr)?;
+                } else {
+                    r.inbox_rx.clear();
                 }
                 if let (Some((_, sp, sp_at)), Some(new)) = (r.arm.as_mut(), tick.arm_setpoint) {
                     *sp = setpoint_from_wire(&new);
