@@ -156,8 +156,8 @@ stops the other daemons (SIGTERM, SIGKILL after 5 s) and still writes the report
         /// The what-if instead: re-run the recorded scenario in the simulator at the recorded
         /// seed, every bus datagram meeting its recorded fate (lost, or delivered after its
         /// recorded delay); writes the usual report and whatif.json (the metrics that differ
-        /// from the summary.json beside the recording). Needs a recording of `palanquin sim
-        /// --record`.
+        /// from the summary.json beside the recording). Needs the recorded scenario, which
+        /// `palanquin sim --record` and `palanquin run` record.
         #[arg(long, conflicts_with_all = ["daemon", "key"])]
         sim: bool,
         /// With --sim: change one value of the recorded scenario (dotted path into its TOML,
