@@ -4,7 +4,8 @@
 //!
 //! What each daemon is built from is in the recording's `daemon/<name>` metadata: for a robotd
 //! (`palanquin run`), its configuration file's text, incarnation, clock and incarnation
-//! floors; for an arm-fw, its file's text and incarnation (its ticks hold the sensors and set
+//! floors; for a robot of `palanquin sim --record`, its index in the recorded scenario (whose
+//! text and seed the recording holds; the simulation's key is its seed's); for an arm-fw, its file's text and incarnation (its ticks hold the sensors and set
 //! point it read, and its ArmCmd and ArmState datagrams are checked byte for byte); the team key is not recorded and comes from `--key` or `team.key` beside the
 //! recording (the run's folder). A recording without any robot metadata is an error that says
 //! so, and a daemon named by `--daemon` that the recording does not hold is one too.
@@ -224,6 +225,36 @@ fn replay_arm_fw(
     })
 }
 
+/// The `kind` of a robot recorded by `palanquin sim --record`.
+pub const KIND_SIM: &str = "sim";
+
+/// The replay of simulated robot `name`: its runtime, verifier and sealer built by the very code
+/// `sim` builds them with, from the recorded scenario and seed.
+fn sim_setup(
+    rec: &Recording,
+    path: &Path,
+    name: &str,
+    meta: &BTreeMap<String, String>,
+) -> anyhow::Result<Setup> {
+    let r = crate::whatif::recorded_scenario(rec, path)?;
+    let scn = crate::scenario::parse(&r.text, &r.path)?;
+    let i: usize = field(meta, name, "index")?
+        .parse()
+        .with_context(|| format!("daemon/{name}: index"))?;
+    let robot = crate::sim::replay_robots(&scn, r.seed)?
+        .into_iter()
+        .nth(i)
+        .with_context(|| format!("daemon/{name}: no robot {i} in the recorded scenario"))?;
+    Ok(Setup {
+        runtime: robot.runtime,
+        verifiers: vec![(replay::link::BUS, robot.verifier)],
+        bus_sealer: robot.sealer,
+        multicast: false,
+        hardware: None,
+        key: crate::sim::team_key(r.seed),
+    })
+}
+
 /// The robots a recording can replay: every `daemon/<name>` metadata record, by name.
 pub fn robots(rec: &Recording) -> Vec<(String, &BTreeMap<String, String>)> {
     rec.metadata_records()
@@ -296,17 +327,23 @@ pub fn run(
     let mut out = Vec::new();
     for (name, meta) in all.iter().filter(|(n, _)| only.is_none_or(|o| o == n)) {
         let kind = field(meta, name, "kind")?;
-        if key_cache.is_none() {
+        // A simulation's key is its seed's; a daemon's is the run's file.
+        if key_cache.is_none() && kind != KIND_SIM {
             key_cache = Some(key_for(path, key)?);
         }
-        let k = key_cache.as_ref().context("the team key")?;
+        let k = key_cache.as_ref();
+        let k = || k.context("the team key");
         match kind {
             KIND_ROBOTD => {
-                let setup = robotd_setup(name, meta, k)?;
+                let setup = robotd_setup(name, meta, k()?)?;
                 out.push(replay_daemon(&rec, name, setup)?);
             }
             palanquin_arm_fw::daemon::KIND_ARM_FW => {
-                out.push(replay_arm_fw(&rec, name, meta, k)?);
+                out.push(replay_arm_fw(&rec, name, meta, k()?)?);
+            }
+            KIND_SIM => {
+                let setup = sim_setup(&rec, path, name, meta)?;
+                out.push(replay_daemon(&rec, name, setup)?);
             }
             other => bail!("daemon/{name}: kind `{other}` cannot be replayed"),
         }

@@ -25,7 +25,7 @@ pub type Recording = palanquin_record::Part<TickCapture>;
 pub fn note_event(t_ns: u64, name: &str, kind: &str, detail: &str) -> Log {
     let level = match kind {
         "stop" => LogLevel::Warning,
-        "aborted" | "failure" => LogLevel::Error,
+        "abort" | "plan_failed" => LogLevel::Error,
         _ => LogLevel::Info,
     };
     let message = if detail.is_empty() {
