@@ -42,6 +42,9 @@ use std::io::{Seek, Write};
 
 /// The scene and the transforms go out at most this often (10 Hz), ns of reference time.
 pub const SCENE_PERIOD_NS: u64 = 100_000_000;
+/// The static entities (the planned path, the obstacles) go out at most this often, ns: they
+/// persist in a viewer between their updates (lifetime 0), and the path alone is tens of kB.
+pub const STATIC_PERIOD_NS: u64 = 5_000_000_000;
 /// The planned path is drawn with at most this many points (it is sampled densely).
 pub const PATH_POINTS: usize = 1000;
 /// A wall's drawn thickness, m (the plant's wall has none).
@@ -371,6 +374,8 @@ pub struct Watch {
     object: Option<ObjectTelemetry>,
     truth: Vec<Option<RobotTruthTelemetry>>,
     last_scene_ns: Option<u64>,
+    /// When the static entities last went out.
+    last_static_ns: Option<u64>,
     /// The newest epoch a leader was announced for, and who.
     leader: Option<(u32, usize)>,
     team_stopped: bool,
@@ -388,6 +393,7 @@ impl Watch {
             object: None,
             truth: vec![None; n],
             last_scene_ns: None,
+            last_static_ns: None,
             leader: None,
             team_stopped: false,
             modes: vec![None; n],
@@ -604,6 +610,16 @@ impl Watch {
                 path: &self.setup.path,
             },
         );
+        let static_due = self
+            .last_static_ns
+            .is_none_or(|last| t_ns.saturating_sub(last) >= STATIC_PERIOD_NS);
+        if static_due {
+            self.last_static_ns = Some(t_ns);
+        } else {
+            scene
+                .entities
+                .retain(|e| e.id != "path" && !e.id.starts_with("obstacle/"));
+        }
         if let Some(ObjectShape::Disc(radius)) = self.setup.object {
             // The record crate draws a rectangular object only; a table is a disc.
             let at = shapes.len().min(scene.entities.len());
@@ -791,6 +807,32 @@ mod tests {
         assert_eq!(truths, 50, "every truth goes out");
         assert_eq!(scenes.len(), 10, "{scenes:?}");
         assert!(scenes.windows(2).all(|s| s[1] - s[0] >= SCENE_PERIOD_NS));
+    }
+
+    #[test]
+    fn the_path_and_obstacles_go_out_once_per_static_period_the_robots_every_time() {
+        let mut w = Watch::new(setup(None));
+        let mut with_path = Vec::new();
+        // 12 s of the plant's telemetry at 50 Hz.
+        for k in 0..600u64 {
+            let t = 1_000 * MS + 20 * MS * k;
+            for o in plant_instant(&mut w, t, k as f64 * 0.02) {
+                if let Message::Scene(scene) = &o.message {
+                    let has = |id: &str| scene.entities.iter().any(|e| e.id == id);
+                    assert!(has("robot/A") && has("robot/B"));
+                    assert_eq!(has("path"), has("obstacle/0"));
+                    if has("path") {
+                        with_path.push(o.t_ns);
+                    }
+                }
+            }
+        }
+        assert_eq!(with_path.len(), 3, "at 0, 5 and 10 s: {with_path:?}");
+        assert!(
+            with_path
+                .windows(2)
+                .all(|s| s[1] - s[0] >= STATIC_PERIOD_NS)
+        );
     }
 
     #[test]
