@@ -53,20 +53,44 @@ fn field<'a>(meta: &'a BTreeMap<String, String>, name: &str, key: &str) -> anyho
         .with_context(|| format!("daemon/{name}: the metadata has no `{key}`"))
 }
 
+/// Daemon `name`'s configuration file and incarnation, from its metadata.
+fn config_of<T: serde::de::DeserializeOwned>(
+    name: &str,
+    meta: &BTreeMap<String, String>,
+) -> anyhow::Result<(T, u32)> {
+    let text = field(meta, name, "config")?;
+    let cfg = palanquin_proto::config_file::parse_toml(
+        text,
+        Path::new(&format!("daemon/{name}.config")),
+    )?;
+    let incarnation = field(meta, name, "incarnation")?
+        .parse()
+        .with_context(|| format!("daemon/{name}: incarnation"))?;
+    Ok((cfg, incarnation))
+}
+
+/// Daemon `name`'s recorded datagrams of `dir`, in the order it recorded them.
+fn datagrams<'a>(rec: &'a Recording, name: &'a str, dir: Direction) -> Vec<Datagram<'a>> {
+    rec.datagrams(name, dir)
+        .unwrap_or_default()
+        .into_iter()
+        .map(|d| Datagram {
+            link: d.link as u8,
+            peer: d.peer,
+            clock_ns: d.clock_ns,
+            t_ns: d.t_ns,
+            bytes: d.bytes,
+        })
+        .collect()
+}
+
 /// The replay of robotd `name` as the run built it from its metadata.
 fn robotd_setup(
     name: &str,
     meta: &BTreeMap<String, String>,
     key: &TeamKey,
 ) -> anyhow::Result<Setup> {
-    let text = field(meta, name, "config")?;
-    let cfg: RobotdConfig = palanquin_proto::config_file::parse_toml(
-        text,
-        Path::new(&format!("daemon/{name}.config")),
-    )?;
-    let incarnation: u32 = field(meta, name, "incarnation")?
-        .parse()
-        .with_context(|| format!("daemon/{name}: incarnation"))?;
+    let (cfg, incarnation): (RobotdConfig, u32) = config_of(name, meta)?;
     let floors: Vec<(u16, u32)> = field(meta, name, "floors")?
         .split(',')
         .filter(|s| !s.is_empty())
@@ -120,32 +144,14 @@ fn replay_arm_fw(
     use palanquin_arm_fw::runtime::{ArmInputs, ArmRuntime, Received, StepDt};
     use palanquin_arm_fw::{ArmControlConfig, ArmController, wire};
     use palanquin_proto::message::{Kind, Message};
-    let text = field(meta, name, "config")?;
-    let cfg: ArmFwConfig = palanquin_proto::config_file::parse_toml(
-        text,
-        Path::new(&format!("daemon/{name}.config")),
-    )?;
-    let incarnation: u32 = field(meta, name, "incarnation")?
-        .parse()
-        .with_context(|| format!("daemon/{name}: incarnation"))?;
+    let (cfg, incarnation): (ArmFwConfig, u32) = config_of(name, meta)?;
     let controller = ArmController::try_new(cfg.geometry(), ArmControlConfig::default())
         .map_err(|e| anyhow::anyhow!("daemon/{name}: geometry: {e}"))?;
     let mut runtime = ArmRuntime::new(controller, cfg.runtime());
     let me = cfg.sender_id();
     let mut plant_sealer = Sealer::new(key.clone(), cfg.team, me, incarnation);
     let mut robotd_sealer = Sealer::new(key.clone(), cfg.team, me, incarnation);
-    let sent: Vec<Datagram<'_>> = rec
-        .datagrams(name, Direction::Tx)
-        .unwrap_or_default()
-        .into_iter()
-        .map(|d| Datagram {
-            link: d.link as u8,
-            peer: d.peer,
-            clock_ns: d.clock_ns,
-            t_ns: d.t_ns,
-            bytes: d.bytes,
-        })
-        .collect();
+    let sent = datagrams(rec, name, Direction::Tx);
     let mut check = replay::SentCheck::new(&sent, key.clone());
     let ticks: Vec<(u64, ArmTick)> = rec
         .ticks(name)
@@ -264,22 +270,8 @@ pub fn robots(rec: &Recording) -> Vec<(String, &BTreeMap<String, String>)> {
 
 /// Replays `setup` against daemon `name`'s recorded datagrams and ticks.
 pub fn replay_daemon(rec: &Recording, name: &str, setup: Setup) -> anyhow::Result<DaemonReplay> {
-    let convert = |dir: Direction| -> anyhow::Result<Vec<Datagram<'_>>> {
-        Ok(rec
-            .datagrams(name, dir)
-            .unwrap_or_default()
-            .into_iter()
-            .map(|d| Datagram {
-                link: d.link as u8,
-                peer: d.peer,
-                clock_ns: d.clock_ns,
-                t_ns: d.t_ns,
-                bytes: d.bytes,
-            })
-            .collect())
-    };
-    let received = convert(Direction::Rx)?;
-    let sent = convert(Direction::Tx)?;
+    let received = datagrams(rec, name, Direction::Rx);
+    let sent = datagrams(rec, name, Direction::Tx);
     let ticks: Vec<(u64, TickRecord)> = rec
         .ticks(name)
         .with_context(|| format!("daemon {name}: its ticks"))?;

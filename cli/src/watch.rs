@@ -29,7 +29,7 @@ use palanquin_plant::telemetry::{
 use palanquin_proto::message as m;
 use palanquin_record::foxglove::{
     self, Color, CylinderPrimitive, Footprint, FrameTransforms, Log, LogLevel, Obstacle, Pose,
-    Rect, RobotShape, Scene, SceneEntity, SceneUpdate, Time, Vector3,
+    Rect, RobotShape, Scene, SceneEntity, SceneUpdate, Vector3,
 };
 use palanquin_record::{
     JsonSchema, LOG_SCHEMA, ObjectTruth, ROBOT_TELEMETRY_SCHEMA, RecordError, Recorder, RobotTruth,
@@ -641,15 +641,6 @@ impl Watch {
 /// The `object` entity of a round table.
 fn disc_entity(t_ns: u64, pose: [f64; 3], radius: f64) -> SceneEntity {
     SceneEntity {
-        timestamp: Time::from_ns(t_ns),
-        frame_id: foxglove::WORLD_FRAME.to_string(),
-        id: "object".to_string(),
-        lifetime: Time::default(),
-        frame_locked: false,
-        metadata: Vec::new(),
-        arrows: Vec::new(),
-        cubes: Vec::new(),
-        spheres: Vec::new(),
         cylinders: vec![CylinderPrimitive {
             pose: Pose::planar(pose, foxglove::SOLID_HEIGHT / 2.0),
             size: Vector3 {
@@ -661,10 +652,7 @@ fn disc_entity(t_ns: u64, pose: [f64; 3], radius: f64) -> SceneEntity {
             top_scale: 1.0,
             color: OBJECT_COLOR,
         }],
-        lines: Vec::new(),
-        triangles: Vec::new(),
-        texts: Vec::new(),
-        models: Vec::new(),
+        ..SceneEntity::new(t_ns, "object".to_string())
     }
 }
 

@@ -288,7 +288,8 @@ pub struct SceneEntity {
 }
 
 impl SceneEntity {
-    fn new(t_ns: u64, id: String) -> SceneEntity {
+    /// An empty entity `id` at `t_ns` in the world frame, kept until replaced (lifetime 0).
+    pub fn new(t_ns: u64, id: String) -> SceneEntity {
         SceneEntity {
             timestamp: Time::from_ns(t_ns),
             frame_id: WORLD_FRAME.to_string(),

@@ -673,28 +673,6 @@ struct Daemon {
     record_name: Option<String>,
 }
 
-/// Seals `msg` and sends it to `to`; with a tape, records the sealed bytes as sent on `link`.
-#[allow(clippy::too_many_arguments)]
-fn seal_send(
-    socket: &UdpSocket,
-    sealer: &mut Sealer,
-    now: u64,
-    dest: u16,
-    msg: &m::Message,
-    to: SocketAddr,
-    tape: Option<&Tape>,
-    link: Link,
-) -> bool {
-    let mut buf = [0u8; palanquin_proto::MAX_DATAGRAM];
-    let Ok(n) = sealer.seal(now, dest, msg, &mut buf) else {
-        return false;
-    };
-    if let Some(t) = tape {
-        t.sent(link, now, monotonic_now_ns(), dest, &buf[..n]);
-    }
-    socket.send_to(&buf[..n], to).is_ok()
-}
-
 /// The `daemon/<name>` metadata of robotd's part: what a replay needs to build the same
 /// runtime, verifiers and sealers (never the key).
 fn daemon_metadata(
@@ -849,15 +827,22 @@ impl Daemon {
             return Control::Continue;
         };
         let tape = self.tape.as_ref();
-        let drove = seal_send(
+        // The sealed bytes of each send, into the recording.
+        let seen = |l: Link, dest: u16| {
+            move |b: &[u8]| {
+                if let Some(t) = tape {
+                    t.sent(l, now, monotonic_now_ns(), dest, b);
+                }
+            }
+        };
+        let drove = link::send_seen(
             &self.hw_tx,
             &mut self.plant_sealer,
             now,
             PLANT_ID,
             &cmd.into(),
             self.cfg.plant.locomotion,
-            tape,
-            Link::Hardware,
+            seen(Link::Hardware, PLANT_ID),
         );
         if let Some(sent) = self.plan_sent.take().filter(|_| drove) {
             let after = self.clock.now_ns();
@@ -867,30 +852,28 @@ impl Daemon {
             let cmd = m::LiftCmd {
                 height: height as f32,
             };
-            seal_send(
+            link::send_seen(
                 &self.hw_tx,
                 &mut self.plant_sealer,
                 now,
                 PLANT_ID,
                 &cmd.into(),
                 self.cfg.plant.locomotion,
-                tape,
-                Link::Hardware,
+                seen(Link::Hardware, PLANT_ID),
             );
         }
         if let Some(sp) = tick.arm_setpoint {
             self.desired = desired_wrench(&sp);
         }
         if let (Some(link_cfg), Some(sp)) = (&self.cfg.arm_fw, tick.arm_setpoint) {
-            seal_send(
+            link::send_seen(
                 &self.hw_tx,
                 &mut self.arm_sealer,
                 now,
                 ARM_FW_ID_BASE + self.cfg.id,
                 &sp.into(),
                 link_cfg.addr,
-                tape,
-                Link::Arm,
+                seen(Link::Arm, ARM_FW_ID_BASE + self.cfg.id),
             );
         }
         self.sent.iter_mut().for_each(|n| *n = 0);

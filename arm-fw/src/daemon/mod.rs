@@ -269,35 +269,6 @@ struct Shell {
     tape: Option<palanquin_record::Tape<ArmTick>>,
 }
 
-/// Seals `msg` for `dest` and sends it to `to`; with a tape, records the sealed bytes as sent
-/// on `rec_link`.
-#[allow(clippy::too_many_arguments)]
-fn seal_send(
-    socket: &UdpSocket,
-    sealer: &mut Sealer,
-    now: u64,
-    dest: u16,
-    msg: &m::Message,
-    to: SocketAddr,
-    tape: Option<&palanquin_record::Tape<ArmTick>>,
-    rec_link: palanquin_record::Link,
-) {
-    let mut buf = [0u8; palanquin_proto::MAX_DATAGRAM];
-    let Ok(n) = sealer.seal(now, dest, msg, &mut buf) else {
-        return;
-    };
-    if let Some(t) = tape {
-        t.sent(
-            rec_link,
-            now,
-            palanquin_rt::monotonic_now_ns(),
-            dest,
-            &buf[..n],
-        );
-    }
-    let _ = socket.send_to(&buf[..n], to);
-}
-
 impl Shell {
     fn tick(&mut self, woke_ns: u64) -> Control {
         let now = self.clock.now_ns();
@@ -315,30 +286,36 @@ impl Shell {
         };
         let out = self.runtime.tick(&inputs);
         let tape = self.tape.as_ref();
+        // The sealed bytes of each send, into the recording.
+        let seen = |l: palanquin_record::Link, dest: u16| {
+            move |b: &[u8]| {
+                if let Some(t) = tape {
+                    t.sent(l, now, palanquin_rt::monotonic_now_ns(), dest, b);
+                }
+            }
+        };
         if let Some(cmd) = out.command {
             let msg = wire::command_to_wire(&cmd).into();
-            seal_send(
+            link::send_seen(
                 &self.tx,
                 &mut self.plant_sealer,
                 now,
                 PLANT_ID,
                 &msg,
                 self.plant,
-                tape,
-                palanquin_record::Link::Hardware,
+                seen(palanquin_record::Link::Hardware, PLANT_ID),
             );
         }
         if let Some(status) = out.status {
             let msg = wire::status_to_wire(&status).into();
-            seal_send(
+            link::send_seen(
                 &self.tx,
                 &mut self.robotd_sealer,
                 now,
                 self.member,
                 &msg,
                 self.robotd,
-                tape,
-                palanquin_record::Link::Arm,
+                seen(palanquin_record::Link::Arm, self.member),
             );
         }
         if let Some(t) = tape {

@@ -95,6 +95,28 @@ pub fn send(
     }
 }
 
+/// [`send`], with `sealed` seeing the sealed bytes before they go (a recorder's copy); returns
+/// whether the socket took them. A message that does not seal is neither seen nor sent.
+#[allow(clippy::too_many_arguments)]
+pub fn send_seen(
+    socket: &UdpSocket,
+    sealer: &mut Sealer,
+    now_ns: u64,
+    dest_id: u16,
+    msg: &Message,
+    to: SocketAddr,
+    sealed: impl FnOnce(&[u8]),
+) -> bool {
+    let mut buf = [0u8; MAX_DATAGRAM];
+    match sealer.seal(now_ns, dest_id, msg, &mut buf) {
+        Ok(n) => {
+            sealed(&buf[..n]);
+            socket.send_to(&buf[..n], to).is_ok()
+        }
+        Err(_) => false,
+    }
+}
+
 /// Blocks until SIGINT, SIGTERM, `duration` seconds, or `finished()` (checked every `poll`):
 /// `palanquin run`'s launcher, whose `finished` looks at its child processes from the calling
 /// thread. Runs a tokio current-thread runtime on the calling thread for the signals and
