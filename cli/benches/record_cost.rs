@@ -146,7 +146,12 @@ fn main() -> anyhow::Result<()> {
     ];
     for (name, f) in rows {
         let (a, b) = (col(&off, f), col(&on, f));
-        println!("{name:<28} {a:>12.1} {b:>12.1} {:>8.2}", b / a);
+        let ratio = if a > 0.0 {
+            format!("{:.2}", b / a)
+        } else {
+            "-".to_string()
+        };
+        println!("{name:<28} {a:>12.1} {b:>12.1} {ratio:>8}");
     }
     println!(
         "recording: {:.0} kB per recorded second; replay {:.0} recorded s per wall s",
