@@ -65,6 +65,16 @@
 //! [`palanquin_proto::MAX_DATAGRAM`] bytes). Binary, not base64 in JSON: the MACs do not
 //! compress, and a 60 s run stays within a few MB.
 //!
+//! ## Parts, metadata and the merge
+//! A daemon records its own part on its own machine: [`Part`] writes it from a thread of its
+//! own, and the daemon's threads only hand items to its [`Tape`] (a bounded queue that never
+//! blocks; what does not fit is dropped and counted). A part's metadata record
+//! `daemon/<name>` says what the replay needs to build the same daemon (`kind`: `robotd`,
+//! `arm-fw` or `sim`; its configuration's text, incarnation, clock, floors, never the key).
+//! [`merge`] joins a run's parts into one file, in log-time order, every channel, schema,
+//! sequence number and metadata record kept, with the caller's records first (`palanquin run`
+//! adds `scenario`: the scenario's text, path and seed, for a what-if).
+//!
 //! ## Identity
 //! The file's MCAP header has profile [`PROFILE`]; one metadata record named [`METADATA_NAME`]
 //! holds `recording_format` ([`FORMAT_VERSION`]), `palanquin_version`, `protocol_version`
