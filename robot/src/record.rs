@@ -217,24 +217,28 @@ pub enum InputError {
     ScanUnknown(u64),
 }
 
-/// The digest of one output field: 4 bytes of the BLAKE3 of its `Debug` text, hex.
-pub fn digest(value: &impl std::fmt::Debug) -> String {
-    let h = blake3::hash(format!("{value:?}").as_bytes());
-    hex(&h.as_bytes()[..4])
+/// The `Debug` text of each of a tick's output fields, in [`OUTPUT_FIELDS`] order (`Debug`
+/// writes every f64 exactly, so equal texts are equal values).
+pub fn output_texts(tick: &Tick) -> [String; 8] {
+    [
+        format!("{:?}", tick.drive),
+        format!("{:?}", tick.odometry_fresh),
+        format!("{:?}", tick.drive_watchdog_ns),
+        format!("{:?}", tick.drive_ahead),
+        format!("{:?}", tick.arm_setpoint),
+        format!("{:?}", tick.lift),
+        format!("{:?}", tick.bus),
+        format!("{:?}", tick.exit),
+    ]
 }
 
-/// The digests of a tick's fields, in [`OUTPUT_FIELDS`] order.
+/// The digests of a tick's fields, in [`OUTPUT_FIELDS`] order: 4 bytes of the BLAKE3 of each
+/// field's [`output_texts`], hex.
 pub fn digests(tick: &Tick) -> Vec<String> {
-    vec![
-        digest(&tick.drive),
-        digest(&tick.odometry_fresh),
-        digest(&tick.drive_watchdog_ns),
-        digest(&tick.drive_ahead),
-        digest(&tick.arm_setpoint),
-        digest(&tick.lift),
-        digest(&tick.bus),
-        digest(&tick.exit),
-    ]
+    output_texts(tick)
+        .iter()
+        .map(|t| hex(&blake3::hash(t.as_bytes()).as_bytes()[..4]))
+        .collect()
 }
 
 fn wire_in<T: Copy + Into<Message>>(s: &Stamped<T>) -> WireIn {

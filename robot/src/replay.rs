@@ -15,7 +15,7 @@
 //! Logic without IO: the caller reads the recording and builds the runtime, verifiers and
 //! sealers the way the run did.
 
-use crate::record::{OUTPUT_FIELDS, RxRef, ScanBook, TickRecord, digests};
+use crate::record::{OUTPUT_FIELDS, RxRef, ScanBook, TickRecord, digests, output_texts};
 use crate::runtime::{Inputs, RobotRuntime, Stamped, Tick, drive_cmd};
 use palanquin_proto::header::BROADCAST;
 use palanquin_proto::message::{self as m, Message};
@@ -465,16 +465,7 @@ impl Setup {
 
 /// Field `i` of [`OUTPUT_FIELDS`] of `tick`, as text (shortened).
 fn field_text(tick: &Tick, i: usize) -> String {
-    let s = match i {
-        0 => format!("{:?}", tick.drive),
-        1 => format!("{:?}", tick.odometry_fresh),
-        2 => format!("{:?}", tick.drive_watchdog_ns),
-        3 => format!("{:?}", tick.drive_ahead),
-        4 => format!("{:?}", tick.arm_setpoint),
-        5 => format!("{:?}", tick.lift),
-        6 => format!("{:?}", tick.bus),
-        _ => format!("{:?}", tick.exit),
-    };
+    let s = output_texts(tick).into_iter().nth(i).unwrap_or_default();
     if s.len() > 160 {
         format!("{}...", &s[..s.floor_char_boundary(160)])
     } else {
